@@ -1,0 +1,40 @@
+//! The crate's error type.
+
+use std::path::PathBuf;
+
+/// Everything that can go wrong while building or evaluating a texture.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum Error {
+    /// A parameter is out of its valid range; the message names it.
+    #[error("invalid parameter `{name}`: {reason}")]
+    InvalidParameter { name: String, reason: String },
+    /// Input geometry cannot be triangulated or is degenerate.
+    #[error("degenerate geometry: {0}")]
+    Degenerate(String),
+    /// A preset could not be parsed.
+    #[error("preset `{name}`: {reason}")]
+    Preset { name: String, reason: String },
+    /// A file could not be read.
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    /// An image (for labels or densities) could not be decoded.
+    #[error("{}: {reason}", path.display())]
+    Image { path: PathBuf, reason: String },
+}
+
+impl Error {
+    pub(crate) fn param(name: &str, reason: impl Into<String>) -> Error {
+        Error::InvalidParameter {
+            name: name.to_string(),
+            reason: reason.into(),
+        }
+    }
+}
+
+/// Shorthand for results of this crate.
+pub type Result<T> = std::result::Result<T, Error>;

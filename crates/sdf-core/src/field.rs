@@ -1,0 +1,434 @@
+//! Field math (thesis ch. 3 and §4.1.5, corrected per THESIS-NOTES §2): the Biswas–Shapiro
+//! segment field, smooth windows, R-equivalence, and the C1 region field `dN`.
+
+use crate::geom::{Position, smoothstep};
+use serde::{Deserialize, Serialize};
+
+/// How a segment's field is trimmed to the segment's length (the `φ` of THESIS-NOTES §2).
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Trim {
+    /// `φ = sqrt(t² + f⁴)` (Biswas–Shapiro, Sukumar): smooth everywhere off the segment.
+    #[default]
+    Smooth,
+    /// `φ = |t|` (thesis eq. 3.23): only C1 across the circle with diameter `ab`.
+    Thesis,
+}
+
+/// Parameters of the contour fields.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct FieldParams {
+    /// Order `m` of the R-equivalence `d = (Σ h⁻ᵐ)^(−1/m)`: higher is closer to the exact
+    /// distance, lower is rounder.
+    pub m: f32,
+    /// Segment trimming variant.
+    pub trim: Trim,
+    /// Window radius of each segment, as a multiple of the longest mesh edge at its endpoints.
+    /// The window is 1 within half this radius and falls smoothly (C2) to 0 at it.
+    pub window: f32,
+}
+
+impl Default for FieldParams {
+    fn default() -> Self {
+        FieldParams {
+            m: 4.0,
+            trim: Trim::Smooth,
+            window: 2.5,
+        }
+    }
+}
+
+/// Distance reported where no segment's window reaches: "far away", finite so that the region
+/// field's arithmetic stays defined.
+pub const FAR: f32 = 1.0e18;
+
+/// Fraction of the window radius (squared) inside which the window is exactly 1.
+const WINDOW_FLAT: f32 = 0.25;
+
+/// One contour primitive: a segment `a→b`, or a point (zero length), with its window.
+#[derive(Copy, Clone, Debug)]
+pub struct Segment<P> {
+    a: P,
+    /// Unit direction `a→b` (zero for a point primitive).
+    dir: P,
+    inv_len: f32,
+    centre: P,
+    inv_window2: f32,
+}
+
+impl<P: Position> Segment<P> {
+    /// A segment from `a` to `b` whose window has radius `window`.
+    pub fn new(a: P, b: P, window: f32) -> Segment<P> {
+        let len = (b - a).length();
+        let (dir, inv_len) = if len > 0.0 {
+            ((b - a) * (1.0 / len), 1.0 / len)
+        } else {
+            (P::ZERO, 0.0)
+        };
+        Segment {
+            a,
+            dir,
+            inv_len,
+            centre: (a + b) * 0.5,
+            inv_window2: 1.0 / (window * window).max(f32::MIN_POSITIVE),
+        }
+    }
+
+    /// A point primitive at `a` (THESIS-NOTES §1: points of `D` or `C` no contour edge touches).
+    pub fn point(a: P, window: f32) -> Segment<P> {
+        Segment::new(a, a, window)
+    }
+
+    /// Window centre (the segment midpoint).
+    pub fn centre(&self) -> P {
+        self.centre
+    }
+
+    /// Window radius.
+    pub fn window_radius(&self) -> f32 {
+        self.inv_window2.recip().sqrt()
+    }
+
+    /// Squared unsigned segment field `h²` (zero exactly on the segment).
+    #[inline]
+    pub fn h2(&self, p: P, trim: Trim) -> f32 {
+        let pa = p - self.a;
+        let pa2 = pa.length_squared();
+        if self.inv_len == 0.0 {
+            return pa2;
+        }
+        let along = pa.dot(self.dir);
+        // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L, rewritten
+        // without the midpoint as along − |pa|²/L.
+        let f2 = (pa2 - along * along).max(0.0);
+        let t = along - pa2 * self.inv_len;
+        let phi_minus_t = match trim {
+            Trim::Smooth => {
+                let f4 = f2 * f2;
+                let phi = (t * t + f4).sqrt();
+                // φ − t cancels catastrophically for t > 0; use the conjugate form there.
+                if t > 0.0 { f4 / (phi + t) } else { phi - t }
+            }
+            Trim::Thesis => {
+                if t > 0.0 {
+                    0.0
+                } else {
+                    -2.0 * t
+                }
+            }
+        };
+        f2 + 0.25 * phi_minus_t * phi_minus_t
+    }
+
+    /// Smooth compact window: 1 near the segment, falling C2 to 0 at the window radius.
+    #[inline]
+    pub fn window(&self, p: P) -> f32 {
+        window_of((p - self.centre).length_squared() * self.inv_window2)
+    }
+}
+
+/// The window as a function of `u = |p − c|² / R²` (branch-free, so it vectorises).
+#[inline(always)]
+fn window_of(u: f32) -> f32 {
+    let x = ((u - WINDOW_FLAT) * (1.0 / (1.0 - WINDOW_FLAT))).clamp(0.0, 1.0);
+    1.0 - x * x * x * (x * (x * 6.0 - 15.0) + 10.0)
+}
+
+/// The power `h⁻ᵐ` and its inverse for a given `m`, with fast paths for the common orders.
+#[derive(Copy, Clone, Debug)]
+pub struct Order {
+    m: f32,
+}
+
+impl Order {
+    /// Order `m > 0`.
+    pub fn new(m: f32) -> Order {
+        Order { m }
+    }
+
+    /// `d = S^(−1/m)`, [`FAR`] where nothing contributed.
+    #[inline]
+    pub fn distance(self, sum: f32) -> f32 {
+        if sum <= 1.0e-36 {
+            return FAR;
+        }
+        if self.m == 4.0 {
+            sum.sqrt().sqrt().recip()
+        } else if self.m == 2.0 {
+            sum.sqrt().recip()
+        } else {
+            sum.powf(-1.0 / self.m)
+        }
+    }
+}
+
+/// Points evaluated together: one face's pixels or texels, coordinate-major so that the
+/// segment loop runs across points in SIMD lanes.
+pub const LANES: usize = 8;
+
+/// Up to [`LANES`] query points, coordinate-major; unused lanes repeat the last point.
+#[derive(Copy, Clone, Debug)]
+pub struct Batch {
+    coords: [[f32; LANES]; 3],
+    len: usize,
+}
+
+impl Batch {
+    /// A batch of 1 to [`LANES`] points.
+    pub fn new<P: Position>(points: &[P]) -> Batch {
+        assert!(!points.is_empty() && points.len() <= LANES, "1..=LANES points per batch");
+        let mut coords = [[0.0; LANES]; 3];
+        for l in 0..LANES {
+            let p = points[l.min(points.len() - 1)];
+            for (k, c) in coords.iter_mut().enumerate().take(P::DIM) {
+                c[l] = p.coord(k);
+            }
+        }
+        Batch {
+            coords,
+            len: points.len(),
+        }
+    }
+
+    /// Number of real points.
+    pub fn len(&self) -> usize {
+        self.len
+    }
+
+    /// Whether the batch is empty (never, by construction).
+    pub fn is_empty(&self) -> bool {
+        self.len == 0
+    }
+}
+
+/// Smooth distances from each point of `batch` to a contour given as primitives:
+/// `(Σ w_i h_i⁻ᵐ)^(−1/m)`, where `w_i` is the primitive's window, or 1 when `windowed` is
+/// false (the naive reference). [`FAR`] where nothing contributes.
+pub fn contour_distances<'a, P: Position>(
+    batch: &Batch,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    params: &FieldParams,
+    windowed: bool,
+) -> [f32; LANES] {
+    let mut sum = [0.0f32; LANES];
+    let smooth = params.trim == Trim::Smooth;
+    macro_rules! run {
+        ($term:expr) => {
+            for s in segments {
+                accumulate::<P>(s, batch, smooth, windowed, &mut sum, $term);
+            }
+        };
+    }
+    let m = params.m;
+    if m == 4.0 {
+        run!(|h2: f32| 1.0 / (h2 * h2));
+    } else if m == 2.0 {
+        run!(|h2: f32| 1.0 / h2);
+    } else if m == 8.0 {
+        run!(|h2: f32| {
+            let h4 = h2 * h2;
+            1.0 / (h4 * h4)
+        });
+    } else {
+        run!(|h2: f32| h2.powf(-0.5 * m));
+    }
+    let order = Order::new(m);
+    sum.map(|s| order.distance(s))
+}
+
+/// Adds one primitive's windowed term to every lane. Straight-line code over fixed-size
+/// arrays: the compiler turns the lane loop into SIMD. On the primitive itself `h² = 0` and
+/// the term is +∞, which makes the distance exactly 0.
+#[inline(always)]
+fn accumulate<P: Position>(
+    s: &Segment<P>,
+    b: &Batch,
+    smooth: bool,
+    windowed: bool,
+    sum: &mut [f32; LANES],
+    term: impl Fn(f32) -> f32,
+) {
+    let mut pa = [[0.0f32; LANES]; 3];
+    let mut pc2 = [0.0f32; LANES];
+    for k in 0..P::DIM {
+        let (a, c) = (s.a.coord(k), s.centre.coord(k));
+        for l in 0..LANES {
+            pa[k][l] = b.coords[k][l] - a;
+            let d = b.coords[k][l] - c;
+            pc2[l] += d * d;
+        }
+    }
+    let mut h2 = [0.0f32; LANES];
+    if s.inv_len == 0.0 {
+        for l in 0..LANES {
+            h2[l] = (0..P::DIM).map(|k| pa[k][l] * pa[k][l]).sum();
+        }
+    } else {
+        let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
+        for l in 0..LANES {
+            let mut pa2 = 0.0;
+            let mut along = 0.0;
+            for k in 0..P::DIM {
+                pa2 += pa[k][l] * pa[k][l];
+                along += pa[k][l] * dir[k];
+            }
+            // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
+            // rewritten without the midpoint as along − |pa|²/L.
+            let f2 = (pa2 - along * along).max(0.0);
+            let t = along - pa2 * s.inv_len;
+            let pmt = if smooth {
+                let f4 = f2 * f2;
+                let phi = (t * t + f4).sqrt();
+                // φ − t cancels catastrophically for t > 0: use the conjugate form there.
+                let conj = f4 / (phi + t);
+                if t > 0.0 { conj } else { phi - t }
+            } else if t > 0.0 {
+                0.0
+            } else {
+                -2.0 * t
+            };
+            h2[l] = f2 + 0.25 * pmt * pmt;
+        }
+    }
+    for l in 0..LANES {
+        let w = if windowed { window_of(pc2[l] * s.inv_window2) } else { 1.0 };
+        let add = w * term(h2[l]);
+        sum[l] += if w > 0.0 { add } else { 0.0 };
+    }
+}
+
+/// Smooth distance from one point to a contour (see [`contour_distances`]).
+pub fn contour_distance<'a, P: Position>(
+    p: P,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    params: &FieldParams,
+    windowed: bool,
+) -> f32 {
+    contour_distances(&Batch::new(&[p]), segments, params, windowed)[0]
+}
+
+/// The C1 region field `dN` (eqs. 4.3–4.5) from the unsigned interior and exterior contour
+/// distances and the query's face membership: negative inside, zero on the midway curve.
+///
+/// `in_interior`: the query's face has all three vertices in the group (`ΩI`);
+/// `in_exterior`: the face has at least one vertex in the group (`ΩE`).
+#[inline]
+pub fn region_field(d_int: f32, d_ext: f32, in_interior: bool, in_exterior: bool) -> f32 {
+    let di = if in_interior { -d_int } else { d_int };
+    let de = if in_exterior { d_ext } else { -d_ext };
+    let (ai, ae) = (di.abs(), de.abs());
+    let x = if ai + ae > 0.0 { ai / (ai + ae) } else { 0.5 };
+    // Near each contour only the opposite contour's field is used: that is what removes the
+    // kinks dI and dE have at contour vertices.
+    smoothstep(1.0 - x) * (-0.5 * de) + smoothstep(x) * (0.5 * di)
+}
+
+/// Blend weight of a region (eq. 4.10, corrected): 1 for `dN ≤ −r`, ½ at 0, 0 for `dN ≥ r`;
+/// `r = 0` is the hard test `dN < 0`. `dn` already has the offset `K` subtracted.
+#[inline]
+pub fn blend_weight(dn: f32, radius: f32) -> f32 {
+    if radius <= 0.0 {
+        if dn < 0.0 { 1.0 } else { 0.0 }
+    } else {
+        smoothstep(0.5 * (1.0 - dn / radius))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Vec2;
+
+    #[test]
+    fn segment_field_is_zero_on_segment_and_positive_off_it() {
+        let s = Segment::new(Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.0), 10.0);
+        for trim in [Trim::Smooth, Trim::Thesis] {
+            for i in 0..=10 {
+                let p = Vec2::new(i as f32 / 10.0, 0.0);
+                assert!(s.h2(p, trim) < 1e-10, "{trim:?} {p}");
+            }
+            assert!(s.h2(Vec2::new(0.5, 0.1), trim) > 0.0);
+            assert!(s.h2(Vec2::new(1.2, 0.0), trim) > 0.0);
+        }
+    }
+
+    #[test]
+    fn segment_field_matches_formula() {
+        // h = sqrt(f² + ((φ − t)/2)²) with the textbook φ, at a generic point.
+        let (a, b) = (Vec2::new(0.2, 0.1), Vec2::new(0.9, 0.4));
+        let s = Segment::new(a, b, 10.0);
+        let p = Vec2::new(0.3, 0.7);
+        let l = (b - a).length();
+        let c = (a + b) * 0.5;
+        let f = (b - a).perp_dot(p - a) / l;
+        let t = ((l / 2.0).powi(2) - (p - c).length_squared()) / l;
+        let phi = (t * t + f.powi(4)).sqrt();
+        let h2 = f * f + ((phi - t) / 2.0).powi(2);
+        assert!((s.h2(p, Trim::Smooth) - h2).abs() < 1e-6);
+        // Near the segment, h approximates the Euclidean distance.
+        let q = Vec2::new(0.55, 0.25) + (b - a).perp().normalize() * 0.01;
+        assert!((s.h2(q, Trim::Smooth).sqrt() - 0.01).abs() < 2e-4);
+    }
+
+    #[test]
+    fn point_primitive_is_euclidean() {
+        let s = Segment::point(Vec2::new(0.5, 0.5), 1.0);
+        assert!((s.h2(Vec2::new(0.8, 0.9), Trim::Smooth) - 0.25).abs() < 1e-6);
+    }
+
+    #[test]
+    fn window_is_one_near_and_zero_far() {
+        let s = Segment::new(Vec2::ZERO, Vec2::X, 2.0);
+        assert_eq!(s.window(Vec2::new(0.5, 0.0)), 1.0);
+        assert_eq!(s.window(Vec2::new(0.5, 2.01)), 0.0);
+        let mid = s.window(Vec2::new(0.5, 1.5));
+        assert!(mid > 0.0 && mid < 1.0);
+    }
+
+    #[test]
+    fn r_equivalence_approaches_min_for_high_order() {
+        let segs = [
+            Segment::point(Vec2::new(0.0, 0.0), 100.0),
+            Segment::point(Vec2::new(3.0, 0.0), 100.0),
+        ];
+        let p = Vec2::new(1.0, 0.0);
+        let d = |m| {
+            contour_distance(
+                p,
+                &segs,
+                &FieldParams {
+                    m,
+                    ..Default::default()
+                },
+                false,
+            )
+        };
+        assert!(d(2.0) < d(4.0) && d(4.0) < d(8.0) && d(8.0) < 1.0);
+        assert!((d(32.0) - 1.0).abs() < 0.01);
+    }
+
+    #[test]
+    fn region_field_sign_and_complement() {
+        // Inside ΩI near the interior contour: negative.
+        assert!(region_field(0.01, 0.5, true, true) < 0.0);
+        // Between the contours, halfway: zero.
+        assert!(region_field(0.3, 0.3, false, true).abs() < 1e-6);
+        // Outside ΩE: positive.
+        assert!(region_field(0.5, 0.2, false, false) > 0.0);
+        // A neighbour whose contours are swapped has exactly the opposite field.
+        for (a, b) in [(0.1, 0.4), (0.3, 0.2), (0.05, 0.9)] {
+            let mine = region_field(a, b, false, true);
+            let theirs = region_field(b, a, false, true);
+            assert!((mine + theirs).abs() < 1e-6, "{mine} {theirs}");
+        }
+    }
+
+    #[test]
+    fn blend_weight_corrected_direction() {
+        assert_eq!(blend_weight(-1.0, 0.1), 1.0);
+        assert_eq!(blend_weight(1.0, 0.1), 0.0);
+        assert!((blend_weight(0.0, 0.1) - 0.5).abs() < 1e-6);
+        assert_eq!(blend_weight(-1e-6, 0.0), 1.0);
+        assert_eq!(blend_weight(1e-6, 0.0), 0.0);
+    }
+}

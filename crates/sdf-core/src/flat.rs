@@ -1,0 +1,161 @@
+//! Flat textures over the unit square: random access `evaluate(p)` and the parallel
+//! fixed-resolution renderer (thesis §6.2.1–6.2.2), both through [`Texture::sample`].
+
+use crate::mesh::{FaceLocator, NO_FACE, barycentric};
+use crate::texture::{Evaluator, Sample, Texture};
+use glam::Vec2;
+use rayon::prelude::*;
+
+/// A 2D texture on the domain `[0,1]²` (origin top-left, y down), possibly periodic.
+#[derive(Clone, Debug)]
+pub struct FlatTexture {
+    texture: Texture<Vec2>,
+    locator: FaceLocator,
+    periodic: bool,
+}
+
+/// Rows rendered per parallel task: big enough to amortise, small enough to balance.
+const BAND: usize = 16;
+
+impl FlatTexture {
+    /// Wraps a texture over a planar mesh. `periodic`: the mesh tiles the unit square (ghost
+    /// vertices beyond it), so evaluation may wrap coordinates into `[0,1)`.
+    pub fn new(texture: Texture<Vec2>, periodic: bool) -> FlatTexture {
+        let locator = FaceLocator::new(texture.mesh());
+        FlatTexture {
+            texture,
+            locator,
+            periodic,
+        }
+    }
+
+    /// The underlying texture.
+    pub fn texture(&self) -> &Texture<Vec2> {
+        &self.texture
+    }
+
+    /// Whether the texture tiles the unit square.
+    pub fn is_periodic(&self) -> bool {
+        self.periodic
+    }
+
+    /// Random-access evaluation at `p` (domain coordinates). A periodic texture wraps `p`.
+    ///
+    /// ```
+    /// # use sdf_core::{Preset, BuildOptions};
+    /// let preset = Preset::builtin("random-binary")?;
+    /// let tex = preset.build_flat(&BuildOptions::default())?;
+    /// let s = tex.evaluate(glam::Vec2::new(0.5, 0.5), sdf_core::Evaluator::Fast);
+    /// assert!(s.weight > 0.0);
+    /// # Ok::<(), sdf_core::Error>(())
+    /// ```
+    pub fn evaluate(&self, p: Vec2, evaluator: Evaluator) -> Sample {
+        let p = if self.periodic { p - p.floor() } else { p };
+        match self.locator.locate(self.texture.mesh(), p) {
+            Some((face, _)) => self.texture.sample(p, face, evaluator),
+            None => self.texture.background_sample(),
+        }
+    }
+
+    /// Renders `width × height` pixels, sampling pixel centres, in parallel; `map` turns each
+    /// sample into the stored pixel; `progress` is told how many rows finished.
+    pub fn render<T: Send + Copy + Default>(
+        &self,
+        width: usize,
+        height: usize,
+        evaluator: Evaluator,
+        progress: Option<&(dyn Fn(usize) + Sync)>,
+        map: impl Fn(&Sample) -> T + Sync,
+    ) -> Vec<T> {
+        let faces = self.face_raster(width, height);
+        let mut out = vec![T::default(); width * height];
+        let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);
+        let centre = |i: usize| (Vec2::new((i % width) as f32, (i / width) as f32) + 0.5) * scale;
+        out.par_chunks_mut(width * BAND)
+            .zip(faces.par_chunks(width * BAND))
+            .enumerate()
+            .for_each(|(band, (rows, face_rows))| {
+                // Group the band's pixels by face, so each face's pixels go through the
+                // field in SIMD batches.
+                let base = band * BAND * width;
+                let mut order: Vec<(u32, u32)> =
+                    face_rows.iter().enumerate().map(|(i, &f)| (f, i as u32)).collect();
+                order.sort_unstable();
+                let (mut points, mut samples) = (Vec::new(), Vec::new());
+                for run in order.chunk_by(|a, b| a.0 == b.0) {
+                    let face = run[0].0;
+                    points.clear();
+                    points.extend(run.iter().map(|&(_, i)| centre(base + i as usize)));
+                    samples.clear();
+                    samples.resize(run.len(), Sample::default());
+                    if face == NO_FACE {
+                        for (s, &p) in samples.iter_mut().zip(&points) {
+                            *s = self.evaluate(p, evaluator);
+                        }
+                    } else {
+                        self.texture.sample_many(&points, face, evaluator, &mut samples);
+                    }
+                    for (&(_, i), s) in run.iter().zip(&samples) {
+                        rows[i as usize] = map(s);
+                    }
+                }
+                if let Some(f) = progress {
+                    f(rows.len() / width);
+                }
+            });
+        out
+    }
+
+    /// The face under every pixel centre (`NO_FACE` outside the mesh), by rasterising faces
+    /// band by band in parallel.
+    fn face_raster(&self, width: usize, height: usize) -> Vec<u32> {
+        let mesh = self.texture.mesh();
+        let (w, h) = (width as f32, height as f32);
+        let bands = height.div_ceil(BAND);
+        // Bucket faces by the bands their pixel rows overlap.
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        for f in 0..mesh.num_faces() as u32 {
+            let [a, b, c] = mesh.triangle(f);
+            let (lo, hi) = (a.y.min(b.y).min(c.y) * h - 0.5, a.y.max(b.y).max(c.y) * h - 0.5);
+            if hi < 0.0 || lo > h - 1.0 {
+                continue;
+            }
+            let (r0, r1) = (lo.ceil().max(0.0) as usize, (hi.floor().min(h - 1.0)) as usize);
+            if r0 > r1 {
+                continue;
+            }
+            for band in r0 / BAND..=r1 / BAND {
+                pairs.push((band as u32, f));
+            }
+        }
+        let buckets = crate::mesh::Csr::from_pairs(bands, &pairs);
+        let mut out = vec![NO_FACE; width * height];
+        out.par_chunks_mut(width * BAND)
+            .enumerate()
+            .for_each(|(band, rows)| {
+                let y0 = band * BAND;
+                let nrows = rows.len() / width;
+                for &f in buckets.get(band) {
+                    let [a, b, c] = mesh.triangle(f);
+                    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+                    let ylo = ((lo.y * h - 0.5).ceil().max(y0 as f32)) as usize;
+                    let yhi = ((hi.y * h - 0.5).floor()).min((y0 + nrows - 1) as f32);
+                    let xlo = ((lo.x * w - 0.5).ceil().max(0.0)) as usize;
+                    let xhi = ((hi.x * w - 0.5).floor()).min(w - 1.0);
+                    if yhi < ylo as f32 || xhi < xlo as f32 {
+                        continue;
+                    }
+                    for y in ylo..=yhi as usize {
+                        for x in xlo..=xhi as usize {
+                            let p = Vec2::new((x as f32 + 0.5) / w, (y as f32 + 0.5) / h);
+                            let bary = barycentric(a, b, c, p);
+                            if bary.iter().all(|&t| t >= -1e-6) {
+                                rows[(y - y0) * width + x] = f;
+                            }
+                        }
+                    }
+                }
+            });
+        out
+    }
+}

@@ -1,0 +1,157 @@
+//! Colours and colour splines (thesis §4.6): how a region's colour varies with its field.
+
+use crate::error::{Error, Result};
+use crate::geom::smoothstep;
+
+/// Linear-light RGB.
+pub type Rgb = [f32; 3];
+
+/// sRGB transfer function, linear → encoded, for one channel in `[0, 1]`.
+#[inline]
+pub fn linear_to_srgb(x: f32) -> f32 {
+    let x = x.clamp(0.0, 1.0);
+    if x <= 0.003_130_8 {
+        12.92 * x
+    } else {
+        1.055 * x.powf(1.0 / 2.4) - 0.055
+    }
+}
+
+/// sRGB transfer function, encoded → linear.
+#[inline]
+pub fn srgb_to_linear(x: f32) -> f32 {
+    if x <= 0.040_45 {
+        x / 12.92
+    } else {
+        ((x + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+/// Parses `#rrggbb` (sRGB) into linear RGB.
+///
+/// ```
+/// let c = sdf_core::parse_hex_colour("#ffffff")?;
+/// assert_eq!(c, [1.0, 1.0, 1.0]);
+/// # Ok::<(), sdf_core::Error>(())
+/// ```
+pub fn parse_hex_colour(s: &str) -> Result<Rgb> {
+    let hex = s.strip_prefix('#').unwrap_or(s);
+    let bad = || Error::param("colour", format!("`{s}` is not a #rrggbb colour"));
+    if hex.len() != 6 || !hex.is_ascii() {
+        return Err(bad());
+    }
+    let mut out = [0.0; 3];
+    for (i, c) in out.iter_mut().enumerate() {
+        let v = u8::from_str_radix(&hex[2 * i..2 * i + 2], 16).map_err(|_| bad())?;
+        *c = srgb_to_linear(v as f32 / 255.0);
+    }
+    Ok(out)
+}
+
+/// A colour change along the region field: from `at` outward (larger `dN`) the colour becomes
+/// `colour`, over a smooth transition of width `soft` (0 = hard edge).
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct Band {
+    /// Field value where the change is centred (negative = inside the region).
+    pub at: f32,
+    /// Colour beyond `at`.
+    pub colour: Rgb,
+    /// Transition width; 0 for a hard step.
+    pub soft: f32,
+}
+
+/// How the regions of one label are coloured: a fill and optional bands along `dN`
+/// (an outline is a band at a small negative `at`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Style {
+    /// Colour deep inside the region.
+    pub fill: Rgb,
+    /// Changes with distance to the region's boundary, in increasing `at`.
+    pub bands: Vec<Band>,
+    /// Random brightness variation per label, as a fraction (0 = none).
+    pub variation: f32,
+    /// Extra offset `K` for this style's regions, added to the texture's offset.
+    pub offset: f32,
+}
+
+impl Style {
+    /// A plain style of one colour.
+    pub fn solid(fill: Rgb) -> Style {
+        Style {
+            fill,
+            bands: Vec::new(),
+            variation: 0.0,
+            offset: 0.0,
+        }
+    }
+
+    /// The colour at field value `dn` for a region carrying `label` (`seed` varies the tint).
+    #[inline]
+    pub fn colour(&self, dn: f32, label: u32, seed: u64) -> Rgb {
+        let mut c = self.fill;
+        if self.variation != 0.0 {
+            let k = 1.0 + self.variation * (2.0 * hash_unit(label as u64, seed) - 1.0);
+            c = [c[0] * k, c[1] * k, c[2] * k];
+        }
+        for band in &self.bands {
+            let t = if band.soft > 0.0 {
+                smoothstep((dn - band.at) / band.soft + 0.5)
+            } else if dn >= band.at {
+                1.0
+            } else {
+                0.0
+            };
+            if t > 0.0 {
+                for i in 0..3 {
+                    c[i] += (band.colour[i] - c[i]) * t;
+                }
+            }
+        }
+        c
+    }
+}
+
+/// A deterministic hash of `(x, seed)` to `[0, 1)` (SplitMix64 finaliser).
+#[inline]
+pub fn hash_unit(x: u64, seed: u64) -> f32 {
+    let mut z = x.wrapping_add(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^= z >> 31;
+    (z >> 40) as f32 / (1u64 << 24) as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn srgb_round_trip() {
+        for i in 0..=255 {
+            let x = i as f32 / 255.0;
+            assert!((linear_to_srgb(srgb_to_linear(x)) - x).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn bands_hard_and_soft() {
+        let mut s = Style::solid([1.0, 0.0, 0.0]);
+        s.bands.push(Band {
+            at: -0.1,
+            colour: [0.0, 0.0, 1.0],
+            soft: 0.0,
+        });
+        assert_eq!(s.colour(-0.2, 0, 0), [1.0, 0.0, 0.0]);
+        assert_eq!(s.colour(-0.05, 0, 0), [0.0, 0.0, 1.0]);
+        s.bands[0].soft = 0.02;
+        let mid = s.colour(-0.1, 0, 0);
+        assert!((mid[0] - 0.5).abs() < 1e-6 && (mid[2] - 0.5).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_colours_are_errors() {
+        assert!(parse_hex_colour("#12345").is_err());
+        assert!(parse_hex_colour("#zzzzzz").is_err());
+        assert!(parse_hex_colour("#00ff00").is_ok());
+    }
+}

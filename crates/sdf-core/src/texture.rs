@@ -1,0 +1,286 @@
+//! `Texture`: a labelled mesh turned into colour and field values (thesis §4.1.6, §4.2–4.3),
+//! evaluated locally through the per-face region index, or naively over every primitive.
+
+use crate::error::{Error, Result};
+use crate::field::{Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, region_field};
+use crate::geom::Position;
+use crate::mesh::Mesh;
+use crate::region::{Labels, Regions};
+use crate::style::{Rgb, Style};
+
+/// Parameters of the merged texture.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct TextureParams {
+    /// Contour field parameters.
+    pub field: FieldParams,
+    /// Blend radius `r` (eq. 4.10); 0 for hard region boundaries.
+    pub blend: f32,
+    /// Offset `K` (eq. 4.11): regions are `{dN < K}`; positive grows them.
+    pub offset: f32,
+}
+
+impl Default for TextureParams {
+    fn default() -> Self {
+        TextureParams {
+            field: FieldParams::default(),
+            blend: 0.0,
+            offset: 0.0,
+        }
+    }
+}
+
+/// What evaluating a texture at a point gives.
+#[derive(Copy, Clone, Debug, PartialEq, Default)]
+pub struct Sample {
+    /// Linear RGB colour.
+    pub colour: Rgb,
+    /// `dN − K` of the dominant region (negative inside it, 0 on its boundary); [`FAR`] if none.
+    pub field: f32,
+    /// Dominant region (largest weight), `u32::MAX` if none claims the point.
+    pub region: u32,
+    /// Label of the dominant region, `u32::MAX` if none.
+    pub label: u32,
+    /// Sum of blend weights `Σ w_i` (≈ 1 where regions tile the domain).
+    pub weight: f32,
+}
+
+/// Which evaluator computes the field.
+#[derive(Copy, Clone, Debug, PartialEq, Eq, Default)]
+pub enum Evaluator {
+    /// Windowed primitives of nearby regions only, through the per-face index.
+    #[default]
+    Fast,
+    /// Every primitive of every region's contours, no windows: the reference.
+    Naive,
+}
+
+/// A labelled mesh with its regions, styles and parameters: everything needed to evaluate.
+#[derive(Clone, Debug)]
+pub struct Texture<P> {
+    mesh: Mesh<P>,
+    labels: Labels,
+    regions: Regions<P>,
+    styles: Vec<Style>,
+    background: Rgb,
+    params: TextureParams,
+    seed: u64,
+}
+
+impl<P: Position> Texture<P> {
+    /// Builds regions and the evaluation index. `styles[labels.style[v]]` colours vertex `v`'s
+    /// region (the last style serves larger indices); `background` fills unclaimed points.
+    pub fn new(
+        mesh: Mesh<P>,
+        labels: Labels,
+        styles: Vec<Style>,
+        background: Rgb,
+        params: TextureParams,
+        seed: u64,
+    ) -> Result<Texture<P>> {
+        if labels.len() != mesh.num_vertices() {
+            return Err(Error::param("labels", "one label per mesh vertex needed"));
+        }
+        if styles.is_empty() {
+            return Err(Error::param("style", "at least one style is needed"));
+        }
+        let p = &params;
+        if !(p.field.m.is_finite() && p.field.m >= 1.0 && p.field.m <= 32.0) {
+            return Err(Error::param("m", "must be between 1 and 32"));
+        }
+        if !(p.field.window.is_finite() && p.field.window >= 1.0 && p.field.window <= 16.0) {
+            return Err(Error::param("window", "must be between 1 and 16"));
+        }
+        if !(p.blend.is_finite() && p.blend >= 0.0) {
+            return Err(Error::param("blend", "must be a finite value >= 0"));
+        }
+        if !p.offset.is_finite() || styles.iter().any(|s| !s.offset.is_finite()) {
+            return Err(Error::param("offset", "must be finite"));
+        }
+        let extra_rings = support_rings(&mesh, &params, &styles);
+        let regions = Regions::new(&mesh, &labels, &params.field, extra_rings);
+        Ok(Texture {
+            mesh,
+            labels,
+            regions,
+            styles,
+            background,
+            params,
+            seed,
+        })
+    }
+
+    /// The mesh.
+    pub fn mesh(&self) -> &Mesh<P> {
+        &self.mesh
+    }
+    /// The labels.
+    pub fn labels(&self) -> &Labels {
+        &self.labels
+    }
+    /// Regions and contours.
+    pub fn regions(&self) -> &Regions<P> {
+        &self.regions
+    }
+    /// Parameters.
+    pub fn params(&self) -> &TextureParams {
+        &self.params
+    }
+    /// Background colour.
+    pub fn background(&self) -> Rgb {
+        self.background
+    }
+
+    fn style(&self, s: u16) -> &Style {
+        &self.styles[(s as usize).min(self.styles.len() - 1)]
+    }
+
+    /// Evaluates at point `p` lying in face `face` of the mesh.
+    pub fn sample(&self, p: P, face: u32, evaluator: Evaluator) -> Sample {
+        let mut out = [Sample::default()];
+        self.sample_many(&[p], face, evaluator, &mut out);
+        out[0]
+    }
+
+    /// Evaluates many points of one face at once (the fast path for rendering and baking:
+    /// the segment loop runs across points). Gives exactly what [`Texture::sample`] gives for
+    /// each point.
+    pub fn sample_many(&self, points: &[P], face: u32, evaluator: Evaluator, out: &mut [Sample]) {
+        assert_eq!(points.len(), out.len(), "one output per point");
+        for (pts, out) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
+            let batch = Batch::new(pts);
+            let mut acc = [Accumulator::new(self.background); LANES];
+            match evaluator {
+                Evaluator::Fast => self.fast_batch(&batch, face, &mut acc),
+                Evaluator::Naive => self.naive_batch(&batch, face, &mut acc),
+            }
+            for (o, a) in out.iter_mut().zip(acc) {
+                *o = a.finish();
+            }
+        }
+    }
+
+    /// Only regions whose support reaches `face`, only primitives whose windows reach it.
+    fn fast_batch(&self, batch: &Batch, face: u32, acc: &mut [Accumulator; LANES]) {
+        let segs = self.regions.segments();
+        let fp = &self.params.field;
+        for fr in self.regions.face_regions(face) {
+            let (int, ext) = self.regions.entry_segments(fr);
+            let d_int = contour_distances(batch, int.iter().map(|&s| &segs[s as usize]), fp, true);
+            let d_ext = contour_distances(batch, ext.iter().map(|&s| &segs[s as usize]), fp, true);
+            for l in 0..batch.len() {
+                let dn = region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior);
+                self.contribute(&mut acc[l], fr.region, dn);
+            }
+        }
+    }
+
+    /// Reference: every region, every primitive of its contours, no windows.
+    fn naive_batch(&self, batch: &Batch, face: u32, acc: &mut [Accumulator; LANES]) {
+        let segs = self.regions.segments();
+        let fp = &self.params.field;
+        let corners = self.mesh.faces()[face as usize];
+        for (r, region) in self.regions.regions().iter().enumerate() {
+            let inside = corners
+                .iter()
+                .filter(|&&v| self.regions.group_of(v) == r as u32)
+                .count();
+            let int = &segs[region.interior.start as usize..region.interior.end as usize];
+            let ext = &segs[region.exterior.start as usize..region.exterior.end as usize];
+            let d_int = contour_distances(batch, int, fp, false);
+            let d_ext = contour_distances(batch, ext, fp, false);
+            for l in 0..batch.len() {
+                let dn = region_field(d_int[l], d_ext[l], inside == 3, inside > 0);
+                self.contribute(&mut acc[l], r as u32, dn);
+            }
+        }
+    }
+
+    #[inline]
+    fn contribute(&self, acc: &mut Accumulator, r: u32, dn: f32) {
+        let region = &self.regions.regions()[r as usize];
+        let style = self.style(region.style);
+        let dn = dn - (self.params.offset + style.offset);
+        let w = blend_weight(dn, self.params.blend);
+        acc.add(r, region.label, dn, w, || style.colour(dn, region.label, self.seed));
+    }
+
+    /// The sample given to points outside the mesh.
+    pub fn background_sample(&self) -> Sample {
+        Accumulator::new(self.background).finish()
+    }
+}
+
+/// Extra rings of faces beyond `ΩE` a region must reach so that its weight is zero at the
+/// border of its support: `ΩE` suffices while `K + r` stays below a third of a short edge.
+fn support_rings<P: Position>(mesh: &Mesh<P>, params: &TextureParams, styles: &[Style]) -> u32 {
+    let max_offset = styles.iter().map(|s| s.offset).fold(f32::MIN, f32::max) + params.offset;
+    let reach = max_offset + params.blend;
+    let mut lengths: Vec<f32> = mesh
+        .edges()
+        .map(|(a, b)| (mesh.position(a) - mesh.position(b)).length())
+        .collect();
+    if lengths.is_empty() {
+        return 0;
+    }
+    let k = lengths.len() / 20;
+    let short = *lengths.select_nth_unstable_by(k, f32::total_cmp).1;
+    let spare = reach - 0.3 * short;
+    if spare <= 0.0 {
+        0
+    } else {
+        ((spare / (0.5 * short)).ceil() as u32).min(6)
+    }
+}
+
+/// Sums weighted colours and tracks the dominant region (eq. 4.8, with a background fill
+/// where the weights do not reach 1).
+#[derive(Copy, Clone)]
+struct Accumulator {
+    background: Rgb,
+    colour: Rgb,
+    weight: f32,
+    best: (f32, u32, u32, f32),
+    nearest: f32,
+}
+
+impl Accumulator {
+    fn new(background: Rgb) -> Self {
+        Accumulator {
+            background,
+            colour: [0.0; 3],
+            weight: 0.0,
+            best: (0.0, u32::MAX, u32::MAX, FAR),
+            nearest: FAR,
+        }
+    }
+
+    #[inline]
+    fn add(&mut self, region: u32, label: u32, dn: f32, w: f32, colour: impl FnOnce() -> Rgb) {
+        self.nearest = self.nearest.min(dn);
+        if w <= 0.0 {
+            return;
+        }
+        let c = colour();
+        for i in 0..3 {
+            self.colour[i] += w * c[i];
+        }
+        self.weight += w;
+        if w > self.best.0 || (w == self.best.0 && dn < self.best.3) {
+            self.best = (w, region, label, dn);
+        }
+    }
+
+    fn finish(self) -> Sample {
+        let fill = (1.0 - self.weight).max(0.0);
+        let norm = 1.0 / self.weight.max(1.0);
+        let colour = std::array::from_fn(|i| (self.colour[i] + fill * self.background[i]) * norm);
+        let field = if self.best.1 == u32::MAX { self.nearest } else { self.best.3 };
+        Sample {
+            colour,
+            field,
+            region: self.best.1,
+            label: self.best.2,
+            weight: self.weight,
+        }
+    }
+}
