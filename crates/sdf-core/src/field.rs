@@ -33,7 +33,7 @@ impl Default for FieldParams {
         FieldParams {
             m: 4.0,
             trim: Trim::Smooth,
-            window: 2.5,
+            window: 1.5,
         }
     }
 }
@@ -43,7 +43,7 @@ impl Default for FieldParams {
 pub const FAR: f32 = 1.0e18;
 
 /// Fraction of the window radius (squared) inside which the window is exactly 1.
-const WINDOW_FLAT: f32 = 0.25;
+const WINDOW_FLAT: f32 = 0.5;
 
 /// One contour primitive: a segment `a→b`, or a point (zero length), with its window.
 #[derive(Copy, Clone, Debug)]
@@ -210,73 +210,122 @@ pub fn contour_distances<'a, P: Position>(
     params: &FieldParams,
     windowed: bool,
 ) -> [f32; LANES] {
+    // The same code compiled for 8-wide AVX2 where the processor has it. Rust never fuses
+    // multiply and add on its own, so both paths give bit-identical results.
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        // SAFETY: the processor supports AVX2, just checked.
+        return unsafe { contour_distances_avx2(batch, segments, params, windowed) };
+    }
+    contour_distances_portable(batch, segments, params, windowed)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn contour_distances_avx2<'a, P: Position>(
+    batch: &Batch,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    params: &FieldParams,
+    windowed: bool,
+) -> [f32; LANES] {
+    contour_distances_portable(batch, segments, params, windowed)
+}
+
+#[inline(always)]
+fn contour_distances_portable<'a, P: Position>(
+    batch: &Batch,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    params: &FieldParams,
+    windowed: bool,
+) -> [f32; LANES] {
     let mut sum = [0.0f32; LANES];
-    let smooth = params.trim == Trim::Smooth;
+    let m = params.m;
+    // Dispatch once per contour to a kernel specialised for the order, trim and window.
     macro_rules! run {
-        ($term:expr) => {
-            for s in segments {
-                accumulate::<P>(s, batch, smooth, windowed, &mut sum, $term);
+        ($m:literal) => {
+            match (params.trim == Trim::Smooth, windowed) {
+                (true, true) => accumulate_all::<P, $m, true, true>(batch, segments, m, &mut sum),
+                (true, false) => accumulate_all::<P, $m, true, false>(batch, segments, m, &mut sum),
+                (false, true) => accumulate_all::<P, $m, false, true>(batch, segments, m, &mut sum),
+                (false, false) => accumulate_all::<P, $m, false, false>(batch, segments, m, &mut sum),
             }
         };
     }
-    let m = params.m;
     if m == 4.0 {
-        run!(|h2: f32| 1.0 / (h2 * h2));
+        run!(4)
     } else if m == 2.0 {
-        run!(|h2: f32| 1.0 / h2);
+        run!(2)
     } else if m == 8.0 {
-        run!(|h2: f32| {
-            let h4 = h2 * h2;
-            1.0 / (h4 * h4)
-        });
+        run!(8)
     } else {
-        run!(|h2: f32| h2.powf(-0.5 * m));
+        run!(0)
     }
     let order = Order::new(m);
     sum.map(|s| order.distance(s))
 }
 
-/// Adds one primitive's windowed term to every lane. Straight-line code over fixed-size
-/// arrays: the compiler turns the lane loop into SIMD. On the primitive itself `h² = 0` and
-/// the term is +∞, which makes the distance exactly 0.
+/// `h⁻ᵐ` from `h²`, for a compile-time order (`M = 0`: any order `m`, at run time).
 #[inline(always)]
-fn accumulate<P: Position>(
-    s: &Segment<P>,
-    b: &Batch,
-    smooth: bool,
-    windowed: bool,
-    sum: &mut [f32; LANES],
-    term: impl Fn(f32) -> f32,
-) {
-    let mut pa = [[0.0f32; LANES]; 3];
-    let mut pc2 = [0.0f32; LANES];
-    for k in 0..P::DIM {
-        let (a, c) = (s.a.coord(k), s.centre.coord(k));
-        for l in 0..LANES {
-            pa[k][l] = b.coords[k][l] - a;
-            let d = b.coords[k][l] - c;
-            pc2[l] += d * d;
+fn term<const M: u32>(h2: f32, m: f32) -> f32 {
+    match M {
+        2 => 1.0 / h2,
+        4 => 1.0 / (h2 * h2),
+        8 => {
+            let h4 = h2 * h2;
+            1.0 / (h4 * h4)
         }
+        _ => h2.powf(-0.5 * m),
     }
-    let mut h2 = [0.0f32; LANES];
-    if s.inv_len == 0.0 {
-        for l in 0..LANES {
-            h2[l] = (0..P::DIM).map(|k| pa[k][l] * pa[k][l]).sum();
-        }
-    } else {
+}
+
+/// Adds every primitive's windowed term to every lane. Straight-line code over fixed-size
+/// arrays, so the lane loop becomes SIMD. On a primitive itself `h² = 0` and the term is +∞,
+/// which makes the distance exactly 0.
+#[inline(always)]
+fn accumulate_all<'a, P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
+    b: &Batch,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    m: f32,
+    sum: &mut [f32; LANES],
+) {
+    for s in segments {
+        let a: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.a.coord(k) } else { 0.0 });
+        let c: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.centre.coord(k) } else { 0.0 });
         let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
+        let (inv_len, inv_w2) = (s.inv_len, s.inv_window2);
+        if inv_len == 0.0 {
+            // Point primitive: h = |p − a|.
+            for l in 0..LANES {
+                let mut pa2 = 0.0;
+                let mut pc2 = 0.0;
+                for k in 0..P::DIM {
+                    let d = b.coords[k][l] - a[k];
+                    pa2 += d * d;
+                    let e = b.coords[k][l] - c[k];
+                    pc2 += e * e;
+                }
+                let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+                let add = w * term::<M>(pa2, m);
+                sum[l] += if w > 0.0 { add } else { 0.0 };
+            }
+            continue;
+        }
         for l in 0..LANES {
             let mut pa2 = 0.0;
             let mut along = 0.0;
+            let mut pc2 = 0.0;
             for k in 0..P::DIM {
-                pa2 += pa[k][l] * pa[k][l];
-                along += pa[k][l] * dir[k];
+                let d = b.coords[k][l] - a[k];
+                pa2 += d * d;
+                along += d * dir[k];
+                let e = b.coords[k][l] - c[k];
+                pc2 += e * e;
             }
             // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
             // rewritten without the midpoint as along − |pa|²/L.
             let f2 = (pa2 - along * along).max(0.0);
-            let t = along - pa2 * s.inv_len;
-            let pmt = if smooth {
+            let t = along - pa2 * inv_len;
+            let pmt = if SMOOTH {
                 let f4 = f2 * f2;
                 let phi = (t * t + f4).sqrt();
                 // φ − t cancels catastrophically for t > 0: use the conjugate form there.
@@ -287,13 +336,11 @@ fn accumulate<P: Position>(
             } else {
                 -2.0 * t
             };
-            h2[l] = f2 + 0.25 * pmt * pmt;
+            let h2 = f2 + 0.25 * pmt * pmt;
+            let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+            let add = w * term::<M>(h2, m);
+            sum[l] += if w > 0.0 { add } else { 0.0 };
         }
-    }
-    for l in 0..LANES {
-        let w = if windowed { window_of(pc2[l] * s.inv_window2) } else { 1.0 };
-        let add = w * term(h2[l]);
-        sum[l] += if w > 0.0 { add } else { 0.0 };
     }
 }
 

@@ -57,6 +57,20 @@ impl FlatTexture {
         }
     }
 
+    /// The face containing `p` (no wrapping), if any.
+    pub fn locate(&self, p: Vec2) -> Option<u32> {
+        self.locator.locate(self.texture.mesh(), p).map(|(f, _)| f)
+    }
+
+    /// Evaluation at `p` without wrapping: beyond the unit square a periodic texture is
+    /// evaluated on its ghost copies, which is what makes it tile seamlessly.
+    pub fn evaluate_unwrapped(&self, p: Vec2, evaluator: Evaluator) -> Sample {
+        match self.locate(p) {
+            Some(face) => self.texture.sample(p, face, evaluator),
+            None => self.texture.background_sample(),
+        }
+    }
+
     /// Renders `width × height` pixels, sampling pixel centres, in parallel; `map` turns each
     /// sample into the stored pixel; `progress` is told how many rows finished.
     pub fn render<T: Send + Copy + Default>(

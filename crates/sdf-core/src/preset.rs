@@ -52,6 +52,10 @@ pub struct Preset {
     base: Option<PathBuf>,
 }
 
+/// How long each build stage took, in order.
+#[derive(Clone, Debug, Default)]
+pub struct Stages(pub Vec<(&'static str, std::time::Duration)>);
+
 /// Options that are not part of a preset.
 #[derive(Copy, Clone, Debug, Default)]
 pub struct BuildOptions {
@@ -223,6 +227,11 @@ impl Preset {
             other => other,
         };
         spec.build_flat(self.base.as_deref(), options).map_err(wrap)
+    }
+
+    /// As [`Preset::build_flat`], recording stage timings.
+    pub fn build_flat_timed(&self, options: &BuildOptions, stages: &mut Stages) -> Result<FlatTexture> {
+        self.spec()?.build_flat_timed(self.base.as_deref(), options, stages)
     }
 }
 
@@ -500,6 +509,11 @@ impl PresetSpec {
 
     /// Builds the flat texture.
     pub fn build_flat(&self, base: Option<&Path>, options: &BuildOptions) -> Result<FlatTexture> {
+        self.build_flat_timed(base, options, &mut Stages::default())
+    }
+
+    /// Builds the flat texture, recording how long each stage took.
+    pub fn build_flat_timed(&self, base: Option<&Path>, options: &BuildOptions, stages: &mut Stages) -> Result<FlatTexture> {
         let spacing = self.spacing();
         if !(spacing.is_finite() && spacing > 0.0) {
             return Err(Error::param("spacing", "must be > 0"));
@@ -514,11 +528,21 @@ impl PresetSpec {
             periodic: options.tileable,
             margin,
         };
+        let mut clock = std::time::Instant::now();
+        let mut lap = |name: &'static str, stages: &mut Stages| {
+            stages.0.push((name, clock.elapsed()));
+            clock = std::time::Instant::now();
+        };
         let set = self.points(domain, base, options.seed)?;
+        lap("points", stages);
         let (mesh, labels) = self.mesh_and_labels(&set, base, options.seed)?;
+        lap("mesh+labels", stages);
         let (styles, background) = self.styles()?;
         let texture = Texture::new(mesh, labels, styles, background, self.texture_params(), options.seed)?;
-        Ok(FlatTexture::new(texture, options.tileable))
+        lap("regions+index", stages);
+        let flat = FlatTexture::new(texture, options.tileable);
+        lap("locator", stages);
+        Ok(flat)
     }
 
     fn points(&self, domain: Domain, base: Option<&Path>, seed: u64) -> Result<PointSet> {

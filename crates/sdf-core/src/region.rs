@@ -31,7 +31,7 @@ impl Labels {
     }
 }
 
-/// One region: a group of same-label connected vertices and its two contours.
+/// One region: the vertices of one label (its groups) and its two contours.
 #[derive(Clone, Debug)]
 pub struct Region {
     /// Label shared by the group's vertices.
@@ -69,6 +69,8 @@ pub struct Regions<P> {
     face_offsets: Vec<u32>,
     face_regions: Vec<FaceRegion>,
     seg_ids: Vec<u32>,
+    /// Time spent building contours and the face index.
+    build_time: (std::time::Duration, std::time::Duration),
 }
 
 impl<P: Position> Regions<P> {
@@ -77,9 +79,14 @@ impl<P: Position> Regions<P> {
     /// `extra_rings`: how many rings of faces beyond `ΩE` a region may still contribute to
     /// (needed when the offset plus the blend radius reach past the exterior contour).
     pub fn new(mesh: &Mesh<P>, labels: &Labels, params: &FieldParams, extra_rings: u32) -> Self {
+        let t0 = std::time::Instant::now();
         let n = mesh.num_vertices();
         assert_eq!(labels.len(), n, "one label per vertex");
-        let group = group_vertices(mesh, &labels.label);
+        // The field's unit is a label: the union of its groups (thesis §4.1.3). On a union the
+        // contour and face-set definitions hold unchanged, and two neighbouring labels then see
+        // one shared contour, so their fields are exact complements even across thin strips
+        // where two groups of one label come within an edge of each other.
+        let group = regions_by_label(&labels.label);
         let n_groups = group.iter().map(|&g| g + 1).max().unwrap_or(0) as usize;
         let members = Csr::from_pairs(
             n_groups,
@@ -95,8 +102,8 @@ impl<P: Position> Regions<P> {
             .map(|v| mesh.neighbors(v).iter().any(|&u| group[u as usize] != group[v as usize]))
             .collect();
 
-        // Contour edges per group. Interior: both ends in D of the group. Exterior of g: both
-        // ends in C_g, i.e. both outside g and both adjacent to g.
+        // Contour edges (§4.1.4, taken literally). Interior of g: both ends in D of g.
+        // Exterior of g: both ends in C_g, i.e. both outside g and both adjacent to g.
         let mut int_edges: Vec<(u32, u32, u32)> = Vec::new();
         let mut ext_edges: Vec<(u32, u32, u32)> = Vec::new();
         let mut around: Vec<u32> = Vec::new();
@@ -134,17 +141,16 @@ impl<P: Position> Regions<P> {
             .map(|v| (group[v as usize], v))
             .collect();
         int_points.sort_unstable();
+        // Exterior point primitives of g: vertices of C_g no exterior edge of g touches.
         let mut ext_members: Vec<(u32, u32)> = Vec::new(); // (g, c) for c in C_g
         for v in 0..n as u32 {
             let gv = group[v as usize];
-            let start = ext_members.len();
             for &u in mesh.neighbors(v) {
                 let gu = group[u as usize];
                 if gu != gv {
                     ext_members.push((gu, v));
                 }
             }
-            ext_members[start..].sort_unstable();
         }
         ext_members.sort_unstable();
         ext_members.dedup();
@@ -214,8 +220,11 @@ impl<P: Position> Regions<P> {
             face_offsets: Vec::new(),
             face_regions: Vec::new(),
             seg_ids: Vec::new(),
+            build_time: Default::default(),
         };
+        let t1 = std::time::Instant::now();
         this.build_face_index(mesh, &seg_vertex, extra_rings);
+        this.build_time = (t1 - t0, t1.elapsed());
         this
     }
 
@@ -227,60 +236,106 @@ impl<P: Position> Regions<P> {
             /// (support face index, kind 0 = interior / 1 = exterior, segment)
             hits: Vec<(u32, u8, u32)>,
         }
+        let nf = mesh.num_faces();
+        // Face bounds, once: centroid and bounding radius.
+        let bounds: Vec<(P, f32)> = (0..nf as u32)
+            .into_par_iter()
+            .map(|f| {
+                let [a, b, c] = mesh.triangle(f);
+                triangle_bound(a, b, c)
+            })
+            .collect();
+        // Per-thread scratch: `seen[f] == stamp` marks faces visited by the current flood,
+        // `slot[f]` the support index of face f for the current region (valid if `mark[f]`
+        // equals the region's stamp).
+        struct Scratch {
+            seen: Vec<u32>,
+            mark: Vec<u32>,
+            slot: Vec<u32>,
+            stamp: u32,
+            stack: Vec<u32>,
+        }
         let per_region: Vec<Local> = (0..self.regions.len() as u32)
             .into_par_iter()
-            .map(|r| {
-                let support = self.support_faces(mesh, r, extra_rings);
-                let faces: Vec<(u32, bool, bool)> = support
-                    .iter()
-                    .map(|&f| {
-                        let inside = mesh.faces()[f as usize]
-                            .iter()
-                            .filter(|&&v| self.group[v as usize] == r)
-                            .count();
-                        (f, inside == 3, inside > 0)
-                    })
-                    .collect();
-                let region = &self.regions[r as usize];
-                let mut hits = Vec::new();
-                let mut stack = Vec::new();
-                let mut seen: Vec<u32> = Vec::new();
-                for (kind, range) in [(0u8, region.interior.clone()), (1u8, region.exterior.clone())] {
-                    for s in range {
-                        let seg = &self.segments[s as usize];
-                        let (c, radius) = (seg.centre(), seg.window_radius());
-                        // Flood faces from those around the segment while they touch the window.
-                        seen.clear();
-                        stack.clear();
-                        let Some(&seed) = mesh.vertex_faces(seg_vertex[s as usize]).first() else {
-                            continue;
-                        };
-                        stack.push(seed);
-                        seen.push(seed);
-                        while let Some(f) = stack.pop() {
-                            if let Ok(i) = support.binary_search(&f) {
-                                hits.push((i as u32, kind, s));
-                            }
-                            for g in mesh.face_neighbors(f) {
-                                if g == NO_FACE || seen.contains(&g) {
-                                    continue;
+            .map_init(
+                || Scratch {
+                    seen: vec![0; nf],
+                    mark: vec![0; nf],
+                    slot: vec![0; nf],
+                    stamp: 0,
+                    stack: Vec::new(),
+                },
+                |sc, r| {
+                    let support = self.support_faces(mesh, r, extra_rings);
+                    sc.stamp += 1;
+                    let region_stamp = sc.stamp;
+                    let faces: Vec<(u32, bool, bool)> = support
+                        .iter()
+                        .enumerate()
+                        .map(|(i, &f)| {
+                            sc.mark[f as usize] = region_stamp;
+                            sc.slot[f as usize] = i as u32;
+                            let inside = mesh.faces()[f as usize]
+                                .iter()
+                                .filter(|&&v| self.group[v as usize] == r)
+                                .count();
+                            (f, inside == 3, inside > 0)
+                        })
+                        .collect();
+                    let region = &self.regions[r as usize];
+                    let mut hits = Vec::new();
+                    for (kind, range) in [(0u8, region.interior.clone()), (1u8, region.exterior.clone())] {
+                        for s in range {
+                            let seg = &self.segments[s as usize];
+                            let (c, radius) = (seg.centre(), seg.window_radius());
+                            let Some(&seed) = mesh.vertex_faces(seg_vertex[s as usize]).first() else {
+                                continue;
+                            };
+                            // Flood faces from one beside the primitive while they touch its
+                            // window; record those in the region's support.
+                            sc.stamp += 1;
+                            let flood = sc.stamp;
+                            sc.stack.clear();
+                            sc.stack.push(seed);
+                            sc.seen[seed as usize] = flood;
+                            while let Some(f) = sc.stack.pop() {
+                                if sc.mark[f as usize] == region_stamp {
+                                    hits.push((sc.slot[f as usize], kind, s));
                                 }
-                                seen.push(g);
-                                let [a, b, cc] = mesh.triangle(g);
-                                let (centroid, rad) = triangle_bound(a, b, cc);
-                                if (centroid - c).length() - rad < radius {
-                                    stack.push(g);
+                                for g in mesh.face_neighbors(f) {
+                                    if g == NO_FACE || sc.seen[g as usize] == flood {
+                                        continue;
+                                    }
+                                    sc.seen[g as usize] = flood;
+                                    let (centroid, rad) = bounds[g as usize];
+                                    let reach = radius + rad;
+                                    if (centroid - c).length_squared() < reach * reach {
+                                        sc.stack.push(g);
+                                    }
                                 }
                             }
                         }
                     }
-                }
-                hits.sort_unstable();
-                Local { faces, hits }
-            })
+                    // Stable counting sort by support slot: within a slot, interior
+                    // primitives stay ahead of exterior ones.
+                    let mut start = vec![0u32; support.len() + 1];
+                    for &(slot, _, _) in &hits {
+                        start[slot as usize + 1] += 1;
+                    }
+                    for i in 0..support.len() {
+                        start[i + 1] += start[i];
+                    }
+                    let mut sorted = vec![(0u32, 0u8, 0u32); hits.len()];
+                    for &h in &hits {
+                        let at = &mut start[h.0 as usize];
+                        sorted[*at as usize] = h;
+                        *at += 1;
+                    }
+                    Local { faces, hits: sorted }
+                },
+            )
             .collect();
 
-        let nf = mesh.num_faces();
         let mut counts = vec![0u32; nf + 1];
         for local in &per_region {
             for &(f, _, _) in &local.faces {
@@ -359,7 +414,7 @@ impl<P: Position> Regions<P> {
         faces
     }
 
-    /// Group index of every vertex.
+    /// Region index of every vertex.
     pub fn group_of(&self, v: u32) -> u32 {
         self.group[v as usize]
     }
@@ -391,10 +446,26 @@ impl<P: Position> Regions<P> {
         let m = s + fr.n_interior as usize;
         (&self.seg_ids[s..m], &self.seg_ids[m..m + fr.n_exterior as usize])
     }
+    /// Time spent building the contours, and the face index.
+    pub fn build_time(&self) -> (std::time::Duration, std::time::Duration) {
+        self.build_time
+    }
     /// Number of per-face entries and of indexed primitive references (for statistics).
     pub fn index_size(&self) -> (usize, usize) {
         (self.face_regions.len(), self.seg_ids.len())
     }
+}
+
+/// Region index of every vertex: labels numbered densely in order of first appearance.
+pub fn regions_by_label(label: &[u32]) -> Vec<u32> {
+    let mut index = std::collections::HashMap::new();
+    label
+        .iter()
+        .map(|&l| {
+            let next = index.len() as u32;
+            *index.entry(l).or_insert(next)
+        })
+        .collect()
 }
 
 /// Connected components of the mesh after cutting every edge whose ends differ in label

@@ -195,6 +195,22 @@ impl<P: Position> Texture<P> {
         }
     }
 
+    /// The signed interior field `dI`, exterior field `dE` and region field `dN` (offset not
+    /// applied) of region `r` at `p` in `face`, by the fast evaluator; `None` where the face
+    /// is outside the region's support.
+    pub fn region_fields(&self, p: P, face: u32, r: u32) -> Option<[f32; 3]> {
+        let fr = self.regions.face_regions(face).iter().find(|fr| fr.region == r)?;
+        let segs = self.regions.segments();
+        let fp = &self.params.field;
+        let (int, ext) = self.regions.entry_segments(fr);
+        let batch = Batch::new(&[p]);
+        let d_int = contour_distances(&batch, int.iter().map(|&s| &segs[s as usize]), fp, true)[0];
+        let d_ext = contour_distances(&batch, ext.iter().map(|&s| &segs[s as usize]), fp, true)[0];
+        let di = if fr.in_interior { -d_int } else { d_int };
+        let de = if fr.in_exterior { d_ext } else { -d_ext };
+        Some([di, de, region_field(d_int, d_ext, fr.in_interior, fr.in_exterior)])
+    }
+
     #[inline]
     fn contribute(&self, acc: &mut Accumulator, r: u32, dn: f32) {
         let region = &self.regions.regions()[r as usize];
