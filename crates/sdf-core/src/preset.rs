@@ -523,7 +523,7 @@ impl PresetSpec {
             _ => 0.0,
         };
         // Ghosts and margins reach past every window and support ring near the square.
-        let margin = (6.0 * spacing).max(site_spacing).clamp(0.05, 0.5);
+        let margin = (10.0 * spacing).max(site_spacing).clamp(0.05, 0.5);
         let domain = Domain {
             periodic: options.tileable,
             margin,

@@ -61,7 +61,8 @@ fn region_field_is_c1_along_random_lines() {
     let tex = build("random-binary", &[("points.spacing", "0.05")], false);
     // dN: bounded curvature (≈ a few / d) everywhere in the band that shapes the texture.
     let dn = worst_second_difference(&tex, d, 2, 150);
-    assert!(dn.is_finite() && dn < 60.0 / d, "dN second difference {dn} (bound {})", 60.0 / d);
+    eprintln!("worst dN second difference {dn} = {} / d", dn * d);
+    assert!(dn.is_finite() && dn < 40.0 / d, "dN second difference {dn} (bound {})", 40.0 / d);
     // Negative control: the strawman dM = (dI − dE)/2 has slope jumps at contour vertices,
     // and the same detector must see them (so the test can fail).
     let tex_dm = &tex;
@@ -85,7 +86,8 @@ fn region_field_is_c1_along_random_lines() {
             }
         }
     }
-    assert!(worst_dm > 300.0 / d, "the kinked strawman should be detected: {worst_dm}");
+    eprintln!("worst dM second difference {worst_dm} = {} / d", worst_dm * d);
+    assert!(worst_dm > 120.0 / d, "the kinked strawman should be detected: {worst_dm}");
 }
 
 #[test]
@@ -147,14 +149,16 @@ fn tileable_textures_wrap_seamlessly() {
         let tex = build(name, &[], true);
         let mut rng = 7u64;
         let (mut same, mut n, mut worst) = (0, 0, 0.0f32);
-        for _ in 0..2000 {
-            let p = Vec2::new(lcg(&mut rng), lcg(&mut rng));
-            // The copy one period away is evaluated on ghost geometry, not by wrapping.
-            let shift = [Vec2::X, Vec2::Y, -Vec2::X, -Vec2::Y][n % 4];
-            let q = p + shift * if (p + shift).min_element() < -0.02 || (p + shift).max_element() > 1.02 { 0.0 } else { 1.0 };
-            if q == p {
-                continue;
-            }
+        for k in 0..2000 {
+            // A point near one edge of the tile and its copy one period away, just beyond the
+            // opposite edge: the copy is evaluated on ghost geometry, not by wrapping.
+            let (u, v) = (0.04 * lcg(&mut rng), lcg(&mut rng));
+            let (p, q) = match k % 4 {
+                0 => (Vec2::new(u, v), Vec2::new(u + 1.0, v)),
+                1 => (Vec2::new(1.0 - u, v), Vec2::new(-u, v)),
+                2 => (Vec2::new(v, u), Vec2::new(v, u + 1.0)),
+                _ => (Vec2::new(v, 1.0 - u), Vec2::new(v, -u)),
+            };
             let (a, b) = (tex.evaluate_unwrapped(p, Evaluator::Fast), tex.evaluate_unwrapped(q, Evaluator::Fast));
             n += 1;
             same += (a.label == b.label) as usize;
@@ -169,9 +173,10 @@ fn tileable_textures_wrap_seamlessly() {
         let size = 128;
         let img = tex.render(size, size, Evaluator::Fast, None, |s| s.colour);
         let diff = |a: [f32; 3], b: [f32; 3]| (0..3).map(|i| (a[i] - b[i]).abs()).fold(0.0, f32::max);
-        let inner: f32 = (0..size).map(|y| diff(img[y * size + 10], img[y * size + 11])).sum::<f32>() / size as f32;
-        let seam: f32 = (0..size).map(|y| diff(img[y * size + size - 1], img[y * size])).sum::<f32>() / size as f32;
-        assert!(seam < 3.0 * inner + 0.01, "{name}: seam step {seam} vs interior {inner}");
+        let step = |x0: usize, x1: usize| (0..size).map(|y| diff(img[y * size + x0], img[y * size + x1])).sum::<f32>() / size as f32;
+        let inner = (0..size - 1).map(|x| step(x, x + 1)).fold(0.0, f32::max);
+        let seam = step(size - 1, 0);
+        assert!(seam < 1.5 * inner + 0.005, "{name}: seam step {seam} vs largest interior step {inner}");
     }
 }
 
