@@ -1,0 +1,1 @@
+//! sdf-surface: smooth SDF textures on the surface of triangle meshes.
