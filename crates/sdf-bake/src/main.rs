@@ -13,7 +13,11 @@ use std::time::Instant;
 const MAX_SIZE: usize = 16384;
 
 #[derive(Parser, Debug)]
-#[command(name = "sdf-bake", version, about = "Smooth signed distance field textures (after Choy 2016)")]
+#[command(
+    name = "sdf-bake",
+    version,
+    about = "Smooth signed distance field textures (after Choy 2016)"
+)]
 struct Args {
     /// Render a flat texture over the unit square (the only mode so far).
     #[arg(long)]
@@ -116,14 +120,18 @@ fn run(args: Args) -> Result<()> {
         let rgb: Vec<[u8; 3]> = samples.iter().map(|s| encode_srgb(s.colour)).collect();
         (rgb, Some(samples))
     } else {
-        (texture.render(n, n, evaluator, Some(&tick), |s| encode_srgb(s.colour)), None)
+        (
+            texture.render(n, n, evaluator, Some(&tick), |s| encode_srgb(s.colour)),
+            None,
+        )
     };
     bar.finish_and_clear();
     let t_render = t1.elapsed();
 
     output::write_png(&output, n, n, &rgb)?;
     if let (Some(path), Some(samples)) = (&args.exr, exr) {
-        let channel = |f: &dyn Fn(&sdf_core::Sample) -> f32| samples.iter().map(f).collect::<Vec<f32>>();
+        let channel =
+            |f: &dyn Fn(&sdf_core::Sample) -> f32| samples.iter().map(f).collect::<Vec<f32>>();
         let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
         output::write_exr(
             path,
@@ -150,7 +158,11 @@ fn run(args: Args) -> Result<()> {
             tex.regions().regions().len(),
             tex.regions().segments().len(),
         );
-        eprintln!("build {:.1} ms  render {:.1} ms", t_build.as_secs_f64() * 1e3, t_render.as_secs_f64() * 1e3);
+        eprintln!(
+            "build {:.1} ms  render {:.1} ms",
+            t_build.as_secs_f64() * 1e3,
+            t_render.as_secs_f64() * 1e3
+        );
     }
     Ok(())
 }

@@ -6,13 +6,20 @@ use std::io::{BufWriter, Write};
 use std::path::Path;
 
 /// Writes `write` to a temporary file in `path`'s folder, then renames it to `path`.
-pub fn write_atomically(path: &Path, write: impl FnOnce(&mut std::fs::File) -> Result<()>) -> Result<()> {
+pub fn write_atomically(
+    path: &Path,
+    write: impl FnOnce(&mut std::fs::File) -> Result<()>,
+) -> Result<()> {
     let dir = match path.parent() {
         Some(d) if !d.as_os_str().is_empty() => d,
         _ => Path::new("."),
     };
     if !dir.is_dir() {
-        bail!("cannot write {}: folder {} does not exist", path.display(), dir.display());
+        bail!(
+            "cannot write {}: folder {} does not exist",
+            path.display(),
+            dir.display()
+        );
     }
     let mut tmp = tempfile::Builder::new()
         .prefix(".sdf-bake-")
@@ -32,13 +39,24 @@ pub fn write_png(path: &Path, width: usize, height: usize, rgb: &[[u8; 3]]) -> R
     let bytes: &[u8] = rgb.as_flattened();
     write_atomically(path, |file| {
         let encoder = image::codecs::png::PngEncoder::new(BufWriter::new(file));
-        image::ImageEncoder::write_image(encoder, bytes, width as u32, height as u32, image::ExtendedColorType::Rgb8)?;
+        image::ImageEncoder::write_image(
+            encoder,
+            bytes,
+            width as u32,
+            height as u32,
+            image::ExtendedColorType::Rgb8,
+        )?;
         Ok(())
     })
 }
 
 /// Writes a single-part EXR with the given named float channels (`R`, `G`, `B`, …).
-pub fn write_exr(path: &Path, width: usize, height: usize, channels: Vec<(&str, Vec<f32>)>) -> Result<()> {
+pub fn write_exr(
+    path: &Path,
+    width: usize,
+    height: usize,
+    channels: Vec<(&str, Vec<f32>)>,
+) -> Result<()> {
     use exr::prelude::*;
     let list: Vec<AnyChannel<FlatSamples>> = channels
         .into_iter()

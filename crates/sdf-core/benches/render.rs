@@ -19,7 +19,12 @@ fn preset(name: &str, sets: &[(&str, &str)]) -> Preset {
 }
 
 /// Median wall time of `runs` runs of build + render.
-fn time_total(p: &Preset, opts: &BuildOptions, size: usize, runs: usize) -> (Duration, Stages, Duration, FlatTexture) {
+fn time_total(
+    p: &Preset,
+    opts: &BuildOptions,
+    size: usize,
+    runs: usize,
+) -> (Duration, Stages, Duration, FlatTexture) {
     let mut totals = Vec::new();
     let mut last = None;
     for _ in 0..runs {
@@ -42,7 +47,11 @@ fn print_stages(stages: &Stages, render: Duration, tex: &FlatTexture) {
     let t = tex.texture();
     let (contours, index) = t.regions().build_time();
     let (entries, refs) = t.regions().index_size();
-    let parts: Vec<String> = stages.0.iter().map(|(n, d)| format!("{n} {:.2}", ms(*d))).collect();
+    let parts: Vec<String> = stages
+        .0
+        .iter()
+        .map(|(n, d)| format!("{n} {:.2}", ms(*d)))
+        .collect();
     println!(
         "  stages (ms): {}, render {:.2}   [contours {:.2}, face index {:.2}]",
         parts.join(", "),
@@ -66,8 +75,14 @@ fn table61() {
     println!("## Table 6.1 case: 400x400, d = 0.025, random binary, r = d/4");
     for d in ["0.025", "0.05", "0.1"] {
         let r = format!("{}", d.parse::<f32>().unwrap() / 4.0);
-        let p = preset("random-binary", &[("points.spacing", d), ("field.blend", &r)]);
-        let opts = BuildOptions { seed: 1, tileable: false };
+        let p = preset(
+            "random-binary",
+            &[("points.spacing", d), ("field.blend", &r)],
+        );
+        let opts = BuildOptions {
+            seed: 1,
+            tileable: false,
+        };
         let (total, stages, render, tex) = time_total(&p, &opts, 400, 15);
         let t0 = Instant::now();
         let px = tex.render(400, 400, Evaluator::Naive, None, |s| s.colour[0]);
@@ -86,7 +101,10 @@ fn table61() {
 fn giraffe() {
     println!("## 4096x4096 tileable giraffe");
     let p = preset("giraffe", &[]);
-    let opts = BuildOptions { seed: 1, tileable: true };
+    let opts = BuildOptions {
+        seed: 1,
+        tileable: true,
+    };
     let (total, stages, render, tex) = time_total(&p, &opts, 4096, 3);
     println!("total {:.1} ms (median of 3)", ms(total));
     print_stages(&stages, render, &tex);
@@ -98,8 +116,17 @@ fn scaling() {
     println!("|---|---|---|---|---|---|");
     for d in [0.05f32, 0.025, 0.0125, 0.00625] {
         for size in [256usize, 512, 1024, 2048] {
-            let p = preset("random-binary", &[("points.spacing", &d.to_string()), ("field.blend", &(d / 4.0).to_string())]);
-            let opts = BuildOptions { seed: 1, tileable: false };
+            let p = preset(
+                "random-binary",
+                &[
+                    ("points.spacing", &d.to_string()),
+                    ("field.blend", &(d / 4.0).to_string()),
+                ],
+            );
+            let opts = BuildOptions {
+                seed: 1,
+                tileable: false,
+            };
             let t0 = Instant::now();
             let tex = p.build_flat(&opts).unwrap();
             let build = t0.elapsed();
@@ -120,7 +147,10 @@ fn scaling() {
 }
 
 fn main() {
-    let which: Vec<String> = std::env::args().skip(1).filter(|a| !a.starts_with('-')).collect();
+    let which: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with('-'))
+        .collect();
     let want = |name: &str| which.is_empty() || which.iter().any(|w| w == name);
     println!(
         "threads: {} (set RAYON_NUM_THREADS to change)",
@@ -144,10 +174,20 @@ fn main() {
 /// the dN difference as a fraction of the spacing d.
 #[allow(dead_code)]
 pub fn agreement(p: &Preset, d: f32, size: usize) -> (f64, f64, f64) {
-    let tex = p.build_flat(&BuildOptions { seed: 1, tileable: false }).unwrap();
+    let tex = p
+        .build_flat(&BuildOptions {
+            seed: 1,
+            tileable: false,
+        })
+        .unwrap();
     let fast = tex.render(size, size, Evaluator::Fast, None, |s| *s);
     let naive = tex.render(size, size, Evaluator::Naive, None, |s| *s);
-    let same = fast.iter().zip(&naive).filter(|(a, b)| a.label == b.label).count() as f64 / fast.len() as f64;
+    let same = fast
+        .iter()
+        .zip(&naive)
+        .filter(|(a, b)| a.label == b.label)
+        .count() as f64
+        / fast.len() as f64;
     let mut worst = 0.0f64;
     let mut sum = 0.0f64;
     let mut n = 0usize;
@@ -163,15 +203,27 @@ pub fn agreement(p: &Preset, d: f32, size: usize) -> (f64, f64, f64) {
 }
 
 fn explore() {
-    println!("| m | window | render ms | refs/entry | same label | worst dN err/d | mean dN err/d |");
+    println!(
+        "| m | window | render ms | refs/entry | same label | worst dN err/d | mean dN err/d |"
+    );
     for m in ["4", "8"] {
         for w in ["1.0", "1.25", "1.5", "2.0"] {
             let p = preset("random-binary", &[("field.m", m), ("field.window", w)]);
-            let opts = BuildOptions { seed: 1, tileable: false };
+            let opts = BuildOptions {
+                seed: 1,
+                tileable: false,
+            };
             let (_, _, render, tex) = time_total(&p, &opts, 400, 3);
             let (entries, refs) = tex.texture().regions().index_size();
             let (same, worst, mean) = agreement(&p, 0.025, 200);
-            println!("| {m} | {w} | {:.1} | {:.1} | {:.5} | {:.4} | {:.5} |", ms(render), refs as f64 / entries as f64, same, worst, mean);
+            println!(
+                "| {m} | {w} | {:.1} | {:.1} | {:.5} | {:.4} | {:.5} |",
+                ms(render),
+                refs as f64 / entries as f64,
+                same,
+                worst,
+                mean
+            );
         }
     }
 }

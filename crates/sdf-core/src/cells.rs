@@ -99,7 +99,11 @@ mod tests {
 
     #[test]
     fn circumcentre_is_equidistant() {
-        let (a, b, c) = (Vec2::new(0.1, 0.2), Vec2::new(0.9, 0.3), Vec2::new(0.4, 0.8));
+        let (a, b, c) = (
+            Vec2::new(0.1, 0.2),
+            Vec2::new(0.9, 0.3),
+            Vec2::new(0.4, 0.8),
+        );
         let o = circumcentre(a, b, c);
         let (da, db, dc) = ((o - a).length(), (o - b).length(), (o - c).length());
         assert!((da - db).abs() < 1e-5 && (da - dc).abs() < 1e-5);

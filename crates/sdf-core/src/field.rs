@@ -176,7 +176,10 @@ pub struct Batch {
 impl Batch {
     /// A batch of 1 to [`LANES`] points.
     pub fn new<P: Position>(points: &[P]) -> Batch {
-        assert!(!points.is_empty() && points.len() <= LANES, "1..=LANES points per batch");
+        assert!(
+            !points.is_empty() && points.len() <= LANES,
+            "1..=LANES points per batch"
+        );
         let mut coords = [[0.0; LANES]; 3];
         for l in 0..LANES {
             let p = points[l.min(points.len() - 1)];
@@ -247,7 +250,9 @@ fn contour_distances_portable<'a, P: Position>(
                 (true, true) => accumulate_all::<P, $m, true, true>(batch, segments, m, &mut sum),
                 (true, false) => accumulate_all::<P, $m, true, false>(batch, segments, m, &mut sum),
                 (false, true) => accumulate_all::<P, $m, false, true>(batch, segments, m, &mut sum),
-                (false, false) => accumulate_all::<P, $m, false, false>(batch, segments, m, &mut sum),
+                (false, false) => {
+                    accumulate_all::<P, $m, false, false>(batch, segments, m, &mut sum)
+                }
             }
         };
     }
@@ -282,6 +287,7 @@ fn term<const M: u32>(h2: f32, m: f32) -> f32 {
 /// arrays, so the lane loop becomes SIMD. On a primitive itself `h² = 0` and the term is +∞,
 /// which makes the distance exactly 0.
 #[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane indices are the point: they become SIMD lanes
 fn accumulate_all<'a, P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
     b: &Batch,
     segments: impl IntoIterator<Item = &'a Segment<P>>,
@@ -304,7 +310,11 @@ fn accumulate_all<'a, P: Position, const M: u32, const SMOOTH: bool, const WINDO
                     let e = b.coords[k][l] - c[k];
                     pc2 += e * e;
                 }
-                let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+                let w = if WINDOWED {
+                    window_of(pc2 * inv_w2)
+                } else {
+                    1.0
+                };
                 let add = w * term::<M>(pa2, m);
                 sum[l] += if w > 0.0 { add } else { 0.0 };
             }
@@ -337,7 +347,11 @@ fn accumulate_all<'a, P: Position, const M: u32, const SMOOTH: bool, const WINDO
                 -2.0 * t
             };
             let h2 = f2 + 0.25 * pmt * pmt;
-            let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+            let w = if WINDOWED {
+                window_of(pc2 * inv_w2)
+            } else {
+                1.0
+            };
             let add = w * term::<M>(h2, m);
             sum[l] += if w > 0.0 { add } else { 0.0 };
         }

@@ -92,8 +92,11 @@ impl FlatTexture {
                 // Group the band's pixels by face, so each face's pixels go through the
                 // field in SIMD batches.
                 let base = band * BAND * width;
-                let mut order: Vec<(u32, u32)> =
-                    face_rows.iter().enumerate().map(|(i, &f)| (f, i as u32)).collect();
+                let mut order: Vec<(u32, u32)> = face_rows
+                    .iter()
+                    .enumerate()
+                    .map(|(i, &f)| (f, i as u32))
+                    .collect();
                 order.sort_unstable();
                 let (mut points, mut samples) = (Vec::new(), Vec::new());
                 for run in order.chunk_by(|a, b| a.0 == b.0) {
@@ -107,7 +110,8 @@ impl FlatTexture {
                             *s = self.evaluate(p, evaluator);
                         }
                     } else {
-                        self.texture.sample_many(&points, face, evaluator, &mut samples);
+                        self.texture
+                            .sample_many(&points, face, evaluator, &mut samples);
                     }
                     for (&(_, i), s) in run.iter().zip(&samples) {
                         rows[i as usize] = map(s);
@@ -130,11 +134,17 @@ impl FlatTexture {
         let mut pairs: Vec<(u32, u32)> = Vec::new();
         for f in 0..mesh.num_faces() as u32 {
             let [a, b, c] = mesh.triangle(f);
-            let (lo, hi) = (a.y.min(b.y).min(c.y) * h - 0.5, a.y.max(b.y).max(c.y) * h - 0.5);
+            let (lo, hi) = (
+                a.y.min(b.y).min(c.y) * h - 0.5,
+                a.y.max(b.y).max(c.y) * h - 0.5,
+            );
             if hi < 0.0 || lo > h - 1.0 {
                 continue;
             }
-            let (r0, r1) = (lo.ceil().max(0.0) as usize, (hi.floor().min(h - 1.0)) as usize);
+            let (r0, r1) = (
+                lo.ceil().max(0.0) as usize,
+                (hi.floor().min(h - 1.0)) as usize,
+            );
             if r0 > r1 {
                 continue;
             }

@@ -39,9 +39,12 @@ impl<P: Position> LabelGraph<P> {
             pairs.push((ca, cb, len));
             pairs.push((cb, ca, len));
         }
-        pairs.sort_unstable_by(|x, y| (x.0, x.1).cmp(&(y.0, y.1)));
+        pairs.sort_unstable_by_key(|p| (p.0, p.1));
         pairs.dedup_by(|x, y| x.0 == y.0 && x.1 == y.1);
-        let adjacency = Csr::from_pairs(n_canonical, &pairs.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>());
+        let adjacency = Csr::from_pairs(
+            n_canonical,
+            &pairs.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
+        );
         let lengths = pairs.iter().map(|p| p.2).collect();
         LabelGraph {
             adjacency,
@@ -138,9 +141,19 @@ impl<P: Position> LabelGraph<P> {
 }
 
 /// Total order on finite floats, for the heaps above.
-#[derive(Copy, Clone, Debug, PartialEq, PartialOrd)]
+#[derive(Copy, Clone, Debug)]
 struct OrdF32(f32);
+impl PartialEq for OrdF32 {
+    fn eq(&self, other: &Self) -> bool {
+        self.cmp(other).is_eq()
+    }
+}
 impl Eq for OrdF32 {}
+impl PartialOrd for OrdF32 {
+    fn partial_cmp(&self, other: &Self) -> Option<std::cmp::Ordering> {
+        Some(self.cmp(other))
+    }
+}
 impl Ord for OrdF32 {
     fn cmp(&self, other: &Self) -> std::cmp::Ordering {
         self.0.total_cmp(&other.0)
@@ -228,7 +241,12 @@ pub fn grow_clusters<P: Position>(
 /// Round-robin clustering (thesis §4.4.2): `centres` random seeds each take one point in turn
 /// from their own frontier until every point is labelled. Cluster `i` gets label `i` and style
 /// `i % styles`.
-pub fn round_robin<P: Position>(g: &LabelGraph<P>, centres: usize, styles: usize, rng: &mut impl Rng) -> Labels {
+pub fn round_robin<P: Position>(
+    g: &LabelGraph<P>,
+    centres: usize,
+    styles: usize,
+    rng: &mut impl Rng,
+) -> Labels {
     const UNSET: u32 = u32::MAX;
     let n = g.len();
     let mut label = vec![UNSET; n];
@@ -247,7 +265,12 @@ pub fn round_robin<P: Position>(g: &LabelGraph<P>, centres: usize, styles: usize
                 label[v as usize] = i as u32;
                 remaining -= 1;
                 progressed = true;
-                front.extend(g.neighbors(v).iter().copied().filter(|&u| label[u as usize] == UNSET));
+                front.extend(
+                    g.neighbors(v)
+                        .iter()
+                        .copied()
+                        .filter(|&u| label[u as usize] == UNSET),
+                );
                 break;
             }
         }
@@ -257,7 +280,10 @@ pub fn round_robin<P: Position>(g: &LabelGraph<P>, centres: usize, styles: usize
             fronts.push(VecDeque::from([v]));
         }
     }
-    let style = label.iter().map(|&l| (l as usize % styles.max(1)) as u16).collect();
+    let style = label
+        .iter()
+        .map(|&l| (l as usize % styles.max(1)) as u16)
+        .collect();
     Labels { label, style }
 }
 
@@ -300,7 +326,10 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
         fg[t as usize] = true;
     }
     for (_, v, u) in links {
-        let (a, b) = (find(&mut parent, owner[v as usize]), find(&mut parent, owner[u as usize]));
+        let (a, b) = (
+            find(&mut parent, owner[v as usize]),
+            find(&mut parent, owner[u as usize]),
+        );
         if a != b {
             parent[a as usize] = b;
             mark_path(&mut fg, v);
@@ -319,25 +348,72 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
 /// Irregular Voronoi / giraffe (thesis §5.5.2): each vertex takes the label of its nearest
 /// site along the graph (sites `site_spacing` apart); vertices on a cell border, grown by
 /// `width − 1` rings, become the outline (label 0, style 0). Cells get labels 1.. and style 1.
-pub fn voronoi<P: Position>(g: &LabelGraph<P>, site_spacing: f32, width: u32, rng: &mut impl Rng) -> Labels {
+pub fn voronoi<P: Position>(
+    g: &LabelGraph<P>,
+    site_spacing: f32,
+    width: u32,
+    rng: &mut impl Rng,
+) -> Labels {
     let sites = g.spread_sites(site_spacing, rng);
     let (_, owner, _) = g.multi_source_dijkstra(&sites);
     let n = g.len();
+    // One side of each border (the cell with the larger index) becomes outline, so width 1
+    // is one point wide; width w adds w − 1 rings on both sides.
     let mut outline: Vec<bool> = (0..n as u32)
-        .map(|v| g.neighbors(v).iter().any(|&u| owner[u as usize] != owner[v as usize]))
+        .map(|v| {
+            g.neighbors(v)
+                .iter()
+                .any(|&u| owner[u as usize] < owner[v as usize])
+        })
         .collect();
-    // A border is two vertices thick already (one on each side); width w adds w − 1 rings.
     for _ in 1..width.max(1) {
         outline = (0..n as u32)
             .map(|v| outline[v as usize] || g.neighbors(v).iter().any(|&u| outline[u as usize]))
             .collect();
     }
+    // Cell remnants of a few points cut off by the outline would show as specks: fold them
+    // into the outline.
+    let mut seen = vec![false; n];
+    let mut stack = Vec::new();
+    let mut island = Vec::new();
+    for s in 0..n {
+        if outline[s] || seen[s] {
+            continue;
+        }
+        island.clear();
+        seen[s] = true;
+        stack.push(s as u32);
+        while let Some(v) = stack.pop() {
+            island.push(v);
+            for &u in g.neighbors(v) {
+                let u = u as usize;
+                if !outline[u] && !seen[u] && owner[u] == owner[s] {
+                    seen[u] = true;
+                    stack.push(u as u32);
+                }
+            }
+        }
+        if island.len() < MIN_CELL_POINTS {
+            for &v in &island {
+                outline[v as usize] = true;
+            }
+        }
+    }
     let label: Vec<u32> = (0..n)
-        .map(|v| if outline[v] { 0 } else { owner[v].wrapping_add(1) })
+        .map(|v| {
+            if outline[v] {
+                0
+            } else {
+                owner[v].wrapping_add(1)
+            }
+        })
         .collect();
     let style = label.iter().map(|&l| (l != 0) as u16).collect();
     Labels { label, style }
 }
+
+/// Smallest cell fragment kept by [`voronoi`]; smaller ones join the outline.
+const MIN_CELL_POINTS: usize = 4;
 
 /// Every vertex its own label, style 1 (rounded spots, thesis §5.4.1).
 pub fn unique<P: Position>(g: &LabelGraph<P>) -> Labels {
@@ -351,7 +427,10 @@ pub fn unique<P: Position>(g: &LabelGraph<P>) -> Labels {
 pub fn by_tag(tags: &[u32], styles: usize) -> Labels {
     Labels {
         label: tags.to_vec(),
-        style: tags.iter().map(|&t| (t as usize % styles.max(1)) as u16).collect(),
+        style: tags
+            .iter()
+            .map(|&t| (t as usize % styles.max(1)) as u16)
+            .collect(),
     }
 }
 
@@ -364,7 +443,10 @@ mod tests {
 
     fn graph() -> LabelGraph<Vec2> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(1);
-        let dom = crate::points::Domain { periodic: false, margin: 0.0 };
+        let dom = crate::points::Domain {
+            periodic: false,
+            margin: 0.0,
+        };
         let pts = crate::points::poisson(dom, 0.03, None, &mut rng).unwrap();
         let mesh = delaunay(&pts, None).unwrap();
         LabelGraph::from_mesh(&mesh, mesh.num_vertices())

@@ -60,7 +60,7 @@ impl ScalarMap {
                 to: Vec2::from(*to),
             },
             MapSpec::Radial { centre, radius } => {
-                if !(*radius > 0.0) {
+                if radius.is_nan() || *radius <= 0.0 {
                     return Err(Error::param("radius", "must be > 0"));
                 }
                 ScalarMap::Radial {
@@ -73,7 +73,7 @@ impl ScalarMap {
                     return Err(Error::param("scale", "must be between 1 and 1024"));
                 }
                 let n = scale.round() as usize;
-                let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x6e6f_6973_65);
+                let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x006e_6f69_7365);
                 ScalarMap::Grid {
                     width: n,
                     height: n,
@@ -121,7 +121,9 @@ impl ScalarMap {
                 let d = *to - *from;
                 ((p - *from).dot(d) / d.length_squared().max(1e-12)).clamp(0.0, 1.0)
             }
-            ScalarMap::Radial { centre, radius } => (1.0 - (p - *centre).length() / radius).clamp(0.0, 1.0),
+            ScalarMap::Radial { centre, radius } => {
+                (1.0 - (p - *centre).length() / radius).clamp(0.0, 1.0)
+            }
             ScalarMap::Grid {
                 width,
                 height,
@@ -165,7 +167,10 @@ fn maze(cells: usize, seed: u64) -> ScalarMap {
         let mut options = [(0i64, 0i64); 4];
         let mut k = 0;
         for (dx, dy) in [(1i64, 0i64), (-1, 0), (0, 1), (0, -1)] {
-            let (nx, ny) = ((x as i64 + dx).rem_euclid(n as i64), (y as i64 + dy).rem_euclid(n as i64));
+            let (nx, ny) = (
+                (x as i64 + dx).rem_euclid(n as i64),
+                (y as i64 + dy).rem_euclid(n as i64),
+            );
             if !visited[ny as usize * n + nx as usize] {
                 options[k] = (dx, dy);
                 k += 1;
@@ -176,7 +181,10 @@ fn maze(cells: usize, seed: u64) -> ScalarMap {
             continue;
         }
         let (dx, dy) = options[rng.random_range(0..k)];
-        let (nx, ny) = ((x as i64 + dx).rem_euclid(n as i64) as usize, (y as i64 + dy).rem_euclid(n as i64) as usize);
+        let (nx, ny) = (
+            (x as i64 + dx).rem_euclid(n as i64) as usize,
+            (y as i64 + dy).rem_euclid(n as i64) as usize,
+        );
         // Open the wall texel between the two cells (wrapping on the torus).
         let wx = (2 * x as i64 + dx).rem_euclid(size as i64) as usize;
         let wy = (2 * y as i64 + dy).rem_euclid(size as i64) as usize;
@@ -200,7 +208,9 @@ mod tests {
 
     #[test]
     fn maze_is_connected_half_open() {
-        let ScalarMap::Grid { values, .. } = maze(8, 1) else { panic!() };
+        let ScalarMap::Grid { values, .. } = maze(8, 1) else {
+            panic!()
+        };
         let open = values.iter().filter(|&&v| v > 0.5).count();
         // 64 cells plus 63 opened walls in a spanning tree.
         assert_eq!(open, 64 + 63);
@@ -210,8 +220,14 @@ mod tests {
     fn maps_stay_in_unit_range() {
         let specs = [
             MapSpec::Noise { scale: 4.0 },
-            MapSpec::Radial { centre: [0.5, 0.5], radius: 0.3 },
-            MapSpec::Gradient { from: [0.0, 0.0], to: [1.0, 1.0] },
+            MapSpec::Radial {
+                centre: [0.5, 0.5],
+                radius: 0.3,
+            },
+            MapSpec::Gradient {
+                from: [0.0, 0.0],
+                to: [1.0, 1.0],
+            },
             MapSpec::Maze { cells: 5 },
         ];
         for spec in &specs {
@@ -225,7 +241,10 @@ mod tests {
 
     #[test]
     fn missing_image_is_an_error() {
-        let spec = MapSpec::Image { path: "/nonexistent/x.png".into(), invert: false };
+        let spec = MapSpec::Image {
+            path: "/nonexistent/x.png".into(),
+            invert: false,
+        };
         assert!(ScalarMap::load(&spec, None, 0).is_err());
     }
 }

@@ -95,7 +95,9 @@ impl<P: Position> Mesh<P> {
         }
         for (fi, f) in faces.iter().enumerate() {
             if f.iter().any(|&v| v as usize >= n) {
-                return Err(Error::Degenerate(format!("face {fi} indexes a missing vertex")));
+                return Err(Error::Degenerate(format!(
+                    "face {fi} indexes a missing vertex"
+                )));
             }
             if f[0] == f[1] || f[1] == f[2] || f[0] == f[2] {
                 return Err(Error::Degenerate(format!("face {fi} repeats a vertex")));
@@ -377,13 +379,25 @@ mod tests {
         let mesh = delaunay(&grid(6), None).unwrap();
         // Euler: a triangulated disk has V - E + F = 1.
         let e = mesh.edges().count();
-        assert_eq!(mesh.num_vertices() as i64 - e as i64 + mesh.num_faces() as i64, 1);
+        assert_eq!(
+            mesh.num_vertices() as i64 - e as i64 + mesh.num_faces() as i64,
+            1
+        );
         for f in 0..mesh.num_faces() as u32 {
             for (k, &g) in mesh.face_neighbors(f).iter().enumerate() {
                 if g != NO_FACE {
-                    assert!(mesh.face_neighbors(g).contains(&f), "face adjacency symmetric");
-                    let [a, b] = [mesh.faces()[f as usize][k], mesh.faces()[f as usize][(k + 1) % 3]];
-                    assert!(mesh.faces()[g as usize].contains(&a) && mesh.faces()[g as usize].contains(&b));
+                    assert!(
+                        mesh.face_neighbors(g).contains(&f),
+                        "face adjacency symmetric"
+                    );
+                    let [a, b] = [
+                        mesh.faces()[f as usize][k],
+                        mesh.faces()[f as usize][(k + 1) % 3],
+                    ];
+                    assert!(
+                        mesh.faces()[g as usize].contains(&a)
+                            && mesh.faces()[g as usize].contains(&b)
+                    );
                 }
             }
         }

@@ -88,7 +88,13 @@ pub fn poisson(
     let mut pts: Vec<Vec2> = Vec::new();
     let mut active: Vec<u32> = Vec::new();
 
-    let wrap = |d: f32, e: f32| if domain.periodic { d - e * (d / e).round() } else { d };
+    let wrap = |d: f32, e: f32| {
+        if domain.periodic {
+            d - e * (d / e).round()
+        } else {
+            d
+        }
+    };
     let cell_of = |p: Vec2| {
         let c = (p - lo) / cell;
         (
@@ -138,7 +144,11 @@ pub fn poisson(
             let dist = rp * (1.0 + rng.random::<f32>());
             let mut q = p + Vec2::from_angle(angle) * dist;
             if domain.periodic {
-                q = lo + Vec2::new((q.x - lo.x).rem_euclid(extent.x), (q.y - lo.y).rem_euclid(extent.y));
+                q = lo
+                    + Vec2::new(
+                        (q.x - lo.x).rem_euclid(extent.x),
+                        (q.y - lo.y).rem_euclid(extent.y),
+                    );
                 // rem_euclid may round up to the extent itself.
                 q = q.min(hi - Vec2::splat(1e-7));
             } else if q.x < lo.x || q.y < lo.y || q.x >= hi.x || q.y >= hi.y {
@@ -169,19 +179,29 @@ pub fn uniform(domain: Domain, count: usize, rng: &mut impl Rng) -> Result<Vec<V
 
 /// Regular grid with spacing `spacing`, each point moved by up to `jitter · spacing`.
 /// Tags hold the row index.
-pub fn grid(domain: Domain, spacing: f32, jitter: f32, rng: &mut impl Rng) -> Result<(Vec<Vec2>, Vec<u32>)> {
+pub fn grid(
+    domain: Domain,
+    spacing: f32,
+    jitter: f32,
+    rng: &mut impl Rng,
+) -> Result<(Vec<Vec2>, Vec<u32>)> {
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(Error::param("spacing", "must be > 0"));
     }
     let (lo, hi) = domain.bounds();
     // Periodic grids need a whole number of cells across the unit square.
-    let step = if domain.periodic { 1.0 / (1.0 / spacing).round().max(1.0) } else { spacing };
+    let step = if domain.periodic {
+        1.0 / (1.0 / spacing).round().max(1.0)
+    } else {
+        spacing
+    };
     let n = ((hi - lo) / step).ceil();
     check_count((n.x * n.y) as f64)?;
     let (mut pts, mut tags) = (Vec::new(), Vec::new());
     for j in 0..n.y as u32 {
         for i in 0..n.x as u32 {
-            let off = Vec2::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * (jitter * step);
+            let off =
+                Vec2::new(rng.random::<f32>() - 0.5, rng.random::<f32>() - 0.5) * (jitter * step);
             let p = lo + Vec2::new(i as f32, j as f32) * step + off;
             pts.push(p);
             tags.push(j);
@@ -202,11 +222,22 @@ pub fn sine_rows(
     amplitude: f32,
 ) -> Result<(Vec<Vec2>, Vec<u32>)> {
     if !(w > 0.0 && h0 > 0.0 && h0 + step * 10.0 > 0.0) {
-        return Err(Error::param("rows", "column width and row heights must be > 0"));
+        return Err(Error::param(
+            "rows",
+            "column width and row heights must be > 0",
+        ));
     }
     let (lo, hi) = domain.bounds();
-    let cols = if domain.periodic { (1.0 / w).round().max(1.0) as usize } else { ((hi.x - lo.x) / w).ceil() as usize + 1 };
-    let wx = if domain.periodic { 1.0 / cols as f32 } else { w };
+    let cols = if domain.periodic {
+        (1.0 / w).round().max(1.0) as usize
+    } else {
+        ((hi.x - lo.x) / w).ceil() as usize + 1
+    };
+    let wx = if domain.periodic {
+        1.0 / cols as f32
+    } else {
+        w
+    };
     let mut rows = Vec::new();
     let (mut y, mut n) = (lo.y, 0u32);
     while y < hi.y {
@@ -222,8 +253,19 @@ pub fn sine_rows(
             // Alternate rows shift half a column so triangles are well shaped.
             let x = lo.x + (i as f32 + 0.5 * (j % 2) as f32) * wx;
             let yy = ry + amplitude * (std::f32::consts::TAU * freq * x).sin();
-            let yy = if domain.periodic { yy.rem_euclid(1.0).min(1.0 - 1e-7) } else { yy };
-            pts.push(Vec2::new(if domain.periodic { x.rem_euclid(1.0) } else { x }, yy));
+            let yy = if domain.periodic {
+                yy.rem_euclid(1.0).min(1.0 - 1e-7)
+            } else {
+                yy
+            };
+            pts.push(Vec2::new(
+                if domain.periodic {
+                    x.rem_euclid(1.0)
+                } else {
+                    x
+                },
+                yy,
+            ));
             tags.push(j as u32);
         }
     }
@@ -241,12 +283,21 @@ pub fn add_rings(
     spacing: f32,
 ) -> Result<()> {
     if !(radius > 0.0 && spacing > 0.0 && (1..=2).contains(&rings)) {
-        return Err(Error::param("rings", "need radius > 0, spacing > 0 and 1 or 2 rings"));
+        return Err(Error::param(
+            "rings",
+            "need radius > 0, spacing > 0 and 1 or 2 rings",
+        ));
     }
-    let radii: Vec<f32> = (0..rings).map(|k| radius - k as f32 * spacing * 0.87).collect();
+    let radii: Vec<f32> = (0..rings)
+        .map(|k| radius - k as f32 * spacing * 0.87)
+        .collect();
     let keep: Vec<bool> = points
         .iter()
-        .map(|p| radii.iter().all(|&r| ((*p - centre).length() - r).abs() > 0.6 * spacing))
+        .map(|p| {
+            radii
+                .iter()
+                .all(|&r| ((*p - centre).length() - r).abs() > 0.6 * spacing)
+        })
         .collect();
     let mut i = 0;
     points.retain(|_| {
@@ -328,9 +379,15 @@ mod tests {
     #[test]
     fn poisson_respects_spacing_and_covers() {
         for periodic in [false, true] {
-            let dom = Domain { periodic, margin: 0.1 };
+            let dom = Domain {
+                periodic,
+                margin: 0.1,
+            };
             let pts = poisson(dom, 0.05, None, &mut rng()).unwrap();
-            assert!(min_dist(&pts, periodic) >= 0.05 * 0.999, "periodic={periodic}");
+            assert!(
+                min_dist(&pts, periodic) >= 0.05 * 0.999,
+                "periodic={periodic}"
+            );
             // Maximal: density close to the known ~0.7/d² of Bridson sampling.
             let area = if periodic { 1.0 } else { 1.44 };
             let density = pts.len() as f32 * 0.05 * 0.05 / area;
@@ -344,7 +401,10 @@ mod tests {
             from: Vec2::new(0.0, 0.0),
             to: Vec2::new(1.0, 0.0),
         };
-        let dom = Domain { periodic: false, margin: 0.0 };
+        let dom = Domain {
+            periodic: false,
+            margin: 0.0,
+        };
         let pts = poisson(dom, 0.02, Some((&map, 3.0)), &mut rng()).unwrap();
         let left = pts.iter().filter(|p| p.x < 0.25).count();
         let right = pts.iter().filter(|p| p.x > 0.75).count();
@@ -353,7 +413,10 @@ mod tests {
 
     #[test]
     fn ghosts_copy_their_originals() {
-        let dom = Domain { periodic: true, margin: 0.2 };
+        let dom = Domain {
+            periodic: true,
+            margin: 0.2,
+        };
         let pts = poisson(dom, 0.1, None, &mut rng()).unwrap();
         let tags = vec![0; pts.len()];
         let set = finish(pts, tags, dom);
@@ -366,7 +429,10 @@ mod tests {
 
     #[test]
     fn absurd_counts_are_errors() {
-        let dom = Domain { periodic: false, margin: 0.0 };
+        let dom = Domain {
+            periodic: false,
+            margin: 0.0,
+        };
         assert!(poisson(dom, 1e-5, None, &mut rng()).is_err());
         assert!(uniform(dom, usize::MAX / 2, &mut rng()).is_err());
     }

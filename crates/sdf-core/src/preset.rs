@@ -20,24 +20,51 @@ use std::path::{Path, PathBuf};
 
 /// The presets compiled into the crate, as `(name, TOML text)`.
 pub const BUILTIN: &[(&str, &str)] = &[
-    ("random-binary", include_str!("../presets/random-binary.toml")),
+    (
+        "random-binary",
+        include_str!("../presets/random-binary.toml"),
+    ),
     ("blend-radius", include_str!("../presets/blend-radius.toml")),
     ("offset-grow", include_str!("../presets/offset-grow.toml")),
     ("spots", include_str!("../presets/spots.toml")),
     ("stripes", include_str!("../presets/stripes.toml")),
     ("branching", include_str!("../presets/branching.toml")),
     ("clusters", include_str!("../presets/clusters.toml")),
-    ("uniform-points", include_str!("../presets/uniform-points.toml")),
-    ("density-spots", include_str!("../presets/density-spots.toml")),
-    ("outlined-spots", include_str!("../presets/outlined-spots.toml")),
-    ("rounded-spots", include_str!("../presets/rounded-spots.toml")),
-    ("smooth-stripes", include_str!("../presets/smooth-stripes.toml")),
+    (
+        "uniform-points",
+        include_str!("../presets/uniform-points.toml"),
+    ),
+    (
+        "density-spots",
+        include_str!("../presets/density-spots.toml"),
+    ),
+    (
+        "outlined-spots",
+        include_str!("../presets/outlined-spots.toml"),
+    ),
+    (
+        "rounded-spots",
+        include_str!("../presets/rounded-spots.toml"),
+    ),
+    (
+        "smooth-stripes",
+        include_str!("../presets/smooth-stripes.toml"),
+    ),
     ("giraffe", include_str!("../presets/giraffe.toml")),
-    ("smooth-voronoi", include_str!("../presets/smooth-voronoi.toml")),
+    (
+        "smooth-voronoi",
+        include_str!("../presets/smooth-voronoi.toml"),
+    ),
     ("maze", include_str!("../presets/maze.toml")),
     ("grayscale", include_str!("../presets/grayscale.toml")),
-    ("cluster-size-map", include_str!("../presets/cluster-size-map.toml")),
-    ("ring-boundary", include_str!("../presets/ring-boundary.toml")),
+    (
+        "cluster-size-map",
+        include_str!("../presets/cluster-size-map.toml"),
+    ),
+    (
+        "ring-boundary",
+        include_str!("../presets/ring-boundary.toml"),
+    ),
 ];
 
 /// Random streams, one per stage, so changing labels does not move the points.
@@ -68,13 +95,20 @@ pub struct BuildOptions {
 impl Preset {
     /// A built-in preset by name.
     pub fn builtin(name: &str) -> Result<Preset> {
-        let (_, text) = BUILTIN.iter().find(|(n, _)| *n == name).ok_or_else(|| Error::Preset {
-            name: name.into(),
-            reason: format!(
-                "no such preset (built-in presets: {})",
-                BUILTIN.iter().map(|(n, _)| *n).collect::<Vec<_>>().join(", ")
-            ),
-        })?;
+        let (_, text) = BUILTIN
+            .iter()
+            .find(|(n, _)| *n == name)
+            .ok_or_else(|| Error::Preset {
+                name: name.into(),
+                reason: format!(
+                    "no such preset (built-in presets: {})",
+                    BUILTIN
+                        .iter()
+                        .map(|(n, _)| *n)
+                        .collect::<Vec<_>>()
+                        .join(", ")
+                ),
+            })?;
         Preset::parse(name, text, None)
     }
 
@@ -89,7 +123,9 @@ impl Preset {
                 path: path.to_path_buf(),
                 source,
             })?;
-            let name = path.file_stem().map_or(name_or_path.to_string(), |s| s.to_string_lossy().into());
+            let name = path
+                .file_stem()
+                .map_or(name_or_path.to_string(), |s| s.to_string_lossy().into());
             return Preset::parse(&name, &text, path.parent().map(Path::to_path_buf));
         }
         Preset::builtin(name_or_path)
@@ -166,9 +202,9 @@ impl Preset {
                         .parse()
                         .map_err(|_| err(format!("`{part}` in `{key}` should be an index")))?;
                     let len = a.len();
-                    let item = a
-                        .get_mut(idx)
-                        .ok_or_else(|| err(format!("index {idx} in `{key}` is out of range (0..{len})")))?;
+                    let item = a.get_mut(idx).ok_or_else(|| {
+                        err(format!("index {idx} in `{key}` is out of range (0..{len})"))
+                    })?;
                     if last {
                         *item = parsed;
                         return self.commit(updated, key);
@@ -201,12 +237,13 @@ impl Preset {
 
     /// The validated, typed preset.
     pub fn spec(&self) -> Result<PresetSpec> {
-        let spec: PresetSpec = toml::Value::Table(self.table.clone())
-            .try_into()
-            .map_err(|e: toml::de::Error| Error::Preset {
-                name: self.name.clone(),
-                reason: e.message().to_string(),
-            })?;
+        let spec: PresetSpec =
+            toml::Value::Table(self.table.clone())
+                .try_into()
+                .map_err(|e: toml::de::Error| Error::Preset {
+                    name: self.name.clone(),
+                    reason: e.message().to_string(),
+                })?;
         if spec.style.is_empty() {
             return Err(Error::Preset {
                 name: self.name.clone(),
@@ -230,8 +267,13 @@ impl Preset {
     }
 
     /// As [`Preset::build_flat`], recording stage timings.
-    pub fn build_flat_timed(&self, options: &BuildOptions, stages: &mut Stages) -> Result<FlatTexture> {
-        self.spec()?.build_flat_timed(self.base.as_deref(), options, stages)
+    pub fn build_flat_timed(
+        &self,
+        options: &BuildOptions,
+        stages: &mut Stages,
+    ) -> Result<FlatTexture> {
+        self.spec()?
+            .build_flat_timed(self.base.as_deref(), options, stages)
     }
 }
 
@@ -333,10 +375,7 @@ pub enum MeshSpec {
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
 pub enum LabelSpec {
     /// Random binary with foreground probability `p`.
-    Random {
-        p: f32,
-        mask: Option<CircleSpec>,
-    },
+    Random { p: f32, mask: Option<CircleSpec> },
     /// BFS clusters of `size` points, or sizes from a map between `size-min` and `size`.
     Spots {
         size: u32,
@@ -455,11 +494,19 @@ impl PresetSpec {
     /// Typical point spacing (sets margins and ghost widths).
     fn spacing(&self) -> f32 {
         match &self.points {
-            PointsSpec::Poisson { spacing, density, sparse, .. } => {
-                spacing * if density.is_some() { *sparse } else { 1.0 }
-            }
+            PointsSpec::Poisson {
+                spacing,
+                density,
+                sparse,
+                ..
+            } => spacing * if density.is_some() { *sparse } else { 1.0 },
             PointsSpec::Uniform { spacing } | PointsSpec::Grid { spacing, .. } => *spacing,
-            PointsSpec::SineRows { width, height, step, .. } => width.max(*height + step.max(0.0) * 10.0),
+            PointsSpec::SineRows {
+                width,
+                height,
+                step,
+                ..
+            } => width.max(*height + step.max(0.0) * 10.0),
         }
     }
 
@@ -513,7 +560,12 @@ impl PresetSpec {
     }
 
     /// Builds the flat texture, recording how long each stage took.
-    pub fn build_flat_timed(&self, base: Option<&Path>, options: &BuildOptions, stages: &mut Stages) -> Result<FlatTexture> {
+    pub fn build_flat_timed(
+        &self,
+        base: Option<&Path>,
+        options: &BuildOptions,
+        stages: &mut Stages,
+    ) -> Result<FlatTexture> {
         let spacing = self.spacing();
         if !(spacing.is_finite() && spacing > 0.0) {
             return Err(Error::param("spacing", "must be > 0"));
@@ -538,7 +590,14 @@ impl PresetSpec {
         let (mesh, labels) = self.mesh_and_labels(&set, base, options.seed)?;
         lap("mesh+labels", stages);
         let (styles, background) = self.styles()?;
-        let texture = Texture::new(mesh, labels, styles, background, self.texture_params(), options.seed)?;
+        let texture = Texture::new(
+            mesh,
+            labels,
+            styles,
+            background,
+            self.texture_params(),
+            options.seed,
+        )?;
         lap("regions+index", stages);
         let flat = FlatTexture::new(texture, options.tileable);
         lap("locator", stages);
@@ -548,9 +607,22 @@ impl PresetSpec {
     fn points(&self, domain: Domain, base: Option<&Path>, seed: u64) -> Result<PointSet> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ STREAM_POINTS);
         let (mut pts, mut tags) = match &self.points {
-            PointsSpec::Poisson { spacing, density, sparse, .. } => {
-                let map = density.as_ref().map(|d| ScalarMap::load(d, base, seed)).transpose()?;
-                let pts = points::poisson(domain, *spacing, map.as_ref().map(|m| (m, *sparse)), &mut rng)?;
+            PointsSpec::Poisson {
+                spacing,
+                density,
+                sparse,
+                ..
+            } => {
+                let map = density
+                    .as_ref()
+                    .map(|d| ScalarMap::load(d, base, seed))
+                    .transpose()?;
+                let pts = points::poisson(
+                    domain,
+                    *spacing,
+                    map.as_ref().map(|m| (m, *sparse)),
+                    &mut rng,
+                )?;
                 let n = pts.len();
                 (pts, vec![0; n])
             }
@@ -558,27 +630,57 @@ impl PresetSpec {
                 if !(spacing.is_finite() && *spacing > 0.0) {
                     return Err(Error::param("spacing", "must be > 0"));
                 }
-                let side = if domain.periodic { 1.0 } else { 1.0 + 2.0 * domain.margin };
+                let side = if domain.periodic {
+                    1.0
+                } else {
+                    1.0 + 2.0 * domain.margin
+                };
                 let count = (0.7 * side * side / (spacing * spacing)) as usize;
                 let pts = points::uniform(domain, count, &mut rng)?;
                 (pts, vec![0; count])
             }
-            PointsSpec::Grid { spacing, jitter } => points::grid(domain, *spacing, *jitter, &mut rng)?,
-            PointsSpec::SineRows { width, height, step, frequency, amplitude } => {
-                points::sine_rows(domain, *width, *height, *step, *frequency, *amplitude)?
+            PointsSpec::Grid { spacing, jitter } => {
+                points::grid(domain, *spacing, *jitter, &mut rng)?
             }
+            PointsSpec::SineRows {
+                width,
+                height,
+                step,
+                frequency,
+                amplitude,
+            } => points::sine_rows(domain, *width, *height, *step, *frequency, *amplitude)?,
         };
-        if let PointsSpec::Poisson { spacing, rings: Some(r), .. } = &self.points {
-            points::add_rings(&mut pts, &mut tags, Vec2::from(r.centre), r.radius, r.count, *spacing)?;
+        if let PointsSpec::Poisson {
+            spacing,
+            rings: Some(r),
+            ..
+        } = &self.points
+        {
+            points::add_rings(
+                &mut pts,
+                &mut tags,
+                Vec2::from(r.centre),
+                r.radius,
+                r.count,
+                *spacing,
+            )?;
         }
         Ok(points::finish(pts, tags, domain))
     }
 
-    fn mesh_and_labels(&self, set: &PointSet, base: Option<&Path>, seed: u64) -> Result<(Mesh<Vec2>, Labels)> {
+    fn mesh_and_labels(
+        &self,
+        set: &PointSet,
+        base: Option<&Path>,
+        seed: u64,
+    ) -> Result<(Mesh<Vec2>, Labels)> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ STREAM_LABELS);
         if let MeshSpec::VoronoiCells { shrink } = self.mesh {
             if !matches!(self.labels, LabelSpec::Cells) {
-                return Err(Error::param("labels.kind", "a voronoi-cells mesh takes kind = \"cells\""));
+                return Err(Error::param(
+                    "labels.kind",
+                    "a voronoi-cells mesh takes kind = \"cells\"",
+                ));
             }
             return voronoi_cells(set, shrink);
         }
@@ -596,7 +698,11 @@ impl PresetSpec {
                 }
                 label::random_binary(&graph, *p, &mut rng)
             }
-            LabelSpec::Spots { size, size_map, size_min } => {
+            LabelSpec::Spots {
+                size,
+                size_map,
+                size_min,
+            } => {
                 if *size == 0 || *size > 100_000 {
                     return Err(Error::param("labels.size", "must be between 1 and 100000"));
                 }
@@ -605,13 +711,21 @@ impl PresetSpec {
                     Some(map) => {
                         let v = values(map)?;
                         let (lo, hi) = (*size_min as f32, *size as f32);
-                        label::grow_clusters(&graph, |s| (lo + (hi - lo) * v[s as usize]).round() as usize, true, &mut rng)
+                        label::grow_clusters(
+                            &graph,
+                            |s| (lo + (hi - lo) * v[s as usize]).round() as usize,
+                            true,
+                            &mut rng,
+                        )
                     }
                 }
             }
             LabelSpec::Stripes { length } => {
                 if *length == 0 || *length > 100_000 {
-                    return Err(Error::param("labels.length", "must be between 1 and 100000"));
+                    return Err(Error::param(
+                        "labels.length",
+                        "must be between 1 and 100000",
+                    ));
                 }
                 label::grow_clusters(&graph, |_| *length as usize, false, &mut rng)
             }
@@ -621,7 +735,10 @@ impl PresetSpec {
                 }
                 label::round_robin(&graph, *centres as usize, n_styles, &mut rng)
             }
-            LabelSpec::Branching { terminals, thickness } => {
+            LabelSpec::Branching {
+                terminals,
+                thickness,
+            } => {
                 use rand::seq::index::sample;
                 let n = graph.len();
                 let k = (*terminals as usize).min(n);
@@ -632,12 +749,22 @@ impl PresetSpec {
                         (0.05..=0.95).contains(&p.x) && (0.05..=0.95).contains(&p.y)
                     })
                     .collect();
-                let pool = if inside.len() >= k { inside } else { (0..n as u32).collect() };
-                let picks: Vec<u32> = sample(&mut rng, pool.len(), k).into_iter().map(|i| pool[i]).collect();
+                let pool = if inside.len() >= k {
+                    inside
+                } else {
+                    (0..n as u32).collect()
+                };
+                let picks: Vec<u32> = sample(&mut rng, pool.len(), k)
+                    .into_iter()
+                    .map(|i| pool[i])
+                    .collect();
                 label::branching(&graph, &picks, *thickness)
             }
-            LabelSpec::Voronoi { site_spacing, width } => {
-                if !(*site_spacing > 0.0) {
+            LabelSpec::Voronoi {
+                site_spacing,
+                width,
+            } => {
+                if site_spacing.is_nan() || *site_spacing <= 0.0 {
                     return Err(Error::param("labels.site-spacing", "must be > 0"));
                 }
                 label::voronoi(&graph, *site_spacing, *width, &mut rng)
@@ -647,7 +774,10 @@ impl PresetSpec {
             LabelSpec::Image { map, threshold } => label::threshold(&values(map)?, *threshold),
             LabelSpec::ImageProbability { map } => label::probabilistic(&values(map)?, &mut rng),
             LabelSpec::Cells => {
-                return Err(Error::param("labels.kind", "\"cells\" needs mesh kind = \"voronoi-cells\""));
+                return Err(Error::param(
+                    "labels.kind",
+                    "\"cells\" needs mesh kind = \"voronoi-cells\"",
+                ));
             }
         };
         // Boundary rings: the outer ring and everything outside it are background.
@@ -671,8 +801,16 @@ impl PresetSpec {
         }
         // Ghosts copy their originals.
         let full = Labels {
-            label: set.canonical.iter().map(|&c| labels.label[c as usize]).collect(),
-            style: set.canonical.iter().map(|&c| labels.style[c as usize]).collect(),
+            label: set
+                .canonical
+                .iter()
+                .map(|&c| labels.label[c as usize])
+                .collect(),
+            style: set
+                .canonical
+                .iter()
+                .map(|&c| labels.style[c as usize])
+                .collect(),
         };
         Ok((mesh, full))
     }

@@ -18,7 +18,10 @@ pub struct Labels {
 impl Labels {
     /// Labels with `style = label`.
     pub fn from_labels(label: Vec<u32>) -> Labels {
-        let style = label.iter().map(|&l| l.min(u16::MAX as u32) as u16).collect();
+        let style = label
+            .iter()
+            .map(|&l| l.min(u16::MAX as u32) as u16)
+            .collect();
         Labels { label, style }
     }
     /// Number of labelled vertices.
@@ -99,7 +102,11 @@ impl<P: Position> Regions<P> {
 
         // D membership: a vertex is in D of its own group iff a neighbour has another group.
         let in_d: Vec<bool> = (0..n as u32)
-            .map(|v| mesh.neighbors(v).iter().any(|&u| group[u as usize] != group[v as usize]))
+            .map(|v| {
+                mesh.neighbors(v)
+                    .iter()
+                    .any(|&u| group[u as usize] != group[v as usize])
+            })
             .collect();
 
         // Contour edges (§4.1.4, taken literally). Interior of g: both ends in D of g.
@@ -284,11 +291,15 @@ impl<P: Position> Regions<P> {
                         .collect();
                     let region = &self.regions[r as usize];
                     let mut hits = Vec::new();
-                    for (kind, range) in [(0u8, region.interior.clone()), (1u8, region.exterior.clone())] {
+                    for (kind, range) in [
+                        (0u8, region.interior.clone()),
+                        (1u8, region.exterior.clone()),
+                    ] {
                         for s in range {
                             let seg = &self.segments[s as usize];
                             let (c, radius) = (seg.centre(), seg.window_radius());
-                            let Some(&seed) = mesh.vertex_faces(seg_vertex[s as usize]).first() else {
+                            let Some(&seed) = mesh.vertex_faces(seg_vertex[s as usize]).first()
+                            else {
                                 continue;
                             };
                             // Flood faces from one beside the primitive while they touch its
@@ -331,7 +342,10 @@ impl<P: Position> Regions<P> {
                         sorted[*at as usize] = h;
                         *at += 1;
                     }
-                    Local { faces, hits: sorted }
+                    Local {
+                        faces,
+                        hits: sorted,
+                    }
                 },
             )
             .collect();
@@ -444,7 +458,10 @@ impl<P: Position> Regions<P> {
     pub fn entry_segments(&self, fr: &FaceRegion) -> (&[u32], &[u32]) {
         let s = fr.seg_start as usize;
         let m = s + fr.n_interior as usize;
-        (&self.seg_ids[s..m], &self.seg_ids[m..m + fr.n_exterior as usize])
+        (
+            &self.seg_ids[s..m],
+            &self.seg_ids[m..m + fr.n_exterior as usize],
+        )
     }
     /// Time spent building the contours, and the face index.
     pub fn build_time(&self) -> (std::time::Duration, std::time::Duration) {

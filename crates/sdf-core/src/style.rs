@@ -102,8 +102,8 @@ impl Style {
                 0.0
             };
             if t > 0.0 {
-                for i in 0..3 {
-                    c[i] += (band.colour[i] - c[i]) * t;
+                for (ci, bi) in c.iter_mut().zip(band.colour) {
+                    *ci += (bi - *ci) * t;
                 }
             }
         }
@@ -114,7 +114,9 @@ impl Style {
 /// A deterministic hash of `(x, seed)` to `[0, 1)` (SplitMix64 finaliser).
 #[inline]
 pub fn hash_unit(x: u64, seed: u64) -> f32 {
-    let mut z = x.wrapping_add(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15)).wrapping_add(0x9E37_79B9_7F4A_7C15);
+    let mut z = x
+        .wrapping_add(seed.wrapping_mul(0x9E37_79B9_7F4A_7C15))
+        .wrapping_add(0x9E37_79B9_7F4A_7C15);
     z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
     z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
     z ^= z >> 31;

@@ -199,7 +199,11 @@ impl<P: Position> Texture<P> {
     /// applied) of region `r` at `p` in `face`, by the fast evaluator; `None` where the face
     /// is outside the region's support.
     pub fn region_fields(&self, p: P, face: u32, r: u32) -> Option<[f32; 3]> {
-        let fr = self.regions.face_regions(face).iter().find(|fr| fr.region == r)?;
+        let fr = self
+            .regions
+            .face_regions(face)
+            .iter()
+            .find(|fr| fr.region == r)?;
         let segs = self.regions.segments();
         let fp = &self.params.field;
         let (int, ext) = self.regions.entry_segments(fr);
@@ -208,7 +212,11 @@ impl<P: Position> Texture<P> {
         let d_ext = contour_distances(&batch, ext.iter().map(|&s| &segs[s as usize]), fp, true)[0];
         let di = if fr.in_interior { -d_int } else { d_int };
         let de = if fr.in_exterior { d_ext } else { -d_ext };
-        Some([di, de, region_field(d_int, d_ext, fr.in_interior, fr.in_exterior)])
+        Some([
+            di,
+            de,
+            region_field(d_int, d_ext, fr.in_interior, fr.in_exterior),
+        ])
     }
 
     #[inline]
@@ -217,7 +225,9 @@ impl<P: Position> Texture<P> {
         let style = self.style(region.style);
         let dn = dn - (self.params.offset + style.offset);
         let w = blend_weight(dn, self.params.blend);
-        acc.add(r, region.label, dn, w, || style.colour(dn, region.label, self.seed));
+        acc.add(r, region.label, dn, w, || {
+            style.colour(dn, region.label, self.seed)
+        });
     }
 
     /// The sample given to points outside the mesh.
@@ -277,8 +287,8 @@ impl Accumulator {
             return;
         }
         let c = colour();
-        for i in 0..3 {
-            self.colour[i] += w * c[i];
+        for (acc, ci) in self.colour.iter_mut().zip(c) {
+            *acc += w * ci;
         }
         self.weight += w;
         if w > self.best.0 || (w == self.best.0 && dn < self.best.3) {
@@ -290,7 +300,11 @@ impl Accumulator {
         let fill = (1.0 - self.weight).max(0.0);
         let norm = 1.0 / self.weight.max(1.0);
         let colour = std::array::from_fn(|i| (self.colour[i] + fill * self.background[i]) * norm);
-        let field = if self.best.1 == u32::MAX { self.nearest } else { self.best.3 };
+        let field = if self.best.1 == u32::MAX {
+            self.nearest
+        } else {
+            self.best.3
+        };
         Sample {
             colour,
             field,

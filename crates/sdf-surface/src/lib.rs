@@ -1,1 +1,37 @@
-//! sdf-surface: smooth SDF textures on the surface of triangle meshes.
+//! # sdf-surface
+//!
+//! Smooth SDF textures (Choy 2016) on the surface of triangle meshes. This crate provides the
+//! surface side of the pipeline:
+//!
+//! | step | module | main items |
+//! |---|---|---|
+//! | welded mesh and topology | [`mesh`] | [`TriMesh`], [`MeshReport`], [`test_shapes`] |
+//! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`], [`relax_points`] |
+//! | quality of the points | [`quality`](mod@quality) | [`Quality`], [`quality()`] |
+//!
+//! Meshes come as raw positions and triangles (as loaded from OBJ or glTF, split at UV
+//! seams); [`TriMesh::new`] welds them and finds components, boundaries and adjacency.
+//! [`relax_points`] scatters points by area and relaxes them by Turk-style repulsion, moving
+//! them along the surface, deterministically for any thread count.
+//!
+//! ```
+//! use sdf_surface::{RelaxParams, quality, relax_points, test_shapes};
+//!
+//! let mesh = test_shapes::icosphere(1.0, 4).weld()?;
+//! assert_eq!(mesh.report().boundary_edges, 0);
+//! let relaxed = relax_points(&mesh, &RelaxParams::with_count(500))?;
+//! let q = quality(&mesh, &relaxed.points)?;
+//! assert!(q.relative_radius > 0.6, "{q}");
+//! # Ok::<(), sdf_surface::Error>(())
+//! ```
+
+pub mod error;
+mod grid;
+pub mod mesh;
+pub mod quality;
+pub mod relax;
+
+pub use error::{Error, Result};
+pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
+pub use quality::{Quality, quality};
+pub use relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points, scatter_points};

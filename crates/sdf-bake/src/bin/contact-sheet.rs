@@ -19,12 +19,20 @@ fn run() -> Result<()> {
     let cols: u32 = args[1].parse().context("COLUMNS must be a number")?;
     let images: Vec<RgbImage> = args[2..]
         .iter()
-        .map(|p| Ok(image::open(p).with_context(|| format!("cannot read {p}"))?.to_rgb8()))
+        .map(|p| {
+            Ok(image::open(p)
+                .with_context(|| format!("cannot read {p}"))?
+                .to_rgb8())
+        })
         .collect::<Result<_>>()?;
     let (w, h) = images[0].dimensions();
     let gap = 8;
     let rows = (images.len() as u32).div_ceil(cols);
-    let mut sheet = RgbImage::from_pixel(cols * (w + gap) + gap, rows * (h + gap) + gap, image::Rgb([255, 255, 255]));
+    let mut sheet = RgbImage::from_pixel(
+        cols * (w + gap) + gap,
+        rows * (h + gap) + gap,
+        image::Rgb([255, 255, 255]),
+    );
     for (i, img) in images.iter().enumerate() {
         let img = if img.dimensions() == (w, h) {
             img.clone()
@@ -32,8 +40,15 @@ fn run() -> Result<()> {
             imageops::resize(img, w, h, imageops::FilterType::Triangle)
         };
         let (c, r) = (i as u32 % cols, i as u32 / cols);
-        imageops::replace(&mut sheet, &img, (gap + c * (w + gap)) as i64, (gap + r * (h + gap)) as i64);
+        imageops::replace(
+            &mut sheet,
+            &img,
+            (gap + c * (w + gap)) as i64,
+            (gap + r * (h + gap)) as i64,
+        );
     }
-    sheet.save(&args[0]).with_context(|| format!("cannot write {}", args[0]))?;
+    sheet
+        .save(&args[0])
+        .with_context(|| format!("cannot write {}", args[0]))?;
     Ok(())
 }

@@ -1,0 +1,129 @@
+//! Timing of welding, relaxation and quality on the real models in `../shared/models`.
+//!
+//! Run with `cargo bench -p sdf-surface --bench relax`.
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use glam::Vec3;
+use sdf_surface::{RelaxParams, TriMesh, quality, relax_points, test_shapes};
+
+fn models_dir() -> PathBuf {
+    Path::new(concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../../../shared/models/"
+    ))
+    .to_path_buf()
+}
+
+/// Loads an OBJ as raw positions and triangles (all meshes of the file merged).
+fn load_obj(path: &Path) -> Option<(Vec<Vec3>, Vec<[u32; 3]>)> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: false,
+        ..Default::default()
+    };
+    let (models, _) = tobj::load_obj(path, &options).ok()?;
+    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
+    for m in models {
+        let base = positions.len() as u32;
+        positions.extend(
+            m.mesh
+                .positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        triangles.extend(
+            m.mesh
+                .indices
+                .chunks_exact(3)
+                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
+        );
+    }
+    Some((positions, triangles))
+}
+
+fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
+    let start = Instant::now();
+    let relaxed = match relax_points(mesh, &RelaxParams::with_count(count)) {
+        Ok(r) => r,
+        Err(e) => {
+            println!("  {name}: relaxation failed: {e}");
+            return f64::NAN;
+        }
+    };
+    let t_relax = start.elapsed().as_secs_f64();
+    let start = Instant::now();
+    let q = quality(mesh, &relaxed.points);
+    let t_quality = start.elapsed().as_secs_f64();
+    println!(
+        "  {name} {count:>6} points: relax {:>7.3} s ({} iterations, converged {}, last move {:.4}), quality {:.3} s",
+        t_relax, relaxed.iterations, relaxed.converged, relaxed.last_movement, t_quality
+    );
+    match q {
+        Ok(q) => println!(
+            "      {q}  [{}]",
+            if q.meets_targets() {
+                "targets met"
+            } else {
+                "TARGETS MISSED"
+            }
+        ),
+        Err(e) => println!("      quality failed: {e}"),
+    }
+    t_relax
+}
+
+fn main() {
+    println!("rayon threads: {}", rayon::current_num_threads());
+    println!("synthetic shapes:");
+    for (name, raw) in [
+        ("icosphere", test_shapes::icosphere(1.0, 5)),
+        ("torus", test_shapes::torus(1.0, 0.35, 160, 60)),
+    ] {
+        let mesh = raw.weld().expect("synthetic shape welds");
+        run(name, &mesh, 5000);
+    }
+
+    let dir = models_dir();
+    if !dir.is_dir() {
+        eprintln!("models folder ../shared/models not found: skipping");
+        return;
+    }
+    let mut meshes = Vec::new();
+    for (name, count) in [("bunny", 20_000), ("spot", 5_000), ("giraffe", 5_000)] {
+        let path = dir.join(format!("{name}.obj"));
+        let Some((positions, triangles)) = load_obj(&path) else {
+            eprintln!("{}: could not load, skipping", path.display());
+            continue;
+        };
+        let start = Instant::now();
+        let mesh = match TriMesh::new(&positions, &triangles) {
+            Ok(m) => m,
+            Err(e) => {
+                eprintln!("{name}: {e}");
+                continue;
+            }
+        };
+        println!(
+            "{name}: weld {:.4} s: {}",
+            start.elapsed().as_secs_f64(),
+            mesh.report()
+        );
+        run(name, &mesh, count);
+        meshes.push((name, mesh));
+    }
+    if let Some((_, bunny)) = meshes.iter().find(|(n, _)| *n == "bunny") {
+        println!("relaxation time against point count (bunny):");
+        println!("  {:>7} | {:>9}", "points", "seconds");
+        for count in [1_000, 5_000, 20_000] {
+            let start = Instant::now();
+            let r = relax_points(bunny, &RelaxParams::with_count(count)).expect("relaxes");
+            println!(
+                "  {count:>7} | {:>9.3}  ({} iterations)",
+                start.elapsed().as_secs_f64(),
+                r.iterations
+            );
+        }
+    }
+}

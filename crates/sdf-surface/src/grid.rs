@@ -1,0 +1,165 @@
+//! Spatial hash: a uniform 3D grid of cubic cells stored in a hash table, for radius and
+//! nearest-neighbour queries among points on a surface.
+
+use glam::{IVec3, Vec3};
+
+/// A static spatial hash over a set of points.
+///
+/// Cells are hashed into a power-of-two table; each table slot lists the points of every cell
+/// hashing there, in increasing point index. Queries check the exact cell of each candidate,
+/// so hash collisions never duplicate or invent neighbours, and iteration order depends only
+/// on the input — never on threads.
+pub(crate) struct PointGrid {
+    inv_cell: f32,
+    cell: f32,
+    mask: u64,
+    starts: Vec<u32>,
+    items: Vec<u32>,
+    cells: Vec<IVec3>,
+    lo: IVec3,
+    hi: IVec3,
+}
+
+fn hash(c: IVec3) -> u64 {
+    // Large odd multipliers, then the high bits mixed down: cheap and spreads lattice
+    // neighbours well.
+    let h = (c.x as u32 as u64).wrapping_mul(0x9E37_79B1_85EB_CA87)
+        ^ (c.y as u32 as u64).wrapping_mul(0xC2B2_AE3D_27D4_EB4F)
+        ^ (c.z as u32 as u64).wrapping_mul(0x1656_67B1_9E37_79F9);
+    h ^ (h >> 29)
+}
+
+impl PointGrid {
+    /// Builds the grid with cubic cells of edge `cell` (> 0).
+    pub(crate) fn new(points: &[Vec3], cell: f32) -> Self {
+        let inv_cell = 1.0 / cell;
+        let slots = (points.len() * 2).next_power_of_two().max(16);
+        let mask = slots as u64 - 1;
+        let cells: Vec<IVec3> = points
+            .iter()
+            .map(|&p| (p * inv_cell).floor().as_ivec3())
+            .collect();
+        let (lo, hi) = cells.iter().fold(
+            (IVec3::splat(i32::MAX), IVec3::splat(i32::MIN)),
+            |(lo, hi), &c| (lo.min(c), hi.max(c)),
+        );
+        // Counting sort by slot keeps points in index order within each slot.
+        let mut starts = vec![0u32; slots + 1];
+        let keys: Vec<usize> = cells.iter().map(|&c| (hash(c) & mask) as usize).collect();
+        for &k in &keys {
+            starts[k + 1] += 1;
+        }
+        for s in 0..slots {
+            starts[s + 1] += starts[s];
+        }
+        let mut fill = starts.clone();
+        let mut items = vec![0u32; points.len()];
+        for (i, &k) in keys.iter().enumerate() {
+            items[fill[k] as usize] = i as u32;
+            fill[k] += 1;
+        }
+        Self {
+            inv_cell,
+            cell,
+            mask,
+            starts,
+            items,
+            cells,
+            lo,
+            hi,
+        }
+    }
+
+    fn cell_of(&self, p: Vec3) -> IVec3 {
+        (p * self.inv_cell).floor().as_ivec3()
+    }
+
+    /// Calls `f` for every point in the cell `c`.
+    #[inline]
+    fn visit_cell(&self, c: IVec3, f: &mut impl FnMut(u32)) {
+        let k = (hash(c) & self.mask) as usize;
+        for &i in &self.items[self.starts[k] as usize..self.starts[k + 1] as usize] {
+            if self.cells[i as usize] == c {
+                f(i);
+            }
+        }
+    }
+
+    /// Calls `f` for every point whose cell overlaps the cube of half-size `radius` around
+    /// `p` (a superset of the points within `radius`; callers test the distance).
+    pub(crate) fn for_each_candidate(&self, p: Vec3, radius: f32, mut f: impl FnMut(u32)) {
+        if self.items.is_empty() {
+            return;
+        }
+        // Clamp to the occupied range so that huge radii do not loop over empty space.
+        let a = self.cell_of(p - Vec3::splat(radius)).max(self.lo);
+        let b = self.cell_of(p + Vec3::splat(radius)).min(self.hi);
+        for z in a.z..=b.z {
+            for y in a.y..=b.y {
+                for x in a.x..=b.x {
+                    self.visit_cell(IVec3::new(x, y, z), &mut f);
+                }
+            }
+        }
+    }
+
+    /// Nearest point to `p` among those accepted by `accept`, with its distance, or `None`
+    /// when no point is accepted. Searches shells of cells outwards and stops once no
+    /// unvisited cell can hold anything closer.
+    pub(crate) fn nearest(
+        &self,
+        p: Vec3,
+        points: &[Vec3],
+        mut accept: impl FnMut(u32) -> bool,
+    ) -> Option<(u32, f32)> {
+        if self.items.is_empty() {
+            return None;
+        }
+        let c = self.cell_of(p);
+        // Beyond this shell index every cell lies outside the occupied box.
+        let max_shell = (c - self.lo).abs().max((self.hi - c).abs()).max_element();
+        let mut best: Option<(u32, f32)> = None;
+        let mut consider = |i: u32, best: &mut Option<(u32, f32)>| {
+            if accept(i) {
+                let d = points[i as usize].distance_squared(p);
+                if best.is_none_or(|(bi, bd)| d < bd || (d == bd && i < bi)) {
+                    *best = Some((i, d));
+                }
+            }
+        };
+        for k in 0..=max_shell {
+            // Cells at Chebyshev distance exactly k from c, clipped to the occupied box.
+            let a = (c - IVec3::splat(k)).max(self.lo);
+            let b = (c + IVec3::splat(k)).min(self.hi);
+            for z in a.z..=b.z {
+                for y in a.y..=b.y {
+                    let on_face = (z - c.z).abs() == k || (y - c.y).abs() == k;
+                    if on_face {
+                        for x in a.x..=b.x {
+                            self.visit_cell(IVec3::new(x, y, z), &mut |i| consider(i, &mut best));
+                        }
+                    } else {
+                        for x in [c.x - k, c.x + k] {
+                            if x >= a.x && x <= b.x {
+                                self.visit_cell(IVec3::new(x, y, z), &mut |i| {
+                                    consider(i, &mut best)
+                                });
+                            }
+                            if k == 0 {
+                                break;
+                            }
+                        }
+                    }
+                }
+            }
+            // Anything in shell k + 1 or beyond is at least k cells away.
+            if let Some((_, d2)) = best {
+                let bound = k as f32 * self.cell;
+                if d2 <= bound * bound {
+                    break;
+                }
+            }
+        }
+        best.map(|(i, d2)| (i, d2.sqrt()))
+    }
+}

@@ -1,0 +1,470 @@
+//! Even point distributions on a mesh by Turk-style point repulsion ("Re-tiling polygonal
+//! surfaces", 1992; "Generating textures on arbitrary surfaces using reaction-diffusion",
+//! 1991): points are scattered by area, then repeatedly pushed apart by their neighbours,
+//! moving *on* the surface by walking across triangle edges.
+
+use glam::Vec3;
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::grid::PointGrid;
+use crate::mesh::{NONE, TriMesh};
+
+/// A point on a mesh surface: a triangle and barycentric coordinates within it.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SurfacePoint {
+    /// Index of the triangle in [`TriMesh::triangles`].
+    pub triangle: u32,
+    /// Barycentric weights of the triangle's three corners (non-negative, summing to 1).
+    pub bary: [f32; 3],
+}
+
+impl SurfacePoint {
+    /// Position in space, or `None` if the triangle is not in `mesh`.
+    pub fn position(&self, mesh: &TriMesh) -> Option<Vec3> {
+        if (self.triangle as usize) < mesh.triangle_count() {
+            Some(position(mesh, self.triangle, self.bary))
+        } else {
+            None
+        }
+    }
+}
+
+/// Position from barycentric coordinates (the triangle index must be valid).
+#[inline]
+pub(crate) fn position(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Vec3 {
+    let [a, b, c] = mesh.corners(t);
+    a * bary[0] + b * bary[1] + c * bary[2]
+}
+
+/// How many points to place.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum PointTarget {
+    /// Exactly this many points (fewer only if it would leave nothing for any component).
+    Count(usize),
+    /// Points `spacing` apart in a hexagonal packing (at density 1), i.e.
+    /// `N = A / (√3/2 · spacing²)`.
+    Spacing(f32),
+}
+
+/// Parameters of [`relax_points`].
+#[derive(Clone, Copy)]
+pub struct RelaxParams<'a> {
+    /// Number of points or their spacing.
+    pub target: PointTarget,
+    /// Upper bound on relaxation iterations (0 only scatters the points).
+    pub max_iterations: u32,
+    /// Stop once the mean movement in one iteration falls below `tolerance · spacing`.
+    pub tolerance: f32,
+    /// Seed of the scattering; the result depends only on the mesh, the parameters and this.
+    pub seed: u64,
+    /// Repulsion radius as a multiple of the local spacing (about 2; larger is smoother but
+    /// slower).
+    pub radius_factor: f32,
+    /// Optional relative point density `ρ(x) ≥ 0`: local spacing scales as `1/√ρ`. Negative
+    /// or non-finite values count as 0; it is clamped below at 1 % of its surface mean so
+    /// that repulsion radii stay bounded.
+    pub density: Option<&'a (dyn Fn(Vec3) -> f32 + Sync)>,
+}
+
+impl std::fmt::Debug for RelaxParams<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("RelaxParams")
+            .field("target", &self.target)
+            .field("max_iterations", &self.max_iterations)
+            .field("tolerance", &self.tolerance)
+            .field("seed", &self.seed)
+            .field("radius_factor", &self.radius_factor)
+            .field("density", &self.density.map(|_| "fn"))
+            .finish()
+    }
+}
+
+impl RelaxParams<'_> {
+    /// Defaults for `count` points: 200 iterations at most, tolerance 2e-3, seed 1, radius 2.
+    pub fn with_count(count: usize) -> Self {
+        Self {
+            target: PointTarget::Count(count),
+            max_iterations: 200,
+            tolerance: 2e-3,
+            seed: 1,
+            radius_factor: 2.0,
+            density: None,
+        }
+    }
+
+    /// Defaults (as in [`with_count`](Self::with_count)) for points `spacing` apart.
+    pub fn with_spacing(spacing: f32) -> Self {
+        Self {
+            target: PointTarget::Spacing(spacing),
+            ..Self::with_count(1)
+        }
+    }
+}
+
+/// Result of [`relax_points`].
+#[derive(Debug, Clone, PartialEq)]
+pub struct Relaxation {
+    /// The relaxed points.
+    pub points: Vec<SurfacePoint>,
+    /// Hexagonal-packing spacing `√(2W / (√3 N))` of the points, with `W` the
+    /// density-weighted area (the plain area without a density).
+    pub spacing: f32,
+    /// Iterations performed.
+    pub iterations: u32,
+    /// Mean movement of the last iteration, relative to `spacing`.
+    pub last_movement: f32,
+    /// Whether the tolerance was reached before the iteration cap.
+    pub converged: bool,
+}
+
+/// First step size as a fraction of the spacing per unit force. A point displaced by δ from
+/// its place in a hexagonal lattice feels a restoring force of about `2.3·δ/spacing` with the
+/// default kernel, so 0.3 removes about two thirds of a local error per iteration without
+/// overshooting.
+const STEP_START: f32 = 0.3;
+/// Last step size, reached linearly over the first [`STEP_DECAY_ITERATIONS`] iterations.
+const STEP_END: f32 = 0.1;
+const STEP_DECAY_ITERATIONS: f32 = 60.0;
+/// Largest move in one iteration as a fraction of the local spacing, so that clumps from the
+/// random scattering do not shoot points far across the surface.
+const MAX_STEP: f32 = 0.5;
+/// Cap on edge crossings in one walk, against ping-pong at vertices.
+const MAX_CROSSINGS: usize = 64;
+
+/// Per-triangle weighted areas (area × clamped density at the centroid) and the density
+/// floor that keeps radii bounded.
+fn weighted_areas(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<f64>, Option<f32>)> {
+    let Some(density) = params.density else {
+        return Ok((mesh.areas().iter().map(|&a| a as f64).collect(), None));
+    };
+    let raw: Vec<f64> = (0..mesh.triangle_count() as u32)
+        .into_par_iter()
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            sanitize(density((a + b + c) / 3.0)) as f64
+        })
+        .collect();
+    let total: f64 = raw
+        .iter()
+        .zip(mesh.areas())
+        .map(|(&d, &a)| d * a as f64)
+        .sum();
+    if !(total > 0.0) || !total.is_finite() {
+        return Err(Error::ZeroDensity);
+    }
+    let floor = (0.01 * total / mesh.total_area()) as f32;
+    Ok((
+        raw.iter()
+            .zip(mesh.areas())
+            .map(|(&d, &a)| d * a as f64)
+            .collect(),
+        Some(floor),
+    ))
+}
+
+/// Negative and non-finite densities count as zero.
+fn sanitize(d: f32) -> f32 {
+    if d.is_finite() && d > 0.0 { d } else { 0.0 }
+}
+
+/// Splits `n` points among components in proportion to `weights` by the largest-remainder
+/// method (ties to the lower index), so that the counts always add up to `n` and a component
+/// whose share rounds to nothing gets no point.
+fn allocate(n: usize, weights: &[f64]) -> Vec<usize> {
+    let total: f64 = weights.iter().sum();
+    let quotas: Vec<f64> = weights.iter().map(|&w| n as f64 * w / total).collect();
+    let mut counts: Vec<usize> = quotas.iter().map(|&q| q.floor() as usize).collect();
+    let assigned: usize = counts.iter().sum();
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (fa, fb) = (quotas[a] - quotas[a].floor(), quotas[b] - quotas[b].floor());
+        fb.total_cmp(&fa).then(a.cmp(&b))
+    });
+    for &k in order.iter().take(n.saturating_sub(assigned)) {
+        counts[k] += 1;
+    }
+    counts
+}
+
+/// Scatters points at random over the surface, each component getting points in proportion
+/// to its (density-weighted) area. Returns the points and their hexagonal spacing.
+pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<SurfacePoint>, f32)> {
+    let (weights, _) = weighted_areas(mesh, params)?;
+    let total: f64 = weights.iter().sum();
+    let n = match params.target {
+        PointTarget::Count(n) => n,
+        PointTarget::Spacing(s) => {
+            if !(s > 0.0) || !s.is_finite() {
+                return Err(Error::InvalidParameter(
+                    "spacing must be positive and finite",
+                ));
+            }
+            (total / (0.75f64.sqrt() * (s as f64).powi(2))).round() as usize
+        }
+    };
+    if n == 0 {
+        return Err(Error::InvalidParameter(
+            "the point count must be at least 1",
+        ));
+    }
+    if n > u32::MAX as usize {
+        return Err(Error::TooLarge(n));
+    }
+    let spacing = (2.0 * total / (3f64.sqrt() * n as f64)).sqrt() as f32;
+
+    // Triangles grouped by component, with a cumulative weight table per group.
+    let ncomp = mesh.component_areas().len();
+    let mut comp_weight = vec![0.0f64; ncomp];
+    let mut by_comp: Vec<Vec<u32>> = vec![Vec::new(); ncomp];
+    for (t, &c) in mesh.components().iter().enumerate() {
+        comp_weight[c as usize] += weights[t];
+        by_comp[c as usize].push(t as u32);
+    }
+    let counts = allocate(n, &comp_weight);
+
+    let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
+    let mut points = Vec::with_capacity(n);
+    for (tris, &count) in by_comp.iter().zip(&counts) {
+        if count == 0 {
+            continue;
+        }
+        let mut cdf = Vec::with_capacity(tris.len());
+        let mut acc = 0.0;
+        for &t in tris {
+            acc += weights[t as usize];
+            cdf.push(acc);
+        }
+        for _ in 0..count {
+            let x = rng.random::<f64>() * acc;
+            // First triangle whose cumulative weight exceeds x (zero-weight ones never are).
+            let k = cdf.partition_point(|&c| c <= x).min(tris.len() - 1);
+            let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
+            let s = r1.sqrt();
+            points.push(SurfacePoint {
+                triangle: tris[k],
+                bary: [1.0 - s, s * (1.0 - r2), s * r2],
+            });
+        }
+    }
+    Ok((points, spacing))
+}
+
+/// Scatters points over `mesh` and relaxes them by mutual repulsion into an even (locally
+/// near-hexagonal) distribution.
+///
+/// Each iteration computes all forces from the previous positions (in parallel), then moves
+/// every point along the surface; the result is bit-identical for any number of threads.
+/// Points only repel neighbours in the same component whose triangle normals are not
+/// opposed (`n_i · n_j ≥ 0`), so the two sides of thin parts do not push each other.
+pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> {
+    if !(params.radius_factor > 0.0) || !params.radius_factor.is_finite() {
+        return Err(Error::InvalidParameter(
+            "radius_factor must be positive and finite",
+        ));
+    }
+    if !(params.tolerance >= 0.0) {
+        return Err(Error::InvalidParameter("tolerance must be non-negative"));
+    }
+    let (_, floor) = weighted_areas(mesh, params)?;
+    let (mut points, spacing) = scatter_points(mesh, params)?;
+    let n = points.len();
+    // Unweighted spacing: the grid cell size, and the bound on density-driven radii.
+    let plain_spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * n as f64)).sqrt() as f32;
+    let cell = params.radius_factor * plain_spacing;
+
+    let normals = mesh.normals();
+    let components = mesh.components();
+    let mut iterations = 0;
+    let mut last_movement = f32::INFINITY;
+    let mut converged = false;
+    while iterations < params.max_iterations {
+        let pos: Vec<Vec3> = points
+            .par_iter()
+            .map(|p| position(mesh, p.triangle, p.bary))
+            .collect();
+        // Local spacing of every point (uniform without a density).
+        let local: Vec<f32> = match (params.density, floor) {
+            (Some(density), Some(floor)) => pos
+                .par_iter()
+                .map(|&p| spacing / sanitize(density(p)).max(floor).sqrt())
+                .collect(),
+            _ => vec![spacing; n],
+        };
+        let grid = PointGrid::new(&pos, cell);
+        let t = iterations as f32 / STEP_DECAY_ITERATIONS;
+        let step = STEP_START + (STEP_END - STEP_START) * t.min(1.0);
+
+        let moved: Vec<(SurfacePoint, f32)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let p = pos[i];
+                let tri = points[i].triangle as usize;
+                let (ni, ci) = (normals[tri], components[tri]);
+                let d_i = local[i];
+                let r = params.radius_factor * d_i;
+                let inv_r = 1.0 / r;
+                let mut force = Vec3::ZERO;
+                grid.for_each_candidate(p, r, |j| {
+                    let j = j as usize;
+                    if j == i {
+                        return;
+                    }
+                    let tj = points[j].triangle as usize;
+                    if components[tj] != ci || normals[tj].dot(ni) < 0.0 {
+                        return;
+                    }
+                    let delta = p - pos[j];
+                    let d2 = delta.length_squared();
+                    if d2 >= r * r {
+                        return;
+                    }
+                    let d = d2.sqrt();
+                    let w = 1.0 - d * inv_r;
+                    // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
+                    // points entering or leaving the radius cause no jolt.
+                    if d > 1e-7 * r {
+                        force += delta * (w * w / d);
+                    } else {
+                        // Coincident points: separate along a fixed edge direction, opposite
+                        // ways for the two, so that the result stays deterministic.
+                        let [a, b, _] = mesh.corners(tri as u32);
+                        let dir = (b - a).normalize_or_zero();
+                        force += if i < j { dir } else { -dir };
+                    }
+                });
+                // Tangential part only: the walk keeps the point on the surface.
+                force -= ni * force.dot(ni);
+                let mut disp = force * (step * d_i);
+                let len = disp.length();
+                if len > MAX_STEP * d_i {
+                    disp *= MAX_STEP * d_i / len;
+                }
+                let (t_new, bary) = walk(mesh, points[i].triangle, points[i].bary, disp);
+                let q = position(mesh, t_new, bary);
+                (
+                    SurfacePoint {
+                        triangle: t_new,
+                        bary,
+                    },
+                    q.distance(p),
+                )
+            })
+            .collect();
+        // Sequential sum: the same rounding for any thread count.
+        let total: f64 = moved.iter().map(|&(_, m)| m as f64).sum();
+        points = moved.into_iter().map(|(p, _)| p).collect();
+        iterations += 1;
+        last_movement = (total / n as f64) as f32 / spacing;
+        if last_movement < params.tolerance {
+            converged = true;
+            break;
+        }
+    }
+    Ok(Relaxation {
+        points,
+        spacing,
+        iterations,
+        last_movement: if iterations == 0 { 0.0 } else { last_movement },
+        converged,
+    })
+}
+
+/// Barycentric change for a displacement `v` in the plane of the triangle `[a, b, c]` (the
+/// out-of-plane part of `v` is ignored by the least-squares solve).
+#[inline]
+fn bary_delta([a, b, c]: [Vec3; 3], v: Vec3) -> Option<[f32; 3]> {
+    let (e1, e2) = (b - a, c - a);
+    let (d00, d01, d11) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
+    let denom = d00 * d11 - d01 * d01;
+    if !(denom > 0.0) {
+        return None;
+    }
+    let (v1, v2) = (v.dot(e1), v.dot(e2));
+    let beta = (d11 * v1 - d01 * v2) / denom;
+    let gamma = (d00 * v2 - d01 * v1) / denom;
+    Some([-beta - gamma, beta, gamma])
+}
+
+/// Clamps barycentric weights to be non-negative and sum to one.
+#[inline]
+fn normalize_bary(b: [f32; 3]) -> [f32; 3] {
+    let b = b.map(|x| x.max(0.0));
+    let s = b[0] + b[1] + b[2];
+    if s > 0.0 {
+        b.map(|x| x / s)
+    } else {
+        [1.0 / 3.0; 3]
+    }
+}
+
+/// Moves a surface point by the displacement `disp` (tangent to its triangle) along the
+/// surface: straight within a triangle up to an edge, then on in the neighbouring triangle
+/// with the remaining displacement rotated about the shared edge into that triangle's plane
+/// (unfolding). Stops at boundary and non-manifold edges.
+pub(crate) fn walk(mesh: &TriMesh, mut t: u32, bary: [f32; 3], mut disp: Vec3) -> (u32, [f32; 3]) {
+    let mut lambda = normalize_bary(bary);
+    let tris = mesh.triangles();
+    let adjacency = mesh.adjacency();
+    let positions = mesh.positions();
+    for _ in 0..MAX_CROSSINGS {
+        let corners = mesh.corners(t);
+        let Some(dl) = bary_delta(corners, disp) else {
+            break;
+        };
+        // Earliest edge crossing along the move: the first weight to reach zero.
+        let mut exit = None;
+        let mut s_exit = 1.0f32;
+        for k in 0..3 {
+            if dl[k] < 0.0 {
+                let s = (-lambda[k] / dl[k]).max(0.0);
+                if s < s_exit {
+                    s_exit = s;
+                    exit = Some(k);
+                }
+            }
+        }
+        let Some(k) = exit else {
+            lambda = normalize_bary([0, 1, 2].map(|m| lambda[m] + dl[m]));
+            break;
+        };
+        let mut at_edge = [0, 1, 2].map(|m| lambda[m] + s_exit * dl[m]);
+        at_edge[k] = 0.0;
+        lambda = normalize_bary(at_edge);
+        let next = adjacency[t as usize][k];
+        if next == NONE {
+            break;
+        }
+        disp *= 1.0 - s_exit;
+        // The shared edge runs from u to w; carry their weights over to the next triangle.
+        let tri = tris[t as usize];
+        let (u, w) = (tri[(k + 1) % 3], tri[(k + 2) % 3]);
+        let (lu, lw) = (lambda[(k + 1) % 3], lambda[(k + 2) % 3]);
+        let ntri = tris[next as usize];
+        let mut nl = [0.0f32; 3];
+        let mut opposite = 0;
+        for m in 0..3 {
+            if ntri[m] == u {
+                nl[m] = lu;
+            } else if ntri[m] == w {
+                nl[m] = lw;
+            } else {
+                opposite = m;
+            }
+        }
+        // Rotate the rest of the move about the edge: keep the along-edge part, and turn the
+        // across-edge part to point into the next triangle, preserving length.
+        let (pu, pw) = (positions[u as usize], positions[w as usize]);
+        let e = (pw - pu).normalize_or_zero();
+        let along = disp.dot(e);
+        let across = (disp - along * e).length();
+        let to_opp = positions[ntri[opposite] as usize] - pu;
+        let inward = (to_opp - to_opp.dot(e) * e).normalize_or_zero();
+        disp = along * e + across * inward;
+        t = next;
+        lambda = nl;
+    }
+    (t, lambda)
+}

@@ -1,0 +1,281 @@
+//! End-to-end tests of the `sdf-bake` binary: good input makes the right files, bad input
+//! makes one clear error, a non-zero exit and no output file.
+
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sdf-bake"))
+}
+
+fn run(dir: &Path, args: &[&str]) -> Output {
+    bin()
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("binary runs")
+}
+
+fn stderr(o: &Output) -> String {
+    String::from_utf8_lossy(&o.stderr).into_owned()
+}
+
+/// No file of the folder is left behind, temporary or not.
+fn files_in(dir: &Path) -> Vec<PathBuf> {
+    std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .collect()
+}
+
+#[test]
+fn flat_png_has_requested_size_and_pattern() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "--flat",
+            "--preset",
+            "spots",
+            "--size",
+            "96",
+            "-o",
+            "spots.png",
+            "--seed",
+            "5",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(dir.path().join("spots.png")).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (96, 96));
+    let distinct: std::collections::HashSet<_> = img.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 10, "a pattern, not a flat image");
+    assert_eq!(files_in(dir.path()).len(), 1, "no temporary files left");
+}
+
+#[test]
+fn same_seed_same_bytes_different_seed_different_bytes() {
+    let dir = tempfile::tempdir().unwrap();
+    for (name, seed) in [("a.png", "3"), ("b.png", "3"), ("c.png", "4")] {
+        let o = run(
+            dir.path(),
+            &[
+                "--flat",
+                "--preset",
+                "giraffe",
+                "--size",
+                "64",
+                "--tileable",
+                "-o",
+                name,
+                "--seed",
+                seed,
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+    }
+    let read = |n: &str| std::fs::read(dir.path().join(n)).unwrap();
+    assert_eq!(read("a.png"), read("b.png"));
+    assert_ne!(read("a.png"), read("c.png"));
+}
+
+#[test]
+fn exr_has_colour_and_field_channels() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "--flat",
+            "--preset",
+            "random-binary",
+            "--size",
+            "40",
+            "-o",
+            "t.png",
+            "--exr",
+            "t.exr",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let image = exr::prelude::read_all_flat_layers_from_file(dir.path().join("t.exr")).unwrap();
+    let layer = &image.layer_data[0];
+    let names: Vec<String> = layer
+        .channel_data
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    for want in ["R", "G", "B", "field", "region", "label", "weight"] {
+        assert!(
+            names.iter().any(|n| n == want),
+            "missing channel {want} in {names:?}"
+        );
+    }
+    let field = layer
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name.to_string() == "field")
+        .unwrap();
+    let values: Vec<f32> = field.sample_data.values_as_f32().collect();
+    assert_eq!(values.len(), 40 * 40);
+    // Signed field: negative inside the dominant region, near zero at boundaries.
+    assert!(values.iter().all(|v| v.is_finite() && *v <= 0.01));
+    assert!(
+        values.iter().any(|v| *v > -0.002),
+        "some pixels lie near a boundary"
+    );
+}
+
+#[test]
+fn naive_evaluator_runs() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "--flat",
+            "--preset",
+            "rounded-spots",
+            "--size",
+            "32",
+            "-o",
+            "n.png",
+            "--evaluator",
+            "naive",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+}
+
+#[test]
+fn list_presets_prints_one_per_line_name_first() {
+    let o = bin().arg("--list-presets").output().unwrap();
+    assert!(o.status.success());
+    let text = String::from_utf8(o.stdout).unwrap();
+    let names: Vec<&str> = text
+        .lines()
+        .map(|l| l.split('\t').next().unwrap())
+        .collect();
+    assert!(names.len() >= 14);
+    for want in [
+        "giraffe",
+        "random-binary",
+        "spots",
+        "stripes",
+        "smooth-voronoi",
+        "maze",
+    ] {
+        assert!(names.contains(&want), "{want} missing");
+    }
+}
+
+#[test]
+fn preset_files_and_overrides_work() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(
+        dir.path().join("mine.toml"),
+        "description = \"test\"\n[points]\nkind = \"poisson\"\nspacing = 0.1\n[labels]\nkind = \"random\"\np = 0.5\n[[style]]\nfill = \"#000000\"\n[[style]]\nfill = \"#ffffff\"\n",
+    )
+    .unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "--flat",
+            "--preset",
+            "mine.toml",
+            "--size",
+            "16",
+            "-o",
+            "m.png",
+            "--set",
+            "labels.p=0.2",
+            "--set",
+            "style.1.fill=#ff0000",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(dir.path().join("m.png")).unwrap().to_rgb8();
+    assert!(
+        img.pixels().any(|p| p.0 == [255, 0, 0]),
+        "override of style.1.fill applied"
+    );
+}
+
+/// Every bad invocation: non-zero exit, one line on stderr naming the problem, no output.
+#[test]
+fn bad_input_gives_one_clear_error_and_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("broken.toml"), "[points\nkind = ").unwrap();
+    std::fs::write(dir.path().join("typo.toml"), "[points]\nkind = \"poisson\"\nspacin = 0.1\n[labels]\nkind = \"random\"\np = 0.5\n[[style]]\nfill = \"#000000\"\n").unwrap();
+    let cases: &[(&[&str], &str)] = &[
+        (
+            &["--flat", "--preset", "no-such-preset", "-o", "x.png"],
+            "no such preset",
+        ),
+        (
+            &["--flat", "--preset", "broken.toml", "-o", "x.png"],
+            "broken",
+        ),
+        (
+            &["--flat", "--preset", "typo.toml", "-o", "x.png"],
+            "spacin",
+        ),
+        (
+            &["--flat", "--preset", "missing.toml", "-o", "x.png"],
+            "missing.toml",
+        ),
+        (&["--flat", "--size", "0", "-o", "x.png"], "--size"),
+        (&["--flat", "--size", "100000", "-o", "x.png"], "--size"),
+        (&["--flat", "--set", "labels.nope=3", "-o", "x.png"], "nope"),
+        (
+            &["--flat", "--set", "nosection.x=3", "-o", "x.png"],
+            "nosection",
+        ),
+        (
+            &["--flat", "--set", "points.spacing=-1", "-o", "x.png"],
+            "spacing",
+        ),
+        (
+            &["--flat", "--set", "points.spacing=0.00001", "-o", "x.png"],
+            "spacing",
+        ),
+        (
+            &["--flat", "--set", "style.1.fill=#zz0000", "-o", "x.png"],
+            "colour",
+        ),
+        (
+            &["--flat", "--set", "style.9.fill=#000000", "-o", "x.png"],
+            "out of range",
+        ),
+        (
+            &["--flat", "--set", "labels.site-spacing", "-o", "x.png"],
+            "KEY=VALUE",
+        ),
+        (&["--flat", "--set", "field.m=0", "-o", "x.png"], "m"),
+        (
+            &["--flat", "--size", "8", "-o", "no/such/dir/x.png"],
+            "does not exist",
+        ),
+        (&["--preset", "giraffe", "-o", "x.png"], "--flat"),
+    ];
+    for (args, needle) in cases {
+        let o = run(dir.path(), args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{args:?} should fail");
+        assert!(
+            err.contains(needle),
+            "{args:?}: error should mention `{needle}`: {err}"
+        );
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "{args:?}: one line, got: {err}"
+        );
+        assert!(!err.contains("panicked"), "{args:?}: {err}");
+        let left: Vec<_> = files_in(dir.path())
+            .into_iter()
+            .filter(|p| p.extension().is_none_or(|e| e != "toml"))
+            .collect();
+        assert!(left.is_empty(), "{args:?} left files: {left:?}");
+    }
+}
