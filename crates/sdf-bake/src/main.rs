@@ -152,11 +152,11 @@ fn run(args: Args) -> Result<()> {
         let tex = texture.texture();
         let (entries, refs) = tex.regions().index_size();
         eprintln!(
-            "points {}  faces {}  regions {}  segments {}  face entries {entries}  segment refs {refs}",
+            "points {}  faces {}  regions {}  primitives {}  face entries {entries}  primitive refs {refs}",
             tex.mesh().num_vertices(),
             tex.mesh().num_faces(),
             tex.regions().regions().len(),
-            tex.regions().segments().len(),
+            tex.regions().primitives().len(),
         );
         eprintln!(
             "build {:.1} ms  render {:.1} ms",

@@ -60,14 +60,14 @@ fn print_stages(stages: &Stages, render: Duration, tex: &FlatTexture) {
         ms(index)
     );
     println!(
-        "  points {}, faces {}, regions {}, primitives {}, face entries {} ({:.2}/face), refs/entry {:.1}",
+        "  points {}, faces {}, regions {}, primitives {}, face entries {} ({:.2}/face), prims/face {:.1}",
         t.mesh().num_vertices(),
         t.mesh().num_faces(),
         t.regions().regions().len(),
-        t.regions().segments().len(),
+        t.regions().primitives().len(),
         entries,
         entries as f64 / t.mesh().num_faces() as f64,
-        refs as f64 / entries as f64
+        refs as f64 / t.mesh().num_faces() as f64
     );
 }
 

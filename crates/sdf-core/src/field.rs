@@ -204,54 +204,72 @@ impl Batch {
     }
 }
 
-/// Smooth distances from each point of `batch` to a contour given as primitives:
-/// `(Σ w_i h_i⁻ᵐ)^(−1/m)`, where `w_i` is the primitive's window, or 1 when `windowed` is
-/// false (the naive reference). [`FAR`] where nothing contributes.
-pub fn contour_distances<'a, P: Position>(
+/// Calls `sink(tag, terms)` for every primitive with its windowed terms `w·h⁻ᵐ` at each point
+/// of `batch` (window 1 when `windowed` is false, the naive reference). On a primitive itself
+/// the term is +∞. Sums of these terms are what [`FieldParams`]'s R-equivalence turns into
+/// distances ([`distance_from_sum`]).
+pub fn for_each_term<'a, P: Position, T>(
     batch: &Batch,
-    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
     windowed: bool,
-) -> [f32; LANES] {
+    sink: impl FnMut(T, &[f32; LANES]),
+) {
     // The same code compiled for 8-wide AVX2 where the processor has it. Rust never fuses
     // multiply and add on its own, so both paths give bit-identical results.
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2, just checked.
-        return unsafe { contour_distances_avx2(batch, segments, params, windowed) };
+        // SAFETY: the processor supports AVX2 and FMA, just checked.
+        unsafe { for_each_term_avx2(batch, primitives, params, windowed, sink) };
+        return;
     }
-    contour_distances_portable(batch, segments, params, windowed)
+    for_each_term_portable(batch, primitives, params, windowed, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-fn contour_distances_avx2<'a, P: Position>(
+fn for_each_term_avx2<'a, P: Position, T>(
     batch: &Batch,
-    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
     windowed: bool,
-) -> [f32; LANES] {
-    contour_distances_portable(batch, segments, params, windowed)
+    sink: impl FnMut(T, &[f32; LANES]),
+) {
+    for_each_term_portable(batch, primitives, params, windowed, sink)
 }
 
 #[inline(always)]
-fn contour_distances_portable<'a, P: Position>(
+fn for_each_term_portable<'a, P: Position, T>(
     batch: &Batch,
-    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
     windowed: bool,
-) -> [f32; LANES] {
-    let mut sum = [0.0f32; LANES];
+    mut sink: impl FnMut(T, &[f32; LANES]),
+) {
     let m = params.m;
-    // Dispatch once per contour to a kernel specialised for the order, trim and window.
+    // Dispatch once to a kernel specialised for the order, trim and window.
     macro_rules! run {
         ($m:literal) => {
             match (params.trim == Trim::Smooth, windowed) {
-                (true, true) => accumulate_all::<P, $m, true, true>(batch, segments, m, &mut sum),
-                (true, false) => accumulate_all::<P, $m, true, false>(batch, segments, m, &mut sum),
-                (false, true) => accumulate_all::<P, $m, false, true>(batch, segments, m, &mut sum),
+                (true, true) => {
+                    for (s, tag) in primitives {
+                        sink(tag, &terms::<P, $m, true, true>(s, batch, m));
+                    }
+                }
+                (true, false) => {
+                    for (s, tag) in primitives {
+                        sink(tag, &terms::<P, $m, true, false>(s, batch, m));
+                    }
+                }
+                (false, true) => {
+                    for (s, tag) in primitives {
+                        sink(tag, &terms::<P, $m, false, true>(s, batch, m));
+                    }
+                }
                 (false, false) => {
-                    accumulate_all::<P, $m, false, false>(batch, segments, m, &mut sum)
+                    for (s, tag) in primitives {
+                        sink(tag, &terms::<P, $m, false, false>(s, batch, m));
+                    }
                 }
             }
         };
@@ -265,8 +283,29 @@ fn contour_distances_portable<'a, P: Position>(
     } else {
         run!(0)
     }
-    let order = Order::new(m);
-    sum.map(|s| order.distance(s))
+}
+
+/// `d = S^(−1/m)` from a sum of terms, [`FAR`] where nothing contributed.
+#[inline]
+pub fn distance_from_sum(sum: f32, params: &FieldParams) -> f32 {
+    Order::new(params.m).distance(sum)
+}
+
+/// Smooth distances from each point of `batch` to one contour given as primitives:
+/// `(Σ w_i h_i⁻ᵐ)^(−1/m)`, [`FAR`] where nothing contributes.
+pub fn contour_distances<'a, P: Position>(
+    batch: &Batch,
+    segments: impl IntoIterator<Item = &'a Segment<P>>,
+    params: &FieldParams,
+    windowed: bool,
+) -> [f32; LANES] {
+    let mut sum = [0.0f32; LANES];
+    for_each_term(batch, segments.into_iter().map(|s| (s, ())), params, windowed, |_, t| {
+        for (acc, x) in sum.iter_mut().zip(t) {
+            *acc += x;
+        }
+    });
+    sum.map(|s| distance_from_sum(s, params))
 }
 
 /// `h⁻ᵐ` from `h²`, for a compile-time order (`M = 0`: any order `m`, at run time).
@@ -283,79 +322,69 @@ fn term<const M: u32>(h2: f32, m: f32) -> f32 {
     }
 }
 
-/// Adds every primitive's windowed term to every lane. Straight-line code over fixed-size
-/// arrays, so the lane loop becomes SIMD. On a primitive itself `h² = 0` and the term is +∞,
-/// which makes the distance exactly 0.
+/// One primitive's windowed terms at every lane. Straight-line code over fixed-size arrays, so
+/// the lane loop becomes SIMD.
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane indices are the point: they become SIMD lanes
-fn accumulate_all<'a, P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
+fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
+    s: &Segment<P>,
     b: &Batch,
-    segments: impl IntoIterator<Item = &'a Segment<P>>,
     m: f32,
-    sum: &mut [f32; LANES],
-) {
-    for s in segments {
-        let a: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.a.coord(k) } else { 0.0 });
-        let c: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.centre.coord(k) } else { 0.0 });
-        let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
-        let (inv_len, inv_w2) = (s.inv_len, s.inv_window2);
-        if inv_len == 0.0 {
-            // Point primitive: h = |p − a|.
-            for l in 0..LANES {
-                let mut pa2 = 0.0;
-                let mut pc2 = 0.0;
-                for k in 0..P::DIM {
-                    let d = b.coords[k][l] - a[k];
-                    pa2 += d * d;
-                    let e = b.coords[k][l] - c[k];
-                    pc2 += e * e;
-                }
-                let w = if WINDOWED {
-                    window_of(pc2 * inv_w2)
-                } else {
-                    1.0
-                };
-                let add = w * term::<M>(pa2, m);
-                sum[l] += if w > 0.0 { add } else { 0.0 };
-            }
-            continue;
-        }
+) -> [f32; LANES] {
+    let a: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.a.coord(k) } else { 0.0 });
+    let c: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.centre.coord(k) } else { 0.0 });
+    let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
+    let (inv_len, inv_w2) = (s.inv_len, s.inv_window2);
+    let mut out = [0.0f32; LANES];
+    if inv_len == 0.0 {
+        // Point primitive: h = |p − a|.
         for l in 0..LANES {
             let mut pa2 = 0.0;
-            let mut along = 0.0;
             let mut pc2 = 0.0;
             for k in 0..P::DIM {
                 let d = b.coords[k][l] - a[k];
                 pa2 += d * d;
-                along += d * dir[k];
                 let e = b.coords[k][l] - c[k];
                 pc2 += e * e;
             }
-            // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
-            // rewritten without the midpoint as along − |pa|²/L.
-            let f2 = (pa2 - along * along).max(0.0);
-            let t = along - pa2 * inv_len;
-            let pmt = if SMOOTH {
-                let f4 = f2 * f2;
-                let phi = (t * t + f4).sqrt();
-                // φ − t cancels catastrophically for t > 0: use the conjugate form there.
-                let conj = f4 / (phi + t);
-                if t > 0.0 { conj } else { phi - t }
-            } else if t > 0.0 {
-                0.0
-            } else {
-                -2.0 * t
-            };
-            let h2 = f2 + 0.25 * pmt * pmt;
-            let w = if WINDOWED {
-                window_of(pc2 * inv_w2)
-            } else {
-                1.0
-            };
-            let add = w * term::<M>(h2, m);
-            sum[l] += if w > 0.0 { add } else { 0.0 };
+            let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+            let add = w * term::<M>(pa2, m);
+            out[l] = if w > 0.0 { add } else { 0.0 };
         }
+        return out;
     }
+    for l in 0..LANES {
+        let mut pa2 = 0.0;
+        let mut along = 0.0;
+        let mut pc2 = 0.0;
+        for k in 0..P::DIM {
+            let d = b.coords[k][l] - a[k];
+            pa2 += d * d;
+            along += d * dir[k];
+            let e = b.coords[k][l] - c[k];
+            pc2 += e * e;
+        }
+        // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
+        // rewritten without the midpoint as along − |pa|²/L.
+        let f2 = (pa2 - along * along).max(0.0);
+        let t = along - pa2 * inv_len;
+        let pmt = if SMOOTH {
+            let f4 = f2 * f2;
+            let phi = (t * t + f4).sqrt();
+            // φ − t cancels catastrophically for t > 0: use the conjugate form there.
+            let conj = f4 / (phi + t);
+            if t > 0.0 { conj } else { phi - t }
+        } else if t > 0.0 {
+            0.0
+        } else {
+            -2.0 * t
+        };
+        let h2 = f2 + 0.25 * pmt * pmt;
+        let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
+        let add = w * term::<M>(h2, m);
+        out[l] = if w > 0.0 { add } else { 0.0 };
+    }
+    out
 }
 
 /// Smooth distance from one point to a contour (see [`contour_distances`]).

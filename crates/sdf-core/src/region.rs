@@ -37,47 +37,56 @@ impl Labels {
 /// One region: the vertices of one label (its groups) and its two contours.
 #[derive(Clone, Debug)]
 pub struct Region {
-    /// Label shared by the group's vertices.
+    /// Label shared by the region's vertices.
     pub label: u32,
     /// Style of that label.
     pub style: u16,
-    /// Range of the interior contour in [`Regions::segments`].
+    /// Range of the interior contour's primitive ids in [`Regions::region_primitives`].
     pub interior: std::ops::Range<u32>,
-    /// Range of the exterior contour in [`Regions::segments`].
+    /// Range of the exterior contour's primitive ids in [`Regions::region_primitives`].
     pub exterior: std::ops::Range<u32>,
 }
 
-/// A region's entry in one face: whether the face lies in `ΩI`/`ΩE` and which of the region's
-/// primitives have windows reaching the face.
+/// A region's entry in one face: whether the face lies in the region's `ΩI` and `ΩE`.
 #[derive(Copy, Clone, Debug)]
 pub struct FaceRegion {
     /// Region index.
     pub region: u32,
-    /// Face in `ΩI` (all three vertices in the group).
+    /// Face in `ΩI` (all three vertices in the region).
     pub in_interior: bool,
-    /// Face in `ΩE` (at least one vertex in the group).
+    /// Face in `ΩE` (at least one vertex in the region).
     pub in_exterior: bool,
-    seg_start: u32,
-    n_interior: u32,
-    n_exterior: u32,
 }
 
 /// All regions of a labelled mesh with their contour primitives and the per-face index.
+///
+/// Primitives are unique per mesh edge or vertex: the edge between two labels is one
+/// primitive, used by one region's interior contour and the other's exterior contour. Each
+/// face lists the regions whose support covers it and the union of the primitives whose
+/// windows reach it; each union element names the sums it feeds (entry × interior/exterior),
+/// so evaluation computes every primitive once per point.
 #[derive(Clone, Debug)]
 pub struct Regions<P> {
     group: Vec<u32>,
     members: Csr,
     regions: Vec<Region>,
-    segments: Vec<Segment<P>>,
+    primitives: Vec<Segment<P>>,
+    region_prims: Vec<u32>,
     face_offsets: Vec<u32>,
     face_regions: Vec<FaceRegion>,
-    seg_ids: Vec<u32>,
+    union_offsets: Vec<u32>,
+    union_prims: Vec<u32>,
+    member_offsets: Vec<u32>,
+    member_codes: Vec<u16>,
     /// Time spent building contours and the face index.
     build_time: (std::time::Duration, std::time::Duration),
 }
 
+/// Primitive key: an edge `(a, b)` with `a < b`, or a vertex as `(v, v)`.
+type PrimKey = (u32, u32);
+
 impl<P: Position> Regions<P> {
-    /// Groups the labelled mesh, builds every contour and indexes the region supports.
+    /// Builds regions, every contour and the per-face index.
     ///
     /// `extra_rings`: how many rings of faces beyond `ΩE` a region may still contribute to
     /// (needed when the offset plus the blend radius reach past the exterior contour).
@@ -100,24 +109,21 @@ impl<P: Position> Regions<P> {
                 .collect::<Vec<_>>(),
         );
 
-        // D membership: a vertex is in D of its own group iff a neighbour has another group.
+        // D membership: a vertex is in D of its own region iff a neighbour is in another.
         let in_d: Vec<bool> = (0..n as u32)
-            .map(|v| {
-                mesh.neighbors(v)
-                    .iter()
-                    .any(|&u| group[u as usize] != group[v as usize])
-            })
+            .map(|v| mesh.neighbors(v).iter().any(|&u| group[u as usize] != group[v as usize]))
             .collect();
 
         // Contour edges (§4.1.4, taken literally). Interior of g: both ends in D of g.
         // Exterior of g: both ends in C_g, i.e. both outside g and both adjacent to g.
-        let mut int_edges: Vec<(u32, u32, u32)> = Vec::new();
-        let mut ext_edges: Vec<(u32, u32, u32)> = Vec::new();
+        let mut uses: Vec<(u32, u8, PrimKey)> = Vec::new(); // (region, 0 = interior / 1 = exterior, primitive)
         let mut around: Vec<u32> = Vec::new();
+        let mut touched: Vec<(u32, u8, u32)> = Vec::new(); // (region, kind, vertex) touched by an edge
         for (a, b) in mesh.edges() {
             let (ga, gb) = (group[a as usize], group[b as usize]);
             if ga == gb && in_d[a as usize] && in_d[b as usize] {
-                int_edges.push((ga, a, b));
+                uses.push((ga, 0, (a, b)));
+                touched.extend([(ga, 0, a), (ga, 0, b)]);
             }
             around.clear();
             around.extend(
@@ -130,120 +136,132 @@ impl<P: Position> Regions<P> {
             around.dedup();
             for &g in &around {
                 if mesh.neighbors(b).iter().any(|&u| group[u as usize] == g) {
-                    ext_edges.push((g, a, b));
+                    uses.push((g, 1, (a, b)));
+                    touched.extend([(g, 1, a), (g, 1, b)]);
                 }
             }
         }
-        int_edges.sort_unstable();
-        ext_edges.sort_unstable();
-
-        // Point primitives: D (resp. C) vertices that no contour edge of the group touches.
-        let mut touched_int = vec![false; n];
-        for &(_, a, b) in &int_edges {
-            touched_int[a as usize] = true;
-            touched_int[b as usize] = true;
-        }
-        let mut int_points: Vec<(u32, u32)> = (0..n as u32)
-            .filter(|&v| in_d[v as usize] && !touched_int[v as usize])
-            .map(|v| (group[v as usize], v))
-            .collect();
-        int_points.sort_unstable();
-        // Exterior point primitives of g: vertices of C_g no exterior edge of g touches.
-        let mut ext_members: Vec<(u32, u32)> = Vec::new(); // (g, c) for c in C_g
+        // Point primitives: D (resp. C) vertices that no contour edge of the region touches.
+        touched.sort_unstable();
+        touched.dedup();
+        let untouched = |g: u32, kind: u8, v: u32| touched.binary_search(&(g, kind, v)).is_err();
+        let mut points: Vec<(u32, u8, PrimKey)> = Vec::new();
         for v in 0..n as u32 {
             let gv = group[v as usize];
-            for &u in mesh.neighbors(v) {
-                let gu = group[u as usize];
-                if gu != gv {
-                    ext_members.push((gu, v));
+            if in_d[v as usize] && untouched(gv, 0, v) {
+                points.push((gv, 0, (v, v)));
+            }
+            around.clear();
+            around.extend(mesh.neighbors(v).iter().map(|&u| group[u as usize]).filter(|&g| g != gv));
+            around.sort_unstable();
+            around.dedup();
+            for &g in &around {
+                if untouched(g, 1, v) {
+                    points.push((g, 1, (v, v)));
                 }
             }
         }
-        ext_members.sort_unstable();
-        ext_members.dedup();
-        let mut ext_touch: Vec<(u32, u32)> = ext_edges
-            .iter()
-            .flat_map(|&(g, a, b)| [(g, a), (g, b)])
-            .collect();
-        ext_touch.sort_unstable();
-        ext_touch.dedup();
-        let ext_points: Vec<(u32, u32)> = ext_members
-            .iter()
-            .copied()
-            .filter(|m| ext_touch.binary_search(m).is_err())
-            .collect();
+        uses.extend(points);
+        uses.sort_unstable();
 
-        // Segments, region by region: interior edges, interior points, exterior edges, points.
+        // Unique primitives, each with a window from the local edge length (the thesis's `a`).
+        let mut keys: Vec<PrimKey> = uses.iter().map(|u| u.2).collect();
+        keys.sort_unstable();
+        keys.dedup();
         let local = |v: u32| mesh.longest_edge_at(v);
         let kappa = params.window;
-        let mut segments = Vec::with_capacity(int_edges.len() + ext_edges.len() + n / 4);
-        // A mesh vertex on each primitive, from which its window is flooded over faces.
-        let mut seg_vertex = Vec::with_capacity(segments.capacity());
+        let primitives: Vec<Segment<P>> = keys
+            .iter()
+            .map(|&(a, b)| {
+                let r = kappa * local(a).max(local(b));
+                Segment::new(mesh.position(a), mesh.position(b), r)
+            })
+            .collect();
+        let id_of = |k: PrimKey| keys.binary_search(&k).unwrap() as u32;
+
+        let mut region_prims = Vec::with_capacity(uses.len());
         let mut regions = Vec::with_capacity(n_groups);
-        let (mut ie, mut ip, mut ee, mut ep) = (0usize, 0usize, 0usize, 0usize);
+        let mut k = 0;
         for g in 0..n_groups as u32 {
             let first = members.get(g as usize)[0];
-            let start = segments.len() as u32;
-            while ie < int_edges.len() && int_edges[ie].0 == g {
-                let (_, a, b) = int_edges[ie];
-                let r = kappa * local(a).max(local(b));
-                segments.push(Segment::new(mesh.position(a), mesh.position(b), r));
-                seg_vertex.push(a);
-                ie += 1;
+            let start = region_prims.len() as u32;
+            while k < uses.len() && uses[k].0 == g && uses[k].1 == 0 {
+                region_prims.push(id_of(uses[k].2));
+                k += 1;
             }
-            while ip < int_points.len() && int_points[ip].0 == g {
-                let v = int_points[ip].1;
-                segments.push(Segment::point(mesh.position(v), kappa * local(v)));
-                seg_vertex.push(v);
-                ip += 1;
-            }
-            let mid = segments.len() as u32;
-            while ee < ext_edges.len() && ext_edges[ee].0 == g {
-                let (_, a, b) = ext_edges[ee];
-                let r = kappa * local(a).max(local(b));
-                segments.push(Segment::new(mesh.position(a), mesh.position(b), r));
-                seg_vertex.push(a);
-                ee += 1;
-            }
-            while ep < ext_points.len() && ext_points[ep].0 == g {
-                let v = ext_points[ep].1;
-                segments.push(Segment::point(mesh.position(v), kappa * local(v)));
-                seg_vertex.push(v);
-                ep += 1;
+            let mid = region_prims.len() as u32;
+            while k < uses.len() && uses[k].0 == g {
+                region_prims.push(id_of(uses[k].2));
+                k += 1;
             }
             regions.push(Region {
                 label: labels.label[first as usize],
                 style: labels.style[first as usize],
                 interior: start..mid,
-                exterior: mid..segments.len() as u32,
+                exterior: mid..region_prims.len() as u32,
             });
         }
+        // Who uses each primitive: codes region << 1 | kind.
+        let users = Csr::from_pairs(
+            primitives.len(),
+            &uses.iter().map(|&(g, kind, key)| (id_of(key), g << 1 | kind as u32)).collect::<Vec<_>>(),
+        );
 
         let mut this = Regions {
             group,
             members,
             regions,
-            segments,
+            primitives,
+            region_prims,
             face_offsets: Vec::new(),
             face_regions: Vec::new(),
-            seg_ids: Vec::new(),
+            union_offsets: Vec::new(),
+            union_prims: Vec::new(),
+            member_offsets: Vec::new(),
+            member_codes: Vec::new(),
             build_time: Default::default(),
         };
         let t1 = std::time::Instant::now();
-        this.build_face_index(mesh, &seg_vertex, extra_rings);
+        let seeds: Vec<u32> = keys.iter().map(|k| k.0).collect();
+        this.build_face_index(mesh, &seeds, &users, extra_rings);
         this.build_time = (t1 - t0, t1.elapsed());
         this
     }
 
-    /// For each region (in parallel): its support faces, and for each support face the
-    /// primitives whose windows reach it. Then transpose into per-face lists.
-    fn build_face_index(&mut self, mesh: &Mesh<P>, seg_vertex: &[u32], extra_rings: u32) {
-        struct Local {
-            faces: Vec<(u32, bool, bool)>,
-            /// (support face index, kind 0 = interior / 1 = exterior, segment)
-            hits: Vec<(u32, u8, u32)>,
-        }
+    /// Face entries from the region supports; then, per primitive (in parallel), the faces its
+    /// window reaches and which of their entries it feeds; then per-face unions.
+    fn build_face_index(&mut self, mesh: &Mesh<P>, seeds: &[u32], users: &Csr, extra_rings: u32) {
         let nf = mesh.num_faces();
+        // Entries: every region whose support covers the face, in region order.
+        let supports: Vec<Vec<u32>> = (0..self.regions.len() as u32)
+            .into_par_iter()
+            .map(|r| self.support_faces(mesh, r, extra_rings))
+            .collect();
+        let mut pairs = Vec::with_capacity(supports.iter().map(Vec::len).sum());
+        for (r, faces) in supports.iter().enumerate() {
+            pairs.extend(faces.iter().map(|&f| (f, r as u32)));
+        }
+        let entries = Csr::from_pairs(nf, &pairs);
+        let mut face_regions = Vec::with_capacity(pairs.len());
+        let mut face_offsets = Vec::with_capacity(nf + 1);
+        face_offsets.push(0u32);
+        for f in 0..nf {
+            for &r in entries.get(f) {
+                let inside = mesh.faces()[f]
+                    .iter()
+                    .filter(|&&v| self.group[v as usize] == r)
+                    .count();
+                face_regions.push(FaceRegion {
+                    region: r,
+                    in_interior: inside == 3,
+                    in_exterior: inside > 0,
+                });
+            }
+            face_offsets.push(face_regions.len() as u32);
+        }
+        self.face_offsets = face_offsets;
+        self.face_regions = face_regions;
+
         // Face bounds, once: centroid and bounding radius.
         let bounds: Vec<(P, f32)> = (0..nf as u32)
             .into_par_iter()
@@ -252,160 +270,98 @@ impl<P: Position> Regions<P> {
                 triangle_bound(a, b, c)
             })
             .collect();
-        // Per-thread scratch: `seen[f] == stamp` marks faces visited by the current flood,
-        // `slot[f]` the support index of face f for the current region (valid if `mark[f]`
-        // equals the region's stamp).
         struct Scratch {
             seen: Vec<u32>,
-            mark: Vec<u32>,
-            slot: Vec<u32>,
             stamp: u32,
             stack: Vec<u32>,
         }
-        let per_region: Vec<Local> = (0..self.regions.len() as u32)
+        // Per primitive: (face, member code) for every entry it feeds.
+        let hits: Vec<Vec<(u32, u16)>> = (0..self.primitives.len() as u32)
             .into_par_iter()
             .map_init(
                 || Scratch {
                     seen: vec![0; nf],
-                    mark: vec![0; nf],
-                    slot: vec![0; nf],
                     stamp: 0,
                     stack: Vec::new(),
                 },
-                |sc, r| {
-                    let support = self.support_faces(mesh, r, extra_rings);
+                |sc, p| {
+                    let seg = &self.primitives[p as usize];
+                    let (c, radius) = (seg.centre(), seg.window_radius());
+                    let mut out = Vec::new();
+                    let Some(&seed) = mesh.vertex_faces(seeds[p as usize]).first() else {
+                        return out;
+                    };
+                    // Flood faces from one beside the primitive while they touch its window.
                     sc.stamp += 1;
-                    let region_stamp = sc.stamp;
-                    let faces: Vec<(u32, bool, bool)> = support
-                        .iter()
-                        .enumerate()
-                        .map(|(i, &f)| {
-                            sc.mark[f as usize] = region_stamp;
-                            sc.slot[f as usize] = i as u32;
-                            let inside = mesh.faces()[f as usize]
-                                .iter()
-                                .filter(|&&v| self.group[v as usize] == r)
-                                .count();
-                            (f, inside == 3, inside > 0)
-                        })
-                        .collect();
-                    let region = &self.regions[r as usize];
-                    let mut hits = Vec::new();
-                    for (kind, range) in [
-                        (0u8, region.interior.clone()),
-                        (1u8, region.exterior.clone()),
-                    ] {
-                        for s in range {
-                            let seg = &self.segments[s as usize];
-                            let (c, radius) = (seg.centre(), seg.window_radius());
-                            let Some(&seed) = mesh.vertex_faces(seg_vertex[s as usize]).first()
-                            else {
+                    let flood = sc.stamp;
+                    sc.stack.clear();
+                    sc.stack.push(seed);
+                    sc.seen[seed as usize] = flood;
+                    while let Some(f) = sc.stack.pop() {
+                        let entries = self.face_regions(f);
+                        for &code in users.get(p as usize) {
+                            let (r, kind) = (code >> 1, code & 1);
+                            if let Some(e) = entries.iter().position(|fr| fr.region == r) {
+                                out.push((f, (e as u32 * 2 + kind) as u16));
+                            }
+                        }
+                        for g in mesh.face_neighbors(f) {
+                            if g == NO_FACE || sc.seen[g as usize] == flood {
                                 continue;
-                            };
-                            // Flood faces from one beside the primitive while they touch its
-                            // window; record those in the region's support.
-                            sc.stamp += 1;
-                            let flood = sc.stamp;
-                            sc.stack.clear();
-                            sc.stack.push(seed);
-                            sc.seen[seed as usize] = flood;
-                            while let Some(f) = sc.stack.pop() {
-                                if sc.mark[f as usize] == region_stamp {
-                                    hits.push((sc.slot[f as usize], kind, s));
-                                }
-                                for g in mesh.face_neighbors(f) {
-                                    if g == NO_FACE || sc.seen[g as usize] == flood {
-                                        continue;
-                                    }
-                                    sc.seen[g as usize] = flood;
-                                    let (centroid, rad) = bounds[g as usize];
-                                    let reach = radius + rad;
-                                    if (centroid - c).length_squared() < reach * reach {
-                                        sc.stack.push(g);
-                                    }
-                                }
+                            }
+                            sc.seen[g as usize] = flood;
+                            let (centroid, rad) = bounds[g as usize];
+                            let reach = radius + rad;
+                            if (centroid - c).length_squared() < reach * reach {
+                                sc.stack.push(g);
                             }
                         }
                     }
-                    // Stable counting sort by support slot: within a slot, interior
-                    // primitives stay ahead of exterior ones.
-                    let mut start = vec![0u32; support.len() + 1];
-                    for &(slot, _, _) in &hits {
-                        start[slot as usize + 1] += 1;
-                    }
-                    for i in 0..support.len() {
-                        start[i + 1] += start[i];
-                    }
-                    let mut sorted = vec![(0u32, 0u8, 0u32); hits.len()];
-                    for &h in &hits {
-                        let at = &mut start[h.0 as usize];
-                        sorted[*at as usize] = h;
-                        *at += 1;
-                    }
-                    Local {
-                        faces,
-                        hits: sorted,
-                    }
+                    out
                 },
             )
             .collect();
 
-        let mut counts = vec![0u32; nf + 1];
-        for local in &per_region {
-            for &(f, _, _) in &local.faces {
-                counts[f as usize + 1] += 1;
+        // Transpose to faces: counting sort by face, stable, so unions are in primitive order.
+        let mut count = vec![0u32; nf + 1];
+        for list in &hits {
+            for &(f, _) in list {
+                count[f as usize + 1] += 1;
             }
         }
         for i in 0..nf {
-            counts[i + 1] += counts[i];
+            count[i + 1] += count[i];
         }
-        let total = counts[nf] as usize;
-        let mut fill = counts.clone();
-        let mut face_regions = vec![
-            FaceRegion {
-                region: 0,
-                in_interior: false,
-                in_exterior: false,
-                seg_start: 0,
-                n_interior: 0,
-                n_exterior: 0,
-            };
-            total
-        ];
-        let mut seg_ids = Vec::with_capacity(per_region.iter().map(|l| l.hits.len()).sum());
-        for (r, local) in per_region.iter().enumerate() {
-            let mut h = 0;
-            for (i, &(f, in_i, in_e)) in local.faces.iter().enumerate() {
-                let seg_start = seg_ids.len() as u32;
-                let (mut ni, mut ne) = (0, 0);
-                while h < local.hits.len() && local.hits[h].0 == i as u32 {
-                    let (_, kind, s) = local.hits[h];
-                    seg_ids.push(s);
-                    if kind == 0 {
-                        ni += 1
-                    } else {
-                        ne += 1
-                    }
-                    h += 1;
-                }
-                let slot = fill[f as usize] as usize;
-                fill[f as usize] += 1;
-                face_regions[slot] = FaceRegion {
-                    region: r as u32,
-                    in_interior: in_i,
-                    in_exterior: in_e,
-                    seg_start,
-                    n_interior: ni,
-                    n_exterior: ne,
-                };
+        let mut fill = count.clone();
+        let mut sorted = vec![(0u32, 0u16); count[nf] as usize];
+        for (p, list) in hits.iter().enumerate() {
+            for &(f, code) in list {
+                let at = &mut fill[f as usize];
+                sorted[*at as usize] = (p as u32, code);
+                *at += 1;
             }
         }
-        self.face_offsets = counts;
-        self.face_regions = face_regions;
-        self.seg_ids = seg_ids;
+        let mut union_offsets = Vec::with_capacity(nf + 1);
+        let mut union_prims = Vec::new();
+        let mut member_offsets = vec![0u32];
+        let mut member_codes = Vec::with_capacity(sorted.len());
+        union_offsets.push(0u32);
+        for f in 0..nf {
+            let run = &sorted[count[f] as usize..count[f + 1] as usize];
+            for group in run.chunk_by(|a, b| a.0 == b.0) {
+                union_prims.push(group[0].0);
+                member_codes.extend(group.iter().map(|g| g.1));
+                member_offsets.push(member_codes.len() as u32);
+            }
+            union_offsets.push(union_prims.len() as u32);
+        }
+        self.union_offsets = union_offsets;
+        self.union_prims = union_prims;
+        self.member_offsets = member_offsets;
+        self.member_codes = member_codes;
     }
 
-    /// Faces with a vertex in region `r`'s group (`ΩE`), grown by `extra_rings`; sorted.
+    /// Faces with a vertex in region `r` (`ΩE`), grown by `extra_rings`; sorted.
     fn support_faces(&self, mesh: &Mesh<P>, r: u32, extra_rings: u32) -> Vec<u32> {
         let mut faces: Vec<u32> = self
             .members
@@ -428,21 +384,35 @@ impl<P: Position> Regions<P> {
         faces
     }
 
-    /// Region index of every vertex.
+    /// Region index of vertex `v`.
     pub fn group_of(&self, v: u32) -> u32 {
         self.group[v as usize]
     }
-    /// All regions (one per group).
+    /// All regions (one per label).
     pub fn regions(&self) -> &[Region] {
         &self.regions
     }
-    /// Vertices of region `r`'s group.
+    /// Vertices of region `r`.
     pub fn members(&self, r: u32) -> &[u32] {
         self.members.get(r as usize)
     }
-    /// All contour primitives.
-    pub fn segments(&self) -> &[Segment<P>] {
-        &self.segments
+    /// All unique contour primitives.
+    pub fn primitives(&self) -> &[Segment<P>] {
+        &self.primitives
+    }
+    /// Primitive ids referenced by [`Region::interior`] and [`Region::exterior`].
+    pub fn region_primitives(&self) -> &[u32] {
+        &self.region_prims
+    }
+    /// The interior and exterior primitives of region `r`.
+    pub fn contours(&self, r: u32) -> (impl Iterator<Item = &Segment<P>>, impl Iterator<Item = &Segment<P>>) {
+        let region = &self.regions[r as usize];
+        let ids = |range: std::ops::Range<u32>| {
+            self.region_prims[range.start as usize..range.end as usize]
+                .iter()
+                .map(|&i| &self.primitives[i as usize])
+        };
+        (ids(region.interior.clone()), ids(region.exterior.clone()))
     }
     /// Regions that may contribute inside face `f`.
     #[inline]
@@ -453,23 +423,27 @@ impl<P: Position> Regions<P> {
         );
         &self.face_regions[a..b]
     }
-    /// The interior and exterior primitives of entry `fr` that reach its face.
+    /// The primitives whose windows reach face `f`, each with the sums it feeds: code
+    /// `2·e + k` is entry `e` of [`Regions::face_regions`], interior (`k = 0`) or exterior.
     #[inline]
-    pub fn entry_segments(&self, fr: &FaceRegion) -> (&[u32], &[u32]) {
-        let s = fr.seg_start as usize;
-        let m = s + fr.n_interior as usize;
-        (
-            &self.seg_ids[s..m],
-            &self.seg_ids[m..m + fr.n_exterior as usize],
-        )
+    pub fn face_primitives(&self, f: u32) -> impl Iterator<Item = (&Segment<P>, &[u16])> {
+        let (a, b) = (
+            self.union_offsets[f as usize] as usize,
+            self.union_offsets[f as usize + 1] as usize,
+        );
+        (a..b).map(move |i| {
+            let codes = &self.member_codes[self.member_offsets[i] as usize..self.member_offsets[i + 1] as usize];
+            (&self.primitives[self.union_prims[i] as usize], codes)
+        })
     }
     /// Time spent building the contours, and the face index.
     pub fn build_time(&self) -> (std::time::Duration, std::time::Duration) {
         self.build_time
     }
-    /// Number of per-face entries and of indexed primitive references (for statistics).
+    /// Number of per-face entries, and of primitive evaluations per point summed over faces
+    /// (for statistics).
     pub fn index_size(&self) -> (usize, usize) {
-        (self.face_regions.len(), self.seg_ids.len())
+        (self.face_regions.len(), self.union_prims.len())
     }
 }
 

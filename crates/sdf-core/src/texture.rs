@@ -2,7 +2,9 @@
 //! evaluated locally through the per-face region index, or naively over every primitive.
 
 use crate::error::{Error, Result};
-use crate::field::{Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, region_field};
+use crate::field::{
+    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum, for_each_term, region_field,
+};
 use crate::geom::Position;
 use crate::mesh::Mesh;
 use crate::region::{Labels, Regions};
@@ -159,38 +161,56 @@ impl<P: Position> Texture<P> {
         }
     }
 
-    /// Only regions whose support reaches `face`, only primitives whose windows reach it.
+    /// Only regions whose support reaches `face`, only primitives whose windows reach it,
+    /// each primitive evaluated once and added to every sum it feeds.
     fn fast_batch(&self, batch: &Batch, face: u32, acc: &mut [Accumulator; LANES]) {
-        let segs = self.regions.segments();
-        let fp = &self.params.field;
-        for fr in self.regions.face_regions(face) {
-            let (int, ext) = self.regions.entry_segments(fr);
-            let d_int = contour_distances(batch, int.iter().map(|&s| &segs[s as usize]), fp, true);
-            let d_ext = contour_distances(batch, ext.iter().map(|&s| &segs[s as usize]), fp, true);
-            for l in 0..batch.len() {
-                let dn = region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior);
-                self.contribute(&mut acc[l], fr.region, dn);
+        let entries = self.regions.face_regions(face);
+        self.with_face_sums(batch, face, |sums| {
+            let fp = &self.params.field;
+            for (e, fr) in entries.iter().enumerate() {
+                for l in 0..batch.len() {
+                    let d_int = distance_from_sum(sums[2 * e][l], fp);
+                    let d_ext = distance_from_sum(sums[2 * e + 1][l], fp);
+                    let dn = region_field(d_int, d_ext, fr.in_interior, fr.in_exterior);
+                    self.contribute(&mut acc[l], fr.region, dn);
+                }
             }
-        }
+        });
+    }
+
+    /// The windowed term sums of every face entry (interior at `2e`, exterior at `2e + 1`).
+    fn with_face_sums<R>(&self, batch: &Batch, face: u32, then: impl FnOnce(&[[f32; LANES]]) -> R) -> R {
+        let n = 2 * self.regions.face_regions(face).len();
+        let mut small = [[0.0f32; LANES]; 16];
+        let mut large = Vec::new();
+        let sums: &mut [[f32; LANES]] = if n <= small.len() {
+            &mut small[..n]
+        } else {
+            large.resize(n, [0.0f32; LANES]);
+            &mut large
+        };
+        for_each_term(batch, self.regions.face_primitives(face), &self.params.field, true, |codes, t| {
+            for &code in codes {
+                for (acc, x) in sums[code as usize].iter_mut().zip(t) {
+                    *acc += x;
+                }
+            }
+        });
+        then(sums)
     }
 
     /// Reference: every region, every primitive of its contours, no windows.
     fn naive_batch(&self, batch: &Batch, face: u32, acc: &mut [Accumulator; LANES]) {
-        let segs = self.regions.segments();
         let fp = &self.params.field;
         let corners = self.mesh.faces()[face as usize];
-        for (r, region) in self.regions.regions().iter().enumerate() {
-            let inside = corners
-                .iter()
-                .filter(|&&v| self.regions.group_of(v) == r as u32)
-                .count();
-            let int = &segs[region.interior.start as usize..region.interior.end as usize];
-            let ext = &segs[region.exterior.start as usize..region.exterior.end as usize];
+        for r in 0..self.regions.regions().len() as u32 {
+            let inside = corners.iter().filter(|&&v| self.regions.group_of(v) == r).count();
+            let (int, ext) = self.regions.contours(r);
             let d_int = contour_distances(batch, int, fp, false);
             let d_ext = contour_distances(batch, ext, fp, false);
             for l in 0..batch.len() {
                 let dn = region_field(d_int[l], d_ext[l], inside == 3, inside > 0);
-                self.contribute(&mut acc[l], r as u32, dn);
+                self.contribute(&mut acc[l], r, dn);
             }
         }
     }
@@ -199,24 +219,16 @@ impl<P: Position> Texture<P> {
     /// applied) of region `r` at `p` in `face`, by the fast evaluator; `None` where the face
     /// is outside the region's support.
     pub fn region_fields(&self, p: P, face: u32, r: u32) -> Option<[f32; 3]> {
-        let fr = self
-            .regions
-            .face_regions(face)
-            .iter()
-            .find(|fr| fr.region == r)?;
-        let segs = self.regions.segments();
+        let entries = self.regions.face_regions(face);
+        let e = entries.iter().position(|fr| fr.region == r)?;
+        let fr = entries[e];
         let fp = &self.params.field;
-        let (int, ext) = self.regions.entry_segments(fr);
-        let batch = Batch::new(&[p]);
-        let d_int = contour_distances(&batch, int.iter().map(|&s| &segs[s as usize]), fp, true)[0];
-        let d_ext = contour_distances(&batch, ext.iter().map(|&s| &segs[s as usize]), fp, true)[0];
+        let (d_int, d_ext) = self.with_face_sums(&Batch::new(&[p]), face, |sums| {
+            (distance_from_sum(sums[2 * e][0], fp), distance_from_sum(sums[2 * e + 1][0], fp))
+        });
         let di = if fr.in_interior { -d_int } else { d_int };
         let de = if fr.in_exterior { d_ext } else { -d_ext };
-        Some([
-            di,
-            de,
-            region_field(d_int, d_ext, fr.in_interior, fr.in_exterior),
-        ])
+        Some([di, de, region_field(d_int, d_ext, fr.in_interior, fr.in_exterior)])
     }
 
     #[inline]

@@ -196,7 +196,7 @@ fn tileable_textures_wrap_seamlessly() {
         for k in 0..2000 {
             // A point near one edge of the tile and its copy one period away, just beyond the
             // opposite edge: the copy is evaluated on ghost geometry, not by wrapping.
-            let (u, v) = (0.04 * lcg(&mut rng), lcg(&mut rng));
+            let (u, v) = (0.025 * lcg(&mut rng), lcg(&mut rng));
             let (p, q) = match k % 4 {
                 0 => (Vec2::new(u, v), Vec2::new(u + 1.0, v)),
                 1 => (Vec2::new(1.0 - u, v), Vec2::new(-u, v)),

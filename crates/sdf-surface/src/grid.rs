@@ -163,3 +163,47 @@ impl PointGrid {
         best.map(|(i, d2)| (i, d2.sqrt()))
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+    use rand_pcg::Pcg64Mcg;
+
+    #[test]
+    fn nearest_and_radius_match_brute_force() {
+        let mut rng = Pcg64Mcg::seed_from_u64(3);
+        let mut rand_vec = |s: f32| {
+            Vec3::new(rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()) * s
+                - Vec3::splat(0.3)
+        };
+        let points: Vec<Vec3> = (0..500).map(|_| rand_vec(1.0)).collect();
+        let queries: Vec<Vec3> = (0..300).map(|_| rand_vec(1.6)).collect();
+        for cell in [0.03, 0.1, 0.7] {
+            let grid = PointGrid::new(&points, cell);
+            for &q in &queries {
+                // Accept only every third point to exercise the filter.
+                let accept = |i: u32| i % 3 == 0;
+                let brute = (0..points.len() as u32)
+                    .filter(|&i| accept(i))
+                    .map(|i| (i, points[i as usize].distance(q)))
+                    .min_by(|a, b| a.1.total_cmp(&b.1))
+                    .unwrap();
+                let got = grid.nearest(q, &points, accept).unwrap();
+                assert_eq!(got.0, brute.0, "cell {cell} query {q}");
+                let r = 0.15;
+                let mut within = vec![];
+                grid.for_each_candidate(q, r, |i| {
+                    if points[i as usize].distance(q) < r {
+                        within.push(i)
+                    }
+                });
+                within.sort_unstable();
+                let expected: Vec<u32> = (0..points.len() as u32)
+                    .filter(|&i| points[i as usize].distance(q) < r)
+                    .collect();
+                assert_eq!(within, expected);
+            }
+        }
+    }
+}

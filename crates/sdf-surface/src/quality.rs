@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
-use crate::relax::{SurfacePoint, position};
+use crate::relax::{FACING_CUTOFF, SurfacePoint, position};
 
 /// Lower bound on [`Quality::relative_radius`] that a good distribution meets.
 pub const TARGET_RELATIVE_RADIUS: f32 = 0.75;
@@ -131,7 +131,7 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
             let (c, nrm) = info[i];
             grid.nearest(pos[i], &pos, |j| {
                 let (cj, nj) = info[j as usize];
-                j as usize != i && cj == c && nj.dot(nrm) >= 0.0
+                j as usize != i && cj == c && nj.dot(nrm) > FACING_CUTOFF
             })
             .map(|(_, d)| d)
         })
@@ -180,7 +180,7 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
         .map(|&(p, c, nrm)| {
             let same_side = grid.nearest(p, &pos, |j| {
                 let (cj, nj) = info[j as usize];
-                cj == c && nj.dot(nrm) >= 0.0
+                cj == c && nj.dot(nrm) > FACING_CUTOFF
             });
             // On sharp features every point of the component may face away; fall back to
             // the nearest point of the component.

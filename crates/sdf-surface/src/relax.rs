@@ -294,8 +294,10 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
             _ => vec![spacing; n],
         };
         let grid = PointGrid::new(&pos, cell);
-        let t = iterations as f32 / STEP_DECAY_ITERATIONS;
-        let step = STEP_START + (STEP_END - STEP_START) * t.min(1.0);
+        let env = |k: &str, d: f32| std::env::var(k).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
+        let (s0, s1, sd) = (env("S0", STEP_START), env("S1", STEP_END), env("SD", STEP_DECAY_ITERATIONS));
+        let t = iterations as f32 / sd;
+        let step = s0 + (s1 - s0) * t.min(1.0);
 
         let moved: Vec<(SurfacePoint, f32)> = (0..n)
             .into_par_iter()
@@ -313,7 +315,11 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                         return;
                     }
                     let tj = points[j].triangle as usize;
-                    if components[tj] != ci || normals[tj].dot(ni) < 0.0 {
+                    if components[tj] != ci {
+                        return;
+                    }
+                    let facing = facing_weight(normals[tj].dot(ni));
+                    if facing == 0.0 {
                         return;
                     }
                     let delta = p - pos[j];
@@ -325,8 +331,14 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                     let w = 1.0 - d * inv_r;
                     // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
                     // points entering or leaving the radius cause no jolt.
-                    if d > 1e-7 * r {
-                        force += delta * (w * w / d);
+                    // Push along the neighbour's direction within the tangent plane at full
+                    // strength: on curved parts the Euclidean direction points partly out of
+                    // the plane, and projecting it would weaken repulsion exactly where points
+                    // crowd.
+                    let tangent = delta - ni * delta.dot(ni);
+                    let tl = tangent.length();
+                    if d > 1e-7 * r && tl > 1e-7 * r {
+                        force += tangent * (facing * w * w / tl);
                     } else {
                         // Coincident points: separate along a fixed edge direction, opposite
                         // ways for the two, so that the result stays deterministic.
@@ -370,6 +382,20 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         last_movement: if iterations == 0 { 0.0 } else { last_movement },
         converged,
     })
+}
+
+/// Below this cosine between two triangle normals, points do not interact at all: they are on
+/// opposite sides of a thin part (the two faces of a slab, across a leg).
+pub(crate) const FACING_CUTOFF: f32 = -0.75;
+/// From this cosine up, points interact fully. Between the two the weight rises linearly, so
+/// that points crossing a sharp rim (e.g. a hoof's sole, at about 110°) see their neighbours
+/// fade in and out instead of jumping, which would make them oscillate across the rim.
+const FACING_FULL: f32 = -0.25;
+
+/// Weight of the interaction between points on triangles whose normals have cosine `dot`.
+#[inline]
+pub(crate) fn facing_weight(dot: f32) -> f32 {
+    ((dot - FACING_CUTOFF) / (FACING_FULL - FACING_CUTOFF)).clamp(0.0, 1.0)
 }
 
 /// Barycentric change for a displacement `v` in the plane of the triangle `[a, b, c]` (the
