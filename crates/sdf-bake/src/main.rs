@@ -5,7 +5,7 @@ mod output;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
-use sdf_core::{BuildOptions, Evaluator, Preset, linear_to_srgb};
+use sdf_core::{BuildOptions, Evaluator, Preset};
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -168,5 +168,5 @@ fn run(args: Args) -> Result<()> {
 }
 
 fn encode_srgb(c: [f32; 3]) -> [u8; 3] {
-    c.map(|x| (linear_to_srgb(x) * 255.0 + 0.5) as u8)
+    c.map(sdf_core::encode_srgb8)
 }

@@ -207,7 +207,7 @@ fn explore() {
         "| m | window | render ms | refs/entry | same label | worst dN err/d | mean dN err/d |"
     );
     for m in ["4", "8"] {
-        for w in ["1.0", "1.25", "1.5", "2.0"] {
+        for w in ["1.0", "1.1", "1.25", "1.5"] {
             let p = preset("random-binary", &[("field.m", m), ("field.window", w)]);
             let opts = BuildOptions {
                 seed: 1,

@@ -30,10 +30,12 @@ pub struct FieldParams {
 
 impl Default for FieldParams {
     fn default() -> Self {
+        // Measured (docs/PERF.md): the smallest window at which the fast evaluator matches
+        // the naive one (same label ≥ 99.9 %, dN within 1 % of the spacing near the zero set).
         FieldParams {
-            m: 4.0,
+            m: 8.0,
             trim: Trim::Smooth,
-            window: 1.5,
+            window: 1.2,
         }
     }
 }
@@ -300,25 +302,31 @@ pub fn contour_distances<'a, P: Position>(
     windowed: bool,
 ) -> [f32; LANES] {
     let mut sum = [0.0f32; LANES];
-    for_each_term(batch, segments.into_iter().map(|s| (s, ())), params, windowed, |_, t| {
-        for (acc, x) in sum.iter_mut().zip(t) {
-            *acc += x;
-        }
-    });
+    for_each_term(
+        batch,
+        segments.into_iter().map(|s| (s, ())),
+        params,
+        windowed,
+        |_, t| {
+            for (acc, x) in sum.iter_mut().zip(t) {
+                *acc += x;
+            }
+        },
+    );
     sum.map(|s| distance_from_sum(s, params))
 }
 
-/// `h⁻ᵐ` from `h²`, for a compile-time order (`M = 0`: any order `m`, at run time).
+/// `h⁻ᵐ` from `1/h²`, for a compile-time order (`M = 0`: any order `m`, at run time).
 #[inline(always)]
-fn term<const M: u32>(h2: f32, m: f32) -> f32 {
+fn term<const M: u32>(inv_h2: f32, m: f32) -> f32 {
     match M {
-        2 => 1.0 / h2,
-        4 => 1.0 / (h2 * h2),
+        2 => inv_h2,
+        4 => inv_h2 * inv_h2,
         8 => {
-            let h4 = h2 * h2;
-            1.0 / (h4 * h4)
+            let x = inv_h2 * inv_h2;
+            x * x
         }
-        _ => h2.powf(-0.5 * m),
+        _ => inv_h2.powf(0.5 * m),
     }
 }
 
@@ -347,8 +355,12 @@ fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
                 let e = b.coords[k][l] - c[k];
                 pc2 += e * e;
             }
-            let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
-            let add = w * term::<M>(pa2, m);
+            let w = if WINDOWED {
+                window_of(pc2 * inv_w2)
+            } else {
+                1.0
+            };
+            let add = w * term::<M>(1.0 / pa2, m);
             out[l] = if w > 0.0 { add } else { 0.0 };
         }
         return out;
@@ -368,20 +380,29 @@ fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
         // rewritten without the midpoint as along − |pa|²/L.
         let f2 = (pa2 - along * along).max(0.0);
         let t = along - pa2 * inv_len;
-        let pmt = if SMOOTH {
+        // h² = f² + ((φ − t)/2)², and we need 1/h². With φ − t = num/q (for t > 0 the
+        // conjugate form f⁴/(φ + t), which avoids cancellation; else q = 1), 1/h² =
+        // q² / (f²q² + num²/4): one division per lane instead of two.
+        let inv_h2 = if SMOOTH {
             let f4 = f2 * f2;
             let phi = (t * t + f4).sqrt();
-            // φ − t cancels catastrophically for t > 0: use the conjugate form there.
-            let conj = f4 / (phi + t);
-            if t > 0.0 { conj } else { phi - t }
-        } else if t > 0.0 {
-            0.0
+            let (num, q) = if t > 0.0 {
+                (f4, phi + t)
+            } else {
+                (phi - t, 1.0)
+            };
+            let q2 = q * q;
+            q2 / (f2 * q2 + 0.25 * num * num)
         } else {
-            -2.0 * t
+            let pmt = if t > 0.0 { 0.0 } else { -2.0 * t };
+            1.0 / (f2 + 0.25 * pmt * pmt)
         };
-        let h2 = f2 + 0.25 * pmt * pmt;
-        let w = if WINDOWED { window_of(pc2 * inv_w2) } else { 1.0 };
-        let add = w * term::<M>(h2, m);
+        let w = if WINDOWED {
+            window_of(pc2 * inv_w2)
+        } else {
+            1.0
+        };
+        let add = w * term::<M>(inv_h2, m);
         out[l] = if w > 0.0 { add } else { 0.0 };
     }
     out

@@ -1,7 +1,7 @@
 //! Flat textures over the unit square: random access `evaluate(p)` and the parallel
 //! fixed-resolution renderer (thesis §6.2.1–6.2.2), both through [`Texture::sample`].
 
-use crate::mesh::{FaceLocator, NO_FACE, barycentric};
+use crate::mesh::{Csr, FaceLocator, NO_FACE, barycentric};
 use crate::texture::{Evaluator, Sample, Texture};
 use glam::Vec2;
 use rayon::prelude::*;
@@ -81,44 +81,74 @@ impl FlatTexture {
         progress: Option<&(dyn Fn(usize) + Sync)>,
         map: impl Fn(&Sample) -> T + Sync,
     ) -> Vec<T> {
-        let faces = self.face_raster(width, height);
+        let (faces, buckets) = self.face_raster(width, height);
         let mut out = vec![T::default(); width * height];
         let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);
-        let centre = |i: usize| (Vec2::new((i % width) as f32, (i / width) as f32) + 0.5) * scale;
+        let mesh = self.texture.mesh();
+        let (w, h) = (width as f32, height as f32);
         out.par_chunks_mut(width * BAND)
             .zip(faces.par_chunks(width * BAND))
             .enumerate()
             .for_each(|(band, (rows, face_rows))| {
-                // Group the band's pixels by face, so each face's pixels go through the
-                // field in SIMD batches.
-                let base = band * BAND * width;
-                let mut order: Vec<(u32, u32)> = face_rows
-                    .iter()
-                    .enumerate()
-                    .map(|(i, &f)| (f, i as u32))
-                    .collect();
-                order.sort_unstable();
-                let (mut points, mut samples) = (Vec::new(), Vec::new());
-                for run in order.chunk_by(|a, b| a.0 == b.0) {
-                    let face = run[0].0;
-                    points.clear();
-                    points.extend(run.iter().map(|&(_, i)| centre(base + i as usize)));
+                let (y0, nrows) = (band * BAND, rows.len() / width);
+                let (mut index, mut points, mut samples) = (Vec::new(), Vec::new(), Vec::new());
+                // Each face's pixels in this band, found by scanning its box, go through the
+                // field together in SIMD batches.
+                let mut flush = |face: u32,
+                                 index: &mut Vec<usize>,
+                                 points: &mut Vec<Vec2>,
+                                 samples: &mut Vec<Sample>| {
+                    if index.is_empty() {
+                        return;
+                    }
                     samples.clear();
-                    samples.resize(run.len(), Sample::default());
+                    samples.resize(index.len(), Sample::default());
                     if face == NO_FACE {
-                        for (s, &p) in samples.iter_mut().zip(&points) {
+                        for (s, &p) in samples.iter_mut().zip(points.iter()) {
                             *s = self.evaluate(p, evaluator);
                         }
                     } else {
-                        self.texture
-                            .sample_many(&points, face, evaluator, &mut samples);
+                        self.texture.sample_many(points, face, evaluator, samples);
                     }
-                    for (&(_, i), s) in run.iter().zip(&samples) {
-                        rows[i as usize] = map(s);
+                    for (&i, s) in index.iter().zip(samples.iter()) {
+                        rows[i] = map(s);
+                    }
+                    index.clear();
+                    points.clear();
+                };
+                for &f in buckets.get(band) {
+                    let [a, b, c] = mesh.triangle(f);
+                    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+                    let ylo = ((lo.y * h - 0.5).ceil().max(y0 as f32)) as usize;
+                    let yhi = ((hi.y * h - 0.5).floor()).min((y0 + nrows - 1) as f32);
+                    let xlo = ((lo.x * w - 0.5).ceil().max(0.0)) as usize;
+                    let xhi = ((hi.x * w - 0.5).floor()).min(w - 1.0);
+                    if yhi < ylo as f32 || xhi < xlo as f32 {
+                        continue;
+                    }
+                    for y in ylo..=yhi as usize {
+                        for x in xlo..=xhi as usize {
+                            let i = (y - y0) * width + x;
+                            if face_rows[i] == f {
+                                index.push(i);
+                                points.push((Vec2::new(x as f32, y as f32) + 0.5) * scale);
+                            }
+                        }
+                    }
+                    flush(f, &mut index, &mut points, &mut samples);
+                }
+                // Pixels no face claimed (outside the mesh).
+                for (i, &f) in face_rows.iter().enumerate() {
+                    if f == NO_FACE {
+                        index.push(i);
+                        points.push(
+                            (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale,
+                        );
                     }
                 }
+                flush(NO_FACE, &mut index, &mut points, &mut samples);
                 if let Some(f) = progress {
-                    f(rows.len() / width);
+                    f(nrows);
                 }
             });
         out
@@ -126,7 +156,7 @@ impl FlatTexture {
 
     /// The face under every pixel centre (`NO_FACE` outside the mesh), by rasterising faces
     /// band by band in parallel.
-    fn face_raster(&self, width: usize, height: usize) -> Vec<u32> {
+    fn face_raster(&self, width: usize, height: usize) -> (Vec<u32>, Csr) {
         let mesh = self.texture.mesh();
         let (w, h) = (width as f32, height as f32);
         let bands = height.div_ceil(BAND);
@@ -152,7 +182,7 @@ impl FlatTexture {
                 pairs.push((band as u32, f));
             }
         }
-        let buckets = crate::mesh::Csr::from_pairs(bands, &pairs);
+        let buckets = Csr::from_pairs(bands, &pairs);
         let mut out = vec![NO_FACE; width * height];
         out.par_chunks_mut(width * BAND)
             .enumerate()
@@ -180,6 +210,6 @@ impl FlatTexture {
                     }
                 }
             });
-        out
+        (out, buckets)
     }
 }

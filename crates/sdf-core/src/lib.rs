@@ -54,5 +54,5 @@ pub use mesh::{FaceLocator, Mesh, delaunay};
 pub use points::{Domain, PointSet};
 pub use preset::{BuildOptions, Preset, PresetSpec, Stages};
 pub use region::{Labels, Regions};
-pub use style::{Rgb, Style, linear_to_srgb, parse_hex_colour, srgb_to_linear};
+pub use style::{Rgb, Style, encode_srgb8, linear_to_srgb, parse_hex_colour, srgb_to_linear};
 pub use texture::{Evaluator, Sample, Texture, TextureParams};

@@ -102,6 +102,8 @@ pub fn poisson(
             (c.y as i64).clamp(0, ny as i64 - 1),
         )
     };
+    let constant = density.is_none();
+    let spacing2 = spacing * spacing;
     let fits = |q: Vec2, rq: f32, pts: &[Vec2], grid: &[u32]| {
         let (cx, cy) = cell_of(q);
         for dy in -reach..=reach {
@@ -117,8 +119,13 @@ pub fn poisson(
                 if id != u32::MAX {
                     let p = pts[id as usize];
                     let d = Vec2::new(wrap(q.x - p.x, extent.x), wrap(q.y - p.y, extent.y));
-                    let r = 0.5 * (rq + radius(p));
-                    if d.length_squared() < r * r {
+                    let r2 = if constant {
+                        spacing2
+                    } else {
+                        let r = 0.5 * (rq + radius(p));
+                        r * r
+                    };
+                    if d.length_squared() < r2 {
                         return false;
                     }
                 }

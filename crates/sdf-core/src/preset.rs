@@ -575,7 +575,13 @@ impl PresetSpec {
             _ => 0.0,
         };
         // Ghosts and margins reach past every window and support ring near the square.
-        let margin = if options.tileable { 8.0 * spacing } else { 4.0 * spacing }.max(0.5 * site_spacing).clamp(0.03, 0.5);
+        let margin = if options.tileable {
+            8.0 * spacing
+        } else {
+            4.0 * spacing
+        }
+        .max(0.5 * site_spacing)
+        .clamp(0.03, 0.5);
         let domain = Domain {
             periodic: options.tileable,
             margin,

@@ -111,7 +111,11 @@ impl<P: Position> Regions<P> {
 
         // D membership: a vertex is in D of its own region iff a neighbour is in another.
         let in_d: Vec<bool> = (0..n as u32)
-            .map(|v| mesh.neighbors(v).iter().any(|&u| group[u as usize] != group[v as usize]))
+            .map(|v| {
+                mesh.neighbors(v)
+                    .iter()
+                    .any(|&u| group[u as usize] != group[v as usize])
+            })
             .collect();
 
         // Contour edges (§4.1.4, taken literally). Interior of g: both ends in D of g.
@@ -152,7 +156,12 @@ impl<P: Position> Regions<P> {
                 points.push((gv, 0, (v, v)));
             }
             around.clear();
-            around.extend(mesh.neighbors(v).iter().map(|&u| group[u as usize]).filter(|&g| g != gv));
+            around.extend(
+                mesh.neighbors(v)
+                    .iter()
+                    .map(|&u| group[u as usize])
+                    .filter(|&g| g != gv),
+            );
             around.sort_unstable();
             around.dedup();
             for &g in &around {
@@ -168,7 +177,8 @@ impl<P: Position> Regions<P> {
         let mut keys: Vec<PrimKey> = uses.iter().map(|u| u.2).collect();
         keys.sort_unstable();
         keys.dedup();
-        let local = |v: u32| mesh.longest_edge_at(v);
+        let longest: Vec<f32> = (0..n as u32).map(|v| mesh.longest_edge_at(v)).collect();
+        let local = |v: u32| longest[v as usize];
         let kappa = params.window;
         let primitives: Vec<Segment<P>> = keys
             .iter()
@@ -204,7 +214,10 @@ impl<P: Position> Regions<P> {
         // Who uses each primitive: codes region << 1 | kind.
         let users = Csr::from_pairs(
             primitives.len(),
-            &uses.iter().map(|&(g, kind, key)| (id_of(key), g << 1 | kind as u32)).collect::<Vec<_>>(),
+            &uses
+                .iter()
+                .map(|&(g, kind, key)| (id_of(key), g << 1 | kind as u32))
+                .collect::<Vec<_>>(),
         );
 
         let mut this = Regions {
@@ -405,7 +418,13 @@ impl<P: Position> Regions<P> {
         &self.region_prims
     }
     /// The interior and exterior primitives of region `r`.
-    pub fn contours(&self, r: u32) -> (impl Iterator<Item = &Segment<P>>, impl Iterator<Item = &Segment<P>>) {
+    pub fn contours(
+        &self,
+        r: u32,
+    ) -> (
+        impl Iterator<Item = &Segment<P>>,
+        impl Iterator<Item = &Segment<P>>,
+    ) {
         let region = &self.regions[r as usize];
         let ids = |range: std::ops::Range<u32>| {
             self.region_prims[range.start as usize..range.end as usize]
@@ -432,7 +451,8 @@ impl<P: Position> Regions<P> {
             self.union_offsets[f as usize + 1] as usize,
         );
         (a..b).map(move |i| {
-            let codes = &self.member_codes[self.member_offsets[i] as usize..self.member_offsets[i + 1] as usize];
+            let codes = &self.member_codes
+                [self.member_offsets[i] as usize..self.member_offsets[i + 1] as usize];
             (&self.primitives[self.union_prims[i] as usize], codes)
         })
     }

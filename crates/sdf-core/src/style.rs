@@ -17,6 +17,21 @@ pub fn linear_to_srgb(x: f32) -> f32 {
     }
 }
 
+/// Linear `[0, 1]` → 8-bit sRGB through a 4096-entry table (exact to the rounding of the
+/// table's resolution; far cheaper than `powf` per channel).
+#[inline]
+pub fn encode_srgb8(x: f32) -> u8 {
+    static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    let table = TABLE.get_or_init(|| {
+        (0..=SRGB_STEPS)
+            .map(|i| (linear_to_srgb(i as f32 / SRGB_STEPS as f32) * 255.0 + 0.5) as u8)
+            .collect()
+    });
+    table[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as usize]
+}
+
+const SRGB_STEPS: usize = 4095;
+
 /// sRGB transfer function, encoded → linear.
 #[inline]
 pub fn srgb_to_linear(x: f32) -> f32 {

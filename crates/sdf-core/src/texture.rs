@@ -3,7 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::field::{
-    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum, for_each_term, region_field,
+    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum,
+    for_each_term, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -179,7 +180,12 @@ impl<P: Position> Texture<P> {
     }
 
     /// The windowed term sums of every face entry (interior at `2e`, exterior at `2e + 1`).
-    fn with_face_sums<R>(&self, batch: &Batch, face: u32, then: impl FnOnce(&[[f32; LANES]]) -> R) -> R {
+    fn with_face_sums<R>(
+        &self,
+        batch: &Batch,
+        face: u32,
+        then: impl FnOnce(&[[f32; LANES]]) -> R,
+    ) -> R {
         let n = 2 * self.regions.face_regions(face).len();
         let mut small = [[0.0f32; LANES]; 16];
         let mut large = Vec::new();
@@ -189,13 +195,19 @@ impl<P: Position> Texture<P> {
             large.resize(n, [0.0f32; LANES]);
             &mut large
         };
-        for_each_term(batch, self.regions.face_primitives(face), &self.params.field, true, |codes, t| {
-            for &code in codes {
-                for (acc, x) in sums[code as usize].iter_mut().zip(t) {
-                    *acc += x;
+        for_each_term(
+            batch,
+            self.regions.face_primitives(face),
+            &self.params.field,
+            true,
+            |codes, t| {
+                for &code in codes {
+                    for (acc, x) in sums[code as usize].iter_mut().zip(t) {
+                        *acc += x;
+                    }
                 }
-            }
-        });
+            },
+        );
         then(sums)
     }
 
@@ -204,7 +216,10 @@ impl<P: Position> Texture<P> {
         let fp = &self.params.field;
         let corners = self.mesh.faces()[face as usize];
         for r in 0..self.regions.regions().len() as u32 {
-            let inside = corners.iter().filter(|&&v| self.regions.group_of(v) == r).count();
+            let inside = corners
+                .iter()
+                .filter(|&&v| self.regions.group_of(v) == r)
+                .count();
             let (int, ext) = self.regions.contours(r);
             let d_int = contour_distances(batch, int, fp, false);
             let d_ext = contour_distances(batch, ext, fp, false);
@@ -224,11 +239,18 @@ impl<P: Position> Texture<P> {
         let fr = entries[e];
         let fp = &self.params.field;
         let (d_int, d_ext) = self.with_face_sums(&Batch::new(&[p]), face, |sums| {
-            (distance_from_sum(sums[2 * e][0], fp), distance_from_sum(sums[2 * e + 1][0], fp))
+            (
+                distance_from_sum(sums[2 * e][0], fp),
+                distance_from_sum(sums[2 * e + 1][0], fp),
+            )
         });
         let di = if fr.in_interior { -d_int } else { d_int };
         let de = if fr.in_exterior { d_ext } else { -d_ext };
-        Some([di, de, region_field(d_int, d_ext, fr.in_interior, fr.in_exterior)])
+        Some([
+            di,
+            de,
+            region_field(d_int, d_ext, fr.in_interior, fr.in_exterior),
+        ])
     }
 
     #[inline]

@@ -174,7 +174,11 @@ mod tests {
     fn nearest_and_radius_match_brute_force() {
         let mut rng = Pcg64Mcg::seed_from_u64(3);
         let mut rand_vec = |s: f32| {
-            Vec3::new(rng.random::<f32>(), rng.random::<f32>(), rng.random::<f32>()) * s
+            Vec3::new(
+                rng.random::<f32>(),
+                rng.random::<f32>(),
+                rng.random::<f32>(),
+            ) * s
                 - Vec3::splat(0.3)
         };
         let points: Vec<Vec3> = (0..500).map(|_| rand_vec(1.0)).collect();

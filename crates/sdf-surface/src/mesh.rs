@@ -32,6 +32,7 @@ pub struct TriMesh {
     triangle_to_original: Vec<u32>,
     areas: Vec<f32>,
     normals: Vec<Vec3>,
+    vertex_normals: Vec<Vec3>,
     total_area: f64,
     component: Vec<u32>,
     component_areas: Vec<f64>,
@@ -272,6 +273,18 @@ impl TriMesh {
                 fill[v as usize] += 1;
             }
         }
+        // Area-weighted vertex normals (sum of the unnormalised face normals), for smooth
+        // tangent planes across edges.
+        let mut vertex_normals = vec![Vec3::ZERO; nv];
+        for (t, tri) in tris.iter().enumerate() {
+            let weighted = normals[t] * areas[t] as f32;
+            for &v in tri {
+                vertex_normals[v as usize] += weighted;
+            }
+        }
+        for n in &mut vertex_normals {
+            *n = n.normalize_or_zero();
+        }
         let used_vertices = (0..nv)
             .filter(|&v| vertex_tri_offsets[v + 1] > vertex_tri_offsets[v])
             .count();
@@ -298,6 +311,7 @@ impl TriMesh {
             triangle_to_original,
             areas: areas.iter().map(|&a| a as f32).collect(),
             normals,
+            vertex_normals,
             total_area,
             component,
             component_areas,
@@ -348,6 +362,23 @@ impl TriMesh {
     /// Unit normal of every kept triangle (right-handed with respect to its vertex order).
     pub fn normals(&self) -> &[Vec3] {
         &self.normals
+    }
+
+    /// Unit area-weighted normal of every welded vertex (zero for unused vertices, or where
+    /// the incident faces cancel out).
+    pub fn vertex_normals(&self) -> &[Vec3] {
+        &self.vertex_normals
+    }
+
+    /// Smooth unit normal at barycentric position `bary` of triangle `t`: the interpolated
+    /// vertex normals, falling back to the face normal where they cancel out. `None` if `t`
+    /// is not a triangle of the mesh.
+    pub fn smooth_normal(&self, t: u32, bary: [f32; 3]) -> Option<Vec3> {
+        let tri = self.triangles.get(t as usize)?;
+        let n = tri.iter().zip(bary).fold(Vec3::ZERO, |acc, (&v, b)| {
+            acc + self.vertex_normals[v as usize] * b
+        });
+        Some(n.try_normalize().unwrap_or(self.normals[t as usize]))
     }
 
     /// Total surface area (accumulated in f64).

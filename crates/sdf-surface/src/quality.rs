@@ -10,7 +10,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
-use crate::relax::{FACING_CUTOFF, SurfacePoint, position};
+use crate::relax::{FACING_CUTOFF, SurfacePoint, position, smooth_normal};
 
 /// Lower bound on [`Quality::relative_radius`] that a good distribution meets.
 pub const TARGET_RELATIVE_RADIUS: f32 = 0.75;
@@ -108,7 +108,6 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
     let r_max = (area / (2.0 * 3f64.sqrt() * n as f64)).sqrt() as f32;
     let d_hex = 2.0 * r_max;
 
-    let normals = mesh.normals();
     let components = mesh.components();
     let pos: Vec<Vec3> = points
         .iter()
@@ -117,8 +116,10 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
     let info: Vec<(u32, Vec3)> = points
         .iter()
         .map(|p| {
-            let t = p.triangle as usize;
-            (components[t], normals[t])
+            (
+                components[p.triangle as usize],
+                smooth_normal(mesh, p.triangle, p.bary),
+            )
         })
         .collect();
     let grid = PointGrid::new(&pos, d_hex);
@@ -165,13 +166,20 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
         let t = cdf.partition_point(|&c| c <= x).min(cdf.len() - 1);
         let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
         let s = r1.sqrt();
-        let p = position(mesh, t as u32, [1.0 - s, s * (1.0 - r2), s * r2]);
-        samples.push((p, components[t], normals[t]));
+        let bary = [1.0 - s, s * (1.0 - r2), s * r2];
+        let p = position(mesh, t as u32, bary);
+        samples.push((p, components[t], smooth_normal(mesh, t as u32, bary)));
     }
+    // Vertices once each (a vertex lies in one component), with their smooth normal.
+    let mut seen = vec![false; mesh.positions().len()];
     for (t, tri) in mesh.triangles().iter().enumerate() {
         if covered[components[t] as usize] {
             for &v in tri {
-                samples.push((mesh.positions()[v as usize], components[t], normals[t]));
+                if !std::mem::replace(&mut seen[v as usize], true) {
+                    let p = mesh.positions()[v as usize];
+                    let n = mesh.vertex_normals()[v as usize];
+                    samples.push((p, components[t], n));
+                }
             }
         }
     }

@@ -39,6 +39,12 @@ pub(crate) fn position(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Vec3 {
     a * bary[0] + b * bary[1] + c * bary[2]
 }
 
+/// Smooth normal at a point (the triangle index must be valid).
+#[inline]
+pub(crate) fn smooth_normal(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Vec3 {
+    mesh.smooth_normal(t, bary).unwrap_or(Vec3::Z)
+}
+
 /// How many points to place.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PointTarget {
@@ -83,11 +89,11 @@ impl std::fmt::Debug for RelaxParams<'_> {
 }
 
 impl RelaxParams<'_> {
-    /// Defaults for `count` points: 200 iterations at most, tolerance 2e-3, seed 1, radius 2.
+    /// Defaults for `count` points: 80 iterations at most, tolerance 2e-3, seed 1, radius 2.
     pub fn with_count(count: usize) -> Self {
         Self {
             target: PointTarget::Count(count),
-            max_iterations: 200,
+            max_iterations: 80,
             tolerance: 2e-3,
             seed: 1,
             radius_factor: 2.0,
@@ -122,12 +128,12 @@ pub struct Relaxation {
 
 /// First step size as a fraction of the spacing per unit force. A point displaced by δ from
 /// its place in a hexagonal lattice feels a restoring force of about `2.3·δ/spacing` with the
-/// default kernel, so 0.3 removes about two thirds of a local error per iteration without
-/// overshooting.
-const STEP_START: f32 = 0.3;
+/// default kernel, so steps up to about 0.8 are stable; 0.45 converges local errors fast and
+/// the decay to 0.2 damps the remaining jitter.
+const STEP_START: f32 = 0.45;
 /// Last step size, reached linearly over the first [`STEP_DECAY_ITERATIONS`] iterations.
-const STEP_END: f32 = 0.1;
-const STEP_DECAY_ITERATIONS: f32 = 60.0;
+const STEP_END: f32 = 0.2;
+const STEP_DECAY_ITERATIONS: f32 = 100.0;
 /// Largest move in one iteration as a fraction of the local spacing, so that clumps from the
 /// random scattering do not shoot points far across the surface.
 const MAX_STEP: f32 = 0.5;
@@ -192,7 +198,7 @@ fn allocate(n: usize, weights: &[f64]) -> Vec<usize> {
 /// Scatters points at random over the surface, each component getting points in proportion
 /// to its (density-weighted) area. Returns the points and their hexagonal spacing.
 pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<SurfacePoint>, f32)> {
-    let (weights, _) = weighted_areas(mesh, params)?;
+    let (weights, floor) = weighted_areas(mesh, params)?;
     let total: f64 = weights.iter().sum();
     let n = match params.target {
         PointTarget::Count(n) => n,
@@ -226,7 +232,7 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
     let counts = allocate(n, &comp_weight);
 
     let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
-    let mut points = Vec::with_capacity(n);
+    let mut candidates = Vec::with_capacity(CANDIDATES_PER_POINT * n);
     for (tris, &count) in by_comp.iter().zip(&counts) {
         if count == 0 {
             continue;
@@ -237,19 +243,121 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
             acc += weights[t as usize];
             cdf.push(acc);
         }
-        for _ in 0..count {
+        for _ in 0..CANDIDATES_PER_POINT * count {
             let x = rng.random::<f64>() * acc;
             // First triangle whose cumulative weight exceeds x (zero-weight ones never are).
             let k = cdf.partition_point(|&c| c <= x).min(tris.len() - 1);
             let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
             let s = r1.sqrt();
-            points.push(SurfacePoint {
+            candidates.push(SurfacePoint {
                 triangle: tris[k],
                 bary: [1.0 - s, s * (1.0 - r2), s * r2],
             });
         }
     }
+    let points = eliminate(mesh, params, candidates, &counts, spacing, floor);
     Ok((points, spacing))
+}
+
+/// Random candidates per final point for sample elimination.
+const CANDIDATES_PER_POINT: usize = 4;
+
+/// Weighted sample elimination (Yuksel 2015, "Sample elimination for generating Poisson disk
+/// sample sets"): repeatedly removes the candidate most crowded by its neighbours until every
+/// component holds its share. This gives a blue-noise start without the clumps and holes of
+/// plain random scattering, so the relaxation needs far fewer iterations.
+fn eliminate(
+    mesh: &TriMesh,
+    params: &RelaxParams,
+    candidates: Vec<SurfacePoint>,
+    counts: &[usize],
+    spacing: f32,
+    floor: Option<f32>,
+) -> Vec<SurfacePoint> {
+    use std::cmp::Reverse;
+    use std::collections::BinaryHeap;
+
+    let m = candidates.len();
+    let pos: Vec<Vec3> = candidates
+        .iter()
+        .map(|p| position(mesh, p.triangle, p.bary))
+        .collect();
+    let nrm: Vec<Vec3> = candidates
+        .iter()
+        .map(|p| smooth_normal(mesh, p.triangle, p.bary))
+        .collect();
+    let comp: Vec<u32> = candidates
+        .iter()
+        .map(|p| mesh.components()[p.triangle as usize])
+        .collect();
+    // Elimination radius: the local spacing (the hexagonal neighbour distance).
+    let radius: Vec<f32> = match (params.density, floor) {
+        (Some(density), Some(floor)) => pos
+            .iter()
+            .map(|&p| spacing / sanitize(density(p)).max(floor).sqrt())
+            .collect(),
+        _ => vec![spacing; m],
+    };
+    let r_max = radius.iter().copied().fold(0.0, f32::max);
+    let grid = PointGrid::new(&pos, spacing);
+    // Neighbour lists once (symmetric radius), reused for the weight updates.
+    let neighbours: Vec<Vec<(u32, f32)>> = (0..m)
+        .into_par_iter()
+        .map(|i| {
+            let mut list = Vec::new();
+            grid.for_each_candidate(pos[i], 0.5 * (radius[i] + r_max), |j| {
+                let j = j as usize;
+                if j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF {
+                    return;
+                }
+                let r = 0.5 * (radius[i] + radius[j]);
+                let d = pos[i].distance(pos[j]);
+                if d < r {
+                    // Yuksel's weight (1 − d/r)^8: steep, so the closest pairs dominate.
+                    list.push((j as u32, (1.0 - d / r).powi(8)));
+                }
+            });
+            list
+        })
+        .collect();
+    let mut weight: Vec<f32> = neighbours
+        .iter()
+        .map(|l| l.iter().map(|&(_, w)| w).sum())
+        .collect();
+    let mut remaining: Vec<usize> = vec![0; counts.len()];
+    for &c in &comp {
+        remaining[c as usize] += 1;
+    }
+    let mut removed = vec![false; m];
+    // Max-heap on (weight, lower index first); stale entries are skipped when popped.
+    let mut heap: BinaryHeap<(u32, Reverse<u32>)> = (0..m)
+        .map(|i| (weight[i].to_bits(), Reverse(i as u32)))
+        .collect();
+    while let Some((w, Reverse(i))) = heap.pop() {
+        let i = i as usize;
+        if removed[i] || w != weight[i].to_bits() {
+            continue;
+        }
+        let c = comp[i] as usize;
+        if remaining[c] <= counts[c] {
+            // This component is done; the candidate stays.
+            continue;
+        }
+        removed[i] = true;
+        remaining[c] -= 1;
+        for &(j, wj) in &neighbours[i] {
+            let j = j as usize;
+            if !removed[j] {
+                weight[j] = (weight[j] - wj).max(0.0);
+                heap.push((weight[j].to_bits(), Reverse(j as u32)));
+            }
+        }
+    }
+    candidates
+        .into_iter()
+        .zip(removed)
+        .filter_map(|(p, r)| (!r).then_some(p))
+        .collect()
 }
 
 /// Scatters points over `mesh` and relaxes them by mutual repulsion into an even (locally
@@ -275,7 +383,6 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
     let plain_spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * n as f64)).sqrt() as f32;
     let cell = params.radius_factor * plain_spacing;
 
-    let normals = mesh.normals();
     let components = mesh.components();
     let mut iterations = 0;
     let mut last_movement = f32::INFINITY;
@@ -293,18 +400,24 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 .collect(),
             _ => vec![spacing; n],
         };
+        // Smooth normals: tangent planes that turn continuously across edges, so that a point
+        // on a sharp rim is not pushed back and forth by the two faces' differing planes.
+        let nrm: Vec<Vec3> = points
+            .par_iter()
+            .map(|p| smooth_normal(mesh, p.triangle, p.bary))
+            .collect();
         let grid = PointGrid::new(&pos, cell);
-        let env = |k: &str, d: f32| std::env::var(k).ok().and_then(|s| s.parse().ok()).unwrap_or(d);
-        let (s0, s1, sd) = (env("S0", STEP_START), env("S1", STEP_END), env("SD", STEP_DECAY_ITERATIONS));
-        let t = iterations as f32 / sd;
-        let step = s0 + (s1 - s0) * t.min(1.0);
+        let t = iterations as f32 / STEP_DECAY_ITERATIONS;
+        let step = STEP_START + (STEP_END - STEP_START) * t.min(1.0);
 
         let moved: Vec<(SurfacePoint, f32)> = (0..n)
             .into_par_iter()
             .map(|i| {
                 let p = pos[i];
                 let tri = points[i].triangle as usize;
-                let (ni, ci) = (normals[tri], components[tri]);
+                let (ni, ci) = (nrm[i], components[tri]);
+                // Moves happen in the plane of the point's triangle; directions are taken there.
+                let face_n = mesh.normals()[tri];
                 let d_i = local[i];
                 let r = params.radius_factor * d_i;
                 let inv_r = 1.0 / r;
@@ -318,7 +431,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                     if components[tj] != ci {
                         return;
                     }
-                    let facing = facing_weight(normals[tj].dot(ni));
+                    let facing = facing_weight(nrm[j].dot(ni));
                     if facing == 0.0 {
                         return;
                     }
@@ -335,7 +448,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                     // strength: on curved parts the Euclidean direction points partly out of
                     // the plane, and projecting it would weaken repulsion exactly where points
                     // crowd.
-                    let tangent = delta - ni * delta.dot(ni);
+                    let tangent = delta - face_n * delta.dot(face_n);
                     let tl = tangent.length();
                     if d > 1e-7 * r && tl > 1e-7 * r {
                         force += tangent * (facing * w * w / tl);
@@ -348,7 +461,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                     }
                 });
                 // Tangential part only: the walk keeps the point on the surface.
-                force -= ni * force.dot(ni);
+                force -= face_n * force.dot(face_n);
                 let mut disp = force * (step * d_i);
                 let len = disp.length();
                 if len > MAX_STEP * d_i {

@@ -1,0 +1,127 @@
+//! Welding, validation and topology of `TriMesh`.
+
+use glam::Vec3;
+use sdf_surface::{Error, RawMesh, TriMesh, test_shapes};
+
+#[test]
+fn split_cube_welds_to_closed_cube() {
+    let raw = test_shapes::split_cube(2.0);
+    assert_eq!(raw.positions.len(), 24);
+    let mesh = raw.weld().unwrap();
+    let r = mesh.report();
+    assert_eq!((r.vertices, r.triangles, r.edges), (8, 12, 18));
+    assert_eq!(
+        (r.boundary_edges, r.non_manifold_edges, r.components),
+        (0, 0, 1)
+    );
+    assert_eq!(r.euler_characteristic, 2);
+    assert!((mesh.total_area() - 24.0).abs() < 1e-9);
+    assert_eq!(mesh.original_to_welded().len(), 24);
+    // Every triangle has three neighbours on a closed mesh.
+    assert!(mesh.adjacency().iter().flatten().all(|&t| t != u32::MAX));
+}
+
+#[test]
+fn uv_sphere_welds_seams_and_drops_pole_triangles() {
+    let (seg, rings) = (32, 16);
+    let mesh = test_shapes::uv_sphere(1.0, seg, rings).weld().unwrap();
+    let r = mesh.report();
+    assert_eq!(r.vertices as u32, seg * (rings - 1) + 2);
+    assert_eq!(r.degenerate_triangles as u32, 2 * seg);
+    assert_eq!(r.boundary_edges, 0);
+    assert_eq!(r.euler_characteristic, 2);
+    // Kept triangles remember where they came from.
+    assert_eq!(mesh.triangle_to_original().len(), r.triangles);
+    assert!(mesh.triangle_to_original().windows(2).all(|w| w[0] < w[1]));
+}
+
+#[test]
+fn icosphere_torus_slab_grid_topology() {
+    let ico = test_shapes::icosphere(1.0, 3).weld().unwrap();
+    assert_eq!(ico.report().vertices, 10 * 4usize.pow(3) + 2);
+    assert_eq!(ico.report().euler_characteristic, 2);
+    assert_eq!(ico.report().boundary_edges, 0);
+
+    let torus = test_shapes::torus(1.0, 0.3, 48, 16).weld().unwrap();
+    assert_eq!(torus.report().vertices, 48 * 16);
+    assert_eq!(torus.report().euler_characteristic, 0);
+    assert_eq!(torus.report().boundary_edges, 0);
+
+    let slab = test_shapes::thin_slab(1.0, 10).weld().unwrap();
+    assert_eq!(slab.report().boundary_edges, 0);
+    assert_eq!(slab.report().non_manifold_edges, 0);
+    assert_eq!(slab.report().euler_characteristic, 2);
+
+    let grid = test_shapes::flat_grid(1.0, 8).weld().unwrap();
+    assert_eq!(grid.report().boundary_edges, 4 * 8);
+    assert_eq!(grid.report().euler_characteristic, 1);
+    assert!((grid.total_area() - 1.0).abs() < 1e-6);
+}
+
+#[test]
+fn components_and_vertex_triangles() {
+    let mut raw = test_shapes::icosphere(1.0, 2);
+    raw.append(&test_shapes::icosphere(2.0, 2).translated(Vec3::X * 10.0));
+    let mesh = raw.weld().unwrap();
+    assert_eq!(mesh.report().components, 2);
+    let areas = mesh.component_areas();
+    assert!((areas[1] / areas[0] - 4.0).abs() < 1e-3);
+    for (v, _) in mesh.positions().iter().enumerate() {
+        for &t in mesh.vertex_triangles(v as u32) {
+            assert!(mesh.triangles()[t as usize].contains(&(v as u32)));
+        }
+    }
+}
+
+#[test]
+fn degenerate_triangles_are_counted() {
+    let positions = vec![
+        Vec3::ZERO,
+        Vec3::X,
+        Vec3::Y,
+        Vec3::new(2.0, 0.0, 0.0), // collinear with 0 and 1
+        Vec3::ZERO,               // duplicate of 0, welds onto it
+    ];
+    let triangles = vec![[0, 1, 2], [0, 1, 3], [4, 0, 2], [1, 1, 2]];
+    let mesh = TriMesh::new(&positions, &triangles).unwrap();
+    assert_eq!(mesh.report().degenerate_triangles, 3);
+    assert_eq!(mesh.report().triangles, 1);
+    assert_eq!(mesh.triangle_to_original(), &[0]);
+    assert_eq!(mesh.original_to_welded()[4], 0);
+}
+
+#[test]
+fn bad_input_is_an_error() {
+    let mut positions = vec![Vec3::ZERO, Vec3::X, Vec3::Y];
+    let triangles = vec![[0, 1, 2]];
+    assert_eq!(
+        TriMesh::new(&positions, &[[0, 1, 3]]).unwrap_err(),
+        Error::IndexOutOfRange {
+            triangle: 0,
+            vertex: 3,
+            vertex_count: 3
+        }
+    );
+    assert!(matches!(
+        TriMesh::new(&positions, &[[0, 0, 1]]),
+        Err(Error::EmptyMesh { degenerate: 1 })
+    ));
+    assert!(matches!(
+        TriMesh::new(&[], &[]),
+        Err(Error::EmptyMesh { degenerate: 0 })
+    ));
+    positions[1].y = f32::NAN;
+    assert_eq!(
+        TriMesh::new(&positions, &triangles).unwrap_err(),
+        Error::NonFinitePosition { index: 1 }
+    );
+    positions[1].y = f32::INFINITY;
+    assert!(
+        RawMesh {
+            positions,
+            triangles
+        }
+        .weld()
+        .is_err()
+    );
+}
