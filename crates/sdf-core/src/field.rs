@@ -154,7 +154,9 @@ impl Order {
         if sum <= 1.0e-36 {
             return FAR;
         }
-        if self.m == 4.0 {
+        if self.m == 8.0 {
+            sum.sqrt().sqrt().sqrt().recip()
+        } else if self.m == 4.0 {
             sum.sqrt().sqrt().recip()
         } else if self.m == 2.0 {
             sum.sqrt().recip()
@@ -343,54 +345,50 @@ fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
     let c: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.centre.coord(k) } else { 0.0 });
     let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
     let (inv_len, inv_w2) = (s.inv_len, s.inv_window2);
+    // Coordinate sums first, coordinate by coordinate, lanes innermost: every loop below
+    // runs across lanes and becomes straight SIMD.
+    let mut pa2 = [0.0f32; LANES];
+    let mut along = [0.0f32; LANES];
+    let mut pc2 = [0.0f32; LANES];
+    for k in 0..P::DIM {
+        let q = &b.coords[k];
+        let (ak, ck, dk) = (a[k], c[k], dir[k]);
+        for l in 0..LANES {
+            let d = q[l] - ak;
+            pa2[l] += d * d;
+            along[l] += d * dk;
+            let e = q[l] - ck;
+            pc2[l] += e * e;
+        }
+    }
     let mut out = [0.0f32; LANES];
     if inv_len == 0.0 {
         // Point primitive: h = |p − a|.
         for l in 0..LANES {
-            let mut pa2 = 0.0;
-            let mut pc2 = 0.0;
-            for k in 0..P::DIM {
-                let d = b.coords[k][l] - a[k];
-                pa2 += d * d;
-                let e = b.coords[k][l] - c[k];
-                pc2 += e * e;
-            }
             let w = if WINDOWED {
-                window_of(pc2 * inv_w2)
+                window_of(pc2[l] * inv_w2)
             } else {
                 1.0
             };
-            let add = w * term::<M>(1.0 / pa2, m);
+            let add = w * term::<M>(1.0 / pa2[l], m);
             out[l] = if w > 0.0 { add } else { 0.0 };
         }
         return out;
     }
     for l in 0..LANES {
-        let mut pa2 = 0.0;
-        let mut along = 0.0;
-        let mut pc2 = 0.0;
-        for k in 0..P::DIM {
-            let d = b.coords[k][l] - a[k];
-            pa2 += d * d;
-            along += d * dir[k];
-            let e = b.coords[k][l] - c[k];
-            pc2 += e * e;
-        }
         // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
         // rewritten without the midpoint as along − |pa|²/L.
-        let f2 = (pa2 - along * along).max(0.0);
-        let t = along - pa2 * inv_len;
+        let f2 = (pa2[l] - along[l] * along[l]).max(0.0);
+        let t = along[l] - pa2[l] * inv_len;
         // h² = f² + ((φ − t)/2)², and we need 1/h². With φ − t = num/q (for t > 0 the
         // conjugate form f⁴/(φ + t), which avoids cancellation; else q = 1), 1/h² =
         // q² / (f²q² + num²/4): one division per lane instead of two.
         let inv_h2 = if SMOOTH {
             let f4 = f2 * f2;
             let phi = (t * t + f4).sqrt();
-            let (num, q) = if t > 0.0 {
-                (f4, phi + t)
-            } else {
-                (phi - t, 1.0)
-            };
+            let pos = t > 0.0;
+            let num = if pos { f4 } else { phi - t };
+            let q = if pos { phi + t } else { 1.0 };
             let q2 = q * q;
             q2 / (f2 * q2 + 0.25 * num * num)
         } else {
@@ -398,7 +396,7 @@ fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
             1.0 / (f2 + 0.25 * pmt * pmt)
         };
         let w = if WINDOWED {
-            window_of(pc2 * inv_w2)
+            window_of(pc2[l] * inv_w2)
         } else {
             1.0
         };

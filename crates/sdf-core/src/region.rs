@@ -82,6 +82,29 @@ pub struct Regions<P> {
     build_time: (std::time::Duration, std::time::Duration),
 }
 
+/// The primitives reaching one face with the sums each feeds (see [`Regions::face_primitives`]).
+/// A concrete type, always inlined: the evaluation loop must not call out per primitive.
+pub struct FacePrimitives<'a, P> {
+    regions: &'a Regions<P>,
+    next: usize,
+    end: usize,
+}
+
+impl<'a, P> Iterator for FacePrimitives<'a, P> {
+    type Item = (&'a Segment<P>, &'a [u16]);
+
+    #[inline(always)]
+    fn next(&mut self) -> Option<Self::Item> {
+        if self.next == self.end {
+            return None;
+        }
+        let (r, i) = (self.regions, self.next);
+        self.next += 1;
+        let codes = &r.member_codes[r.member_offsets[i] as usize..r.member_offsets[i + 1] as usize];
+        Some((&r.primitives[r.union_prims[i] as usize], codes))
+    }
+}
+
 /// Primitive key: an edge `(a, b)` with `a < b`, or a vertex as `(v, v)`.
 type PrimKey = (u32, u32);
 
@@ -445,16 +468,12 @@ impl<P: Position> Regions<P> {
     /// The primitives whose windows reach face `f`, each with the sums it feeds: code
     /// `2·e + k` is entry `e` of [`Regions::face_regions`], interior (`k = 0`) or exterior.
     #[inline]
-    pub fn face_primitives(&self, f: u32) -> impl Iterator<Item = (&Segment<P>, &[u16])> {
-        let (a, b) = (
-            self.union_offsets[f as usize] as usize,
-            self.union_offsets[f as usize + 1] as usize,
-        );
-        (a..b).map(move |i| {
-            let codes = &self.member_codes
-                [self.member_offsets[i] as usize..self.member_offsets[i + 1] as usize];
-            (&self.primitives[self.union_prims[i] as usize], codes)
-        })
+    pub fn face_primitives(&self, f: u32) -> FacePrimitives<'_, P> {
+        FacePrimitives {
+            regions: self,
+            next: self.union_offsets[f as usize] as usize,
+            end: self.union_offsets[f as usize + 1] as usize,
+        }
     }
     /// Time spent building the contours, and the face index.
     pub fn build_time(&self) -> (std::time::Duration, std::time::Duration) {

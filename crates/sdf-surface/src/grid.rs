@@ -187,7 +187,7 @@ mod tests {
             let grid = PointGrid::new(&points, cell);
             for &q in &queries {
                 // Accept only every third point to exercise the filter.
-                let accept = |i: u32| i % 3 == 0;
+                let accept = |i: u32| i.is_multiple_of(3);
                 let brute = (0..points.len() as u32)
                     .filter(|&i| accept(i))
                     .map(|i| (i, points[i as usize].distance(q)))

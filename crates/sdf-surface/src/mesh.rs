@@ -191,7 +191,8 @@ impl TriMesh {
             let [a, b, c] = w.map(|v| welded[v as usize].as_dvec3());
             let cross: DVec3 = (b - a).cross(c - a);
             let area = 0.5 * cross.length();
-            if !(area > area_eps) {
+            // NaN-safe: a NaN area is also dropped.
+            if area.is_nan() || area <= area_eps {
                 degenerate += 1;
                 continue;
             }
@@ -244,14 +245,14 @@ impl TriMesh {
         let mut root_to_id = HashMap::new();
         let mut component = Vec::with_capacity(nt);
         let mut component_areas: Vec<f64> = Vec::new();
-        for t in 0..nt {
+        for (t, &area) in areas.iter().enumerate() {
             let root = uf.find(t as u32);
             let id = *root_to_id.entry(root).or_insert_with(|| {
                 component_areas.push(0.0);
                 (component_areas.len() - 1) as u32
             });
             component.push(id);
-            component_areas[id as usize] += areas[t];
+            component_areas[id as usize] += area;
         }
 
         // Vertex -> triangles in compressed rows.

@@ -158,7 +158,7 @@ fn weighted_areas(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<f64>, Opt
         .zip(mesh.areas())
         .map(|(&d, &a)| d * a as f64)
         .sum();
-    if !(total > 0.0) || !total.is_finite() {
+    if total.is_nan() || total <= 0.0 || !total.is_finite() {
         return Err(Error::ZeroDensity);
     }
     let floor = (0.01 * total / mesh.total_area()) as f32;
@@ -203,7 +203,7 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
     let n = match params.target {
         PointTarget::Count(n) => n,
         PointTarget::Spacing(s) => {
-            if !(s > 0.0) || !s.is_finite() {
+            if s.is_nan() || s <= 0.0 || !s.is_finite() {
                 return Err(Error::InvalidParameter(
                     "spacing must be positive and finite",
                 ));
@@ -368,12 +368,13 @@ fn eliminate(
 /// Points only repel neighbours in the same component whose triangle normals are not
 /// opposed (`n_i · n_j ≥ 0`), so the two sides of thin parts do not push each other.
 pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> {
-    if !(params.radius_factor > 0.0) || !params.radius_factor.is_finite() {
+    let rf = params.radius_factor;
+    if rf.is_nan() || rf <= 0.0 || !rf.is_finite() {
         return Err(Error::InvalidParameter(
             "radius_factor must be positive and finite",
         ));
     }
-    if !(params.tolerance >= 0.0) {
+    if params.tolerance.is_nan() || params.tolerance < 0.0 {
         return Err(Error::InvalidParameter("tolerance must be non-negative"));
     }
     let (_, floor) = weighted_areas(mesh, params)?;
@@ -518,7 +519,7 @@ fn bary_delta([a, b, c]: [Vec3; 3], v: Vec3) -> Option<[f32; 3]> {
     let (e1, e2) = (b - a, c - a);
     let (d00, d01, d11) = (e1.dot(e1), e1.dot(e2), e2.dot(e2));
     let denom = d00 * d11 - d01 * d01;
-    if !(denom > 0.0) {
+    if denom.is_nan() || denom <= 0.0 {
         return None;
     }
     let (v1, v2) = (v.dot(e1), v.dot(e2));
