@@ -175,6 +175,8 @@ pub const LANES: usize = 8;
 pub struct Batch {
     coords: [[f32; LANES]; 3],
     len: usize,
+    lo: [f32; 3],
+    hi: [f32; 3],
 }
 
 impl Batch {
@@ -191,10 +193,31 @@ impl Batch {
                 c[l] = p.coord(k);
             }
         }
+        let mut lo = [0.0f32; 3];
+        let mut hi = [0.0f32; 3];
+        for k in 0..P::DIM {
+            lo[k] = coords[k].iter().copied().fold(f32::INFINITY, f32::min);
+            hi[k] = coords[k].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+        }
         Batch {
             coords,
             len: points.len(),
+            lo,
+            hi,
         }
+    }
+
+    /// Whether a window of squared radius `1/inv_r2` around `c` misses every point of the
+    /// batch (its bounding box lies outside): then all its terms are exactly zero.
+    #[inline(always)]
+    fn misses<P: Position>(&self, c: P, inv_r2: f32) -> bool {
+        let mut d2 = 0.0f32;
+        for k in 0..P::DIM {
+            let x = c.coord(k);
+            let d = (self.lo[k] - x).max(x - self.hi[k]).max(0.0);
+            d2 += d * d;
+        }
+        d2 * inv_r2 >= 1.0
     }
 
     /// Number of real points.
@@ -257,7 +280,9 @@ fn for_each_term_portable<'a, P: Position, T>(
             match (params.trim == Trim::Smooth, windowed) {
                 (true, true) => {
                     for (s, tag) in primitives {
-                        sink(tag, &terms::<P, $m, true, true>(s, batch, m));
+                        if !batch.misses(s.centre, s.inv_window2) {
+                            sink(tag, &terms::<P, $m, true, true>(s, batch, m));
+                        }
                     }
                 }
                 (true, false) => {
@@ -267,7 +292,9 @@ fn for_each_term_portable<'a, P: Position, T>(
                 }
                 (false, true) => {
                     for (s, tag) in primitives {
-                        sink(tag, &terms::<P, $m, false, true>(s, batch, m));
+                        if !batch.misses(s.centre, s.inv_window2) {
+                            sink(tag, &terms::<P, $m, false, true>(s, batch, m));
+                        }
                     }
                 }
                 (false, false) => {

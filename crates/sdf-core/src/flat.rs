@@ -126,12 +126,19 @@ impl FlatTexture {
                     if yhi < ylo as f32 || xhi < xlo as f32 {
                         continue;
                     }
-                    for y in ylo..=yhi as usize {
-                        for x in xlo..=xhi as usize {
-                            let i = (y - y0) * width + x;
-                            if face_rows[i] == f {
-                                index.push(i);
-                                points.push((Vec2::new(x as f32, y as f32) + 0.5) * scale);
+                    // In 4×2 tiles, so that each batch of 8 is compact and primitives whose
+                    // windows miss it are skipped.
+                    let (yhi, xhi) = (yhi as usize, xhi as usize);
+                    for ty in (ylo..=yhi).step_by(2) {
+                        for tx in (xlo..=xhi).step_by(4) {
+                            for y in ty..(ty + 2).min(yhi + 1) {
+                                for x in tx..(tx + 4).min(xhi + 1) {
+                                    let i = (y - y0) * width + x;
+                                    if face_rows[i] == f {
+                                        index.push(i);
+                                        points.push((Vec2::new(x as f32, y as f32) + 0.5) * scale);
+                                    }
+                                }
                             }
                         }
                     }
