@@ -423,6 +423,29 @@ pub fn unique<P: Position>(g: &LabelGraph<P>) -> Labels {
     }
 }
 
+/// Bands of a linear function of position: label `⌊p·direction / width⌋` (shifted to start
+/// at 0), style `label % styles`. On a surface graph the bands follow height or any direction.
+pub fn bands<P: Position>(
+    g: &LabelGraph<P>,
+    direction: [f32; 3],
+    width: f32,
+    styles: usize,
+) -> Labels {
+    let value = |p: P| (0..P::DIM).map(|k| p.coord(k) * direction[k]).sum::<f32>() / width;
+    let raw: Vec<i64> = g
+        .positions()
+        .iter()
+        .map(|&p| value(p).floor() as i64)
+        .collect();
+    let lo = raw.iter().copied().min().unwrap_or(0);
+    let label: Vec<u32> = raw.iter().map(|&b| (b - lo) as u32).collect();
+    let style = label
+        .iter()
+        .map(|&l| (l as usize % styles.max(1)) as u16)
+        .collect();
+    Labels { label, style }
+}
+
 /// Label = tag (one label per grid row: smooth stripes, thesis §5.4.2); style = tag % styles.
 pub fn by_tag(tags: &[u32], styles: usize) -> Labels {
     Labels {

@@ -6,6 +6,7 @@ use crate::cells::voronoi_cells;
 use crate::error::{Error, Result};
 use crate::field::{FieldParams, Trim};
 use crate::flat::FlatTexture;
+use crate::geom::Position;
 use crate::label::{self, LabelGraph};
 use crate::maps::{MapSpec, ScalarMap};
 use crate::mesh::{Mesh, delaunay};
@@ -403,6 +404,9 @@ pub enum LabelSpec {
     },
     /// Every point its own label.
     Unique,
+    /// Parallel bands across `direction` (x, y, z; z ignored on flat textures), `width` wide:
+    /// stripes from a function of position.
+    Bands { direction: [f32; 3], width: f32 },
     /// One label per point row (for sine-rows points).
     Rows,
     /// Foreground where a map exceeds `threshold`.
@@ -692,100 +696,19 @@ impl PresetSpec {
         }
         let mesh = delaunay(&set.points, Some(set.canonical.clone()))?;
         let graph = LabelGraph::from_mesh(&mesh, set.n_canonical);
-        let values = |map: &MapSpec| -> Result<Vec<f32>> {
+        let maps = |map: &MapSpec| -> Result<Vec<f32>> {
             let m = ScalarMap::load(map, base, seed)?;
             Ok(graph.positions().iter().map(|&p| m.sample(p)).collect())
         };
-        let n_styles = self.style.len();
-        let mut labels = match &self.labels {
-            LabelSpec::Random { p, .. } => {
-                if !(0.0..=1.0).contains(p) {
-                    return Err(Error::param("labels.p", "must be in [0, 1]"));
-                }
-                label::random_binary(&graph, *p, &mut rng)
-            }
-            LabelSpec::Spots {
-                size,
-                size_map,
-                size_min,
-            } => {
-                if *size == 0 || *size > 100_000 {
-                    return Err(Error::param("labels.size", "must be between 1 and 100000"));
-                }
-                match size_map {
-                    None => label::grow_clusters(&graph, |_| *size as usize, true, &mut rng),
-                    Some(map) => {
-                        let v = values(map)?;
-                        let (lo, hi) = (*size_min as f32, *size as f32);
-                        label::grow_clusters(
-                            &graph,
-                            |s| (lo + (hi - lo) * v[s as usize]).round() as usize,
-                            true,
-                            &mut rng,
-                        )
-                    }
-                }
-            }
-            LabelSpec::Stripes { length } => {
-                if *length == 0 || *length > 100_000 {
-                    return Err(Error::param(
-                        "labels.length",
-                        "must be between 1 and 100000",
-                    ));
-                }
-                label::grow_clusters(&graph, |_| *length as usize, false, &mut rng)
-            }
-            LabelSpec::Clusters { centres } => {
-                if *centres == 0 {
-                    return Err(Error::param("labels.centres", "must be at least 1"));
-                }
-                label::round_robin(&graph, *centres as usize, n_styles, &mut rng)
-            }
-            LabelSpec::Branching {
-                terminals,
-                thickness,
-            } => {
-                use rand::seq::index::sample;
-                let n = graph.len();
-                let k = (*terminals as usize).min(n);
-                // Terminals inside the visible square, so the tree shows.
-                let inside: Vec<u32> = (0..n as u32)
-                    .filter(|&v| {
-                        let p = graph.positions()[v as usize];
-                        (0.05..=0.95).contains(&p.x) && (0.05..=0.95).contains(&p.y)
-                    })
-                    .collect();
-                let pool = if inside.len() >= k {
-                    inside
-                } else {
-                    (0..n as u32).collect()
-                };
-                let picks: Vec<u32> = sample(&mut rng, pool.len(), k)
-                    .into_iter()
-                    .map(|i| pool[i])
-                    .collect();
-                label::branching(&graph, &picks, *thickness)
-            }
-            LabelSpec::Voronoi {
-                site_spacing,
-                width,
-            } => {
-                if site_spacing.is_nan() || *site_spacing <= 0.0 {
-                    return Err(Error::param("labels.site-spacing", "must be > 0"));
-                }
-                label::voronoi(&graph, *site_spacing, *width, &mut rng)
-            }
-            LabelSpec::Unique => label::unique(&graph),
-            LabelSpec::Rows => label::by_tag(&set.tags[..set.n_canonical], n_styles),
-            LabelSpec::Image { map, threshold } => label::threshold(&values(map)?, *threshold),
-            LabelSpec::ImageProbability { map } => label::probabilistic(&values(map)?, &mut rng),
-            LabelSpec::Cells => {
-                return Err(Error::param(
-                    "labels.kind",
-                    "\"cells\" needs mesh kind = \"voronoi-cells\"",
-                ));
-            }
-        };
+        // Branching terminals inside the visible square, so the tree shows.
+        let visible = |p: Vec2| (0.05..=0.95).contains(&p.x) && (0.05..=0.95).contains(&p.y);
+        let mut labels = self.label_graph(
+            &graph,
+            Some(&set.tags[..set.n_canonical]),
+            &maps,
+            &visible,
+            &mut rng,
+        )?;
         // Boundary rings: the outer ring and everything outside it are background.
         if let PointsSpec::Poisson { rings: Some(r), .. } = &self.points {
             let c = Vec2::from(r.centre);
@@ -819,5 +742,120 @@ impl PresetSpec {
                 .collect(),
         };
         Ok((mesh, full))
+    }
+
+    /// Labels the vertices of `graph` as the preset's `[labels]` says; the same code labels
+    /// flat meshes and surface graphs. `tags`: per-vertex tags (grid rows) where the points
+    /// have them; `maps`: the value of a scalar map at every vertex; `visible`: where
+    /// branching terminals may go.
+    pub fn label_graph<P: Position>(
+        &self,
+        graph: &LabelGraph<P>,
+        tags: Option<&[u32]>,
+        maps: &dyn Fn(&MapSpec) -> Result<Vec<f32>>,
+        visible: &dyn Fn(P) -> bool,
+        rng: &mut rand_pcg::Pcg64Mcg,
+    ) -> Result<Labels> {
+        let n_styles = self.style.len();
+        let labels = match &self.labels {
+            LabelSpec::Random { p, .. } => {
+                if !(0.0..=1.0).contains(p) {
+                    return Err(Error::param("labels.p", "must be in [0, 1]"));
+                }
+                label::random_binary(graph, *p, rng)
+            }
+            LabelSpec::Spots {
+                size,
+                size_map,
+                size_min,
+            } => {
+                if *size == 0 || *size > 100_000 {
+                    return Err(Error::param("labels.size", "must be between 1 and 100000"));
+                }
+                match size_map {
+                    None => label::grow_clusters(graph, |_| *size as usize, true, rng),
+                    Some(map) => {
+                        let v = maps(map)?;
+                        let (lo, hi) = (*size_min as f32, *size as f32);
+                        label::grow_clusters(
+                            &graph,
+                            |s| (lo + (hi - lo) * v[s as usize]).round() as usize,
+                            true,
+                            rng,
+                        )
+                    }
+                }
+            }
+            LabelSpec::Stripes { length } => {
+                if *length == 0 || *length > 100_000 {
+                    return Err(Error::param(
+                        "labels.length",
+                        "must be between 1 and 100000",
+                    ));
+                }
+                label::grow_clusters(graph, |_| *length as usize, false, rng)
+            }
+            LabelSpec::Clusters { centres } => {
+                if *centres == 0 {
+                    return Err(Error::param("labels.centres", "must be at least 1"));
+                }
+                label::round_robin(graph, *centres as usize, n_styles, rng)
+            }
+            LabelSpec::Branching {
+                terminals,
+                thickness,
+            } => {
+                use rand::seq::index::sample;
+                let n = graph.len();
+                let k = (*terminals as usize).min(n);
+                let inside: Vec<u32> = (0..n as u32)
+                    .filter(|&v| visible(graph.positions()[v as usize]))
+                    .collect();
+                let pool = if inside.len() >= k {
+                    inside
+                } else {
+                    (0..n as u32).collect()
+                };
+                let picks: Vec<u32> = sample(rng, pool.len(), k)
+                    .into_iter()
+                    .map(|i| pool[i])
+                    .collect();
+                label::branching(graph, &picks, *thickness)
+            }
+            LabelSpec::Voronoi {
+                site_spacing,
+                width,
+            } => {
+                if site_spacing.is_nan() || *site_spacing <= 0.0 {
+                    return Err(Error::param("labels.site-spacing", "must be > 0"));
+                }
+                label::voronoi(graph, *site_spacing, *width, rng)
+            }
+            LabelSpec::Unique => label::unique(graph),
+            LabelSpec::Bands { direction, width } => {
+                if width.is_nan() || *width <= 0.0 {
+                    return Err(Error::param("labels.width", "must be > 0"));
+                }
+                label::bands(graph, *direction, *width, n_styles)
+            }
+            LabelSpec::Rows => match tags {
+                Some(t) => label::by_tag(t, n_styles),
+                None => {
+                    return Err(Error::param(
+                        "labels.kind",
+                        "\"rows\" needs row points (points kind = \"sine-rows\")",
+                    ));
+                }
+            },
+            LabelSpec::Image { map, threshold } => label::threshold(&maps(map)?, *threshold),
+            LabelSpec::ImageProbability { map } => label::probabilistic(&maps(map)?, rng),
+            LabelSpec::Cells => {
+                return Err(Error::param(
+                    "labels.kind",
+                    "\"cells\" needs mesh kind = \"voronoi-cells\"",
+                ));
+            }
+        };
+        Ok(labels)
     }
 }
