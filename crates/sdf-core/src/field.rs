@@ -322,6 +322,33 @@ pub fn distance_from_sum(sum: f32, params: &FieldParams) -> f32 {
     Order::new(params.m).distance(sum)
 }
 
+/// [`distance_from_sum`] for a whole batch, dispatched once so the lane loop vectorises; gives
+/// exactly the same values.
+#[inline]
+#[allow(clippy::needless_range_loop)] // lane loops become SIMD
+pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
+    let mut out = [0.0f32; LANES];
+    macro_rules! lanes {
+        ($f:expr) => {
+            for l in 0..LANES {
+                let s = sums[l];
+                out[l] = if s <= 1.0e-36 { FAR } else { $f(s) };
+            }
+        };
+    }
+    let m = params.m;
+    if m == 8.0 {
+        lanes!(|s: f32| s.sqrt().sqrt().sqrt().recip())
+    } else if m == 4.0 {
+        lanes!(|s: f32| s.sqrt().sqrt().recip())
+    } else if m == 2.0 {
+        lanes!(|s: f32| s.sqrt().recip())
+    } else {
+        lanes!(|s: f32| s.powf(-1.0 / m))
+    }
+    out
+}
+
 /// Smooth distances from each point of `batch` to one contour given as primitives:
 /// `(Σ w_i h_i⁻ᵐ)^(−1/m)`, [`FAR`] where nothing contributes.
 pub fn contour_distances<'a, P: Position>(

@@ -238,6 +238,15 @@ impl Preset {
 
     /// The validated, typed preset.
     pub fn spec(&self) -> Result<PresetSpec> {
+        self.spec_inner()
+    }
+
+    /// The directory relative image paths are resolved against.
+    pub fn base(&self) -> Option<&Path> {
+        self.base.as_deref()
+    }
+
+    fn spec_inner(&self) -> Result<PresetSpec> {
         let spec: PresetSpec =
             toml::Value::Table(self.table.clone())
                 .try_into()
@@ -495,8 +504,9 @@ pub struct BandSpec {
 }
 
 impl PresetSpec {
-    /// Typical point spacing (sets margins and ghost widths).
-    fn spacing(&self) -> f32 {
+    /// Typical point spacing, in units of the texture width (flat) or of the square root of
+    /// the surface area (surfaces).
+    pub fn spacing(&self) -> f32 {
         match &self.points {
             PointsSpec::Poisson {
                 spacing,
@@ -512,6 +522,16 @@ impl PresetSpec {
                 ..
             } => width.max(*height + step.max(0.0) * 10.0),
         }
+    }
+
+    /// The random stream labelling draws from for `seed`.
+    pub fn label_rng(seed: u64) -> rand_pcg::Pcg64Mcg {
+        rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ STREAM_LABELS)
+    }
+
+    /// Whether the preset builds its own mesh (smooth Voronoi cells), which only exists flat.
+    pub fn is_flat_only(&self) -> bool {
+        matches!(self.mesh, MeshSpec::VoronoiCells { .. }) || matches!(self.labels, LabelSpec::Rows)
     }
 
     /// The texture parameters.

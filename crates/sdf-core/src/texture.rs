@@ -3,7 +3,7 @@
 
 use crate::error::{Error, Result};
 use crate::field::{
-    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum,
+    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum, distances_from_sums,
     for_each_term, region_field,
 };
 use crate::geom::Position;
@@ -169,14 +169,35 @@ impl<P: Position> Texture<P> {
         self.with_face_sums(batch, face, |sums| {
             let fp = &self.params.field;
             for (e, fr) in entries.iter().enumerate() {
-                for l in 0..batch.len() {
-                    let d_int = distance_from_sum(sums[2 * e][l], fp);
-                    let d_ext = distance_from_sum(sums[2 * e + 1][l], fp);
-                    let dn = region_field(d_int, d_ext, fr.in_interior, fr.in_exterior);
-                    self.contribute(&mut acc[l], fr.region, dn);
-                }
+                let d_int = distances_from_sums(&sums[2 * e], fp);
+                let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
+                self.contribute_lanes(acc, batch.len(), fr.region, &d_int, &d_ext, fr.in_interior, fr.in_exterior);
             }
         });
+    }
+
+    /// Region fields and blend weights for all lanes at once (vectorised), then colours for the
+    /// lanes the region claims.
+    #[allow(clippy::too_many_arguments)]
+    #[inline]
+    fn contribute_lanes(
+        &self,
+        acc: &mut [Accumulator; LANES],
+        len: usize,
+        r: u32,
+        d_int: &[f32; LANES],
+        d_ext: &[f32; LANES],
+        in_interior: bool,
+        in_exterior: bool,
+    ) {
+        let region = &self.regions.regions()[r as usize];
+        let style = self.style(region.style);
+        let k = self.params.offset + style.offset;
+        let dn: [f32; LANES] = std::array::from_fn(|l| region_field(d_int[l], d_ext[l], in_interior, in_exterior) - k);
+        let w: [f32; LANES] = std::array::from_fn(|l| blend_weight(dn[l], self.params.blend));
+        for l in 0..len {
+            acc[l].add(r, region.label, dn[l], w[l], || style.colour(dn[l], region.label, self.seed));
+        }
     }
 
     /// The windowed term sums of every face entry (interior at `2e`, exterior at `2e + 1`).
