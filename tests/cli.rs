@@ -279,3 +279,123 @@ fn bad_input_gives_one_clear_error_and_no_file() {
         assert!(left.is_empty(), "{args:?} left files: {left:?}");
     }
 }
+
+/// A closed UV sphere as OBJ text, made by the test (the project ships no third-party models).
+fn sphere_obj(segments: usize, rings: usize) -> String {
+    let mut s = String::from("# sphere made by tests/cli.rs\n");
+    s.push_str("v 0 1 0\n");
+    for r in 1..rings {
+        let phi = std::f32::consts::PI * r as f32 / rings as f32;
+        for k in 0..segments {
+            let th = std::f32::consts::TAU * k as f32 / segments as f32;
+            s.push_str(&format!(
+                "v {} {} {}\n",
+                phi.sin() * th.cos(),
+                phi.cos(),
+                phi.sin() * th.sin()
+            ));
+        }
+    }
+    s.push_str("v 0 -1 0\n");
+    let ring = |r: usize, k: usize| 2 + (r - 1) * segments + k % segments;
+    let bottom = 2 + (rings - 1) * segments;
+    for k in 0..segments {
+        s.push_str(&format!("f 1 {} {}\n", ring(1, k + 1), ring(1, k)));
+        s.push_str(&format!(
+            "f {bottom} {} {}\n",
+            ring(rings - 1, k),
+            ring(rings - 1, k + 1)
+        ));
+    }
+    for r in 1..rings - 1 {
+        for k in 0..segments {
+            let (a, b, c, d) = (
+                ring(r, k),
+                ring(r, k + 1),
+                ring(r + 1, k + 1),
+                ring(r + 1, k),
+            );
+            s.push_str(&format!("f {a} {b} {c}\nf {a} {c} {d}\n"));
+        }
+    }
+    s
+}
+
+#[test]
+fn model_graph_dump_and_stats() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ball.obj"), sphere_obj(48, 24)).unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj",
+            "--preset",
+            "giraffe",
+            "--points",
+            "600",
+            "--dump-graph",
+            "g.ply",
+            "--stats",
+        ],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    for want in ["quality", "graph", "points: 600"] {
+        assert!(err.contains(want), "--stats should print {want}: {err}");
+    }
+    let ply = std::fs::read_to_string(dir.path().join("g.ply")).unwrap();
+    assert!(ply.starts_with("ply\nformat ascii 1.0"));
+    assert!(ply.contains("element vertex 600"), "{}", &ply[..300]);
+    let faces: usize = ply
+        .lines()
+        .find_map(|l| l.strip_prefix("element face "))
+        .unwrap()
+        .parse()
+        .unwrap();
+    // A closed genus-0 graph: F = 2V − 4.
+    assert_eq!(faces, 2 * 600 - 4);
+}
+
+#[test]
+fn bad_models_give_one_clear_error_and_no_file() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad-models");
+    let cases = [
+        ("garbage.obj", "garbage.obj"),
+        ("index-out-of-range.obj", "index-out-of-range.obj"),
+        ("nan-position.obj", "non-finite"),
+        ("no-triangles.obj", "no triangles"),
+        ("zero-area.obj", "degenerate"),
+        ("missing-buffer.gltf", "missing.bin"),
+        ("truncated.gltf", "malformed glTF"),
+        ("truncated.glb", "truncated.glb"),
+        ("model.stl", "unsupported model format"),
+        ("does-not-exist.obj", "no such file"),
+    ];
+    let dir = tempfile::tempdir().unwrap();
+    for (file, needle) in cases {
+        let model = corpus.join(file);
+        let o = run(
+            dir.path(),
+            &[
+                model.to_str().unwrap(),
+                "--preset",
+                "giraffe",
+                "--dump-graph",
+                "g.ply",
+            ],
+        );
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{file} should fail");
+        assert!(
+            err.to_lowercase().contains(&needle.to_lowercase()),
+            "{file}: error should mention `{needle}`: {err}"
+        );
+        assert_eq!(
+            err.trim().lines().count(),
+            1,
+            "{file}: one line, got: {err}"
+        );
+        assert!(!err.contains("panicked"), "{file}: {err}");
+        assert!(files_in(dir.path()).is_empty(), "{file} left files behind");
+    }
+}

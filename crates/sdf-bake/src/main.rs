@@ -1,7 +1,9 @@
 //! `sdf-bake`: the command-line front end. Parses arguments, builds textures through
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
+mod load;
 mod output;
+mod raster;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
@@ -19,9 +21,20 @@ const MAX_SIZE: usize = 16384;
     about = "Smooth signed distance field textures (after Choy 2016)"
 )]
 struct Args {
-    /// Render a flat texture over the unit square (the only mode so far).
+    /// The model (.obj, .gltf, .glb) to put the pattern on.
+    model: Option<PathBuf>,
+    /// Render a flat texture over the unit square instead of using a model.
     #[arg(long)]
     flat: bool,
+    /// Number of points on the surface (default: from the preset's spacing and the model's size).
+    #[arg(long)]
+    points: Option<usize>,
+    /// Write the surface graph (positions, label and region per point, faces) as PLY.
+    #[arg(long, value_name = "OUT.ply")]
+    dump_graph: Option<PathBuf>,
+    /// Bake the pattern into the model's own UV layout and write it as an sRGB PNG.
+    #[arg(long, value_name = "OUT.png")]
+    texture: Option<PathBuf>,
     /// Preset name (see --list-presets) or path to a preset TOML file.
     #[arg(long, short = 'p', default_value = "giraffe")]
     preset: String,
@@ -77,18 +90,15 @@ fn run(args: Args) -> Result<()> {
         return Ok(());
     }
     if !args.flat {
-        bail!("only flat textures are supported so far: pass --flat");
+        return run_model(&args);
+    }
+    if args.model.is_some() {
+        bail!("--flat renders without a model: drop the model path or --flat");
     }
     if args.size == 0 || args.size > MAX_SIZE {
         bail!("--size {} is out of range (1 to {MAX_SIZE})", args.size);
     }
-    let mut preset = Preset::load(&args.preset)?;
-    for kv in &args.set {
-        let (key, value) = kv
-            .split_once('=')
-            .with_context(|| format!("--set `{kv}` should be KEY=VALUE"))?;
-        preset.set(key.trim(), value.trim())?;
-    }
+    let preset = load_preset(&args)?;
     let output = args
         .output
         .clone()
@@ -165,6 +175,178 @@ fn run(args: Args) -> Result<()> {
         );
     }
     Ok(())
+}
+
+/// The preset named by `--preset`, with every `--set` applied.
+fn load_preset(args: &Args) -> Result<Preset> {
+    let mut preset = Preset::load(&args.preset)?;
+    for kv in &args.set {
+        let (key, value) = kv
+            .split_once('=')
+            .with_context(|| format!("--set `{kv}` should be KEY=VALUE"))?;
+        preset.set(key.trim(), value.trim())?;
+    }
+    Ok(preset)
+}
+
+/// Puts the preset on a model's surface: load, weld, relax, graph, label.
+fn run_model(args: &Args) -> Result<()> {
+    let Some(path) = &args.model else {
+        bail!("give a model file (.obj, .gltf, .glb), or --flat for a flat texture");
+    };
+    let preset = load_preset(args)?;
+    let spec = preset.spec()?;
+    if args.points == Some(0) || args.points.is_some_and(|n| n > 2_000_000) {
+        bail!("--points must be between 1 and 2000000");
+    }
+    let t0 = Instant::now();
+    let model = load::load(path)?;
+    for w in &model.warnings {
+        eprintln!("sdf-bake: warning: {}: {w}", path.display());
+    }
+    let mesh = sdf_surface::TriMesh::new(&model.positions, &model.triangles)
+        .with_context(|| format!("{}: unusable mesh", path.display()))?;
+    let t_load = t0.elapsed();
+    let t1 = Instant::now();
+    let surface = sdf_surface::SurfaceTexture::build(
+        &mesh,
+        &spec,
+        &sdf_surface::SurfaceOptions {
+            seed: args.seed,
+            points: args.points,
+        },
+    )
+    .with_context(|| {
+        format!(
+            "cannot put preset `{}` on {}",
+            preset.name(),
+            path.display()
+        )
+    })?;
+    let t_surface = t1.elapsed();
+    if args.stats {
+        let report = mesh.report();
+        eprintln!("mesh: {report}");
+        let relax = surface.relaxation();
+        let quality = sdf_surface::quality(&mesh, &relax.points)?;
+        eprintln!(
+            "points: {} in {} iterations{}",
+            relax.points.len(),
+            relax.iterations,
+            if relax.converged {
+                ""
+            } else {
+                " (not converged)"
+            }
+        );
+        eprintln!("quality: {quality}");
+        eprintln!("graph: {}", surface.graph().stats());
+        eprintln!(
+            "regions: {}; load {:.0} ms, points + graph + regions {:.0} ms",
+            surface.texture().regions().regions().len(),
+            t_load.as_secs_f64() * 1e3,
+            t_surface.as_secs_f64() * 1e3
+        );
+    }
+    if let Some(out) = &args.dump_graph {
+        let tex = surface.texture();
+        let graph = surface.graph().mesh();
+        let labels = &tex.labels().label;
+        let regions: Vec<u32> = (0..graph.num_vertices() as u32)
+            .map(|v| tex.regions().group_of(v))
+            .collect();
+        output::write_graph_ply(out, graph.positions(), labels, &regions, graph.faces())?;
+    }
+    if let Some(out) = &args.texture {
+        let t2 = Instant::now();
+        let image = bake_texture(&model, &mesh, &surface, args.size)
+            .with_context(|| format!("cannot bake {}", path.display()))?;
+        output::write_png(out, args.size, args.size, &image)?;
+        if args.stats {
+            eprintln!(
+                "bake {}² in {:.0} ms",
+                args.size,
+                t2.elapsed().as_secs_f64() * 1e3
+            );
+        }
+    }
+    if args.dump_graph.is_none() && args.texture.is_none() && !args.stats {
+        bail!(
+            "nothing to write: give --texture OUT.png, --dump-graph OUT.ply or --stats (glTF output is not available yet)"
+        );
+    }
+    Ok(())
+}
+
+/// Bakes the surface texture into the model's UV layout: every texel a triangle covers or
+/// touches samples the pattern at its surface point; gutters are then dilated.
+fn bake_texture(
+    model: &load::Model,
+    mesh: &sdf_surface::TriMesh,
+    surface: &sdf_surface::SurfaceTexture,
+    size: usize,
+) -> Result<Vec<[u8; 3]>> {
+    use rayon::prelude::*;
+    if size == 0 || size > MAX_SIZE {
+        bail!("--size {size} is out of range (1 to {MAX_SIZE})");
+    }
+    let Some(uvs) = &model.uvs else {
+        bail!(
+            "the model has no texture coordinates, and generating a UV atlas is not available yet"
+        );
+    };
+    let inside = |lo: f32, hi: f32| {
+        move |uv: &&glam::Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y)
+    };
+    let far = uvs.len() - uvs.iter().filter(inside(-0.1, 1.1)).count();
+    let near = uvs.len() - uvs.iter().filter(inside(-1e-4, 1.0001)).count();
+    if far > 0 {
+        bail!(
+            "{far} texture coordinates lie well outside [0, 1]: a repeating layout cannot hold a unique texture"
+        );
+    }
+    if near > 0 {
+        eprintln!(
+            "sdf-bake: warning: {near} texture coordinates lie slightly outside [0, 1]; what falls outside the image is not baked"
+        );
+    }
+    // File triangle → welded triangle (degenerate ones were dropped and stay unbaked).
+    let mut welded_of = vec![u32::MAX; model.triangles.len()];
+    for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
+        welded_of[o as usize] = w as u32;
+    }
+    let buckets = raster::bucket_triangles(uvs, &model.triangles, size);
+    let mut colours = vec![[0u8; 3]; size * size];
+    let mut covered = vec![false; size * size];
+    for (band, candidates) in buckets.iter().enumerate() {
+        let y0 = band * raster::BAND;
+        let rows = raster::BAND.min(size - y0);
+        let hits = raster::rasterize_band(uvs, &model.triangles, candidates, size, y0, rows);
+        let texels: Vec<Option<[u8; 3]>> = hits
+            .par_iter()
+            .map(|hit| {
+                let hit = (*hit)?;
+                let t = welded_of[hit.triangle as usize];
+                if t == u32::MAX {
+                    return None;
+                }
+                surface.evaluate(t, hit.bary).map(|s| encode_srgb(s.colour))
+            })
+            .collect();
+        for (i, c) in texels.into_iter().enumerate() {
+            if let Some(c) = c {
+                colours[y0 * size + i] = c;
+                covered[y0 * size + i] = true;
+            }
+        }
+    }
+    if !covered.iter().any(|&c| c) {
+        bail!("no texel is covered: the UV layout is empty or degenerate");
+    }
+    // Gutters: dilate until the charts meet, so bilinear and mipmapped lookups never mix in
+    // anything but the chart's own colours.
+    raster::dilate(&mut colours, &mut covered, size, usize::MAX);
+    Ok(colours)
 }
 
 fn encode_srgb(c: [f32; 3]) -> [u8; 3] {

@@ -74,3 +74,37 @@ pub fn write_exr(
         Ok(())
     })
 }
+
+/// Writes a triangle mesh with a label and a region per vertex as ASCII PLY (opens in any mesh
+/// viewer; colour by the `label` or `region` property).
+pub fn write_graph_ply(
+    path: &Path,
+    positions: &[glam::Vec3],
+    labels: &[u32],
+    regions: &[u32],
+    faces: &[[u32; 3]],
+) -> Result<()> {
+    write_atomically(path, |file| {
+        let mut w = BufWriter::new(file);
+        writeln!(
+            w,
+            "ply\nformat ascii 1.0\ncomment surface graph written by sdf-bake"
+        )?;
+        writeln!(w, "element vertex {}", positions.len())?;
+        writeln!(w, "property float x\nproperty float y\nproperty float z")?;
+        writeln!(w, "property uint label\nproperty uint region")?;
+        writeln!(
+            w,
+            "element face {}\nproperty list uchar uint vertex_indices\nend_header",
+            faces.len()
+        )?;
+        for ((p, l), r) in positions.iter().zip(labels).zip(regions) {
+            writeln!(w, "{} {} {} {l} {r}", p.x, p.y, p.z)?;
+        }
+        for f in faces {
+            writeln!(w, "3 {} {} {}", f[0], f[1], f[2])?;
+        }
+        w.flush()?;
+        Ok(())
+    })
+}

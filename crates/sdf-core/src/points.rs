@@ -108,8 +108,14 @@ pub fn poisson(
         let (cx, cy) = cell_of(q);
         if constant && !domain.periodic {
             // The common case, tight: a 5×5 block of cells, no wrapping, one radius.
-            let (x0, x1) = ((cx - reach).max(0) as usize, (cx + reach).min(nx as i64 - 1) as usize);
-            let (y0, y1) = ((cy - reach).max(0) as usize, (cy + reach).min(ny as i64 - 1) as usize);
+            let (x0, x1) = (
+                (cx - reach).max(0) as usize,
+                (cx + reach).min(nx as i64 - 1) as usize,
+            );
+            let (y0, y1) = (
+                (cy - reach).max(0) as usize,
+                (cy + reach).min(ny as i64 - 1) as usize,
+            );
             for gy in y0..=y1 {
                 for &id in &grid[gy * nx + x0..=gy * nx + x1] {
                     if id != u32::MAX && (q - pts[id as usize]).length_squared() < spacing2 {

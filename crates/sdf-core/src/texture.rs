@@ -3,8 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::field::{
-    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum, distances_from_sums,
-    for_each_term, region_field,
+    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum,
+    distances_from_sums, for_each_term, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -171,7 +171,15 @@ impl<P: Position> Texture<P> {
             for (e, fr) in entries.iter().enumerate() {
                 let d_int = distances_from_sums(&sums[2 * e], fp);
                 let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
-                self.contribute_lanes(acc, batch.len(), fr.region, &d_int, &d_ext, fr.in_interior, fr.in_exterior);
+                self.contribute_lanes(
+                    acc,
+                    batch.len(),
+                    fr.region,
+                    &d_int,
+                    &d_ext,
+                    fr.in_interior,
+                    fr.in_exterior,
+                );
             }
         });
     }
@@ -193,10 +201,13 @@ impl<P: Position> Texture<P> {
         let region = &self.regions.regions()[r as usize];
         let style = self.style(region.style);
         let k = self.params.offset + style.offset;
-        let dn: [f32; LANES] = std::array::from_fn(|l| region_field(d_int[l], d_ext[l], in_interior, in_exterior) - k);
+        let dn: [f32; LANES] =
+            std::array::from_fn(|l| region_field(d_int[l], d_ext[l], in_interior, in_exterior) - k);
         let w: [f32; LANES] = std::array::from_fn(|l| blend_weight(dn[l], self.params.blend));
         for l in 0..len {
-            acc[l].add(r, region.label, dn[l], w[l], || style.colour(dn[l], region.label, self.seed));
+            acc[l].add(r, region.label, dn[l], w[l], || {
+                style.colour(dn[l], region.label, self.seed)
+            });
         }
     }
 

@@ -1,4 +1,4 @@
-//! Timing of welding, relaxation and quality on the real models in `../shared/models`.
+//! Timing of welding, relaxation, quality and surface graphs on the real models in `../shared/models`.
 //!
 //! Run with `cargo bench -p sdf-surface --bench relax`.
 
@@ -6,7 +6,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use glam::Vec3;
-use sdf_surface::{RelaxParams, TriMesh, quality, relax_points, test_shapes};
+use sdf_surface::{RelaxParams, SurfaceGraph, TriMesh, quality, relax_points, test_shapes};
 
 fn models_dir() -> PathBuf {
     Path::new(concat!(
@@ -70,6 +70,19 @@ fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
             }
         ),
         Err(e) => println!("      quality failed: {e}"),
+    }
+    let start = Instant::now();
+    match SurfaceGraph::new(mesh, &relaxed.points) {
+        Ok(g) => {
+            let t_graph = start.elapsed().as_secs_f64();
+            println!(
+                "      graph {:.3} s, relaxation + graph {:.3} s: {}",
+                t_graph,
+                t_relax + t_graph,
+                g.stats()
+            );
+        }
+        Err(e) => println!("      graph failed: {e}"),
     }
     t_relax
 }

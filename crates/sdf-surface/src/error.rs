@@ -52,6 +52,12 @@ pub enum Error {
         /// Number of triangles in the mesh.
         triangle_count: usize,
     },
+    /// The surface graph could not be built as an `sdf_core` mesh (the message says why).
+    #[error("surface graph: {0}")]
+    GraphMesh(String),
+    /// The texture on the surface could not be built (a preset problem; the message says which).
+    #[error("{0}")]
+    Texture(String),
     /// Quality figures need at least two points.
     #[error("quality needs at least two points, got {0}")]
     TooFewPoints(usize),

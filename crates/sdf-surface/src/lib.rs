@@ -8,6 +8,9 @@
 //! | welded mesh and topology | [`mesh`] | [`TriMesh`], [`MeshReport`], [`test_shapes`] |
 //! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`], [`relax_points`] |
 //! | quality of the points | [`quality`](mod@quality) | [`Quality`], [`quality()`] |
+//! | surface graph and point location | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
+//! | the pattern on the surface | [`texture`] | [`SurfaceTexture`] |
+//! | mesh over the points, surface → graph map | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
 //!
 //! Meshes come as raw positions and triangles (as loaded from OBJ or glTF, split at UV
 //! seams); [`TriMesh::new`] welds them and finds components, boundaries and adjacency.
@@ -26,12 +29,16 @@
 //! ```
 
 pub mod error;
+pub mod graph;
 mod grid;
 pub mod mesh;
 pub mod quality;
 pub mod relax;
+pub mod texture;
 
 pub use error::{Error, Result};
+pub use graph::{ComponentEuler, GraphLocation, GraphStats, SurfaceGraph};
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
 pub use quality::{Quality, quality};
 pub use relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points, scatter_points};
+pub use texture::{SurfaceOptions, SurfaceTexture};

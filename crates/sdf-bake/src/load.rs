@@ -1,0 +1,195 @@
+//! Loading models: OBJ (tobj) and glTF 2.0 / GLB (gltf) into one flat triangle list in world
+//! space, with texture coordinates where every vertex has them.
+
+use anyhow::{Context, Result, bail};
+use glam::{Mat4, Vec2, Vec3};
+use std::path::Path;
+
+/// A model as loaded: triangles in world space (glTF node transforms applied, bind pose).
+#[derive(Clone, Debug, Default)]
+pub struct Model {
+    /// Vertex positions (split at UV seams, as in the file).
+    pub positions: Vec<Vec3>,
+    /// Triangles, indexing `positions`.
+    pub triangles: Vec<[u32; 3]>,
+    /// Per-vertex texture coordinates in glTF's convention (v pointing down), if every vertex
+    /// has them.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Things skipped while loading, each worth a warning.
+    pub warnings: Vec<String>,
+}
+
+/// Loads an `.obj`, `.gltf` or `.glb` file.
+pub fn load(path: &Path) -> Result<Model> {
+    if !path.exists() {
+        bail!("{}: no such file", path.display());
+    }
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    let model = match ext.as_str() {
+        "obj" => load_obj(path),
+        "gltf" | "glb" => load_gltf(path),
+        _ => bail!(
+            "{}: unsupported model format (expected .obj, .gltf or .glb)",
+            path.display()
+        ),
+    }
+    .with_context(|| format!("cannot load {}", path.display()))?;
+    if model.triangles.is_empty() {
+        bail!("{}: the model has no triangles", path.display());
+    }
+    Ok(model)
+}
+
+fn load_obj(path: &Path) -> Result<Model> {
+    let options = tobj::LoadOptions {
+        triangulate: true,
+        single_index: true,
+        ignore_points: true,
+        ignore_lines: true,
+    };
+    let (models, _materials) =
+        tobj::load_obj(path, &options).map_err(|e| anyhow::anyhow!("malformed OBJ: {e}"))?;
+    let mut out = Model::default();
+    let mut uvs = Vec::new();
+    let mut all_uvs = true;
+    for m in &models {
+        let mesh = &m.mesh;
+        let base = out.positions.len() as u32;
+        let n = mesh.positions.len() / 3;
+        out.positions.extend(
+            mesh.positions
+                .chunks_exact(3)
+                .map(|p| Vec3::new(p[0], p[1], p[2])),
+        );
+        if mesh.texcoords.len() == 2 * n && n > 0 {
+            // OBJ's v points up, glTF's down.
+            uvs.extend(
+                mesh.texcoords
+                    .chunks_exact(2)
+                    .map(|t| Vec2::new(t[0], 1.0 - t[1])),
+            );
+        } else {
+            all_uvs = false;
+        }
+        for tri in mesh.indices.chunks_exact(3) {
+            if tri.iter().any(|&i| i as usize >= n) {
+                bail!(
+                    "malformed OBJ: face index out of range in object `{}`",
+                    m.name
+                );
+            }
+            out.triangles
+                .push([base + tri[0], base + tri[1], base + tri[2]]);
+        }
+    }
+    out.uvs = (all_uvs && !uvs.is_empty()).then_some(uvs);
+    Ok(out)
+}
+
+fn load_gltf(path: &Path) -> Result<Model> {
+    // Name a missing external buffer or image before importing: the importer's own error does
+    // not say which file it wanted.
+    let parsed = gltf::Gltf::open(path).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
+    let dir = path.parent().unwrap_or(Path::new("."));
+    let uris = parsed
+        .buffers()
+        .filter_map(|b| match b.source() {
+            gltf::buffer::Source::Uri(u) => Some(("buffer", u)),
+            gltf::buffer::Source::Bin => None,
+        })
+        .chain(parsed.images().filter_map(|i| match i.source() {
+            gltf::image::Source::Uri { uri, .. } => Some(("image", uri)),
+            gltf::image::Source::View { .. } => None,
+        }));
+    for (what, uri) in uris {
+        if !uri.starts_with("data:") && !dir.join(uri).exists() {
+            bail!("the {what} file `{uri}` it refers to is missing");
+        }
+    }
+    let (doc, buffers, _images) =
+        gltf::import(path).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
+    let mut out = Model::default();
+    let mut uvs: Vec<Vec2> = Vec::new();
+    let mut all_uvs = true;
+    let scene = doc
+        .default_scene()
+        .or_else(|| doc.scenes().next())
+        .context("the glTF file has no scene")?;
+    let mut stack: Vec<(gltf::Node, Mat4)> = scene.nodes().map(|n| (n, Mat4::IDENTITY)).collect();
+    while let Some((node, parent)) = stack.pop() {
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        if let Some(mesh) = node.mesh() {
+            for prim in mesh.primitives() {
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    out.warnings.push(format!(
+                        "mesh `{}`: a {:?} primitive is not triangles and was skipped",
+                        mesh.name().unwrap_or("?"),
+                        prim.mode()
+                    ));
+                    continue;
+                }
+                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+                let Some(positions) = reader.read_positions() else {
+                    out.warnings
+                        .push("a primitive without positions was skipped".into());
+                    continue;
+                };
+                let base = out.positions.len() as u32;
+                let local: Vec<Vec3> = positions.map(Vec3::from).collect();
+                let n = local.len() as u32;
+                out.positions
+                    .extend(local.iter().map(|&p| world.transform_point3(p)));
+                match reader.read_tex_coords(0) {
+                    Some(t) => uvs.extend(t.into_f32().map(Vec2::from)),
+                    None => all_uvs = false,
+                }
+                let indices: Vec<u32> = match reader.read_indices() {
+                    Some(i) => i.into_u32().collect(),
+                    None => (0..n).collect(),
+                };
+                if indices.iter().any(|&i| i >= n) {
+                    bail!(
+                        "malformed glTF: index out of range in mesh `{}`",
+                        mesh.name().unwrap_or("?")
+                    );
+                }
+                // A mirroring transform flips the winding; keep triangles facing outward.
+                let flip = world.determinant() < 0.0;
+                for t in indices.chunks_exact(3) {
+                    let tri = [base + t[0], base + t[1], base + t[2]];
+                    out.triangles
+                        .push(if flip { [tri[0], tri[2], tri[1]] } else { tri });
+                }
+            }
+        }
+        for child in node.children() {
+            stack.push((child, world));
+        }
+    }
+    out.uvs = (all_uvs && uvs.len() == out.positions.len() && !uvs.is_empty()).then_some(uvs);
+    Ok(out)
+}
+
+fn gltf_error(e: gltf::Error) -> String {
+    match e {
+        gltf::Error::Io(e) => format!("cannot read a file the model needs: {e}"),
+        gltf::Error::Deserialize(e) => format!("malformed glTF JSON: {e}"),
+        gltf::Error::Validation(v) => {
+            let first = v
+                .first()
+                .map(|(p, e)| format!("{p}: {e}"))
+                .unwrap_or_default();
+            format!("invalid glTF ({} problems, first: {first})", v.len())
+        }
+        gltf::Error::Binary(e) => format!("malformed GLB: {e}"),
+        gltf::Error::BufferLength { .. } => {
+            format!("a buffer is shorter than it claims (truncated file?): {e}")
+        }
+        gltf::Error::MissingBlob => "the GLB has no binary chunk".into(),
+        other => other.to_string(),
+    }
+}

@@ -1,0 +1,215 @@
+//! UV-space rasterisation with conservative coverage, band by band (so a 4096² bake never holds
+//! a full-size sample buffer), and gutter dilation so bilinear and mipmapped lookups see no seam.
+
+use glam::Vec2;
+use rayon::prelude::*;
+
+/// Which triangle a texel samples and where: the texel centre's barycentric coordinates,
+/// clamped into the triangle for texels the triangle only touches.
+#[derive(Copy, Clone, Debug, PartialEq)]
+pub struct TexelHit {
+    /// Triangle index.
+    pub triangle: u32,
+    /// Barycentric coordinates in that triangle (inside it, sums to 1).
+    pub bary: [f32; 3],
+}
+
+/// Rows per band.
+pub const BAND: usize = 64;
+
+/// Rasterises the rows `y0..y0 + rows` of a `size × size` atlas. A texel whose centre lies in a
+/// triangle samples it; a texel a triangle only touches (centre outside, within half a texel
+/// diagonal) samples the nearest point of the nearest such triangle. `tris_by_band` lists the
+/// triangles overlapping each band (from [`bucket_triangles`]).
+pub fn rasterize_band(
+    uvs: &[Vec2],
+    triangles: &[[u32; 3]],
+    candidates: &[u32],
+    size: usize,
+    y0: usize,
+    rows: usize,
+) -> Vec<Option<TexelHit>> {
+    let s = size as f32;
+    let mut best: Vec<(f32, Option<TexelHit>)> = vec![(f32::MAX, None); size * rows];
+    let reach = std::f32::consts::FRAC_1_SQRT_2; // half a texel diagonal, in texels
+    for &t in candidates {
+        let [a, b, c] = triangles[t as usize].map(|v| uvs[v as usize] * s);
+        let (lo, hi) = (a.min(b).min(c) - reach, a.max(b).max(c) + reach);
+        let ylo = (lo.y - 0.5).ceil().max(y0 as f32) as usize;
+        let yhi = ((hi.y - 0.5).floor()).min((y0 + rows) as f32 - 1.0);
+        let xlo = (lo.x - 0.5).ceil().max(0.0) as usize;
+        let xhi = ((hi.x - 0.5).floor()).min(s - 1.0);
+        if yhi < ylo as f32 || xhi < xlo as f32 {
+            continue;
+        }
+        for y in ylo..=yhi as usize {
+            for x in xlo..=xhi as usize {
+                let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let (q, bary) = closest_point(a, b, c, p);
+                let d = (q - p).length();
+                if d > reach {
+                    continue;
+                }
+                let slot = &mut best[(y - y0) * size + x];
+                // Inside beats touching; among touching, the nearest wins; ties keep the first.
+                if d < slot.0 {
+                    *slot = (d, Some(TexelHit { triangle: t, bary }));
+                }
+            }
+        }
+    }
+    best.into_iter().map(|(_, h)| h).collect()
+}
+
+/// Triangles overlapping each band of rows (conservatively, by UV bounding box).
+pub fn bucket_triangles(uvs: &[Vec2], triangles: &[[u32; 3]], size: usize) -> Vec<Vec<u32>> {
+    let s = size as f32;
+    let bands = size.div_ceil(BAND);
+    let mut out = vec![Vec::new(); bands];
+    for (t, tri) in triangles.iter().enumerate() {
+        let ys = tri.map(|v| uvs[v as usize].y * s);
+        let lo = ys.iter().copied().fold(f32::MAX, f32::min) - 1.0;
+        let hi = ys.iter().copied().fold(f32::MIN, f32::max) + 1.0;
+        if hi < 0.0 || lo > s {
+            continue;
+        }
+        let (b0, b1) = (
+            (lo.max(0.0) as usize) / BAND,
+            ((hi.min(s - 1.0)) as usize) / BAND,
+        );
+        for band in &mut out[b0..=b1.min(bands - 1)] {
+            band.push(t as u32);
+        }
+    }
+    out
+}
+
+/// The closest point of triangle `abc` to `p`, with its barycentric coordinates.
+fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
+    let bary = sdf_core::mesh::barycentric(a, b, c, p);
+    if bary.iter().all(|&x| x >= 0.0) {
+        return (p, bary);
+    }
+    // Outside: nearest point on the three edges.
+    let mut best = (f32::MAX, p, [1.0, 0.0, 0.0]);
+    for (i, j) in [(0usize, 1usize), (1, 2), (2, 0)] {
+        let (u, v) = ([a, b, c][i], [a, b, c][j]);
+        let e = v - u;
+        let t = ((p - u).dot(e) / e.length_squared().max(1e-20)).clamp(0.0, 1.0);
+        let q = u + e * t;
+        let d = (q - p).length_squared();
+        if d < best.0 {
+            let mut w = [0.0; 3];
+            w[i] = 1.0 - t;
+            w[j] = t;
+            best = (d, q, w);
+        }
+    }
+    (best.1, best.2)
+}
+
+/// Fills uncovered texels from the nearest covered one (breadth-first, 8-neighbour), out to
+/// `radius` texels (or everywhere for `usize::MAX`), so filtering never mixes in background.
+pub fn dilate(colours: &mut [[u8; 3]], covered: &mut [bool], size: usize, radius: usize) {
+    let mut frontier: Vec<usize> = (0..size * size).filter(|&i| covered[i]).collect();
+    let mut step = 0;
+    while !frontier.is_empty() && step < radius {
+        step += 1;
+        let next: Vec<(usize, [u8; 3])> = frontier
+            .par_iter()
+            .flat_map_iter(|&i| {
+                let (x, y) = ((i % size) as i64, (i / size) as i64);
+                let c = colours[i];
+                let covered = &covered;
+                (-1i64..=1)
+                    .flat_map(move |dy| (-1i64..=1).map(move |dx| (dx, dy)))
+                    .filter_map(move |(dx, dy)| {
+                        let (nx, ny) = (x + dx, y + dy);
+                        if nx < 0 || ny < 0 || nx >= size as i64 || ny >= size as i64 {
+                            return None;
+                        }
+                        let j = ny as usize * size + nx as usize;
+                        (!covered[j]).then_some((j, c))
+                    })
+            })
+            .collect();
+        frontier.clear();
+        // First writer wins, in a fixed order: deterministic for any thread count.
+        for (j, c) in next {
+            if !covered[j] {
+                covered[j] = true;
+                colours[j] = c;
+                frontier.push(j);
+            }
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn full_square_is_covered_once() {
+        let uvs = [
+            Vec2::new(0.0, 0.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(0.0, 1.0),
+        ];
+        let tris = [[0, 1, 2], [0, 2, 3]];
+        let size = 32;
+        let buckets = bucket_triangles(&uvs, &tris, size);
+        let mut hits = Vec::new();
+        for (b, cands) in buckets.iter().enumerate() {
+            let rows = BAND.min(size - b * BAND);
+            hits.extend(rasterize_band(&uvs, &tris, cands, size, b * BAND, rows));
+        }
+        assert!(hits.iter().all(|h| h.is_some()));
+        for h in hits.iter().flatten() {
+            assert!(
+                h.bary.iter().all(|&x| x >= -1e-6)
+                    && (h.bary.iter().sum::<f32>() - 1.0).abs() < 1e-5
+            );
+        }
+    }
+
+    #[test]
+    fn thin_triangle_still_gets_texels() {
+        // A sliver thinner than a texel covers no texel centre but must still be sampled.
+        let uvs = [
+            Vec2::new(0.1, 0.5),
+            Vec2::new(0.9, 0.501),
+            Vec2::new(0.9, 0.502),
+        ];
+        let tris = [[0, 1, 2]];
+        let size = 64;
+        let buckets = bucket_triangles(&uvs, &tris, size);
+        let n: usize = buckets
+            .iter()
+            .enumerate()
+            .map(|(b, c)| {
+                rasterize_band(&uvs, &tris, c, size, b * BAND, BAND.min(size - b * BAND))
+                    .iter()
+                    .flatten()
+                    .count()
+            })
+            .sum();
+        assert!(
+            n >= 40,
+            "conservative coverage gives the sliver a row of texels, got {n}"
+        );
+    }
+
+    #[test]
+    fn dilation_fills_the_gutter() {
+        let size = 16;
+        let mut colours = vec![[0u8; 3]; size * size];
+        let mut covered = vec![false; size * size];
+        colours[5 * size + 5] = [200, 10, 10];
+        covered[5 * size + 5] = true;
+        dilate(&mut colours, &mut covered, size, 3);
+        assert_eq!(colours[8 * size + 8], [200, 10, 10]);
+        assert!(!covered[9 * size + 9]);
+    }
+}

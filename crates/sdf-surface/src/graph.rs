@@ -1,0 +1,1230 @@
+//! Surface graphs: a triangle mesh over relaxed surface points whose edges follow the surface,
+//! built as the dual of the (discrete) geodesic Voronoi diagram of the points, plus a fast
+//! continuous map from the input surface onto that mesh.
+//!
+//! Construction ([`SurfaceGraph::new`]):
+//!
+//! 1. **Refinement.** A copy of the input mesh is split 1→4 at shared edge midpoints until it
+//!    has at least [`REFINE_FACTOR`] times as many vertices as there are points (at most
+//!    [`MAX_LEVELS`] levels). The children of triangle `t` are `4t..4t+4`, so a point given on
+//!    the input mesh is found in the refined mesh by descending through the levels; nothing
+//!    but the finest level is stored.
+//! 2. **Voronoi labelling.** A multi-source Dijkstra over refined edges (3D lengths) gives
+//!    every refined vertex its nearest point along the surface. Because each vertex inherits
+//!    its owner from a neighbour on its shortest-path tree and each point is seeded on the
+//!    three (mutually adjacent) corners of its refined triangle, every cell is connected by
+//!    construction; a point can only own nothing if other points won all its seed corners.
+//! 3. **Dual faces.** Reading the cells as unions of barycentric vertex regions, every cell
+//!    corner is the centroid of a refined triangle with three distinct owners, and has degree
+//!    exactly three; such a triangle gives the graph face of its owners in corner order (so
+//!    orientation follows the input). Equal triples are merged.
+//! 4. **Repair.** The discrete cells can still violate the closed-ball property (two cells
+//!    touching along two separate arcs, a Voronoi vertex of degree four split into crossing
+//!    pairs, a cell squeezed to nothing). Faces on edges with more than two faces, edges whose
+//!    two faces disagree in orientation, unexpected open edges, and the minor fans of
+//!    non-manifold vertices are removed (edges first; vertex fans once the edges are clean),
+//!    and the holes left behind are re-triangulated by a minimum-area dynamic programme that
+//!    never duplicates an existing edge. The several boundary loops of one removed region
+//!    (an annulus around a thin part, say) are first bridged into one keyhole loop, so that
+//!    filling never cuts a part off. This repeats, each round removing a wider
+//!    neighbourhood, until the mesh is clean. Points left without a face (cells squeezed out,
+//!    or stranded inside a refilled hole) are then inserted by a 1→3 split of the nearest
+//!    face, which keeps the Euler characteristic. The input's own boundaries (edges between
+//!    cells that touch an input border) are left open.
+//!
+//! [`SurfaceGraph::locate`] then maps any input-surface point onto the graph surface.
+//!
+//! ```
+//! use sdf_surface::{RelaxParams, SurfaceGraph, relax_points, test_shapes};
+//!
+//! let mesh = test_shapes::icosphere(1.0, 3).weld()?;
+//! let relaxed = relax_points(&mesh, &RelaxParams::with_count(400))?;
+//! let graph = SurfaceGraph::new(&mesh, &relaxed.points)?;
+//! assert_eq!(graph.stats().edges_not_two_faces(), 0);
+//! assert!(graph.stats().euler_matches());
+//! let hit = graph.locate(0, [0.2, 0.3, 0.5]).expect("on the graph");
+//! assert!((hit.bary.iter().sum::<f32>() - 1.0).abs() < 1e-5);
+//! # Ok::<(), sdf_surface::Error>(())
+//! ```
+
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::mesh::{NONE, TriMesh};
+use crate::relax::SurfacePoint;
+
+/// The refined mesh should have at least this many vertices per point: about 3–4 refined
+/// edges across a cell, enough for the discrete Voronoi cells to have the right adjacency in
+/// almost all places (the repair handles the rest).
+pub const REFINE_FACTOR: usize = 12;
+/// At most this many 1→4 subdivision levels (256 refined triangles per input triangle), which
+/// bounds memory on coarse inputs with many points.
+pub const MAX_LEVELS: u32 = 4;
+/// Rounds of remove-and-refill repair before giving up.
+const REPAIR_ROUNDS: usize = 6;
+/// Largest hole the minimum-area triangulation fills (its cost is cubic in the size).
+const MAX_HOLE: usize = 96;
+/// A located point counts as inside a graph face when all its barycentrics are at least
+/// `-LOCATE_EPS`.
+const LOCATE_EPS: f32 = 1e-4;
+
+/// Where a point of the input surface lands on the graph surface.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GraphLocation {
+    /// Face of [`SurfaceGraph::mesh`].
+    pub face: u32,
+    /// Barycentric coordinates in that face (non-negative, summing to 1).
+    pub bary: [f32; 3],
+    /// The point on the piecewise-flat graph surface.
+    pub position: Vec3,
+}
+
+/// Euler characteristic of one input component and of the graph over its points.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ComponentEuler {
+    /// Component id in [`TriMesh::components`].
+    pub component: u32,
+    /// `V − E + F` of the input component.
+    pub input: i64,
+    /// `V − E + F` of the graph over the points of that component (points in no face are
+    /// not counted; see [`GraphStats::isolated_points`]).
+    pub graph: i64,
+}
+
+/// Figures describing a [`SurfaceGraph`] and its construction.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GraphStats {
+    /// Number of points (graph vertices).
+    pub points: usize,
+    /// Subdivision levels used.
+    pub refinement_levels: u32,
+    /// Vertices of the refined mesh.
+    pub refined_vertices: usize,
+    /// Triangles of the refined mesh.
+    pub refined_triangles: usize,
+    /// Points that own no refined vertex (all their seed corners went to other points).
+    pub empty_cells: usize,
+    /// Distinct dual faces before repair.
+    pub dual_faces: usize,
+    /// Edges of the dual faces that needed repair (overloaded, flipped or unexpectedly open).
+    pub dual_defects: usize,
+    /// Faces removed by the repair.
+    pub removed_faces: usize,
+    /// Faces added by hole filling and point insertion.
+    pub added_faces: usize,
+    /// Repair rounds that found something to fix.
+    pub repair_rounds: usize,
+    /// Points in no face of the final graph.
+    pub isolated_points: usize,
+    /// Graph faces.
+    pub faces: usize,
+    /// Graph edges.
+    pub edges: usize,
+    /// Edges with exactly one face.
+    pub open_edges: usize,
+    /// Edges with more than two faces.
+    pub overloaded_edges: usize,
+    /// Edges whose two faces run them in the same direction (inconsistent orientation).
+    pub flipped_edges: usize,
+    /// Euler characteristic per input component that holds points.
+    pub components: Vec<ComponentEuler>,
+    /// `valence_histogram[k]` points have `k` graph neighbours (the last bin collects all
+    /// higher valences).
+    pub valence_histogram: Vec<usize>,
+}
+
+impl GraphStats {
+    /// Edges with a face count other than two (open plus overloaded).
+    pub fn edges_not_two_faces(&self) -> usize {
+        self.open_edges + self.overloaded_edges
+    }
+
+    /// Fraction of points with valence 4 to 8.
+    pub fn valence_4_to_8(&self) -> f64 {
+        let good: usize = self
+            .valence_histogram
+            .iter()
+            .enumerate()
+            .filter(|(k, _)| (4..=8).contains(k))
+            .map(|(_, &n)| n)
+            .sum();
+        good as f64 / self.points.max(1) as f64
+    }
+
+    /// Whether every component's Euler characteristic matches the input's.
+    pub fn euler_matches(&self) -> bool {
+        self.components.iter().all(|c| c.input == c.graph)
+    }
+}
+
+impl std::fmt::Display for GraphStats {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{} points, {} faces, {} edges ({} open, {} overloaded, {} flipped), {} isolated, \
+             {} empty cells; refined {} levels ({} vertices); {} dual faces ({} defect edges), \
+             repair -{} +{} in {} rounds; valence 4..8 {:.2} %; chi",
+            self.points,
+            self.faces,
+            self.edges,
+            self.open_edges,
+            self.overloaded_edges,
+            self.flipped_edges,
+            self.isolated_points,
+            self.empty_cells,
+            self.refinement_levels,
+            self.refined_vertices,
+            self.dual_faces,
+            self.dual_defects,
+            self.removed_faces,
+            self.added_faces,
+            self.repair_rounds,
+            100.0 * self.valence_4_to_8()
+        )?;
+        for c in &self.components {
+            write!(f, " [{}: {} vs {}]", c.component, c.graph, c.input)?;
+        }
+        Ok(())
+    }
+}
+
+/// A triangle mesh over surface points whose edges follow the surface, with a map from the
+/// input surface onto it. See the [module documentation](self) for the construction.
+#[derive(Debug, Clone)]
+pub struct SurfaceGraph {
+    mesh: sdf_core::Mesh<Vec3>,
+    points: Vec<SurfacePoint>,
+    levels: u32,
+    /// Finest-level refined triangles (corner indices into the refined vertices).
+    refined: Vec<[u32; 3]>,
+    /// Refined vertex positions (on the input surface, which refinement does not change).
+    refined_pos: Vec<Vec3>,
+    /// Nearest point of every refined vertex ([`NONE`] where no point reaches).
+    owner: Vec<u32>,
+    /// Per graph face, precomputed projection data for [`SurfaceGraph::locate`].
+    planes: Vec<FacePlane>,
+    stats: GraphStats,
+}
+
+/// Projection of a point onto a face plane in three dot products: for `d = p − origin`,
+/// the barycentrics of corners 1 and 2 are `d · gv` and `d · gw`, the plane distance `d · n`.
+#[derive(Debug, Clone, Copy)]
+struct FacePlane {
+    origin: Vec3,
+    gv: Vec3,
+    gw: Vec3,
+    n: Vec3,
+}
+
+impl FacePlane {
+    /// `None` for a degenerate face (never located into).
+    fn new([a, b, c]: [Vec3; 3]) -> Option<FacePlane> {
+        let (e1, e2) = (b - a, c - a);
+        let n = e1.cross(e2);
+        let nn = n.length_squared();
+        if nn <= 0.0 || !nn.is_finite() {
+            return None;
+        }
+        // (d × e2) · n = d · (e2 × n) and (e1 × d) · n = d · (n × e1).
+        Some(FacePlane {
+            origin: a,
+            gv: e2.cross(n) / nn,
+            gw: n.cross(e1) / nn,
+            n: n / nn.sqrt(),
+        })
+    }
+}
+
+/// The refined mesh, built level by level.
+struct Refinement {
+    levels: u32,
+    positions: Vec<Vec3>,
+    triangles: Vec<[u32; 3]>,
+    /// Refined vertices on an input border (or non-manifold edge).
+    border: Vec<bool>,
+}
+
+#[inline]
+fn edge_key(a: u32, b: u32) -> u64 {
+    ((a.min(b) as u64) << 32) | a.max(b) as u64
+}
+
+/// Splits the mesh 1→4 until it has `target` vertices or [`MAX_LEVELS`] levels.
+fn refine(mesh: &TriMesh, target: usize) -> Refinement {
+    let mut positions = mesh.positions().to_vec();
+    let mut triangles = mesh.triangles().to_vec();
+    let mut border = vec![false; positions.len()];
+    for (tri, adj) in triangles.iter().zip(mesh.adjacency()) {
+        for i in 0..3 {
+            if adj[i] == NONE {
+                border[tri[(i + 1) % 3] as usize] = true;
+                border[tri[(i + 2) % 3] as usize] = true;
+            }
+        }
+    }
+    let mut levels = 0;
+    while levels < MAX_LEVELS && positions.len() < target {
+        // One entry per (triangle, edge k from corner k to corner k+1); sorting groups the
+        // triangles of an edge. Entries are unique, so the order (and with it the numbering
+        // of midpoints) is the same for any thread count.
+        let mut edges: Vec<(u64, u32)> = triangles
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(t, tri)| {
+                (0..3).map(move |k| (edge_key(tri[k], tri[(k + 1) % 3]), (3 * t + k) as u32))
+            })
+            .collect();
+        edges.par_sort_unstable();
+        let mut mid = vec![0u32; edges.len()];
+        for group in edges.chunk_by(|x, y| x.0 == y.0) {
+            let (a, b) = ((group[0].0 >> 32) as usize, (group[0].0 as u32) as usize);
+            let m = positions.len() as u32;
+            positions.push((positions[a] + positions[b]) * 0.5);
+            // Children of a border edge are border edges.
+            border.push(group.len() != 2);
+            for &(_, slot) in group {
+                mid[slot as usize] = m;
+            }
+        }
+        triangles = triangles
+            .par_iter()
+            .enumerate()
+            .flat_map_iter(|(t, &[a, b, c])| {
+                let (ab, bc, ca) = (mid[3 * t], mid[3 * t + 1], mid[3 * t + 2]);
+                [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
+            })
+            .collect();
+        levels += 1;
+    }
+    Refinement {
+        levels,
+        positions,
+        triangles,
+        border,
+    }
+}
+
+/// Finest-level triangle and barycentrics of `(t, bary)` given on the input mesh, by
+/// descending `levels` subdivision levels.
+#[inline]
+fn descend(levels: u32, t: u32, bary: [f32; 3]) -> (u32, [f32; 3]) {
+    let [mut u, mut v, mut w] = clamp_bary(bary);
+    let mut t = t;
+    for _ in 0..levels {
+        let (child, b) = if u >= 0.5 {
+            (0, [2.0 * u - 1.0, 2.0 * v, 2.0 * w])
+        } else if v >= 0.5 {
+            (1, [2.0 * u, 2.0 * v - 1.0, 2.0 * w])
+        } else if w >= 0.5 {
+            (2, [2.0 * u, 2.0 * v, 2.0 * w - 1.0])
+        } else {
+            (3, [u + v - w, v + w - u, u + w - v])
+        };
+        t = 4 * t + child;
+        // Clamping against rounding keeps the coordinates a valid point of the child.
+        [u, v, w] = clamp_bary(b);
+    }
+    (t, [u, v, w])
+}
+
+/// Barycentrics clamped to non-negative values and renormalised (centroid if all vanish or
+/// they are not finite).
+#[inline]
+fn clamp_bary(b: [f32; 3]) -> [f32; 3] {
+    let c = b.map(|x| if x > 0.0 { x } else { 0.0 });
+    let s = c[0] + c[1] + c[2];
+    if s > 0.0 && s.is_finite() {
+        c.map(|x| x / s)
+    } else {
+        [1.0 / 3.0; 3]
+    }
+}
+
+/// Vertex → triangle incidence in compressed rows.
+fn incidence(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
+    let mut off = vec![0u32; nv + 1];
+    for t in tris {
+        for &v in t {
+            off[v as usize + 1] += 1;
+        }
+    }
+    for v in 0..nv {
+        off[v + 1] += off[v];
+    }
+    let mut fill = off.clone();
+    let mut list = vec![0u32; off[nv] as usize];
+    for (i, t) in tris.iter().enumerate() {
+        for &v in t {
+            list[fill[v as usize] as usize] = i as u32;
+            fill[v as usize] += 1;
+        }
+    }
+    (off, list)
+}
+
+/// Multi-source Dijkstra: the nearest point (along refined edges, 3D lengths) of every
+/// refined vertex. Ties go to the lower point index, so the result is deterministic; it is
+/// the least fixed point of `(d, o)(v) = min(seed(v), min_u (d(u) + |uv|, o(u)))`, which a
+/// parallel Bellman–Ford also finds, but was no faster on two cores.
+fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
+    let n = r.positions.len();
+    // Neighbour rows: the two other corners of every incident triangle, in one flat array
+    // (each edge appears twice, from both triangles), so the inner loop reads neighbours
+    // without going through the triangles.
+    let mut noff = vec![0u32; n + 1];
+    for t in &r.triangles {
+        for &v in t {
+            noff[v as usize + 1] += 2;
+        }
+    }
+    for v in 0..n {
+        noff[v + 1] += noff[v];
+    }
+    let mut fill = noff.clone();
+    let mut nbr = vec![0u32; noff[n] as usize];
+    for &[a, b, c] in &r.triangles {
+        for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+            let at = fill[v as usize] as usize;
+            nbr[at] = x;
+            nbr[at + 1] = y;
+            fill[v as usize] += 2;
+        }
+    }
+    let mut dist = vec![f32::INFINITY; n];
+    let mut owner = vec![NONE; n];
+    let mut done = vec![false; n];
+    let mut heap = BinaryHeap::with_capacity(seeds.len() * 3);
+    for (i, &(ft, p)) in seeds.iter().enumerate() {
+        for c in r.triangles[ft as usize] {
+            let d = r.positions[c as usize].distance(p);
+            let cu = c as usize;
+            if d < dist[cu] || (d == dist[cu] && (i as u32) < owner[cu]) {
+                dist[cu] = d;
+                owner[cu] = i as u32;
+                heap.push(Reverse(((d.to_bits() as u64) << 32) | c as u64));
+            }
+        }
+    }
+    // Non-negative f32 distances order like their bit patterns, so (distance, vertex) packs
+    // into one u64 key: cheaper heap comparisons than a tuple.
+    while let Some(Reverse(key)) = heap.pop() {
+        let (bits, v) = ((key >> 32) as u32, key as u32);
+        let vu = v as usize;
+        if done[vu] || bits != dist[vu].to_bits() {
+            continue;
+        }
+        done[vu] = true;
+        let (d, o, pv) = (dist[vu], owner[vu], r.positions[vu]);
+        for &u in &nbr[noff[vu] as usize..noff[vu + 1] as usize] {
+            let uu = u as usize;
+            if done[uu] {
+                continue;
+            }
+            let nd = d + pv.distance(r.positions[uu]);
+            if nd < dist[uu] || (nd == dist[uu] && o < owner[uu]) {
+                dist[uu] = nd;
+                owner[uu] = o;
+                heap.push(Reverse(((nd.to_bits() as u64) << 32) | u as u64));
+            }
+        }
+    }
+    owner
+}
+
+/// Rotation of an oriented triangle that puts its smallest vertex first.
+#[inline]
+fn canonical(f: [u32; 3]) -> [u32; 3] {
+    let k = (0..3).min_by_key(|&k| f[k]).unwrap_or(0);
+    [f[k], f[(k + 1) % 3], f[(k + 2) % 3]]
+}
+
+/// Per-edge face counts of a face list: `(open, overloaded, flipped, edges)`, where open
+/// counts only edges that are not allowed to be open (not between two border points) when
+/// `border` is given, otherwise all.
+struct EdgeCensus {
+    edges: usize,
+    open: usize,
+    /// Open edges between two border points (the input's own boundary).
+    allowed_open: usize,
+    overloaded: usize,
+    flipped: usize,
+    /// Faces touching an edge that must be fixed.
+    bad_faces: Vec<bool>,
+}
+
+fn census(faces: &[[u32; 3]], border: Option<&[bool]>) -> EdgeCensus {
+    // (undirected key, forward?, face)
+    let mut he: Vec<(u64, bool, u32)> = faces
+        .par_iter()
+        .enumerate()
+        .flat_map_iter(|(f, t)| {
+            (0..3).map(move |k| {
+                let (a, b) = (t[k], t[(k + 1) % 3]);
+                (edge_key(a, b), a < b, f as u32)
+            })
+        })
+        .collect();
+    he.par_sort_unstable();
+    let mut c = EdgeCensus {
+        edges: 0,
+        open: 0,
+        allowed_open: 0,
+        overloaded: 0,
+        flipped: 0,
+        bad_faces: vec![false; faces.len()],
+    };
+    for g in he.chunk_by(|x, y| x.0 == y.0) {
+        c.edges += 1;
+        let bad = match g.len() {
+            1 => {
+                let (a, b) = ((g[0].0 >> 32) as usize, (g[0].0 as u32) as usize);
+                let allowed = border.is_some_and(|bd| bd[a] && bd[b]);
+                c.open += 1;
+                c.allowed_open += allowed as usize;
+                !allowed
+            }
+            2 => {
+                let flipped = g[0].1 == g[1].1;
+                c.flipped += flipped as usize;
+                flipped
+            }
+            _ => {
+                c.overloaded += 1;
+                true
+            }
+        };
+        if bad {
+            for &(_, _, f) in g {
+                c.bad_faces[f as usize] = true;
+            }
+        }
+    }
+    c
+}
+
+/// Marks the faces of all fans but the largest at every vertex whose faces do not form a
+/// single fan (a cycle or one open chain of faces sharing edges).
+fn mark_nonmanifold_vertices(nv: usize, faces: &[[u32; 3]], bad: &mut [bool]) {
+    let (off, list) = incidence(nv, faces);
+    let marks: Vec<Vec<u32>> = (0..nv)
+        .into_par_iter()
+        .map(|v| {
+            let star = &list[off[v] as usize..off[v + 1] as usize];
+            if star.len() < 2 {
+                return Vec::new();
+            }
+            // Link edge of each face: the two other vertices in rotation order.
+            let link = |f: u32| {
+                let t = faces[f as usize];
+                let k = t.iter().position(|&x| x == v as u32).unwrap_or(0);
+                (t[(k + 1) % 3], t[(k + 2) % 3])
+            };
+            // Fans = connected components of faces sharing a link vertex.
+            let m = star.len();
+            let mut fan = vec![usize::MAX; m];
+            let mut sizes = Vec::new();
+            for s in 0..m {
+                if fan[s] != usize::MAX {
+                    continue;
+                }
+                let id = sizes.len();
+                sizes.push(0usize);
+                let mut stack = vec![s];
+                fan[s] = id;
+                while let Some(i) = stack.pop() {
+                    sizes[id] += 1;
+                    let (a, b) = link(star[i]);
+                    for j in 0..m {
+                        if fan[j] == usize::MAX {
+                            let (c, d) = link(star[j]);
+                            if c == a || c == b || d == a || d == b {
+                                fan[j] = id;
+                                stack.push(j);
+                            }
+                        }
+                    }
+                }
+            }
+            // A fan is also broken if a link vertex starts or ends more than one link edge.
+            let links: Vec<(u32, u32)> = star.iter().map(|&f| link(f)).collect();
+            let broken = sizes.len() > 1
+                || links
+                    .iter()
+                    .enumerate()
+                    .any(|(i, &(a, b))| links[i + 1..].iter().any(|&(c, d)| a == c || b == d));
+            if !broken {
+                return Vec::new();
+            }
+            if sizes.len() == 1 {
+                // One fan that pinches or folds: remove the whole star.
+                return star.to_vec();
+            }
+            let keep = (0..sizes.len())
+                .max_by_key(|&k| (sizes[k], Reverse(k)))
+                .unwrap_or(0);
+            (0..m)
+                .filter(|&i| fan[i] != keep)
+                .map(|i| star[i])
+                .collect()
+        })
+        .collect();
+    for f in marks.into_iter().flatten() {
+        bad[f as usize] = true;
+    }
+}
+
+/// Closed loops of open half-edges, oriented so that filling triangles `(l_i, l_j, l_k)` with
+/// `i < j < k` continue the surrounding orientation. Loops that pass a vertex twice are split
+/// there into simple loops.
+fn hole_loops(faces: &[[u32; 3]], border: &[bool]) -> Vec<Vec<u32>> {
+    let mut he: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+        .collect();
+    he.sort_unstable();
+    let has = |a: u32, b: u32| he.binary_search(&(a, b)).is_ok();
+    // Hole half-edges run opposite to the face half-edges without a twin.
+    let mut open: Vec<(u32, u32)> = he
+        .iter()
+        .filter(|&&(a, b)| !has(b, a))
+        .map(|&(a, b)| (b, a))
+        .collect();
+    open.sort_unstable();
+    let mut used = vec![false; open.len()];
+    let mut loops = Vec::new();
+    for s in 0..open.len() {
+        if used[s] {
+            continue;
+        }
+        let mut path = vec![open[s].0];
+        used[s] = true;
+        let mut cur = open[s].1;
+        let mut closed = false;
+        for _ in 0..open.len() {
+            if let Some(k) = path.iter().position(|&x| x == cur) {
+                // Closed a (sub-)loop: cut it off and continue with the rest.
+                let sub: Vec<u32> = path.split_off(k);
+                loops.push(sub);
+                if path.is_empty() {
+                    closed = true;
+                    break;
+                }
+            }
+            path.push(cur);
+            let lo = open.partition_point(|e| e.0 < cur);
+            let Some(next) = (lo..open.len())
+                .take_while(|&i| open[i].0 == cur)
+                .find(|&i| !used[i])
+            else {
+                break;
+            };
+            used[next] = true;
+            cur = open[next].1;
+        }
+        let _ = closed;
+    }
+    // The input's own boundaries stay open: drop loops running only between border points.
+    loops.retain(|l| {
+        l.len() >= 3
+            && (0..l.len())
+                .any(|i| !(border[l[i] as usize] && border[l[(i + 1) % l.len()] as usize]))
+    });
+    loops
+}
+
+/// Minimum-area triangulation of a hole loop that adds no edge already in `existing`
+/// (sorted undirected keys). `None` if the loop is too large or no such triangulation exists.
+fn fill_hole(lp: &[u32], pos: &[Vec3], existing: &[u64]) -> Option<Vec<[u32; 3]>> {
+    let n = lp.len();
+    if !(3..=MAX_HOLE).contains(&n) {
+        return None;
+    }
+    let p = |i: usize| pos[lp[i] as usize];
+    let allowed = |i: usize, j: usize| {
+        // Loop edges exist already; chords must be new and join distinct vertices.
+        j == i + 1
+            || (i == 0 && j == n - 1)
+            || (lp[i] != lp[j] && existing.binary_search(&edge_key(lp[i], lp[j])).is_err())
+    };
+    let inf = f32::INFINITY;
+    let mut cost = vec![inf; n * n];
+    let mut split = vec![0usize; n * n];
+    for i in 0..n - 1 {
+        cost[i * n + i + 1] = 0.0;
+    }
+    for len in 2..n {
+        for i in 0..n - len {
+            let j = i + len;
+            if !allowed(i, j) {
+                continue;
+            }
+            for k in i + 1..j {
+                let (a, b) = (cost[i * n + k], cost[k * n + j]);
+                if a == inf || b == inf || lp[i] == lp[k] || lp[k] == lp[j] {
+                    continue;
+                }
+                let area = (p(k) - p(i)).cross(p(j) - p(i)).length();
+                let c = a + b + area;
+                if c < cost[i * n + j] {
+                    cost[i * n + j] = c;
+                    split[i * n + j] = k;
+                }
+            }
+        }
+    }
+    if cost[n - 1] == inf {
+        return None;
+    }
+    let mut out = Vec::with_capacity(n - 2);
+    let mut stack = vec![(0usize, n - 1)];
+    while let Some((i, j)) = stack.pop() {
+        if j <= i + 1 {
+            continue;
+        }
+        let k = split[i * n + j];
+        out.push([lp[i], lp[k], lp[j]]);
+        stack.push((i, k));
+        stack.push((k, j));
+    }
+    Some(out)
+}
+
+/// Removes broken faces and refills the holes until the face list is a clean manifold (or
+/// the rounds run out). Returns (removed, added, rounds).
+fn repair(faces: &mut Vec<[u32; 3]>, pos: &[Vec3], border: &[bool]) -> (usize, usize, usize) {
+    let nv = pos.len();
+    let (mut removed, mut added, mut rounds) = (0, 0, 0);
+    for round in 0..REPAIR_ROUNDS {
+        let mut bad = census(faces, Some(border)).bad_faces;
+        // Broken edges first: removing only their faces keeps the holes small disks, whose
+        // filling cannot change the topology. Vertex fans are checked once the edges are fine.
+        if !bad.iter().any(|&b| b) {
+            mark_nonmanifold_vertices(nv, faces, &mut bad);
+            if !bad.iter().any(|&b| b) {
+                break;
+            }
+        }
+        rounds += 1;
+        // Later rounds clear a wider area: the faces sharing a vertex with a broken face.
+        for _ in 0..round {
+            let mut hot = vec![false; nv];
+            for (f, t) in faces.iter().enumerate() {
+                if bad[f] {
+                    for &v in t {
+                        hot[v as usize] = true;
+                    }
+                }
+            }
+            for (f, t) in faces.iter().enumerate() {
+                if t.iter().any(|&v| hot[v as usize]) {
+                    bad[f] = true;
+                }
+            }
+        }
+        // Removed regions: faces joined by shared vertices. A region whose boundary has
+        // several loops (an annulus around a thin part that only a few cells span, say)
+        // must stay connected: filling each loop as its own disk would cut the part off and
+        // change the Euler characteristic. So the loops of a region are bridged into one
+        // (keyhole) loop first, nearest vertices first, and filled as one disk.
+        let mut region: Vec<u32> = (0..nv as u32).collect();
+        fn root(p: &mut [u32], mut x: u32) -> u32 {
+            while p[x as usize] != x {
+                let up = p[p[x as usize] as usize];
+                p[x as usize] = up;
+                x = up;
+            }
+            x
+        }
+        for (f, t) in faces.iter().enumerate() {
+            if bad[f] {
+                let r0 = root(&mut region, t[0]);
+                for &v in &t[1..] {
+                    let r = root(&mut region, v);
+                    let (lo, hi) = (r0.min(r), r0.max(r));
+                    region[hi as usize] = lo;
+                }
+            }
+        }
+        let before = faces.len();
+        let mut k = 0;
+        faces.retain(|_| {
+            k += 1;
+            !bad[k - 1]
+        });
+        removed += before - faces.len();
+        let mut loops = hole_loops(faces, border);
+        let roots: Vec<u32> = loops.iter().map(|l| root(&mut region, l[0])).collect();
+        let mut bridges: Vec<u64> = Vec::new();
+        let mut merged: Vec<Vec<u32>> = Vec::new();
+        let mut taken = vec![false; loops.len()];
+        for a in 0..loops.len() {
+            if taken[a] {
+                continue;
+            }
+            taken[a] = true;
+            let mut lp = std::mem::take(&mut loops[a]);
+            // Join the other loops of the region one by one, nearest first.
+            loop {
+                let mut best: Option<(f32, usize, usize, usize)> = None;
+                for b in (a + 1..loops.len()).filter(|&b| !taken[b] && roots[b] == roots[a]) {
+                    for (i, &x) in lp.iter().enumerate() {
+                        for (j, &y) in loops[b].iter().enumerate() {
+                            let d = pos[x as usize].distance(pos[y as usize]);
+                            if x != y && best.is_none_or(|bd| d < bd.0) {
+                                best = Some((d, b, i, j));
+                            }
+                        }
+                    }
+                }
+                let Some((_, b, bi, bj)) = best else {
+                    break;
+                };
+                taken[b] = true;
+                let l2 = std::mem::take(&mut loops[b]);
+                bridges.push(edge_key(lp[bi], l2[bj]));
+                let mut joined: Vec<u32> =
+                    (0..=lp.len()).map(|k| lp[(bi + k) % lp.len()]).collect();
+                joined.extend((0..=l2.len()).map(|k| l2[(bj + k) % l2.len()]));
+                lp = joined;
+            }
+            merged.push(lp);
+        }
+        let loops = merged;
+        let mut existing: Vec<u64> = faces
+            .iter()
+            .flat_map(|t| (0..3).map(move |k| edge_key(t[k], t[(k + 1) % 3])))
+            .collect();
+        existing.extend(&bridges);
+        existing.sort_unstable();
+        existing.dedup();
+        for lp in loops {
+            if let Some(new) = fill_hole(&lp, pos, &existing) {
+                for t in &new {
+                    for k in 0..3 {
+                        let key = edge_key(t[k], t[(k + 1) % 3]);
+                        if let Err(at) = existing.binary_search(&key) {
+                            existing.insert(at, key);
+                        }
+                    }
+                }
+                added += new.len();
+                faces.extend(new);
+            }
+        }
+    }
+    (removed, added, rounds)
+}
+
+/// Barycentrics of the projection of `p` onto the plane of triangle `[a, b, c]`, and the
+/// signed distance to the plane (`None` for a degenerate triangle).
+#[inline]
+fn project(p: Vec3, [a, b, c]: [Vec3; 3]) -> Option<([f32; 3], f32)> {
+    let (e1, e2, d) = (b - a, c - a, p - a);
+    let n = e1.cross(e2);
+    let nn = n.length_squared();
+    if nn <= 0.0 || !nn.is_finite() {
+        return None;
+    }
+    // Sub-triangle areas against the normal give the barycentrics of the projected point.
+    let v = d.cross(e2).dot(n) / nn;
+    let w = e1.cross(d).dot(n) / nn;
+    let h = d.dot(n) / nn.sqrt();
+    Some(([1.0 - v - w, v, w], h))
+}
+
+impl SurfaceGraph {
+    /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
+    /// triangle is not in the mesh, or the graph cannot be built as a mesh.
+    pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
+        if points.is_empty() {
+            return Err(Error::TooFewPoints(0));
+        }
+        if points.len() >= NONE as usize {
+            return Err(Error::TooLarge(points.len()));
+        }
+        let nt = mesh.triangle_count();
+        for (i, p) in points.iter().enumerate() {
+            if p.triangle as usize >= nt {
+                return Err(Error::PointOutOfRange {
+                    point: i,
+                    triangle: p.triangle,
+                    triangle_count: nt,
+                });
+            }
+            if !p.bary.iter().all(|b| b.is_finite()) {
+                return Err(Error::InvalidParameter(
+                    "surface point barycentrics must be finite",
+                ));
+            }
+        }
+        let np = points.len();
+        let target = REFINE_FACTOR.saturating_mul(np);
+        let r = refine(mesh, target);
+        let pos: Vec<Vec3> = points
+            .iter()
+            .map(|p| {
+                let [a, b, c] = mesh.corners(p.triangle);
+                let w = clamp_bary(p.bary);
+                a * w[0] + b * w[1] + c * w[2]
+            })
+            .collect();
+        let seeds: Vec<(u32, Vec3)> = points
+            .iter()
+            .zip(&pos)
+            .map(|(p, &x)| (descend(r.levels, p.triangle, p.bary).0, x))
+            .collect();
+        let owner = voronoi(&r, &seeds);
+
+        let mut owned = vec![false; np];
+        let mut border_point = vec![false; np];
+        for (v, &o) in owner.iter().enumerate() {
+            if o != NONE {
+                owned[o as usize] = true;
+                border_point[o as usize] |= r.border[v];
+            }
+        }
+        let empty_cells = owned.iter().filter(|&&o| !o).count();
+
+        let mut faces: Vec<[u32; 3]> = r
+            .triangles
+            .par_iter()
+            .filter_map(|t| {
+                let o = t.map(|v| owner[v as usize]);
+                (o[0] != o[1] && o[1] != o[2] && o[0] != o[2] && !o.contains(&NONE))
+                    .then(|| canonical(o))
+            })
+            .collect();
+        faces.par_sort_unstable();
+        faces.dedup();
+        let dual_faces = faces.len();
+        let dual_defects = {
+            let c = census(&faces, Some(&border_point));
+            c.overloaded + c.flipped + c.open - c.allowed_open
+        };
+
+        let (mut removed, mut added, mut rounds) = repair(&mut faces, &pos, &border_point);
+        // Points left out: insert each into the nearest face (1→3 split), then tidy up.
+        let mut in_face = vec![false; np];
+        for t in &faces {
+            for &v in t {
+                in_face[v as usize] = true;
+            }
+        }
+        let mut inserted = false;
+        for i in 0..np {
+            if in_face[i] {
+                continue;
+            }
+            let comp = mesh.components()[points[i].triangle as usize];
+            let best = faces
+                .iter()
+                .enumerate()
+                .filter(|(_, t)| mesh.components()[points[t[0] as usize].triangle as usize] == comp)
+                .filter_map(|(f, t)| {
+                    // Nearest face by true distance to its clamped projection (a plane far
+                    // away may pass close to the point).
+                    let corners = t.map(|v| pos[v as usize]);
+                    let (b, _) = project(pos[i], corners)?;
+                    let b = clamp_bary(b);
+                    let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
+                    Some((f, q.distance(pos[i])))
+                })
+                .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+            if let Some((f, _)) = best {
+                let [a, b, c] = faces[f];
+                let v = i as u32;
+                faces[f] = [a, b, v];
+                faces.push([b, c, v]);
+                faces.push([c, a, v]);
+                added += 2;
+                inserted = true;
+            }
+        }
+        if inserted {
+            let (r2, a2, n2) = repair(&mut faces, &pos, &border_point);
+            removed += r2;
+            added += a2;
+            rounds += n2;
+        }
+        // A stable order makes the face numbering independent of how the repair went.
+        for f in &mut faces {
+            *f = canonical(*f);
+        }
+        faces.sort_unstable();
+
+        let c = census(&faces, None);
+        let graph = sdf_core::Mesh::from_faces(pos.clone(), faces.clone())
+            .map_err(|e| Error::GraphMesh(e.to_string()))?;
+
+        // Valences and per-component Euler characteristics.
+        let mut in_face = vec![false; np];
+        for t in &faces {
+            for &v in t {
+                in_face[v as usize] = true;
+            }
+        }
+        let isolated_points = in_face.iter().filter(|&&x| !x).count();
+        let mut valence_histogram = vec![0usize; 16];
+        for v in 0..np as u32 {
+            let k = graph.neighbors(v).len().min(15);
+            valence_histogram[k] += 1;
+        }
+        let components = component_euler(mesh, points, &faces, &in_face);
+
+        let stats = GraphStats {
+            points: np,
+            refinement_levels: r.levels,
+            refined_vertices: r.positions.len(),
+            refined_triangles: r.triangles.len(),
+            empty_cells,
+            dual_faces,
+            dual_defects,
+            removed_faces: removed,
+            added_faces: added,
+            repair_rounds: rounds,
+            isolated_points,
+            faces: faces.len(),
+            edges: c.edges,
+            open_edges: c.open,
+            overloaded_edges: c.overloaded,
+            flipped_edges: c.flipped,
+            components,
+            valence_histogram,
+        };
+        let planes = faces
+            .par_iter()
+            .map(|t| {
+                // A degenerate face gets a plane that never wins (NaN barycentrics).
+                FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane {
+                    origin: Vec3::ZERO,
+                    gv: Vec3::NAN,
+                    gw: Vec3::NAN,
+                    n: Vec3::ZERO,
+                })
+            })
+            .collect();
+        Ok(SurfaceGraph {
+            planes,
+            mesh: graph,
+            points: points.to_vec(),
+            levels: r.levels,
+            refined: r.triangles,
+            refined_pos: r.positions,
+            owner,
+            stats,
+        })
+    }
+
+    /// The graph as a mesh: vertex `i` is point `i` at its position on the input surface.
+    pub fn mesh(&self) -> &sdf_core::Mesh<Vec3> {
+        &self.mesh
+    }
+
+    /// The points the graph was built on.
+    pub fn points(&self) -> &[SurfacePoint] {
+        &self.points
+    }
+
+    /// Construction and topology figures.
+    pub fn stats(&self) -> &GraphStats {
+        &self.stats
+    }
+
+    /// Nearest point (graph vertex) of every refined-mesh vertex, from the Voronoi labelling;
+    /// [`NONE`] where no point is reachable.
+    pub fn owners(&self) -> &[u32] {
+        &self.owner
+    }
+
+    /// Maps the input-surface point `(triangle, bary)` to the graph surface: the graph face
+    /// holding its projection, barycentrics there and the projected position. `None` if the
+    /// triangle is not part of the input mesh or no graph face is near (a component without
+    /// points).
+    ///
+    /// Candidates are the faces around the owners of the point's refined triangle; the first
+    /// one whose barycentrics are all `≥ −ε` wins, the nearest plane breaking ties (where a
+    /// point projects into two faces over a convex fold). Where it projects into none (a
+    /// concave fold) the face neighbours are tried too, then the face with the largest
+    /// minimum barycentric wins and the coordinates are clamped onto it. No allocation;
+    /// safe to call from many threads.
+    pub fn locate(&self, triangle: u32, bary: [f32; 3]) -> Option<GraphLocation> {
+        let levels = self.levels;
+        // Every input triangle has 4^levels refined children.
+        if triangle as usize >= self.refined.len() >> (2 * levels) {
+            return None;
+        }
+        let (ft, fb) = descend(levels, triangle, bary);
+        let corners = self.refined.get(ft as usize)?;
+        let owners = corners.map(|v| self.owner[v as usize]);
+        // The input position, rebuilt from the refined triangle (the same flat surface).
+        let p = self.refined_point(ft, fb);
+
+        let mut best = Best::default();
+        for (k, &o) in owners.iter().enumerate() {
+            if o == NONE || owners[..k].contains(&o) {
+                continue;
+            }
+            for &f in self.mesh.vertex_faces(o) {
+                self.try_face(f, p, &mut best);
+            }
+        }
+        if !best.inside() {
+            for (k, &o) in owners.iter().enumerate() {
+                if o == NONE || owners[..k].contains(&o) {
+                    continue;
+                }
+                for &f in self.mesh.vertex_faces(o) {
+                    for g in self.mesh.face_neighbors(f) {
+                        if g != sdf_core::mesh::NO_FACE {
+                            self.try_face(g, p, &mut best);
+                        }
+                    }
+                }
+            }
+        }
+        if best.face == NONE {
+            return None;
+        }
+        let b = clamp_bary(best.bary);
+        let [a, bb, c] = self.mesh.triangle(best.face);
+        Some(GraphLocation {
+            face: best.face,
+            bary: b,
+            position: a * b[0] + bb * b[1] + c * b[2],
+        })
+    }
+
+    fn refined_point(&self, ft: u32, b: [f32; 3]) -> Vec3 {
+        // Midpoint refinement keeps the input surface, so this is the input point.
+        let t = self.refined[ft as usize];
+        let [a, bb, c] = t.map(|v| self.refined_pos[v as usize]);
+        a * b[0] + bb * b[1] + c * b[2]
+    }
+
+    #[inline]
+    fn try_face(&self, f: u32, p: Vec3, best: &mut Best) {
+        let pl = &self.planes[f as usize];
+        let d = p - pl.origin;
+        let (v, w, h) = (d.dot(pl.gv), d.dot(pl.gw), d.dot(pl.n));
+        let b = [1.0 - v - w, v, w];
+        let m = b[0].min(b[1]).min(b[2]);
+        if m.is_nan() {
+            return;
+        }
+        let inside = m >= -LOCATE_EPS;
+        let better = if best.face == NONE {
+            true
+        } else {
+            match (inside, best.inside()) {
+                (true, false) => true,
+                (false, true) => false,
+                (true, true) => (h.abs(), f) < (best.dist, best.face),
+                (false, false) => (Reverse(m), f) < (Reverse(best.min), best.face),
+            }
+        };
+        if better {
+            *best = Best {
+                face: f,
+                bary: b,
+                dist: h.abs(),
+                min: m,
+            };
+        }
+    }
+}
+
+/// Best candidate so far in [`SurfaceGraph::locate`].
+struct Best {
+    face: u32,
+    bary: [f32; 3],
+    dist: f32,
+    min: f32,
+}
+
+impl Default for Best {
+    fn default() -> Self {
+        Best {
+            face: NONE,
+            bary: [0.0; 3],
+            dist: f32::INFINITY,
+            min: f32::NEG_INFINITY,
+        }
+    }
+}
+
+impl Best {
+    fn inside(&self) -> bool {
+        self.face != NONE && self.min >= -LOCATE_EPS
+    }
+}
+
+/// Euler characteristic of every input component holding points, for the input and for the
+/// graph over its points.
+fn component_euler(
+    mesh: &TriMesh,
+    points: &[SurfacePoint],
+    faces: &[[u32; 3]],
+    in_face: &[bool],
+) -> Vec<ComponentEuler> {
+    let nc = mesh.component_areas().len();
+    let comp = mesh.components();
+    // Input: used vertices, edges and triangles per component.
+    let mut input = vec![0i64; nc];
+    let mut vcomp = vec![NONE; mesh.positions().len()];
+    for (t, tri) in mesh.triangles().iter().enumerate() {
+        input[comp[t] as usize] += 1;
+        for &v in tri {
+            vcomp[v as usize] = comp[t];
+        }
+    }
+    for &c in &vcomp {
+        if c != NONE {
+            input[c as usize] += 1;
+        }
+    }
+    let mut edges: Vec<(u64, u32)> = mesh
+        .triangles()
+        .iter()
+        .enumerate()
+        .flat_map(|(t, tri)| (0..3).map(move |k| (edge_key(tri[k], tri[(k + 1) % 3]), comp[t])))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup_by_key(|e| e.0);
+    for &(_, c) in &edges {
+        input[c as usize] -= 1;
+    }
+    // Graph.
+    let pc = |v: u32| comp[points[v as usize].triangle as usize];
+    let mut graph = vec![0i64; nc];
+    let mut has = vec![false; nc];
+    for (v, p) in points.iter().enumerate() {
+        has[comp[p.triangle as usize] as usize] = true;
+        if in_face[v] {
+            graph[comp[p.triangle as usize] as usize] += 1;
+        }
+    }
+    for t in faces {
+        graph[pc(t[0]) as usize] += 1;
+    }
+    let mut gedges: Vec<u64> = faces
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| edge_key(t[k], t[(k + 1) % 3])))
+        .collect();
+    gedges.sort_unstable();
+    gedges.dedup();
+    for e in gedges {
+        graph[pc((e >> 32) as u32) as usize] -= 1;
+    }
+    (0..nc)
+        .filter(|&c| has[c])
+        .map(|c| ComponentEuler {
+            component: c as u32,
+            input: input[c],
+            graph: graph[c],
+        })
+        .collect()
+}
