@@ -3,6 +3,7 @@
 
 mod load;
 mod output;
+mod preview;
 mod raster;
 
 use anyhow::{Context, Result, bail};
@@ -32,6 +33,15 @@ struct Args {
     /// Write the surface graph (positions, label and region per point, faces) as PLY.
     #[arg(long, value_name = "OUT.ply")]
     dump_graph: Option<PathBuf>,
+    /// Write a quick shaded view of the pattern on the model (evaluated directly, no UVs).
+    #[arg(long, value_name = "OUT.png")]
+    preview: Option<PathBuf>,
+    /// Camera azimuth for --preview, in degrees.
+    #[arg(long, default_value_t = 35.0)]
+    azimuth: f32,
+    /// Camera elevation for --preview, in degrees.
+    #[arg(long, default_value_t = 20.0)]
+    elevation: f32,
     /// Bake the pattern into the model's own UV layout and write it as an sRGB PNG.
     #[arg(long, value_name = "OUT.png")]
     texture: Option<PathBuf>,
@@ -270,7 +280,19 @@ fn run_model(args: &Args) -> Result<()> {
             );
         }
     }
-    if args.dump_graph.is_none() && args.texture.is_none() && !args.stats {
+    if let Some(out) = &args.preview {
+        let image = preview::render(
+            &mesh,
+            &surface,
+            args.size.min(4096),
+            args.azimuth,
+            args.elevation,
+        );
+        let n = args.size.min(4096);
+        output::write_png(out, n, n, &image)?;
+    }
+    if args.dump_graph.is_none() && args.texture.is_none() && args.preview.is_none() && !args.stats
+    {
         bail!(
             "nothing to write: give --texture OUT.png, --dump-graph OUT.ply or --stats (glTF output is not available yet)"
         );

@@ -798,7 +798,7 @@ impl PresetSpec {
                         let v = maps(map)?;
                         let (lo, hi) = (*size_min as f32, *size as f32);
                         label::grow_clusters(
-                            &graph,
+                            graph,
                             |s| (lo + (hi - lo) * v[s as usize]).round() as usize,
                             true,
                             rng,
