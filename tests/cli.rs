@@ -399,3 +399,73 @@ fn bad_models_give_one_clear_error_and_no_file() {
         assert!(files_in(dir.path()).is_empty(), "{file} left files behind");
     }
 }
+
+#[test]
+fn model_preview_and_texture_bake() {
+    let dir = tempfile::tempdir().unwrap();
+    // A UV-mapped quad pair (a thin box's top) so the bake has a layout to fill, and a sphere
+    // without UVs to check the error.
+    let obj = "v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nvt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nf 1/1 2/2 3/3\nf 1/1 3/3 4/4\n";
+    std::fs::write(dir.path().join("quad.obj"), obj).unwrap();
+    std::fs::write(dir.path().join("ball.obj"), sphere_obj(32, 16)).unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "quad.obj",
+            "--preset",
+            "spots",
+            "--points",
+            "400",
+            "--texture",
+            "t.png",
+            "--size",
+            "64",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let img = image::open(dir.path().join("t.png")).unwrap().to_rgb8();
+    assert_eq!(img.dimensions(), (64, 64));
+    let distinct: std::collections::HashSet<_> = img.pixels().map(|p| p.0).collect();
+    assert!(distinct.len() > 4, "the bake shows the pattern");
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj",
+            "--preset",
+            "spots",
+            "--points",
+            "400",
+            "--preview",
+            "p.png",
+            "--size",
+            "96",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    assert_eq!(
+        image::open(dir.path().join("p.png"))
+            .unwrap()
+            .to_rgb8()
+            .dimensions(),
+        (96, 96)
+    );
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj",
+            "--preset",
+            "spots",
+            "--points",
+            "400",
+            "--texture",
+            "none.png",
+        ],
+    );
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("no texture coordinates"),
+        "{}",
+        stderr(&o)
+    );
+    assert!(!dir.path().join("none.png").exists());
+}

@@ -94,6 +94,14 @@ impl SurfaceTexture {
         )
     }
 
+    /// The signed fields `[dI, dE, dN]` of region `r` at an input-surface point (in units of
+    /// `sqrt(area)`), or `None` where the region does not reach.
+    pub fn region_fields(&self, triangle: u32, bary: [f32; 3], r: u32) -> Option<[f32; 3]> {
+        let loc = self.graph.locate(triangle, bary)?;
+        self.texture
+            .region_fields(loc.position / self.unit, loc.face, r)
+    }
+
     /// The surface graph.
     pub fn graph(&self) -> &SurfaceGraph {
         &self.graph
