@@ -117,18 +117,12 @@ impl FlatTexture {
                     points.clear();
                 };
                 for &f in buckets.get(band) {
-                    let [a, b, c] = mesh.triangle(f);
-                    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-                    let ylo = ((lo.y * h - 0.5).ceil().max(y0 as f32)) as usize;
-                    let yhi = ((hi.y * h - 0.5).floor()).min((y0 + nrows - 1) as f32);
-                    let xlo = ((lo.x * w - 0.5).ceil().max(0.0)) as usize;
-                    let xhi = ((hi.x * w - 0.5).floor()).min(w - 1.0);
-                    if yhi < ylo as f32 || xhi < xlo as f32 {
+                    let Some((xlo, xhi, ylo, yhi)) = pixel_box(mesh.triangle(f), w, h, y0, nrows)
+                    else {
                         continue;
-                    }
+                    };
                     // In 4×2 tiles, so that each batch of 8 is compact and primitives whose
                     // windows miss it are skipped.
-                    let (yhi, xhi) = (yhi as usize, xhi as usize);
                     for ty in (ylo..=yhi).step_by(2) {
                         for tx in (xlo..=xhi).step_by(4) {
                             for y in ty..(ty + 2).min(yhi + 1) {
@@ -198,16 +192,11 @@ impl FlatTexture {
                 let nrows = rows.len() / width;
                 for &f in buckets.get(band) {
                     let [a, b, c] = mesh.triangle(f);
-                    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-                    let ylo = ((lo.y * h - 0.5).ceil().max(y0 as f32)) as usize;
-                    let yhi = ((hi.y * h - 0.5).floor()).min((y0 + nrows - 1) as f32);
-                    let xlo = ((lo.x * w - 0.5).ceil().max(0.0)) as usize;
-                    let xhi = ((hi.x * w - 0.5).floor()).min(w - 1.0);
-                    if yhi < ylo as f32 || xhi < xlo as f32 {
+                    let Some((xlo, xhi, ylo, yhi)) = pixel_box([a, b, c], w, h, y0, nrows) else {
                         continue;
-                    }
-                    for y in ylo..=yhi as usize {
-                        for x in xlo..=xhi as usize {
+                    };
+                    for y in ylo..=yhi {
+                        for x in xlo..=xhi {
                             let p = Vec2::new((x as f32 + 0.5) / w, (y as f32 + 0.5) / h);
                             let bary = barycentric(a, b, c, p);
                             if bary.iter().all(|&t| t >= -1e-6) {
@@ -219,4 +208,22 @@ impl FlatTexture {
             });
         (out, buckets)
     }
+}
+
+/// The pixels (inclusive ranges `x`, `y`) whose centres may lie in triangle `t`, within the
+/// `nrows` rows from `y0` of a `w × h` image; `None` if there are none.
+fn pixel_box(
+    t: [Vec2; 3],
+    w: f32,
+    h: f32,
+    y0: usize,
+    nrows: usize,
+) -> Option<(usize, usize, usize, usize)> {
+    let [a, b, c] = t;
+    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+    let ylo = (lo.y * h - 0.5).ceil().max(y0 as f32);
+    let yhi = (hi.y * h - 0.5).floor().min((y0 + nrows - 1) as f32);
+    let xlo = (lo.x * w - 0.5).ceil().max(0.0);
+    let xhi = (hi.x * w - 0.5).floor().min(w - 1.0);
+    (yhi >= ylo && xhi >= xlo).then_some((xlo as usize, xhi as usize, ylo as usize, yhi as usize))
 }
