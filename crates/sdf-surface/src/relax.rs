@@ -134,6 +134,101 @@ const STEP_START: f32 = 0.45;
 /// Last step size, reached linearly over the first [`STEP_DECAY_ITERATIONS`] iterations.
 const STEP_END: f32 = 0.2;
 const STEP_DECAY_ITERATIONS: f32 = 100.0;
+
+/// Iterations after which crowded pairs are broken up (see [`relocate_crowded`]).
+const RELOCATE_AT: [u32; 4] = [12, 24, 36, 48];
+
+/// Pairs closer than this fraction of the hexagonal spacing count as crowded.
+const CROWDED: f32 = 0.8;
+
+/// Moves one point of every pair closer than [`CROWDED`]·`spacing` (same component, facing
+/// alike) to the candidate surface position farthest from all points, among a few dozen random
+/// ones. Sequential and seeded: deterministic. Returns how many points moved.
+fn relocate_crowded(mesh: &TriMesh, points: &mut [SurfacePoint], spacing: f32, seed: u64) -> usize {
+    let n = points.len();
+    let pos: Vec<Vec3> = points
+        .iter()
+        .map(|p| position(mesh, p.triangle, p.bary))
+        .collect();
+    let nrm: Vec<Vec3> = points
+        .iter()
+        .map(|p| smooth_normal(mesh, p.triangle, p.bary))
+        .collect();
+    let grid = PointGrid::new(&pos, 2.0 * spacing);
+    let components = mesh.components();
+    let limit = CROWDED * spacing;
+    // The later point of each crowded pair moves.
+    let mut crowded: Vec<usize> = (0..n)
+        .filter(|&i| {
+            let mut close = false;
+            grid.for_each_candidate(pos[i], limit, |j| {
+                let j = j as usize;
+                if j < i
+                    && components[points[j].triangle as usize]
+                        == components[points[i].triangle as usize]
+                    && facing_weight(nrm[i].dot(nrm[j])) > 0.0
+                    && pos[i].distance_squared(pos[j]) < limit * limit
+                {
+                    close = true;
+                }
+            });
+            close
+        })
+        .collect();
+    crowded.truncate(n / 20 + 1);
+    if crowded.is_empty() {
+        return 0;
+    }
+    // Area-weighted random candidates within the point's own component, so that every
+    // component keeps its share of points.
+    let n_comp = components
+        .iter()
+        .map(|&c| c as usize + 1)
+        .max()
+        .unwrap_or(0);
+    let mut tris: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n_comp];
+    for (t, &a) in mesh.areas().iter().enumerate() {
+        let list = &mut tris[components[t] as usize];
+        let acc = list.last().map_or(0.0, |l| l.1) + a as f64;
+        list.push((t as u32, acc));
+    }
+    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x7265_6c6f_6361_7465);
+    let mut moved_to: Vec<Vec3> = Vec::new();
+    for &i in &crowded {
+        let list = &tris[components[points[i].triangle as usize] as usize];
+        let total = list.last().map_or(0.0, |l| l.1);
+        let mut best: Option<(f32, SurfacePoint, Vec3)> = None;
+        for _ in 0..48 {
+            let x = rng.random::<f64>() * total;
+            let t = list[list.partition_point(|&(_, c)| c < x).min(list.len() - 1)].0;
+            let (u, v): (f32, f32) = (rng.random(), rng.random());
+            let (u, v) = if u + v > 1.0 {
+                (1.0 - u, 1.0 - v)
+            } else {
+                (u, v)
+            };
+            let bary = [1.0 - u - v, u, v];
+            let q = position(mesh, t, bary);
+            let mut nearest = f32::MAX;
+            grid.for_each_candidate(q, 2.0 * spacing, |j| {
+                if j as usize != i {
+                    nearest = nearest.min(q.distance(pos[j as usize]));
+                }
+            });
+            for &m in &moved_to {
+                nearest = nearest.min(q.distance(m));
+            }
+            if best.as_ref().is_none_or(|b| nearest > b.0) {
+                best = Some((nearest, SurfacePoint { triangle: t, bary }, q));
+            }
+        }
+        if let Some((_, p, q)) = best {
+            points[i] = p;
+            moved_to.push(q);
+        }
+    }
+    crowded.len()
+}
 /// Largest move in one iteration as a fraction of the local spacing, so that clumps from the
 /// random scattering do not shoot points far across the surface.
 const MAX_STEP: f32 = 0.5;
@@ -483,6 +578,17 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         let total: f64 = moved.iter().map(|&(_, m)| m as f64).sum();
         points = moved.into_iter().map(|(p, _)| p).collect();
         iterations += 1;
+        // Points can get trapped in pairs on features smaller than the spacing (horn tips,
+        // rims), where tangential repulsion cannot separate them. A few times during the run,
+        // move one point of every such pair to the largest gap, then keep relaxing.
+        if params.density.is_none() && RELOCATE_AT.contains(&iterations) {
+            relocate_crowded(
+                mesh,
+                &mut points,
+                plain_spacing,
+                params.seed ^ iterations as u64,
+            );
+        }
         last_movement = (total / n as f64) as f32 / spacing;
         if last_movement < params.tolerance {
             converged = true;

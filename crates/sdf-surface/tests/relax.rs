@@ -321,13 +321,14 @@ fn real_model_spot() {
 
 // Known misses: the bunny's scan has sliver features and holes with rims; the giraffe's
 // ossicones and hooves are smaller than the point spacing, where Euclidean repulsion traps
-// close pairs. Bounds are the figures reached, with a margin, so regressions still fail.
+// close pairs (relocation of crowded pairs during relaxation halves the problem, see
+// relax.rs). Bounds are the figures reached, with a margin, so regressions still fail.
 #[test]
 fn real_model_bunny() {
-    real_model("bunny", 20_000, 0.5, 0.8);
+    real_model("bunny", 20_000, 0.58, 0.8);
 }
 
 #[test]
 fn real_model_giraffe() {
-    real_model("giraffe", 5000, 0.2, 0.85);
+    real_model("giraffe", 5000, 0.52, 0.82);
 }
