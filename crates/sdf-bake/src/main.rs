@@ -15,6 +15,9 @@ use std::time::Instant;
 /// Largest texture side accepted.
 const MAX_SIZE: usize = 16384;
 
+/// Most surface points accepted (about two minutes of relaxation on two cores).
+const MAX_POINTS: usize = 1_000_000;
+
 #[derive(Parser, Debug)]
 #[command(
     name = "sdf-bake",
@@ -206,8 +209,8 @@ fn run_model(args: &Args) -> Result<()> {
     };
     let preset = load_preset(args)?;
     let spec = preset.spec()?;
-    if args.points == Some(0) || args.points.is_some_and(|n| n > 2_000_000) {
-        bail!("--points must be between 1 and 2000000");
+    if args.points == Some(0) || args.points.is_some_and(|n| n > MAX_POINTS) {
+        bail!("--points must be between 1 and {MAX_POINTS}");
     }
     let t0 = Instant::now();
     let model = load::load(path)?;

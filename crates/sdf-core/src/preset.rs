@@ -66,6 +66,30 @@ pub const BUILTIN: &[(&str, &str)] = &[
         "ring-boundary",
         include_str!("../presets/ring-boundary.toml"),
     ),
+    ("leopard", include_str!("../presets/leopard.toml")),
+    ("cheetah", include_str!("../presets/cheetah.toml")),
+    ("zebra", include_str!("../presets/zebra.toml")),
+    ("holstein", include_str!("../presets/holstein.toml")),
+    ("spotted-frog", include_str!("../presets/spotted-frog.toml")),
+    (
+        "poison-dart-frog",
+        include_str!("../presets/poison-dart-frog.toml"),
+    ),
+    ("pufferfish", include_str!("../presets/pufferfish.toml")),
+    (
+        "clown-triggerfish",
+        include_str!("../presets/clown-triggerfish.toml"),
+    ),
+    ("angelfish", include_str!("../presets/angelfish.toml")),
+    (
+        "tortoise-shell",
+        include_str!("../presets/tortoise-shell.toml"),
+    ),
+    ("coral-maze", include_str!("../presets/coral-maze.toml")),
+    (
+        "dragonfly-wing",
+        include_str!("../presets/dragonfly-wing.toml"),
+    ),
 ];
 
 /// Random streams, one per stage, so changing labels does not move the points.
