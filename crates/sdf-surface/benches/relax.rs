@@ -2,46 +2,13 @@
 //!
 //! Run with `cargo bench -p sdf-surface --bench relax`.
 
-use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use glam::Vec3;
 use sdf_surface::{RelaxParams, SurfaceGraph, TriMesh, quality, relax_points, test_shapes};
 
-fn models_dir() -> PathBuf {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/"
-    ))
-    .to_path_buf()
-}
-
-/// Loads an OBJ as raw positions and triangles (all meshes of the file merged).
-fn load_obj(path: &Path) -> Option<(Vec<Vec3>, Vec<[u32; 3]>)> {
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(path, &options).ok()?;
-    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = positions.len() as u32;
-        positions.extend(
-            m.mesh
-                .positions
-                .chunks_exact(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        triangles.extend(
-            m.mesh
-                .indices
-                .chunks_exact(3)
-                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
-        );
-    }
-    Some((positions, triangles))
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{load_obj, models_dir};
 
 fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
     let start = Instant::now();

@@ -2,8 +2,6 @@
 //! continuous surface → graph map. Real models from `../shared/models` are used when present
 //! (and the tests say so when they are not).
 
-use std::path::{Path, PathBuf};
-
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -11,43 +9,16 @@ use sdf_surface::{
     Error, RelaxParams, SurfaceGraph, SurfacePoint, TriMesh, relax_points, test_shapes,
 };
 
-fn models_dir() -> PathBuf {
-    Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/"
-    ))
-    .to_path_buf()
-}
+mod common;
+use common::models_dir;
 
 /// Loads an OBJ as a welded mesh (all meshes of the file merged), or `None` if absent.
 fn load_model(name: &str) -> Option<TriMesh> {
     let path = models_dir().join(format!("{name}.obj"));
-    if !path.is_file() {
+    let Some((positions, triangles)) = common::load_obj(&path) else {
         eprintln!("NOTE: {} not found, skipping it", path.display());
         return None;
-    }
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
     };
-    let (models, _) = tobj::load_obj(&path, &options).expect("model loads");
-    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = positions.len() as u32;
-        positions.extend(
-            m.mesh
-                .positions
-                .chunks_exact(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        triangles.extend(
-            m.mesh
-                .indices
-                .chunks_exact(3)
-                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
-        );
-    }
     Some(TriMesh::new(&positions, &triangles).expect("model welds"))
 }
 

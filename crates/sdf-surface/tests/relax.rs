@@ -1,7 +1,5 @@
 //! Relaxation and quality on synthetic shapes and on the real models (when present).
 
-use std::path::Path;
-
 use glam::Vec3;
 use sdf_surface::quality::{self, quality};
 use sdf_surface::{Error, RelaxParams, SurfacePoint, TriMesh, relax_points, test_shapes};
@@ -254,45 +252,18 @@ fn density_shifts_points() {
     );
 }
 
-/// Loads an OBJ as raw positions and triangles (all meshes of the file merged).
-fn load_obj(path: &Path) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let options = tobj::LoadOptions {
-        triangulate: true,
-        single_index: false,
-        ..Default::default()
-    };
-    let (models, _) = tobj::load_obj(path, &options).expect("model loads");
-    let (mut positions, mut triangles) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = positions.len() as u32;
-        positions.extend(
-            m.mesh
-                .positions
-                .chunks_exact(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        triangles.extend(
-            m.mesh
-                .indices
-                .chunks_exact(3)
-                .map(|t| [t[0] + base, t[1] + base, t[2] + base]),
-        );
-    }
-    (positions, triangles)
-}
+mod common;
 
 /// Relaxes `count` points on a model and checks the quality figures against the given
 /// bounds (the crate targets unless a model is known to miss them).
 fn real_model(name: &str, count: usize, min_rho: f32, max_coverage: f32) {
-    let dir = Path::new(concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../../../shared/models/"
-    ));
+    let dir = common::models_dir();
     if !dir.is_dir() {
         eprintln!("models folder ../shared/models not found: skipping");
         return;
     }
-    let (positions, triangles) = load_obj(&dir.join(format!("{name}.obj")));
+    let (positions, triangles) =
+        common::load_obj(&dir.join(format!("{name}.obj"))).expect("model present");
     let mesh = TriMesh::new(&positions, &triangles).unwrap();
     eprintln!("{name}: {}", mesh.report());
     let r = relax_points(&mesh, &RelaxParams::with_count(count)).unwrap();
