@@ -370,6 +370,8 @@ fn bad_models_give_one_clear_error_and_no_file() {
         ("truncated.glb", "truncated.glb"),
         ("model.stl", "unsupported model format"),
         ("does-not-exist.obj", "no such file"),
+        ("overlapping-uvs.obj", "overlaps itself"),
+        ("mirrored-uvs.obj", "mirrored"),
     ];
     let dir = tempfile::tempdir().unwrap();
     for (file, needle) in cases {
@@ -380,8 +382,14 @@ fn bad_models_give_one_clear_error_and_no_file() {
                 model.to_str().unwrap(),
                 "--preset",
                 "giraffe",
+                "--points",
+                "200",
                 "--dump-graph",
                 "g.ply",
+                "--texture",
+                "t.png",
+                "--size",
+                "64",
             ],
         );
         let err = stderr(&o);

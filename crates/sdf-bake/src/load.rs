@@ -19,6 +19,13 @@ pub struct Model {
     pub warnings: Vec<String>,
 }
 
+/// Required glTF extensions that do not change how geometry and texture coordinates are read.
+const SUPPORTED_EXTENSIONS: &[&str] = &[
+    "KHR_materials_unlit",
+    "KHR_texture_transform",
+    "KHR_materials_emissive_strength",
+];
+
 /// Loads an `.obj`, `.gltf` or `.glb` file.
 pub fn load(path: &Path) -> Result<Model> {
     if !path.exists() {
@@ -93,7 +100,18 @@ fn load_obj(path: &Path) -> Result<Model> {
 fn load_gltf(path: &Path) -> Result<Model> {
     // Name a missing external buffer or image before importing: the importer's own error does
     // not say which file it wanted.
-    let parsed = gltf::Gltf::open(path).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
+    let bytes = std::fs::read(path)?;
+    // Required extensions we cannot decode (Draco, meshopt, …) would otherwise surface as
+    // puzzling validation errors about missing accessor data: look before validating.
+    if let Ok(raw) = gltf::Gltf::from_slice_without_validation(&bytes)
+        && let Some(ext) = raw
+            .extensions_required()
+            .find(|e| !SUPPORTED_EXTENSIONS.contains(e))
+    {
+        bail!("the model requires the glTF extension `{ext}`, which sdf-bake does not support");
+    }
+    let parsed =
+        gltf::Gltf::from_slice(&bytes).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
     let dir = path.parent().unwrap_or(Path::new("."));
     let uris = parsed
         .buffers()

@@ -212,6 +212,11 @@ fn run_model(args: &Args) -> Result<()> {
     if args.points == Some(0) || args.points.is_some_and(|n| n > MAX_POINTS) {
         bail!("--points must be between 1 and {MAX_POINTS}");
     }
+    if (args.texture.is_some() || args.preview.is_some())
+        && (args.size == 0 || args.size > MAX_SIZE)
+    {
+        bail!("--size {} is out of range (1 to {MAX_SIZE})", args.size);
+    }
     let t0 = Instant::now();
     let model = load::load(path)?;
     for w in &model.warnings {
@@ -261,6 +266,34 @@ fn run_model(args: &Args) -> Result<()> {
             t_surface.as_secs_f64() * 1e3
         );
     }
+    if args.dump_graph.is_none() && args.texture.is_none() && args.preview.is_none() && !args.stats
+    {
+        bail!(
+            "nothing to write: give --texture OUT.png, --preview OUT.png, --dump-graph OUT.ply or --stats (glTF output is not available yet)"
+        );
+    }
+    // Compute everything first, write afterwards: a failure leaves no file behind.
+    let baked = match &args.texture {
+        Some(_) => {
+            let t2 = Instant::now();
+            let image = bake_texture(&model, &mesh, &surface, args.size)
+                .with_context(|| format!("cannot bake {}", path.display()))?;
+            if args.stats {
+                eprintln!(
+                    "bake {}² in {:.0} ms",
+                    args.size,
+                    t2.elapsed().as_secs_f64() * 1e3
+                );
+            }
+            Some(image)
+        }
+        None => None,
+    };
+    let preview_size = args.size.min(4096);
+    let shaded = args
+        .preview
+        .as_ref()
+        .map(|_| preview::render(&mesh, &surface, preview_size, args.azimuth, args.elevation));
     if let Some(out) = &args.dump_graph {
         let tex = surface.texture();
         let graph = surface.graph().mesh();
@@ -270,35 +303,11 @@ fn run_model(args: &Args) -> Result<()> {
             .collect();
         output::write_graph_ply(out, graph.positions(), labels, &regions, graph.faces())?;
     }
-    if let Some(out) = &args.texture {
-        let t2 = Instant::now();
-        let image = bake_texture(&model, &mesh, &surface, args.size)
-            .with_context(|| format!("cannot bake {}", path.display()))?;
-        output::write_png(out, args.size, args.size, &image)?;
-        if args.stats {
-            eprintln!(
-                "bake {}² in {:.0} ms",
-                args.size,
-                t2.elapsed().as_secs_f64() * 1e3
-            );
-        }
+    if let (Some(out), Some(image)) = (&args.texture, &baked) {
+        output::write_png(out, args.size, args.size, image)?;
     }
-    if let Some(out) = &args.preview {
-        let image = preview::render(
-            &mesh,
-            &surface,
-            args.size.min(4096),
-            args.azimuth,
-            args.elevation,
-        );
-        let n = args.size.min(4096);
-        output::write_png(out, n, n, &image)?;
-    }
-    if args.dump_graph.is_none() && args.texture.is_none() && args.preview.is_none() && !args.stats
-    {
-        bail!(
-            "nothing to write: give --texture OUT.png, --dump-graph OUT.ply or --stats (glTF output is not available yet)"
-        );
+    if let (Some(out), Some(image)) = (&args.preview, &shaded) {
+        output::write_png(out, preview_size, preview_size, image)?;
     }
     Ok(())
 }
@@ -333,6 +342,22 @@ fn bake_texture(
     if near > 0 {
         eprintln!(
             "sdf-bake: warning: {near} texture coordinates lie slightly outside [0, 1]; what falls outside the image is not baked"
+        );
+    }
+    // Charts that overlap or mirror each other would show one texel at two surface points.
+    let layout = raster::check_layout(uvs, &model.triangles);
+    if layout.overlap > 0.02 {
+        bail!(
+            "the UV layout overlaps itself ({:.0} % of its texels are shared by several triangles) and cannot hold a unique texture; generating an atlas is not available yet",
+            100.0 * layout.overlap
+        );
+    }
+    if layout.mirrored > 0.02 {
+        // Mirrored or folded charts (the winding flips): such layouts come from symmetric
+        // reuse or broken parameterisations and give stretched, doubled patterns.
+        bail!(
+            "the UV layout has mirrored or folded charts ({:.0} % of its area) and cannot hold a unique texture; generating an atlas is not available yet",
+            100.0 * layout.mirrored
         );
     }
     // File triangle → welded triangle (degenerate ones were dropped and stay unbaked).

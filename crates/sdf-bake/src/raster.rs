@@ -213,3 +213,80 @@ mod tests {
         assert!(!covered[9 * size + 9]);
     }
 }
+
+/// What is wrong with a UV layout for holding one unique surface texture.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct UvReport {
+    /// Fraction of covered texels (at a coarse test resolution) claimed by more than one
+    /// triangle's interior: overlapping or stacked charts.
+    pub overlap: f32,
+    /// Fraction of the UV area whose winding is opposite to the majority: mirrored charts.
+    pub mirrored: f32,
+}
+
+/// Checks a layout at 512² for overlapping and mirrored charts.
+pub fn check_layout(uvs: &[Vec2], triangles: &[[u32; 3]]) -> UvReport {
+    const N: usize = 512;
+    let s = N as f32;
+    let mut count = vec![0u8; N * N];
+    let (mut pos, mut neg) = (0.0f64, 0.0f64);
+    for tri in triangles {
+        let [a, b, c] = tri.map(|v| uvs[v as usize] * s);
+        let area = 0.5 * (b - a).perp_dot(c - a) as f64;
+        if area > 0.0 {
+            pos += area;
+        } else {
+            neg -= area;
+        }
+        let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+        let (x0, x1) = (
+            (lo.x - 0.5).ceil().max(0.0) as usize,
+            ((hi.x - 0.5).floor()).min(s - 1.0),
+        );
+        let (y0, y1) = (
+            (lo.y - 0.5).ceil().max(0.0) as usize,
+            ((hi.y - 0.5).floor()).min(s - 1.0),
+        );
+        if x1 < x0 as f32 || y1 < y0 as f32 {
+            continue;
+        }
+        for y in y0..=y1 as usize {
+            for x in x0..=x1 as usize {
+                let w =
+                    sdf_core::mesh::barycentric(a, b, c, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+                // Strictly inside, so texels on a shared edge do not count twice.
+                if w.iter().all(|&t| t > 1e-4) {
+                    let k = &mut count[y * N + x];
+                    *k = k.saturating_add(1);
+                }
+            }
+        }
+    }
+    let covered = count.iter().filter(|&&k| k > 0).count().max(1);
+    let overlapped = count.iter().filter(|&&k| k > 1).count();
+    UvReport {
+        overlap: overlapped as f32 / covered as f32,
+        mirrored: (pos.min(neg) / (pos + neg).max(1e-12)) as f32,
+    }
+}
+
+#[cfg(test)]
+mod layout_tests {
+    use super::*;
+
+    #[test]
+    fn overlap_and_mirroring_are_found() {
+        let uvs = [
+            Vec2::new(0.1, 0.1),
+            Vec2::new(0.9, 0.1),
+            Vec2::new(0.9, 0.9),
+            Vec2::new(0.1, 0.9),
+        ];
+        let clean = check_layout(&uvs, &[[0, 1, 2], [0, 2, 3]]);
+        assert!(clean.overlap < 0.01 && clean.mirrored < 0.01, "{clean:?}");
+        let stacked = check_layout(&uvs, &[[0, 1, 2], [0, 2, 3], [0, 1, 2]]);
+        assert!(stacked.overlap > 0.3, "{stacked:?}");
+        let mirrored = check_layout(&uvs, &[[0, 1, 2], [0, 3, 2]]);
+        assert!(mirrored.mirrored > 0.3, "{mirrored:?}");
+    }
+}
