@@ -357,20 +357,44 @@ pub fn voronoi<P: Position>(
     let sites = g.spread_sites(site_spacing, rng);
     let (_, owner, _) = g.multi_source_dijkstra(&sites);
     let n = g.len();
-    // One side of each border (the cell with the larger index) becomes outline, so width 1
-    // is one point wide; width w adds w − 1 rings on both sides.
-    let mut outline: Vec<bool> = (0..n as u32)
+    // One side of each border (the cell with the larger index, side A) becomes outline; each
+    // further unit of width adds one ring, alternately on side B (the smaller-index cell) and
+    // deeper on side A, so the outline is `width` points thick (the thesis keeps d·w constant).
+    let mut side_a: Vec<bool> = (0..n as u32)
         .map(|v| {
             g.neighbors(v)
                 .iter()
                 .any(|&u| owner[u as usize] < owner[v as usize])
         })
         .collect();
-    for _ in 1..width.max(1) {
-        outline = (0..n as u32)
-            .map(|v| outline[v as usize] || g.neighbors(v).iter().any(|&u| outline[u as usize]))
+    let mut side_b = vec![false; n];
+    for ring in 1..width.max(1) {
+        let (from_a, into_b) = (ring % 2 == 1, ring % 2 == 1);
+        let first_b = into_b && !side_b.iter().any(|&b| b);
+        let grow: Vec<bool> = (0..n as u32)
+            .map(|v| {
+                let vi = v as usize;
+                if side_a[vi] || side_b[vi] {
+                    return false;
+                }
+                g.neighbors(v).iter().any(|&u| {
+                    let ui = u as usize;
+                    if first_b {
+                        side_a[ui] && owner[vi] < owner[ui]
+                    } else if from_a && into_b {
+                        side_b[ui] && owner[vi] == owner[ui]
+                    } else {
+                        side_a[ui] && owner[vi] == owner[ui]
+                    }
+                })
+            })
             .collect();
+        let target = if into_b { &mut side_b } else { &mut side_a };
+        for (t, g) in target.iter_mut().zip(grow) {
+            *t |= g;
+        }
     }
+    let mut outline: Vec<bool> = side_a.iter().zip(&side_b).map(|(a, b)| *a || *b).collect();
     // Cell remnants of a few points cut off by the outline would show as specks: fold them
     // into the outline.
     let mut seen = vec![false; n];
