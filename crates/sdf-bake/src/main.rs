@@ -108,9 +108,7 @@ fn run(args: Args) -> Result<()> {
     if args.model.is_some() {
         bail!("--flat renders without a model: drop the model path or --flat");
     }
-    if args.size == 0 || args.size > MAX_SIZE {
-        bail!("--size {} is out of range (1 to {MAX_SIZE})", args.size);
-    }
+    check_size(args.size)?;
     let preset = load_preset(&args)?;
     let output = args
         .output
@@ -190,6 +188,14 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// `--size` must be a usable texture side.
+fn check_size(size: usize) -> Result<()> {
+    if size == 0 || size > MAX_SIZE {
+        bail!("--size {size} is out of range (1 to {MAX_SIZE})");
+    }
+    Ok(())
+}
+
 /// The preset named by `--preset`, with every `--set` applied.
 fn load_preset(args: &Args) -> Result<Preset> {
     let mut preset = Preset::load(&args.preset)?;
@@ -212,10 +218,8 @@ fn run_model(args: &Args) -> Result<()> {
     if args.points == Some(0) || args.points.is_some_and(|n| n > MAX_POINTS) {
         bail!("--points must be between 1 and {MAX_POINTS}");
     }
-    if (args.texture.is_some() || args.preview.is_some())
-        && (args.size == 0 || args.size > MAX_SIZE)
-    {
-        bail!("--size {} is out of range (1 to {MAX_SIZE})", args.size);
+    if args.texture.is_some() || args.preview.is_some() {
+        check_size(args.size)?;
     }
     let t0 = Instant::now();
     let model = load::load(path)?;
@@ -321,9 +325,6 @@ fn bake_texture(
     size: usize,
 ) -> Result<Vec<[u8; 3]>> {
     use rayon::prelude::*;
-    if size == 0 || size > MAX_SIZE {
-        bail!("--size {size} is out of range (1 to {MAX_SIZE})");
-    }
     let Some(uvs) = &model.uvs else {
         bail!(
             "the model has no texture coordinates, and generating a UV atlas is not available yet"

@@ -136,36 +136,6 @@ fn window_of(u: f32) -> f32 {
     1.0 - x * x * x * (x * (x * 6.0 - 15.0) + 10.0)
 }
 
-/// The power `h⁻ᵐ` and its inverse for a given `m`, with fast paths for the common orders.
-#[derive(Copy, Clone, Debug)]
-pub struct Order {
-    m: f32,
-}
-
-impl Order {
-    /// Order `m > 0`.
-    pub fn new(m: f32) -> Order {
-        Order { m }
-    }
-
-    /// `d = S^(−1/m)`, [`FAR`] where nothing contributed.
-    #[inline]
-    pub fn distance(self, sum: f32) -> f32 {
-        if sum <= 1.0e-36 {
-            return FAR;
-        }
-        if self.m == 8.0 {
-            sum.sqrt().sqrt().sqrt().recip()
-        } else if self.m == 4.0 {
-            sum.sqrt().sqrt().recip()
-        } else if self.m == 2.0 {
-            sum.sqrt().recip()
-        } else {
-            sum.powf(-1.0 / self.m)
-        }
-    }
-}
-
 /// Points evaluated together: one face's pixels or texels, coordinate-major so that the
 /// segment loop runs across points in SIMD lanes.
 pub const LANES: usize = 8;
@@ -234,7 +204,7 @@ impl Batch {
 /// Calls `sink(tag, terms)` for every primitive with its windowed terms `w·h⁻ᵐ` at each point
 /// of `batch` (window 1 when `windowed` is false, the naive reference). On a primitive itself
 /// the term is +∞. Sums of these terms are what [`FieldParams`]'s R-equivalence turns into
-/// distances ([`distance_from_sum`]).
+/// distances ([`distances_from_sums`]).
 pub fn for_each_term<'a, P: Position, T>(
     batch: &Batch,
     primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
@@ -316,14 +286,8 @@ fn for_each_term_portable<'a, P: Position, T>(
     }
 }
 
-/// `d = S^(−1/m)` from a sum of terms, [`FAR`] where nothing contributed.
-#[inline]
-pub fn distance_from_sum(sum: f32, params: &FieldParams) -> f32 {
-    Order::new(params.m).distance(sum)
-}
-
-/// [`distance_from_sum`] for a whole batch, dispatched once so the lane loop vectorises; gives
-/// exactly the same values.
+/// `d = S^(−1/m)` from each lane's sum of terms, [`FAR`] where nothing contributed;
+/// dispatched on `m` once so the lane loop vectorises.
 #[inline]
 #[allow(clippy::needless_range_loop)] // lane loops become SIMD
 pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
@@ -369,7 +333,7 @@ pub fn contour_distances<'a, P: Position>(
             }
         },
     );
-    sum.map(|s| distance_from_sum(s, params))
+    distances_from_sums(&sum, params)
 }
 
 /// `h⁻ᵐ` from `1/h²`, for a compile-time order (`M = 0`: any order `m`, at run time).

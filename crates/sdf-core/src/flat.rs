@@ -51,10 +51,7 @@ impl FlatTexture {
     /// ```
     pub fn evaluate(&self, p: Vec2, evaluator: Evaluator) -> Sample {
         let p = if self.periodic { p - p.floor() } else { p };
-        match self.locator.locate(self.texture.mesh(), p) {
-            Some((face, _)) => self.texture.sample(p, face, evaluator),
-            None => self.texture.background_sample(),
-        }
+        self.evaluate_unwrapped(p, evaluator)
     }
 
     /// The face containing `p` (no wrapping), if any.

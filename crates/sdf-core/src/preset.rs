@@ -260,17 +260,13 @@ impl Preset {
         Ok(())
     }
 
-    /// The validated, typed preset.
-    pub fn spec(&self) -> Result<PresetSpec> {
-        self.spec_inner()
-    }
-
     /// The directory relative image paths are resolved against.
     pub fn base(&self) -> Option<&Path> {
         self.base.as_deref()
     }
 
-    fn spec_inner(&self) -> Result<PresetSpec> {
+    /// The validated, typed preset.
+    pub fn spec(&self) -> Result<PresetSpec> {
         let spec: PresetSpec =
             toml::Value::Table(self.table.clone())
                 .try_into()

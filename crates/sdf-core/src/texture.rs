@@ -3,8 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::field::{
-    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distance_from_sum,
-    distances_from_sums, for_each_term, region_field,
+    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distances_from_sums,
+    for_each_term, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -272,8 +272,8 @@ impl<P: Position> Texture<P> {
         let fp = &self.params.field;
         let (d_int, d_ext) = self.with_face_sums(&Batch::new(&[p]), face, |sums| {
             (
-                distance_from_sum(sums[2 * e][0], fp),
-                distance_from_sum(sums[2 * e + 1][0], fp),
+                distances_from_sums(&sums[2 * e], fp)[0],
+                distances_from_sums(&sums[2 * e + 1], fp)[0],
             )
         });
         let di = if fr.in_interior { -d_int } else { d_int };
