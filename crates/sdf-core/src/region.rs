@@ -497,29 +497,3 @@ pub fn regions_by_label(label: &[u32]) -> Vec<u32> {
         })
         .collect()
 }
-
-/// Connected components of the mesh after cutting every edge whose ends differ in label
-/// (thesis §4.1.3). Groups are numbered in order of their lowest vertex.
-pub fn group_vertices<P: Position>(mesh: &Mesh<P>, label: &[u32]) -> Vec<u32> {
-    let n = mesh.num_vertices();
-    let mut group = vec![u32::MAX; n];
-    let mut next = 0u32;
-    let mut stack = Vec::new();
-    for s in 0..n as u32 {
-        if group[s as usize] != u32::MAX {
-            continue;
-        }
-        group[s as usize] = next;
-        stack.push(s);
-        while let Some(v) = stack.pop() {
-            for &u in mesh.neighbors(v) {
-                if group[u as usize] == u32::MAX && label[u as usize] == label[v as usize] {
-                    group[u as usize] = next;
-                    stack.push(u);
-                }
-            }
-        }
-        next += 1;
-    }
-    group
-}
