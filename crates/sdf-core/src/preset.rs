@@ -260,6 +260,12 @@ impl Preset {
         Ok(())
     }
 
+    /// The preset as TOML text, with every override applied: `Preset::parse` of it gives
+    /// the same preset back.
+    pub fn to_toml(&self) -> String {
+        toml::to_string(&self.table).expect("a TOML table always serialises")
+    }
+
     /// The directory relative image paths are resolved against.
     pub fn base(&self) -> Option<&Path> {
         self.base.as_deref()

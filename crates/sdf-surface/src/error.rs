@@ -58,6 +58,9 @@ pub enum Error {
     /// The texture on the surface could not be built (a preset problem; the message says which).
     #[error("{0}")]
     Texture(String),
+    /// A texture-state file is unreadable, damaged or inconsistent (the message says how).
+    #[error("{0}")]
+    State(String),
     /// Quality figures need at least two points.
     #[error("quality needs at least two points, got {0}")]
     TooFewPoints(usize),

@@ -10,7 +10,8 @@
 //! | quality of the points | [`quality`](mod@quality) | [`Quality`], [`quality()`] |
 //! | surface graph and point location | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
 //! | the pattern on the surface | [`texture`] | [`SurfaceTexture`] |
-//! | mesh over the points, surface → graph map | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
+//! | closest point on the mesh | [`locate`] | [`TriangleLocator`] |
+//! | texture-state files | [`state`] | [`TextureState`] |
 //!
 //! Meshes come as raw positions and triangles (as loaded from OBJ or glTF, split at UV
 //! seams); [`TriMesh::new`] welds them and finds components, boundaries and adjacency.
@@ -31,14 +32,19 @@
 pub mod error;
 pub mod graph;
 mod grid;
+pub mod locate;
 pub mod mesh;
 pub mod quality;
 pub mod relax;
+pub mod state;
 pub mod texture;
 
 pub use error::{Error, Result};
 pub use graph::{ComponentEuler, GraphLocation, GraphStats, SurfaceGraph};
+pub use locate::TriangleLocator;
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
 pub use quality::{Quality, quality};
 pub use relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points, scatter_points};
+pub use sdf_core::Sample;
+pub use state::TextureState;
 pub use texture::{SurfaceOptions, SurfaceTexture};

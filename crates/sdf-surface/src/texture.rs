@@ -4,10 +4,13 @@
 
 use crate::error::{Error, Result};
 use crate::graph::SurfaceGraph;
+use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
-use crate::relax::{PointTarget, RelaxParams, Relaxation, relax_points};
+use crate::relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points};
+use crate::state::TextureState;
 use glam::Vec3;
-use sdf_core::{Evaluator, LabelGraph, Mesh, PresetSpec, Sample, Texture};
+use sdf_core::{Evaluator, LabelGraph, Mesh, Preset, PresetSpec, Sample, Texture};
+use std::path::Path;
 
 /// Options that are not part of a preset.
 #[derive(Copy, Clone, Debug, Default)]
@@ -21,10 +24,17 @@ pub struct SurfaceOptions {
 /// A texture on a surface. Lengths are in units of `sqrt(surface area)`, so a preset looks the
 /// same on a model of any size or unit; the texture's own mesh is the surface graph scaled
 /// into those units.
+///
+/// This is also the API for renderers: load a texture-state file written by `sdf-bake` with
+/// [`SurfaceTexture::load_state`], then call [`SurfaceTexture::evaluate_point`] at ray hits
+/// from any number of threads (the type is `Send + Sync` and evaluation takes `&self`).
 pub struct SurfaceTexture {
+    mesh: TriMesh,
+    locator: TriangleLocator,
     graph: SurfaceGraph,
     texture: Texture<Vec3>,
     unit: f32,
+    seed: u64,
     relaxation: Relaxation,
 }
 
@@ -49,6 +59,22 @@ impl SurfaceTexture {
         params.target = target;
         params.seed = options.seed;
         let relaxation = relax_points(mesh, &params)?;
+        SurfaceTexture::with_points(mesh, preset, options.seed, relaxation)
+    }
+
+    /// Builds `preset`'s pattern on `mesh` over points already relaxed.
+    fn with_points(
+        mesh: &TriMesh,
+        preset: &PresetSpec,
+        seed: u64,
+        relaxation: Relaxation,
+    ) -> Result<SurfaceTexture> {
+        if preset.is_flat_only() {
+            return Err(Error::InvalidParameter(
+                "this preset builds its own flat mesh (voronoi cells or point rows) and has no surface version",
+            ));
+        }
+        let unit = (mesh.total_area() as f32).sqrt();
         let graph = SurfaceGraph::new(mesh, &relaxation.points)?;
         let scaled: Vec<Vec3> = graph.mesh().positions().iter().map(|&p| p / unit).collect();
         let texture_mesh = Mesh::from_faces(scaled, graph.mesh().faces().to_vec())
@@ -61,7 +87,7 @@ impl SurfaceTexture {
                     .into(),
             })
         };
-        let mut rng = PresetSpec::label_rng(options.seed);
+        let mut rng = PresetSpec::label_rng(seed);
         let labels = preset
             .label_graph(&label_graph, None, &maps, &|_| true, &mut rng)
             .map_err(|e| Error::Texture(e.to_string()))?;
@@ -72,15 +98,90 @@ impl SurfaceTexture {
             styles,
             background,
             preset.texture_params(),
-            options.seed,
+            seed,
         )
         .map_err(|e| Error::Texture(e.to_string()))?;
         Ok(SurfaceTexture {
+            mesh: mesh.clone(),
+            locator: TriangleLocator::new(mesh),
             graph,
             texture,
             unit,
+            seed,
             relaxation,
         })
+    }
+
+    /// The state that rebuilds this texture: `preset` must be the preset it was built from.
+    pub fn state(&self, preset: &Preset) -> TextureState {
+        TextureState {
+            preset_name: preset.name().to_string(),
+            preset_toml: preset.to_toml(),
+            seed: self.seed,
+            positions: self.mesh.positions().iter().map(|p| p.to_array()).collect(),
+            triangles: self.mesh.triangles().to_vec(),
+            points: self
+                .relaxation
+                .points
+                .iter()
+                .map(|p| (p.triangle, p.bary))
+                .collect(),
+        }
+    }
+
+    /// Rebuilds the texture a state describes, exactly as it was baked.
+    pub fn from_state(state: &TextureState) -> Result<SurfaceTexture> {
+        let preset = Preset::parse(&state.preset_name, &state.preset_toml, None)
+            .and_then(|p| p.spec())
+            .map_err(|e| Error::State(format!("texture state: {e}")))?;
+        let positions: Vec<Vec3> = state.positions.iter().map(|&p| Vec3::from(p)).collect();
+        let mesh = TriMesh::new(&positions, &state.triangles)?;
+        // The state stores a welded mesh, which welds to itself; anything else means the
+        // points' triangle indices would point at other triangles.
+        if mesh.triangles() != state.triangles.as_slice() {
+            return Err(Error::State(
+                "texture state: the stored mesh is not a welded mesh".into(),
+            ));
+        }
+        let points: Vec<SurfacePoint> = state
+            .points
+            .iter()
+            .map(|&(triangle, bary)| SurfacePoint { triangle, bary })
+            .collect();
+        if let Some((i, p)) = points
+            .iter()
+            .enumerate()
+            .find(|(_, p)| p.triangle as usize >= mesh.triangle_count())
+        {
+            return Err(Error::PointOutOfRange {
+                point: i,
+                triangle: p.triangle,
+                triangle_count: mesh.triangle_count(),
+            });
+        }
+        let relaxation = Relaxation {
+            points,
+            spacing: 0.0,
+            iterations: 0,
+            last_movement: 0.0,
+            converged: true,
+        };
+        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation)
+    }
+
+    /// Reads a texture-state file and rebuilds its texture.
+    pub fn load_state(path: &Path) -> Result<SurfaceTexture> {
+        let state = TextureState::read(path)?;
+        SurfaceTexture::from_state(&state)
+            .map_err(|e| Error::State(format!("{}: {e}", path.display())))
+    }
+
+    /// Evaluates the pattern at a point in space on (or near) the surface: the closest
+    /// surface point stands for it. `None` for non-finite points and parts of the surface
+    /// the graph does not cover.
+    pub fn evaluate_point(&self, p: Vec3) -> Option<Sample> {
+        let (triangle, bary) = self.locator.closest(&self.mesh, p)?;
+        self.evaluate(triangle, bary)
     }
 
     /// Evaluates the pattern at a point of the input surface, given as (triangle, barycentric).
@@ -112,6 +213,11 @@ impl SurfaceTexture {
         &self.texture
     }
 
+    /// The welded surface the texture lives on.
+    pub fn mesh(&self) -> &TriMesh {
+        &self.mesh
+    }
+
     /// The length unit: `sqrt(surface area)` in model units.
     pub fn unit(&self) -> f32 {
         self.unit
@@ -120,5 +226,67 @@ impl SurfaceTexture {
     /// How the point relaxation went.
     pub fn relaxation(&self) -> &Relaxation {
         &self.relaxation
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_shapes;
+
+    fn assert_send_sync<T: Send + Sync>() {}
+
+    #[test]
+    fn a_state_rebuilds_the_same_texture() {
+        assert_send_sync::<SurfaceTexture>();
+        let mesh = test_shapes::icosphere(3.0, 3).weld().unwrap();
+        let preset = Preset::builtin("giraffe").unwrap();
+        let options = SurfaceOptions {
+            seed: 5,
+            points: Some(300),
+        };
+        let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+        let bytes = built.state(&preset).to_bytes();
+        let loaded =
+            SurfaceTexture::from_state(&TextureState::from_bytes(&bytes).unwrap()).unwrap();
+        for t in (0..mesh.triangle_count() as u32).step_by(5) {
+            let bary = [0.6, 0.3, 0.1];
+            let a = built.evaluate(t, bary).unwrap();
+            let b = loaded.evaluate(t, bary).unwrap();
+            assert_eq!(a.colour, b.colour);
+            assert_eq!(a.field.to_bits(), b.field.to_bits());
+            // A point in space finds the same surface point.
+            let [p, q, r] = mesh.corners(t);
+            let c = loaded.evaluate_point(p * 0.6 + q * 0.3 + r * 0.1).unwrap();
+            assert!(
+                (c.field - a.field).abs() < 1e-4,
+                "{} vs {}",
+                c.field,
+                a.field
+            );
+        }
+    }
+
+    #[test]
+    fn inconsistent_states_are_errors() {
+        let mesh = test_shapes::icosphere(1.0, 2).weld().unwrap();
+        let preset = Preset::builtin("leopard").unwrap();
+        let options = SurfaceOptions {
+            seed: 1,
+            points: Some(100),
+        };
+        let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+        let mut state = built.state(&preset);
+        state.points[3].0 = 1_000_000;
+        assert!(matches!(
+            SurfaceTexture::from_state(&state),
+            Err(Error::PointOutOfRange { point: 3, .. })
+        ));
+        let mut state = built.state(&preset);
+        state.preset_toml = "labels = 3".into();
+        assert!(matches!(
+            SurfaceTexture::from_state(&state),
+            Err(Error::State(_))
+        ));
     }
 }
