@@ -1,6 +1,7 @@
 //! Loading models: OBJ (tobj) and glTF 2.0 / GLB (gltf) into one flat triangle list in world
 //! space, with texture coordinates where every vertex has them.
 
+use crate::document::{self, Document, ObjObject, Part};
 use anyhow::{Context, Result, bail};
 use glam::{Mat4, Vec2, Vec3};
 use std::path::Path;
@@ -17,6 +18,8 @@ pub struct Model {
     pub uvs: Option<Vec<Vec2>>,
     /// Things skipped while loading, each worth a warning.
     pub warnings: Vec<String>,
+    /// The file as a glTF document, which the output edits.
+    pub document: Document,
 }
 
 /// Required glTF extensions that do not change how geometry and texture coordinates are read.
@@ -63,25 +66,30 @@ fn load_obj(path: &Path) -> Result<Model> {
     let mut out = Model::default();
     let mut uvs = Vec::new();
     let mut all_uvs = true;
+    // Per object: (name, positions, normals, uvs, triangles), for the glTF document.
+    let mut objects = Vec::new();
     for m in &models {
         let mesh = &m.mesh;
-        let base = out.positions.len() as u32;
         let n = mesh.positions.len() / 3;
-        out.positions.extend(
-            mesh.positions
+        let positions: Vec<Vec3> = mesh
+            .positions
+            .chunks_exact(3)
+            .map(|p| Vec3::new(p[0], p[1], p[2]))
+            .collect();
+        let normals: Option<Vec<Vec3>> = (mesh.normals.len() == 3 * n && n > 0).then(|| {
+            mesh.normals
                 .chunks_exact(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        if mesh.texcoords.len() == 2 * n && n > 0 {
-            // OBJ's v points up, glTF's down.
-            uvs.extend(
-                mesh.texcoords
-                    .chunks_exact(2)
-                    .map(|t| Vec2::new(t[0], 1.0 - t[1])),
-            );
-        } else {
-            all_uvs = false;
-        }
+                .map(|p| Vec3::new(p[0], p[1], p[2]))
+                .collect()
+        });
+        // OBJ's v points up, glTF's down.
+        let texcoords: Option<Vec<Vec2>> = (mesh.texcoords.len() == 2 * n && n > 0).then(|| {
+            mesh.texcoords
+                .chunks_exact(2)
+                .map(|t| Vec2::new(t[0], 1.0 - t[1]))
+                .collect()
+        });
+        let mut triangles = Vec::with_capacity(mesh.indices.len() / 3);
         for tri in mesh.indices.chunks_exact(3) {
             if tri.iter().any(|&i| i as usize >= n) {
                 bail!(
@@ -89,11 +97,39 @@ fn load_obj(path: &Path) -> Result<Model> {
                     m.name
                 );
             }
-            out.triangles
-                .push([base + tri[0], base + tri[1], base + tri[2]]);
+            triangles.push([tri[0], tri[1], tri[2]]);
         }
+        let base = out.positions.len() as u32;
+        out.positions.extend_from_slice(&positions);
+        out.triangles
+            .extend(triangles.iter().map(|t| t.map(|i| base + i)));
+        match &texcoords {
+            Some(t) => uvs.extend_from_slice(t),
+            None => all_uvs = false,
+        }
+        objects.push((m.name.as_str(), positions, normals, texcoords, triangles));
     }
     out.uvs = (all_uvs && !uvs.is_empty()).then_some(uvs);
+    if out.triangles.is_empty() {
+        bail!("the model has no triangles");
+    }
+    let name = path
+        .file_stem()
+        .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+    let views: Vec<ObjObject> = objects
+        .iter()
+        .map(|(_, p, n, t, tri)| ObjObject {
+            positions: p,
+            normals: n.as_deref(),
+            uvs: if out.uvs.is_some() {
+                t.as_deref()
+            } else {
+                None
+            },
+            triangles: tri,
+        })
+        .collect();
+    out.document = document::from_obj(&views, &name)?;
     Ok(out)
 }
 
@@ -131,6 +167,21 @@ fn load_gltf(path: &Path) -> Result<Model> {
     let (doc, buffers, _images) =
         gltf::import(path).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
     let mut out = Model::default();
+    let json: serde_json::Value = if bytes.starts_with(b"glTF") {
+        let glb = gltf::binary::Glb::from_slice(&bytes)
+            .map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
+        serde_json::from_slice(&glb.json)?
+    } else {
+        serde_json::from_slice(&bytes)?
+    };
+    let mut image_files = Vec::new();
+    for image in doc.images() {
+        image_files.push(match image.source() {
+            gltf::image::Source::Uri { uri, mime_type } => Some(read_uri(dir, uri, mime_type)?),
+            gltf::image::Source::View { .. } => None,
+        });
+    }
+    let mut parts = Vec::new();
     let mut uvs: Vec<Vec2> = Vec::new();
     let mut all_uvs = true;
     let scene = doc
@@ -177,6 +228,16 @@ fn load_gltf(path: &Path) -> Result<Model> {
                 }
                 // A mirroring transform flips the winding; keep triangles facing outward.
                 let flip = world.determinant() < 0.0;
+                parts.push(Part {
+                    node: node.index(),
+                    mesh: mesh.index(),
+                    primitive: prim.index(),
+                    first_vertex: base,
+                    vertex_count: n,
+                    first_triangle: out.triangles.len() as u32,
+                    triangle_count: (indices.len() / 3) as u32,
+                    flipped: flip,
+                });
                 for t in indices.chunks_exact(3) {
                     let tri = [base + t[0], base + t[1], base + t[2]];
                     out.triangles
@@ -189,7 +250,46 @@ fn load_gltf(path: &Path) -> Result<Model> {
         }
     }
     out.uvs = (all_uvs && uvs.len() == out.positions.len() && !uvs.is_empty()).then_some(uvs);
+    out.document = Document {
+        json,
+        buffers: buffers.into_iter().map(|b| b.0).collect(),
+        image_files,
+        parts,
+    };
     Ok(out)
+}
+
+/// The encoded bytes and MIME type of an image given by URI (a data URI or a file beside the
+/// model), for embedding it in the output.
+fn read_uri(dir: &Path, uri: &str, mime: Option<&str>) -> Result<(Vec<u8>, String)> {
+    use base64::Engine;
+    if let Some(rest) = uri.strip_prefix("data:") {
+        let (header, data) = rest
+            .split_once(',')
+            .context("malformed data URI for an image")?;
+        let bytes = base64::engine::general_purpose::STANDARD
+            .decode(data)
+            .context("malformed base64 in an image data URI")?;
+        let mime = header.split(';').next().filter(|m| !m.is_empty());
+        return Ok((bytes, mime.unwrap_or("image/png").to_string()));
+    }
+    let file = dir.join(uri);
+    let bytes = std::fs::read(&file).with_context(|| format!("cannot read image {uri}"))?;
+    let mime = mime.map(str::to_string).unwrap_or_else(|| {
+        match file
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase)
+            .as_deref()
+        {
+            Some("jpg" | "jpeg") => "image/jpeg",
+            Some("ktx2") => "image/ktx2",
+            Some("webp") => "image/webp",
+            _ => "image/png",
+        }
+        .to_string()
+    });
+    Ok((bytes, mime))
 }
 
 fn gltf_error(e: gltf::Error) -> String {

@@ -1,6 +1,9 @@
 //! `sdf-bake`: the command-line front end. Parses arguments, builds textures through
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
+mod bake;
+mod document;
+mod export;
 mod load;
 mod output;
 mod preview;
@@ -8,6 +11,8 @@ mod raster;
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
+use glam::Vec2;
+use rayon::prelude::*;
 use sdf_core::{BuildOptions, Evaluator, Preset};
 use std::path::PathBuf;
 use std::time::Instant;
@@ -17,6 +22,9 @@ const MAX_SIZE: usize = 16384;
 
 /// Most surface points accepted (about two minutes of relaxation on two cores).
 const MAX_POINTS: usize = 1_000_000;
+
+/// Smallest `--spacing` accepted: about 1.2 million points.
+const MIN_SPACING: f32 = 0.001;
 
 #[derive(Parser, Debug)]
 #[command(
@@ -31,8 +39,19 @@ struct Args {
     #[arg(long)]
     flat: bool,
     /// Number of points on the surface (default: from the preset's spacing and the model's size).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "spacing")]
     points: Option<usize>,
+    /// Point spacing on the surface, in units of the square root of its area (default: the
+    /// preset's).
+    #[arg(long)]
+    spacing: Option<f32>,
+    /// Texture coordinates: keep the model's when they can hold a unique texture, else
+    /// generate an atlas (auto); always keep them; always generate.
+    #[arg(long, value_enum, default_value_t = UvMode::Auto)]
+    uv: UvMode,
+    /// Samples per texel (supersampling; 1 samples the texel centre).
+    #[arg(long, default_value_t = 1)]
+    samples: usize,
     /// Write the surface graph (positions, label and region per point, faces) as PLY.
     #[arg(long, value_name = "OUT.ply")]
     dump_graph: Option<PathBuf>,
@@ -45,20 +64,22 @@ struct Args {
     /// Camera elevation for --preview, in degrees.
     #[arg(long, default_value_t = 20.0)]
     elevation: f32,
-    /// Bake the pattern into the model's own UV layout and write it as an sRGB PNG.
+    /// Also write the baked texture as an sRGB PNG.
     #[arg(long, value_name = "OUT.png")]
     texture: Option<PathBuf>,
     /// Preset name (see --list-presets) or path to a preset TOML file.
     #[arg(long, short = 'p', default_value = "giraffe")]
     preset: String,
-    /// Texture width and height in pixels.
-    #[arg(long, default_value_t = 1024)]
-    size: usize,
-    /// Output PNG (sRGB).
+    /// Texture width and height in pixels [default: 2048 on a model, 1024 with --flat].
+    #[arg(long)]
+    size: Option<usize>,
+    /// Output: the textured model (.glb or .gltf) [default: <model stem>_<preset>.glb], or the
+    /// PNG with --flat [default: <preset>.png].
     #[arg(long, short = 'o')]
     output: Option<PathBuf>,
-    /// Also write an EXR: linear colour plus field, region, label and weight channels.
-    #[arg(long)]
+    /// Also write an EXR: linear colour plus field, region and label channels (and a
+    /// coverage mask for models).
+    #[arg(long, value_name = "OUT.exr")]
     exr: Option<PathBuf>,
     /// Random seed.
     #[arg(long, default_value_t = 1)]
@@ -75,9 +96,19 @@ struct Args {
     /// List the built-in presets, one per line, name first.
     #[arg(long)]
     list_presets: bool,
-    /// Print timings and sizes.
+    /// Print more figures: mesh, point quality, graph.
     #[arg(long)]
     stats: bool,
+    /// No progress bars or summary (warnings and errors still go to stderr).
+    #[arg(long, short = 'q')]
+    quiet: bool,
+}
+
+#[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
+enum UvMode {
+    Auto,
+    Keep,
+    Generate,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug)]
@@ -108,7 +139,8 @@ fn run(args: Args) -> Result<()> {
     if args.model.is_some() {
         bail!("--flat renders without a model: drop the model path or --flat");
     }
-    check_size(args.size)?;
+    let size = args.size.unwrap_or(1024);
+    check_size(size)?;
     let preset = load_preset(&args)?;
     let output = args
         .output
@@ -126,7 +158,7 @@ fn run(args: Args) -> Result<()> {
     })?;
     let t_build = t0.elapsed();
 
-    let n = args.size;
+    let n = size;
     let bar = indicatif::ProgressBar::new(n as u64);
     bar.set_style(
         indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} rows ({eta})")
@@ -208,7 +240,8 @@ fn load_preset(args: &Args) -> Result<Preset> {
     Ok(preset)
 }
 
-/// Puts the preset on a model's surface: load, weld, relax, graph, label.
+/// Bakes the preset onto a model: load, weld, relax, graph, label, lay out UVs, bake, write
+/// the textured model, its texture-state file and whatever else was asked for.
 fn run_model(args: &Args) -> Result<()> {
     let Some(path) = &args.model else {
         bail!("give a model file (.obj, .gltf, .glb), or --flat for a flat texture");
@@ -218,24 +251,60 @@ fn run_model(args: &Args) -> Result<()> {
     if args.points == Some(0) || args.points.is_some_and(|n| n > MAX_POINTS) {
         bail!("--points must be between 1 and {MAX_POINTS}");
     }
-    if args.texture.is_some() || args.preview.is_some() {
-        check_size(args.size)?;
+    if let Some(s) = args.spacing
+        && !(s.is_finite() && (MIN_SPACING..=0.5).contains(&s))
+    {
+        bail!(
+            "--spacing {s} is out of range ({MIN_SPACING} to 0.5, in units of the square root of the surface area)"
+        );
     }
-    let t0 = Instant::now();
+    if args.samples == 0 || args.samples > 64 {
+        bail!("--samples must be between 1 and 64");
+    }
+    let size = args.size.unwrap_or(2048);
+    check_size(size)?;
+    let output = match &args.output {
+        Some(o) => o.clone(),
+        None => {
+            let stem = path
+                .file_stem()
+                .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+            PathBuf::from(format!("{stem}_{}.glb", preset.name()))
+        }
+    };
+    if !output
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
+    {
+        bail!(
+            "{}: the output model must end in .glb or .gltf (--texture writes the PNG alone)",
+            output.display()
+        );
+    }
+    let progress = Progress::new(args.quiet);
+    let mut stages = Vec::new();
+
+    let t = Instant::now();
+    let spinner = progress.spinner(format!("loading {}", path.display()));
     let model = load::load(path)?;
-    for w in &model.warnings {
-        eprintln!("sdf-bake: warning: {}: {w}", path.display());
-    }
     let mesh = sdf_surface::TriMesh::new(&model.positions, &model.triangles)
         .with_context(|| format!("{}: unusable mesh", path.display()))?;
-    let t_load = t0.elapsed();
-    let t1 = Instant::now();
+    spinner.finish_and_clear();
+    for w in &model.warnings {
+        progress.warn(&format!("{}: {w}", path.display()));
+    }
+    stages.push(("load", t.elapsed()));
+
+    let t = Instant::now();
+    let spinner = progress.spinner(format!("putting {} on the surface", preset.name()));
     let surface = sdf_surface::SurfaceTexture::build(
         &mesh,
         &spec,
         &sdf_surface::SurfaceOptions {
             seed: args.seed,
             points: args.points,
+            spacing: args.spacing,
         },
     )
     .with_context(|| {
@@ -245,59 +314,69 @@ fn run_model(args: &Args) -> Result<()> {
             path.display()
         )
     })?;
-    let t_surface = t1.elapsed();
-    if args.stats {
-        let report = mesh.report();
-        eprintln!("mesh: {report}");
-        let relax = surface.relaxation();
-        let quality = sdf_surface::quality(&mesh, &relax.points)?;
-        eprintln!(
-            "points: {} in {} iterations{}",
-            relax.points.len(),
-            relax.iterations,
-            if relax.converged {
-                ""
-            } else {
-                " (not converged)"
-            }
-        );
-        eprintln!("quality: {quality}");
-        eprintln!("graph: {}", surface.graph().stats());
-        eprintln!(
-            "regions: {}; load {:.0} ms, points + graph + regions {:.0} ms",
-            surface.texture().regions().regions().len(),
-            t_load.as_secs_f64() * 1e3,
-            t_surface.as_secs_f64() * 1e3
-        );
+    spinner.finish_and_clear();
+    stages.push(("points, graph, regions", t.elapsed()));
+
+    let t = Instant::now();
+    let layout = choose_layout(args.uv, &model, size, &progress)?;
+    let atlas_time = t.elapsed();
+    if layout.generated.is_some() {
+        stages.push(("atlas", atlas_time));
     }
-    if args.dump_graph.is_none() && args.texture.is_none() && args.preview.is_none() && !args.stats
-    {
-        bail!(
-            "nothing to write: give --texture OUT.png, --preview OUT.png, --dump-graph OUT.ply or --stats (glTF output is not available yet)"
-        );
+
+    let t = Instant::now();
+    let (uvs, triangles) = layout.uvs_and_triangles(&model);
+    // Layout triangle → welded triangle (degenerate ones were dropped and stay unbaked).
+    let mut welded_of = vec![u32::MAX; model.triangles.len()];
+    for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
+        welded_of[o as usize] = w as u32;
     }
-    // Compute everything first, write afterwards: a failure leaves no file behind.
-    let baked = match &args.texture {
-        Some(_) => {
-            let t2 = Instant::now();
-            let image = bake_texture(&model, &mesh, &surface, args.size)
-                .with_context(|| format!("cannot bake {}", path.display()))?;
-            if args.stats {
-                eprintln!(
-                    "bake {}² in {:.0} ms",
-                    args.size,
-                    t2.elapsed().as_secs_f64() * 1e3
-                );
-            }
-            Some(image)
+    let evaluate = |t: u32, bary: [f32; 3]| {
+        let w = welded_of[t as usize];
+        if w == u32::MAX {
+            return None;
         }
-        None => None,
+        surface.evaluate(w, bary)
     };
-    let preview_size = args.size.min(4096);
-    let shaded = args
-        .preview
-        .as_ref()
-        .map(|_| preview::render(&mesh, &surface, preview_size, args.azimuth, args.elevation));
+    let bar = progress.bar(size as u64, format!("baking {size}²"));
+    let baked = bake::bake(uvs, triangles, size, args.samples, &evaluate, &|rows| {
+        bar.inc(rows as u64)
+    })
+    .with_context(|| format!("cannot bake {}", path.display()))?;
+    bar.finish_and_clear();
+    let srgb: Vec<[u8; 3]> = baked
+        .texels
+        .par_iter()
+        .map(|t| encode_srgb(t.colour))
+        .collect();
+    stages.push(("bake", t.elapsed()));
+
+    // Everything is computed; now write (each file atomically).
+    let t = Instant::now();
+    let png = output::encode_png(size, size, &srgb)?;
+    let export_layout = match &layout.generated {
+        None => export::Layout::Kept,
+        Some(a) => export::Layout::Generated {
+            uvs: &a.uvs,
+            vertex_source: &a.vertex_source,
+            triangles: &a.triangles,
+        },
+    };
+    export::write_gltf(&output, &model, &export_layout, &png)?;
+    let state_path = output.with_extension("sdfstate");
+    let state = surface.state(&preset).to_bytes();
+    output::write_atomically(&state_path, |f| Ok(std::io::Write::write_all(f, &state)?))?;
+    if let Some(out) = &args.texture {
+        output::write_atomically(out, |f| Ok(std::io::Write::write_all(f, &png)?))?;
+    }
+    if let Some(out) = &args.exr {
+        output::write_exr_texels(out, size, &baked.texels, &baked.coverage)?;
+    }
+    if let Some(out) = &args.preview {
+        let n = size.min(2048);
+        let shaded = preview::render(&mesh, &surface, n, args.azimuth, args.elevation);
+        output::write_png(out, n, n, &shaded)?;
+    }
     if let Some(out) = &args.dump_graph {
         let tex = surface.texture();
         let graph = surface.graph().mesh();
@@ -307,97 +386,184 @@ fn run_model(args: &Args) -> Result<()> {
             .collect();
         output::write_graph_ply(out, graph.positions(), labels, &regions, graph.faces())?;
     }
-    if let (Some(out), Some(image)) = (&args.texture, &baked) {
-        output::write_png(out, args.size, args.size, image)?;
+    stages.push(("write", t.elapsed()));
+
+    if !args.quiet {
+        let relax = surface.relaxation();
+        let covered = baked.coverage.iter().filter(|&&c| c).count() as f64;
+        eprintln!(
+            "{} → {} (+ {})",
+            path.display(),
+            output.display(),
+            state_path.display()
+        );
+        eprintln!(
+            "  {} points, {} regions, {} triangles; texture {size}², {} sample{} per texel, {:.0} % of texels covered{}",
+            relax.points.len(),
+            surface.texture().regions().regions().len(),
+            model.triangles.len(),
+            args.samples,
+            if args.samples == 1 { "" } else { "s" },
+            100.0 * covered / (size * size) as f64,
+            match &layout.generated {
+                Some(a) => format!(
+                    "; generated atlas: {} charts, utilisation {:.0} %, stretch {:.3}",
+                    a.charts,
+                    100.0 * a.utilisation,
+                    a.stretch
+                ),
+                None => "; the model's own UVs".into(),
+            }
+        );
+        let total: f64 = stages.iter().map(|(_, d)| d.as_secs_f64()).sum();
+        let times: Vec<String> = stages
+            .iter()
+            .map(|(name, d)| format!("{name} {:.2} s", d.as_secs_f64()))
+            .collect();
+        eprintln!("  {}; total {total:.2} s", times.join(", "));
     }
-    if let (Some(out), Some(image)) = (&args.preview, &shaded) {
-        output::write_png(out, preview_size, preview_size, image)?;
+    if args.stats {
+        let quality = sdf_surface::quality(&mesh, &surface.relaxation().points)?;
+        eprintln!("mesh: {}", mesh.report());
+        if let Some(uvs) = &model.uvs {
+            let r = raster::check_layout(uvs, &model.triangles);
+            eprintln!(
+                "file UVs: {:.1} % of texels overlapped, {:.1} % of the area mirrored",
+                100.0 * r.overlap,
+                100.0 * r.mirrored
+            );
+        }
+        eprintln!("quality: {quality}");
+        eprintln!("graph: {}", surface.graph().stats());
     }
     Ok(())
 }
 
-/// Bakes the surface texture into the model's UV layout: every texel a triangle covers or
-/// touches samples the pattern at its surface point; gutters are then dilated.
-fn bake_texture(
-    model: &load::Model,
-    mesh: &sdf_surface::TriMesh,
-    surface: &sdf_surface::SurfaceTexture,
-    size: usize,
-) -> Result<Vec<[u8; 3]>> {
-    use rayon::prelude::*;
-    let Some(uvs) = &model.uvs else {
-        bail!(
-            "the model has no texture coordinates, and generating a UV atlas is not available yet"
-        );
-    };
-    let inside = |lo: f32, hi: f32| {
-        move |uv: &&glam::Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y)
-    };
-    let far = uvs.len() - uvs.iter().filter(inside(-0.1, 1.1)).count();
-    let near = uvs.len() - uvs.iter().filter(inside(-1e-4, 1.0001)).count();
-    if far > 0 {
-        bail!(
-            "{far} texture coordinates lie well outside [0, 1]: a repeating layout cannot hold a unique texture"
-        );
-    }
-    if near > 0 {
-        eprintln!(
-            "sdf-bake: warning: {near} texture coordinates lie slightly outside [0, 1]; what falls outside the image is not baked"
-        );
-    }
-    // Charts that overlap or mirror each other would show one texel at two surface points.
-    let layout = raster::check_layout(uvs, &model.triangles);
-    if layout.overlap > 0.02 {
-        bail!(
-            "the UV layout overlaps itself ({:.0} % of its texels are shared by several triangles) and cannot hold a unique texture; generating an atlas is not available yet",
-            100.0 * layout.overlap
-        );
-    }
-    if layout.mirrored > 0.02 {
-        // Mirrored or folded charts (the winding flips): such layouts come from symmetric
-        // reuse or broken parameterisations and give stretched, doubled patterns.
-        bail!(
-            "the UV layout has mirrored or folded charts ({:.0} % of its area) and cannot hold a unique texture; generating an atlas is not available yet",
-            100.0 * layout.mirrored
-        );
-    }
-    // File triangle → welded triangle (degenerate ones were dropped and stay unbaked).
-    let mut welded_of = vec![u32::MAX; model.triangles.len()];
-    for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
-        welded_of[o as usize] = w as u32;
-    }
-    let buckets = raster::bucket_triangles(uvs, &model.triangles, size);
-    let mut colours = vec![[0u8; 3]; size * size];
-    let mut covered = vec![false; size * size];
-    for (band, candidates) in buckets.iter().enumerate() {
-        let y0 = band * raster::BAND;
-        let rows = raster::BAND.min(size - y0);
-        let hits = raster::rasterize_band(uvs, &model.triangles, candidates, size, y0, rows);
-        let texels: Vec<Option<[u8; 3]>> = hits
-            .par_iter()
-            .map(|hit| {
-                let hit = (*hit)?;
-                let t = welded_of[hit.triangle as usize];
-                if t == u32::MAX {
-                    return None;
-                }
-                surface.evaluate(t, hit.bary).map(|s| encode_srgb(s.colour))
-            })
-            .collect();
-        for (i, c) in texels.into_iter().enumerate() {
-            if let Some(c) = c {
-                colours[y0 * size + i] = c;
-                covered[y0 * size + i] = true;
-            }
+/// The UV layout to bake into: the model's own, or a generated atlas.
+struct ChosenLayout {
+    generated: Option<sdf_atlas::Atlas>,
+}
+
+impl ChosenLayout {
+    fn uvs_and_triangles<'a>(&'a self, model: &'a load::Model) -> (&'a [Vec2], &'a [[u32; 3]]) {
+        match &self.generated {
+            Some(a) => (&a.uvs, &a.triangles),
+            None => (
+                model.uvs.as_deref().expect("kept layouts have UVs"),
+                &model.triangles,
+            ),
         }
     }
-    if !covered.iter().any(|&c| c) {
-        bail!("no texel is covered: the UV layout is empty or degenerate");
+}
+
+/// Keeps the model's UVs when asked or when they can hold a unique texture; otherwise
+/// generates an atlas (with a warning saying why, in `auto` mode).
+fn choose_layout(
+    mode: UvMode,
+    model: &load::Model,
+    size: usize,
+    progress: &Progress,
+) -> Result<ChosenLayout> {
+    let problem = match &model.uvs {
+        None => Some("the model has no texture coordinates".to_string()),
+        Some(uvs) => uv_problem(uvs, &model.triangles),
+    };
+    let generate = match (mode, &problem) {
+        (UvMode::Generate, _) => true,
+        (UvMode::Keep, Some(p)) if model.uvs.is_none() => bail!("--uv keep: {p}"),
+        (UvMode::Keep, Some(p)) => {
+            progress.warn(&format!("--uv keep: {p}; baking into it anyway"));
+            false
+        }
+        (UvMode::Keep, None) | (UvMode::Auto, None) => false,
+        (UvMode::Auto, Some(p)) => {
+            if model.uvs.is_some() {
+                progress.warn(&format!("{p}; generating a new UV atlas"));
+            }
+            true
+        }
+    };
+    if !generate {
+        return Ok(ChosenLayout { generated: None });
     }
-    // Gutters: dilate until the charts meet, so bilinear and mipmapped lookups never mix in
-    // anything but the chart's own colours.
-    raster::dilate(&mut colours, &mut covered, size, usize::MAX);
-    Ok(colours)
+    let spinner = progress.spinner("generating a UV atlas".into());
+    let params = sdf_atlas::AtlasParams {
+        resolution: size as u32,
+        padding: (size as u32 / 512).max(2),
+        ..Default::default()
+    };
+    let atlas = sdf_atlas::generate(&model.positions, &model.triangles, &params)
+        .context("cannot generate a UV atlas")?;
+    spinner.finish_and_clear();
+    Ok(ChosenLayout {
+        generated: Some(atlas),
+    })
+}
+
+/// Why a UV layout cannot hold a unique surface texture, if it cannot.
+fn uv_problem(uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
+    let inside =
+        |lo: f32, hi: f32| move |uv: &&Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y);
+    let far = uvs.len() - uvs.iter().filter(inside(-0.01, 1.01)).count();
+    if far > 0 {
+        return Some(format!(
+            "{far} texture coordinates lie outside [0, 1] (a repeating layout)"
+        ));
+    }
+    let layout = raster::check_layout(uvs, triangles);
+    if layout.overlap > 0.02 {
+        return Some(format!(
+            "the UV layout overlaps itself ({:.0} % of its texels are shared by several triangles)",
+            100.0 * layout.overlap
+        ));
+    }
+    // Mirrored charts alone are fine: each texel still maps to one surface point (folds
+    // within a chart show up as overlap).
+    None
+}
+
+/// Progress bars and warnings on stderr (hidden with `--quiet` or when stderr is not a
+/// terminal, where indicatif draws nothing anyway).
+struct Progress {
+    quiet: bool,
+}
+
+impl Progress {
+    fn new(quiet: bool) -> Progress {
+        Progress { quiet }
+    }
+
+    fn spinner(&self, message: String) -> indicatif::ProgressBar {
+        if self.quiet {
+            return indicatif::ProgressBar::hidden();
+        }
+        let bar = indicatif::ProgressBar::new_spinner();
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{spinner} {msg} ({elapsed})")
+                .expect("valid template"),
+        );
+        bar.set_message(message);
+        bar.enable_steady_tick(std::time::Duration::from_millis(120));
+        bar
+    }
+
+    fn bar(&self, len: u64, message: String) -> indicatif::ProgressBar {
+        if self.quiet {
+            return indicatif::ProgressBar::hidden();
+        }
+        let bar = indicatif::ProgressBar::new(len);
+        bar.set_style(
+            indicatif::ProgressStyle::with_template("{msg} [{bar:40}] {pos}/{len} rows ({eta})")
+                .expect("valid template")
+                .progress_chars("=> "),
+        );
+        bar.set_message(message);
+        bar
+    }
+
+    fn warn(&self, message: &str) {
+        eprintln!("sdf-bake: warning: {message}");
+    }
 }
 
 fn encode_srgb(c: [f32; 3]) -> [u8; 3] {

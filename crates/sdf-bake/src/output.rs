@@ -82,6 +82,68 @@ pub fn write_exr(
     })
 }
 
+/// Writes a baked atlas as EXR: linear `R`, `G`, `B`, the signed `field`, `region` and
+/// `label` ids (`-1`: none) and the `coverage` mask (1 where a triangle covers the texel, 0 in
+/// the dilated gutter). Channels are read straight from the texels, so no copy of the image
+/// is made (a 4096² bake stays well under 1 GiB).
+pub fn write_exr_texels(
+    path: &Path,
+    size: usize,
+    texels: &[crate::bake::Texel],
+    coverage: &[bool],
+) -> Result<()> {
+    use exr::prelude::*;
+    let channels = SpecificChannels::build()
+        .with_channel("R")
+        .with_channel("G")
+        .with_channel("B")
+        .with_channel("field")
+        .with_channel("region")
+        .with_channel("label")
+        .with_channel("coverage")
+        .with_pixel_fn(|p: Vec2<usize>| {
+            let i = p.y() * size + p.x();
+            let t = &texels[i];
+            (
+                t.colour[0],
+                t.colour[1],
+                t.colour[2],
+                t.field,
+                t.region,
+                t.label,
+                if coverage[i] { 1.0f32 } else { 0.0 },
+            )
+        });
+    let layer = Layer::new(
+        (size, size),
+        LayerAttributes::named("sdf-bake"),
+        Encoding::SMALL_LOSSLESS,
+        channels,
+    );
+    let image = Image::from_layer(layer);
+    write_atomically(path, |file| {
+        image.write().to_buffered(BufWriter::new(file))?;
+        Ok(())
+    })
+}
+
+/// Encodes 8-bit sRGB as PNG bytes (fast compression: baked atlases are large and mostly
+/// smooth, and the bake's time budget is tight).
+pub fn encode_png(width: usize, height: usize, rgb: &[[u8; 3]]) -> Result<Vec<u8>> {
+    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+    let mut out = Vec::new();
+    let encoder =
+        PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive);
+    image::ImageEncoder::write_image(
+        encoder,
+        rgb.as_flattened(),
+        width as u32,
+        height as u32,
+        image::ExtendedColorType::Rgb8,
+    )?;
+    Ok(out)
+}
+
 /// Writes a triangle mesh with a label and a region per vertex as ASCII PLY (opens in any mesh
 /// viewer; colour by the `label` or `region` property).
 pub fn write_graph_ply(

@@ -17,17 +17,18 @@ pub struct TexelHit {
 /// Rows per band.
 pub const BAND: usize = 64;
 
-/// Rasterises the rows `y0..y0 + rows` of a `size × size` atlas. A texel whose centre lies in a
-/// triangle samples it; a texel a triangle only touches (centre outside, within half a texel
-/// diagonal) samples the nearest point of the nearest such triangle. `tris_by_band` lists the
-/// triangles overlapping each band (from [`bucket_triangles`]).
+/// Rasterises the rows `y0..y0 + rows` of a `size × size` atlas at the sample point `offset`
+/// within each texel (`(0.5, 0.5)`: the centre). A texel whose sample point lies in a
+/// triangle samples it; a texel a triangle only touches (point outside, within half a texel
+/// diagonal) samples the nearest point of the nearest such triangle. `candidates` lists the
+/// triangles overlapping the band (from [`bucket_triangles`]).
 pub fn rasterize_band(
     uvs: &[Vec2],
     triangles: &[[u32; 3]],
     candidates: &[u32],
     size: usize,
-    y0: usize,
-    rows: usize,
+    (y0, rows): (usize, usize),
+    offset: Vec2,
 ) -> Vec<Option<TexelHit>> {
     let s = size as f32;
     let mut best: Vec<(f32, Option<TexelHit>)> = vec![(f32::MAX, None); size * rows];
@@ -35,16 +36,16 @@ pub fn rasterize_band(
     for &t in candidates {
         let [a, b, c] = triangles[t as usize].map(|v| uvs[v as usize] * s);
         let (lo, hi) = (a.min(b).min(c) - reach, a.max(b).max(c) + reach);
-        let ylo = (lo.y - 0.5).ceil().max(y0 as f32) as usize;
-        let yhi = ((hi.y - 0.5).floor()).min((y0 + rows) as f32 - 1.0);
-        let xlo = (lo.x - 0.5).ceil().max(0.0) as usize;
-        let xhi = ((hi.x - 0.5).floor()).min(s - 1.0);
+        let ylo = (lo.y - offset.y).ceil().max(y0 as f32) as usize;
+        let yhi = ((hi.y - offset.y).floor()).min((y0 + rows) as f32 - 1.0);
+        let xlo = (lo.x - offset.x).ceil().max(0.0) as usize;
+        let xhi = ((hi.x - offset.x).floor()).min(s - 1.0);
         if yhi < ylo as f32 || xhi < xlo as f32 {
             continue;
         }
         for y in ylo..=yhi as usize {
             for x in xlo..=xhi as usize {
-                let p = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                let p = Vec2::new(x as f32, y as f32) + offset;
                 let (q, bary) = closest_point(a, b, c, p);
                 let d = (q - p).length();
                 if d > reach {
@@ -110,12 +111,17 @@ fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
 
 /// Fills uncovered texels from the nearest covered one (breadth-first, 8-neighbour), out to
 /// `radius` texels (or everywhere for `usize::MAX`), so filtering never mixes in background.
-pub fn dilate(colours: &mut [[u8; 3]], covered: &mut [bool], size: usize, radius: usize) {
+pub fn dilate<T: Copy + Send + Sync>(
+    colours: &mut [T],
+    covered: &mut [bool],
+    size: usize,
+    radius: usize,
+) {
     let mut frontier: Vec<usize> = (0..size * size).filter(|&i| covered[i]).collect();
     let mut step = 0;
     while !frontier.is_empty() && step < radius {
         step += 1;
-        let next: Vec<(usize, [u8; 3])> = frontier
+        let next: Vec<(usize, T)> = frontier
             .par_iter()
             .flat_map_iter(|&i| {
                 let (x, y) = ((i % size) as i64, (i / size) as i64);
@@ -163,7 +169,14 @@ mod tests {
         let mut hits = Vec::new();
         for (b, cands) in buckets.iter().enumerate() {
             let rows = BAND.min(size - b * BAND);
-            hits.extend(rasterize_band(&uvs, &tris, cands, size, b * BAND, rows));
+            hits.extend(rasterize_band(
+                &uvs,
+                &tris,
+                cands,
+                size,
+                (b * BAND, rows),
+                Vec2::splat(0.5),
+            ));
         }
         assert!(hits.iter().all(|h| h.is_some()));
         for h in hits.iter().flatten() {
@@ -189,7 +202,8 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(b, c)| {
-                rasterize_band(&uvs, &tris, c, size, b * BAND, BAND.min(size - b * BAND))
+                let rows = BAND.min(size - b * BAND);
+                rasterize_band(&uvs, &tris, c, size, (b * BAND, rows), Vec2::splat(0.5))
                     .iter()
                     .flatten()
                     .count()

@@ -17,8 +17,10 @@ use std::path::Path;
 pub struct SurfaceOptions {
     /// Random seed.
     pub seed: u64,
-    /// Point count; `None`: from the preset's spacing relative to the model's size.
+    /// Point count; `None`: from the spacing.
     pub points: Option<usize>,
+    /// Point spacing in units of `sqrt(surface area)`; `None`: the preset's.
+    pub spacing: Option<f32>,
 }
 
 /// A texture on a surface. Lengths are in units of `sqrt(surface area)`, so a preset looks the
@@ -53,7 +55,7 @@ impl SurfaceTexture {
         let unit = (mesh.total_area() as f32).sqrt();
         let target = match options.points {
             Some(n) => PointTarget::Count(n),
-            None => PointTarget::Spacing(preset.spacing() * unit),
+            None => PointTarget::Spacing(options.spacing.unwrap_or(preset.spacing()) * unit),
         };
         let mut params = RelaxParams::with_count(1);
         params.target = target;
@@ -244,6 +246,7 @@ mod tests {
         let options = SurfaceOptions {
             seed: 5,
             points: Some(300),
+            spacing: None,
         };
         let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
         let bytes = built.state(&preset).to_bytes();
@@ -274,6 +277,7 @@ mod tests {
         let options = SurfaceOptions {
             seed: 1,
             points: Some(100),
+            spacing: None,
         };
         let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
         let mut state = built.state(&preset);

@@ -53,6 +53,7 @@ fn region_field_is_continuous_along_great_circles() {
         &SurfaceOptions {
             seed: 2,
             points: None,
+            spacing: None,
         },
     )
     .unwrap();
@@ -109,6 +110,7 @@ fn no_region_leaks_across_a_thin_slab() {
         &SurfaceOptions {
             seed: 5,
             points: None,
+            spacing: None,
         },
     )
     .unwrap();
@@ -176,6 +178,7 @@ fn presets_scale_with_the_model() {
         &SurfaceOptions {
             seed: 1,
             points: None,
+            spacing: None,
         },
     )
     .unwrap();
@@ -185,6 +188,7 @@ fn presets_scale_with_the_model() {
         &SurfaceOptions {
             seed: 1,
             points: None,
+            spacing: None,
         },
     )
     .unwrap();

@@ -1,0 +1,150 @@
+//! Baking: every texel a triangle covers or touches takes the surface texture at its 3D
+//! point (averaged over `samples` points in the texel), then gutters are dilated.
+
+use crate::raster;
+use anyhow::{Result, bail};
+use glam::Vec2;
+use rayon::prelude::*;
+use sdf_core::Sample;
+
+/// What a texel stores: enough for the PNG and for every EXR channel.
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Texel {
+    /// Linear colour, averaged over the texel's samples.
+    pub colour: [f32; 3],
+    /// Signed field `dN − K` of the dominant region at the first sample.
+    pub field: f32,
+    /// Region id, `-1` for none.
+    pub region: f32,
+    /// Label id, `-1` for none.
+    pub label: f32,
+}
+
+/// A baked atlas.
+pub struct Baked {
+    /// Texels, row-major, gutters dilated.
+    pub texels: Vec<Texel>,
+    /// Whether a triangle covers or touches the texel (before dilation).
+    pub coverage: Vec<bool>,
+}
+
+/// Sample points in a texel: the centre for one, else an R2 low-discrepancy sequence
+/// (Roberts 2018), which stratifies any count well.
+pub fn sample_offsets(samples: usize) -> Vec<Vec2> {
+    if samples <= 1 {
+        return vec![Vec2::splat(0.5)];
+    }
+    let g = 1.324_718; // plastic number
+    let (a1, a2) = (1.0 / g, 1.0 / (g * g));
+    (0..samples)
+        .map(|i| {
+            let i = i as f32 + 0.5;
+            Vec2::new((0.5 + a1 * i).fract(), (0.5 + a2 * i).fract())
+        })
+        .collect()
+}
+
+/// Bakes into a `size × size` atlas laid out by `uvs` / `triangles`. `evaluate(triangle,
+/// bary)` gives the texture at a point of layout triangle `triangle` (`None`: not covered).
+/// `tick(rows)` reports progress.
+pub fn bake(
+    uvs: &[Vec2],
+    triangles: &[[u32; 3]],
+    size: usize,
+    samples: usize,
+    evaluate: &(dyn Fn(u32, [f32; 3]) -> Option<Sample> + Sync),
+    tick: &dyn Fn(usize),
+) -> Result<Baked> {
+    let offsets = sample_offsets(samples);
+    let buckets = raster::bucket_triangles(uvs, triangles, size);
+    let mut texels = vec![Texel::default(); size * size];
+    let mut coverage = vec![false; size * size];
+    for (band, candidates) in buckets.iter().enumerate() {
+        let y0 = band * raster::BAND;
+        let rows = raster::BAND.min(size - y0);
+        let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>); size * rows];
+        for &offset in &offsets {
+            let hits = raster::rasterize_band(uvs, triangles, candidates, size, (y0, rows), offset);
+            let values: Vec<Option<Sample>> = hits
+                .par_iter()
+                .map(|hit| hit.and_then(|h| evaluate(h.triangle, h.bary)))
+                .collect();
+            for (acc, v) in sum.iter_mut().zip(values) {
+                if let Some(s) = v {
+                    for k in 0..3 {
+                        acc.0[k] += s.colour[k];
+                    }
+                    acc.1 += 1;
+                    acc.2.get_or_insert(s);
+                }
+            }
+        }
+        for (i, (colour, n, first)) in sum.into_iter().enumerate() {
+            if let Some(s) = first {
+                let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
+                texels[y0 * size + i] = Texel {
+                    colour: colour.map(|c| c / n as f32),
+                    field: s.field.clamp(-1.0e4, 1.0e4),
+                    region: id(s.region),
+                    label: id(s.label),
+                };
+                coverage[y0 * size + i] = true;
+            }
+        }
+        tick(rows);
+    }
+    if !coverage.iter().any(|&c| c) {
+        bail!("no texel is covered: the UV layout is empty or degenerate");
+    }
+    // Gutters: dilate until the charts meet, so bilinear and mipmapped lookups never mix in
+    // anything but the chart's own colours.
+    let mut filled = coverage.clone();
+    raster::dilate(&mut texels, &mut filled, size, usize::MAX);
+    Ok(Baked { texels, coverage })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn offsets_stay_in_the_texel_and_spread() {
+        for n in [1, 2, 4, 9, 16] {
+            let o = sample_offsets(n);
+            assert_eq!(o.len(), n);
+            assert!(
+                o.iter()
+                    .all(|p| (0.0..1.0).contains(&p.x) && (0.0..1.0).contains(&p.y))
+            );
+            let mean = o.iter().copied().sum::<Vec2>() / n as f32;
+            assert!((mean - Vec2::splat(0.5)).length() < 0.15, "{n}: {mean}");
+        }
+    }
+
+    #[test]
+    fn constant_texture_bakes_constant_and_fills_gutters() {
+        let uvs = [
+            Vec2::new(0.25, 0.25),
+            Vec2::new(0.75, 0.25),
+            Vec2::new(0.5, 0.75),
+        ];
+        let sample = Sample {
+            colour: [0.2, 0.4, 0.6],
+            field: -1.0,
+            region: 0,
+            label: 3,
+            weight: 1.0,
+        };
+        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &|_, _| Some(sample), &|_| {}).unwrap();
+        let covered = baked.coverage.iter().filter(|&&c| c).count();
+        // Half of a 16 × 16 texel triangle, plus the conservative rim.
+        assert!((128..200).contains(&covered), "{covered}");
+        for t in &baked.texels {
+            for k in 0..3 {
+                assert!((t.colour[k] - sample.colour[k]).abs() < 1e-6);
+            }
+            assert_eq!(t.label, 3.0);
+        }
+        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &|_, _| None, &|_| {}).is_err());
+    }
+}
