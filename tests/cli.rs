@@ -336,11 +336,13 @@ fn model_graph_dump_and_stats() {
             "--dump-graph",
             "g.ply",
             "--stats",
+            "--size",
+            "64",
         ],
     );
     let err = stderr(&o);
     assert!(o.status.success(), "{err}");
-    for want in ["quality", "graph", "points: 600"] {
+    for want in ["quality", "graph", "600 points"] {
         assert!(err.contains(want), "--stats should print {want}: {err}");
     }
     let ply = std::fs::read_to_string(dir.path().join("g.ply")).unwrap();
@@ -370,8 +372,7 @@ fn bad_models_give_one_clear_error_and_no_file() {
         ("truncated.glb", "truncated.glb"),
         ("model.stl", "unsupported model format"),
         ("does-not-exist.obj", "no such file"),
-        ("overlapping-uvs.obj", "overlaps itself"),
-        ("mirrored-uvs.obj", "mirrored"),
+        ("missing-image.gltf", "missing-image.png"),
     ];
     let dir = tempfile::tempdir().unwrap();
     for (file, needle) in cases {
@@ -465,15 +466,263 @@ fn model_preview_and_texture_bake() {
             "spots",
             "--points",
             "400",
+            "--uv",
+            "keep",
             "--texture",
             "none.png",
         ],
     );
     assert!(!o.status.success());
     assert!(
-        stderr(&o).contains("no texture coordinates"),
+        stderr(&o).contains("--uv keep: the model has no texture coordinates"),
         "{}",
         stderr(&o)
     );
     assert!(!dir.path().join("none.png").exists());
+}
+
+/// Runs the Khronos glTF validator (tools/gltf-validator, installed by `.ci/run`) on `file`.
+/// Where node or the validator is missing this says so and passes, unless
+/// `SDF_REQUIRE_VALIDATOR` is set (as CI sets it).
+fn validate_gltf(file: &Path) {
+    let tools = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools/gltf-validator");
+    let installed = tools.join("node_modules/gltf-validator").is_dir();
+    let node = Command::new("node").arg("--version").output().is_ok();
+    if !(installed && node) {
+        let msg = "glTF validator not installed (run `npm ci --prefix tools/gltf-validator`)";
+        assert!(std::env::var_os("SDF_REQUIRE_VALIDATOR").is_none(), "{msg}");
+        eprintln!("skipping validation of {}: {msg}", file.display());
+        return;
+    }
+    let o = Command::new("node")
+        .arg(tools.join("validate.mjs"))
+        .arg(file)
+        .output()
+        .unwrap();
+    let report = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success() && report.contains("\"errors\":0"),
+        "validator: {report} {}",
+        stderr(&o)
+    );
+}
+
+/// The model's materials, UV sets and image, as a glTF reader sees them.
+fn read_gltf(file: &Path) -> (gltf::Document, Vec<gltf::image::Data>) {
+    let (doc, _, images) = gltf::import(file).unwrap();
+    (doc, images)
+}
+
+#[test]
+fn builtin_model_bakes_to_a_valid_textured_glb_with_a_state_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "builtin:pebble",
+        "--preset",
+        "leopard",
+        "--points",
+        "1500",
+        "--size",
+        "256",
+    ];
+    let o = run(dir.path(), &args);
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    for want in ["points", "regions", "utilisation", "bake"] {
+        assert!(err.contains(want), "the summary names {want}: {err}");
+    }
+    let glb = dir.path().join("pebble_leopard.glb");
+    let state = dir.path().join("pebble_leopard.sdfstate");
+    assert!(state.is_file(), "the texture state sits beside the model");
+    validate_gltf(&glb);
+    let (doc, images) = read_gltf(&glb);
+    assert_eq!(images.len(), 1);
+    assert_eq!((images[0].width, images[0].height), (256, 256));
+    for mesh in doc.meshes() {
+        for prim in mesh.primitives() {
+            let info = prim
+                .material()
+                .pbr_metallic_roughness()
+                .base_color_texture()
+                .expect("the baked texture is the base colour");
+            assert_eq!(info.tex_coord(), 0);
+            assert!(prim.get(&gltf::Semantic::TexCoords(0)).is_some());
+            assert!(prim.get(&gltf::Semantic::Normals).is_some());
+        }
+    }
+    // The same seed gives the same files on any thread count.
+    let again = tempfile::tempdir().unwrap();
+    let o = bin()
+        .current_dir(again.path())
+        .env("RAYON_NUM_THREADS", "1")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["pebble_leopard.glb", "pebble_leopard.sdfstate"] {
+        assert!(
+            std::fs::read(dir.path().join(f)).unwrap()
+                == std::fs::read(again.path().join(f)).unwrap(),
+            "{f} differs between 1 thread and the default"
+        );
+    }
+}
+
+#[test]
+fn gltf_output_writes_bin_and_png_beside_it_and_exr_has_coverage() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "builtin:torus",
+            "--preset",
+            "zebra",
+            "--points",
+            "1200",
+            "--size",
+            "128",
+            "--samples",
+            "4",
+            "-o",
+            "out.gltf",
+            "--exr",
+            "field.exr",
+            "--texture",
+            "copy.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in ["out.gltf", "out.bin", "out.png", "out.sdfstate", "copy.png"] {
+        assert!(dir.path().join(f).is_file(), "{f} is written");
+    }
+    assert_eq!(
+        std::fs::read(dir.path().join("out.png")).unwrap(),
+        std::fs::read(dir.path().join("copy.png")).unwrap()
+    );
+    validate_gltf(&dir.path().join("out.gltf"));
+    let image = exr::prelude::read_all_flat_layers_from_file(dir.path().join("field.exr")).unwrap();
+    let layer = &image.layer_data[0];
+    let names: Vec<String> = layer
+        .channel_data
+        .list
+        .iter()
+        .map(|c| c.name.to_string())
+        .collect();
+    for want in ["R", "G", "B", "field", "region", "label", "coverage"] {
+        assert!(names.iter().any(|n| n == want), "{want} in {names:?}");
+    }
+    let coverage = layer
+        .channel_data
+        .list
+        .iter()
+        .find(|c| c.name.to_string() == "coverage")
+        .unwrap();
+    let values: Vec<f32> = coverage.sample_data.values_as_f32().collect();
+    let inside = values.iter().filter(|&&v| v == 1.0).count();
+    let gutter = values.iter().filter(|&&v| v == 0.0).count();
+    assert_eq!(inside + gutter, values.len(), "coverage is a mask");
+    assert!(inside > values.len() / 3 && gutter > 0, "{inside} {gutter}");
+}
+
+#[test]
+fn uv_layouts_that_cannot_hold_a_texture_get_a_new_atlas() {
+    let corpus = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tests/bad-models");
+    let dir = tempfile::tempdir().unwrap();
+    let model = corpus.join("overlapping-uvs.obj");
+    let o = run(
+        dir.path(),
+        &[model.to_str().unwrap(), "--points", "100", "--size", "64"],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains("overlaps itself") && err.contains("generating a new UV atlas"),
+        "{err}"
+    );
+    validate_gltf(&dir.path().join("overlapping-uvs_giraffe.glb"));
+    // Mirrored charts alone still map every texel to one surface point: kept.
+    let model = corpus.join("mirrored-uvs.obj");
+    let o = run(
+        dir.path(),
+        &[model.to_str().unwrap(), "--points", "100", "--size", "64"],
+    );
+    let err = stderr(&o);
+    assert!(
+        o.status.success() && err.contains("the model's own UVs"),
+        "{err}"
+    );
+}
+
+#[test]
+fn bad_bake_arguments_give_one_clear_error_and_no_file() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [(&[&str], &str); 7] = [
+        (&["-o", "out.png"], "must end in .glb or .gltf"),
+        (&["--samples", "0"], "--samples"),
+        (&["--size=100000"], "out of range"),
+        (&["--spacing", "0"], "--spacing"),
+        (&["-o", "no/such/folder/out.glb"], "does not exist"),
+        (&["--preset", "unicorn"], "no such preset"),
+        (&["--set", "labels.nope=1"], "nope"),
+    ];
+    for (extra, needle) in cases {
+        let mut args = vec!["builtin:sphere"];
+        if extra[0] != "--spacing" {
+            args.extend_from_slice(&["--points", "200"]);
+        }
+        if !extra[0].starts_with("--size") {
+            args.extend_from_slice(&["--size", "64"]);
+        }
+        args.extend_from_slice(extra);
+        let o = run(dir.path(), &args);
+        let err = stderr(&o);
+        assert!(!o.status.success(), "{extra:?} should fail");
+        assert!(err.contains(needle), "{extra:?}: want `{needle}` in {err}");
+        assert_eq!(err.trim().lines().count(), 1, "{extra:?}: one line: {err}");
+        assert!(files_in(dir.path()).is_empty(), "{extra:?} left files");
+    }
+}
+
+#[test]
+fn a_real_gltf_keeps_its_nodes_and_materials() {
+    let duck = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/models/Duck.glb");
+    if !duck.exists() {
+        eprintln!(
+            "skipping: {} is absent (the shared models folder)",
+            duck.display()
+        );
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            duck.to_str().unwrap(),
+            "--preset",
+            "poison-dart-frog",
+            "--points",
+            "1500",
+            "--size",
+            "256",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let out = dir.path().join("Duck_poison-dart-frog.glb");
+    validate_gltf(&out);
+    let (input, _, _) = gltf::import(&duck).unwrap();
+    let (output, images) = read_gltf(&out);
+    assert_eq!(input.nodes().count(), output.nodes().count());
+    assert_eq!(input.materials().count(), output.materials().count());
+    assert_eq!(
+        input
+            .nodes()
+            .map(|n| n.name().map(str::to_string))
+            .collect::<Vec<_>>(),
+        output
+            .nodes()
+            .map(|n| n.name().map(str::to_string))
+            .collect::<Vec<_>>()
+    );
+    // The duck's own texture stays embedded beside the baked one.
+    assert_eq!(images.len(), 2);
 }

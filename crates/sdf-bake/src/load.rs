@@ -31,6 +31,9 @@ const SUPPORTED_EXTENSIONS: &[&str] = &[
 
 /// Loads an `.obj`, `.gltf` or `.glb` file.
 pub fn load(path: &Path) -> Result<Model> {
+    if let Some(name) = path.to_str().and_then(|p| p.strip_prefix("builtin:")) {
+        return crate::builtin::model(name);
+    }
     if !path.exists() {
         bail!("{}: no such file", path.display());
     }

@@ -2,6 +2,7 @@
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
 mod bake;
+mod builtin;
 mod document;
 mod export;
 mod load;
@@ -33,7 +34,8 @@ const MIN_SPACING: f32 = 0.001;
     about = "Smooth signed distance field textures (after Choy 2016)"
 )]
 struct Args {
-    /// The model (.obj, .gltf, .glb) to put the pattern on.
+    /// The model (.obj, .gltf, .glb) to put the pattern on, or `builtin:pebble`,
+    /// `builtin:sphere`, `builtin:torus` (generated, no file needed).
     model: Option<PathBuf>,
     /// Render a flat texture over the unit square instead of using a model.
     #[arg(long)]
@@ -269,6 +271,7 @@ fn run_model(args: &Args) -> Result<()> {
             let stem = path
                 .file_stem()
                 .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+            let stem = stem.strip_prefix("builtin:").unwrap_or(&stem);
             PathBuf::from(format!("{stem}_{}.glb", preset.name()))
         }
     };
