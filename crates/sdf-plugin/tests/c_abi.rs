@@ -1,0 +1,112 @@
+//! Compiles `examples/evaluate.c` with gcc against the cdylib and checks its answers
+//! against the Rust API on the same texture-state file.
+
+use sdf_surface::{SurfaceOptions, SurfaceTexture, test_shapes};
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Stdio};
+
+/// The cdylib cargo built beside this test (target/<profile>/deps or its parent).
+fn library_dir() -> PathBuf {
+    let exe = std::env::current_exe().unwrap();
+    let deps = exe.parent().unwrap().to_path_buf();
+    for dir in [deps.clone(), deps.parent().unwrap().to_path_buf()] {
+        if dir.join("libsdf_plugin.so").exists() || dir.join("libsdf_plugin.dylib").exists() {
+            return dir;
+        }
+    }
+    panic!("libsdf_plugin not found near {}", deps.display());
+}
+
+#[test]
+fn the_c_example_matches_the_rust_api() {
+    if Command::new("gcc").arg("--version").output().is_err() {
+        eprintln!("skipping: gcc is not installed");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = test_shapes::icosphere(2.0, 3).weld().unwrap();
+    let preset = sdf_core::Preset::builtin("leopard").unwrap();
+    let texture = SurfaceTexture::build(
+        &mesh,
+        &preset.spec().unwrap(),
+        &SurfaceOptions {
+            seed: 3,
+            points: Some(800),
+            spacing: None,
+        },
+    )
+    .unwrap();
+    let state = dir.path().join("ball.sdfstate");
+    std::fs::write(&state, texture.state(&preset).to_bytes()).unwrap();
+
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let lib = library_dir();
+    let exe = dir.path().join("evaluate");
+    let o = Command::new("gcc")
+        .arg(crate_dir.join("examples/evaluate.c"))
+        .arg("-I")
+        .arg(crate_dir.join("include"))
+        .arg("-L")
+        .arg(&lib)
+        .arg("-lsdf_plugin")
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .args(["-Wall", "-Werror", "-o"])
+        .arg(&exe)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "gcc: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+
+    let points: Vec<glam::Vec3> = (0..50)
+        .map(|i| {
+            let t = i as f32 * 0.7;
+            glam::Vec3::new(t.cos() * t.sin(), (0.3 * t).cos(), t.sin()).normalize() * 2.0
+        })
+        .collect();
+    let mut child = Command::new(&exe)
+        .arg(&state)
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        let stdin = child.stdin.as_mut().unwrap();
+        for p in &points {
+            writeln!(stdin, "{:.7} {:.7} {:.7}", p.x, p.y, p.z).unwrap();
+        }
+    }
+    let o = child.wait_with_output().unwrap();
+    let stdout = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        o.status.success(),
+        "{stdout} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    let lines: Vec<&str> = stdout.lines().collect();
+    assert_eq!(lines.len(), points.len() + 1);
+    assert_eq!(lines[points.len()], "batch 2");
+    for (line, p) in lines.iter().zip(&points) {
+        // The C side read the point back from 7 decimals, as we do here.
+        let q: Vec<f32> = format!("{:.7} {:.7} {:.7}", p.x, p.y, p.z)
+            .split(' ')
+            .map(|x| x.parse().unwrap())
+            .collect();
+        let want = texture
+            .evaluate_point(glam::Vec3::new(q[0], q[1], q[2]))
+            .unwrap();
+        let got: Vec<&str> = line.split(' ').collect();
+        assert_eq!(got[0], "1");
+        for k in 0..3 {
+            let c: f32 = got[1 + k].parse().unwrap();
+            assert!((c - want.colour[k]).abs() < 2e-6, "{line} vs {want:?}");
+        }
+        assert_eq!(got[5].parse::<u32>().unwrap(), want.region);
+        assert_eq!(got[6].parse::<u32>().unwrap(), want.label);
+    }
+    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such/file"));
+}
