@@ -195,6 +195,14 @@ fn load_gltf(path: &Path) -> Result<Model> {
     while let Some((node, parent)) = stack.pop() {
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         if let Some(mesh) = node.mesh() {
+            // A skinned mesh ignores its node's transform; in the bind pose every joint
+            // matrix times its inverse bind matrix is the identity, so its vertices are
+            // already where they belong.
+            let world = if node.skin().is_some() {
+                Mat4::IDENTITY
+            } else {
+                world
+            };
             for prim in mesh.primitives() {
                 if prim.mode() != gltf::mesh::Mode::Triangles {
                     out.warnings.push(format!(

@@ -299,7 +299,6 @@ fn run_model(args: &Args) -> Result<()> {
     }
     stages.push(("load", t.elapsed()));
 
-    let t = Instant::now();
     let spinner = progress.spinner(format!("putting {} on the surface", preset.name()));
     let surface = sdf_surface::SurfaceTexture::build(
         &mesh,
@@ -318,7 +317,7 @@ fn run_model(args: &Args) -> Result<()> {
         )
     })?;
     spinner.finish_and_clear();
-    stages.push(("points, graph, regions", t.elapsed()));
+    stages.extend(surface.stage_times().iter().copied());
 
     let t = Instant::now();
     let layout = choose_layout(args.uv, &model, size, &progress)?;

@@ -11,6 +11,7 @@ use crate::state::TextureState;
 use glam::Vec3;
 use sdf_core::{Evaluator, LabelGraph, Mesh, Preset, PresetSpec, Sample, Texture};
 use std::path::Path;
+use std::time::{Duration, Instant};
 
 /// Options that are not part of a preset.
 #[derive(Copy, Clone, Debug, Default)]
@@ -38,6 +39,7 @@ pub struct SurfaceTexture {
     unit: f32,
     seed: u64,
     relaxation: Relaxation,
+    stages: Vec<(&'static str, Duration)>,
 }
 
 impl SurfaceTexture {
@@ -60,8 +62,12 @@ impl SurfaceTexture {
         let mut params = RelaxParams::with_count(1);
         params.target = target;
         params.seed = options.seed;
+        let start = Instant::now();
         let relaxation = relax_points(mesh, &params)?;
-        SurfaceTexture::with_points(mesh, preset, options.seed, relaxation)
+        let relaxed = start.elapsed();
+        let mut texture = SurfaceTexture::with_points(mesh, preset, options.seed, relaxation)?;
+        texture.stages.insert(0, ("relaxation", relaxed));
+        Ok(texture)
     }
 
     /// Builds `preset`'s pattern on `mesh` over points already relaxed.
@@ -77,7 +83,10 @@ impl SurfaceTexture {
             ));
         }
         let unit = (mesh.total_area() as f32).sqrt();
+        let start = Instant::now();
         let graph = SurfaceGraph::new(mesh, &relaxation.points)?;
+        let graphed = start.elapsed();
+        let start = Instant::now();
         let scaled: Vec<Vec3> = graph.mesh().positions().iter().map(|&p| p / unit).collect();
         let texture_mesh = Mesh::from_faces(scaled, graph.mesh().faces().to_vec())
             .map_err(|e| Error::Texture(e.to_string()))?;
@@ -103,14 +112,16 @@ impl SurfaceTexture {
             seed,
         )
         .map_err(|e| Error::Texture(e.to_string()))?;
+        let locator = TriangleLocator::new(mesh);
         Ok(SurfaceTexture {
             mesh: mesh.clone(),
-            locator: TriangleLocator::new(mesh),
+            locator,
             graph,
             texture,
             unit,
             seed,
             relaxation,
+            stages: vec![("surface graph", graphed), ("labels, regions", start.elapsed())],
         })
     }
 
@@ -223,6 +234,12 @@ impl SurfaceTexture {
     /// The length unit: `sqrt(surface area)` in model units.
     pub fn unit(&self) -> f32 {
         self.unit
+    }
+
+    /// How long each build stage took, in order (relaxation, surface graph, labels and
+    /// regions; no relaxation when rebuilt from a state).
+    pub fn stage_times(&self) -> &[(&'static str, Duration)] {
+        &self.stages
     }
 
     /// How the point relaxation went.
