@@ -1,0 +1,308 @@
+//! Chart segmentation: variational shape approximation (Cohen-Steiner et al. 2004, the L2,1
+//! normal metric) grown over manifold edges, plus the two-way splits used when a chart's
+//! parameterisation is rejected.
+
+use glam::DVec3;
+use std::cmp::Reverse;
+use std::collections::BinaryHeap;
+
+use crate::mesh::{Mesh, NONE};
+
+/// A set of triangles with adjacency restricted to the set (local indices).
+pub(crate) struct Patch {
+    /// Global triangle ids, sorted.
+    pub tris: Vec<u32>,
+    pub adj: Vec<[u32; 3]>,
+}
+
+impl Patch {
+    pub fn new(mesh: &Mesh, mut tris: Vec<u32>) -> Patch {
+        tris.sort_unstable();
+        let adj = tris
+            .iter()
+            .map(|&t| {
+                mesh.adj[t as usize].map(|u| {
+                    if u == NONE {
+                        NONE
+                    } else {
+                        tris.binary_search(&u).map_or(NONE, |i| i as u32)
+                    }
+                })
+            })
+            .collect();
+        Patch { tris, adj }
+    }
+
+    fn len(&self) -> usize {
+        self.tris.len()
+    }
+}
+
+/// Non-negative finite costs order like their bit patterns, which keeps the heap total and
+/// deterministic (ties broken by triangle, then region).
+type HeapItem = Reverse<(u64, u32, u32)>;
+
+/// Grows all regions at once from their seeds, cheapest triangle first.
+fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
+    let cost = |t: u32, r: u32| -> u64 {
+        let g = patch.tris[t as usize] as usize;
+        let d = mesh.smooth_normal[g] - proxies[r as usize];
+        (mesh.area[g] * d.length_squared()).to_bits()
+    };
+    let mut label = vec![NONE; patch.len()];
+    let mut heap: BinaryHeap<HeapItem> = BinaryHeap::with_capacity(patch.len());
+    for (r, &s) in seeds.iter().enumerate() {
+        heap.push(Reverse((0, s, r as u32)));
+    }
+    while let Some(Reverse((_, t, r))) = heap.pop() {
+        if label[t as usize] != NONE {
+            continue;
+        }
+        label[t as usize] = r;
+        for &u in &patch.adj[t as usize] {
+            if u != NONE && label[u as usize] == NONE {
+                // Triangles already bordered by the region on two sides go first: keeps
+                // boundaries straight where normals are noisy.
+                let k = patch.adj[u as usize]
+                    .iter()
+                    .filter(|&&w| w != NONE && label[w as usize] == r)
+                    .count();
+                let c = f64::from_bits(cost(u, r));
+                let c = if k >= 2 { 0.3 * c } else { c };
+                heap.push(Reverse((c.to_bits(), u, r)));
+            }
+        }
+    }
+    label
+}
+
+/// Area-weighted mean normal per region and the triangle closest to it.
+fn fit(mesh: &Mesh, patch: &Patch, label: &[u32], regions: usize) -> (Vec<DVec3>, Vec<u32>) {
+    let mut sum = vec![DVec3::ZERO; regions];
+    for (i, &r) in label.iter().enumerate() {
+        let g = patch.tris[i] as usize;
+        sum[r as usize] += mesh.smooth_normal[g] * mesh.area[g];
+    }
+    let proxies: Vec<DVec3> = sum
+        .iter()
+        .map(|s| s.try_normalize().unwrap_or(DVec3::Z))
+        .collect();
+    let mut best = vec![(f64::INFINITY, NONE); regions];
+    for (i, &r) in label.iter().enumerate() {
+        let g = patch.tris[i] as usize;
+        let d = (mesh.smooth_normal[g] - proxies[r as usize]).length_squared();
+        if d < best[r as usize].0 {
+            best[r as usize] = (d, i as u32);
+        }
+    }
+    (proxies, best.iter().map(|b| b.1).collect())
+}
+
+fn regions_to_lists(patch: &Patch, label: &[u32], regions: usize) -> Vec<Vec<u32>> {
+    let mut out = vec![Vec::new(); regions];
+    for (i, &r) in label.iter().enumerate() {
+        out[r as usize].push(patch.tris[i]);
+    }
+    out.retain(|c| !c.is_empty());
+    out
+}
+
+/// Splits every non-degenerate triangle into charts whose (smoothed) normals stay within
+/// `acos(cos_max)` of the chart's mean normal.
+pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
+    let all: Vec<u32> = (0..mesh.tris.len() as u32)
+        .filter(|&t| !mesh.degenerate[t as usize])
+        .collect();
+    if all.is_empty() {
+        return Vec::new();
+    }
+    let patch = Patch::new(mesh, all);
+
+    // Initial partition: flood fill within a cone around each seed's normal. It also gives
+    // every connected component at least one region.
+    let mut label = vec![NONE; patch.len()];
+    let mut seeds = Vec::new();
+    let mut stack = Vec::new();
+    for s in 0..patch.len() {
+        if label[s] != NONE {
+            continue;
+        }
+        let r = seeds.len() as u32;
+        seeds.push(s as u32);
+        let ns = mesh.smooth_normal[patch.tris[s] as usize];
+        label[s] = r;
+        stack.push(s as u32);
+        while let Some(t) = stack.pop() {
+            for &u in &patch.adj[t as usize] {
+                if u != NONE
+                    && label[u as usize] == NONE
+                    && mesh.smooth_normal[patch.tris[u as usize] as usize].dot(ns) >= cos_max
+                {
+                    label[u as usize] = r;
+                    stack.push(u);
+                }
+            }
+        }
+    }
+    let (mut proxies, mut seeds) = fit(mesh, &patch, &label, seeds.len());
+
+    // Lloyd relaxation, adding a region wherever the cone is still violated.
+    for _round in 0..8 {
+        for _ in 0..2 {
+            label = grow(mesh, &patch, &seeds, &proxies);
+            (proxies, seeds) = fit(mesh, &patch, &label, seeds.len());
+        }
+        let mut worst = vec![(cos_max, NONE); seeds.len()];
+        for (i, &r) in label.iter().enumerate() {
+            let d = mesh.smooth_normal[patch.tris[i] as usize].dot(proxies[r as usize]);
+            if d < worst[r as usize].0 {
+                worst[r as usize] = (d, i as u32);
+            }
+        }
+        let mut added = false;
+        for &(_, t) in &worst {
+            if t != NONE {
+                seeds.push(t);
+                proxies.push(mesh.smooth_normal[patch.tris[t as usize] as usize]);
+                added = true;
+            }
+        }
+        if !added {
+            break;
+        }
+    }
+    label = grow(mesh, &patch, &seeds, &proxies);
+    smooth_boundaries(&patch, &mut label);
+    regions_to_lists(&patch, &label, seeds.len())
+}
+
+/// Moves "teeth" (a triangle with two edge neighbours in one other chart) across, which
+/// straightens the zigzag boundaries noisy normals leave. Charts then pack tighter. A tooth
+/// has at most one neighbour in its own chart, so no path through its chart uses it:
+/// charts stay connected.
+fn smooth_boundaries(patch: &Patch, label: &mut [u32]) {
+    for _ in 0..4 {
+        let mut moved = false;
+        for t in 0..patch.len() {
+            let mine = label[t];
+            let nb = patch.adj[t].map(|u| if u == NONE { NONE } else { label[u as usize] });
+            let other = if nb[0] != mine && nb[0] != NONE && (nb[0] == nb[1] || nb[0] == nb[2]) {
+                nb[0]
+            } else if nb[1] != mine && nb[1] != NONE && nb[1] == nb[2] {
+                nb[1]
+            } else {
+                continue;
+            };
+            label[t] = other;
+            moved = true;
+        }
+        if !moved {
+            break;
+        }
+    }
+}
+
+/// Farthest triangle from `from` by Dijkstra over centroid distances (ties: lowest index).
+fn dijkstra(mesh: &Mesh, patch: &Patch, sources: &[u32]) -> (Vec<f64>, Vec<u32>) {
+    let mut dist = vec![f64::INFINITY; patch.len()];
+    let mut label = vec![NONE; patch.len()];
+    let mut heap: BinaryHeap<HeapItem> = BinaryHeap::new();
+    for (r, &s) in sources.iter().enumerate() {
+        heap.push(Reverse((0f64.to_bits(), s, r as u32)));
+    }
+    while let Some(Reverse((d, t, r))) = heap.pop() {
+        let d = f64::from_bits(d);
+        if label[t as usize] != NONE {
+            continue;
+        }
+        label[t as usize] = r;
+        dist[t as usize] = d;
+        let c = mesh.centroid[patch.tris[t as usize] as usize];
+        for &u in &patch.adj[t as usize] {
+            if u != NONE && label[u as usize] == NONE {
+                let nd = d + c.distance(mesh.centroid[patch.tris[u as usize] as usize]);
+                heap.push(Reverse((nd.to_bits(), u, r)));
+            }
+        }
+    }
+    (dist, label)
+}
+
+fn farthest(dist: &[f64]) -> u32 {
+    let mut best = 0;
+    for (i, &d) in dist.iter().enumerate() {
+        if d > dist[best] {
+            best = i;
+        }
+    }
+    best as u32
+}
+
+/// Splits a rejected chart in two (or more, if it was not connected).
+///
+/// `by_normal` seeds the halves at the two most different normals, which is what cures too
+/// much stretch; otherwise (flips, self-overlap) the chart is cut across its longest extent.
+pub(crate) fn split(mesh: &Mesh, tris: &[u32], by_normal: bool) -> Vec<Vec<u32>> {
+    let patch = Patch::new(mesh, tris.to_vec());
+    if patch.len() < 2 {
+        return vec![patch.tris];
+    }
+    if by_normal {
+        let mean = patch
+            .tris
+            .iter()
+            .fold(DVec3::ZERO, |s, &g| {
+                s + mesh.smooth_normal[g as usize] * mesh.area[g as usize]
+            })
+            .try_normalize()
+            .unwrap_or(DVec3::Z);
+        let pick = |reference: DVec3| {
+            let mut best = (f64::INFINITY, 0u32);
+            for (i, &g) in patch.tris.iter().enumerate() {
+                let d = mesh.smooth_normal[g as usize].dot(reference);
+                if d < best.0 {
+                    best = (d, i as u32);
+                }
+            }
+            best.1
+        };
+        let a = pick(mean);
+        let b = pick(mesh.smooth_normal[patch.tris[a as usize] as usize]);
+        if a != b {
+            let mut seeds = vec![a, b];
+            let mut proxies: Vec<DVec3> = seeds
+                .iter()
+                .map(|&s| mesh.smooth_normal[patch.tris[s as usize] as usize])
+                .collect();
+            let mut label = grow(mesh, &patch, &seeds, &proxies);
+            for _ in 0..3 {
+                (proxies, seeds) = fit(mesh, &patch, &label, 2);
+                if seeds[0] == seeds[1] {
+                    break;
+                }
+                label = grow(mesh, &patch, &seeds, &proxies);
+            }
+            let parts = regions_to_lists(&patch, &label, 2);
+            // A lopsided normal split (a sliver off the rim) makes little progress; then cut
+            // geometrically instead.
+            let small = parts.iter().map(|p| p.len()).min().unwrap_or(0);
+            if parts.len() == 2 && small * 20 >= patch.len() {
+                return parts;
+            }
+        }
+    }
+    let (d0, lab0) = dijkstra(mesh, &patch, &[0]);
+    if lab0.contains(&NONE) {
+        // Not connected: return the components (cannot happen for grown charts, but cheap).
+        let mut parts = vec![Vec::new(), Vec::new()];
+        for (i, &l) in lab0.iter().enumerate() {
+            parts[(l == NONE) as usize].push(patch.tris[i]);
+        }
+        return parts;
+    }
+    let a = farthest(&d0);
+    let (da, _) = dijkstra(mesh, &patch, &[a]);
+    let b = farthest(&da);
+    let (_, label) = dijkstra(mesh, &patch, &[a, b]);
+    regions_to_lists(&patch, &label, 2)
+}

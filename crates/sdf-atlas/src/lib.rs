@@ -1,0 +1,327 @@
+//! # sdf-atlas
+//!
+//! UV atlases for models without a usable layout: charts, a low-distortion parameterisation,
+//! packing with padding. The baker needs every surface point to own its texels, so the
+//! atlas guarantees no flipped triangles, no overlaps and at least `padding` empty texels
+//! between charts at the target resolution.
+//!
+//! ## Pipeline
+//!
+//! 1. **Weld and connect.** Vertices are welded by exact position (input meshes are often
+//!    split at old seams or normals). Two triangles are neighbours only across a manifold,
+//!    consistently oriented edge; non-manifold and inconsistent edges become chart cuts.
+//!    Degenerate (zero or near-zero area) triangles stay out of the charts.
+//! 2. **Segment** ([variational shape approximation](https://doi.org/10.1145/1186562.1015817)
+//!    with the L2,1 normal metric): regions grown over edges from seeds, Lloyd-relaxed, and
+//!    new regions seeded wherever a smoothed normal strays more than
+//!    [`AtlasParams::max_normal_deviation`] from its chart's mean normal. Growth favours
+//!    triangles already bordered on two sides, and single-triangle "teeth" are moved across
+//!    afterwards: straighter boundaries pack tighter.
+//! 3. **Parameterise** each chart (in parallel) with least-squares conformal maps, two
+//!    pinned vertices, solved by Jacobi-preconditioned conjugate gradients from the planar
+//!    projection. A chart with a flipped or collapsed triangle, a self-crossing boundary or
+//!    a mean area stretch above [`AtlasParams::max_chart_stretch`] is split in two and laid
+//!    out again, recursively (a single triangle always succeeds).
+//! 4. **Pack**: charts are scaled to true size, one global texel density for all, rotated to
+//!    their minimum-area bounding rectangle and rasterised conservatively. Largest first,
+//!    each goes to the lowest, then leftmost, free spot of a texel bitmap in the best of four
+//!    quarter-turns (so small charts fill the holes big ones leave), with `padding` empty
+//!    texels to every other chart. The density is searched so the packing fills the
+//!    `resolution`² square. Beyond 256 charts the smallest are first grouped into tiles,
+//!    which bounds the cost (at some loss of utilisation on triangle soups).
+//! 5. **Output**: a vertex per (chart vertex, input vertex), so each output vertex comes from
+//!    exactly one input vertex; degenerate triangles are collapsed onto a point of a
+//!    neighbouring chart.
+//!
+//! UVs follow glTF: u right, v down, in `[0,1]`. Measured with v pointing *up*, every
+//! triangle has positive signed area (the texture is not mirrored seen from the front face).
+//!
+//! Set `SDF_ATLAS_TRACE=1` to print stage timings and the texel-density search to stderr.
+//!
+//! ## Mean area stretch
+//!
+//! For each triangle `t`,
+//! `a_t = (uv_area_t / total_uv_area) / (area3d_t / total_area3d)` and
+//! `stretch = Σ_t area3d_t · max(a_t, 1/a_t) / total_area3d`, ignoring triangles with zero
+//! 3D area (and the degenerate triangles collapsed to zero UV area). 1 means every triangle
+//! gets texels in proportion to its area. [`Atlas::l2_stretch`] is Sander et al.'s L2
+//! stretch, normalised so that 1 is ideal.
+//!
+//! ## Example
+//!
+//! ```
+//! use glam::Vec3;
+//! use sdf_atlas::{AtlasParams, generate};
+//!
+//! # fn main() -> Result<(), sdf_atlas::Error> {
+//! // A unit quad made of two triangles.
+//! let positions = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
+//! let triangles = [[0, 1, 2], [0, 2, 3]];
+//! let atlas = generate(&positions, &triangles, &AtlasParams::default())?;
+//! assert_eq!(atlas.triangles.len(), 2);
+//! assert_eq!(atlas.charts, 1);
+//! assert!(atlas.stretch < 1.001);
+//! # Ok(())
+//! # }
+//! ```
+
+mod charts;
+mod lscm;
+mod mesh;
+pub mod metrics;
+mod pack;
+
+use glam::{DVec2, Vec2, Vec3};
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+use lscm::{ChartUv, Reject};
+use mesh::{Mesh, NONE};
+
+/// What the atlas is for.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AtlasParams {
+    /// Side in texels of the texture the atlas is for, e.g. 2048 (at most 32767).
+    pub resolution: u32,
+    /// Empty texels between any two charts at that resolution.
+    pub padding: u32,
+    /// Largest angle in degrees between a triangle's (smoothed) normal and its chart's mean
+    /// normal during segmentation. Larger means fewer, more distorted charts.
+    pub max_normal_deviation: f32,
+    /// A chart whose own mean area stretch exceeds this is split and laid out again.
+    pub max_chart_stretch: f32,
+}
+
+impl Default for AtlasParams {
+    fn default() -> Self {
+        AtlasParams {
+            resolution: 2048,
+            padding: 4,
+            max_normal_deviation: 65.0,
+            max_chart_stretch: 1.12,
+        }
+    }
+}
+
+/// A UV layout for a mesh.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Atlas {
+    /// Per output vertex UV in glTF convention: u right, v DOWN, in [0,1].
+    pub uvs: Vec<Vec2>,
+    /// Output vertex -> input vertex index it was split from (so other attributes like normals can be copied).
+    pub vertex_source: Vec<u32>,
+    /// Same count and order as the input triangles, indexing output vertices.
+    pub triangles: Vec<[u32; 3]>,
+    pub charts: usize,
+    /// Fraction of the [0,1]^2 square covered by chart triangles.
+    pub utilisation: f32,
+    /// Mean area stretch (see the crate documentation), >= 1.
+    pub stretch: f32,
+    /// Sander's L2 stretch, normalised (1 is ideal).
+    pub l2_stretch: f32,
+    /// Chart of each output triangle, or `u32::MAX` for a degenerate triangle collapsed to
+    /// a point.
+    pub triangle_chart: Vec<u32>,
+}
+
+/// Why no atlas could be made.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum Error {
+    #[error("empty mesh: no triangles or no vertices")]
+    EmptyMesh,
+    #[error("non-finite position at vertex {vertex}")]
+    NonFinitePosition { vertex: usize },
+    #[error("index out of range: triangle {triangle} uses vertex {index} of {vertices}")]
+    IndexOutOfRange {
+        triangle: usize,
+        index: u32,
+        vertices: usize,
+    },
+    #[error("invalid parameters: {0}")]
+    InvalidParams(&'static str),
+    #[error(
+        "charts do not fit: {charts} charts with padding {padding} need more than {resolution}x{resolution} texels"
+    )]
+    DoesNotFit {
+        charts: usize,
+        resolution: u32,
+        padding: u32,
+    },
+}
+
+/// Exact layout of a single triangle (the fallback that cannot fail).
+fn single_triangle(mesh: &Mesh, t: u32) -> ChartUv {
+    let [a, b, c] = mesh.tris[t as usize].map(|i| mesh.pos[i as usize]);
+    let ab = (b - a).length();
+    let x = (c - a).dot(b - a) / ab;
+    let y = 2.0 * mesh.area[t as usize] / ab;
+    ChartUv {
+        tris: vec![t],
+        corners: vec![[0, 1, 2]],
+        uv: vec![DVec2::ZERO, DVec2::new(ab, 0.0), DVec2::new(x, y)],
+    }
+}
+
+fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<ChartUv> {
+    match lscm::parameterise(mesh, tris, max_stretch) {
+        Ok(c) => vec![c],
+        Err(_) if tris.len() == 1 => vec![single_triangle(mesh, tris[0])],
+        Err(why) => {
+            let parts = charts::split(mesh, tris, why == Reject::Stretch);
+            if parts.len() < 2 {
+                return tris.iter().map(|&t| single_triangle(mesh, t)).collect();
+            }
+            parts
+                .iter()
+                .flat_map(|p| parameterise_or_split(mesh, p, max_stretch))
+                .collect()
+        }
+    }
+}
+
+/// Builds a UV atlas for the mesh. See the crate documentation for the pipeline.
+pub fn generate(
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+    params: &AtlasParams,
+) -> Result<Atlas, Error> {
+    if params.resolution == 0 || params.resolution > 32767 {
+        return Err(Error::InvalidParams("resolution must be in 1..=32767"));
+    }
+    if params.padding >= params.resolution {
+        return Err(Error::InvalidParams(
+            "padding must be smaller than the resolution",
+        ));
+    }
+    if !(params.max_normal_deviation > 0.0 && params.max_normal_deviation <= 180.0) {
+        return Err(Error::InvalidParams(
+            "max_normal_deviation must be in (0, 180] degrees",
+        ));
+    }
+    if params.max_chart_stretch.is_nan() || params.max_chart_stretch < 1.0 {
+        return Err(Error::InvalidParams("max_chart_stretch must be at least 1"));
+    }
+    let trace = std::env::var_os("SDF_ATLAS_TRACE").is_some();
+    let clock = std::time::Instant::now();
+    let lap = |what: &str, n: usize| {
+        if trace {
+            eprintln!(
+                "sdf-atlas: {what} {n} at {:.1} ms",
+                clock.elapsed().as_secs_f64() * 1e3
+            );
+        }
+    };
+    let mesh = Mesh::build(positions, triangles)?;
+    lap("mesh", mesh.tris.len());
+    let cos_max = (params.max_normal_deviation as f64).to_radians().cos();
+    let segments = charts::segment(&mesh, cos_max);
+    lap("segments", segments.len());
+    let max_stretch = params.max_chart_stretch as f64;
+    // Collected in order, so the result does not depend on the thread count.
+    let charts: Vec<ChartUv> = segments
+        .par_iter()
+        .map(|c| parameterise_or_split(&mesh, c, max_stretch))
+        .collect::<Vec<_>>()
+        .into_iter()
+        .flatten()
+        .collect();
+    lap("charts", charts.len());
+    let placed = pack::pack(&charts, params.resolution, params.padding)?;
+    lap("packed", placed.len());
+
+    // Which chart (and slot) each triangle landed in, and the global id of chart vertices.
+    let mut slot = vec![(NONE, 0u32); triangles.len()];
+    let mut offset = Vec::with_capacity(charts.len());
+    let mut n_local = 0u32;
+    for (ci, c) in charts.iter().enumerate() {
+        offset.push(n_local);
+        n_local += c.uv.len() as u32;
+        for (k, &t) in c.tris.iter().enumerate() {
+            slot[t as usize] = (ci as u32, k as u32);
+        }
+    }
+    let local_uv: Vec<DVec2> = placed.iter().flatten().copied().collect();
+    // A chart vertex at each welded position, for collapsing degenerate triangles onto.
+    let mut at_welded = vec![NONE; mesh.pos.len()];
+    for (ci, c) in charts.iter().enumerate() {
+        for (k, corner) in c.corners.iter().enumerate() {
+            let welded = mesh.tris[c.tris[k] as usize];
+            for j in 0..3 {
+                let w = welded[j] as usize;
+                if at_welded[w] == NONE {
+                    at_welded[w] = offset[ci] + corner[j];
+                }
+            }
+        }
+    }
+    // Nothing to collapse onto if every triangle is degenerate: use a fixed point.
+    let fallback_uv = DVec2::new(0.5, 0.5);
+    let uv_of = |g: u32| {
+        if g == NONE {
+            fallback_uv
+        } else {
+            local_uv[g as usize]
+        }
+    };
+
+    let mut map: HashMap<(u32, u32), u32> = HashMap::new();
+    let mut uvs = Vec::new();
+    let mut vertex_source = Vec::new();
+    let mut out_tris = Vec::with_capacity(triangles.len());
+    let mut triangle_chart = Vec::with_capacity(triangles.len());
+    let mut vertex = |g: u32, input: u32| -> u32 {
+        *map.entry((g, input)).or_insert_with(|| {
+            let p = uv_of(g);
+            // v flips to point down; clamping only removes rounding outside the square.
+            uvs.push(Vec2::new(p.x as f32, (1.0 - p.y) as f32).clamp(Vec2::ZERO, Vec2::ONE));
+            vertex_source.push(input);
+            (uvs.len() - 1) as u32
+        })
+    };
+    let f32_uv = |g: u32| {
+        let p = uv_of(g);
+        DVec2::new(p.x as f32 as f64, (1.0 - p.y) as f32 as f64)
+    };
+    for (t, input) in triangles.iter().enumerate() {
+        let (ci, k) = slot[t];
+        let globals = if ci == NONE {
+            None
+        } else {
+            let c = &charts[ci as usize];
+            let g = c.corners[k as usize].map(|v| offset[ci as usize] + v);
+            // f32 rounding could still flip a sliver; such a triangle is collapsed instead.
+            let q = g.map(f32_uv);
+            let flipped = (q[1] - q[0]).perp_dot(q[2] - q[0]) >= 0.0;
+            (!flipped).then_some(g)
+        };
+        match globals {
+            Some(g) => {
+                out_tris.push([0, 1, 2].map(|j| vertex(g[j], input[j])));
+                triangle_chart.push(ci);
+            }
+            None => {
+                let anchor = mesh.tris[t]
+                    .iter()
+                    .map(|&w| at_welded[w as usize])
+                    .find(|&g| g != NONE)
+                    .unwrap_or(if n_local > 0 { 0 } else { NONE });
+                out_tris.push([0, 1, 2].map(|j| vertex(anchor, input[j])));
+                triangle_chart.push(NONE);
+            }
+        }
+    }
+    let m = metrics::measure(positions, &out_tris, &uvs, &vertex_source);
+    Ok(Atlas {
+        uvs,
+        vertex_source,
+        triangles: out_tris,
+        charts: charts.len(),
+        utilisation: m.utilisation as f32,
+        stretch: m.stretch as f32,
+        l2_stretch: m.l2_stretch as f32,
+        triangle_chart,
+    })
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,661 @@
+//! Packing: every chart at one global texel density, rotated to its minimum-area bounding
+//! rectangle, rasterised conservatively and placed bottom-left-first on a texel bitmap (so
+//! small charts fill the holes big ones leave), in the best of four quarter-turns, with
+//! `padding` empty texels between charts. The density is searched so that the packing just
+//! fits the square.
+
+use glam::DVec2;
+use rayon::prelude::*;
+
+use crate::Error;
+use crate::lscm::ChartUv;
+
+fn cross(a: DVec2, b: DVec2) -> f64 {
+    a.x * b.y - a.y * b.x
+}
+
+/// Andrew's monotone chain; returns the hull counter-clockwise.
+fn convex_hull(pts: &[DVec2]) -> Vec<DVec2> {
+    let mut p: Vec<DVec2> = pts.to_vec();
+    p.sort_by(|a, b| a.x.total_cmp(&b.x).then(a.y.total_cmp(&b.y)));
+    p.dedup();
+    if p.len() < 3 {
+        return p;
+    }
+    let mut hull: Vec<DVec2> = Vec::with_capacity(2 * p.len());
+    for pass in 0..2 {
+        let start = hull.len();
+        let iter: Box<dyn Iterator<Item = &DVec2>> = if pass == 0 {
+            Box::new(p.iter())
+        } else {
+            Box::new(p.iter().rev())
+        };
+        for &q in iter {
+            while hull.len() >= start + 2
+                && cross(
+                    hull[hull.len() - 1] - hull[hull.len() - 2],
+                    q - hull[hull.len() - 2],
+                ) <= 0.0
+            {
+                hull.pop();
+            }
+            hull.push(q);
+        }
+        hull.pop();
+    }
+    hull
+}
+
+/// Rotates the chart so its bounding rectangle has minimum area (one hull edge is always
+/// flush with that rectangle) and moves its corner to the origin.
+fn orient(uv: &[DVec2]) -> Vec<DVec2> {
+    let hull = convex_hull(uv);
+    let mut best = (f64::INFINITY, DVec2::X);
+    for i in 0..hull.len() {
+        let Some(d) = (hull[(i + 1) % hull.len()] - hull[i]).try_normalize() else {
+            continue;
+        };
+        let (mut lo, mut hi) = (DVec2::MAX, DVec2::MIN);
+        for &h in &hull {
+            let q = DVec2::new(h.dot(d), cross(d, h));
+            lo = lo.min(q);
+            hi = hi.max(q);
+        }
+        let a = (hi - lo).x * (hi - lo).y;
+        if a < best.0 {
+            best = (a, d);
+        }
+    }
+    let d = best.1;
+    let rot: Vec<DVec2> = uv
+        .iter()
+        .map(|p| DVec2::new(p.dot(d), cross(d, *p)))
+        .collect();
+    let lo = rot.iter().fold(DVec2::MAX, |lo, p| lo.min(*p));
+    rot.into_iter().map(|p| p - lo).collect()
+}
+
+/// A chart's conservative texel footprint.
+struct Mask {
+    w: usize,
+    h: usize,
+    bits: Vec<bool>,
+}
+
+impl Mask {
+    /// Marks every texel the triangle touches (closed squares against the closed triangle,
+    /// with a hair of slack so that rounding can only add texels): per row of texels, the
+    /// triangle's x-extent within that slab.
+    fn raster(pts: &[DVec2], corners: &[[u32; 3]]) -> Mask {
+        const SLACK: f64 = 1e-6;
+        let hi = pts.iter().fold(DVec2::ZERO, |hi, p| hi.max(*p));
+        let w = hi.x.floor() as usize + 1;
+        let h = hi.y.floor() as usize + 1;
+        let mut bits = vec![false; w * h];
+        for c in corners {
+            let t = c.map(|v| pts[v as usize]);
+            let lo = t[0].min(t[1]).min(t[2]);
+            let up = t[0].max(t[1]).max(t[2]);
+            let y0 = (lo.y - SLACK).floor().max(0.0) as usize;
+            let y1 = ((up.y + SLACK).floor() as usize).min(h - 1);
+            for y in y0..=y1 {
+                let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
+                let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
+                for e in 0..3 {
+                    let (a, b) = (t[e], t[(e + 1) % 3]);
+                    if (s0..=s1).contains(&a.y) {
+                        xa = xa.min(a.x);
+                        xb = xb.max(a.x);
+                    }
+                    for sy in [s0, s1] {
+                        if (a.y < sy) != (b.y < sy) {
+                            let x = a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y);
+                            xa = xa.min(x);
+                            xb = xb.max(x);
+                        }
+                    }
+                }
+                if xa > xb {
+                    continue;
+                }
+                let x0 = (xa - SLACK).floor().max(0.0) as usize;
+                let x1 = ((xb + SLACK).floor() as usize).min(w - 1);
+                if x0 <= x1 {
+                    bits[y * w + x0..=y * w + x1].fill(true);
+                }
+            }
+        }
+        Mask { w, h, bits }
+    }
+
+    /// Horizontal runs `(row, start, len)` of the mask turned by 0, 1, 2 and 3 quarter
+    /// turns counter-clockwise (a quarter turn takes texel `(x, y)` to `(h - 1 - y, x)`),
+    /// longest first (they find obstacles soonest). Turned rows are this mask's columns.
+    fn runs(&self) -> [Vec<(u32, u32, u32)>; 4] {
+        let (w, h) = (self.w as u32, self.h as u32);
+        let mut out: [Vec<(u32, u32, u32)>; 4] = Default::default();
+        let push_runs = |line: &mut dyn Iterator<Item = bool>, emit: &mut dyn FnMut(u32, u32)| {
+            let (mut i, mut start) = (0u32, None);
+            for b in line {
+                match (b, start) {
+                    (true, None) => start = Some(i),
+                    (false, Some(s)) => {
+                        emit(s, i - s);
+                        start = None;
+                    }
+                    _ => {}
+                }
+                i += 1;
+            }
+            if let Some(s) = start {
+                emit(s, i - s);
+            }
+        };
+        for y in 0..h {
+            let row = &self.bits[(y * w) as usize..((y + 1) * w) as usize];
+            push_runs(&mut row.iter().copied(), &mut |s, len| {
+                out[0].push((y, s, len));
+                out[2].push((h - 1 - y, w - s - len, len));
+            });
+        }
+        for x in 0..w {
+            let mut col = (0..h).map(|y| self.bits[(y * w + x) as usize]);
+            push_runs(&mut col, &mut |s, len| {
+                out[1].push((x, h - s - len, len));
+                out[3].push((w - 1 - x, s, len));
+            });
+        }
+        // Rows in bit-reversed order (middle, quarters, eighths, ...): an obstacle that
+        // covers k consecutive rows is met after about h / k tests.
+        for (k, o) in out.iter_mut().enumerate() {
+            let rows = if k % 2 == 0 { h } else { w };
+            let bits = 32 - rows.leading_zeros();
+            let order = |r: u32| r.reverse_bits() >> (32 - bits.max(1));
+            o.sort_unstable_by_key(|r| (order(r.0), std::cmp::Reverse(r.2), r.1));
+        }
+        out
+    }
+
+    /// The footprint grown by `pad` texels in every direction (Chebyshev); its texel
+    /// `(x, y)` is this mask's `(x - pad, y - pad)`.
+    fn padded(&self, pad: usize) -> Mask {
+        let (w, h) = (self.w + 2 * pad, self.h + 2 * pad);
+        let win = 2 * pad + 1;
+        // Separable: a sliding-window count along rows, then along columns.
+        let mut horiz = vec![false; w * self.h];
+        for y in 0..self.h {
+            let src = &self.bits[y * self.w..(y + 1) * self.w];
+            let mut count = 0usize;
+            for x in 0..w {
+                if x < self.w && src[x] {
+                    count += 1;
+                }
+                if x >= win && src[x - win] {
+                    count -= 1;
+                }
+                horiz[y * w + x] = count > 0;
+            }
+        }
+        let mut bits = vec![false; w * h];
+        let mut count = vec![0usize; w];
+        for y in 0..h {
+            if y < self.h {
+                for (c, &b) in count.iter_mut().zip(&horiz[y * w..(y + 1) * w]) {
+                    *c += b as usize;
+                }
+            }
+            if y >= win {
+                for (c, &b) in count
+                    .iter_mut()
+                    .zip(&horiz[(y - win) * w..(y - win + 1) * w])
+                {
+                    *c -= b as usize;
+                }
+            }
+            for (o, &c) in bits[y * w..(y + 1) * w].iter_mut().zip(&count) {
+                *o = c > 0;
+            }
+        }
+        Mask { w, h, bits }
+    }
+}
+
+/// The chart in one quarter-turn.
+struct Pose {
+    w: usize,
+    h: usize,
+    runs: Vec<(u32, u32, u32)>,
+    padded: Vec<(u32, u32, u32)>,
+}
+
+/// Occupancy of the atlas, one signed run length per texel: `> 0` free texels from here to
+/// the right, `< 0` minus the occupied texels from here. Lets a failed test jump straight
+/// past the obstacle.
+struct Grid {
+    res: usize,
+    cell: Vec<i16>,
+    /// Longest free run in each row.
+    widest: Vec<u32>,
+}
+
+impl Grid {
+    fn new(res: usize) -> Grid {
+        let row: Vec<i16> = (0..res).map(|x| (res - x) as i16).collect();
+        Grid {
+            res,
+            cell: row.repeat(res),
+            widest: vec![res as u32; res],
+        }
+    }
+
+    /// Lowest, then leftmost position with `y <= y_max` where the pose's texels are all
+    /// free. Bands of rows are searched in parallel; the first band with a hit wins, so the
+    /// answer is the same for any thread count.
+    fn find(&self, pose: &Pose, y_max: usize) -> Option<(usize, usize)> {
+        let res = self.res;
+        if pose.w > res || pose.h > res {
+            return None;
+        }
+        let last = y_max.min(res - pose.h);
+        const BAND: usize = 16;
+        (0..last / BAND + 1)
+            .into_par_iter()
+            .find_map_first(|b| self.find_in(pose, b * BAND, (b * BAND + BAND - 1).min(last)))
+    }
+
+    fn find_in(&self, pose: &Pose, y0: usize, y1: usize) -> Option<(usize, usize)> {
+        let res = self.res;
+        // The run that failed last is tried first: it usually fails again.
+        let mut hint = 0usize;
+        let runs = &pose.runs;
+        'rows: for y in y0..=y1 {
+            // Cheap rejection: some chart row needs a longer gap than its atlas row has.
+            if self.widest[y + runs[hint].0 as usize] < runs[hint].2 {
+                continue;
+            }
+            for (i, &(r, _, len)) in runs.iter().enumerate() {
+                if self.widest[y + r as usize] < len {
+                    hint = i;
+                    continue 'rows;
+                }
+            }
+            let mut x = 0;
+            'scan: while x + pose.w <= res {
+                for i in std::iter::once(hint).chain(0..runs.len()) {
+                    let (r, s, len) = runs[i];
+                    let at = (y + r as usize) * res + x + s as usize;
+                    let v = self.cell[at] as i32;
+                    if v >= len as i32 {
+                        continue;
+                    }
+                    hint = i;
+                    x += if v > 0 {
+                        // Skip the free part and the obstacle after it.
+                        (v - self.cell[at + v as usize] as i32) as usize
+                    } else {
+                        (-v) as usize
+                    };
+                    continue 'scan;
+                }
+                return Some((x, y));
+            }
+        }
+        None
+    }
+
+    fn occupy(&mut self, pose: &Pose, x: usize, y: usize, pad: usize) {
+        let res = self.res as i64;
+        let mut rows = Vec::new();
+        for &(r, s, len) in &pose.padded {
+            let yy = y as i64 + r as i64 - pad as i64;
+            if !(0..res).contains(&yy) {
+                continue;
+            }
+            let x0 = (x as i64 + s as i64 - pad as i64).max(0);
+            let x1 = (x as i64 + s as i64 + len as i64 - pad as i64).min(res);
+            let row = &mut self.cell[(yy * res) as usize..((yy + 1) * res) as usize];
+            for c in &mut row[x0 as usize..x1.max(x0) as usize] {
+                *c = -1;
+            }
+            rows.push((yy as usize, x1 as usize));
+        }
+        for (yy, right) in rows {
+            let row = &mut self.cell[yy * self.res..(yy + 1) * self.res];
+            let mut next = if right < self.res { row[right] } else { 0 };
+            for x in (0..right).rev() {
+                let v = if row[x] < 0 {
+                    if next < 0 { next - 1 } else { -1 }
+                } else if next > 0 {
+                    next + 1
+                } else {
+                    1
+                };
+                // Left of the change everything is as before once a value repeats.
+                if v == row[x] && x + pose.w + 2 * pad < right {
+                    break;
+                }
+                row[x] = v;
+                next = v;
+            }
+            self.widest[yy] = row.iter().copied().max().unwrap_or(0).max(0) as u32;
+        }
+    }
+}
+
+/// Top edge, bottom edge, left edge, pose.
+type Key = (usize, usize, usize, usize);
+
+struct Placement {
+    rot: usize,
+    x: usize,
+    y: usize,
+    /// Offset of the chart inside its item, and the item's box (before turning).
+    offset: (usize, usize),
+    item: (usize, usize),
+}
+
+/// At most this many charts are placed one by one; the smaller rest is grouped into tiles.
+/// The bitmap search costs about as much per item as per chart, and a triangle soup would
+/// otherwise mean thousands of full searches.
+const MAX_ITEMS: usize = 256;
+
+/// What the bitmap packer places: one chart, or a tile of small ones.
+struct Item {
+    /// (chart, x, y) inside the item's mask.
+    members: Vec<(usize, usize, usize)>,
+    mask: Mask,
+    area: f64,
+}
+
+/// Groups the small charts, if there are too many, into tiles by simple shelf packing
+/// (bounding boxes `pad` apart); a tile is then placed like one chart.
+fn items(masks: Vec<Mask>, order: &[usize], areas: &[f64], pad: usize, res: usize) -> Vec<Item> {
+    let side = |m: &Mask| m.w.max(m.h);
+    let (small_side, tiled) = if masks.len() > MAX_ITEMS {
+        let mut sides: Vec<usize> = masks.iter().map(side).collect();
+        sides.sort_unstable_by(|a, b| b.cmp(a));
+        (sides[MAX_ITEMS], true)
+    } else {
+        (0, false)
+    };
+    let small: Vec<usize> = order
+        .iter()
+        .copied()
+        .filter(|&c| tiled && side(&masks[c]) <= small_side)
+        .collect();
+    // Big enough for several of the largest small charts, and few enough tiles (~64).
+    let small_area: usize = small
+        .iter()
+        .map(|&c| (masks[c].w + pad) * (masks[c].h + pad))
+        .sum();
+    let tile = (4 * small_side + 4 * pad)
+        .max((small_area as f64 / 64.0).sqrt() as usize)
+        .clamp(64, res);
+    let mut masks: Vec<Option<Mask>> = masks.into_iter().map(Some).collect();
+    let mut out: Vec<Item> = Vec::new();
+    for &c in order {
+        if tiled && masks[c].as_ref().is_some_and(|m| side(m) <= small_side) {
+            continue;
+        }
+        out.push(Item {
+            members: vec![(c, 0, 0)],
+            mask: masks[c].take().unwrap(),
+            area: areas[c],
+        });
+    }
+    if !tiled {
+        return out;
+    }
+    // Tallest first, so shelves waste little.
+    let mut small = small;
+    small.sort_by_key(|&c| (std::cmp::Reverse(masks[c].as_ref().unwrap().h), c));
+    let mut members: Vec<(usize, usize, usize)> = Vec::new();
+    let (mut x, mut y, mut shelf) = (0usize, 0usize, 0usize);
+    let flush =
+        |members: &mut Vec<(usize, usize, usize)>, masks: &[Option<Mask>], out: &mut Vec<Item>| {
+            if members.is_empty() {
+                return;
+            }
+            let w = members
+                .iter()
+                .map(|&(c, x, _)| x + masks[c].as_ref().unwrap().w)
+                .max()
+                .unwrap();
+            let h = members
+                .iter()
+                .map(|&(c, _, y)| y + masks[c].as_ref().unwrap().h)
+                .max()
+                .unwrap();
+            let mut bits = vec![false; w * h];
+            for &(c, ox, oy) in members.iter() {
+                let m = masks[c].as_ref().unwrap();
+                for yy in 0..m.h {
+                    for xx in 0..m.w {
+                        if m.bits[yy * m.w + xx] {
+                            bits[(oy + yy) * w + ox + xx] = true;
+                        }
+                    }
+                }
+            }
+            out.push(Item {
+                members: std::mem::take(members),
+                mask: Mask { w, h, bits },
+                area: 0.0,
+            });
+        };
+    for &c in &small {
+        let m = masks[c].as_ref().unwrap();
+        if x + m.w > tile {
+            x = 0;
+            y += shelf + pad;
+            shelf = 0;
+        }
+        if y + m.h > tile {
+            flush(&mut members, &masks, &mut out);
+            (x, y, shelf) = (0, 0, 0);
+        }
+        members.push((c, x, y));
+        x += m.w + pad;
+        shelf = shelf.max(m.h);
+    }
+    flush(&mut members, &masks, &mut out);
+    for item in &mut out {
+        item.area = item.members.iter().map(|&(c, _, _)| areas[c]).sum();
+    }
+    // Tiles join the others by area (stable: ties keep chart order).
+    out.sort_by(|a, b| b.area.total_cmp(&a.area));
+    out
+}
+
+/// One packing attempt at `scale` texels per unit: placements and the height used, or the
+/// fraction of the chart area that was placed before one did not fit.
+fn attempt(
+    charts: &[(Vec<DVec2>, &[[u32; 3]])],
+    order: &[usize],
+    areas: &[f64],
+    scale: f64,
+    res: usize,
+    pad: usize,
+) -> Result<(usize, Vec<Placement>), f64> {
+    let masks: Vec<Mask> = charts
+        .par_iter()
+        .map(|(pts, corners)| {
+            let q: Vec<DVec2> = pts.iter().map(|p| *p * scale + 0.5).collect();
+            Mask::raster(&q, corners)
+        })
+        .collect();
+    let items = items(masks, order, areas, pad, res);
+    let poses: Vec<[Pose; 4]> = items
+        .par_iter()
+        .map(|item| {
+            let m = &item.mask;
+            let [r0, r1, r2, r3] = m.runs();
+            let [p0, p1, p2, p3] = m.padded(pad).runs();
+            let (w, h) = (m.w, m.h);
+            [
+                (w, h, r0, p0),
+                (h, w, r1, p1),
+                (w, h, r2, p2),
+                (h, w, r3, p3),
+            ]
+            .map(|(w, h, runs, padded)| Pose { w, h, runs, padded })
+        })
+        .collect();
+    let total: f64 = areas.iter().sum();
+    let mut placed_area = 0.0;
+    let mut grid = Grid::new(res);
+    let mut placements: Vec<Option<Placement>> = (0..charts.len()).map(|_| None).collect();
+    let mut height = 0usize;
+    for (i, item) in items.iter().enumerate() {
+        // Best pose: lowest top edge, then lowest, then leftmost.
+        // A later pose only has to beat the best top edge so far (ties still compared).
+        let mut best: Option<(Key, usize, usize)> = None;
+        for (k, pose) in poses[i].iter().enumerate() {
+            let y_max = match &best {
+                Some(b) if b.0.0 < pose.h => continue,
+                Some(b) => b.0.0 - pose.h,
+                None => res,
+            };
+            if let Some((x, y)) = grid.find(pose, y_max) {
+                let key = (y + pose.h, y, x, k);
+                if best.as_ref().is_none_or(|b| key < b.0) {
+                    best = Some((key, x, y));
+                }
+            }
+        }
+        let Some(((_, _, _, k), x, y)) = best else {
+            return Err(placed_area / total);
+        };
+        let pose = &poses[i][k];
+        grid.occupy(pose, x, y, pad);
+        height = height.max(y + pose.h);
+        placed_area += item.area;
+        for &(c, ox, oy) in &item.members {
+            placements[c] = Some(Placement {
+                rot: k,
+                x,
+                y,
+                offset: (ox, oy),
+                item: (item.mask.w, item.mask.h),
+            });
+        }
+    }
+    Ok((height, placements.into_iter().map(|p| p.unwrap()).collect()))
+}
+
+/// Packs the charts into a `res`x`res` texel square. Returns per chart the UV of each
+/// chart-local vertex in `[0,1]^2` with v pointing up.
+pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec<DVec2>>, Error> {
+    if charts.is_empty() {
+        return Ok(Vec::new());
+    }
+    let res_u = res as usize;
+    let pad = padding as usize;
+    let too_many = Error::DoesNotFit {
+        charts: charts.len(),
+        resolution: res,
+        padding,
+    };
+    // Even a one-texel chart needs (1 + padding)^2 texels.
+    if (charts.len() as f64) * ((1 + pad) as f64).powi(2) > (res as f64).powi(2) {
+        return Err(too_many);
+    }
+    let oriented: Vec<(Vec<DVec2>, &[[u32; 3]])> = charts
+        .par_iter()
+        .map(|c| (orient(&c.uv), c.corners.as_slice()))
+        .collect();
+    let areas: Vec<f64> = oriented
+        .iter()
+        .map(|(p, cs)| {
+            cs.iter()
+                .map(|c| {
+                    let [a, b, d] = c.map(|v| p[v as usize]);
+                    0.5 * cross(b - a, d - a)
+                })
+                .sum()
+        })
+        .collect();
+    let total: f64 = areas.iter().sum();
+    let mut order: Vec<usize> = (0..charts.len()).collect();
+    order.sort_by(|&a, &b| areas[b].total_cmp(&areas[a]).then(a.cmp(&b)));
+
+    // Texel density search. The used height grows roughly with the scale squared, and so
+    // does the area that fits, which gives the next guess; bisection keeps it bracketed.
+    let trace = std::env::var_os("SDF_ATLAS_TRACE").is_some();
+    let mut scale = (0.66 * (res as f64).powi(2) / total).sqrt();
+    let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
+    let mut best: Option<(f64, Vec<Placement>)> = None;
+    for _ in 0..8 {
+        let result = attempt(&oriented, &order, &areas, scale, res_u, pad);
+        let next = match result {
+            Ok((h, pl)) => {
+                if trace {
+                    eprintln!("  scale {scale:.4}: fits, height {h}");
+                }
+                lo = scale;
+                best = Some((scale, pl));
+                if h as f64 >= 0.96 * res as f64 {
+                    break;
+                }
+                // Slightly under the square-root law: overshooting costs a failed attempt.
+                scale * (res as f64 / h as f64).powf(0.45)
+            }
+            Err(frac) => {
+                if trace {
+                    eprintln!("  scale {scale:.4}: placed {frac:.3} of the area");
+                }
+                hi = scale;
+                scale * frac.sqrt().clamp(0.5, 0.995)
+            }
+        };
+        scale = if next > lo && next < hi {
+            next
+        } else if lo > 0.0 && hi.is_finite() {
+            0.5 * (lo + hi)
+        } else if hi.is_finite() {
+            0.8 * hi
+        } else {
+            1.05 * lo
+        };
+        if lo > 0.0 && hi / lo < 1.02 {
+            break;
+        }
+    }
+    // Shrink until it fits (only reached for awkward inputs).
+    while best.is_none() {
+        scale *= 0.8;
+        if scale * total.sqrt() < 1e-3 {
+            return Err(too_many);
+        }
+        if let Ok((_, pl)) = attempt(&oriented, &order, &areas, scale, res_u, pad) {
+            best = Some((scale, pl));
+        }
+    }
+    let (scale, placements) = best.unwrap();
+    let inv = 1.0 / res as f64;
+    Ok(oriented
+        .iter()
+        .zip(&placements)
+        .map(|((pts, _), pl)| {
+            let o = DVec2::new(pl.offset.0 as f64, pl.offset.1 as f64);
+            let q: Vec<DVec2> = pts.iter().map(|p| *p * scale + 0.5 + o).collect();
+            let (w, h) = (pl.item.0 as f64, pl.item.1 as f64);
+            rotate_pts(&q, w, h, pl.rot)
+                .into_iter()
+                .map(|p| (p + DVec2::new(pl.x as f64, pl.y as f64)) * inv)
+                .collect()
+        })
+        .collect())
+}
+
+/// Turns texel coordinates inside a `w`x`h` box by `k` quarter turns counter-clockwise.
+fn rotate_pts(pts: &[DVec2], mut w: f64, mut h: f64, k: usize) -> Vec<DVec2> {
+    let mut out = pts.to_vec();
+    for _ in 0..k {
+        for p in &mut out {
+            *p = DVec2::new(h - p.y, p.x);
+        }
+        std::mem::swap(&mut w, &mut h);
+    }
+    out
+}
