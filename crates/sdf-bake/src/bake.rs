@@ -28,31 +28,35 @@ pub struct Baked {
     pub coverage: Vec<bool>,
 }
 
-/// Sample points in a texel: the centre for one, else an R2 low-discrepancy sequence
-/// (Roberts 2018), which stratifies any count well.
+/// Sample points in a texel: the centre for one, else a centred Hammersley set, which
+/// stratifies any count in both axes and averages to the texel centre.
 pub fn sample_offsets(samples: usize) -> Vec<Vec2> {
-    if samples <= 1 {
-        return vec![Vec2::splat(0.5)];
-    }
-    let g = 1.324_718; // plastic number
-    let (a1, a2) = (1.0 / g, 1.0 / (g * g));
-    (0..samples)
+    let n = samples.max(1);
+    let half = 0.5 / n as f32;
+    (0..n)
         .map(|i| {
-            let i = i as f32 + 0.5;
-            Vec2::new((0.5 + a1 * i).fract(), (0.5 + a2 * i).fract())
+            let radical = (i as u32).reverse_bits() as f32 / 4_294_967_296.0;
+            Vec2::new((i as f32 + 0.5) / n as f32, (radical + half).fract())
         })
         .collect()
 }
 
-/// Bakes into a `size × size` atlas laid out by `uvs` / `triangles`. `evaluate(triangle,
-/// bary)` gives the texture at a point of layout triangle `triangle` (`None`: not covered).
-/// `tick(rows)` reports progress.
+/// Evaluates surface points given as (layout triangle, barycentric) into `out` (`None`: not
+/// covered by the pattern).
+pub type Evaluate<'a> = dyn Fn(&[(u32, [f32; 3])], &mut [Option<Sample>]) + Sync + 'a;
+
+/// Texels per evaluation batch: a few rows, so neighbouring texels (which mostly share a
+/// graph face) are evaluated together.
+const BATCH_ROWS: usize = 4;
+
+/// Bakes into a `size × size` atlas laid out by `uvs` / `triangles`. `tick(rows)` reports
+/// progress.
 pub fn bake(
     uvs: &[Vec2],
     triangles: &[[u32; 3]],
     size: usize,
     samples: usize,
-    evaluate: &(dyn Fn(u32, [f32; 3]) -> Option<Sample> + Sync),
+    evaluate: &Evaluate,
     tick: &dyn Fn(usize),
 ) -> Result<Baked> {
     let offsets = sample_offsets(samples);
@@ -65,10 +69,22 @@ pub fn bake(
         let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>); size * rows];
         for &offset in &offsets {
             let hits = raster::rasterize_band(uvs, triangles, candidates, size, (y0, rows), offset);
-            let values: Vec<Option<Sample>> = hits
-                .par_iter()
-                .map(|hit| hit.and_then(|h| evaluate(h.triangle, h.bary)))
-                .collect();
+            let mut values: Vec<Option<Sample>> = vec![None; hits.len()];
+            values
+                .par_chunks_mut(size * BATCH_ROWS)
+                .zip(hits.par_chunks(size * BATCH_ROWS))
+                .for_each(|(values, hits)| {
+                    let (slots, queries): (Vec<usize>, Vec<(u32, [f32; 3])>) = hits
+                        .iter()
+                        .enumerate()
+                        .filter_map(|(i, h)| h.map(|h| (i, (h.triangle, h.bary))))
+                        .unzip();
+                    let mut found = vec![None; queries.len()];
+                    evaluate(&queries, &mut found);
+                    for (i, s) in slots.into_iter().zip(found) {
+                        values[i] = s;
+                    }
+                });
             for (acc, v) in sum.iter_mut().zip(values) {
                 if let Some(s) = v {
                     for k in 0..3 {
@@ -135,7 +151,11 @@ mod tests {
             label: 3,
             weight: 1.0,
         };
-        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &|_, _| Some(sample), &|_| {}).unwrap();
+        let constant = |q: &[(u32, [f32; 3])], out: &mut [Option<Sample>]| {
+            assert_eq!(q.len(), out.len());
+            out.fill(Some(sample));
+        };
+        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &constant, &|_| {}).unwrap();
         let covered = baked.coverage.iter().filter(|&&c| c).count();
         // Half of a 16 × 16 texel triangle, plus the conservative rim.
         assert!((128..200).contains(&covered), "{covered}");
@@ -145,6 +165,7 @@ mod tests {
             }
             assert_eq!(t.label, 3.0);
         }
-        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &|_, _| None, &|_| {}).is_err());
+        let nothing = |_: &[(u32, [f32; 3])], out: &mut [Option<Sample>]| out.fill(None);
+        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &nothing, &|_| {}).is_err());
     }
 }

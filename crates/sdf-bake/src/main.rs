@@ -333,12 +333,24 @@ fn run_model(args: &Args) -> Result<()> {
     for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
         welded_of[o as usize] = w as u32;
     }
-    let evaluate = |t: u32, bary: [f32; 3]| {
-        let w = welded_of[t as usize];
-        if w == u32::MAX {
-            return None;
+    let evaluate = |queries: &[(u32, [f32; 3])], out: &mut [Option<sdf_core::Sample>]| {
+        let welded: Vec<(u32, [f32; 3])> = queries
+            .iter()
+            .map(|&(t, bary)| (welded_of[t as usize], bary))
+            .collect();
+        // Degenerate triangles have no welded triangle and stay unbaked.
+        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = welded
+            .iter()
+            .enumerate()
+            .filter(|(_, q)| q.0 != u32::MAX)
+            .map(|(i, &q)| (q, i))
+            .unzip();
+        let mut found = vec![None; kept.len()];
+        surface.evaluate_many(&kept, &mut found);
+        out.fill(None);
+        for (i, s) in slots.into_iter().zip(found) {
+            out[i] = s;
         }
-        surface.evaluate(w, bary)
     };
     let bar = progress.bar(size as u64, format!("baking {size}²"));
     let baked = bake::bake(uvs, triangles, size, args.samples, &evaluate, &|rows| {

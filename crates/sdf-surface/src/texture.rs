@@ -208,6 +208,40 @@ impl SurfaceTexture {
         )
     }
 
+    /// Evaluates many input-surface points, as [`SurfaceTexture::evaluate`] does each of them
+    /// (bit for bit), but faster: points that fall in the same graph face share the field
+    /// work (the evaluator runs across 8 points at once).
+    pub fn evaluate_many(&self, queries: &[(u32, [f32; 3])], out: &mut [Option<Sample>]) {
+        assert_eq!(queries.len(), out.len(), "one output per query");
+        // (face << 32 | query index): sorting these plain keys groups the queries by face.
+        let mut keys: Vec<u64> = Vec::with_capacity(queries.len());
+        let mut positions = vec![Vec3::ZERO; queries.len()];
+        for (i, &(triangle, bary)) in queries.iter().enumerate() {
+            match self.graph.locate(triangle, bary) {
+                Some(loc) => {
+                    keys.push((loc.face as u64) << 32 | i as u64);
+                    positions[i] = loc.position / self.unit;
+                }
+                None => out[i] = None,
+            }
+        }
+        keys.sort_unstable();
+        let mut points = Vec::new();
+        let mut samples = Vec::new();
+        for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {
+            points.clear();
+            points.extend(run.iter().map(|&k| positions[k as u32 as usize]));
+            samples.clear();
+            samples.resize(run.len(), Sample::default());
+            let face = (run[0] >> 32) as u32;
+            self.texture
+                .sample_many(&points, face, Evaluator::Fast, &mut samples);
+            for (&k, s) in run.iter().zip(&samples) {
+                out[k as u32 as usize] = Some(*s);
+            }
+        }
+    }
+
     /// The signed fields `[dI, dE, dN]` of region `r` at an input-surface point (in units of
     /// `sqrt(area)`), or `None` where the region does not reach.
     pub fn region_fields(&self, triangle: u32, bary: [f32; 3], r: u32) -> Option<[f32; 3]> {
@@ -283,6 +317,31 @@ mod tests {
                 "{} vs {}",
                 c.field,
                 a.field
+            );
+        }
+    }
+
+    #[test]
+    fn batched_evaluation_gives_each_point_its_own_answer() {
+        let mesh = test_shapes::torus(2.0, 0.7, 48, 24).weld().unwrap();
+        let preset = Preset::builtin("zebra").unwrap();
+        let options = SurfaceOptions {
+            seed: 2,
+            points: Some(600),
+            spacing: None,
+        };
+        let tex = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+        let queries: Vec<(u32, [f32; 3])> = (0..mesh.triangle_count() as u32)
+            .flat_map(|t| [(t, [0.2, 0.3, 0.5]), (t, [0.9, 0.05, 0.05])])
+            .collect();
+        let mut out = vec![None; queries.len()];
+        tex.evaluate_many(&queries, &mut out);
+        for (&(t, b), got) in queries.iter().zip(&out) {
+            let want = tex.evaluate(t, b);
+            assert_eq!(got.map(|s| s.colour), want.map(|s| s.colour));
+            assert_eq!(
+                got.map(|s| s.field.to_bits()),
+                want.map(|s| s.field.to_bits())
             );
         }
     }
