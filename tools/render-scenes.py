@@ -1,0 +1,98 @@
+#!/usr/bin/env python3
+"""Bakes every scene in scenes/, renders it baked and in reference mode (the pattern evaluated
+at each ray hit), compares the pairs, and writes docs/scenes.png (a contact sheet: baked,
+reference, difference per scene) and docs/scenes.md (PSNR and SSIM per scene, shaded and
+albedo AOV).
+
+Usage: tools/render-scenes.py [SCENE.toml ...]   (default: every scene; scenes whose model
+is missing, e.g. without ../shared/models, are skipped with a message)
+"""
+import re
+import subprocess
+import sys
+import time
+import tomllib
+from pathlib import Path
+
+root = Path(__file__).resolve().parent.parent
+out = root / "target" / "scenes"
+out.mkdir(parents=True, exist_ok=True)
+subprocess.run(
+    ["cargo", "build", "--release", "-q", "-p", "sdf-bake", "-p", "sdf-view"],
+    cwd=root,
+    check=True,
+)
+bake = root / "target/release/sdf-bake"
+view = root / "target/release/sdf-view"
+sheet = root / "target/release/contact-sheet"
+
+scenes = [Path(a).resolve() for a in sys.argv[1:]] or sorted((root / "scenes").glob("*.toml"))
+
+
+def run(cmd):
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if r.returncode != 0:
+        sys.exit(f"failed: {' '.join(map(str, cmd))}\n{r.stderr}")
+    return r.stdout + r.stderr
+
+
+def metrics(a, b, diff=None):
+    cmd = [view, "compare", a, b] + (["--diff", diff] if diff else [])
+    text = run(cmd)
+    psnr = re.search(r"PSNR\s+(\S+)", text).group(1)
+    ssim = re.search(r"SSIM\s+(\S+)", text).group(1)
+    return psnr, ssim
+
+
+rows, images = [], []
+for scene in scenes:
+    spec = tomllib.loads(scene.read_text())
+    name = scene.stem
+    model = spec["model"]
+    if not model.startswith("builtin:"):
+        model = str((scene.parent / model).resolve())
+        if not Path(model).exists():
+            print(f"{name}: skipped, {model} is missing")
+            continue
+    glb = out / f"{name}.glb"
+    t0 = time.time()
+    run([bake, model, "--preset", spec["preset"], "--seed", spec.get("seed", 1),
+         "--size", spec.get("size", 2048), "-o", glb, "-q"])
+    t_bake = time.time() - t0
+    state = glb.with_suffix(".sdfstate")
+    common = ["render", "--scene", scene, glb]
+    shots = {}
+    for kind, extra in [("baked", []), ("reference", ["--reference", state])]:
+        shots[kind] = out / f"{name}_{kind}.png"
+        run([view, *common, *extra, "-o", shots[kind]])
+        shots[kind + "_albedo"] = out / f"{name}_{kind}_albedo.png"
+        run([view, *common, *extra, "--aov", "albedo", "-o", shots[kind + "_albedo"]])
+    diff = out / f"{name}_diff.png"
+    psnr, ssim = metrics(shots["baked"], shots["reference"], diff)
+    apsnr, assim = metrics(shots["baked_albedo"], shots["reference_albedo"])
+    rows.append((name, spec["preset"], spec.get("size", 2048), psnr, ssim, apsnr, assim, t_bake))
+    images += [shots["baked"], shots["reference"], diff]
+    print(f"{name}: shaded PSNR {psnr} dB SSIM {ssim}; albedo PSNR {apsnr} dB SSIM {assim}")
+
+if not rows:
+    sys.exit("no scene could be rendered")
+run([sheet, root / "docs/scenes.png", 3, *images])
+lines = [
+    "# Scenes: baked against reference",
+    "",
+    "Each scene of `scenes/` is baked by `sdf-bake` and rendered by `sdf-view` twice with the same",
+    "seed: once with the baked texture, once in reference mode (the pattern evaluated at every ray",
+    "hit from the texture-state file). Columns of `scenes.png`: baked, reference, difference",
+    "(viridis). Regenerate with `tools/render-scenes.py` (the shared models come from",
+    "`../shared/models`; scenes whose model is absent are skipped).",
+    "",
+    "Targets: albedo AOV PSNR ≥ 45 dB, shaded PSNR ≥ 40 dB.",
+    "",
+    "| scene | preset | texture | shaded PSNR (dB) | shaded SSIM | albedo PSNR (dB) | albedo SSIM | bake (s) |",
+    "|---|---|---|---|---|---|---|---|",
+]
+for name, preset, size, psnr, ssim, apsnr, assim, t in rows:
+    lines.append(f"| {name} | {preset} | {size}² | {psnr} | {ssim} | {apsnr} | {assim} | {t:.1f} |")
+lines += ["", "![baked, reference, difference](scenes.png)", ""]
+(root / "docs/scenes.md").write_text("\n".join(lines))
+print("wrote docs/scenes.md and docs/scenes.png")
