@@ -4,15 +4,62 @@
 
 use std::time::Instant;
 
-use sdf_surface::{RelaxParams, SurfaceGraph, TriMesh, quality, relax_points, test_shapes};
+use sdf_surface::{
+    RelaxParams, Relaxation, SurfaceGraph, SurfacePoint, TriMesh, quality, relax_points,
+    test_shapes,
+};
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 use common::{load_obj, models_dir};
 
+/// With `SDF_BENCH_CACHE=DIR`, relaxed points are read from (or written to) `DIR`, so that
+/// graph experiments skip the relaxation.
+fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result<Relaxation> {
+    let Ok(dir) = std::env::var("SDF_BENCH_CACHE") else {
+        return relax_points(mesh, &RelaxParams::with_count(count));
+    };
+    let path = std::path::Path::new(&dir).join(format!("{name}-{count}.txt"));
+    if let Ok(text) = std::fs::read_to_string(&path) {
+        let points = text
+            .lines()
+            .map(|l| {
+                let v: Vec<&str> = l.split(' ').collect();
+                SurfacePoint {
+                    triangle: v[0].parse().unwrap(),
+                    bary: [1, 2, 3].map(|k| f32::from_bits(v[k].parse().unwrap())),
+                }
+            })
+            .collect();
+        return Ok(Relaxation {
+            points,
+            spacing: 0.0,
+            iterations: 0,
+            last_movement: 0.0,
+            converged: true,
+        });
+    }
+    let r = relax_points(mesh, &RelaxParams::with_count(count))?;
+    let text: String = r
+        .points
+        .iter()
+        .map(|p| {
+            format!(
+                "{} {} {} {}\n",
+                p.triangle,
+                p.bary[0].to_bits(),
+                p.bary[1].to_bits(),
+                p.bary[2].to_bits()
+            )
+        })
+        .collect();
+    std::fs::write(&path, text).expect("cache written");
+    Ok(r)
+}
+
 fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
     let start = Instant::now();
-    let relaxed = match relax_points(mesh, &RelaxParams::with_count(count)) {
+    let relaxed = match relax_cached(name, mesh, count) {
         Ok(r) => r,
         Err(e) => {
             println!("  {name}: relaxation failed: {e}");
@@ -54,8 +101,35 @@ fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
     t_relax
 }
 
+/// `SDF_BENCH=giraffe_uv:20528,bunny:20528` runs only these models (from `../shared/models`)
+/// with these point counts, `SDF_BENCH_REPEAT` times each (default 1).
+fn selected(list: &str) {
+    let repeat: usize = std::env::var("SDF_BENCH_REPEAT")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or(1);
+    for item in list.split(',') {
+        let (name, count) = item.split_once(':').unwrap_or((item, "20528"));
+        let count: usize = count.parse().expect("point count");
+        let path = models_dir().join(format!("{name}.obj"));
+        let Some((positions, triangles)) = load_obj(&path) else {
+            eprintln!("{}: could not load, skipping", path.display());
+            continue;
+        };
+        let mesh = TriMesh::new(&positions, &triangles).expect("model welds");
+        println!("{name}: {}", mesh.report());
+        for _ in 0..repeat {
+            run(name, &mesh, count);
+        }
+    }
+}
+
 fn main() {
     println!("rayon threads: {}", rayon::current_num_threads());
+    if let Ok(list) = std::env::var("SDF_BENCH") {
+        selected(&list);
+        return;
+    }
     println!("synthetic shapes:");
     for (name, raw) in [
         ("icosphere", test_shapes::icosphere(1.0, 5)),

@@ -4,11 +4,12 @@
 //!
 //! Construction ([`SurfaceGraph::new`]):
 //!
-//! 1. **Refinement.** A copy of the input mesh is split 1→4 at shared edge midpoints until it
-//!    has at least [`REFINE_FACTOR`] times as many vertices as there are points (at most
-//!    [`MAX_LEVELS`] levels). The children of triangle `t` are `4t..4t+4`, so a point given on
-//!    the input mesh is found in the refined mesh by descending through the levels; nothing
-//!    but the finest level is stored.
+//! 1. **Refinement.** A copy of the input mesh is refined by longest-edge bisection until no
+//!    edge is longer than [`REFINE_EDGE`] times the point spacing and no refined triangle
+//!    holds two points. Only coarse parts are refined, so the refined mesh has about the same
+//!    number of vertices per point on any input (long slivers included). The bisections form
+//!    a binary tree per input triangle, so a point given on the input mesh is found in the
+//!    refined mesh by descending its tree.
 //! 2. **Voronoi labelling.** A multi-source Dijkstra over refined edges (3D lengths) gives
 //!    every refined vertex its nearest point along the surface. Because each vertex inherits
 //!    its owner from a neighbour on its shortest-path tree and each point is seeded on the
@@ -55,17 +56,17 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::mesh::{NONE, TriMesh};
+use crate::refine::{Refinement, clamp_bary, descend, refine};
 use crate::relax::SurfacePoint;
 
-/// The refined mesh should have at least this many vertices per point: about 3–4 refined
-/// edges across a cell, enough for the discrete Voronoi cells to have the right adjacency in
-/// almost all places (the repair handles the rest).
-pub const REFINE_FACTOR: usize = 12;
-/// At most this many 1→4 subdivision levels (256 refined triangles per input triangle), which
-/// bounds memory on coarse inputs with many points.
-pub const MAX_LEVELS: u32 = 4;
+/// Longest refined edge as a fraction of the point spacing: 2–3 refined edges across a cell
+/// (roughly 7–20 refined vertices per point, depending on how coarse the input is), enough for the discrete Voronoi cells to
+/// have the right adjacency in almost all places (the repair handles the rest).
+pub const REFINE_EDGE: f32 = 0.6;
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
+/// Restarts of the repair with wider clearing when it changed the topology.
+const MAX_WIDEN: usize = 3;
 /// Largest hole the minimum-area triangulation fills (its cost is cubic in the size).
 const MAX_HOLE: usize = 96;
 /// A located point counts as inside a graph face when all its barycentrics are at least
@@ -100,7 +101,7 @@ pub struct ComponentEuler {
 pub struct GraphStats {
     /// Number of points (graph vertices).
     pub points: usize,
-    /// Subdivision levels used.
+    /// Deepest bisection level of the refinement.
     pub refinement_levels: u32,
     /// Vertices of the refined mesh.
     pub refined_vertices: usize,
@@ -198,7 +199,10 @@ impl std::fmt::Display for GraphStats {
 pub struct SurfaceGraph {
     mesh: sdf_core::Mesh<Vec3>,
     points: Vec<SurfacePoint>,
-    levels: u32,
+    /// Bisection trees of the refinement (see `refine::Refinement::tree`).
+    tree: Vec<u32>,
+    /// Number of input triangles.
+    roots: usize,
     /// Finest-level refined triangles (corner indices into the refined vertices).
     refined: Vec<[u32; 3]>,
     /// Refined vertex positions (on the input surface, which refinement does not change).
@@ -239,109 +243,9 @@ impl FacePlane {
     }
 }
 
-/// The refined mesh, built level by level.
-struct Refinement {
-    levels: u32,
-    positions: Vec<Vec3>,
-    triangles: Vec<[u32; 3]>,
-    /// Refined vertices on an input border (or non-manifold edge).
-    border: Vec<bool>,
-}
-
 #[inline]
 fn edge_key(a: u32, b: u32) -> u64 {
     ((a.min(b) as u64) << 32) | a.max(b) as u64
-}
-
-/// Splits the mesh 1→4 until it has `target` vertices or [`MAX_LEVELS`] levels.
-fn refine(mesh: &TriMesh, target: usize) -> Refinement {
-    let mut positions = mesh.positions().to_vec();
-    let mut triangles = mesh.triangles().to_vec();
-    let mut border = vec![false; positions.len()];
-    for (tri, adj) in triangles.iter().zip(mesh.adjacency()) {
-        for i in 0..3 {
-            if adj[i] == NONE {
-                border[tri[(i + 1) % 3] as usize] = true;
-                border[tri[(i + 2) % 3] as usize] = true;
-            }
-        }
-    }
-    let mut levels = 0;
-    while levels < MAX_LEVELS && positions.len() < target {
-        // One entry per (triangle, edge k from corner k to corner k+1); sorting groups the
-        // triangles of an edge. Entries are unique, so the order (and with it the numbering
-        // of midpoints) is the same for any thread count.
-        let mut edges: Vec<(u64, u32)> = triangles
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(t, tri)| {
-                (0..3).map(move |k| (edge_key(tri[k], tri[(k + 1) % 3]), (3 * t + k) as u32))
-            })
-            .collect();
-        edges.par_sort_unstable();
-        let mut mid = vec![0u32; edges.len()];
-        for group in edges.chunk_by(|x, y| x.0 == y.0) {
-            let (a, b) = ((group[0].0 >> 32) as usize, (group[0].0 as u32) as usize);
-            let m = positions.len() as u32;
-            positions.push((positions[a] + positions[b]) * 0.5);
-            // Children of a border edge are border edges.
-            border.push(group.len() != 2);
-            for &(_, slot) in group {
-                mid[slot as usize] = m;
-            }
-        }
-        triangles = triangles
-            .par_iter()
-            .enumerate()
-            .flat_map_iter(|(t, &[a, b, c])| {
-                let (ab, bc, ca) = (mid[3 * t], mid[3 * t + 1], mid[3 * t + 2]);
-                [[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]
-            })
-            .collect();
-        levels += 1;
-    }
-    Refinement {
-        levels,
-        positions,
-        triangles,
-        border,
-    }
-}
-
-/// Finest-level triangle and barycentrics of `(t, bary)` given on the input mesh, by
-/// descending `levels` subdivision levels.
-#[inline]
-fn descend(levels: u32, t: u32, bary: [f32; 3]) -> (u32, [f32; 3]) {
-    let [mut u, mut v, mut w] = clamp_bary(bary);
-    let mut t = t;
-    for _ in 0..levels {
-        let (child, b) = if u >= 0.5 {
-            (0, [2.0 * u - 1.0, 2.0 * v, 2.0 * w])
-        } else if v >= 0.5 {
-            (1, [2.0 * u, 2.0 * v - 1.0, 2.0 * w])
-        } else if w >= 0.5 {
-            (2, [2.0 * u, 2.0 * v, 2.0 * w - 1.0])
-        } else {
-            (3, [u + v - w, v + w - u, u + w - v])
-        };
-        t = 4 * t + child;
-        // Clamping against rounding keeps the coordinates a valid point of the child.
-        [u, v, w] = clamp_bary(b);
-    }
-    (t, [u, v, w])
-}
-
-/// Barycentrics clamped to non-negative values and renormalised (centroid if all vanish or
-/// they are not finite).
-#[inline]
-fn clamp_bary(b: [f32; 3]) -> [f32; 3] {
-    let c = b.map(|x| if x > 0.0 { x } else { 0.0 });
-    let s = c[0] + c[1] + c[2];
-    if s > 0.0 && s.is_finite() {
-        c.map(|x| x / s)
-    } else {
-        [1.0 / 3.0; 3]
-    }
 }
 
 /// Vertex → triangle incidence in compressed rows.
@@ -695,7 +599,12 @@ fn fill_hole(lp: &[u32], pos: &[Vec3], existing: &[u64]) -> Option<Vec<[u32; 3]>
 
 /// Removes broken faces and refills the holes until the face list is a clean manifold (or
 /// the rounds run out). Returns (removed, added, rounds).
-fn repair(faces: &mut Vec<[u32; 3]>, pos: &[Vec3], border: &[bool]) -> (usize, usize, usize) {
+fn repair(
+    faces: &mut Vec<[u32; 3]>,
+    pos: &[Vec3],
+    border: &[bool],
+    widen: usize,
+) -> (usize, usize, usize) {
     let nv = pos.len();
     let (mut removed, mut added, mut rounds) = (0, 0, 0);
     for round in 0..REPAIR_ROUNDS {
@@ -710,7 +619,7 @@ fn repair(faces: &mut Vec<[u32; 3]>, pos: &[Vec3], border: &[bool]) -> (usize, u
         }
         rounds += 1;
         // Later rounds clear a wider area: the faces sharing a vertex with a broken face.
-        for _ in 0..round {
+        for _ in 0..round + widen {
             let mut hot = vec![false; nv];
             for (f, t) in faces.iter().enumerate() {
                 if bad[f] {
@@ -862,8 +771,9 @@ impl SurfaceGraph {
             }
         }
         let np = points.len();
-        let target = REFINE_FACTOR.saturating_mul(np);
-        let r = refine(mesh, target);
+        let spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * np as f64)).sqrt() as f32;
+        let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
+        let r = refine(mesh, REFINE_EDGE * spacing, &on_input);
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -875,7 +785,7 @@ impl SurfaceGraph {
         let seeds: Vec<(u32, Vec3)> = points
             .iter()
             .zip(&pos)
-            .map(|(p, &x)| (descend(r.levels, p.triangle, p.bary).0, x))
+            .map(|(p, &x)| (descend(&r.tree, p.triangle, p.bary).0, x))
             .collect();
         let owner = voronoi(&r, &seeds);
 
@@ -906,50 +816,76 @@ impl SurfaceGraph {
             c.overloaded + c.flipped + c.open - c.allowed_open
         };
 
-        let (mut removed, mut added, mut rounds) = repair(&mut faces, &pos, &border_point);
-        // Points left out: insert each into the nearest face (1→3 split), then tidy up.
-        let mut in_face = vec![false; np];
-        for t in &faces {
-            for &v in t {
-                in_face[v as usize] = true;
+        // The repair can still change the topology where several broken spots lie close
+        // together on a thin part; then it starts over from the dual faces, clearing a wider
+        // neighbourhood of every broken face.
+        let dual = faces;
+        let mut widen = 0;
+        let (faces, removed, added, rounds) = loop {
+            let mut faces = dual.clone();
+            let (mut removed, mut added, mut rounds) =
+                repair(&mut faces, &pos, &border_point, widen);
+            // Points left out: insert each into the nearest face (1→3 split), then tidy up.
+            let mut in_face = vec![false; np];
+            for t in &faces {
+                for &v in t {
+                    in_face[v as usize] = true;
+                }
             }
-        }
-        let mut inserted = false;
-        for i in 0..np {
-            if in_face[i] {
-                continue;
+            let mut inserted = false;
+            for i in 0..np {
+                if in_face[i] {
+                    continue;
+                }
+                let comp = mesh.components()[points[i].triangle as usize];
+                let best = faces
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, t)| {
+                        mesh.components()[points[t[0] as usize].triangle as usize] == comp
+                    })
+                    .filter_map(|(f, t)| {
+                        // Nearest face by true distance to its clamped projection (a plane far
+                        // away may pass close to the point).
+                        let corners = t.map(|v| pos[v as usize]);
+                        let (b, _) = project(pos[i], corners)?;
+                        let b = clamp_bary(b);
+                        let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
+                        Some((f, q.distance(pos[i])))
+                    })
+                    .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                if let Some((f, _)) = best {
+                    let [a, b, c] = faces[f];
+                    let v = i as u32;
+                    faces[f] = [a, b, v];
+                    faces.push([b, c, v]);
+                    faces.push([c, a, v]);
+                    added += 2;
+                    inserted = true;
+                }
             }
-            let comp = mesh.components()[points[i].triangle as usize];
-            let best = faces
-                .iter()
-                .enumerate()
-                .filter(|(_, t)| mesh.components()[points[t[0] as usize].triangle as usize] == comp)
-                .filter_map(|(f, t)| {
-                    // Nearest face by true distance to its clamped projection (a plane far
-                    // away may pass close to the point).
-                    let corners = t.map(|v| pos[v as usize]);
-                    let (b, _) = project(pos[i], corners)?;
-                    let b = clamp_bary(b);
-                    let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
-                    Some((f, q.distance(pos[i])))
-                })
-                .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-            if let Some((f, _)) = best {
-                let [a, b, c] = faces[f];
-                let v = i as u32;
-                faces[f] = [a, b, v];
-                faces.push([b, c, v]);
-                faces.push([c, a, v]);
-                added += 2;
-                inserted = true;
+            if inserted {
+                let (r2, a2, n2) = repair(&mut faces, &pos, &border_point, widen);
+                removed += r2;
+                added += a2;
+                rounds += n2;
             }
-        }
-        if inserted {
-            let (r2, a2, n2) = repair(&mut faces, &pos, &border_point);
-            removed += r2;
-            added += a2;
-            rounds += n2;
-        }
+            if widen == MAX_WIDEN || !(removed > 0 || inserted) || {
+                let mut in_face = vec![false; np];
+                for t in &faces {
+                    for &v in t {
+                        in_face[v as usize] = true;
+                    }
+                }
+                component_euler(mesh, points, &faces, &in_face)
+                    .iter()
+                    .all(|c| c.input == c.graph)
+            } {
+                break (faces, removed, added, rounds);
+            }
+            widen += 1;
+        };
+        let mut faces = faces;
         // A stable order makes the face numbering independent of how the repair went.
         for f in &mut faces {
             *f = canonical(*f);
@@ -977,7 +913,7 @@ impl SurfaceGraph {
 
         let stats = GraphStats {
             points: np,
-            refinement_levels: r.levels,
+            refinement_levels: r.depth,
             refined_vertices: r.positions.len(),
             refined_triangles: r.triangles.len(),
             empty_cells,
@@ -1011,7 +947,8 @@ impl SurfaceGraph {
             planes,
             mesh: graph,
             points: points.to_vec(),
-            levels: r.levels,
+            roots: r.roots(),
+            tree: r.tree,
             refined: r.triangles,
             refined_pos: r.positions,
             owner,
@@ -1052,12 +989,10 @@ impl SurfaceGraph {
     /// minimum barycentric wins and the coordinates are clamped onto it. No allocation;
     /// safe to call from many threads.
     pub fn locate(&self, triangle: u32, bary: [f32; 3]) -> Option<GraphLocation> {
-        let levels = self.levels;
-        // Every input triangle has 4^levels refined children.
-        if triangle as usize >= self.refined.len() >> (2 * levels) {
+        if triangle as usize >= self.roots {
             return None;
         }
-        let (ft, fb) = descend(levels, triangle, bary);
+        let (ft, fb) = descend(&self.tree, triangle, bary);
         let corners = self.refined.get(ft as usize)?;
         let owners = corners.map(|v| self.owner[v as usize]);
         // The input position, rebuilt from the refined triangle (the same flat surface).

@@ -29,16 +29,21 @@ fn hash(c: IVec3) -> u64 {
     h ^ (h >> 29)
 }
 
+/// `v.floor().as_ivec3()` without a call to `floorf` (which the baseline x86-64 target does
+/// not inline): truncate, then step down where truncation rounded up.
+#[inline]
+fn floor_cell(v: Vec3) -> IVec3 {
+    let t = v.as_ivec3();
+    IVec3::select(v.cmplt(t.as_vec3()), t - IVec3::ONE, t)
+}
+
 impl PointGrid {
     /// Builds the grid with cubic cells of edge `cell` (> 0).
     pub(crate) fn new(points: &[Vec3], cell: f32) -> Self {
         let inv_cell = 1.0 / cell;
         let slots = (points.len() * 2).next_power_of_two().max(16);
         let mask = slots as u64 - 1;
-        let cells: Vec<IVec3> = points
-            .iter()
-            .map(|&p| (p * inv_cell).floor().as_ivec3())
-            .collect();
+        let cells: Vec<IVec3> = points.iter().map(|&p| floor_cell(p * inv_cell)).collect();
         let (lo, hi) = cells.iter().fold(
             (IVec3::splat(i32::MAX), IVec3::splat(i32::MIN)),
             |(lo, hi), &c| (lo.min(c), hi.max(c)),
@@ -70,8 +75,9 @@ impl PointGrid {
         }
     }
 
+    #[inline]
     fn cell_of(&self, p: Vec3) -> IVec3 {
-        (p * self.inv_cell).floor().as_ivec3()
+        floor_cell(p * self.inv_cell)
     }
 
     /// Calls `f` for every point in the cell `c`.

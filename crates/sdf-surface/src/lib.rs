@@ -35,6 +35,7 @@ mod grid;
 pub mod locate;
 pub mod mesh;
 pub mod quality;
+mod refine;
 pub mod relax;
 pub mod state;
 pub mod texture;

@@ -480,61 +480,93 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
     let cell = params.radius_factor * plain_spacing;
 
     let components = mesh.components();
+    let comp: Vec<u32> = points
+        .iter()
+        .map(|p| components[p.triangle as usize])
+        .collect();
+    // Verlet neighbour lists: every pair within the repulsion radius plus a skin at the last
+    // build, which holds every pair within the repulsion radius as long as no point has moved
+    // more than half the skin since. Rows are in the grid's visiting order at the build
+    // (rebuilds depend only on the positions, so this is the same for any thread count). With
+    // a density, radii change with position and the lists are rebuilt every iteration.
+    let skin = if params.density.is_none() {
+        SKIN * plain_spacing
+    } else {
+        0.0
+    };
+    let mut lists: Option<NeighbourLists> = None;
     let mut iterations = 0;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
     while iterations < params.max_iterations {
-        let pos: Vec<Vec3> = points
+        let pn: Vec<[Vec3; 2]> = points
             .par_iter()
-            .map(|p| position(mesh, p.triangle, p.bary))
+            .map(|p| {
+                // Smooth normals: tangent planes that turn continuously across edges, so that
+                // a point on a sharp rim is not pushed back and forth by the two faces'
+                // differing planes.
+                [
+                    position(mesh, p.triangle, p.bary),
+                    smooth_normal(mesh, p.triangle, p.bary),
+                ]
+            })
             .collect();
         // Local spacing of every point (uniform without a density).
         let local: Vec<f32> = match (params.density, floor) {
-            (Some(density), Some(floor)) => pos
+            (Some(density), Some(floor)) => pn
                 .par_iter()
-                .map(|&p| spacing / sanitize(density(p)).max(floor).sqrt())
+                .map(|&[p, _]| spacing / sanitize(density(p)).max(floor).sqrt())
                 .collect(),
             _ => vec![spacing; n],
         };
-        // Smooth normals: tangent planes that turn continuously across edges, so that a point
-        // on a sharp rim is not pushed back and forth by the two faces' differing planes.
-        let nrm: Vec<Vec3> = points
-            .par_iter()
-            .map(|p| smooth_normal(mesh, p.triangle, p.bary))
-            .collect();
-        let grid = PointGrid::new(&pos, cell);
+        let stale = match &lists {
+            None => true,
+            Some(l) => {
+                skin == 0.0
+                    || pn
+                        .par_iter()
+                        .zip(&l.built_at)
+                        .map(|(&[p, _], &q)| p.distance_squared(q))
+                        .reduce(|| 0.0, f32::max)
+                        > 0.25 * skin * skin
+            }
+        };
+        if stale {
+            lists = Some(NeighbourLists::new(
+                &pn,
+                &comp,
+                &local,
+                params.radius_factor,
+                skin,
+                cell,
+            ));
+        }
+        let nl = lists.as_ref().expect("lists built");
         let t = iterations as f32 / STEP_DECAY_ITERATIONS;
         let step = STEP_START + (STEP_END - STEP_START) * t.min(1.0);
 
         let moved: Vec<(SurfacePoint, f32)> = (0..n)
             .into_par_iter()
             .map(|i| {
-                let p = pos[i];
+                let [p, ni] = pn[i];
                 let tri = points[i].triangle as usize;
-                let (ni, ci) = (nrm[i], components[tri]);
                 // Moves happen in the plane of the point's triangle; directions are taken there.
                 let face_n = mesh.normals()[tri];
                 let d_i = local[i];
                 let r = params.radius_factor * d_i;
                 let inv_r = 1.0 / r;
                 let mut force = Vec3::ZERO;
-                grid.for_each_candidate(p, r, |j| {
+                for &j in nl.of(i) {
                     let j = j as usize;
-                    if j == i {
-                        return;
-                    }
-                    let tj = points[j].triangle as usize;
-                    if components[tj] != ci {
-                        return;
-                    }
-                    let facing = facing_weight(nrm[j].dot(ni));
-                    if facing == 0.0 {
-                        return;
-                    }
-                    let delta = p - pos[j];
+                    let [pj, nj] = pn[j];
+                    let delta = p - pj;
                     let d2 = delta.length_squared();
                     if d2 >= r * r {
-                        return;
+                        continue;
+                    }
+                    let facing = facing_weight(nj.dot(ni));
+                    if facing == 0.0 {
+                        continue;
                     }
                     let d = d2.sqrt();
                     let w = 1.0 - d * inv_r;
@@ -555,7 +587,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                         let dir = (b - a).normalize_or_zero();
                         force += if i < j { dir } else { -dir };
                     }
-                });
+                }
                 // Tangential part only: the walk keeps the point on the surface.
                 force -= face_n * force.dot(face_n);
                 let mut disp = force * (step * d_i);
@@ -581,13 +613,16 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         // Points can get trapped in pairs on features smaller than the spacing (horn tips,
         // rims), where tangential repulsion cannot separate them. A few times during the run,
         // move one point of every such pair to the largest gap, then keep relaxing.
-        if params.density.is_none() && RELOCATE_AT.contains(&iterations) {
-            relocate_crowded(
+        if params.density.is_none()
+            && RELOCATE_AT.contains(&iterations)
+            && relocate_crowded(
                 mesh,
                 &mut points,
                 plain_spacing,
                 params.seed ^ iterations as u64,
-            );
+            ) > 0
+        {
+            lists = None;
         }
         last_movement = (total / n as f64) as f32 / spacing;
         if last_movement < params.tolerance {
@@ -602,6 +637,72 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         last_movement: if iterations == 0 { 0.0 } else { last_movement },
         converged,
     })
+}
+
+/// Extra radius of the neighbour lists, as a fraction of the spacing. Large enough that
+/// points rocking across a crease (about a third of the spacing per iteration on coarse
+/// models) do not force a rebuild every iteration.
+const SKIN: f32 = 1.0;
+
+/// Per-point neighbour lists in compressed rows, and the positions they were built at.
+struct NeighbourLists {
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+    built_at: Vec<Vec3>,
+}
+
+impl NeighbourLists {
+    /// Lists of the points in the same component within `radius_factor · local[i] + skin` of
+    /// every point `i`, in the order a grid of cell size `cell` visits them.
+    fn new(
+        pn: &[[Vec3; 2]],
+        comp: &[u32],
+        local: &[f32],
+        radius_factor: f32,
+        skin: f32,
+        cell: f32,
+    ) -> Self {
+        let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+        let grid = PointGrid::new(&pos, cell);
+        let rows: Vec<Vec<u32>> = (0..pos.len())
+            .into_par_iter()
+            .map(|i| {
+                let p = pos[i];
+                let r = radius_factor * local[i] + skin;
+                let mut row = Vec::with_capacity(32);
+                grid.for_each_candidate(p, r, |j| {
+                    if j as usize != i
+                        && comp[j as usize] == comp[i]
+                        && pos[j as usize].distance_squared(p) < r * r
+                    {
+                        row.push(j);
+                    }
+                });
+                row
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(pos.len() + 1);
+        offsets.push(0u32);
+        let mut total = 0u32;
+        for row in &rows {
+            total += row.len() as u32;
+            offsets.push(total);
+        }
+        let mut items = Vec::with_capacity(total as usize);
+        for row in rows {
+            items.extend(row);
+        }
+        NeighbourLists {
+            offsets,
+            items,
+            built_at: pos,
+        }
+    }
+
+    #[inline]
+    fn of(&self, i: usize) -> &[u32] {
+        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
 }
 
 /// Below this cosine between two triangle normals, points do not interact at all: they are on

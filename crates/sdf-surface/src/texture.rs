@@ -121,7 +121,10 @@ impl SurfaceTexture {
             unit,
             seed,
             relaxation,
-            stages: vec![("surface graph", graphed), ("labels, regions", start.elapsed())],
+            stages: vec![
+                ("surface graph", graphed),
+                ("labels, regions", start.elapsed()),
+            ],
         })
     }
 
