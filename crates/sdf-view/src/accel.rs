@@ -1,0 +1,388 @@
+//! Ray/scene intersection: an `obvhs` CWBVH over the triangles, and [`SurfaceInteraction`].
+//!
+//! obvhs builds on its own glam version, so vectors cross this boundary as arrays. Triangles are
+//! reordered into BVH leaf order so the traversal callback indexes them directly.
+
+use std::time::{Duration, Instant};
+
+use glam::{Vec2, Vec3};
+use obvhs::BvhBuildParams;
+use obvhs::cwbvh::CwBvh;
+use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::ray::{Ray as BvhRay, RayHit};
+use obvhs::rt_triangle::RtTriangle;
+use obvhs::triangle::Triangle as BvhTriangle;
+
+use crate::load::{Bounds, Model, Triangle};
+
+#[inline]
+fn v3a(v: Vec3) -> bvh_glam::Vec3A {
+    bvh_glam::Vec3A::new(v.x, v.y, v.z)
+}
+
+/// A ray with `t` in `[0, tmax]`; origins are offset off surfaces by [`offset_ray_origin`].
+#[derive(Clone, Copy, Debug)]
+pub struct Ray {
+    pub origin: Vec3,
+    pub dir: Vec3,
+    pub tmax: f32,
+}
+
+impl Ray {
+    pub fn new(origin: Vec3, dir: Vec3) -> Self {
+        Ray {
+            origin,
+            dir,
+            tmax: f32::INFINITY,
+        }
+    }
+    #[inline]
+    fn to_bvh(self) -> BvhRay {
+        // `-0.0 + 0.0 == +0.0`: obvhs picks the traversal octant from `d < 0` but inverts
+        // `-0.0` to `-1/eps`; the mismatch misses flat, axis-aligned geometry seen head-on.
+        let dir = self.dir + Vec3::ZERO;
+        BvhRay::new(v3a(self.origin), v3a(dir), 0.0, self.tmax)
+    }
+}
+
+/// Raw hit: triangle (in [`Scene`] order), distance, barycentrics of corners 0, 1, 2.
+#[derive(Clone, Copy, Debug)]
+pub struct Hit {
+    pub triangle: u32,
+    pub t: f32,
+    pub bary: [f32; 3],
+}
+
+/// pbrt's name for everything known about a ray's hit point.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceInteraction {
+    /// World-space point (interpolated from the corners, not `o + t d`, for precision).
+    pub p: Vec3,
+    /// Geometric normal, flipped to face the incoming ray.
+    pub ng: Vec3,
+    /// Interpolated shading normal, on the same side as `ng`.
+    pub n: Vec3,
+    /// UV sets 0 and 1 (glTF orientation).
+    pub uv: [Vec2; 2],
+    /// Direction towards the ray origin (unit).
+    pub wo: Vec3,
+    pub t: f32,
+    pub triangle: u32,
+    pub bary: [f32; 3],
+    pub material: u32,
+}
+
+/// Wächter & Binder, "A Fast and Robust Method for Avoiding Self-Intersection" (Ray Tracing
+/// Gems, ch. 6): move the origin a few ULPs along the normal, scale-independent, so no
+/// scene-size epsilon is needed and thin features do not leak.
+#[inline]
+pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
+    const ORIGIN: f32 = 1.0 / 32.0;
+    const FLOAT_SCALE: f32 = 1.0 / 65536.0;
+    const INT_SCALE: f32 = 256.0;
+    let f = |p: f32, n: f32| {
+        let of = (INT_SCALE * n) as i32;
+        let pi = f32::from_bits((p.to_bits() as i32 + if p < 0.0 { -of } else { of }) as u32);
+        if p.abs() < ORIGIN {
+            p + FLOAT_SCALE * n
+        } else {
+            pi
+        }
+    };
+    Vec3::new(f(p.x, n.x), f(p.y, n.y), f(p.z, n.z))
+}
+
+/// The model plus its acceleration structure.
+pub struct Scene {
+    pub model: Model,
+    bvh: CwBvh,
+    /// Intersection-friendly copies (precomputed edges and normal) in BVH order.
+    bvh_tris: Vec<RtTriangle>,
+    pub bounds: Bounds,
+    /// Core obvhs build time.
+    pub build_time: Duration,
+}
+
+impl Scene {
+    /// Build the CWBVH with obvhs' "medium" preset (PLOC + reinsertion): on the
+    /// bunny it builds in about the time of the "fast" one and traces ~10% faster.
+    pub fn new(model: Model) -> Scene {
+        Self::with_params(model, BvhBuildParams::medium_build())
+    }
+
+    /// Build with explicit obvhs parameters (benchmarks compare presets).
+    pub fn with_params(mut model: Model, params: BvhBuildParams) -> Scene {
+        let start = Instant::now();
+        let tris: Vec<BvhTriangle> = model
+            .triangles
+            .iter()
+            .map(|t| BvhTriangle {
+                v0: v3a(t.p[0]),
+                v1: v3a(t.p[1]),
+                v2: v3a(t.p[2]),
+            })
+            .collect();
+        let mut core = Duration::ZERO;
+        let bvh = build_cwbvh_from_tris(&tris, params, &mut core);
+        let bvh_tris = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| RtTriangle::from(&tris[i as usize]))
+            .collect();
+        model.triangles = bvh
+            .primitive_indices
+            .iter()
+            .map(|&i| model.triangles[i as usize])
+            .collect::<Vec<Triangle>>();
+        let bounds = model.bounds();
+        Scene {
+            model,
+            bvh,
+            bvh_tris,
+            bounds,
+            build_time: start.elapsed(),
+        }
+    }
+
+    /// Closest hit.
+    #[inline]
+    pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
+        let mut hit = RayHit::none();
+        let bray = ray.to_bvh();
+        if !self
+            .bvh
+            .ray_traverse(bray, &mut hit, |r, id| self.bvh_tris[id].intersect(r))
+        {
+            return None;
+        }
+        let triangle = hit.primitive_id;
+        let tri = &self.model.triangles[triangle as usize];
+        Some(Hit {
+            triangle,
+            t: hit.t,
+            bary: barycentrics(tri, ray),
+        })
+    }
+
+    /// Any hit closer than `ray.tmax`.
+    #[inline]
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        !self
+            .bvh
+            .ray_traverse_miss(ray.to_bvh(), |r, id| self.bvh_tris[id].intersect(r))
+    }
+
+    /// Shading data at a hit.
+    #[inline]
+    pub fn interaction(&self, ray: &Ray, hit: &Hit) -> SurfaceInteraction {
+        let tri = &self.model.triangles[hit.triangle as usize];
+        let [b0, b1, b2] = hit.bary;
+        let p = b0 * tri.p[0] + b1 * tri.p[1] + b2 * tri.p[2];
+        let wo = -ray.dir;
+        let mut ng = tri.geometric_normal();
+        if ng == Vec3::ZERO {
+            ng = wo;
+        }
+        if ng.dot(wo) < 0.0 {
+            ng = -ng;
+        }
+        let mut n = (b0 * tri.n[0] + b1 * tri.n[1] + b2 * tri.n[2]).normalize_or_zero();
+        if n == Vec3::ZERO {
+            n = ng;
+        } else if n.dot(ng) < 0.0 {
+            // Two-sided shading: the shading normal follows the side the ray came from.
+            n = -n;
+        }
+        let uv = [0, 1].map(|s| b0 * tri.uv[s][0] + b1 * tri.uv[s][1] + b2 * tri.uv[s][2]);
+        SurfaceInteraction {
+            p,
+            ng,
+            n,
+            uv,
+            wo,
+            t: hit.t,
+            triangle: hit.triangle,
+            bary: hit.bary,
+            material: tri.material,
+        }
+    }
+
+    /// A ray leaving `si` in direction `dir` (origin offset to the side `dir` points to).
+    #[inline]
+    pub fn spawn_ray(si: &SurfaceInteraction, dir: Vec3) -> Ray {
+        let n = if dir.dot(si.ng) >= 0.0 { si.ng } else { -si.ng };
+        Ray::new(offset_ray_origin(si.p, n), dir)
+    }
+}
+
+/// Möller–Trumbore barycentrics of the ray's hit on `tri`, clamped to the triangle.
+#[inline]
+fn barycentrics(tri: &Triangle, ray: &Ray) -> [f32; 3] {
+    let e1 = tri.p[1] - tri.p[0];
+    let e2 = tri.p[2] - tri.p[0];
+    let pv = ray.dir.cross(e2);
+    let det = e1.dot(pv);
+    if det.abs() < f32::MIN_POSITIVE {
+        return [1.0 / 3.0; 3];
+    }
+    let inv = 1.0 / det;
+    let tv = ray.origin - tri.p[0];
+    let u = (tv.dot(pv) * inv).clamp(0.0, 1.0);
+    let qv = tv.cross(e1);
+    let v = (ray.dir.dot(qv) * inv).clamp(0.0, 1.0);
+    let s = u + v;
+    let (u, v) = if s > 1.0 { (u / s, v / s) } else { (u, v) };
+    [1.0 - u - v, u, v]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::load::Triangle;
+
+    fn quad() -> Model {
+        let p = [
+            Vec3::new(-1.0, -1.0, 0.0),
+            Vec3::new(1.0, -1.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(-1.0, 1.0, 0.0),
+        ];
+        let uv = [
+            Vec2::new(0.0, 1.0),
+            Vec2::new(1.0, 1.0),
+            Vec2::new(1.0, 0.0),
+            Vec2::new(0.0, 0.0),
+        ];
+        let t = |a: usize, b: usize, c: usize| Triangle {
+            p: [p[a], p[b], p[c]],
+            n: [Vec3::Z; 3],
+            uv: [[uv[a], uv[b], uv[c]]; 2],
+            material: 0,
+        };
+        Model {
+            triangles: vec![t(0, 1, 2), t(0, 2, 3)],
+            ..Model::default()
+        }
+    }
+
+    #[test]
+    fn hit_point_uv_and_normals() {
+        let scene = Scene::new(quad());
+        let ray = Ray::new(Vec3::new(0.5, -0.25, 3.0), -Vec3::Z);
+        let hit = scene.intersect(&ray).expect("hit");
+        assert!((hit.t - 3.0).abs() < 1e-5);
+        // Negative zeros in the direction (a head-on camera ray) must hit too.
+        let nz = Ray::new(Vec3::new(0.5, -0.25, 3.0), Vec3::new(-0.0, -0.0, -1.0));
+        assert!(scene.intersect(&nz).is_some());
+        let si = scene.interaction(&ray, &hit);
+        assert!((si.p - Vec3::new(0.5, -0.25, 0.0)).length() < 1e-5);
+        assert!((si.uv[0] - Vec2::new(0.75, 0.625)).length() < 1e-5);
+        assert_eq!(si.ng, Vec3::Z);
+        // From behind: normals flip to face the ray.
+        let back = Ray::new(Vec3::new(0.5, -0.25, -3.0), Vec3::Z);
+        let si = scene.interaction(&back, &scene.intersect(&back).unwrap());
+        assert_eq!(si.ng, -Vec3::Z);
+        assert_eq!(si.n, -Vec3::Z);
+        // Miss and occlusion.
+        assert!(
+            scene
+                .intersect(&Ray::new(Vec3::new(2.0, 0.0, 3.0), -Vec3::Z))
+                .is_none()
+        );
+        let mut shadow = Ray::new(Vec3::new(0.0, 0.0, 3.0), -Vec3::Z);
+        assert!(scene.occluded(&shadow));
+        shadow.tmax = 2.5;
+        assert!(!scene.occluded(&shadow));
+    }
+
+    #[test]
+    fn spawned_rays_do_not_self_intersect() {
+        let scene = Scene::new(quad());
+        let ray = Ray::new(Vec3::new(0.3, 0.2, 1000.0), Vec3::new(0.0, 0.0, -1.0));
+        let si = scene.interaction(&ray, &scene.intersect(&ray).unwrap());
+        let up = Scene::spawn_ray(&si, Vec3::new(0.3, 0.1, 1.0).normalize());
+        assert!(scene.intersect(&up).is_none());
+        let through = Scene::spawn_ray(&si, Vec3::new(0.3, 0.1, -1.0).normalize());
+        assert!(scene.intersect(&through).is_none());
+    }
+}
+
+#[cfg(test)]
+mod brute {
+    use super::*;
+    use crate::sampler::Sampler;
+
+    #[test]
+    fn bvh_agrees_with_brute_force() {
+        let mut model = Model::default();
+        // A flat floor (zero-thickness bounds) of many triangles plus a tilted one.
+        for i in 0..20 {
+            for j in 0..20 {
+                let (x, z) = (i as f32 * 0.3 - 3.0, j as f32 * 0.3 - 3.0);
+                let p = [
+                    Vec3::new(x, 0.0, z),
+                    Vec3::new(x + 0.3, 0.0, z),
+                    Vec3::new(x, 0.0, z + 0.3),
+                ];
+                model.triangles.push(Triangle {
+                    p,
+                    n: [Vec3::Y; 3],
+                    uv: [[Vec2::ZERO; 3]; 2],
+                    material: 0,
+                });
+            }
+        }
+        for k in 0..30 {
+            let x = k as f32 * 0.2 - 3.0;
+            let p = [
+                Vec3::new(x, 0.5, -3.0),
+                Vec3::new(x + 0.2, 2.5, -3.0),
+                Vec3::new(x, 1.5, 3.0),
+            ];
+            model.triangles.push(Triangle {
+                p,
+                n: [Vec3::Y; 3],
+                uv: [[Vec2::ZERO; 3]; 2],
+                material: 0,
+            });
+        }
+        let scene = Scene::new(model.clone());
+        let mut s = Sampler::new(1);
+        let mut disagree = 0;
+        let mut hits = 0;
+        for i in 0..2000 {
+            s.start_pixel_sample(i, 0);
+            let o = Vec3::new(
+                s.get_1d() * 8.0 - 4.0,
+                2.0 + s.get_1d(),
+                s.get_1d() * 8.0 - 4.0,
+            );
+            let d = Vec3::new(s.get_1d() - 0.5, -s.get_1d(), s.get_1d() - 0.5).normalize();
+            let ray = Ray::new(o, d);
+            let br = ray.to_bvh();
+            let brute = model
+                .triangles
+                .iter()
+                .map(|t| {
+                    BvhTriangle {
+                        v0: v3a(t.p[0]),
+                        v1: v3a(t.p[1]),
+                        v2: v3a(t.p[2]),
+                    }
+                    .intersect(&br)
+                })
+                .fold(f32::INFINITY, f32::min);
+            let got = scene.intersect(&ray).map_or(f32::INFINITY, |h| h.t);
+            if brute.is_finite() {
+                hits += 1;
+            }
+            if (brute.is_finite() != got.is_finite())
+                || (brute.is_finite() && (brute - got).abs() > 1e-4)
+            {
+                disagree += 1;
+            }
+        }
+        assert!(hits > 100);
+        assert_eq!(disagree, 0, "of {hits} hits");
+    }
+}

@@ -1,0 +1,63 @@
+//! Typed errors of the library; the binary wraps them in `anyhow` for one-line messages.
+
+use std::path::PathBuf;
+
+/// Result alias for this crate.
+pub type Result<T> = std::result::Result<T, ViewError>;
+
+/// Everything that can go wrong when loading, rendering or comparing.
+#[derive(Debug, thiserror::Error)]
+pub enum ViewError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        #[source]
+        source: std::io::Error,
+    },
+    #[error("{}: not found", .0.display())]
+    NotFound(PathBuf),
+    #[error("{}: cannot read image: {source}", path.display())]
+    Image {
+        path: PathBuf,
+        #[source]
+        source: image::ImageError,
+    },
+    #[error("{}: {message}", path.display())]
+    Model { path: PathBuf, message: String },
+    #[error("{}: {message}", path.display())]
+    Scene { path: PathBuf, message: String },
+    #[error("{}: {message}", path.display())]
+    Exr { path: PathBuf, message: String },
+    #[error("{0}")]
+    Invalid(String),
+    #[error("image sizes differ: {0}x{1} vs {2}x{3}")]
+    SizeMismatch(u32, u32, u32, u32),
+    #[error("reference texture: {0}")]
+    Reference(String),
+}
+
+impl ViewError {
+    pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
+        let path = path.into();
+        if source.kind() == std::io::ErrorKind::NotFound {
+            ViewError::NotFound(path)
+        } else {
+            ViewError::Io { path, source }
+        }
+    }
+
+    pub(crate) fn image(path: impl Into<PathBuf>, source: image::ImageError) -> Self {
+        let path = path.into();
+        match source {
+            image::ImageError::IoError(e) => ViewError::io(path, e),
+            source => ViewError::Image { path, source },
+        }
+    }
+
+    pub(crate) fn model(path: impl Into<PathBuf>, message: impl Into<String>) -> Self {
+        ViewError::Model {
+            path: path.into(),
+            message: message.into(),
+        }
+    }
+}

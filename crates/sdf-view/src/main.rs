@@ -1,0 +1,410 @@
+//! `sdf-view`: render baked assets or the reference pattern, and compare images.
+//! See the library documentation (`sdf_view`) for the scene-file format.
+
+use std::path::{Path, PathBuf};
+use std::process::ExitCode;
+use std::time::Instant;
+
+use anyhow::{Context, Result, bail};
+use clap::{Args, Parser, Subcommand, ValueEnum};
+use glam::Vec3;
+
+use sdf_view::compare;
+use sdf_view::scene::SceneFile;
+use sdf_view::{
+    Albedo, BakedAlbedo, Camera, GgxMode, Lights, LoadOptions, Model, ReferenceAlbedo,
+    RenderSettings, Scene, Sky, Sun, Tonemap,
+};
+
+#[derive(Parser)]
+#[command(
+    name = "sdf-view",
+    version,
+    about = "Path tracer for baked SDF textures, reference renders and image comparison"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Render a model (glTF/GLB/OBJ) or a scene file to PNG or EXR.
+    Render(Box<RenderArgs>),
+    /// Compare two images (PNG/JPEG/EXR): PSNR, SSIM, MAE, optional difference image.
+    Compare(CompareArgs),
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum Aov {
+    /// First-hit base colour through pixel centres (noise-free).
+    Albedo,
+}
+
+#[derive(Clone, Copy, Debug, ValueEnum)]
+enum AovBackground {
+    Black,
+    Sky,
+}
+
+#[derive(Args)]
+struct RenderArgs {
+    /// Model file (.gltf, .glb, .obj); optional with --scene.
+    model: Option<PathBuf>,
+    /// Scene file (TOML); command-line options override it.
+    #[arg(long)]
+    scene: Option<PathBuf>,
+    /// Output image, .png (sRGB, tone-mapped) or .exr (linear).
+    #[arg(short, long)]
+    output: Option<PathBuf>,
+    /// Base colour texture replacing every material's (OBJ: instead of map_Kd).
+    #[arg(long)]
+    texture: Option<PathBuf>,
+    /// Texture-state file: evaluate the procedural pattern at each hit instead of the texture.
+    #[arg(long)]
+    reference: Option<PathBuf>,
+    #[arg(long)]
+    width: Option<u32>,
+    #[arg(long)]
+    height: Option<u32>,
+    /// Samples per pixel.
+    #[arg(long)]
+    spp: Option<u32>,
+    /// Maximum number of bounces.
+    #[arg(long)]
+    max_depth: Option<u32>,
+    /// Render seed (bit-identical output for a seed, whatever the thread count).
+    #[arg(long)]
+    seed: Option<u64>,
+    /// Orbit camera azimuth, degrees (0 = from +Z, positive towards +X).
+    #[arg(long, allow_hyphen_values = true)]
+    azimuth: Option<f32>,
+    /// Orbit camera elevation, degrees.
+    #[arg(long, allow_hyphen_values = true)]
+    elevation: Option<f32>,
+    /// Vertical field of view, degrees.
+    #[arg(long)]
+    fov: Option<f32>,
+    /// Explicit camera position X,Y,Z (with --look-at).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    look_from: Option<Vec3>,
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    look_at: Option<Vec3>,
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    up: Option<Vec3>,
+    /// Constant sky radiance (also scales --sky-gradient and --env).
+    #[arg(long)]
+    sky: Option<f32>,
+    /// Gradient sky instead of a constant one.
+    #[arg(long)]
+    sky_gradient: bool,
+    /// Sun: AZIMUTH,ELEVATION,INTENSITY (degrees, degrees, irradiance).
+    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    sun: Option<Vec3>,
+    /// Equirectangular environment map (.hdr).
+    #[arg(long)]
+    env: Option<PathBuf>,
+    /// GGX metallic-roughness on every material (default: where the material asks for it).
+    #[arg(long, conflicts_with = "lambert")]
+    ggx: bool,
+    /// Lambertian only, whatever the materials say.
+    #[arg(long)]
+    lambert: bool,
+    #[arg(long, value_parser = parse_tonemap)]
+    tonemap: Option<Tonemap>,
+    /// Exposure multiplier before the tone map.
+    #[arg(long)]
+    exposure: Option<f32>,
+    /// Write an AOV instead of radiance.
+    #[arg(long, value_enum)]
+    aov: Option<Aov>,
+    /// Background of the albedo AOV.
+    #[arg(long, value_enum, default_value = "black")]
+    aov_background: AovBackground,
+    /// Worker threads (default: all cores).
+    #[arg(long)]
+    threads: Option<usize>,
+    /// Print the camera as --look-from/--look-at/--up/--fov arguments.
+    #[arg(long)]
+    print_camera: bool,
+    /// No progress bar or statistics.
+    #[arg(short, long)]
+    quiet: bool,
+}
+
+#[derive(Args)]
+struct CompareArgs {
+    a: PathBuf,
+    b: PathBuf,
+    /// Write a false-colour (viridis) image of |A - B|.
+    #[arg(long)]
+    diff: Option<PathBuf>,
+    /// Difference mapped to the top of the colour ramp (default: the largest difference).
+    #[arg(long)]
+    diff_max: Option<f32>,
+}
+
+fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {
+    let v: Vec<f32> = s
+        .split(',')
+        .map(|c| c.trim().parse::<f32>())
+        .collect::<std::result::Result<_, _>>()
+        .map_err(|e| format!("expected X,Y,Z: {e}"))?;
+    match v.as_slice() {
+        [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vec3::new(*x, *y, *z)),
+        _ => Err("expected three finite numbers X,Y,Z".into()),
+    }
+}
+
+fn parse_tonemap(s: &str) -> std::result::Result<Tonemap, String> {
+    s.parse()
+}
+
+fn main() -> ExitCode {
+    let cli = Cli::parse();
+    let result = match cli.command {
+        Command::Render(args) => render(*args),
+        Command::Compare(args) => compare_cmd(args),
+    };
+    match result {
+        Ok(()) => ExitCode::SUCCESS,
+        Err(e) => {
+            eprintln!("sdf-view: error: {e:#}");
+            ExitCode::FAILURE
+        }
+    }
+}
+
+fn compare_cmd(args: CompareArgs) -> Result<()> {
+    let a = compare::load_display(&args.a)?;
+    let b = compare::load_display(&args.b)?;
+    let m = compare::compare(&a, &b)?;
+    // Written with `write!`, not `println!`: a closed pipe (`| head`) is not worth a panic.
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    let _ = writeln!(
+        stdout,
+        "PSNR {:.3} dB\nSSIM {:.5}\nMAE  {:.6}\nmax  {:.6}",
+        m.psnr, m.ssim, m.mae, m.max_abs
+    );
+    if let Some(out) = &args.diff {
+        if args.diff_max.is_some_and(|v| v.is_nan() || v <= 0.0) {
+            bail!("--diff-max must be > 0");
+        }
+        let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
+        sdf_view::film::write_atomic(out, |tmp| {
+            img.save_with_format(tmp, image::ImageFormat::Png)
+                .map_err(|e| sdf_view::ViewError::Invalid(format!("{}: {e}", out.display())))
+        })?;
+        let _ = writeln!(
+            stdout,
+            "diff {} (viridis, yellow = {:.4})",
+            out.display(),
+            scale
+        );
+    }
+    Ok(())
+}
+
+fn check_output(path: &Path) -> Result<()> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("png") | Some("exr") => {}
+        _ => bail!("{}: output must end in .png or .exr", path.display()),
+    }
+    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
+        && !dir.is_dir()
+    {
+        bail!("{}: output directory does not exist", dir.display());
+    }
+    Ok(())
+}
+
+fn render(args: RenderArgs) -> Result<()> {
+    let file = match &args.scene {
+        Some(p) => Some(SceneFile::load(p)?),
+        None => None,
+    };
+    if let Some(f) = &file
+        && !f.extra.is_empty()
+        && !args.quiet
+    {
+        let keys: Vec<&str> = f.extra.keys().map(|k| k.as_str()).collect();
+        eprintln!(
+            "sdf-view: warning: unknown scene keys ignored: {}",
+            keys.join(", ")
+        );
+    }
+    let f = file.clone().unwrap_or_default();
+    let model_path = args
+        .model
+        .clone()
+        .or_else(|| file.as_ref().map(|f| f.model.clone()))
+        .context("no model given (pass MODEL or --scene)")?;
+    let output = args
+        .output
+        .clone()
+        .or(f.output.clone())
+        .unwrap_or_else(|| PathBuf::from("render.png"));
+    check_output(&output)?;
+
+    let width = args.width.or(f.width).unwrap_or(512);
+    let height = args.height.or(f.height).unwrap_or(512);
+    let spp = args.spp.or(f.spp).unwrap_or(64);
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    let settings = RenderSettings {
+        spp,
+        max_depth: args.max_depth.or(f.max_depth).unwrap_or(8),
+        seed: args.seed.or(f.render_seed).unwrap_or(0),
+        ggx: if args.lambert {
+            GgxMode::Never
+        } else if args.ggx {
+            GgxMode::Always
+        } else {
+            match f.ggx {
+                Some(true) => GgxMode::Always,
+                Some(false) => GgxMode::Never,
+                None => GgxMode::Auto,
+            }
+        },
+        ..RenderSettings::default()
+    };
+    let tonemap = match args.tonemap {
+        Some(t) => t,
+        None => match &f.tonemap {
+            Some(s) => s.parse().map_err(anyhow::Error::msg)?,
+            None => Tonemap::Clamp,
+        },
+    };
+    let exposure = args.exposure.or(f.exposure).unwrap_or(1.0);
+
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(args.threads.unwrap_or(0))
+        .build()
+        .context("thread pool")?;
+
+    let t0 = Instant::now();
+    let texture = args.texture.clone().or(f.texture.clone());
+    let model = Model::load(&model_path, &LoadOptions { texture })?;
+    if !args.quiet {
+        for w in &model.warnings {
+            eprintln!("sdf-view: warning: {}: {w}", model_path.display());
+        }
+    }
+    let scene = pool.install(|| Scene::new(model));
+    let load_time = t0.elapsed();
+
+    let reference_path = args.reference.clone().or(f.reference.clone());
+    let reference = match &reference_path {
+        Some(p) => Some(ReferenceAlbedo::load(p)?),
+        None => None,
+    };
+    let albedo: &dyn Albedo = match &reference {
+        Some(r) => r,
+        None => &BakedAlbedo,
+    };
+
+    // Camera: explicit look-from/look-at, else the orbit framing.
+    let fov = args.fov.or(f.camera.fov).unwrap_or(40.0);
+    let look_from = args.look_from.or(f.camera.look_from.map(Vec3::from_array));
+    let look_at = args.look_at.or(f.camera.look_at.map(Vec3::from_array));
+    let camera = match (look_from, look_at) {
+        (Some(from), at) => {
+            let at = at.unwrap_or(scene.bounds.centre());
+            let up = args
+                .up
+                .or(f.camera.up.map(Vec3::from_array))
+                .unwrap_or(Vec3::Y);
+            Camera::look_at(from, at, up, fov, width, height)?
+        }
+        (None, Some(_)) => bail!("--look-at needs --look-from"),
+        (None, None) => Camera::framed(
+            &scene.bounds,
+            args.azimuth.or(f.camera.azimuth).unwrap_or(35.0),
+            args.elevation.or(f.camera.elevation).unwrap_or(20.0),
+            fov,
+            width,
+            height,
+        )?,
+    };
+    if args.print_camera {
+        println!("{}", camera.describe());
+    }
+
+    let sky_scale = args.sky.or(f.lights.sky).unwrap_or(1.0);
+    if !(sky_scale >= 0.0 && sky_scale.is_finite()) {
+        bail!("--sky must be a finite value >= 0");
+    }
+    let env = args.env.clone().or(f.lights.env.clone());
+    let sky = if let Some(env) = &env {
+        Sky::environment(env, sky_scale)?
+    } else if args.sky_gradient || f.lights.sky_gradient == Some(true) {
+        Sky::Gradient { scale: sky_scale }
+    } else {
+        Sky::Constant(Vec3::splat(sky_scale))
+    };
+    let sun = args
+        .sun
+        .map(|v| v.to_array())
+        .or(f.lights.sun.map(|s| s.values()))
+        .map(|[az, el, i]| Sun::from_angles(az, el, i));
+    let lights = Lights { sky, sun };
+
+    let t1 = Instant::now();
+    let film = match args.aov {
+        Some(Aov::Albedo) => {
+            let bg = matches!(args.aov_background, AovBackground::Sky).then_some(&lights);
+            pool.install(|| sdf_view::render_albedo(&scene, &camera, albedo, bg))
+        }
+        None => {
+            let bar = if args.quiet {
+                indicatif::ProgressBar::hidden()
+            } else {
+                indicatif::ProgressBar::new(height as u64)
+            };
+            let tick = || bar.inc(1);
+            let film = pool.install(|| {
+                sdf_view::render(&scene, &camera, &lights, albedo, &settings, Some(&tick))
+            });
+            bar.finish_and_clear();
+            film
+        }
+    };
+    let render_time = t1.elapsed();
+    // The albedo AOV is reflectance, not radiance: never tone-mapped or exposed.
+    let (tm, ex) = if args.aov.is_some() {
+        (Tonemap::Clamp, 1.0)
+    } else {
+        (tonemap, exposure)
+    };
+    film.write(&output, tm, ex)?;
+    if !args.quiet {
+        eprintln!(
+            "sdf-view: {} triangles, load+BVH {:.0} ms (BVH {:.1} ms), render {:.2} s ({} spp, {} threads){} -> {}",
+            scene.model.triangles.len(),
+            load_time.as_secs_f64() * 1e3,
+            scene.build_time.as_secs_f64() * 1e3,
+            render_time.as_secs_f64(),
+            if args.aov.is_some() { 1 } else { settings.spp },
+            pool.current_num_threads(),
+            if reference.is_some() {
+                ", reference pattern"
+            } else {
+                ""
+            },
+            output.display()
+        );
+        if film.non_finite_samples > 0 {
+            eprintln!(
+                "sdf-view: warning: {} non-finite samples dropped",
+                film.non_finite_samples
+            );
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,46 @@
+//! Reference mode: evaluate the procedural pattern at every hit instead of the baked texture.
+//!
+//! The pattern comes from a texture-state file written by `sdf-bake`
+//! ([`sdf_surface::SurfaceTexture::load_state`]) and is evaluated at the world-space hit point
+//! ([`sdf_surface::SurfaceTexture::evaluate_point`]), so the render needs no UVs at all and
+//! shows exactly what the bake tried to capture.
+
+use std::path::Path;
+
+use glam::Vec3;
+use sdf_surface::SurfaceTexture;
+
+use crate::accel::{Scene, SurfaceInteraction};
+use crate::error::{Result, ViewError};
+use crate::integrator::Albedo;
+
+/// [`Albedo`] from the procedural pattern.
+pub struct ReferenceAlbedo {
+    pub texture: SurfaceTexture,
+}
+
+impl ReferenceAlbedo {
+    pub fn new(texture: SurfaceTexture) -> Self {
+        ReferenceAlbedo { texture }
+    }
+
+    pub fn load(path: &Path) -> Result<Self> {
+        if !path.exists() {
+            return Err(ViewError::NotFound(path.to_path_buf()));
+        }
+        let texture = SurfaceTexture::load_state(path)
+            .map_err(|e| ViewError::Reference(format!("{}: {e}", path.display())))?;
+        Ok(ReferenceAlbedo { texture })
+    }
+}
+
+impl Albedo for ReferenceAlbedo {
+    /// The pattern's linear colour, replacing `factor × texture`; where the pattern is
+    /// undefined (`None`), the material's base colour factor.
+    fn base_colour(&self, scene: &Scene, si: &SurfaceInteraction) -> Vec3 {
+        match self.texture.evaluate_point(si.p) {
+            Some(s) => Vec3::from_array(s.colour),
+            None => scene.model.material(si.material).base_colour.truncate(),
+        }
+    }
+}

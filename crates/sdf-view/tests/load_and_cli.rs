@@ -1,0 +1,359 @@
+//! Loading real files (OBJ + MTL with the v flip, glTF), reference mode, and the binary's
+//! behaviour on good and bad input.
+
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use glam::Vec3;
+use sdf_view::texture::srgb_to_linear;
+use sdf_view::{BakedAlbedo, Camera, LoadOptions, Model, ReferenceAlbedo, Scene, render_albedo};
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_sdf-view"))
+}
+
+fn shared_model(name: &str) -> Option<PathBuf> {
+    let p = Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../../shared/models")
+        .join(name);
+    if p.exists() {
+        Some(p)
+    } else {
+        eprintln!("SKIPPED: {} not found (shared models absent)", p.display());
+        None
+    }
+}
+
+/// A 4x2 PNG and an OBJ quad filling a 90° head-on view; OBJ vt (0,0) is the bottom-left.
+fn write_obj_quad(dir: &Path) -> image::RgbaImage {
+    let mut img = image::RgbaImage::new(4, 2);
+    for (x, y, p) in img.enumerate_pixels_mut() {
+        p.0 = [
+            (x * 60) as u8,
+            (y * 200) as u8,
+            30 + (x * 40 + y * 10) as u8,
+            255,
+        ];
+    }
+    img.save(dir.join("quad.png")).unwrap();
+    std::fs::write(
+        dir.join("quad.mtl"),
+        "newmtl m\nKd 0.8 0.8 0.8\nmap_Kd quad.png\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.join("quad.obj"),
+        "mtllib quad.mtl\nv -2 -1 0\nv 2 -1 0\nv 2 1 0\nv -2 1 0\n\
+         vt 0 0\nvt 1 0\nvt 1 1\nvt 0 1\nusemtl m\nf 1/1 2/2 3/3 4/4\n",
+    )
+    .unwrap();
+    img
+}
+
+#[test]
+fn obj_with_mtl_texture_is_upright() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = write_obj_quad(dir.path());
+    let model = Model::load(&dir.path().join("quad.obj"), &LoadOptions::default()).unwrap();
+    assert_eq!(model.triangles.len(), 2);
+    // No normals in the file: computed, pointing +Z.
+    assert!(
+        model
+            .triangles
+            .iter()
+            .all(|t| t.n.iter().all(|n| (*n - Vec3::Z).length() < 1e-6))
+    );
+    let scene = Scene::new(model);
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, 4, 2).unwrap();
+    let film = render_albedo(&scene, &cam, &BakedAlbedo, None);
+    for (x, y, p) in img.enumerate_pixels() {
+        let expect = Vec3::from_array([0, 1, 2].map(|c| srgb_to_linear(p.0[c] as f32 / 255.0)));
+        let got = film.get(x, y);
+        assert!(
+            (got - expect).abs().max_element() < 1e-4,
+            "({x},{y}) {got} vs {expect}"
+        );
+    }
+}
+
+#[test]
+fn gltf_samples_load() {
+    let Some(duck) = shared_model("Duck.glb") else {
+        return;
+    };
+    let model = Model::load(&duck, &LoadOptions::default()).unwrap();
+    assert_eq!(model.triangles.len(), 4212);
+    assert!(
+        model
+            .materials
+            .iter()
+            .any(|m| m.base_colour_texture.is_some())
+    );
+    let Some(bt) = shared_model("BoxTextured.glb") else {
+        return;
+    };
+    // This copy is Draco-compressed, which the gltf crate does not decode: a clear error.
+    match Model::load(&bt, &LoadOptions::default()) {
+        Ok(model) => assert_eq!(model.triangles.len(), 12),
+        Err(e) => assert!(e.to_string().contains("KHR_draco_mesh_compression"), "{e}"),
+    }
+}
+
+#[test]
+fn gltf_node_transform_material_and_sampler() {
+    // One triangle, TEXCOORD_1 used by the base colour texture, a mirrored-repeat sampler, and
+    // a node that scales by 2 and translates by (1, 2, 3).
+    let dir = tempfile::tempdir().unwrap();
+    let mut bin = Vec::new();
+    for v in [[0f32, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]] {
+        for c in v {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    for uv in [[0f32, 0.0], [2.0, 0.0], [0.0, 1.0]] {
+        for c in uv {
+            bin.extend_from_slice(&c.to_le_bytes());
+        }
+    }
+    std::fs::write(dir.path().join("t.bin"), &bin).unwrap();
+    image::RgbaImage::from_pixel(2, 2, image::Rgba([255, 128, 0, 255]))
+        .save(dir.path().join("t.png"))
+        .unwrap();
+    let json = r#"{
+      "asset": {"version": "2.0"},
+      "extensionsUsed": ["KHR_texture_transform"],
+      "scene": 0,
+      "scenes": [{"nodes": [0]}],
+      "nodes": [{"children": [1], "translation": [1, 2, 3]}, {"mesh": 0, "scale": [2, 2, 2]}],
+      "meshes": [{"primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_1": 1}, "material": 0}]}],
+      "materials": [{"pbrMetallicRoughness": {"baseColorFactor": [0.5, 1, 1, 1],
+          "baseColorTexture": {"index": 0, "texCoord": 1,
+            "extensions": {"KHR_texture_transform": {"offset": [0.25, 0.5], "rotation": 1.5707964, "scale": [2, 3]}}}, "metallicFactor": 0.0, "roughnessFactor": 0.7}}],
+      "textures": [{"source": 0, "sampler": 0}],
+      "samplers": [{"wrapS": 33648, "wrapT": 33071}],
+      "images": [{"uri": "t.png"}],
+      "buffers": [{"uri": "t.bin", "byteLength": 60}],
+      "bufferViews": [{"buffer": 0, "byteOffset": 0, "byteLength": 36}, {"buffer": 0, "byteOffset": 36, "byteLength": 24}],
+      "accessors": [
+        {"bufferView": 0, "componentType": 5126, "count": 3, "type": "VEC3", "min": [0, 0, 0], "max": [1, 1, 0]},
+        {"bufferView": 1, "componentType": 5126, "count": 3, "type": "VEC2"}
+      ]
+    }"#;
+    let path = dir.path().join("t.gltf");
+    std::fs::write(&path, json).unwrap();
+    let model = Model::load(&path, &LoadOptions::default()).unwrap();
+    assert_eq!(model.triangles.len(), 1);
+    let t = &model.triangles[0];
+    assert_eq!(
+        t.p,
+        [
+            Vec3::new(1.0, 2.0, 3.0),
+            Vec3::new(3.0, 2.0, 3.0),
+            Vec3::new(1.0, 4.0, 3.0)
+        ]
+    );
+    assert!(
+        t.n.iter().all(|n| (*n - Vec3::Z).length() < 1e-6),
+        "computed normals"
+    );
+    assert_eq!(t.uv[1][1], glam::Vec2::new(2.0, 0.0));
+    let m = &model.materials[t.material as usize];
+    assert_eq!(m.base_colour.x, 0.5);
+    assert_eq!((m.metallic, m.roughness), (0.0, 0.7));
+    assert!(m.wants_ggx());
+    let slot = m.base_colour_texture.unwrap();
+    assert_eq!(slot.texcoord, 1);
+    // KHR_texture_transform: scale (2, 3), rotate 90°, offset (0.25, 0.5).
+    let t = slot.transform.expect("texture transform");
+    let uv = t.apply(glam::Vec2::new(1.0, 0.0));
+    assert!((uv - glam::Vec2::new(0.25, -1.5)).length() < 1e-5, "{uv}");
+    let tex = &model.textures[slot.texture];
+    assert_eq!(tex.wrap_s, sdf_view::texture::WrapMode::MirroredRepeat);
+    assert_eq!(tex.wrap_t, sdf_view::texture::WrapMode::ClampToEdge);
+    assert!((tex.image.texels[0].y - srgb_to_linear(128.0 / 255.0)).abs() < 1e-6);
+}
+
+#[test]
+fn reference_mode_evaluates_the_pattern() {
+    use sdf_surface::{SurfaceOptions, SurfaceTexture, test_shapes};
+    let raw = test_shapes::icosphere(1.0, 3);
+    let mesh = raw.weld().unwrap();
+    let preset = sdf_core::Preset::builtin("random-binary").unwrap();
+    let options = SurfaceOptions {
+        seed: 2,
+        points: Some(300),
+        ..SurfaceOptions::default()
+    };
+    let tex = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let state = dir.path().join("sphere.state");
+    std::fs::write(&state, tex.state(&preset).to_bytes()).unwrap();
+    let reference = ReferenceAlbedo::load(&state).unwrap();
+
+    let triangles = raw
+        .triangles
+        .iter()
+        .map(|t| sdf_view::load::Triangle {
+            p: t.map(|i| raw.positions[i as usize]),
+            n: [Vec3::ZERO; 3],
+            uv: [[glam::Vec2::ZERO; 3]; 2],
+            material: 0,
+        })
+        .collect::<Vec<_>>();
+    let mut model = Model {
+        triangles,
+        ..Model::default()
+    };
+    sdf_view::load::compute_normals(&mut model.triangles);
+    let scene = Scene::new(model);
+    let cam = Camera::framed(&scene.bounds, 10.0, 10.0, 40.0, 24, 24).unwrap();
+    let film = render_albedo(&scene, &cam, &reference, None);
+    let hit: Vec<Vec3> = film
+        .pixels
+        .iter()
+        .copied()
+        .filter(|p| *p != Vec3::ZERO)
+        .collect();
+    assert!(hit.len() > 50);
+    assert!(hit.iter().all(|p| p.is_finite()));
+    let distinct = hit
+        .iter()
+        .filter(|p| (**p - hit[0]).length() > 0.05)
+        .count();
+    assert!(distinct > 5, "a pattern, not a flat colour");
+
+    assert!(ReferenceAlbedo::load(&dir.path().join("missing.state")).is_err());
+    std::fs::write(dir.path().join("bad.state"), b"not a state").unwrap();
+    assert!(ReferenceAlbedo::load(&dir.path().join("bad.state")).is_err());
+}
+
+#[test]
+fn cli_render_and_compare() {
+    let dir = tempfile::tempdir().unwrap();
+    write_obj_quad(dir.path());
+    let obj = dir.path().join("quad.obj");
+    let a = dir.path().join("a.png");
+    let out = bin()
+        .args(["render", obj.to_str().unwrap(), "-o", a.to_str().unwrap()])
+        .args([
+            "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let b = dir.path().join("b.exr");
+    let out = bin()
+        .args(["render", obj.to_str().unwrap(), "-o", b.to_str().unwrap()])
+        .args([
+            "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
+        ])
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    // Same seed, PNG vs EXR: equal up to 8-bit quantisation.
+    let diff = dir.path().join("diff.png");
+    let out = bin()
+        .args([
+            "compare",
+            a.to_str().unwrap(),
+            b.to_str().unwrap(),
+            "--diff",
+        ])
+        .arg(&diff)
+        .output()
+        .unwrap();
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success(), "{text}");
+    let psnr: f64 = text
+        .lines()
+        .find_map(|l| l.strip_prefix("PSNR "))
+        .and_then(|l| l.split_whitespace().next())
+        .unwrap()
+        .parse()
+        .unwrap();
+    assert!(psnr > 50.0, "{text}");
+    assert!(diff.exists());
+
+    // Scene file with a relative model path.
+    std::fs::write(
+        dir.path().join("s.toml"),
+        "model = \"quad.obj\"\nwidth = 8\nheight = 8\nspp = 2\npreset = \"giraffe\"\nseed = 3\nsize = 256\n[camera]\nazimuth = 0\nelevation = 0\n[lights]\nsky_gradient = true\n",
+    )
+    .unwrap();
+    let c = dir.path().join("c.png");
+    let out = bin()
+        .args(["render", "--quiet", "--scene"])
+        .arg(dir.path().join("s.toml"))
+        .arg("-o")
+        .arg(&c)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert_eq!(image::open(&c).unwrap().width(), 8);
+}
+
+#[test]
+fn cli_errors_are_one_line_and_non_zero() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("nope.obj");
+    let check = |args: &[&str], needle: &str| {
+        let out = bin().args(args).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?} should fail");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains(needle), "{args:?}: {err}");
+    };
+    check(
+        &["render", missing.to_str().unwrap(), "-o", "/tmp/x.png"],
+        "not found",
+    );
+    let bad = dir.path().join("bad.obj");
+    std::fs::write(&bad, "this is not an obj\n").unwrap();
+    check(
+        &[
+            "render",
+            bad.to_str().unwrap(),
+            "-o",
+            "/tmp/x.png",
+            "--quiet",
+        ],
+        "bad.obj",
+    );
+    let junk = dir.path().join("junk.glb");
+    std::fs::write(&junk, b"garbage").unwrap();
+    check(
+        &["render", junk.to_str().unwrap(), "-o", "/tmp/x.png"],
+        "junk.glb",
+    );
+    check(
+        &["render", bad.to_str().unwrap(), "-o", "/tmp/x.bmp"],
+        ".png or .exr",
+    );
+    check(&["render", bad.to_str().unwrap(), "--sun", "1,2"], "X,Y,Z");
+    let p1 = dir.path().join("p1.png");
+    let p2 = dir.path().join("p2.png");
+    image::RgbImage::new(4, 4).save(&p1).unwrap();
+    image::RgbImage::new(4, 5).save(&p2).unwrap();
+    check(
+        &["compare", p1.to_str().unwrap(), p2.to_str().unwrap()],
+        "sizes differ",
+    );
+    check(
+        &["compare", p1.to_str().unwrap(), missing.to_str().unwrap()],
+        "not found",
+    );
+    let bad_scene = dir.path().join("s.toml");
+    std::fs::write(&bad_scene, "model = 3\n").unwrap();
+    check(
+        &["render", "--scene", bad_scene.to_str().unwrap()],
+        "s.toml",
+    );
+}

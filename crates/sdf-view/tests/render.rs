@@ -1,0 +1,341 @@
+//! Analytic scenes: textured quad through the albedo AOV, white furnace, determinism.
+
+use std::sync::{Arc, Mutex};
+
+use glam::{Vec2, Vec3, Vec4};
+use sdf_view::load::{Material, TextureRef, Triangle};
+use sdf_view::texture::{ColourSpace, Image, Texture, WrapMode};
+use sdf_view::{
+    Albedo, BakedAlbedo, Camera, GgxMode, Lights, Model, RenderSettings, Scene, Sky,
+    SurfaceInteraction, render, render_albedo,
+};
+
+fn quad(z: f32, half: f32, material: u32) -> Vec<Triangle> {
+    // Corners CCW seen from +Z, uv (0,0) at the top-left (glTF orientation).
+    let p = [
+        Vec3::new(-half, -half, z),
+        Vec3::new(half, -half, z),
+        Vec3::new(half, half, z),
+        Vec3::new(-half, half, z),
+    ];
+    let uv = [
+        Vec2::new(0.0, 1.0),
+        Vec2::new(1.0, 1.0),
+        Vec2::new(1.0, 0.0),
+        Vec2::new(0.0, 0.0),
+    ];
+    let t = |a: usize, b: usize, c: usize| Triangle {
+        p: [p[a], p[b], p[c]],
+        n: [Vec3::Z; 3],
+        uv: [[uv[a], uv[b], uv[c]]; 2],
+        material,
+    };
+    vec![t(0, 1, 2), t(0, 2, 3)]
+}
+
+fn sphere(centre: Vec3, r: f32, seg: u32, rings: u32, material: u32) -> Vec<Triangle> {
+    let pt = |i: u32, j: u32| {
+        let th = std::f32::consts::PI * j as f32 / rings as f32;
+        let ph = 2.0 * std::f32::consts::PI * i as f32 / seg as f32;
+        Vec3::new(th.sin() * ph.cos(), th.cos(), th.sin() * ph.sin())
+    };
+    let mut out = Vec::new();
+    for j in 0..rings {
+        for i in 0..seg {
+            let (a, b, c, d) = (pt(i, j), pt(i + 1, j), pt(i + 1, j + 1), pt(i, j + 1));
+            for tri in [[a, c, b], [a, d, c]] {
+                if (tri[0] - tri[1]).cross(tri[0] - tri[2]).length() < 1e-9 {
+                    continue;
+                }
+                out.push(Triangle {
+                    p: tri.map(|v| centre + r * v),
+                    n: tri,
+                    uv: [[Vec2::ZERO; 3]; 2],
+                    material,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// Close view of the unit sphere at (0, 1, 0) on the floor: only sphere and floor in frame.
+fn close_camera(w: u32, h: u32) -> Camera {
+    Camera::look_at(
+        Vec3::new(0.0, 3.5, 2.5),
+        Vec3::new(0.0, 0.5, 0.0),
+        Vec3::Y,
+        45.0,
+        w,
+        h,
+    )
+    .unwrap()
+}
+
+/// Fraction of pixel centres that hit geometry.
+fn coverage(scene: &Scene, cam: &Camera) -> f64 {
+    let mut hits = 0;
+    for y in 0..cam.height {
+        for x in 0..cam.width {
+            if scene
+                .intersect(&cam.generate_ray(x as f32 + 0.5, y as f32 + 0.5))
+                .is_some()
+            {
+                hits += 1;
+            }
+        }
+    }
+    hits as f64 / (cam.width * cam.height) as f64
+}
+
+fn white() -> Material {
+    Material {
+        base_colour: Vec4::ONE,
+        ..Material::default()
+    }
+}
+
+fn test_texture(w: u32, h: u32) -> Image {
+    let mut data = Vec::new();
+    for y in 0..h {
+        for x in 0..w {
+            data.extend_from_slice(&[
+                (x * 255 / (w - 1)) as u8,
+                (y * 255 / (h - 1)) as u8,
+                ((x * 7 + y * 13) % 256) as u8,
+                255,
+            ]);
+        }
+    }
+    Image::from_rgba8(w, h, &data, ColourSpace::Srgb)
+}
+
+#[test]
+fn textured_quad_albedo_aov_returns_the_texture() {
+    let (w, h) = (24u32, 16u32);
+    let img = Arc::new(test_texture(w, h));
+    let mut tex = Texture::new(img.clone());
+    tex.wrap_s = WrapMode::ClampToEdge;
+    tex.wrap_t = WrapMode::ClampToEdge;
+    // Quad 3 x 2 at distance 1 with a vertical fov of 90° fills the 24x16 frame exactly.
+    let mut tris = quad(0.0, 1.0, 0);
+    for t in &mut tris {
+        for p in &mut t.p {
+            p.x *= 1.5;
+        }
+    }
+    let model = Model {
+        triangles: tris,
+        materials: vec![Material {
+            base_colour: Vec4::ONE,
+            base_colour_texture: Some(TextureRef::new(0, 0)),
+            ..Material::default()
+        }],
+        textures: vec![tex],
+        warnings: vec![],
+    };
+    let scene = Scene::new(model);
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, w, h).unwrap();
+    let film = render_albedo(&scene, &cam, &BakedAlbedo, None);
+    let mut worst = 0f32;
+    for y in 0..h {
+        for x in 0..w {
+            let expect = img.texel(x, y).truncate();
+            worst = worst.max((film.get(x, y) - expect).abs().max_element());
+        }
+    }
+    assert!(worst < 1e-4, "worst texel error {worst}");
+}
+
+#[test]
+fn white_furnace() {
+    // Albedo-1 Lambertian sphere on an albedo-1 floor under a constant sky of 1: every pixel
+    // converges to 1 (interreflections included), and Russian roulette must not bias it.
+    let mut tris = sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 48, 24, 0);
+    let mut floor = quad(0.0, 10.0, 0);
+    for t in &mut floor {
+        for p in &mut t.p {
+            *p = Vec3::new(p.x, 0.0, -p.y);
+        }
+        t.n = [Vec3::Y; 3];
+    }
+    tris.extend(floor);
+    let scene = Scene::new(Model {
+        triangles: tris,
+        materials: vec![white()],
+        ..Model::default()
+    });
+    let cam = close_camera(48, 48);
+    assert_eq!(
+        coverage(&scene, &cam),
+        1.0,
+        "every pixel sees the sphere or the floor"
+    );
+    let settings = RenderSettings {
+        spp: 32,
+        max_depth: 200,
+        seed: 3,
+        rr_depth: 2,
+        ..RenderSettings::default()
+    };
+    let lights = Lights {
+        sky: Sky::Constant(Vec3::ONE),
+        sun: None,
+    };
+    let film = render(&scene, &cam, &lights, &BakedAlbedo, &settings, None);
+    let n = film.pixels.len() as f64;
+    let mean: f64 = film.pixels.iter().map(|p| p.x as f64).sum::<f64>() / n;
+    assert!((mean - 1.0).abs() < 0.01, "furnace mean {mean}");
+    assert_eq!(film.non_finite_samples, 0);
+
+    // A lone convex sphere: one bounce escapes, so each sample is exactly the albedo.
+    let scene = Scene::new(Model {
+        triangles: sphere(Vec3::ZERO, 1.0, 32, 16, 0),
+        materials: vec![white()],
+        ..Model::default()
+    });
+    let cam = Camera::framed(&scene.bounds, 0.0, 0.0, 40.0, 24, 24).unwrap();
+    assert!(coverage(&scene, &cam) > 0.15);
+    let film = render(&scene, &cam, &lights, &BakedAlbedo, &settings, None);
+    let mean: f64 = film.pixels.iter().map(|p| p.y as f64).sum::<f64>() / film.pixels.len() as f64;
+    assert!((mean - 1.0).abs() < 0.005, "sphere furnace mean {mean}");
+
+    // Rough white metal: single-scattering GGX may lose energy but never create it.
+    let scene = Scene::new(Model {
+        triangles: sphere(Vec3::ZERO, 1.0, 32, 16, 0),
+        materials: vec![Material {
+            metallic: 1.0,
+            roughness: 0.5,
+            ..white()
+        }],
+        ..Model::default()
+    });
+    let film = render(&scene, &cam, &lights, &BakedAlbedo, &settings, None);
+    let mean: f64 = film.pixels.iter().map(|p| p.y as f64).sum::<f64>() / film.pixels.len() as f64;
+    assert!(mean < 1.01 && mean > 0.85, "GGX furnace mean {mean}");
+}
+
+fn textured_scene() -> Scene {
+    let img = Arc::new(test_texture(16, 16));
+    let mut tris = sphere(Vec3::new(0.0, 1.0, 0.0), 1.0, 24, 12, 1);
+    for t in &mut tris {
+        t.uv[0] = t.p.map(|p| Vec2::new(p.x * 0.5 + 0.5, p.y * 0.5));
+    }
+    let mut floor = quad(0.0, 10.0, 0);
+    for t in &mut floor {
+        for p in &mut t.p {
+            *p = Vec3::new(p.x, 0.0, -p.y);
+        }
+        t.n = [Vec3::Y; 3];
+    }
+    tris.extend(floor);
+    Scene::new(Model {
+        triangles: tris,
+        materials: vec![
+            Material {
+                base_colour: Vec4::ONE,
+                base_colour_texture: Some(TextureRef::new(0, 0)),
+                ..Material::default()
+            },
+            Material {
+                base_colour: Vec4::new(0.9, 0.7, 0.5, 1.0),
+                metallic: 0.3,
+                roughness: 0.4,
+                ..Material::default()
+            },
+        ],
+        textures: vec![Texture::new(img)],
+        warnings: vec![],
+    })
+}
+
+#[test]
+fn deterministic_across_thread_counts() {
+    let scene = textured_scene();
+    let cam = close_camera(40, 30);
+    let lights = Lights {
+        sky: Sky::Gradient { scale: 1.0 },
+        sun: Some(sdf_view::Sun::from_angles(40.0, 50.0, 3.0)),
+    };
+    let settings = RenderSettings {
+        spp: 4,
+        max_depth: 6,
+        seed: 11,
+        rr_depth: 1,
+        ggx: GgxMode::Auto,
+        ..RenderSettings::default()
+    };
+    let run = |threads: usize, seed: u64| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let s = RenderSettings {
+            seed,
+            ..settings.clone()
+        };
+        pool.install(|| render(&scene, &cam, &lights, &BakedAlbedo, &s, None))
+    };
+    let a = run(1, 11);
+    let b = run(2, 11);
+    let bits = |f: &sdf_view::Film| -> Vec<u32> {
+        f.pixels
+            .iter()
+            .flat_map(|p| p.to_array().map(f32::to_bits))
+            .collect()
+    };
+    assert_eq!(bits(&a), bits(&b), "1 vs 2 threads");
+    assert_ne!(
+        bits(&a),
+        bits(&run(2, 12)),
+        "another seed gives another image"
+    );
+}
+
+/// Logs every shading point it is asked about, so two runs can be compared ray for ray.
+struct Recording {
+    colour: Vec3,
+    log: Mutex<Vec<(u32, [u32; 3])>>,
+}
+
+impl Albedo for Recording {
+    fn base_colour(&self, _scene: &Scene, si: &SurfaceInteraction) -> Vec3 {
+        self.log
+            .lock()
+            .unwrap()
+            .push((si.triangle, si.bary.map(f32::to_bits)));
+        self.colour
+    }
+}
+
+#[test]
+fn sampling_does_not_depend_on_the_base_colour() {
+    let scene = textured_scene();
+    let cam = close_camera(16, 12);
+    assert_eq!(coverage(&scene, &cam), 1.0);
+    let lights = Lights::default();
+    let settings = RenderSettings {
+        spp: 3,
+        max_depth: 12,
+        seed: 5,
+        rr_depth: 1,
+        ggx: GgxMode::Always,
+        ..RenderSettings::default()
+    };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build()
+        .unwrap();
+    let run = |c: f32| {
+        let rec = Recording {
+            colour: Vec3::splat(c),
+            log: Mutex::new(Vec::new()),
+        };
+        pool.install(|| render(&scene, &cam, &lights, &rec, &settings, None));
+        rec.log.into_inner().unwrap()
+    };
+    let dark = run(0.1);
+    let bright = run(0.9);
+    assert!(dark.len() > 16 * 12 * 3, "{}", dark.len());
+    assert_eq!(dark, bright, "same rays whatever the albedo");
+}
