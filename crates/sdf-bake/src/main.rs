@@ -489,7 +489,19 @@ fn choose_layout(
             progress.warn(&format!("--uv keep: {p}; baking into it anyway"));
             false
         }
-        (UvMode::Keep, None) | (UvMode::Auto, None) => false,
+        (UvMode::Keep, None) | (UvMode::Auto, None) => {
+            let uvs = model.uvs.as_deref().unwrap_or_default();
+            let outside = uvs
+                .iter()
+                .filter(|uv| !(-1e-4..=1.0001).contains(&uv.x) || !(-1e-4..=1.0001).contains(&uv.y))
+                .count();
+            if outside > 0 {
+                progress.warn(&format!(
+                    "{outside} texture coordinates lie slightly outside [0, 1]; what falls outside the image is not baked"
+                ));
+            }
+            false
+        }
         (UvMode::Auto, Some(p)) => {
             if model.uvs.is_some() {
                 progress.warn(&format!("{p}; generating a new UV atlas"));
@@ -518,10 +530,14 @@ fn choose_layout(
 fn uv_problem(uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
     let inside =
         |lo: f32, hi: f32| move |uv: &&Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y);
-    let far = uvs.len() - uvs.iter().filter(inside(-0.01, 1.01)).count();
-    if far > 0 {
+    // Tiling layouts reach well past the square, or put many vertices outside it; a few
+    // vertices just across the border are an export's slack, not repetition.
+    let far = uvs.len() - uvs.iter().filter(inside(-0.1, 1.1)).count();
+    let out = uvs.len() - uvs.iter().filter(inside(-0.01, 1.01)).count();
+    if far > 0 || out * 200 > uvs.len() {
         return Some(format!(
-            "{far} texture coordinates lie outside [0, 1] (a repeating layout)"
+            "{} texture coordinates lie outside [0, 1] (a repeating layout)",
+            out.max(far)
         ));
     }
     let layout = raster::check_layout(uvs, triangles);
