@@ -821,6 +821,10 @@ impl SurfaceGraph {
         // neighbourhood of every broken face.
         let dual = faces;
         let mut widen = 0;
+        // The attempt whose Euler characteristics are closest to the input's, first found
+        // first: an input whose own characteristic no graph can have (two sheets pinched at
+        // one vertex, say) must not be repaired ever wider until little is left.
+        let mut best: Option<(i64, (Vec<[u32; 3]>, usize, usize, usize))> = None;
         let (faces, removed, added, rounds) = loop {
             let mut faces = dual.clone();
             let (mut removed, mut added, mut rounds) =
@@ -870,7 +874,7 @@ impl SurfaceGraph {
                 added += a2;
                 rounds += n2;
             }
-            if widen == MAX_WIDEN || !(removed > 0 || inserted) || {
+            let mismatch: i64 = {
                 let mut in_face = vec![false; np];
                 for t in &faces {
                     for &v in t {
@@ -879,9 +883,15 @@ impl SurfaceGraph {
                 }
                 component_euler(mesh, points, &faces, &in_face)
                     .iter()
-                    .all(|c| c.input == c.graph)
-            } {
-                break (faces, removed, added, rounds);
+                    .map(|c| (c.input - c.graph).abs() as i64)
+                    .sum()
+            };
+            let done = mismatch == 0 || !(removed > 0 || inserted);
+            if best.as_ref().is_none_or(|(m, _)| mismatch < *m) {
+                best = Some((mismatch, (faces, removed, added, rounds)));
+            }
+            if done || widen == MAX_WIDEN {
+                break best.expect("set above").1;
             }
             widen += 1;
         };

@@ -400,3 +400,23 @@ fn time_graph() {
         );
     }
 }
+
+/// Regression: cow.obj has two sheets pinched at one vertex, an Euler characteristic no
+/// graph over points can have. The repair used to widen round after round trying to reach
+/// it, leaving 7032 of 11 547 points isolated; it must keep its best attempt instead.
+#[test]
+fn a_pinched_vertex_does_not_wreck_the_graph() {
+    let Some(mesh) = load_model("cow") else {
+        return;
+    };
+    assert_eq!(
+        mesh.report().euler_characteristic,
+        1,
+        "cow's pinched vertex"
+    );
+    let (g, _) = build(&mesh, 11547);
+    let s = g.stats();
+    assert_eq!(s.isolated_points, 0, "{s}");
+    assert_eq!(s.edges_not_two_faces(), 0, "{s}");
+    assert!(s.valence_4_to_8() >= 0.95, "{s}");
+}
