@@ -442,9 +442,10 @@ fn run_model(args: &Args) -> Result<()> {
         if let Some(uvs) = &model.uvs {
             let r = raster::check_layout(uvs, &model.triangles);
             eprintln!(
-                "file UVs: {:.1} % of texels overlapped, {:.1} % of the area mirrored",
+                "file UVs: {:.1} % of texels overlapped, {:.1} % of the area mirrored, {:.1} % of the surface starved of texels",
                 100.0 * r.overlap,
-                100.0 * r.mirrored
+                100.0 * r.mirrored,
+                100.0 * raster::starved_area(&model.positions, uvs, &model.triangles)
             );
         }
         eprintln!("quality: {quality}");
@@ -480,7 +481,7 @@ fn choose_layout(
 ) -> Result<ChosenLayout> {
     let problem = match &model.uvs {
         None => Some("the model has no texture coordinates".to_string()),
-        Some(uvs) => uv_problem(uvs, &model.triangles),
+        Some(uvs) => uv_problem(&model.positions, uvs, &model.triangles),
     };
     let generate = match (mode, &problem) {
         (UvMode::Generate, _) => true,
@@ -527,7 +528,7 @@ fn choose_layout(
 }
 
 /// Why a UV layout cannot hold a unique surface texture, if it cannot.
-fn uv_problem(uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
+fn uv_problem(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
     let inside =
         |lo: f32, hi: f32| move |uv: &&Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y);
     // Tiling layouts reach well past the square, or put many vertices outside it; a few
@@ -545,6 +546,13 @@ fn uv_problem(uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
         return Some(format!(
             "the UV layout overlaps itself ({:.0} % of its texels are shared by several triangles)",
             100.0 * layout.overlap
+        ));
+    }
+    let starved = raster::starved_area(positions, uvs, triangles);
+    if starved > 0.02 {
+        return Some(format!(
+            "{:.0} % of the surface has almost no room in the UV layout (it would come out smeared)",
+            100.0 * starved
         ));
     }
     // Mirrored charts alone are fine: each texel still maps to one surface point (folds

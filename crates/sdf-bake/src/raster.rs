@@ -238,6 +238,36 @@ pub struct UvReport {
     pub mirrored: f32,
 }
 
+/// Fraction of the surface area whose triangles get less than 1/16 of the layout's mean
+/// texel density (UV area per surface area): such parts, often collapsed to lines in UV
+/// space, come out smeared.
+pub fn starved_area(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) -> f32 {
+    let areas: Vec<(f64, f64)> = triangles
+        .iter()
+        .map(|t| {
+            let [a, b, c] = t.map(|v| positions[v as usize].as_dvec3());
+            let [p, q, r] = t.map(|v| uvs[v as usize].as_dvec2());
+            (
+                0.5 * (b - a).cross(c - a).length(),
+                0.5 * (q - p).perp_dot(r - p).abs(),
+            )
+        })
+        .collect();
+    let (total3, total_uv) = areas
+        .iter()
+        .fold((0.0, 0.0), |(s, u), &(a, b)| (s + a, u + b));
+    if total3 <= 0.0 || total_uv <= 0.0 {
+        return 1.0;
+    }
+    let mean = total_uv / total3;
+    let starved: f64 = areas
+        .iter()
+        .filter(|&&(a3, auv)| a3 > 0.0 && auv < a3 * mean / 16.0)
+        .map(|&(a3, _)| a3)
+        .sum();
+    (starved / total3) as f32
+}
+
 /// Checks a layout at 512² for overlapping and mirrored charts.
 pub fn check_layout(uvs: &[Vec2], triangles: &[[u32; 3]]) -> UvReport {
     const N: usize = 512;
