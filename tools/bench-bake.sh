@@ -1,0 +1,28 @@
+#!/usr/bin/env bash
+# Times whole bakes (start to written .glb) with sdf-bake's per-stage summary, on the models
+# of the bake issue: giraffe_uv (the giraffe preset, 2048²) and bunny (no UVs: atlas
+# generated, 2048²), plus the built-in pebble. Needs ../shared/models for the first two.
+# Usage: tools/bench-bake.sh [RUNS]
+set -euo pipefail
+cd "$(dirname "$0")/.."
+runs="${1:-3}"
+cargo build --release -q -p sdf-bake
+bake=target/release/sdf-bake
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"
+for spec in "../shared/models/giraffe_uv.obj giraffe" "../shared/models/bunny.obj giraffe" "builtin:pebble giraffe"; do
+  set -- $spec
+  model=$1 preset=$2
+  if [[ $model != builtin:* && ! -f $model ]]; then
+    echo "$model: missing, skipped"
+    continue
+  fi
+  for i in $(seq "$runs"); do
+    start=$(date +%s.%N)
+    "$bake" "$model" --preset "$preset" --size 2048 -o "$tmp/out.glb" 2>"$tmp/log"
+    end=$(date +%s.%N)
+    printf '%s run %d: wall %.2f s; %s\n' "$(basename "$model")" "$i" "$(echo "$end - $start" | bc)" \
+      "$(grep -E '^  load' "$tmp/log" | sed 's/^  //')"
+  done
+done
