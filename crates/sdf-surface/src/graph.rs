@@ -66,6 +66,9 @@ pub const REFINE_EDGE: f32 = 0.6;
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
 /// Restarts of the repair with wider clearing when it changed the topology.
+/// One repair attempt: the faces, and the faces removed and added in how many rounds.
+type Attempt = (Vec<[u32; 3]>, usize, usize, usize);
+
 const MAX_WIDEN: usize = 3;
 /// Largest hole the minimum-area triangulation fills (its cost is cubic in the size).
 const MAX_HOLE: usize = 96;
@@ -824,7 +827,7 @@ impl SurfaceGraph {
         // The attempt whose Euler characteristics are closest to the input's, first found
         // first: an input whose own characteristic no graph can have (two sheets pinched at
         // one vertex, say) must not be repaired ever wider until little is left.
-        let mut best: Option<(i64, (Vec<[u32; 3]>, usize, usize, usize))> = None;
+        let mut best: Option<(i64, Attempt)> = None;
         let (faces, removed, added, rounds) = loop {
             let mut faces = dual.clone();
             let (mut removed, mut added, mut rounds) =
@@ -883,7 +886,7 @@ impl SurfaceGraph {
                 }
                 component_euler(mesh, points, &faces, &in_face)
                     .iter()
-                    .map(|c| (c.input - c.graph).abs() as i64)
+                    .map(|c| (c.input - c.graph).abs())
                     .sum()
             };
             let done = mismatch == 0 || !(removed > 0 || inserted);
