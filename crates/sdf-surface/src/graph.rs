@@ -66,10 +66,9 @@ pub const REFINE_EDGE: f32 = 0.6;
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
 /// Restarts of the repair with wider clearing when it changed the topology.
+const MAX_WIDEN: usize = 3;
 /// One repair attempt: the faces, and the faces removed and added in how many rounds.
 type Attempt = (Vec<[u32; 3]>, usize, usize, usize);
-
-const MAX_WIDEN: usize = 3;
 /// Largest hole the minimum-area triangulation fills (its cost is cubic in the size).
 const MAX_HOLE: usize = 96;
 /// A located point counts as inside a graph face when all its barycentrics are at least
