@@ -726,3 +726,51 @@ fn a_real_gltf_keeps_its_nodes_and_materials() {
     // The duck's own texture stays embedded beside the baked one.
     assert_eq!(images.len(), 2);
 }
+
+/// Bake → render → compare on the built-in model: the viewer's albedo through the baked
+/// texture must match the pattern evaluated at every ray hit from the texture-state file.
+#[test]
+fn baked_texture_matches_the_reference_in_the_viewer() {
+    use sdf_view::compare::{DisplayImage, compare};
+    use sdf_view::{
+        BakedAlbedo, Camera, LoadOptions, Model, ReferenceAlbedo, Scene, render_albedo,
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "builtin:pebble",
+            "--preset",
+            "giraffe",
+            "--points",
+            "3000",
+            "--size",
+            "1024",
+            "-q",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    let glb = dir.path().join("pebble_giraffe.glb");
+    let model = Model::load(&glb, &LoadOptions::default()).unwrap();
+    let scene = Scene::new(model);
+    let camera = Camera::framed(&scene.bounds, 30.0, 25.0, 35.0, 160, 160).unwrap();
+    let baked = render_albedo(&scene, &camera, &BakedAlbedo, None);
+    let reference = ReferenceAlbedo::load(&dir.path().join("pebble_giraffe.sdfstate")).unwrap();
+    let exact = render_albedo(&scene, &camera, &reference, None);
+    let m = compare(
+        &DisplayImage::from_linear(&baked),
+        &DisplayImage::from_linear(&exact),
+    )
+    .unwrap();
+    let covered = baked
+        .pixels
+        .iter()
+        .filter(|p| **p != glam::Vec3::ZERO)
+        .count();
+    assert!(
+        covered > 160 * 160 / 5,
+        "the model fills the frame: {covered}"
+    );
+    eprintln!("baked vs reference albedo: {m:?}");
+    assert!(m.psnr > 38.0, "baked vs reference albedo: {m:?}");
+}
