@@ -23,8 +23,9 @@ pub struct FieldParams {
     pub m: f32,
     /// Segment trimming variant.
     pub trim: Trim,
-    /// Window radius of each segment, as a multiple of the longest mesh edge at its endpoints.
-    /// The window is 1 within half this radius and falls smoothly (C2) to 0 at it.
+    /// Window radius of each segment (a disk around its midpoint), as a multiple of the
+    /// longest mesh edge at its endpoints (edges only slivers border, as along a Delaunay
+    /// hull, do not count). The window is 1 within `R/√2` and falls smoothly (C2) to 0 at `R`.
     pub window: f32,
 }
 
@@ -47,32 +48,43 @@ pub const FAR: f32 = 1.0e18;
 /// Fraction of the window radius (squared) inside which the window is exactly 1.
 const WINDOW_FLAT: f32 = 0.5;
 
-/// One contour primitive: a segment `a→b`, or a point (zero length), with its window.
+/// One contour primitive: a segment `a→b`, or a point (zero length), with its window: a
+/// disk around the segment's midpoint.
 #[derive(Copy, Clone, Debug)]
 pub struct Segment<P> {
     a: P,
     /// Unit direction `a→b` (zero for a point primitive).
     dir: P,
     inv_len: f32,
+    /// The window's argument `(|p − c|²/R² − F)/(1 − F)` as `k₀|p − a|² + k₁(p − a)·dir + k₂`,
+    /// from the two sums the segment field needs anyway.
+    k: [f32; 3],
     centre: P,
-    inv_window2: f32,
+    radius: f32,
 }
 
 impl<P: Position> Segment<P> {
-    /// A segment from `a` to `b` whose window has radius `window`.
+    /// A segment from `a` to `b` whose window has radius `window` around its midpoint.
     pub fn new(a: P, b: P, window: f32) -> Segment<P> {
         let len = (b - a).length();
-        let (dir, inv_len) = if len > 0.0 {
-            ((b - a) * (1.0 / len), 1.0 / len)
+        let (dir, inv_len, len) = if len > 0.0 {
+            ((b - a) * (1.0 / len), 1.0 / len, len)
         } else {
-            (P::ZERO, 0.0)
+            (P::ZERO, 0.0, 0.0)
         };
+        // |p − c|² = |p − a|² − L (p − a)·dir + L²/4.
+        let k0 = 1.0 / ((1.0 - WINDOW_FLAT) * (window * window).max(f32::MIN_POSITIVE));
         Segment {
             a,
             dir,
             inv_len,
+            k: [
+                k0,
+                -len * k0,
+                0.25 * len * len * k0 - WINDOW_FLAT / (1.0 - WINDOW_FLAT),
+            ],
             centre: (a + b) * 0.5,
-            inv_window2: 1.0 / (window * window).max(f32::MIN_POSITIVE),
+            radius: window,
         }
     }
 
@@ -88,7 +100,7 @@ impl<P: Position> Segment<P> {
 
     /// Window radius.
     pub fn window_radius(&self) -> f32 {
-        self.inv_window2.recip().sqrt()
+        self.radius
     }
 
     /// Squared unsigned segment field `h²` (zero exactly on the segment).
@@ -125,15 +137,24 @@ impl<P: Position> Segment<P> {
     /// Smooth compact window: 1 near the segment, falling C2 to 0 at the window radius.
     #[inline]
     pub fn window(&self, p: P) -> f32 {
-        window_of((p - self.centre).length_squared() * self.inv_window2)
+        let pa = p - self.a;
+        window_of(self.window_arg(pa.length_squared(), pa.dot(self.dir)))
+    }
+
+    /// The window's argument from `|p − a|²` and `(p − a)·dir`.
+    #[inline(always)]
+    fn window_arg(&self, pa2: f32, along: f32) -> f32 {
+        pa2.mul_add(self.k[0], along.mul_add(self.k[1], self.k[2]))
     }
 }
 
-/// The window as a function of `u = |p − c|² / R²` (branch-free, so it vectorises).
+/// The window as a function of `v = (u − F)/(1 − F)`, `u = |p − c|²/R²`: 1 for `v ≤ 0`, a
+/// quintic smoothstep down to 0 at `v = 1` (branch-free, so it vectorises).
 #[inline(always)]
-fn window_of(u: f32) -> f32 {
-    let x = ((u - WINDOW_FLAT) * (1.0 / (1.0 - WINDOW_FLAT))).clamp(0.0, 1.0);
-    1.0 - x * x * x * (x * (x * 6.0 - 15.0) + 10.0)
+fn window_of(v: f32) -> f32 {
+    let x = v.clamp(0.0, 1.0);
+    let p = x.mul_add(6.0, -15.0).mul_add(x, 10.0);
+    1.0 - x * x * x * p
 }
 
 /// Points evaluated together: one face's pixels or texels, coordinate-major so that the
@@ -145,8 +166,9 @@ pub const LANES: usize = 8;
 pub struct Batch {
     coords: [[f32; LANES]; 3],
     len: usize,
-    lo: [f32; 3],
-    hi: [f32; 3],
+    /// Centre of the points' bounding box, and a radius around it holding every point.
+    centre: [f32; 3],
+    radius: f32,
 }
 
 impl Batch {
@@ -157,37 +179,30 @@ impl Batch {
             "1..=LANES points per batch"
         );
         let mut coords = [[0.0; LANES]; 3];
+        let last = points.len() - 1;
         for l in 0..LANES {
-            let p = points[l.min(points.len() - 1)];
+            let p = points[l.min(last)];
             for (k, c) in coords.iter_mut().enumerate().take(P::DIM) {
                 c[l] = p.coord(k);
             }
         }
-        let mut lo = [0.0f32; 3];
-        let mut hi = [0.0f32; 3];
+        let mut centre = [0.0f32; 3];
+        let mut r2 = 0.0f32;
         for k in 0..P::DIM {
-            lo[k] = coords[k].iter().copied().fold(f32::INFINITY, f32::min);
-            hi[k] = coords[k].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            let lo = coords[k].iter().copied().fold(f32::INFINITY, f32::min);
+            let hi = coords[k].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            centre[k] = 0.5 * (lo + hi);
+            let h = 0.5 * (hi - lo);
+            r2 += h * h;
         }
         Batch {
             coords,
             len: points.len(),
-            lo,
-            hi,
+            centre,
+            // Rounded up: the culling test must never drop a window that reaches a point.
+            radius: r2.sqrt() * (1.0 + 1e-5)
+                + 1e-6 * (centre[0].abs() + centre[1].abs() + centre[2].abs()),
         }
-    }
-
-    /// Whether a window of squared radius `1/inv_r2` around `c` misses every point of the
-    /// batch (its bounding box lies outside): then all its terms are exactly zero.
-    #[inline(always)]
-    fn misses<P: Position>(&self, c: P, inv_r2: f32) -> bool {
-        let mut d2 = 0.0f32;
-        for k in 0..P::DIM {
-            let x = c.coord(k);
-            let d = (self.lo[k] - x).max(x - self.hi[k]).max(0.0);
-            d2 += d * d;
-        }
-        d2 * inv_r2 >= 1.0
     }
 
     /// Number of real points.
@@ -204,74 +219,163 @@ impl Batch {
 /// Calls `sink(tag, terms)` for every primitive with its windowed terms `w·h⁻ᵐ` at each point
 /// of `batch` (window 1 when `windowed` is false, the naive reference). On a primitive itself
 /// the term is +∞. Sums of these terms are what [`FieldParams`]'s R-equivalence turns into
-/// distances ([`distances_from_sums`]).
-pub fn for_each_term<'a, P: Position, T>(
-    batch: &Batch,
-    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
-    params: &FieldParams,
-    windowed: bool,
-    sink: impl FnMut(T, &[f32; LANES]),
-) {
-    // The same code compiled for 8-wide AVX2 where the processor has it. Rust never fuses
-    // multiply and add on its own, so both paths give bit-identical results.
-    #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
-        // SAFETY: the processor supports AVX2 and FMA, just checked.
-        unsafe { for_each_term_avx2(batch, primitives, params, windowed, sink) };
-        return;
-    }
-    for_each_term_portable(batch, primitives, params, windowed, sink)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn for_each_term_avx2<'a, P: Position, T>(
-    batch: &Batch,
-    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
-    params: &FieldParams,
-    windowed: bool,
-    sink: impl FnMut(T, &[f32; LANES]),
-) {
-    for_each_term_portable(batch, primitives, params, windowed, sink)
-}
-
-#[inline(always)]
-fn for_each_term_portable<'a, P: Position, T>(
+/// distances ([`distances_from_sums`]). Windowed, primitives whose window misses the batch
+/// are skipped (their terms are all zero).
+pub fn for_each_term<'a, P: Position, T: Copy>(
     batch: &Batch,
     primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
     windowed: bool,
     mut sink: impl FnMut(T, &[f32; LANES]),
 ) {
+    for_each_term_many(
+        std::slice::from_ref(batch),
+        primitives,
+        params,
+        windowed,
+        |tag, _, t| sink(tag, t),
+    )
+}
+
+/// [`for_each_term`] for several batches at once, primitives outermost: each primitive is
+/// loaded once and tested against every batch's bounds together, then evaluated on the
+/// batches its window reaches. `sink(tag, batch index, terms)` sees, for each batch, the
+/// primitives in the order given, so sums come out exactly as batch by batch.
+pub fn for_each_term_many<'a, P: Position, T: Copy>(
+    batches: &[Batch],
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
+    params: &FieldParams,
+    windowed: bool,
+    sink: impl FnMut(T, usize, &[f32; LANES]),
+) {
+    // The same code compiled for 8-wide AVX2 where the processor has it. Multiply-adds are
+    // explicit (`mul_add`, exactly rounded), so every path gives bit-identical results.
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+        // SAFETY: the processor supports AVX2 and FMA, just checked.
+        unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+        return;
+    }
+    for_each_term_portable(batches, primitives, params, windowed, sink)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+fn for_each_term_avx2<'a, P: Position, T: Copy>(
+    batches: &[Batch],
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
+    params: &FieldParams,
+    windowed: bool,
+    sink: impl FnMut(T, usize, &[f32; LANES]),
+) {
+    for_each_term_portable(batches, primitives, params, windowed, sink)
+}
+
+/// Batches per culling group: one SIMD comparison tests a primitive against all of them.
+const GROUP: usize = LANES;
+
+/// Most batches [`for_each_term_many`] takes at once.
+pub const MAX_BATCHES: usize = 4 * GROUP;
+
+/// The batches' bounding circles, coordinate-major in groups of [`GROUP`]; lanes past the
+/// end lie infinitely far away.
+struct Bounds {
+    centre: [[[f32; GROUP]; 3]; MAX_BATCHES / GROUP],
+    radius: [[f32; GROUP]; MAX_BATCHES / GROUP],
+    groups: usize,
+}
+
+impl Bounds {
+    #[inline(always)]
+    fn new<P: Position>(batches: &[Batch]) -> Bounds {
+        let mut b = Bounds {
+            centre: [[[f32::INFINITY; GROUP]; 3]; MAX_BATCHES / GROUP],
+            radius: [[0.0f32; GROUP]; MAX_BATCHES / GROUP],
+            groups: batches.len().div_ceil(GROUP),
+        };
+        for (i, batch) in batches.iter().enumerate() {
+            for k in 0..P::DIM {
+                b.centre[i / GROUP][k][i % GROUP] = batch.centre[k];
+            }
+            b.radius[i / GROUP][i % GROUP] = batch.radius;
+        }
+        b
+    }
+
+    /// Bit `j` set: the window of `s` may reach batch `GROUP·g + j`.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lanes become SIMD
+    fn hits<P: Position>(&self, g: usize, s: &Segment<P>) -> u32 {
+        let c = &self.centre[g];
+        let r = &self.radius[g];
+        let mut d2 = [0.0f32; GROUP];
+        for k in 0..P::DIM {
+            let ck = s.centre.coord(k);
+            for j in 0..GROUP {
+                let d = c[k][j] - ck;
+                d2[j] = d.mul_add(d, d2[j]);
+            }
+        }
+        // Bit j: the sign of d² − reach², negative where the window may reach.
+        let mut bits = [0u32; GROUP];
+        for j in 0..GROUP {
+            let reach = s.radius + r[j];
+            bits[j] = ((d2[j] - reach * reach).to_bits() >> 31) << j;
+        }
+        bits.iter().fold(0, |a, &b| a | b)
+    }
+}
+
+#[inline(always)]
+fn for_each_term_portable<'a, P: Position, T: Copy>(
+    batches: &[Batch],
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
+    params: &FieldParams,
+    windowed: bool,
+    mut sink: impl FnMut(T, usize, &[f32; LANES]),
+) {
     let m = params.m;
+    assert!(batches.len() <= MAX_BATCHES, "at most MAX_BATCHES batches");
+    let bounds = Bounds::new::<P>(if windowed { batches } else { &[] });
     // Dispatch once to a kernel specialised for the order, trim and window.
+    macro_rules! each_batch {
+        ($s:expr, $tag:expr, $m:literal, $smooth:literal, $windowed:literal, $point:literal) => {{
+            let pr = Prim::of($s);
+            if !$windowed {
+                for (i, b) in batches.iter().enumerate() {
+                    sink($tag, i, &terms::<P, $m, $smooth, false, $point>(&pr, b, m));
+                }
+            } else {
+                for g in 0..bounds.groups {
+                    let mut mask = bounds.hits(g, $s);
+                    while mask != 0 {
+                        let i = GROUP * g + mask.trailing_zeros() as usize;
+                        mask &= mask - 1;
+                        let t = terms::<P, $m, $smooth, true, $point>(&pr, &batches[i], m);
+                        sink($tag, i, &t);
+                    }
+                }
+            }
+        }};
+    }
+    macro_rules! kernel {
+        ($m:literal, $smooth:literal, $windowed:literal) => {
+            for (s, tag) in primitives {
+                if s.inv_len == 0.0 {
+                    each_batch!(s, tag, $m, $smooth, $windowed, true)
+                } else {
+                    each_batch!(s, tag, $m, $smooth, $windowed, false)
+                }
+            }
+        };
+    }
     macro_rules! run {
         ($m:literal) => {
             match (params.trim == Trim::Smooth, windowed) {
-                (true, true) => {
-                    for (s, tag) in primitives {
-                        if !batch.misses(s.centre, s.inv_window2) {
-                            sink(tag, &terms::<P, $m, true, true>(s, batch, m));
-                        }
-                    }
-                }
-                (true, false) => {
-                    for (s, tag) in primitives {
-                        sink(tag, &terms::<P, $m, true, false>(s, batch, m));
-                    }
-                }
-                (false, true) => {
-                    for (s, tag) in primitives {
-                        if !batch.misses(s.centre, s.inv_window2) {
-                            sink(tag, &terms::<P, $m, false, true>(s, batch, m));
-                        }
-                    }
-                }
-                (false, false) => {
-                    for (s, tag) in primitives {
-                        sink(tag, &terms::<P, $m, false, false>(s, batch, m));
-                    }
-                }
+                (true, true) => kernel!($m, true, true),
+                (true, false) => kernel!($m, true, false),
+                (false, true) => kernel!($m, false, true),
+                (false, false) => kernel!($m, false, false),
             }
         };
     }
@@ -288,7 +392,7 @@ fn for_each_term_portable<'a, P: Position, T>(
 
 /// `d = S^(−1/m)` from each lane's sum of terms, [`FAR`] where nothing contributed;
 /// dispatched on `m` once so the lane loop vectorises.
-#[inline]
+#[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane loops become SIMD
 pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
     let mut out = [0.0f32; LANES];
@@ -350,76 +454,94 @@ fn term<const M: u32>(inv_h2: f32, m: f32) -> f32 {
     }
 }
 
+/// A primitive's numbers, copied out of its [`Segment`] into locals so that they stay in
+/// registers while the primitive runs over many batches.
+#[derive(Copy, Clone)]
+struct Prim {
+    a: [f32; 3],
+    dir: [f32; 3],
+    inv_len: f32,
+    k: [f32; 3],
+}
+
+impl Prim {
+    #[inline(always)]
+    fn of<P: Position>(s: &Segment<P>) -> Prim {
+        let c = |v: P| std::array::from_fn(|k| if k < P::DIM { v.coord(k) } else { 0.0 });
+        Prim {
+            a: c(s.a),
+            dir: c(s.dir),
+            inv_len: s.inv_len,
+            k: s.k,
+        }
+    }
+}
+
 /// One primitive's windowed terms at every lane. Straight-line code over fixed-size arrays, so
-/// the lane loop becomes SIMD.
+/// the lane loop becomes SIMD. Multiply-adds are fused explicitly (`mul_add` is exactly
+/// rounded, so every instruction set gives the same bits).
 #[inline(always)]
 #[allow(clippy::needless_range_loop)] // lane indices are the point: they become SIMD lanes
-fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool>(
-    s: &Segment<P>,
+fn terms<P: Position, const M: u32, const SMOOTH: bool, const WINDOWED: bool, const POINT: bool>(
+    s: &Prim,
     b: &Batch,
     m: f32,
 ) -> [f32; LANES] {
-    let a: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.a.coord(k) } else { 0.0 });
-    let c: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.centre.coord(k) } else { 0.0 });
-    let dir: [f32; 3] = std::array::from_fn(|k| if k < P::DIM { s.dir.coord(k) } else { 0.0 });
-    let (inv_len, inv_w2) = (s.inv_len, s.inv_window2);
+    let inv_len = s.inv_len;
     // Coordinate sums first, coordinate by coordinate, lanes innermost: every loop below
     // runs across lanes and becomes straight SIMD.
     let mut pa2 = [0.0f32; LANES];
     let mut along = [0.0f32; LANES];
-    let mut pc2 = [0.0f32; LANES];
     for k in 0..P::DIM {
         let q = &b.coords[k];
-        let (ak, ck, dk) = (a[k], c[k], dir[k]);
+        let (ak, dk) = (s.a[k], s.dir[k]);
         for l in 0..LANES {
             let d = q[l] - ak;
-            pa2[l] += d * d;
-            along[l] += d * dk;
-            let e = q[l] - ck;
-            pc2[l] += e * e;
+            pa2[l] = d.mul_add(d, pa2[l]);
+            if !POINT {
+                along[l] = d.mul_add(dk, along[l]);
+            }
         }
     }
+    let window = |pa2: f32, along: f32| {
+        if WINDOWED {
+            window_of(pa2.mul_add(s.k[0], along.mul_add(s.k[1], s.k[2])))
+        } else {
+            1.0
+        }
+    };
     let mut out = [0.0f32; LANES];
-    if inv_len == 0.0 {
+    if POINT {
         // Point primitive: h = |p − a|.
         for l in 0..LANES {
-            let w = if WINDOWED {
-                window_of(pc2[l] * inv_w2)
-            } else {
-                1.0
-            };
-            let add = w * term::<M>(1.0 / pa2[l], m);
-            out[l] = if w > 0.0 { add } else { 0.0 };
+            out[l] = window(pa2[l], 0.0) * term::<M>(1.0 / pa2[l], m);
         }
         return out;
     }
     for l in 0..LANES {
         // f² = squared distance to the infinite line; t = ((L/2)² − |p − c|²)/L,
         // rewritten without the midpoint as along − |pa|²/L.
-        let f2 = (pa2[l] - along[l] * along[l]).max(0.0);
-        let t = along[l] - pa2[l] * inv_len;
+        let f2 = (-along[l]).mul_add(along[l], pa2[l]).max(0.0);
+        let t = (-pa2[l]).mul_add(inv_len, along[l]);
         // h² = f² + ((φ − t)/2)², and we need 1/h². With φ − t = num/q (for t > 0 the
         // conjugate form f⁴/(φ + t), which avoids cancellation; else q = 1), 1/h² =
         // q² / (f²q² + num²/4): one division per lane instead of two.
         let inv_h2 = if SMOOTH {
             let f4 = f2 * f2;
-            let phi = (t * t + f4).sqrt();
+            let phi = t.mul_add(t, f4).sqrt();
             let pos = t > 0.0;
-            let num = if pos { f4 } else { phi - t };
-            let q = if pos { phi + t } else { 1.0 };
-            let q2 = q * q;
-            q2 / (f2 * q2 + 0.25 * num * num)
+            let g = phi + t.abs();
+            let num = if pos { f4 } else { g };
+            let q2 = if pos { g * g } else { 1.0 };
+            let half = 0.5 * num;
+            q2 / half.mul_add(half, f2 * q2)
         } else {
-            let pmt = if t > 0.0 { 0.0 } else { -2.0 * t };
-            1.0 / (f2 + 0.25 * pmt * pmt)
+            let pmt = if t > 0.0 { 0.0 } else { -t };
+            1.0 / pmt.mul_add(pmt, f2)
         };
-        let w = if WINDOWED {
-            window_of(pc2[l] * inv_w2)
-        } else {
-            1.0
-        };
-        let add = w * term::<M>(inv_h2, m);
-        out[l] = if w > 0.0 { add } else { 0.0 };
+        // Where the window is 0 the term is finite (the point is far from the segment), so
+        // the product is exactly 0.
+        out[l] = window(pa2[l], along[l]) * term::<M>(inv_h2, m);
     }
     out
 }

@@ -81,74 +81,83 @@ impl FlatTexture {
         let (faces, buckets) = self.face_raster(width, height);
         let mut out = vec![T::default(); width * height];
         let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);
-        let mesh = self.texture.mesh();
-        let (w, h) = (width as f32, height as f32);
+        let nf = self.texture.mesh().num_faces();
         out.par_chunks_mut(width * BAND)
             .zip(faces.par_chunks(width * BAND))
             .enumerate()
-            .for_each(|(band, (rows, face_rows))| {
-                let (y0, nrows) = (band * BAND, rows.len() / width);
-                let (mut index, mut points, mut samples) = (Vec::new(), Vec::new(), Vec::new());
-                // Each face's pixels in this band, found by scanning its box, go through the
-                // field together in SIMD batches.
-                let mut flush = |face: u32,
-                                 index: &mut Vec<usize>,
-                                 points: &mut Vec<Vec2>,
-                                 samples: &mut Vec<Sample>| {
-                    if index.is_empty() {
-                        return;
+            .for_each_init(
+                || vec![0u32; nf],
+                |slot, (band, (rows, face_rows))| {
+                    let (y0, nrows) = (band * BAND, rows.len() / width);
+                    // Group the band's pixels by face with a counting sort, visiting them in
+                    // 4×2 tiles so that each face's batches of 8 are compact (primitives
+                    // whose windows miss a batch are skipped; the values do not depend on
+                    // the grouping). Slot `n` collects pixels outside the mesh.
+                    let band_faces = buckets.get(band);
+                    let n = band_faces.len();
+                    for (k, &f) in band_faces.iter().enumerate() {
+                        slot[f as usize] = k as u32;
                     }
-                    samples.clear();
-                    samples.resize(index.len(), Sample::default());
-                    if face == NO_FACE {
-                        for (s, &p) in samples.iter_mut().zip(points.iter()) {
-                            *s = self.evaluate(p, evaluator);
+                    let slot_of = |f: u32| {
+                        if f == NO_FACE {
+                            n
+                        } else {
+                            slot[f as usize] as usize
                         }
-                    } else {
-                        self.texture.sample_many(points, face, evaluator, samples);
-                    }
-                    for (&i, s) in index.iter().zip(samples.iter()) {
-                        rows[i] = map(s);
-                    }
-                    index.clear();
-                    points.clear();
-                };
-                for &f in buckets.get(band) {
-                    let Some((xlo, xhi, ylo, yhi)) = pixel_box(mesh.triangle(f), w, h, y0, nrows)
-                    else {
-                        continue;
                     };
-                    // In 4×2 tiles, so that each batch of 8 is compact and primitives whose
-                    // windows miss it are skipped.
-                    for ty in (ylo..=yhi).step_by(2) {
-                        for tx in (xlo..=xhi).step_by(4) {
-                            for y in ty..(ty + 2).min(yhi + 1) {
-                                for x in tx..(tx + 4).min(xhi + 1) {
-                                    let i = (y - y0) * width + x;
-                                    if face_rows[i] == f {
-                                        index.push(i);
-                                        points.push((Vec2::new(x as f32, y as f32) + 0.5) * scale);
-                                    }
+                    let mut start = vec![0u32; n + 2];
+                    for &f in face_rows {
+                        start[slot_of(f) + 2] += 1;
+                    }
+                    for k in 2..n + 2 {
+                        start[k] += start[k - 1];
+                    }
+                    let mut order = vec![0u32; rows.len()];
+                    for ty in (0..nrows).step_by(2) {
+                        for tx in (0..width).step_by(4) {
+                            for y in ty..(ty + 2).min(nrows) {
+                                for i in y * width + tx..y * width + (tx + 4).min(width) {
+                                    let at = &mut start[slot_of(face_rows[i]) + 1];
+                                    order[*at as usize] = i as u32;
+                                    *at += 1;
                                 }
                             }
                         }
                     }
-                    flush(f, &mut index, &mut points, &mut samples);
-                }
-                // Pixels no face claimed (outside the mesh).
-                for (i, &f) in face_rows.iter().enumerate() {
-                    if f == NO_FACE {
-                        index.push(i);
-                        points.push(
-                            (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale,
-                        );
+                    let (mut points, mut samples) = (Vec::new(), Vec::new());
+                    for k in 0..=n {
+                        let idx = &order[start[k] as usize..start[k + 1] as usize];
+                        if idx.is_empty() {
+                            continue;
+                        }
+                        points.clear();
+                        points.extend(idx.iter().map(|&i| {
+                            let i = i as usize;
+                            (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale
+                        }));
+                        samples.clear();
+                        samples.resize(idx.len(), Sample::default());
+                        if k == n {
+                            for (s, &p) in samples.iter_mut().zip(points.iter()) {
+                                *s = self.evaluate(p, evaluator);
+                            }
+                        } else {
+                            self.texture.sample_many(
+                                &points,
+                                band_faces[k],
+                                evaluator,
+                                &mut samples,
+                            );
+                        }
+                        for (&i, s) in idx.iter().zip(samples.iter()) {
+                            rows[i as usize] = map(s);
+                        }
                     }
-                }
-                flush(NO_FACE, &mut index, &mut points, &mut samples);
-                if let Some(f) = progress {
-                    f(nrows);
-                }
-            });
+                    if let Some(f) = progress {
+                        f(nrows);
+                    }
+                },
+            );
         out
     }
 

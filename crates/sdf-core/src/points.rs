@@ -85,6 +85,8 @@ pub fn poisson(
     let cell = Vec2::new(extent.x / nx as f32, extent.y / ny as f32);
     let reach = (r_max / cell.x.min(cell.y)).ceil() as i64;
     let mut grid = vec![u32::MAX; nx * ny];
+    // The same cells holding positions, infinitely far where empty.
+    let mut at = vec![Vec2::INFINITY; nx * ny];
     let mut pts: Vec<Vec2> = Vec::new();
     let mut active: Vec<u32> = Vec::new();
 
@@ -104,26 +106,30 @@ pub fn poisson(
     };
     let constant = density.is_none();
     let spacing2 = spacing * spacing;
-    let fits = |q: Vec2, rq: f32, pts: &[Vec2], grid: &[u32]| {
+    let fits = |q: Vec2, rq: f32, pts: &[Vec2], grid: &[u32], at: &[Vec2]| {
         let (cx, cy) = cell_of(q);
         if constant && !domain.periodic {
-            // The common case, tight: a 5×5 block of cells, no wrapping, one radius.
-            let (x0, x1) = (
-                (cx - reach).max(0) as usize,
-                (cx + reach).min(nx as i64 - 1) as usize,
-            );
-            let (y0, y1) = (
-                (cy - reach).max(0) as usize,
-                (cy + reach).min(ny as i64 - 1) as usize,
-            );
-            for gy in y0..=y1 {
-                for &id in &grid[gy * nx + x0..=gy * nx + x1] {
-                    if id != u32::MAX && (q - pts[id as usize]).length_squared() < spacing2 {
-                        return false;
-                    }
+            // The common case, tight: no wrapping, one radius, positions stored in the grid
+            // (∞ where empty). The nearest 3×3 cells first: that is where a rejected
+            // candidate's conflict almost always lies, so the search ends early.
+            let near = |x0: i64, x1: i64, y0: i64, y1: i64| {
+                let (x0, x1) = (x0.max(0), x1.min(nx as i64 - 1));
+                let (y0, y1) = (y0.max(0), y1.min(ny as i64 - 1));
+                if x0 > x1 || y0 > y1 {
+                    return false;
                 }
-            }
-            return true;
+                let (x0, x1, y0, y1) = (x0 as usize, x1 as usize, y0 as usize, y1 as usize);
+                (y0..=y1).any(|gy| {
+                    at[gy * nx + x0..=gy * nx + x1]
+                        .iter()
+                        .any(|&p| (q - p).length_squared() < spacing2)
+                })
+            };
+            return !(near(cx - 1, cx + 1, cy - 1, cy + 1)
+                || near(cx - reach, cx + reach, cy - reach, cy - 2)
+                || near(cx - reach, cx + reach, cy + 2, cy + reach)
+                || near(cx - reach, cx - 2, cy - 1, cy + 1)
+                || near(cx + 2, cx + reach, cy - 1, cy + 1));
         }
         for dy in -reach..=reach {
             for dx in -reach..=reach {
@@ -152,14 +158,19 @@ pub fn poisson(
         }
         true
     };
-    let insert = |q: Vec2, pts: &mut Vec<Vec2>, grid: &mut Vec<u32>, active: &mut Vec<u32>| {
+    let insert = |q: Vec2,
+                  pts: &mut Vec<Vec2>,
+                  grid: &mut Vec<u32>,
+                  at: &mut Vec<Vec2>,
+                  active: &mut Vec<u32>| {
         let (cx, cy) = cell_of(q);
         grid[cy as usize * nx + cx as usize] = pts.len() as u32;
+        at[cy as usize * nx + cx as usize] = q;
         active.push(pts.len() as u32);
         pts.push(q);
     };
     let first = lo + Vec2::new(rng.random::<f32>(), rng.random::<f32>()) * extent;
-    insert(first, &mut pts, &mut grid, &mut active);
+    insert(first, &mut pts, &mut grid, &mut at, &mut active);
     while !active.is_empty() {
         let k = rng.random_range(0..active.len());
         let p = pts[active[k] as usize];
@@ -181,8 +192,8 @@ pub fn poisson(
                 continue;
             }
             let rq = radius(q);
-            if fits(q, rq, &pts, &grid) {
-                insert(q, &mut pts, &mut grid, &mut active);
+            if fits(q, rq, &pts, &grid, &at) {
+                insert(q, &mut pts, &mut grid, &mut at, &mut active);
                 placed = true;
                 break;
             }

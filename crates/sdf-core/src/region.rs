@@ -75,33 +75,34 @@ pub struct Regions<P> {
     face_offsets: Vec<u32>,
     face_regions: Vec<FaceRegion>,
     union_offsets: Vec<u32>,
-    union_prims: Vec<u32>,
-    member_offsets: Vec<u32>,
-    member_codes: Vec<u16>,
+    union: Vec<FaceItem>,
     /// Time spent building contours and the face index.
     build_time: (std::time::Duration, std::time::Duration),
+}
+
+/// One primitive reaching a face and the (up to) two sums it feeds there: codes `2·e + k`
+/// (entry `e`, interior `k = 0` or exterior `k = 1`); the spare code `2·entries` stands for
+/// "none". A primitive feeding more sums appears again with the next two.
+#[derive(Copy, Clone, Debug)]
+struct FaceItem {
+    prim: u32,
+    codes: [u16; 2],
 }
 
 /// The primitives reaching one face with the sums each feeds (see [`Regions::face_primitives`]).
 /// A concrete type, always inlined: the evaluation loop must not call out per primitive.
 pub struct FacePrimitives<'a, P> {
-    regions: &'a Regions<P>,
-    next: usize,
-    end: usize,
+    primitives: &'a [Segment<P>],
+    items: std::slice::Iter<'a, FaceItem>,
 }
 
 impl<'a, P> Iterator for FacePrimitives<'a, P> {
-    type Item = (&'a Segment<P>, &'a [u16]);
+    type Item = (&'a Segment<P>, [u16; 2]);
 
     #[inline(always)]
     fn next(&mut self) -> Option<Self::Item> {
-        if self.next == self.end {
-            return None;
-        }
-        let (r, i) = (self.regions, self.next);
-        self.next += 1;
-        let codes = &r.member_codes[r.member_offsets[i] as usize..r.member_offsets[i + 1] as usize];
-        Some((&r.primitives[r.union_prims[i] as usize], codes))
+        let it = self.items.next()?;
+        Some((&self.primitives[it.prim as usize], it.codes))
     }
 }
 
@@ -200,7 +201,7 @@ impl<P: Position> Regions<P> {
         let mut keys: Vec<PrimKey> = uses.iter().map(|u| u.2).collect();
         keys.sort_unstable();
         keys.dedup();
-        let longest: Vec<f32> = (0..n as u32).map(|v| mesh.longest_edge_at(v)).collect();
+        let longest = window_lengths(mesh);
         let local = |v: u32| longest[v as usize];
         let kappa = params.window;
         let primitives: Vec<Segment<P>> = keys
@@ -252,9 +253,7 @@ impl<P: Position> Regions<P> {
             face_offsets: Vec::new(),
             face_regions: Vec::new(),
             union_offsets: Vec::new(),
-            union_prims: Vec::new(),
-            member_offsets: Vec::new(),
-            member_codes: Vec::new(),
+            union: Vec::new(),
             build_time: Default::default(),
         };
         let t1 = std::time::Instant::now();
@@ -268,133 +267,158 @@ impl<P: Position> Regions<P> {
     /// window reaches and which of their entries it feeds; then per-face unions.
     fn build_face_index(&mut self, mesh: &Mesh<P>, seeds: &[u32], users: &Csr, extra_rings: u32) {
         let nf = mesh.num_faces();
-        // Entries: every region whose support covers the face, in region order.
-        let supports: Vec<Vec<u32>> = (0..self.regions.len() as u32)
-            .into_par_iter()
-            .map(|r| self.support_faces(mesh, r, extra_rings))
-            .collect();
-        let mut pairs = Vec::with_capacity(supports.iter().map(Vec::len).sum());
-        for (r, faces) in supports.iter().enumerate() {
-            pairs.extend(faces.iter().map(|&f| (f, r as u32)));
-        }
-        let entries = Csr::from_pairs(nf, &pairs);
-        let mut face_regions = Vec::with_capacity(pairs.len());
+        // Entries: every region whose support covers the face, in region order. Without
+        // extra rings the support is `ΩE`, so a face's entries are its corners' regions.
+        let mut face_regions = Vec::with_capacity(2 * nf);
         let mut face_offsets = Vec::with_capacity(nf + 1);
         face_offsets.push(0u32);
-        for f in 0..nf {
-            for &r in entries.get(f) {
-                let inside = mesh.faces()[f]
-                    .iter()
-                    .filter(|&&v| self.group[v as usize] == r)
-                    .count();
-                face_regions.push(FaceRegion {
-                    region: r,
-                    in_interior: inside == 3,
-                    in_exterior: inside > 0,
-                });
+        let push_entry = |face_regions: &mut Vec<FaceRegion>, f: usize, r: u32| {
+            let inside = mesh.faces()[f]
+                .iter()
+                .filter(|&&v| self.group[v as usize] == r)
+                .count();
+            face_regions.push(FaceRegion {
+                region: r,
+                in_interior: inside == 3,
+                in_exterior: inside > 0,
+            });
+        };
+        if extra_rings == 0 {
+            for (f, corners) in mesh.faces().iter().enumerate() {
+                let mut rs = corners.map(|v| self.group[v as usize]);
+                rs.sort_unstable();
+                for (i, &r) in rs.iter().enumerate() {
+                    if i == 0 || rs[i - 1] != r {
+                        push_entry(&mut face_regions, f, r);
+                    }
+                }
+                face_offsets.push(face_regions.len() as u32);
             }
-            face_offsets.push(face_regions.len() as u32);
+        } else {
+            let supports: Vec<Vec<u32>> = (0..self.regions.len() as u32)
+                .into_par_iter()
+                .map(|r| self.support_faces(mesh, r, extra_rings))
+                .collect();
+            let mut pairs = Vec::with_capacity(supports.iter().map(Vec::len).sum());
+            for (r, faces) in supports.iter().enumerate() {
+                pairs.extend(faces.iter().map(|&f| (f, r as u32)));
+            }
+            let entries = Csr::from_pairs(nf, &pairs);
+            for f in 0..nf {
+                for &r in entries.get(f) {
+                    push_entry(&mut face_regions, f, r);
+                }
+                face_offsets.push(face_regions.len() as u32);
+            }
         }
         self.face_offsets = face_offsets;
         self.face_regions = face_regions;
 
         // Face bounds, once: centroid and bounding radius.
         let bounds: Vec<(P, f32)> = (0..nf as u32)
-            .into_par_iter()
             .map(|f| {
                 let [a, b, c] = mesh.triangle(f);
                 triangle_bound(a, b, c)
             })
             .collect();
-        struct Scratch {
-            seen: Vec<u32>,
-            stamp: u32,
-            stack: Vec<u32>,
-        }
-        // Per primitive: (face, member code) for every entry it feeds.
-        let hits: Vec<Vec<(u32, u16)>> = (0..self.primitives.len() as u32)
+        // Per run of primitives (in parallel, runs in order): for every face a primitive's
+        // window reaches, the face and the item(s) naming the sums it feeds there.
+        const RUN: usize = 256;
+        let np = self.primitives.len();
+        let this = &*self;
+        let hits: Vec<Vec<(u32, FaceItem)>> = (0..np.div_ceil(RUN))
             .into_par_iter()
-            .map_init(
-                || Scratch {
-                    seen: vec![0; nf],
-                    stamp: 0,
-                    stack: Vec::new(),
-                },
-                |sc, p| {
-                    let seg = &self.primitives[p as usize];
+            .map(|run| {
+                let mut seen = vec![u32::MAX; nf];
+                let mut stack = Vec::new();
+                let mut out = Vec::with_capacity(RUN * 40);
+                let first = run * RUN;
+                let prims = this.primitives.iter().zip(seeds).enumerate();
+                for (p, (seg, &seed_vertex)) in prims.skip(first).take(RUN) {
                     let (c, radius) = (seg.centre(), seg.window_radius());
-                    let mut out = Vec::new();
-                    let Some(&seed) = mesh.vertex_faces(seeds[p as usize]).first() else {
-                        return out;
+                    let Some(&seed) = mesh.vertex_faces(seed_vertex).first() else {
+                        continue;
                     };
+                    let codes = users.get(p);
                     // Flood faces from one beside the primitive while they touch its window.
-                    sc.stamp += 1;
-                    let flood = sc.stamp;
-                    sc.stack.clear();
-                    sc.stack.push(seed);
-                    sc.seen[seed as usize] = flood;
-                    while let Some(f) = sc.stack.pop() {
-                        let entries = self.face_regions(f);
-                        for &code in users.get(p as usize) {
+                    stack.clear();
+                    stack.push(seed);
+                    seen[seed as usize] = p as u32;
+                    while let Some(f) = stack.pop() {
+                        let entries = this.face_regions(f);
+                        let spare = 2 * entries.len() as u16;
+                        let mut pending = None;
+                        for &code in codes {
                             let (r, kind) = (code >> 1, code & 1);
-                            if let Some(e) = entries.iter().position(|fr| fr.region == r) {
-                                out.push((f, (e as u32 * 2 + kind) as u16));
+                            let Some(e) = entries.iter().position(|fr| fr.region == r) else {
+                                continue;
+                            };
+                            let code = (e as u32 * 2 + kind) as u16;
+                            match pending.take() {
+                                None => pending = Some(code),
+                                Some(first) => out.push((
+                                    f,
+                                    FaceItem {
+                                        prim: p as u32,
+                                        codes: [first, code],
+                                    },
+                                )),
                             }
                         }
+                        if let Some(first) = pending {
+                            out.push((
+                                f,
+                                FaceItem {
+                                    prim: p as u32,
+                                    codes: [first, spare],
+                                },
+                            ));
+                        }
                         for g in mesh.face_neighbors(f) {
-                            if g == NO_FACE || sc.seen[g as usize] == flood {
+                            if g == NO_FACE || seen[g as usize] == p as u32 {
                                 continue;
                             }
-                            sc.seen[g as usize] = flood;
+                            seen[g as usize] = p as u32;
                             let (centroid, rad) = bounds[g as usize];
                             let reach = radius + rad;
                             if (centroid - c).length_squared() < reach * reach {
-                                sc.stack.push(g);
+                                stack.push(g);
                             }
                         }
                     }
-                    out
-                },
-            )
+                }
+                out
+            })
             .collect();
 
-        // Transpose to faces: counting sort by face, stable, so unions are in primitive order.
-        let mut count = vec![0u32; nf + 1];
+        // Transpose to faces: counting sort by face, stable, so each face's items are in
+        // primitive order.
+        let mut offsets = vec![0u32; nf + 1];
         for list in &hits {
             for &(f, _) in list {
-                count[f as usize + 1] += 1;
+                offsets[f as usize + 1] += 1;
             }
         }
         for i in 0..nf {
-            count[i + 1] += count[i];
+            offsets[i + 1] += offsets[i];
         }
-        let mut fill = count.clone();
-        let mut sorted = vec![(0u32, 0u16); count[nf] as usize];
-        for (p, list) in hits.iter().enumerate() {
-            for &(f, code) in list {
+        let mut fill = offsets.clone();
+        let mut union = vec![
+            FaceItem {
+                prim: 0,
+                codes: [0, 0]
+            };
+            offsets[nf] as usize
+        ];
+        for list in &hits {
+            for &(f, item) in list {
                 let at = &mut fill[f as usize];
-                sorted[*at as usize] = (p as u32, code);
+                union[*at as usize] = item;
                 *at += 1;
             }
         }
-        let mut union_offsets = Vec::with_capacity(nf + 1);
-        let mut union_prims = Vec::new();
-        let mut member_offsets = vec![0u32];
-        let mut member_codes = Vec::with_capacity(sorted.len());
-        union_offsets.push(0u32);
-        for f in 0..nf {
-            let run = &sorted[count[f] as usize..count[f + 1] as usize];
-            for group in run.chunk_by(|a, b| a.0 == b.0) {
-                union_prims.push(group[0].0);
-                member_codes.extend(group.iter().map(|g| g.1));
-                member_offsets.push(member_codes.len() as u32);
-            }
-            union_offsets.push(union_prims.len() as u32);
-        }
-        self.union_offsets = union_offsets;
-        self.union_prims = union_prims;
-        self.member_offsets = member_offsets;
-        self.member_codes = member_codes;
+        self.union_offsets = offsets;
+        self.union = union;
     }
 
     /// Faces with a vertex in region `r` (`ΩE`), grown by `extra_rings`; sorted.
@@ -465,14 +489,18 @@ impl<P: Position> Regions<P> {
         );
         &self.face_regions[a..b]
     }
-    /// The primitives whose windows reach face `f`, each with the sums it feeds: code
-    /// `2·e + k` is entry `e` of [`Regions::face_regions`], interior (`k = 0`) or exterior.
+    /// The primitives whose windows reach face `f`, each with the two sums it feeds: code
+    /// `2·e + k` is entry `e` of [`Regions::face_regions`], interior (`k = 0`) or exterior;
+    /// code `2·entries` feeds nothing (a spare slot).
     #[inline]
     pub fn face_primitives(&self, f: u32) -> FacePrimitives<'_, P> {
+        let (a, b) = (
+            self.union_offsets[f as usize] as usize,
+            self.union_offsets[f as usize + 1] as usize,
+        );
         FacePrimitives {
-            regions: self,
-            next: self.union_offsets[f as usize] as usize,
-            end: self.union_offsets[f as usize + 1] as usize,
+            primitives: &self.primitives,
+            items: self.union[a..b].iter(),
         }
     }
     /// Time spent building the contours, and the face index.
@@ -482,8 +510,58 @@ impl<P: Position> Regions<P> {
     /// Number of per-face entries, and of primitive evaluations per point summed over faces
     /// (for statistics).
     pub fn index_size(&self) -> (usize, usize) {
-        (self.face_regions.len(), self.union_prims.len())
+        (self.face_regions.len(), self.union.len())
     }
+}
+
+/// Faces whose shape quality `4√3·area / Σ edge²` (1 for an equilateral triangle) is below
+/// this are slivers: they do not set window sizes.
+const SLIVER_QUALITY: f32 = 0.1;
+
+/// The local edge length each vertex's windows scale with: the longest edge at the vertex
+/// among edges with at least one well-shaped face (all its edges if it has none).
+///
+/// Slivers are what a Delaunay mesh puts along its convex hull, beyond the margin: their
+/// edges can be many times the spacing, and windows sized by them reached across much of
+/// the texture (about half of all primitive evaluations, for nothing: at such distances the
+/// terms are ~10⁻⁶ of the near ones). Inside the domain a well-shaped face borders every
+/// edge, so windows there are exactly as before.
+fn window_lengths<P: Position>(mesh: &Mesh<P>) -> Vec<f32> {
+    let n = mesh.num_vertices();
+    let nf = mesh.num_faces();
+    let sliver: Vec<bool> = (0..nf as u32)
+        .map(|f| {
+            let [a, b, c] = mesh.triangle(f);
+            let (u, v) = (a - c, b - c);
+            let (uu, vv, uv) = (u.length_squared(), v.length_squared(), u.dot(v));
+            // (2·area)² by Lagrange's identity: works in any dimension.
+            let area2x2 = (uu * vv - uv * uv).max(0.0);
+            let sum = uu + vv + (a - b).length_squared();
+            2.0 * 3f32.sqrt() * area2x2.sqrt() < SLIVER_QUALITY * sum
+        })
+        .collect();
+    let mut good = vec![0.0f32; n];
+    let mut any = vec![0.0f32; n];
+    for f in 0..nf as u32 {
+        let vs = mesh.faces()[f as usize];
+        let across = mesh.face_neighbors(f);
+        for k in 0..3 {
+            let (a, b) = (vs[k], vs[(k + 1) % 3]);
+            let l = (mesh.position(a) - mesh.position(b)).length();
+            let (a, b) = (a as usize, b as usize);
+            any[a] = any[a].max(l);
+            any[b] = any[b].max(l);
+            let other_sliver = across[k] == NO_FACE || sliver[across[k] as usize];
+            if !(sliver[f as usize] && other_sliver) {
+                good[a] = good[a].max(l);
+                good[b] = good[b].max(l);
+            }
+        }
+    }
+    // Isolated vertices keep 0, as `longest_edge_at` gives.
+    (0..n)
+        .map(|v| if good[v] > 0.0 { good[v] } else { any[v] })
+        .collect()
 }
 
 /// Region index of every vertex: labels numbered densely in order of first appearance.

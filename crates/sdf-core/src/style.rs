@@ -126,6 +126,51 @@ impl Style {
     }
 }
 
+impl Style {
+    /// [`Style::colour`] at `N` field values at once, channel-major: the same arithmetic per
+    /// value, laid out so that the lanes run in SIMD.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    pub fn colour_lanes<const N: usize>(
+        &self,
+        dn: &[f32; N],
+        label: u32,
+        seed: u64,
+    ) -> [[f32; N]; 3] {
+        let mut c = self.fill;
+        if self.variation != 0.0 {
+            let k = 1.0 + self.variation * (2.0 * hash_unit(label as u64, seed) - 1.0);
+            c = [c[0] * k, c[1] * k, c[2] * k];
+        }
+        let mut out = [[0.0f32; N]; 3];
+        for i in 0..3 {
+            out[i] = [c[i]; N];
+        }
+        for band in &self.bands {
+            let mut t = [0.0f32; N];
+            for l in 0..N {
+                t[l] = if band.soft > 0.0 {
+                    smoothstep((dn[l] - band.at) / band.soft + 0.5)
+                } else if dn[l] >= band.at {
+                    1.0
+                } else {
+                    0.0
+                };
+            }
+            for (ci, bi) in out.iter_mut().zip(band.colour) {
+                for l in 0..N {
+                    ci[l] = if t[l] > 0.0 {
+                        ci[l] + (bi - ci[l]) * t[l]
+                    } else {
+                        ci[l]
+                    };
+                }
+            }
+        }
+        out
+    }
+}
+
 /// A deterministic hash of `(x, seed)` to `[0, 1)` (SplitMix64 finaliser).
 #[inline]
 pub fn hash_unit(x: u64, seed: u64) -> f32 {

@@ -3,8 +3,8 @@
 
 use crate::error::{Error, Result};
 use crate::field::{
-    Batch, FAR, FieldParams, LANES, blend_weight, contour_distances, distances_from_sums,
-    for_each_term, region_field,
+    Batch, FAR, FieldParams, LANES, MAX_BATCHES, blend_weight, contour_distances,
+    distances_from_sums, for_each_term, for_each_term_many, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -149,65 +149,90 @@ impl<P: Position> Texture<P> {
     /// each point.
     pub fn sample_many(&self, points: &[P], face: u32, evaluator: Evaluator, out: &mut [Sample]) {
         assert_eq!(points.len(), out.len(), "one output per point");
+        if evaluator == Evaluator::Fast {
+            let per_call = LANES * MAX_BATCHES;
+            for (pts, out) in points.chunks(per_call).zip(out.chunks_mut(per_call)) {
+                self.fast_many(pts, face, out);
+            }
+            return;
+        }
         for (pts, out) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
             let batch = Batch::new(pts);
             let mut acc = [Accumulator::new(self.background); LANES];
-            match evaluator {
-                Evaluator::Fast => self.fast_batch(&batch, face, &mut acc),
-                Evaluator::Naive => self.naive_batch(&batch, face, &mut acc),
-            }
+            self.naive_batch(&batch, face, &mut acc);
             for (o, a) in out.iter_mut().zip(acc) {
                 *o = a.finish();
             }
         }
     }
 
-    /// Only regions whose support reaches `face`, only primitives whose windows reach it,
-    /// each primitive evaluated once and added to every sum it feeds.
-    fn fast_batch(&self, batch: &Batch, face: u32, acc: &mut [Accumulator; LANES]) {
-        let entries = self.regions.face_regions(face);
-        self.with_face_sums(batch, face, |sums| {
-            let fp = &self.params.field;
-            for (e, fr) in entries.iter().enumerate() {
-                let d_int = distances_from_sums(&sums[2 * e], fp);
-                let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
-                self.contribute_lanes(
-                    acc,
-                    batch.len(),
-                    fr.region,
-                    &d_int,
-                    &d_ext,
-                    fr.in_interior,
-                    fr.in_exterior,
-                );
+    /// Up to [`MAX_BATCHES`] batches of one face: only regions whose support reaches `face`,
+    /// only primitives whose windows reach each batch, each primitive evaluated once per batch
+    /// and added to every sum it feeds.
+    fn fast_many(&self, points: &[P], face: u32, out: &mut [Sample]) {
+        SCRATCH.with_borrow_mut(|scratch| {
+            // The lane loops compiled for AVX2 where the processor has it; no operation is
+            // contracted or reordered, so both paths give the same bits.
+            #[cfg(target_arch = "x86_64")]
+            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
+                // SAFETY: the processor supports AVX2 and FMA, just checked.
+                unsafe { self.fast_many_avx2(points, face, out, scratch) };
+                return;
             }
+            self.fast_many_in(points, face, out, scratch)
         });
     }
 
-    /// Region fields and blend weights for all lanes at once (vectorised), then colours for the
-    /// lanes the region claims.
-    #[allow(clippy::too_many_arguments)]
-    #[inline]
-    fn contribute_lanes(
-        &self,
-        acc: &mut [Accumulator; LANES],
-        len: usize,
-        r: u32,
-        d_int: &[f32; LANES],
-        d_ext: &[f32; LANES],
-        in_interior: bool,
-        in_exterior: bool,
-    ) {
-        let region = &self.regions.regions()[r as usize];
-        let style = self.style(region.style);
-        let k = self.params.offset + style.offset;
-        let dn: [f32; LANES] =
-            std::array::from_fn(|l| region_field(d_int[l], d_ext[l], in_interior, in_exterior) - k);
-        let w: [f32; LANES] = std::array::from_fn(|l| blend_weight(dn[l], self.params.blend));
-        for l in 0..len {
-            acc[l].add(r, region.label, dn[l], w[l], || {
-                style.colour(dn[l], region.label, self.seed)
-            });
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma")]
+    fn fast_many_avx2(&self, points: &[P], face: u32, out: &mut [Sample], scratch: &mut Scratch) {
+        self.fast_many_in(points, face, out, scratch)
+    }
+
+    #[inline(always)]
+    fn fast_many_in(&self, points: &[P], face: u32, out: &mut [Sample], scratch: &mut Scratch) {
+        let Scratch { batches, sums } = scratch;
+        batches.clear();
+        batches.extend(points.chunks(LANES).map(Batch::new));
+        let entries = self.regions.face_regions(face);
+        let fp = &self.params.field;
+        // Sums per batch: interior of entry e at 2e, exterior at 2e + 1, and a spare slot
+        // for primitives that feed only one sum.
+        let stride = 2 * entries.len() + 1;
+        sums.clear();
+        sums.resize(stride * batches.len(), [0.0f32; LANES]);
+        for_each_term_many(
+            batches,
+            self.regions.face_primitives(face),
+            fp,
+            true,
+            |codes: [u16; 2], b, t| {
+                let base = b * stride;
+                for code in codes {
+                    for (acc, x) in sums[base + code as usize].iter_mut().zip(t) {
+                        *acc += x;
+                    }
+                }
+            },
+        );
+        for (b, (batch, out)) in batches.iter().zip(out.chunks_mut(LANES)).enumerate() {
+            let mut acc = Lanes::new();
+            let sums = &sums[b * stride..];
+            for (e, fr) in entries.iter().enumerate() {
+                let d_int = distances_from_sums(&sums[2 * e], fp);
+                let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
+                let region = &self.regions.regions()[fr.region as usize];
+                let style = self.style(region.style);
+                let k = self.params.offset + style.offset;
+                let dn: [f32; LANES] = std::array::from_fn(|l| {
+                    region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior) - k
+                });
+                let w: [f32; LANES] =
+                    std::array::from_fn(|l| blend_weight(dn[l], self.params.blend));
+                let colour = style.colour_lanes(&dn, region.label, self.seed);
+                acc.add(fr.region, region.label, &dn, &w, &colour);
+            }
+            acc.finish(self.background, &mut out[..batch.len()]);
         }
     }
 
@@ -218,8 +243,8 @@ impl<P: Position> Texture<P> {
         face: u32,
         then: impl FnOnce(&[[f32; LANES]]) -> R,
     ) -> R {
-        let n = 2 * self.regions.face_regions(face).len();
-        let mut small = [[0.0f32; LANES]; 16];
+        let n = 2 * self.regions.face_regions(face).len() + 1;
+        let mut small = [[0.0f32; LANES]; 17];
         let mut large = Vec::new();
         let sums: &mut [[f32; LANES]] = if n <= small.len() {
             &mut small[..n]
@@ -232,8 +257,8 @@ impl<P: Position> Texture<P> {
             self.regions.face_primitives(face),
             &self.params.field,
             true,
-            |codes, t| {
-                for &code in codes {
+            |codes: [u16; 2], t| {
+                for code in codes {
                     for (acc, x) in sums[code as usize].iter_mut().zip(t) {
                         *acc += x;
                     }
@@ -322,6 +347,93 @@ fn support_rings<P: Position>(mesh: &Mesh<P>, params: &TextureParams, styles: &[
     } else {
         ((spare / (0.5 * short)).ceil() as u32).min(6)
     }
+}
+
+/// [`Accumulator`] for [`LANES`] points at once, lane-major, with the same arithmetic per
+/// lane (so that the lanes run in SIMD).
+struct Lanes {
+    colour: [[f32; LANES]; 3],
+    weight: [f32; LANES],
+    best_w: [f32; LANES],
+    best_region: [u32; LANES],
+    best_label: [u32; LANES],
+    best_dn: [f32; LANES],
+    nearest: [f32; LANES],
+}
+
+impl Lanes {
+    #[inline(always)]
+    fn new() -> Lanes {
+        Lanes {
+            colour: [[0.0; LANES]; 3],
+            weight: [0.0; LANES],
+            best_w: [0.0; LANES],
+            best_region: [u32::MAX; LANES],
+            best_label: [u32::MAX; LANES],
+            best_dn: [FAR; LANES],
+            nearest: [FAR; LANES],
+        }
+    }
+
+    /// [`Accumulator::add`] per lane. Where `w = 0` the sums gain exactly zero (weights are
+    /// never negative), so only the choice of the dominant region needs the test.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    fn add(
+        &mut self,
+        region: u32,
+        label: u32,
+        dn: &[f32; LANES],
+        w: &[f32; LANES],
+        colour: &[[f32; LANES]; 3],
+    ) {
+        for l in 0..LANES {
+            self.nearest[l] = self.nearest[l].min(dn[l]);
+            let take = w[l] > 0.0
+                && (w[l] > self.best_w[l] || (w[l] == self.best_w[l] && dn[l] < self.best_dn[l]));
+            for i in 0..3 {
+                self.colour[i][l] += w[l] * colour[i][l];
+            }
+            self.weight[l] += w[l];
+            self.best_w[l] = if take { w[l] } else { self.best_w[l] };
+            self.best_dn[l] = if take { dn[l] } else { self.best_dn[l] };
+            self.best_region[l] = if take { region } else { self.best_region[l] };
+            self.best_label[l] = if take { label } else { self.best_label[l] };
+        }
+    }
+
+    /// [`Accumulator::finish`] per lane, into `out` (the batch's real points).
+    #[inline(always)]
+    fn finish(&self, background: Rgb, out: &mut [Sample]) {
+        for (l, o) in out.iter_mut().enumerate() {
+            let fill = (1.0 - self.weight[l]).max(0.0);
+            let norm = 1.0 / self.weight[l].max(1.0);
+            let colour = std::array::from_fn(|i| (self.colour[i][l] + fill * background[i]) * norm);
+            let field = if self.best_region[l] == u32::MAX {
+                self.nearest[l]
+            } else {
+                self.best_dn[l]
+            };
+            *o = Sample {
+                colour,
+                field,
+                region: self.best_region[l],
+                label: self.best_label[l],
+                weight: self.weight[l],
+            };
+        }
+    }
+}
+
+/// Per-thread buffers of the fast evaluator.
+#[derive(Default)]
+struct Scratch {
+    batches: Vec<Batch>,
+    sums: Vec<[f32; LANES]>,
+}
+
+thread_local! {
+    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
 }
 
 /// Sums weighted colours and tracks the dominant region (eq. 4.8, with a background fill
