@@ -1,40 +1,12 @@
 //! `cargo bench -p sdf-atlas`: atlas figures and timings on the shared real models.
 
-use glam::Vec3;
 use sdf_atlas::{AtlasParams, generate};
 use std::path::Path;
 use std::time::Instant;
 
-const MODELS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models");
-
-fn load(path: &Path) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let (models, _) = tobj::load_obj(
-        path,
-        &tobj::LoadOptions {
-            triangulate: true,
-            single_index: false,
-            ..Default::default()
-        },
-    )
-    .expect("load obj");
-    let (mut pos, mut tris) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = pos.len() as u32;
-        pos.extend(
-            m.mesh
-                .positions
-                .chunks(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        tris.extend(
-            m.mesh
-                .indices
-                .chunks(3)
-                .map(|t| [base + t[0], base + t[1], base + t[2]]),
-        );
-    }
-    (pos, tris)
-}
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::{MODELS, load_obj as load};
 
 fn main() {
     let dir = Path::new(MODELS);

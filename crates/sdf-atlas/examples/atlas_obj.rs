@@ -1,7 +1,8 @@
 //! `cargo run --release -p sdf-atlas --example atlas_obj -- model.obj [resolution] [padding] [deviation] [chart stretch]`
 //! prints the atlas figures for one OBJ file.
 
-use glam::Vec3;
+#[path = "../tests/common/mod.rs"]
+mod common;
 use sdf_atlas::{AtlasParams, generate};
 use std::time::Instant;
 
@@ -23,30 +24,7 @@ fn main() {
     if let Some(s) = args.next() {
         params.max_chart_stretch = s.parse().expect("max chart stretch");
     }
-    let (models, _) = tobj::load_obj(
-        &path,
-        &tobj::LoadOptions {
-            triangulate: true,
-            ..Default::default()
-        },
-    )
-    .expect("load obj");
-    let (mut pos, mut tris) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = pos.len() as u32;
-        pos.extend(
-            m.mesh
-                .positions
-                .chunks(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        tris.extend(
-            m.mesh
-                .indices
-                .chunks(3)
-                .map(|t| [base + t[0], base + t[1], base + t[2]]),
-        );
-    }
+    let (pos, tris) = common::load_obj(path.as_ref());
     let t = Instant::now();
     let atlas = generate(&pos, &tris, &params).expect("atlas");
     println!(

@@ -1,39 +1,12 @@
 //! Targets on the shared real models: utilisation >= 0.60 and mean area stretch <= 1.2 at
 //! 2048 with padding 4, and a valid layout (no flips, no overlaps, padding kept).
 
-use glam::{DVec2, Vec3};
+use glam::DVec2;
 use sdf_atlas::{Atlas, AtlasParams, generate};
 use std::path::Path;
 
-const MODELS: &str = concat!(env!("CARGO_MANIFEST_DIR"), "/../../../shared/models");
-
-fn load(path: &Path) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let (models, _) = tobj::load_obj(
-        path,
-        &tobj::LoadOptions {
-            triangulate: true,
-            ..Default::default()
-        },
-    )
-    .expect("load obj");
-    let (mut pos, mut tris) = (Vec::new(), Vec::new());
-    for m in models {
-        let base = pos.len() as u32;
-        pos.extend(
-            m.mesh
-                .positions
-                .chunks(3)
-                .map(|p| Vec3::new(p[0], p[1], p[2])),
-        );
-        tris.extend(
-            m.mesh
-                .indices
-                .chunks(3)
-                .map(|t| [base + t[0], base + t[1], base + t[2]]),
-        );
-    }
-    (pos, tris)
-}
+mod common;
+use common::{MODELS, load_obj as load};
 
 fn uv_up(atlas: &Atlas, v: u32) -> DVec2 {
     let p = atlas.uvs[v as usize].as_dvec2();

@@ -164,17 +164,7 @@ impl SurfaceTexture {
             .iter()
             .map(|&(triangle, bary)| SurfacePoint { triangle, bary })
             .collect();
-        if let Some((i, p)) = points
-            .iter()
-            .enumerate()
-            .find(|(_, p)| p.triangle as usize >= mesh.triangle_count())
-        {
-            return Err(Error::PointOutOfRange {
-                point: i,
-                triangle: p.triangle,
-                triangle_count: mesh.triangle_count(),
-            });
-        }
+        // Points outside the mesh are reported by `SurfaceGraph::new`.
         let relaxation = Relaxation {
             points,
             spacing: 0.0,
