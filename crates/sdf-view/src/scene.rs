@@ -130,7 +130,10 @@ impl SceneFile {
                 *p = base_dir.join(&*p);
             }
         };
-        fix(&mut s.model);
+        // `builtin:NAME` models exist only inside sdf-bake; kept as written for the message.
+        if !s.model.to_string_lossy().starts_with("builtin:") {
+            fix(&mut s.model);
+        }
         for p in [
             &mut s.texture,
             &mut s.reference,
