@@ -52,68 +52,12 @@ fn cube(n: usize) -> (Vec<Vec3>, Vec<[u32; 3]>) {
     (pos, tris)
 }
 
-/// Icosphere, `levels` subdivisions, shared vertices.
-fn sphere(levels: usize) -> (Vec<Vec3>, Vec<[u32; 3]>) {
-    let t = (1.0 + 5f32.sqrt()) / 2.0;
-    let mut pos: Vec<Vec3> = [
-        (-1.0, t, 0.0),
-        (1.0, t, 0.0),
-        (-1.0, -t, 0.0),
-        (1.0, -t, 0.0),
-        (0.0, -1.0, t),
-        (0.0, 1.0, t),
-        (0.0, -1.0, -t),
-        (0.0, 1.0, -t),
-        (t, 0.0, -1.0),
-        (t, 0.0, 1.0),
-        (-t, 0.0, -1.0),
-        (-t, 0.0, 1.0),
-    ]
-    .iter()
-    .map(|&(x, y, z)| Vec3::new(x, y, z).normalize())
-    .collect();
-    let mut tris: Vec<[u32; 3]> = vec![
-        [0, 11, 5],
-        [0, 5, 1],
-        [0, 1, 7],
-        [0, 7, 10],
-        [0, 10, 11],
-        [1, 5, 9],
-        [5, 11, 4],
-        [11, 10, 2],
-        [10, 7, 6],
-        [7, 1, 8],
-        [3, 9, 4],
-        [3, 4, 2],
-        [3, 2, 6],
-        [3, 6, 8],
-        [3, 8, 9],
-        [4, 9, 5],
-        [2, 4, 11],
-        [6, 2, 10],
-        [8, 6, 7],
-        [9, 8, 1],
-    ];
-    for _ in 0..levels {
-        let mut mid = HashMap::new();
-        let mut next = Vec::new();
-        for tri in &tris {
-            let mut m = [0u32; 3];
-            for e in 0..3 {
-                let (a, b) = (tri[e], tri[(e + 1) % 3]);
-                m[e] = *mid.entry((a.min(b), a.max(b))).or_insert_with(|| {
-                    pos.push(((pos[a as usize] + pos[b as usize]) * 0.5).normalize());
-                    (pos.len() - 1) as u32
-                });
-            }
-            next.push([tri[0], m[0], m[2]]);
-            next.push([tri[1], m[1], m[0]]);
-            next.push([tri[2], m[2], m[1]]);
-            next.push([m[0], m[1], m[2]]);
-        }
-        tris = next;
-    }
-    (pos, tris)
+/// Icosphere, `levels` subdivisions, shared vertices (sdf-surface's, welded).
+fn sphere(levels: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let mesh = sdf_surface::test_shapes::icosphere(1.0, levels)
+        .weld()
+        .expect("an icosphere welds");
+    (mesh.positions().to_vec(), mesh.triangles().to_vec())
 }
 
 fn uv_up(atlas: &Atlas, v: u32) -> DVec2 {
