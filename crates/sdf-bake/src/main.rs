@@ -334,16 +334,12 @@ fn run_model(args: &Args) -> Result<()> {
         welded_of[o as usize] = w as u32;
     }
     let evaluate = |queries: &[(u32, [f32; 3])], out: &mut [Option<sdf_core::Sample>]| {
-        let welded: Vec<(u32, [f32; 3])> = queries
-            .iter()
-            .map(|&(t, bary)| (welded_of[t as usize], bary))
-            .collect();
         // Degenerate triangles have no welded triangle and stay unbaked.
-        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = welded
+        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
             .iter()
             .enumerate()
-            .filter(|(_, q)| q.0 != u32::MAX)
-            .map(|(i, &q)| (q, i))
+            .map(|(i, &(t, bary))| ((welded_of[t as usize], bary), i))
+            .filter(|((w, _), _)| *w != u32::MAX)
             .unzip();
         let mut found = vec![None; kept.len()];
         surface.evaluate_many(&kept, &mut found);
@@ -491,11 +487,7 @@ fn choose_layout(
             false
         }
         (UvMode::Keep, None) | (UvMode::Auto, None) => {
-            let uvs = model.uvs.as_deref().unwrap_or_default();
-            let outside = uvs
-                .iter()
-                .filter(|uv| !(-1e-4..=1.0001).contains(&uv.x) || !(-1e-4..=1.0001).contains(&uv.y))
-                .count();
+            let outside = outside_count(model.uvs.as_deref().unwrap_or_default(), -1e-4, 1.0001);
             if outside > 0 {
                 progress.warn(&format!(
                     "{outside} texture coordinates lie slightly outside [0, 1]; what falls outside the image is not baked"
@@ -527,14 +519,20 @@ fn choose_layout(
     })
 }
 
+/// How many texture coordinates lie outside the square `[lo, hi]²`.
+fn outside_count(uvs: &[Vec2], lo: f32, hi: f32) -> usize {
+    let range = lo..=hi;
+    uvs.iter()
+        .filter(|uv| !range.contains(&uv.x) || !range.contains(&uv.y))
+        .count()
+}
+
 /// Why a UV layout cannot hold a unique surface texture, if it cannot.
 fn uv_problem(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
-    let inside =
-        |lo: f32, hi: f32| move |uv: &&Vec2| (lo..=hi).contains(&uv.x) && (lo..=hi).contains(&uv.y);
     // Tiling layouts reach well past the square, or put many vertices outside it; a few
     // vertices just across the border are an export's slack, not repetition.
-    let far = uvs.len() - uvs.iter().filter(inside(-0.1, 1.1)).count();
-    let out = uvs.len() - uvs.iter().filter(inside(-0.01, 1.01)).count();
+    let far = outside_count(uvs, -0.1, 1.1);
+    let out = outside_count(uvs, -0.01, 1.01);
     if far > 0 || out * 200 > uvs.len() {
         return Some(format!(
             "{} texture coordinates lie outside [0, 1] (a repeating layout)",

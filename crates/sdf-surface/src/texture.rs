@@ -49,11 +49,7 @@ impl SurfaceTexture {
         preset: &PresetSpec,
         options: &SurfaceOptions,
     ) -> Result<SurfaceTexture> {
-        if preset.is_flat_only() {
-            return Err(Error::InvalidParameter(
-                "this preset builds its own flat mesh (voronoi cells or point rows) and has no surface version",
-            ));
-        }
+        check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let target = match options.points {
             Some(n) => PointTarget::Count(n),
@@ -77,11 +73,7 @@ impl SurfaceTexture {
         seed: u64,
         relaxation: Relaxation,
     ) -> Result<SurfaceTexture> {
-        if preset.is_flat_only() {
-            return Err(Error::InvalidParameter(
-                "this preset builds its own flat mesh (voronoi cells or point rows) and has no surface version",
-            ));
-        }
+        check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
         let graph = SurfaceGraph::new(mesh, &relaxation.points)?;
@@ -273,6 +265,16 @@ impl SurfaceTexture {
     pub fn relaxation(&self) -> &Relaxation {
         &self.relaxation
     }
+}
+
+/// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
+fn check_surface_preset(preset: &PresetSpec) -> Result<()> {
+    if preset.is_flat_only() {
+        return Err(Error::InvalidParameter(
+            "this preset builds its own flat mesh (voronoi cells or point rows) and has no surface version",
+        ));
+    }
+    Ok(())
 }
 
 #[cfg(test)]
