@@ -37,6 +37,7 @@ pub mod mesh;
 pub mod quality;
 mod refine;
 pub mod relax;
+mod rim;
 pub mod state;
 pub mod texture;
 

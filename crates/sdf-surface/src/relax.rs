@@ -11,6 +11,7 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::grid::PointGrid;
 use crate::mesh::{NONE, TriMesh};
+use crate::rim::{WallHit, Walls, rim_points};
 
 /// A point on a mesh surface: a triangle and barycentric coordinates within it.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -144,7 +145,13 @@ const CROWDED: f32 = 0.8;
 /// Moves one point of every pair closer than [`CROWDED`]·`spacing` (same component, facing
 /// alike) to the candidate surface position farthest from all points, among a few dozen random
 /// ones. Sequential and seeded: deterministic. Returns how many points moved.
-fn relocate_crowded(mesh: &TriMesh, points: &mut [SurfacePoint], spacing: f32, seed: u64) -> usize {
+fn relocate_crowded(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    seed: u64,
+) -> usize {
     let n = points.len();
     let pos: Vec<Vec3> = points
         .iter()
@@ -158,7 +165,7 @@ fn relocate_crowded(mesh: &TriMesh, points: &mut [SurfacePoint], spacing: f32, s
     let components = mesh.components();
     let limit = CROWDED * spacing;
     // The later point of each crowded pair moves.
-    let mut crowded: Vec<usize> = (0..n)
+    let mut crowded: Vec<usize> = (fixed..n)
         .filter(|&i| {
             let mut close = false;
             grid.for_each_candidate(pos[i], limit, |j| {
@@ -229,6 +236,281 @@ fn relocate_crowded(mesh: &TriMesh, points: &mut [SurfacePoint], spacing: f32, s
     }
     crowded.len()
 }
+/// After the relaxation, pairs closer than this fraction of the spacing are pushed apart...
+const SEPARATE_BELOW: f32 = 0.78;
+/// ... and points around surface spots farther than this from every point are drawn in.
+const FILL_ABOVE: f32 = 0.66;
+/// [`polish`] stops once no probe is farther than this from every point and no pair needs
+/// separating.
+const GOOD_HOLE: f32 = 0.70;
+/// Rounds of [`polish`] at most (each one pass of both).
+const POLISH_ROUNDS: usize = 16;
+/// Surface probes per point for finding holes.
+const PROBES_PER_POINT: usize = 16;
+
+/// Repairs the worst spots the relaxation leaves: its forces settle the bulk of the points,
+/// but the smallest distance and the largest hole are each set by a handful of places
+/// (defects of the packing, creases) where forces nearly balance. Alternates pulling points
+/// into holes larger than [`FILL_ABOVE`]·`spacing` and pushing apart pairs closer than
+/// [`SEPARATE_BELOW`]·`spacing`, with the neighbour rules of [`quality`](crate::quality()).
+/// Moves are small (a fraction of the shortfall) and computed from the same positions in
+/// each pass, so the result does not depend on threads.
+fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f32, seed: u64) {
+    let per_area = (PROBES_PER_POINT * points.len()) as f64 / mesh.total_area();
+    // The first round probes the whole surface; later ones only around the points that
+    // moved, where holes and pairs are left (or were just made).
+    let mut region: Option<Vec<bool>> = None;
+    for round in 0..POLISH_ROUNDS {
+        // Fresh probes every round: a small hole that one set misses, the next may catch.
+        let probes = probes(mesh, region.as_deref(), per_area, seed ^ round as u64);
+        let (worst_hole, mut moved) = fill_holes(mesh, points, fixed, spacing, &probes);
+        let separated = separate_close_pairs(mesh, points, fixed, spacing);
+        if worst_hole <= GOOD_HOLE * spacing && separated.is_empty() {
+            break;
+        }
+        moved.extend(separated);
+        region = Some(triangles_near(mesh, &moved, 2.0 * spacing));
+    }
+}
+
+/// A place on the surface where holes are looked for: position, component, smooth normal.
+type Probe = (Vec3, u32, Vec3);
+
+/// Random surface samples, `per_area` of them per unit area, plus the mesh vertices (tips
+/// and rims are where holes hide), on the triangles of `region` (all when `None`).
+fn probes(mesh: &TriMesh, region: Option<&[bool]>, per_area: f64, seed: u64) -> Vec<Probe> {
+    let components = mesh.components();
+    let inside = |t: usize| region.is_none_or(|r| r[t]);
+    let mut cdf = Vec::with_capacity(mesh.triangle_count());
+    let mut acc = 0.0f64;
+    for (t, &a) in mesh.areas().iter().enumerate() {
+        if inside(t) {
+            acc += a as f64;
+        }
+        cdf.push(acc);
+    }
+    let count = (acc * per_area).ceil() as usize;
+    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
+    let mut probes: Vec<Probe> = (0..count)
+        .map(|_| {
+            let x = rng.random::<f64>() * acc;
+            let t = cdf.partition_point(|&c| c <= x).min(cdf.len() - 1) as u32;
+            let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
+            let s = r1.sqrt();
+            let bary = [1.0 - s, s * (1.0 - r2), s * r2];
+            (
+                position(mesh, t, bary),
+                components[t as usize],
+                smooth_normal(mesh, t, bary),
+            )
+        })
+        .collect();
+    let mut seen = vec![false; mesh.positions().len()];
+    for (t, tri) in mesh.triangles().iter().enumerate() {
+        if !inside(t) {
+            continue;
+        }
+        for &v in tri {
+            if !std::mem::replace(&mut seen[v as usize], true) {
+                probes.push((
+                    mesh.positions()[v as usize],
+                    components[t],
+                    mesh.vertex_normals()[v as usize],
+                ));
+            }
+        }
+    }
+    probes
+}
+
+/// Triangles that come within about `radius` of one of `centres` (by bounding sphere).
+fn triangles_near(mesh: &TriMesh, centres: &[Vec3], radius: f32) -> Vec<bool> {
+    if centres.is_empty() {
+        return vec![false; mesh.triangle_count()];
+    }
+    let grid = PointGrid::new(centres, radius);
+    (0..mesh.triangle_count() as u32)
+        .into_par_iter()
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            let mid = (a + b + c) / 3.0;
+            let reach = radius + mid.distance(a).max(mid.distance(b)).max(mid.distance(c));
+            let mut near = false;
+            grid.for_each_candidate(mid, reach, |k| {
+                near |= centres[k as usize].distance_squared(mid) < reach * reach;
+            });
+            near
+        })
+        .collect()
+}
+
+/// Positions and smooth normals of `points`.
+fn positions_normals(mesh: &TriMesh, points: &[SurfacePoint]) -> Vec<[Vec3; 2]> {
+    points
+        .par_iter()
+        .map(|p| {
+            [
+                position(mesh, p.triangle, p.bary),
+                smooth_normal(mesh, p.triangle, p.bary),
+            ]
+        })
+        .collect()
+}
+
+/// Moves every free point along the surface by `moves[i]` (projected into its triangle's
+/// plane, at most a quarter spacing). Returns where the moved points went.
+fn apply_moves(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    moves: Vec<Option<Vec3>>,
+    spacing: f32,
+) -> Vec<Vec3> {
+    let mut moved = Vec::new();
+    for (point, mv) in points.iter_mut().zip(moves) {
+        let Some(mv) = mv else { continue };
+        let n = mesh.normals()[point.triangle as usize];
+        let tangent = mv - n * mv.dot(n);
+        // Never more than a fraction of the spacing, so that one pass cannot open a hole.
+        let len = tangent.length();
+        let tangent = if len > 0.25 * spacing {
+            tangent * (0.25 * spacing / len)
+        } else {
+            tangent
+        };
+        (point.triangle, point.bary) = walk(mesh, point.triangle, point.bary, tangent);
+        moved.push(position(mesh, point.triangle, point.bary));
+    }
+    moved
+}
+
+/// One pass drawing the points around each hole (a probe farther than
+/// [`FILL_ABOVE`]·`spacing` from every point) towards it by the excess. A point next to
+/// several holes goes towards the largest. Returns the largest distance from a probe to its
+/// nearest point (0 when all are within the limit) before the moves, and where the moved
+/// points went.
+fn fill_holes(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    probes: &[Probe],
+) -> (f32, Vec<Vec3>) {
+    let components = mesh.components();
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let comp: Vec<u32> = points
+        .iter()
+        .map(|p| components[p.triangle as usize])
+        .collect();
+    let grid = PointGrid::new(&pos, spacing);
+    let limit = FILL_ABOVE * spacing;
+    let holes: Vec<(usize, f32)> = probes
+        .par_iter()
+        .enumerate()
+        .filter_map(|(k, &(x, c, n))| {
+            // Nearly every probe has a point well within the limit: look for one first.
+            let mut covered = false;
+            grid.for_each_candidate(x, limit, |j| {
+                let j = j as usize;
+                if !covered
+                    && comp[j] == c
+                    && pos[j].distance_squared(x) <= limit * limit
+                    && pn[j][1].dot(n) > FACING_CUTOFF
+                {
+                    covered = true;
+                }
+            });
+            if covered {
+                return None;
+            }
+            let near = grid
+                .nearest(x, &pos, |j| {
+                    comp[j as usize] == c && pn[j as usize][1].dot(n) > FACING_CUTOFF
+                })
+                .or_else(|| grid.nearest(x, &pos, |j| comp[j as usize] == c))?;
+            (near.1 > limit).then_some((k, near.1))
+        })
+        .collect();
+    let worst = holes.iter().map(|h| h.1).fold(0.0, f32::max);
+    if holes.is_empty() {
+        return (worst, Vec::new());
+    }
+    // For every point on the rim of a hole: the largest hole (lowest probe index on ties).
+    let mut best: Vec<Option<(f32, usize)>> = vec![None; points.len()];
+    for &(k, radius) in &holes {
+        let (x, c, _) = probes[k];
+        let reach = radius + 0.05 * spacing;
+        grid.for_each_candidate(x, reach, |j| {
+            let j = j as usize;
+            if j >= fixed && comp[j] == c && pos[j].distance(x) < reach {
+                let excess = radius - limit;
+                if best[j].is_none_or(|(e, kk)| excess > e || (excess == e && k < kk)) {
+                    best[j] = Some((excess, k));
+                }
+            }
+        });
+    }
+    let moves: Vec<Option<Vec3>> = best
+        .iter()
+        .enumerate()
+        .map(|(j, b)| b.map(|(excess, k)| (probes[k].0 - pos[j]).normalize_or_zero() * excess))
+        .collect();
+    (worst, apply_moves(mesh, points, moves, spacing))
+}
+
+/// One pass pushing apart the pairs closer than [`SEPARATE_BELOW`]·`spacing`: both points by
+/// half the shortfall (the free one by all of it when the other is fixed). Returns where the
+/// moved points went.
+fn separate_close_pairs(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+) -> Vec<Vec3> {
+    let components = mesh.components();
+    let limit = SEPARATE_BELOW * spacing;
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let grid = PointGrid::new(&pos, limit);
+    let moves: Vec<Option<Vec3>> = (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            if i < fixed {
+                return None;
+            }
+            let [p, ni] = pn[i];
+            let c = components[points[i].triangle as usize];
+            let mut push = Vec3::ZERO;
+            let mut any = false;
+            grid.for_each_candidate(p, limit, |j| {
+                let j = j as usize;
+                let [q, nj] = pn[j];
+                let d = p.distance(q);
+                if j == i
+                    || d >= limit
+                    || components[points[j].triangle as usize] != c
+                    || ni.dot(nj) <= FACING_CUTOFF
+                {
+                    return;
+                }
+                let share = if j < fixed { 1.0 } else { 0.5 };
+                let dir = if d > 1e-7 * spacing {
+                    (p - q) / d
+                } else {
+                    // Coincident: apart along a fixed edge, opposite ways.
+                    let [a, b, _] = mesh.corners(points[i].triangle);
+                    let e = (b - a).normalize_or_zero();
+                    if i < j { e } else { -e }
+                };
+                push += dir * (share * (limit - d));
+                any = true;
+            });
+            any.then_some(push)
+        })
+        .collect();
+    apply_moves(mesh, points, moves, spacing)
+}
+
 /// Largest move in one iteration as a fraction of the local spacing, so that clumps from the
 /// random scattering do not shoot points far across the surface.
 const MAX_STEP: f32 = 0.5;
@@ -293,6 +575,16 @@ fn allocate(n: usize, weights: &[f64]) -> Vec<usize> {
 /// Scatters points at random over the surface, each component getting points in proportion
 /// to its (density-weighted) area. Returns the points and their hexagonal spacing.
 pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<SurfacePoint>, f32)> {
+    scatter(mesh, params, false).map(|(points, spacing, _)| (points, spacing))
+}
+
+/// [`scatter_points`], optionally with a row of points along the rims first (see
+/// [`rim_points`]); returns the points, their spacing and how many lie on rims.
+fn scatter(
+    mesh: &TriMesh,
+    params: &RelaxParams,
+    with_rims: bool,
+) -> Result<(Vec<SurfacePoint>, f32, usize)> {
     let (weights, floor) = weighted_areas(mesh, params)?;
     let total: f64 = weights.iter().sum();
     let n = match params.target {
@@ -324,7 +616,34 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
         comp_weight[c as usize] += weights[t];
         by_comp[c as usize].push(t as u32);
     }
-    let counts = allocate(n, &comp_weight);
+    let mut counts = allocate(n, &comp_weight);
+
+    // Rim rows, where a component's rims would take at most half of its points (a narrow
+    // strip is better left to relaxation).
+    let mut rim = Vec::new();
+    if with_rims {
+        let local = |x: Vec3| match (params.density, floor) {
+            (Some(density), Some(floor)) => spacing / sanitize(density(x)).max(floor).sqrt(),
+            _ => spacing,
+        };
+        let all = rim_points(mesh, local, |c| counts[c as usize] > 0);
+        let mut per_comp = vec![0usize; ncomp];
+        for p in &all {
+            per_comp[mesh.components()[p.triangle as usize] as usize] += 1;
+        }
+        rim = all
+            .into_iter()
+            .filter(|p| {
+                let c = mesh.components()[p.triangle as usize] as usize;
+                2 * per_comp[c] <= counts[c]
+            })
+            .collect();
+        for (c, count) in counts.iter_mut().enumerate() {
+            if 2 * per_comp[c] <= *count {
+                *count -= per_comp[c];
+            }
+        }
+    }
 
     let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
     let mut candidates = Vec::with_capacity(CANDIDATES_PER_POINT * n);
@@ -350,8 +669,10 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
             });
         }
     }
-    let points = eliminate(mesh, params, candidates, &counts, spacing, floor);
-    Ok((points, spacing))
+    let free = eliminate(mesh, params, candidates, &counts, spacing, floor);
+    let on_rims = rim.len();
+    rim.extend(free);
+    Ok((rim, spacing, on_rims))
 }
 
 /// Random candidates per final point for sample elimination.
@@ -462,6 +783,10 @@ fn eliminate(
 /// every point along the surface; the result is bit-identical for any number of threads.
 /// Points only repel neighbours in the same component whose triangle normals are not
 /// opposed (`n_i · n_j ≥ 0`), so the two sides of thin parts do not push each other.
+///
+/// Open meshes get a fixed row of points along every rim first (see `rim.rs`). Without a
+/// density, a final polish draws points into the few holes and pushes apart the few close
+/// pairs the forces leave (see [`quality`](crate::quality())'s figures, which it targets).
 pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> {
     let rf = params.radius_factor;
     if rf.is_nan() || rf <= 0.0 || !rf.is_finite() {
@@ -473,7 +798,8 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         return Err(Error::InvalidParameter("tolerance must be non-negative"));
     }
     let (_, floor) = weighted_areas(mesh, params)?;
-    let (mut points, spacing) = scatter_points(mesh, params)?;
+    // Rim points come first and stay where they are.
+    let (mut points, spacing, fixed) = scatter(mesh, params, true)?;
     let n = points.len();
     // Unweighted spacing: the grid cell size, and the bound on density-driven radii.
     let plain_spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * n as f64)).sqrt() as f32;
@@ -495,6 +821,8 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         0.0
     };
     let mut lists: Option<NeighbourLists> = None;
+    // Rims and holes reflect the points near them (see `walls`).
+    let walls = Walls::new(mesh, plain_spacing);
     let mut iterations = 0;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
@@ -548,6 +876,9 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         let moved: Vec<(SurfacePoint, f32)> = (0..n)
             .into_par_iter()
             .map(|i| {
+                if i < fixed {
+                    return (points[i], 0.0);
+                }
                 let [p, ni] = pn[i];
                 let tri = points[i].triangle as usize;
                 // Moves happen in the plane of the point's triangle; directions are taken there.
@@ -588,6 +919,12 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                         force += if i < j { dir } else { -dir };
                     }
                 }
+                if let Some(hit) = walls
+                    .as_ref()
+                    .and_then(|w| w.nearest(p, 0.5 * r, comp[i], |c| facing_weight(c) > 0.0, ni))
+                {
+                    force += wall_force(hit, p, face_n, r);
+                }
                 // Tangential part only: the walk keeps the point on the surface.
                 force -= face_n * force.dot(face_n);
                 let mut disp = force * (step * d_i);
@@ -618,6 +955,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
             && relocate_crowded(
                 mesh,
                 &mut points,
+                fixed,
                 plain_spacing,
                 params.seed ^ iterations as u64,
             ) > 0
@@ -630,6 +968,9 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
             break;
         }
     }
+    if params.density.is_none() {
+        polish(mesh, &mut points, fixed, plain_spacing, params.seed);
+    }
     Ok(Relaxation {
         points,
         spacing,
@@ -637,6 +978,17 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         last_movement: if iterations == 0 { 0.0 } else { last_movement },
         converged,
     })
+}
+
+/// Repulsion on the point at `p` (radius `r`, triangle normal `face_n`) from its mirror
+/// image across the nearest rim, `2h` away for a point `h` from it: as strong as a
+/// coincident neighbour on the rim itself, fading to nothing half a radius in, so that free
+/// points keep off the rim row without being held away from it.
+fn wall_force(hit: WallHit, p: Vec3, face_n: Vec3, r: f32) -> Vec3 {
+    let h = (hit.point - p).dot(hit.out).max(0.0);
+    let w = (1.0 - 2.0 * h / r).max(0.0);
+    let inward = -hit.out - face_n * (-hit.out).dot(face_n);
+    inward.normalize_or_zero() * (w * w)
 }
 
 /// Extra radius of the neighbour lists, as a fraction of the spacing. Large enough that

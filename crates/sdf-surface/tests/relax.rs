@@ -1,7 +1,7 @@
 //! Relaxation and quality on synthetic shapes and on the real models (when present).
 
 use glam::Vec3;
-use sdf_surface::quality::{self, quality};
+use sdf_surface::quality::quality;
 use sdf_surface::{Error, RelaxParams, SurfacePoint, TriMesh, relax_points, test_shapes};
 
 fn positions(mesh: &TriMesh, points: &[SurfacePoint]) -> Vec<Vec3> {
@@ -254,9 +254,8 @@ fn density_shifts_points() {
 
 mod common;
 
-/// Relaxes `count` points on a model and checks the quality figures against the given
-/// bounds (the crate targets unless a model is known to miss them).
-fn real_model(name: &str, count: usize, min_rho: f32, max_coverage: f32) {
+/// Relaxes `count` points on a model and checks the quality targets.
+fn real_model(name: &str, count: usize) {
     let dir = common::models_dir();
     if !dir.is_dir() {
         eprintln!("models folder ../shared/models not found: skipping");
@@ -269,37 +268,52 @@ fn real_model(name: &str, count: usize, min_rho: f32, max_coverage: f32) {
     let r = relax_points(&mesh, &RelaxParams::with_count(count)).unwrap();
     let q = quality(&mesh, &r.points).unwrap();
     eprintln!("{name}: {} iterations: {q}", r.iterations);
-    if !q.meets_targets() {
-        eprintln!("{name}: MISSES the quality targets (known, see crate report)");
-    }
-    assert!(q.relative_radius >= min_rho, "{name}: {q}");
-    assert!(
-        q.nn_variation <= quality::TARGET_NN_VARIATION,
-        "{name}: {q}"
-    );
-    assert!(q.coverage <= max_coverage, "{name}: {q}");
+    assert!(q.meets_targets(), "{name}: {q}");
 }
 
 #[test]
 fn real_model_spot() {
-    real_model(
-        "spot",
-        5000,
-        quality::TARGET_RELATIVE_RADIUS,
-        quality::TARGET_COVERAGE,
-    );
+    real_model("spot", 5000);
 }
 
-// Known misses: the bunny's scan has sliver features and holes with rims; the giraffe's
-// ossicones and hooves are smaller than the point spacing, where Euclidean repulsion traps
-// close pairs (relocation of crowded pairs during relaxation halves the problem, see
-// relax.rs). Bounds are the figures reached, with a margin, so regressions still fail.
+/// Holes with scanned rims (rim rows), scan detail.
 #[test]
 fn real_model_bunny() {
-    real_model("bunny", 20_000, 0.58, 0.8);
+    real_model("bunny", 20_000);
 }
 
+/// Ossicones, hooves and a tail thinner than the spacing.
 #[test]
 fn real_model_giraffe() {
-    real_model("giraffe", 5000, 0.52, 0.82);
+    real_model("giraffe", 5000);
+}
+
+/// Open surfaces: the rim gets a row of points and the figures hold up to the rim.
+#[test]
+fn quality_targets_on_open_surfaces() {
+    let mut disc_with_hole = test_shapes::flat_grid(2.0, 40);
+    // Drop the cells of a central square: a hole with its own rim.
+    let keep: Vec<[u32; 3]> = disc_with_hole
+        .triangles
+        .iter()
+        .copied()
+        .filter(|t| {
+            let c = t.iter().fold(glam::Vec3::ZERO, |acc, &v| {
+                acc + disc_with_hole.positions[v as usize]
+            }) / 3.0;
+            c.x.abs().max(c.y.abs()) > 0.4
+        })
+        .collect();
+    disc_with_hole.triangles = keep;
+    for (name, raw, n) in [
+        ("flat grid", test_shapes::flat_grid(1.0, 32), 2000),
+        ("grid with a hole", disc_with_hole, 3000),
+    ] {
+        let mesh = raw.weld().unwrap();
+        let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
+        assert_eq!(r.points.len(), n);
+        let q = quality(&mesh, &r.points).unwrap();
+        eprintln!("{name}: {} iterations: {q}", r.iterations);
+        assert!(q.meets_targets(), "{name}: {q}");
+    }
 }

@@ -1,0 +1,331 @@
+//! Rims (boundary edges) of a mesh in the point relaxation.
+//!
+//! Relaxation alone presses points against a rim unevenly: a point there only feels
+//! neighbours on the inner side, and the rim ends up with close pairs and gaps just behind
+//! them. So every boundary loop gets a fixed row of points spaced evenly along it
+//! ([`rim_points`]), the free points relax against that row, and a short-range push from the
+//! nearest rim ([`Walls`]) keeps free points from squeezing into it.
+
+use glam::Vec3;
+
+use crate::grid::PointGrid;
+use crate::mesh::{NONE, TriMesh};
+use crate::relax::SurfacePoint;
+
+/// One boundary edge.
+struct Wall {
+    a: Vec3,
+    b: Vec3,
+    /// Unit direction in the edge's triangle plane, perpendicular to the edge, pointing out
+    /// of the surface.
+    out: Vec3,
+    /// Normal of the edge's triangle.
+    normal: Vec3,
+    component: u32,
+}
+
+/// The boundary edges of a mesh (edges with one triangle, and non-manifold edges, where the
+/// relaxation's walk stops) with a spatial hash over points along them.
+pub(crate) struct Walls {
+    walls: Vec<Wall>,
+    /// Wall of every sample point in `grid`.
+    sample_wall: Vec<u32>,
+    grid: PointGrid,
+    /// Every point of a wall lies within this distance of one of its samples.
+    slack: f32,
+}
+
+/// The nearest boundary point to a query.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct WallHit {
+    /// Closest point on the boundary edge.
+    pub point: Vec3,
+    /// Outward unit direction there (see [`Wall::out`]).
+    pub out: Vec3,
+}
+
+impl Walls {
+    /// Boundary edges of `mesh`, or `None` when it is closed. `spacing` is the scale of the
+    /// queries: long edges are sampled at that step for the spatial hash.
+    pub(crate) fn new(mesh: &TriMesh, spacing: f32) -> Option<Self> {
+        let components = mesh.components();
+        let mut walls = Vec::new();
+        for (t, adj) in mesh.adjacency().iter().enumerate() {
+            let [a, b, c] = mesh.corners(t as u32);
+            let corners = [a, b, c];
+            let normal = mesh.normals()[t];
+            for (e, &other) in adj.iter().enumerate() {
+                if other != NONE {
+                    continue;
+                }
+                // Edge opposite corner e.
+                let (p, q, opposite) = (corners[(e + 1) % 3], corners[(e + 2) % 3], corners[e]);
+                let along = q - p;
+                let mut out = along.cross(normal).normalize_or_zero();
+                if out.dot(opposite - p) > 0.0 {
+                    out = -out;
+                }
+                if out == Vec3::ZERO {
+                    continue;
+                }
+                walls.push(Wall {
+                    a: p,
+                    b: q,
+                    out,
+                    normal,
+                    component: components[t],
+                });
+            }
+        }
+        if walls.is_empty() {
+            return None;
+        }
+        let step = spacing.max(f32::MIN_POSITIVE);
+        let (mut samples, mut sample_wall) = (Vec::new(), Vec::new());
+        for (w, wall) in walls.iter().enumerate() {
+            let pieces = ((wall.a.distance(wall.b) / step).ceil() as usize).clamp(1, 1 << 16);
+            for k in 0..pieces {
+                let s = (k as f32 + 0.5) / pieces as f32;
+                samples.push(wall.a.lerp(wall.b, s));
+                sample_wall.push(w as u32);
+            }
+        }
+        let slack = walls
+            .iter()
+            .map(|w| {
+                let pieces = (w.a.distance(w.b) / step).ceil().clamp(1.0, 65536.0);
+                0.5 * w.a.distance(w.b) / pieces
+            })
+            .fold(0.0, f32::max);
+        Some(Self {
+            grid: PointGrid::new(&samples, step),
+            walls,
+            sample_wall,
+            slack,
+        })
+    }
+
+    /// Nearest point within `radius` of `p` on a boundary edge of `component` whose triangle
+    /// faces like `normal` (`accept_facing` of the two normals' cosine), if any. Ties go to
+    /// the lower edge index, so the result does not depend on visiting order.
+    pub(crate) fn nearest(
+        &self,
+        p: Vec3,
+        radius: f32,
+        component: u32,
+        accept_facing: impl Fn(f32) -> bool,
+        normal: Vec3,
+    ) -> Option<WallHit> {
+        let mut best: Option<(f32, u32, Vec3)> = None;
+        self.grid.for_each_candidate(p, radius + self.slack, |s| {
+            let w = self.sample_wall[s as usize];
+            let wall = &self.walls[w as usize];
+            if wall.component != component || !accept_facing(wall.normal.dot(normal)) {
+                return;
+            }
+            let c = closest_on_segment(p, wall.a, wall.b);
+            let d = c.distance_squared(p);
+            if d < radius * radius && best.is_none_or(|(bd, bw, _)| d < bd || (d == bd && w < bw)) {
+                best = Some((d, w, c));
+            }
+        });
+        best.map(|(_, w, point)| {
+            let wall = &self.walls[w as usize];
+            WallHit {
+                point,
+                out: wall.out,
+            }
+        })
+    }
+}
+
+/// Stops along the polyline `segments` (consecutive, `end == next start`), each `step(x)` in a
+/// straight line from the previous one, starting at the first vertex: `(segment, parameter,
+/// position)`. A stop is only made where the whole step fits before the polyline ends.
+fn chord_walk(segments: &[(Vec3, Vec3)], step: impl Fn(Vec3) -> f32) -> Vec<(usize, f32, Vec3)> {
+    let mut stops = vec![(0, 0.0, segments[0].0)];
+    let (mut seg, mut t, mut from) = (0usize, 0.0f32, segments[0].0);
+    let mut radius = step(from);
+    while seg < segments.len() {
+        let (a, b) = segments[seg];
+        // Leaves the sphere of `radius` around `from` on this segment beyond `t`?
+        let ab = b - a;
+        let len2 = ab.length_squared();
+        if b.distance_squared(from) < radius * radius || len2 == 0.0 {
+            seg += 1;
+            t = 0.0;
+            continue;
+        }
+        // |a + u·ab − from|² = radius², larger root (the exit), not before t.
+        let af = a - from;
+        let (qb, qc) = (
+            af.dot(ab) / len2,
+            (af.length_squared() - radius * radius) / len2,
+        );
+        let u = (-qb + (qb * qb - qc).max(0.0).sqrt()).clamp(t, 1.0);
+        let q = a + ab * u;
+        stops.push((seg, u, q));
+        (t, from) = (u, q);
+        radius = step(from);
+    }
+    stops
+}
+
+/// Closest point to `p` on the segment `a..b`.
+#[inline]
+fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {
+    let ab = b - a;
+    let len2 = ab.length_squared();
+    if len2 == 0.0 {
+        return a;
+    }
+    let s = ((p - a).dot(ab) / len2).clamp(0.0, 1.0);
+    a + ab * s
+}
+
+/// Distance between rim points as a fraction of the spacing: the typical nearest-neighbour
+/// distance of relaxed points (about 0.9 of the hexagonal spacing, which assumes a perfect
+/// packing), so that the rim row is as dense as the rows behind it.
+const RIM_STEP: f32 = 0.9;
+
+/// Points placed evenly along the boundary loops of `mesh`, `local(x)` apart at position `x`
+/// (arc length), for every loop of a component in `components_wanted`. Loops shorter than
+/// three spacings are left to the free points. Deterministic: loops start at their
+/// lowest-index edge.
+///
+/// A row of points on the rim covers it (the farthest rim point is half a spacing from one)
+/// and keeps the free points' rows parallel to it, which relaxation alone does not achieve:
+/// it presses points against a rim unevenly, leaving close pairs and gaps.
+pub(crate) fn rim_points(
+    mesh: &TriMesh,
+    local: impl Fn(Vec3) -> f32,
+    component_wanted: impl Fn(u32) -> bool,
+) -> Vec<SurfacePoint> {
+    use std::collections::HashMap;
+
+    let tris = mesh.triangles();
+    // Edges with exactly one triangle, oriented as in it: (triangle, corner opposite).
+    let mut count: HashMap<(u32, u32), (u32, u32, u8)> = HashMap::new();
+    for (t, tri) in tris.iter().enumerate() {
+        for e in 0..3 {
+            let (a, b) = (tri[(e + 1) % 3], tri[(e + 2) % 3]);
+            let entry = count
+                .entry((a.min(b), a.max(b)))
+                .or_insert((0, t as u32, e as u8));
+            entry.0 += 1;
+        }
+    }
+    let mut edges: Vec<(u32, u8)> = count
+        .into_values()
+        .filter(|&(c, _, _)| c == 1)
+        .map(|(_, t, e)| (t, e))
+        .collect();
+    edges.sort_unstable();
+    let ends = |&(t, e): &(u32, u8)| {
+        let tri = tris[t as usize];
+        (tri[(e as usize + 1) % 3], tri[(e as usize + 2) % 3])
+    };
+    let mut outgoing: HashMap<u32, Vec<usize>> = HashMap::new();
+    for (k, edge) in edges.iter().enumerate() {
+        outgoing.entry(ends(edge).0).or_default().push(k);
+    }
+    let mut used = vec![false; edges.len()];
+    let mut points = Vec::new();
+    for start in 0..edges.len() {
+        if used[start] {
+            continue;
+        }
+        // Follow the chain while the way on is unique (pinched rims split into chains).
+        let mut chain = vec![start];
+        used[start] = true;
+        loop {
+            let (_, end) = ends(&edges[*chain.last().expect("non-empty")]);
+            match outgoing.get(&end).map(Vec::as_slice) {
+                Some(&[next]) if !used[next] => {
+                    used[next] = true;
+                    chain.push(next);
+                }
+                _ => break,
+            }
+        }
+        let t0 = edges[start].0;
+        if !component_wanted(mesh.components()[t0 as usize]) {
+            continue;
+        }
+        let segments: Vec<(Vec3, Vec3)> = chain
+            .iter()
+            .map(|&k| {
+                let (a, b) = ends(&edges[k]);
+                (mesh.positions()[a as usize], mesh.positions()[b as usize])
+            })
+            .collect();
+        let closed = ends(&edges[start]).0 == ends(&edges[*chain.last().expect("non-empty")]).1;
+        let length: f32 = segments.iter().map(|(a, b)| a.distance(*b)).sum();
+        if length.is_nan() || length < 3.0 * local(segments[0].0) {
+            continue;
+        }
+        // Points a chord (not an arc) apart: scanned rims zigzag, and arc steps would put
+        // points closer than the spacing across the zigzags. A closed loop takes the scale
+        // whose last gap, back to the first point, comes closest to one step.
+        let place = |scale: f32| chord_walk(&segments, |x| RIM_STEP * scale * local(x));
+        let stops = if closed {
+            (0..=40)
+                .map(|k| 0.95 + 0.17 * k as f32 / 40.0)
+                .map(|scale| {
+                    let stops = place(scale);
+                    let first = stops.first().map_or(segments[0].0, |s| s.2);
+                    let last = stops.last().map_or(first, |s| s.2);
+                    let step = RIM_STEP * scale * local(last);
+                    ((last.distance(first) - step).abs() / step, stops)
+                })
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, stops)| stops)
+                .unwrap_or_default()
+        } else {
+            place(1.0)
+        };
+        for (seg, s, _) in stops {
+            let (t, e) = edges[chain[seg]];
+            let mut bary = [0.0; 3];
+            bary[(e as usize + 1) % 3] = 1.0 - s;
+            bary[(e as usize + 2) % 3] = s;
+            points.push(SurfacePoint { triangle: t, bary });
+        }
+    }
+    points
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::test_shapes;
+
+    #[test]
+    fn a_flat_grid_has_walls_on_its_rim_pointing_out() {
+        let mesh = test_shapes::flat_grid(1.0, 8).weld().unwrap();
+        let walls = Walls::new(&mesh, 0.1).expect("an open grid has a boundary");
+        let (lo, hi) = mesh.bounding_box();
+        let centre = (lo + hi) * 0.5;
+        for w in &walls.walls {
+            let mid = (w.a + w.b) * 0.5;
+            assert!(
+                w.out.dot(mid - centre) > 0.0,
+                "outward direction points out"
+            );
+        }
+        let n = mesh.normals()[0];
+        let near_rim = lo + Vec3::new(0.05, 0.5 * (hi.y - lo.y), 0.0);
+        let hit = walls
+            .nearest(near_rim, 0.2, 0, |c| c > 0.0, n)
+            .expect("rim within reach");
+        assert!((hit.point.x - lo.x).abs() < 1e-6);
+        assert!((hit.out - Vec3::NEG_X).length() < 1e-6);
+        assert!(walls.nearest(centre, 0.2, 0, |c| c > 0.0, n).is_none());
+    }
+
+    #[test]
+    fn a_closed_mesh_has_no_walls() {
+        let mesh = test_shapes::icosphere(1.0, 2).weld().unwrap();
+        assert!(Walls::new(&mesh, 0.1).is_none());
+    }
+}
