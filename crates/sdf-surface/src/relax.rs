@@ -136,6 +136,9 @@ const STEP_START: f32 = 0.45;
 const STEP_END: f32 = 0.2;
 const STEP_DECAY_ITERATIONS: f32 = 100.0;
 
+/// Smallest per-point step factor after repeated reversals.
+const MIN_GAIN: f32 = 1.0 / 16.0;
+
 /// Iterations after which crowded pairs are broken up (see [`relocate_crowded`]).
 const RELOCATE_AT: [u32; 4] = [12, 24, 36, 48];
 
@@ -823,6 +826,9 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
     let mut lists: Option<NeighbourLists> = None;
     // Rims and holes reflect the points near them (see `walls`).
     let walls = Walls::new(mesh, plain_spacing);
+    // Per-point step factor (see below) and last displacement.
+    let mut gain = vec![1.0f32; n];
+    let mut last_move = vec![Vec3::ZERO; n];
     let mut iterations = 0;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
@@ -873,11 +879,11 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         let t = iterations as f32 / STEP_DECAY_ITERATIONS;
         let step = STEP_START + (STEP_END - STEP_START) * t.min(1.0);
 
-        let moved: Vec<(SurfacePoint, f32)> = (0..n)
+        let moved: Vec<(SurfacePoint, Vec3)> = (0..n)
             .into_par_iter()
             .map(|i| {
                 if i < fixed {
-                    return (points[i], 0.0);
+                    return (points[i], Vec3::ZERO);
                 }
                 let [p, ni] = pn[i];
                 let tri = points[i].triangle as usize;
@@ -927,7 +933,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 }
                 // Tangential part only: the walk keeps the point on the surface.
                 force -= face_n * force.dot(face_n);
-                let mut disp = force * (step * d_i);
+                let mut disp = force * (step * d_i * gain[i]);
                 let len = disp.length();
                 if len > MAX_STEP * d_i {
                     disp *= MAX_STEP * d_i / len;
@@ -939,12 +945,22 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                         triangle: t_new,
                         bary,
                     },
-                    q.distance(p),
+                    q - p,
                 )
             })
             .collect();
         // Sequential sum: the same rounding for any thread count.
-        let total: f64 = moved.iter().map(|&(_, m)| m as f64).sum();
+        let total: f64 = moved.iter().map(|&(_, m)| m.length() as f64).sum();
+        // A point that turns back has overshot (typically rocking across a crease between
+        // two triangles): halve its step. Steps recover while it keeps its direction.
+        for ((g, last), &(_, m)) in gain.iter_mut().zip(&mut last_move).zip(&moved) {
+            *g = if m.dot(*last) < 0.0 {
+                (*g * 0.5).max(MIN_GAIN)
+            } else {
+                (*g * 1.25).min(1.0)
+            };
+            *last = m;
+        }
         points = moved.into_iter().map(|(p, _)| p).collect();
         iterations += 1;
         // Points can get trapped in pairs on features smaller than the spacing (horn tips,
