@@ -248,8 +248,16 @@ const FILL_ABOVE: f32 = 0.66;
 const GOOD_HOLE: f32 = 0.70;
 /// Rounds of [`polish`] at most (each one pass of both).
 const POLISH_ROUNDS: usize = 16;
-/// Surface probes per point for finding holes.
+/// [`polish`] gives up after this many rounds that neither shrink the largest hole nor
+/// reduce the close pairs.
+const POLISH_PATIENCE: usize = 3;
+/// Separation passes at most after the last round of [`polish`].
+const FINAL_SEPARATIONS: usize = 4;
+/// Surface probes per point for finding holes, in the first round of [`polish`].
 const PROBES_PER_POINT: usize = 16;
+/// Probes around every moved point in the later rounds (a disc of about 15 points' area;
+/// the discs of neighbouring moved points overlap).
+const PROBES_AROUND: usize = 64;
 
 /// Repairs the worst spots the relaxation leaves: its forces settle the bulk of the points,
 /// but the smallest distance and the largest hole are each set by a handful of places
@@ -262,17 +270,43 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
     let per_area = (PROBES_PER_POINT * points.len()) as f64 / mesh.total_area();
     // The first round probes the whole surface; later ones only around the points that
     // moved, where holes and pairs are left (or were just made).
-    let mut region: Option<Vec<bool>> = None;
+    let mut moved: Vec<SurfacePoint> = Vec::new();
+    // Where moves cannot help (e.g. pairs straddling a fold, whose separation lies out of
+    // both tangent planes) the rounds would go on in vain: stop after a few without progress.
+    let mut best = (f32::INFINITY, usize::MAX);
+    let mut stalled = 0;
     for round in 0..POLISH_ROUNDS {
         // Fresh probes every round: a small hole that one set misses, the next may catch.
-        let probes = probes(mesh, region.as_deref(), per_area, seed ^ round as u64);
-        let (worst_hole, mut moved) = fill_holes(mesh, points, fixed, spacing, &probes);
+        let seed = seed ^ round as u64;
+        let probes = if round == 0 {
+            probes(mesh, per_area, seed)
+        } else {
+            probes_around(mesh, &moved, spacing, seed)
+        };
+        let (worst_hole, filled) = fill_holes(mesh, points, fixed, spacing, &probes);
         let separated = separate_close_pairs(mesh, points, fixed, spacing);
         if worst_hole <= GOOD_HOLE * spacing && separated.is_empty() {
             break;
         }
+        // Progress: the largest hole 2 % smaller, or a tenth fewer close pairs.
+        if worst_hole < 0.98 * best.0 || 10 * separated.len() < 9 * best.1 {
+            best = (best.0.min(worst_hole), best.1.min(separated.len()));
+            stalled = 0;
+        } else {
+            stalled += 1;
+            if stalled == POLISH_PATIENCE {
+                break;
+            }
+        }
+        moved = filled;
         moved.extend(separated);
-        region = Some(triangles_near(mesh, &moved, 2.0 * spacing));
+    }
+    // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
+    // with separation alone.
+    for _ in 0..FINAL_SEPARATIONS {
+        if separate_close_pairs(mesh, points, fixed, spacing).is_empty() {
+            break;
+        }
     }
 }
 
@@ -280,16 +314,13 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
 type Probe = (Vec3, u32, Vec3);
 
 /// Random surface samples, `per_area` of them per unit area, plus the mesh vertices (tips
-/// and rims are where holes hide), on the triangles of `region` (all when `None`).
-fn probes(mesh: &TriMesh, region: Option<&[bool]>, per_area: f64, seed: u64) -> Vec<Probe> {
+/// and rims are where holes hide).
+fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
     let components = mesh.components();
-    let inside = |t: usize| region.is_none_or(|r| r[t]);
     let mut cdf = Vec::with_capacity(mesh.triangle_count());
     let mut acc = 0.0f64;
-    for (t, &a) in mesh.areas().iter().enumerate() {
-        if inside(t) {
-            acc += a as f64;
-        }
+    for &a in mesh.areas() {
+        acc += a as f64;
         cdf.push(acc);
     }
     let count = (acc * per_area).ceil() as usize;
@@ -300,19 +331,11 @@ fn probes(mesh: &TriMesh, region: Option<&[bool]>, per_area: f64, seed: u64) -> 
             let t = cdf.partition_point(|&c| c <= x).min(cdf.len() - 1) as u32;
             let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
             let s = r1.sqrt();
-            let bary = [1.0 - s, s * (1.0 - r2), s * r2];
-            (
-                position(mesh, t, bary),
-                components[t as usize],
-                smooth_normal(mesh, t, bary),
-            )
+            probe(mesh, t, [1.0 - s, s * (1.0 - r2), s * r2])
         })
         .collect();
     let mut seen = vec![false; mesh.positions().len()];
     for (t, tri) in mesh.triangles().iter().enumerate() {
-        if !inside(t) {
-            continue;
-        }
         for &v in tri {
             if !std::mem::replace(&mut seen[v as usize], true) {
                 probes.push((
@@ -326,25 +349,38 @@ fn probes(mesh: &TriMesh, region: Option<&[bool]>, per_area: f64, seed: u64) -> 
     probes
 }
 
-/// Triangles that come within about `radius` of one of `centres` (by bounding sphere).
-fn triangles_near(mesh: &TriMesh, centres: &[Vec3], radius: f32) -> Vec<bool> {
-    if centres.is_empty() {
-        return vec![false; mesh.triangle_count()];
-    }
-    let grid = PointGrid::new(centres, radius);
-    (0..mesh.triangle_count() as u32)
-        .into_par_iter()
-        .map(|t| {
-            let [a, b, c] = mesh.corners(t);
-            let mid = (a + b + c) / 3.0;
-            let reach = radius + mid.distance(a).max(mid.distance(b)).max(mid.distance(c));
-            let mut near = false;
-            grid.for_each_candidate(mid, reach, |k| {
-                near |= centres[k as usize].distance_squared(mid) < reach * reach;
-            });
-            near
+/// Probes around each of `centres`: [`PROBES_AROUND`] random spots within two spacings,
+/// reached by walking along the surface (so that needle triangles cost no more than others).
+fn probes_around(mesh: &TriMesh, centres: &[SurfacePoint], spacing: f32, seed: u64) -> Vec<Probe> {
+    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x6172_6f75_6e64);
+    let offsets: Vec<[f32; 2]> = (0..centres.len() * PROBES_AROUND)
+        .map(|_| [rng.random::<f32>(), rng.random::<f32>()])
+        .collect();
+    offsets
+        .par_chunks(PROBES_AROUND)
+        .zip(centres)
+        .flat_map_iter(|(offsets, c)| {
+            let [a, b, _] = mesh.corners(c.triangle);
+            let n = mesh.normals()[c.triangle as usize];
+            let u = (b - a).normalize_or_zero();
+            let v = n.cross(u);
+            offsets.iter().map(move |&[r, phi]| {
+                let (sin, cos) = (std::f32::consts::TAU * phi).sin_cos();
+                let disp = (u * cos + v * sin) * (2.0 * spacing * r.sqrt());
+                let (t, bary) = walk(mesh, c.triangle, c.bary, disp);
+                probe(mesh, t, bary)
+            })
         })
         .collect()
+}
+
+/// The probe at a surface point.
+fn probe(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Probe {
+    (
+        position(mesh, t, bary),
+        mesh.components()[t as usize],
+        smooth_normal(mesh, t, bary),
+    )
 }
 
 /// Positions and smooth normals of `points`.
@@ -367,7 +403,7 @@ fn apply_moves(
     points: &mut [SurfacePoint],
     moves: Vec<Option<Vec3>>,
     spacing: f32,
-) -> Vec<Vec3> {
+) -> Vec<SurfacePoint> {
     let mut moved = Vec::new();
     for (point, mv) in points.iter_mut().zip(moves) {
         let Some(mv) = mv else { continue };
@@ -381,7 +417,7 @@ fn apply_moves(
             tangent
         };
         (point.triangle, point.bary) = walk(mesh, point.triangle, point.bary, tangent);
-        moved.push(position(mesh, point.triangle, point.bary));
+        moved.push(*point);
     }
     moved
 }
@@ -397,7 +433,7 @@ fn fill_holes(
     fixed: usize,
     spacing: f32,
     probes: &[Probe],
-) -> (f32, Vec<Vec3>) {
+) -> (f32, Vec<SurfacePoint>) {
     let components = mesh.components();
     let pn = positions_normals(mesh, points);
     let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
@@ -469,7 +505,7 @@ fn separate_close_pairs(
     points: &mut [SurfacePoint],
     fixed: usize,
     spacing: f32,
-) -> Vec<Vec3> {
+) -> Vec<SurfacePoint> {
     let components = mesh.components();
     let limit = SEPARATE_BELOW * spacing;
     let pn = positions_normals(mesh, points);
@@ -483,6 +519,7 @@ fn separate_close_pairs(
             }
             let [p, ni] = pn[i];
             let c = components[points[i].triangle as usize];
+            let face_n = mesh.normals()[points[i].triangle as usize];
             let mut push = Vec3::ZERO;
             let mut any = false;
             grid.for_each_candidate(p, limit, |j| {
@@ -497,8 +534,12 @@ fn separate_close_pairs(
                     return;
                 }
                 let share = if j < fixed { 1.0 } else { 0.5 };
-                let dir = if d > 1e-7 * spacing {
-                    (p - q) / d
+                // Apart within the tangent plane at full strength: across a tight curve
+                // (a tail, a rim) most of the separation lies out of the plane.
+                let away = p - q;
+                let tangent = away - face_n * away.dot(face_n);
+                let dir = if d > 1e-7 * spacing && tangent.length() > 1e-3 * d {
+                    tangent.normalize()
                 } else {
                     // Coincident: apart along a fixed edge, opposite ways.
                     let [a, b, _] = mesh.corners(points[i].triangle);
