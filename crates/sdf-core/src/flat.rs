@@ -1,7 +1,7 @@
 //! Flat textures over the unit square: random access `evaluate(p)` and the parallel
 //! fixed-resolution renderer (thesis §6.2.1–6.2.2), both through [`Texture::sample`].
 
-use crate::mesh::{Csr, FaceLocator, NO_FACE, barycentric};
+use crate::mesh::{Csr, FaceLocator};
 use crate::texture::{Evaluator, Sample, Texture};
 use glam::Vec2;
 use rayon::prelude::*;
@@ -78,109 +78,90 @@ impl FlatTexture {
         progress: Option<&(dyn Fn(usize) + Sync)>,
         map: impl Fn(&Sample) -> T + Sync,
     ) -> Vec<T> {
-        let (faces, buckets) = self.face_raster(width, height);
+        let buckets = self.band_faces(width, height);
         let mut out = vec![T::default(); width * height];
         let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);
-        let nf = self.texture.mesh().num_faces();
-        out.par_chunks_mut(width * BAND)
-            .zip(faces.par_chunks(width * BAND))
-            .enumerate()
-            .for_each_init(
-                || vec![0u32; nf],
-                |slot, (band, (rows, face_rows))| {
-                    let (y0, nrows) = (band * BAND, rows.len() / width);
-                    // Group the band's pixels by face with a counting sort, visiting them in
-                    // 4×2 tiles so that each face's batches of 8 are compact (primitives
-                    // whose windows miss a batch are skipped; the values do not depend on
-                    // the grouping). Slot `n` collects pixels outside the mesh.
-                    let band_faces = buckets.get(band);
-                    let n = band_faces.len();
-                    for (k, &f) in band_faces.iter().enumerate() {
-                        slot[f as usize] = k as u32;
+        let mesh = self.texture.mesh();
+        out.par_chunks_mut(width * BAND).enumerate().for_each_init(
+            BandScratch::default,
+            |scratch, (band, rows)| {
+                let BandScratch {
+                    claimed,
+                    spans,
+                    pixels,
+                    points,
+                    samples,
+                } = scratch;
+                let (y0, nrows) = (band * BAND, rows.len() / width);
+                claimed.clear();
+                claimed.resize(rows.len(), false);
+                // Face by face, in face order (where rounding lets two faces claim a pixel,
+                // the later one's value stays). Each face's pixels go in 4×2 tiles, so that
+                // its batches of 8 are compact (primitives whose windows miss a batch are
+                // skipped; the values do not depend on the grouping).
+                for &f in buckets.get(band) {
+                    triangle_spans(mesh.triangle(f), width, height, y0, nrows, spans);
+                    if spans.is_empty() {
+                        continue;
                     }
-                    let slot_of = |f: u32| {
-                        if f == NO_FACE {
-                            n
-                        } else {
-                            slot[f as usize] as usize
-                        }
-                    };
-                    let mut start = vec![0u32; n + 2];
-                    for &f in face_rows {
-                        start[slot_of(f) + 2] += 1;
-                    }
-                    for k in 2..n + 2 {
-                        start[k] += start[k - 1];
-                    }
-                    let mut order = vec![0u32; rows.len()];
-                    for ty in (0..nrows).step_by(2) {
-                        for tx in (0..width).step_by(4) {
-                            for y in ty..(ty + 2).min(nrows) {
-                                for i in y * width + tx..y * width + (tx + 4).min(width) {
-                                    let at = &mut start[slot_of(face_rows[i]) + 1];
-                                    order[*at as usize] = i as u32;
-                                    *at += 1;
+                    pixels.clear();
+                    points.clear();
+                    for pair in spans.chunk_by(|a, b| a.0 / 2 == b.0 / 2) {
+                        let x0 = pair.iter().map(|s| s.1).min().unwrap_or(0) & !3;
+                        let x1 = pair.iter().map(|s| s.2).max().unwrap_or(0);
+                        for tx in (x0..=x1).step_by(4) {
+                            for &(y, a, b) in pair {
+                                let row = (y as usize - y0) * width;
+                                let py = (y as f32 + 0.5) * scale.y;
+                                for x in a.max(tx)..=b.min(tx + 3) {
+                                    pixels.push((row + x as usize) as u32);
+                                    points.push(Vec2::new((x as f32 + 0.5) * scale.x, py));
                                 }
                             }
                         }
                     }
-                    let (mut points, mut samples) = (Vec::new(), Vec::new());
-                    for k in 0..=n {
-                        let idx = &order[start[k] as usize..start[k + 1] as usize];
-                        if idx.is_empty() {
-                            continue;
-                        }
-                        points.clear();
-                        points.extend(idx.iter().map(|&i| {
-                            let i = i as usize;
-                            (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale
-                        }));
-                        samples.clear();
-                        samples.resize(idx.len(), Sample::default());
-                        if k == n {
-                            for (s, &p) in samples.iter_mut().zip(points.iter()) {
-                                *s = self.evaluate(p, evaluator);
-                            }
-                        } else {
-                            self.texture.sample_many(
-                                &points,
-                                band_faces[k],
-                                evaluator,
-                                &mut samples,
-                            );
-                        }
-                        for (&i, s) in idx.iter().zip(samples.iter()) {
-                            rows[i as usize] = map(s);
-                        }
+                    if pixels.is_empty() {
+                        continue;
                     }
-                    if let Some(f) = progress {
-                        f(nrows);
+                    samples.clear();
+                    samples.resize(pixels.len(), Sample::default());
+                    self.texture.sample_many(points, f, evaluator, samples);
+                    for (&i, s) in pixels.iter().zip(samples.iter()) {
+                        rows[i as usize] = map(s);
+                        claimed[i as usize] = true;
                     }
-                },
-            );
+                }
+                // Pixels no face claimed (outside the mesh, or missed by rounding on an
+                // edge): the locator decides, with its tolerance.
+                for (i, _) in claimed.iter().enumerate().filter(|(_, c)| !**c) {
+                    let p = (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale;
+                    rows[i] = map(&self.evaluate(p, evaluator));
+                }
+                if let Some(f) = progress {
+                    f(nrows);
+                }
+            },
+        );
         out
     }
 
-    /// The face under every pixel centre (`NO_FACE` outside the mesh), by rasterising faces
-    /// band by band in parallel.
-    fn face_raster(&self, width: usize, height: usize) -> (Vec<u32>, Csr) {
+    /// The faces each band of rows may show, in face order: those whose vertical extent
+    /// covers a pixel centre row of the band.
+    fn band_faces(&self, width: usize, height: usize) -> Csr {
         let mesh = self.texture.mesh();
         let (w, h) = (width as f32, height as f32);
         let bands = height.div_ceil(BAND);
-        // Bucket faces by the bands their pixel rows overlap.
         let mut pairs: Vec<(u32, u32)> = Vec::new();
         for f in 0..mesh.num_faces() as u32 {
             let [a, b, c] = mesh.triangle(f);
-            let (lo, hi) = (
-                a.y.min(b.y).min(c.y) * h - 0.5,
-                a.y.max(b.y).max(c.y) * h - 0.5,
-            );
-            if hi < 0.0 || lo > h - 1.0 {
+            let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+            let (ylo, yhi) = (lo.y * h - 0.5, hi.y * h - 0.5);
+            if yhi < 0.0 || ylo > h - 1.0 || hi.x * w - 0.5 < 0.0 || lo.x * w - 0.5 > w - 1.0 {
                 continue;
             }
             let (r0, r1) = (
-                lo.ceil().max(0.0) as usize,
-                (hi.floor().min(h - 1.0)) as usize,
+                ylo.ceil().max(0.0) as usize,
+                (yhi.floor().min(h - 1.0)) as usize,
             );
             if r0 > r1 {
                 continue;
@@ -189,47 +170,88 @@ impl FlatTexture {
                 pairs.push((band as u32, f));
             }
         }
-        let buckets = Csr::from_pairs(bands, &pairs);
-        let mut out = vec![NO_FACE; width * height];
-        out.par_chunks_mut(width * BAND)
-            .enumerate()
-            .for_each(|(band, rows)| {
-                let y0 = band * BAND;
-                let nrows = rows.len() / width;
-                for &f in buckets.get(band) {
-                    let [a, b, c] = mesh.triangle(f);
-                    let Some((xlo, xhi, ylo, yhi)) = pixel_box([a, b, c], w, h, y0, nrows) else {
-                        continue;
-                    };
-                    for y in ylo..=yhi {
-                        for x in xlo..=xhi {
-                            let p = Vec2::new((x as f32 + 0.5) / w, (y as f32 + 0.5) / h);
-                            let bary = barycentric(a, b, c, p);
-                            if bary.iter().all(|&t| t >= -1e-6) {
-                                rows[(y - y0) * width + x] = f;
-                            }
-                        }
-                    }
-                }
-            });
-        (out, buckets)
+        Csr::from_pairs(bands, &pairs)
     }
 }
 
-/// The pixels (inclusive ranges `x`, `y`) whose centres may lie in triangle `t`, within the
-/// `nrows` rows from `y0` of a `w × h` image; `None` if there are none.
-fn pixel_box(
+/// Per-task buffers of the renderer.
+#[derive(Default)]
+struct BandScratch {
+    claimed: Vec<bool>,
+    spans: Vec<(u32, u32, u32)>,
+    pixels: Vec<u32>,
+    points: Vec<Vec2>,
+    samples: Vec<Sample>,
+}
+
+/// The pixels of a `width × height` image whose centres lie in triangle `t` (barycentrics
+/// `≥ −10⁻⁶`, as the locator's test), within the `nrows` rows from `y0`: one span
+/// `(row, first, last)` per row that has any, into `spans`. Each row's span comes from the
+/// three edge lines, so there is no test per pixel.
+fn triangle_spans(
     t: [Vec2; 3],
-    w: f32,
-    h: f32,
+    width: usize,
+    height: usize,
     y0: usize,
     nrows: usize,
-) -> Option<(usize, usize, usize, usize)> {
-    let [a, b, c] = t;
-    let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-    let ylo = (lo.y * h - 0.5).ceil().max(y0 as f32);
-    let yhi = (hi.y * h - 0.5).floor().min((y0 + nrows - 1) as f32);
-    let xlo = (lo.x * w - 0.5).ceil().max(0.0);
-    let xhi = (hi.x * w - 0.5).floor().min(w - 1.0);
-    (yhi >= ylo && xhi >= xlo).then_some((xlo as usize, xhi as usize, ylo as usize, yhi as usize))
+    spans: &mut Vec<(u32, u32, u32)>,
+) {
+    spans.clear();
+    let (w, h) = (width as f32, height as f32);
+    // Pixel units: pixel x's centre is at x + 0.5.
+    let p = t.map(|v| Vec2::new(v.x * w, v.y * h));
+    let area2 = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+    if area2 == 0.0 || !area2.is_finite() {
+        return;
+    }
+    let (lo, hi) = (p[0].min(p[1]).min(p[2]), p[0].max(p[1]).max(p[2]));
+    let ylo = ceil(lo.y - 0.5).max(y0 as f32);
+    let yhi = floor(hi.y - 0.5).min((y0 + nrows - 1) as f32);
+    let xlo = ceil(lo.x - 0.5).max(0.0);
+    let xhi = floor(hi.x - 0.5).min(w - 1.0);
+    if !(yhi >= ylo && xhi >= xlo) {
+        return;
+    }
+    // Edge k (from p[k] to p[k+1]) keeps X with s·(e × (X − p[k])) ≥ −tol, s the orientation:
+    // A·X.x + B(X.y) ≥ 0, linear in the row.
+    let s = area2.signum();
+    let tol = 1e-6 * area2.abs();
+    let edges: [(f32, f32, f32); 3] = std::array::from_fn(|k| {
+        let (a, b) = (p[k], p[(k + 1) % 3]);
+        let e = b - a;
+        // s·(e.x·(Y − a.y) − e.y·(X − a.x)) + tol = A·X + c0 + c1·Y
+        (-s * e.y, s * (e.y * a.x - e.x * a.y) + tol, s * e.x)
+    });
+    for y in ylo as u32..=yhi as u32 {
+        let py = y as f32 + 0.5;
+        let (mut x0, mut x1) = (xlo, xhi);
+        for &(a, c0, c1) in &edges {
+            let b = c1 * py + c0;
+            if a > 0.0 {
+                x0 = x0.max(ceil(-b / a - 0.5));
+            } else if a < 0.0 {
+                x1 = x1.min(floor(-b / a - 0.5));
+            } else if b < 0.0 {
+                x1 = -1.0;
+            }
+        }
+        if x1 >= x0 {
+            spans.push((y, x0 as u32, x1 as u32));
+        }
+    }
+}
+
+/// `x.floor()` for pixel coordinates, inline (without SSE4.1 `f32::floor` is a libm call);
+/// values beyond ±2³¹ saturate, which the callers' clamping to the image absorbs.
+#[inline(always)]
+fn floor(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t > x { t - 1.0 } else { t }
+}
+
+/// `x.ceil()` for pixel coordinates, as [`floor`].
+#[inline(always)]
+fn ceil(x: f32) -> f32 {
+    let t = x as i32 as f32;
+    if t < x { t + 1.0 } else { t }
 }
