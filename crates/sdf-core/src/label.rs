@@ -39,13 +39,29 @@ impl<P: Position> LabelGraph<P> {
             pairs.push((ca, cb, len));
             pairs.push((cb, ca, len));
         }
-        pairs.sort_unstable_by_key(|p| (p.0, p.1));
-        pairs.dedup_by(|x, y| x.0 == y.0 && x.1 == y.1);
-        let adjacency = Csr::from_pairs(
+        // Grouped by vertex (counting sort), then each vertex's few neighbours sorted, and
+        // of an edge seen twice (a ghost's copy) the shorter length kept.
+        let by_vertex = Csr::from_pairs(
             n_canonical,
-            &pairs.iter().map(|p| (p.0, p.1)).collect::<Vec<_>>(),
+            &(0..pairs.len() as u32)
+                .map(|i| (pairs[i as usize].0, i))
+                .collect::<Vec<_>>(),
         );
-        let lengths = pairs.iter().map(|p| p.2).collect();
+        let mut edges: Vec<(u32, u32)> = Vec::with_capacity(pairs.len());
+        let mut lengths = Vec::with_capacity(pairs.len());
+        let mut list: Vec<(u32, f32)> = Vec::new();
+        for v in 0..n_canonical {
+            list.clear();
+            list.extend(by_vertex.get(v).iter().map(|&i| {
+                let p = pairs[i as usize];
+                (p.1, p.2)
+            }));
+            list.sort_unstable_by(|x, y| x.0.cmp(&y.0).then(x.1.total_cmp(&y.1)));
+            list.dedup_by_key(|x| x.0);
+            edges.extend(list.iter().map(|&(u, _)| (v as u32, u)));
+            lengths.extend(list.iter().map(|&(_, l)| l));
+        }
+        let adjacency = Csr::from_pairs(n_canonical, &edges);
         LabelGraph {
             adjacency,
             lengths,

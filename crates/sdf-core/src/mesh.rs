@@ -54,6 +54,18 @@ impl Csr {
     }
 }
 
+/// Moves the distinct values of sorted `items` to its front; returns how many there are.
+fn dedup_sorted(items: &mut [u32]) -> usize {
+    let mut kept = 0;
+    for i in 0..items.len() {
+        if kept == 0 || items[i] != items[kept - 1] {
+            items[kept] = items[i];
+            kept += 1;
+        }
+    }
+    kept
+}
+
 /// A triangle mesh over points of the texture domain (`Vec2`) or of a surface (`Vec3`).
 ///
 /// Vertices may be *ghosts*: copies of another vertex (a periodic image in a tileable texture).
@@ -103,25 +115,33 @@ impl<P: Position> Mesh<P> {
                 return Err(Error::Degenerate(format!("face {fi} repeats a vertex")));
             }
         }
-        // Vertex adjacency from face edges, deduplicated and sorted for determinism.
-        let mut edge_pairs: Vec<(u32, u32)> = Vec::with_capacity(faces.len() * 6);
-        for f in &faces {
-            for k in 0..3 {
-                let (a, b) = (f[k], f[(k + 1) % 3]);
-                edge_pairs.push((a, b));
-                edge_pairs.push((b, a));
-            }
-        }
-        edge_pairs.sort_unstable();
-        edge_pairs.dedup();
-        let neighbors = Csr::from_pairs(n, &edge_pairs);
-
         let vf_pairs: Vec<(u32, u32)> = faces
             .iter()
             .enumerate()
             .flat_map(|(fi, f)| f.iter().map(move |&v| (v, fi as u32)))
             .collect();
         let vertex_faces = Csr::from_pairs(n, &vf_pairs);
+
+        // Vertex adjacency: the other corners of each vertex's faces, sorted and deduplicated
+        // per vertex (a dozen items each, so no global sort of every edge).
+        let mut neighbors = Csr {
+            offsets: Vec::with_capacity(n + 1),
+            items: Vec::with_capacity(faces.len() * 3 + n),
+        };
+        neighbors.offsets.push(0);
+        for v in 0..n {
+            let start = neighbors.items.len();
+            for &fi in vertex_faces.get(v) {
+                let f = faces[fi as usize];
+                neighbors
+                    .items
+                    .extend(f.iter().copied().filter(|&u| u as usize != v));
+            }
+            neighbors.items[start..].sort_unstable();
+            let kept = dedup_sorted(&mut neighbors.items[start..]);
+            neighbors.items.truncate(start + kept);
+            neighbors.offsets.push(neighbors.items.len() as u32);
+        }
 
         // Face neighbours across each edge (edge k joins f[k] and f[k+1]).
         let mut face_neighbors = vec![[NO_FACE; 3]; faces.len()];
