@@ -170,9 +170,16 @@ impl<P: Position> Regions<P> {
             }
         }
         // Point primitives: D (resp. C) vertices that no contour edge of the region touches.
-        touched.sort_unstable();
-        touched.dedup();
-        let untouched = |g: u32, kind: u8, v: u32| touched.binary_search(&(g, kind, v)).is_err();
+        // Per vertex, the (region, kind) codes of the edges touching it: a few each.
+        let touched = Csr::from_pairs(
+            n,
+            &touched
+                .iter()
+                .map(|&(g, kind, v)| (v, g << 1 | kind as u32))
+                .collect::<Vec<_>>(),
+        );
+        let untouched =
+            |g: u32, kind: u8, v: u32| !touched.get(v as usize).contains(&(g << 1 | kind as u32));
         let mut points: Vec<(u32, u8, PrimKey)> = Vec::new();
         for v in 0..n as u32 {
             let gv = group[v as usize];
@@ -194,13 +201,41 @@ impl<P: Position> Regions<P> {
                 }
             }
         }
-        uses.extend(points);
-        uses.sort_unstable();
+        // Both loops emit in primitive-key order (edges come sorted), so the uses sorted by
+        // (region, kind, key) are a stable bucketing by (region, kind) and, per bucket, a
+        // merge of the two runs; the unique keys are a merge too. No global sorts.
+        let n_codes = 2 * n_groups;
+        let bucket = |list: &[(u32, u8, PrimKey)]| {
+            Csr::from_pairs(
+                n_codes,
+                &list
+                    .iter()
+                    .enumerate()
+                    .map(|(i, u)| (u.0 << 1 | u.1 as u32, i as u32))
+                    .collect::<Vec<_>>(),
+            )
+        };
+        let (edge_buckets, point_buckets) = (bucket(&uses), bucket(&points));
+        let mut sorted = Vec::with_capacity(uses.len() + points.len());
+        for c in 0..n_codes {
+            merge_by_key(
+                edge_buckets.get(c).iter().map(|&i| uses[i as usize]),
+                point_buckets.get(c).iter().map(|&i| points[i as usize]),
+                |u| u.2,
+                &mut sorted,
+            );
+        }
+        let mut keys: Vec<PrimKey> = Vec::with_capacity(uses.len() + points.len());
+        merge_by_key(
+            uses.iter().map(|u| u.2),
+            points.iter().map(|u| u.2),
+            |k| k,
+            &mut keys,
+        );
+        keys.dedup();
+        let uses = sorted;
 
         // Unique primitives, each with a window from the local edge length (the thesis's `a`).
-        let mut keys: Vec<PrimKey> = uses.iter().map(|u| u.2).collect();
-        keys.sort_unstable();
-        keys.dedup();
         let longest = window_lengths(mesh);
         let local = |v: u32| longest[v as usize];
         let kappa = params.window;
@@ -511,6 +546,31 @@ impl<P: Position> Regions<P> {
     /// (for statistics).
     pub fn index_size(&self) -> (usize, usize) {
         (self.face_regions.len(), self.union.len())
+    }
+}
+
+/// Appends the merge of two runs sorted by `key` (ties: `a` first) to `out`.
+fn merge_by_key<T: Copy, K: Ord>(
+    a: impl Iterator<Item = T>,
+    b: impl Iterator<Item = T>,
+    key: impl Fn(T) -> K,
+    out: &mut Vec<T>,
+) {
+    let (mut a, mut b) = (a.peekable(), b.peekable());
+    loop {
+        let next = match (a.peek(), b.peek()) {
+            (Some(&x), Some(&y)) => {
+                if key(y) < key(x) {
+                    b.next()
+                } else {
+                    a.next()
+                }
+            }
+            (Some(_), None) => a.next(),
+            (None, Some(_)) => b.next(),
+            (None, None) => return,
+        };
+        out.extend(next);
     }
 }
 
