@@ -85,8 +85,18 @@ pub fn poisson(
     let cell = Vec2::new(extent.x / nx as f32, extent.y / ny as f32);
     let reach = (r_max / cell.x.min(cell.y)).ceil() as i64;
     let mut grid = vec![u32::MAX; nx * ny];
-    // The same cells holding positions, infinitely far where empty.
-    let mut at = vec![Vec2::INFINITY; nx * ny];
+    // The same cells holding positions, infinitely far where empty, with `reach` empty cells
+    // of padding all round so that the search needs no bounds tests.
+    let pad = reach.max(1) as usize;
+    let stride = nx + 2 * pad;
+    let mut at = vec![Vec2::INFINITY; stride * (ny + 2 * pad)];
+    let padded = |cx: i64, cy: i64| (cy as usize + pad) * stride + cx as usize + pad;
+    // Offsets of the cells beyond the nearest 3×3 within `reach`.
+    let ring: Vec<isize> = (-reach..=reach)
+        .flat_map(|dy| (-reach..=reach).map(move |dx| (dx, dy)))
+        .filter(|&(dx, dy)| dx.abs() > 1 || dy.abs() > 1)
+        .map(|(dx, dy)| dy as isize * stride as isize + dx as isize)
+        .collect();
     let mut pts: Vec<Vec2> = Vec::new();
     let mut active: Vec<u32> = Vec::new();
 
@@ -109,27 +119,17 @@ pub fn poisson(
     let fits = |q: Vec2, rq: f32, pts: &[Vec2], grid: &[u32], at: &[Vec2]| {
         let (cx, cy) = cell_of(q);
         if constant && !domain.periodic {
-            // The common case, tight: no wrapping, one radius, positions stored in the grid
-            // (∞ where empty). The nearest 3×3 cells first: that is where a rejected
+            // The common case, tight: no wrapping, one radius, positions stored in the padded
+            // grid (∞ where empty). The nearest 3×3 cells first: that is where a rejected
             // candidate's conflict almost always lies, so the search ends early.
-            let near = |x0: i64, x1: i64, y0: i64, y1: i64| {
-                let (x0, x1) = (x0.max(0), x1.min(nx as i64 - 1));
-                let (y0, y1) = (y0.max(0), y1.min(ny as i64 - 1));
-                if x0 > x1 || y0 > y1 {
-                    return false;
-                }
-                let (x0, x1, y0, y1) = (x0 as usize, x1 as usize, y0 as usize, y1 as usize);
-                (y0..=y1).any(|gy| {
-                    at[gy * nx + x0..=gy * nx + x1]
-                        .iter()
-                        .any(|&p| (q - p).length_squared() < spacing2)
-                })
-            };
-            return !(near(cx - 1, cx + 1, cy - 1, cy + 1)
-                || near(cx - reach, cx + reach, cy - reach, cy - 2)
-                || near(cx - reach, cx + reach, cy + 2, cy + reach)
-                || near(cx - reach, cx - 2, cy - 1, cy + 1)
-                || near(cx + 2, cx + reach, cy - 1, cy + 1));
+            let centre = padded(cx, cy);
+            let near =
+                |o: isize| (q - at[(centre as isize + o) as usize]).length_squared() < spacing2;
+            let s = stride as isize;
+            return ![-s - 1, -s, -s + 1, -1, 0, 1, s - 1, s, s + 1]
+                .into_iter()
+                .any(near)
+                && !ring.iter().any(|&o| near(o));
         }
         for dy in -reach..=reach {
             for dx in -reach..=reach {
@@ -165,7 +165,7 @@ pub fn poisson(
                   active: &mut Vec<u32>| {
         let (cx, cy) = cell_of(q);
         grid[cy as usize * nx + cx as usize] = pts.len() as u32;
-        at[cy as usize * nx + cx as usize] = q;
+        at[padded(cx, cy)] = q;
         active.push(pts.len() as u32);
         pts.push(q);
     };
