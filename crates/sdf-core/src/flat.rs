@@ -22,6 +22,15 @@ impl FlatTexture {
     /// vertices beyond it), so evaluation may wrap coordinates into `[0,1)`.
     pub fn new(texture: Texture<Vec2>, periodic: bool) -> FlatTexture {
         let locator = FaceLocator::new(texture.mesh());
+        Self::with_locator(texture, locator, periodic)
+    }
+
+    /// As [`FlatTexture::new`], with the texture mesh's locator already built.
+    pub(crate) fn with_locator(
+        texture: Texture<Vec2>,
+        locator: FaceLocator,
+        periodic: bool,
+    ) -> FlatTexture {
         FlatTexture {
             texture,
             locator,

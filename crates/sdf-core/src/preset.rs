@@ -9,7 +9,7 @@ use crate::flat::FlatTexture;
 use crate::geom::Position;
 use crate::label::{self, LabelGraph};
 use crate::maps::{MapSpec, ScalarMap};
-use crate::mesh::{Mesh, delaunay};
+use crate::mesh::{FaceLocator, Mesh, delaunay};
 use crate::points::{self, Domain, PointSet};
 use crate::region::Labels;
 use crate::style::{Band, Style, parse_hex_colour};
@@ -646,17 +646,18 @@ impl PresetSpec {
         let (mesh, labels) = self.mesh_and_labels(&set, base, options.seed)?;
         lap("mesh+labels", stages);
         let (styles, background) = self.styles()?;
-        let texture = Texture::new(
+        // The locator needs only the mesh: built while the regions are.
+        let (texture, locator) = Texture::new_alongside(
             mesh,
             labels,
             styles,
             background,
             self.texture_params(),
             options.seed,
+            FaceLocator::new,
         )?;
-        lap("regions+index", stages);
-        let flat = FlatTexture::new(texture, options.tileable);
-        lap("locator", stages);
+        lap("regions+index+locator", stages);
+        let flat = FlatTexture::with_locator(texture, locator, options.tileable);
         Ok(flat)
     }
 

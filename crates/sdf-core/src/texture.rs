@@ -80,6 +80,20 @@ impl<P: Position> Texture<P> {
         params: TextureParams,
         seed: u64,
     ) -> Result<Texture<P>> {
+        Self::new_alongside(mesh, labels, styles, background, params, seed, |_| ()).map(|t| t.0)
+    }
+
+    /// As [`Texture::new`], running `side` on the mesh on another thread meanwhile (the
+    /// region build is mostly serial, so independent work such as a face locator overlaps it).
+    pub fn new_alongside<R: Send>(
+        mesh: Mesh<P>,
+        labels: Labels,
+        styles: Vec<Style>,
+        background: Rgb,
+        params: TextureParams,
+        seed: u64,
+        side: impl FnOnce(&Mesh<P>) -> R + Send,
+    ) -> Result<(Texture<P>, R)> {
         if labels.len() != mesh.num_vertices() {
             return Err(Error::param("labels", "one label per mesh vertex needed"));
         }
@@ -99,9 +113,14 @@ impl<P: Position> Texture<P> {
         if !p.offset.is_finite() || styles.iter().any(|s| !s.offset.is_finite()) {
             return Err(Error::param("offset", "must be finite"));
         }
-        let extra_rings = support_rings(&mesh, &params, &styles);
-        let regions = Regions::new(&mesh, &labels, &params.field, extra_rings);
-        Ok(Texture {
+        let (regions, beside) = rayon::join(
+            || {
+                let extra_rings = support_rings(&mesh, &params, &styles);
+                Regions::new(&mesh, &labels, &params.field, extra_rings)
+            },
+            || side(&mesh),
+        );
+        let texture = Texture {
             mesh,
             labels,
             regions,
@@ -109,7 +128,8 @@ impl<P: Position> Texture<P> {
             background,
             params,
             seed,
-        })
+        };
+        Ok((texture, beside))
     }
 
     /// The mesh.
