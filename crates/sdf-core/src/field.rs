@@ -189,8 +189,14 @@ impl Batch {
         let mut centre = [0.0f32; 3];
         let mut r2 = 0.0f32;
         for k in 0..P::DIM {
-            let lo = coords[k].iter().copied().fold(f32::INFINITY, f32::min);
-            let hi = coords[k].iter().copied().fold(f32::NEG_INFINITY, f32::max);
+            // Plain comparisons (one instruction each; `f32::min` adds NaN handling, and
+            // coordinates are finite).
+            let lo = coords[k]
+                .iter()
+                .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+            let hi = coords[k]
+                .iter()
+                .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
             centre[k] = 0.5 * (lo + hi);
             let h = 0.5 * (hi - lo);
             r2 += h * h;
