@@ -183,8 +183,8 @@ pub fn poisson(
             if domain.periodic {
                 q = lo
                     + Vec2::new(
-                        (q.x - lo.x).rem_euclid(extent.x),
-                        (q.y - lo.y).rem_euclid(extent.y),
+                        wrap_period(q.x - lo.x, extent.x),
+                        wrap_period(q.y - lo.y, extent.y),
                     );
                 // rem_euclid may round up to the extent itself.
                 q = q.min(hi - Vec2::splat(1e-7));
@@ -203,6 +203,27 @@ pub fn poisson(
         }
     }
     Ok(pts)
+}
+
+/// `v.rem_euclid(e)`, without `fmodf` when `v` lies within one period of `[0, e)` (as every
+/// candidate of a periodic set does): there it is exactly `v + e`, `v` or `v − e` (the
+/// subtraction is exact by Sterbenz's lemma).
+#[inline(always)]
+fn wrap_period(v: f32, e: f32) -> f32 {
+    if (0.0..e).contains(&v) {
+        v
+    } else if (-e..0.0).contains(&v) {
+        v + e
+    } else if v >= e && v < 2.0 * e {
+        v - e
+    } else {
+        rem_euclid_out_of_line(v, e)
+    }
+}
+
+#[inline(never)]
+fn rem_euclid_out_of_line(v: f32, e: f32) -> f32 {
+    v.rem_euclid(e)
 }
 
 /// `count` independent uniform points (not Poisson: clumps and gaps, thesis fig. 4.19a).
@@ -429,6 +450,19 @@ mod tests {
             let area = if periodic { 1.0 } else { 1.44 };
             let density = pts.len() as f32 * 0.05 * 0.05 / area;
             assert!(density > 0.55 && density < 0.85, "{density}");
+        }
+    }
+
+    #[test]
+    fn wrap_period_is_rem_euclid() {
+        let e = 1.2f32;
+        for i in -3000..6000 {
+            let v = i as f32 * 1.37e-3 - 0.2;
+            assert_eq!(
+                wrap_period(v, e).to_bits(),
+                v.rem_euclid(e).to_bits(),
+                "{v}"
+            );
         }
     }
 
