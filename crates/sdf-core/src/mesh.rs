@@ -98,6 +98,17 @@ impl<P: Position> Mesh<P> {
         faces: Vec<[u32; 3]>,
         canonical: Vec<u32>,
     ) -> Result<Mesh<P>> {
+        Self::with_adjacency(positions, faces, canonical, None)
+    }
+
+    /// As [`Mesh::with_canonical`]; `face_neighbors`, when the caller has them (a
+    /// triangulation's half-edges give them for free), are taken instead of searched for.
+    fn with_adjacency(
+        positions: Vec<P>,
+        faces: Vec<[u32; 3]>,
+        canonical: Vec<u32>,
+        face_neighbors: Option<Vec<[u32; 3]>>,
+    ) -> Result<Mesh<P>> {
         let n = positions.len();
         if canonical.len() != n {
             return Err(Error::param("canonical", "one entry per vertex needed"));
@@ -144,18 +155,21 @@ impl<P: Position> Mesh<P> {
         }
 
         // Face neighbours across each edge (edge k joins f[k] and f[k+1]).
-        let mut face_neighbors = vec![[NO_FACE; 3]; faces.len()];
-        for (fi, f) in faces.iter().enumerate() {
-            for k in 0..3 {
-                let (a, b) = (f[k], f[(k + 1) % 3]);
-                for &g in vertex_faces.get(a as usize) {
-                    if g as usize != fi && faces[g as usize].contains(&b) {
-                        face_neighbors[fi][k] = g;
-                        break;
+        let face_neighbors = face_neighbors.unwrap_or_else(|| {
+            let mut across = vec![[NO_FACE; 3]; faces.len()];
+            for (fi, f) in faces.iter().enumerate() {
+                for k in 0..3 {
+                    let (a, b) = (f[k], f[(k + 1) % 3]);
+                    for &g in vertex_faces.get(a as usize) {
+                        if g as usize != fi && faces[g as usize].contains(&b) {
+                            across[fi][k] = g;
+                            break;
+                        }
                     }
                 }
             }
-        }
+            across
+        });
         Ok(Mesh {
             positions,
             faces,
@@ -273,18 +287,35 @@ pub fn delaunay(points: &[Vec2], canonical: Option<Vec<u32>>) -> Result<Mesh<Vec
             points.len()
         )));
     }
-    let faces: Vec<[u32; 3]> = tri
-        .inner_faces()
-        .map(|f| {
-            let v = f.vertices();
-            [v[0].data().index, v[1].data().index, v[2].data().index]
-        })
-        .collect();
+    // Edge k of a face runs from its vertex k to vertex k + 1 (spade's `adjacent_edges`
+    // start at vertex 0's outgoing edge), so the face across it is that edge's twin's.
+    // Inner faces are numbered from 1 (0 is the outer face), ours from 0.
+    let mut faces: Vec<[u32; 3]> = Vec::with_capacity(tri.num_inner_faces());
+    let mut across: Vec<[u32; 3]> = Vec::with_capacity(tri.num_inner_faces());
+    let mut numbered = true;
+    for (i, f) in tri.inner_faces().enumerate() {
+        numbered &= f.fix().index() == i + 1;
+        let edges = f.adjacent_edges();
+        faces.push(edges.map(|e| e.from().data().index));
+        across.push(edges.map(|e| {
+            let g = e.rev().face();
+            if g.is_outer() {
+                NO_FACE
+            } else {
+                g.fix().index() as u32 - 1
+            }
+        }));
+    }
     if faces.is_empty() {
         return Err(Error::Degenerate("points are collinear or too few".into()));
     }
     let canonical = canonical.unwrap_or_else(|| (0..points.len() as u32).collect());
-    Mesh::with_canonical(points.to_vec(), faces, canonical)
+    Mesh::with_adjacency(
+        points.to_vec(),
+        faces,
+        canonical,
+        numbered.then_some(across),
+    )
 }
 
 /// Finds the face of a planar mesh that contains a point, through a uniform grid of face boxes.
@@ -420,6 +451,21 @@ mod tests {
                     );
                 }
             }
+        }
+    }
+
+    #[test]
+    fn delaunay_face_neighbours_match_the_search() {
+        let mut pts = grid(9);
+        pts.extend((0..40).map(|i| Vec2::new(0.37 + (i % 7) as f32 * 1.1, 0.51 + (i / 7) as f32)));
+        let mesh = delaunay(&pts, None).unwrap();
+        let searched = Mesh::from_faces(mesh.positions().to_vec(), mesh.faces().to_vec()).unwrap();
+        for f in 0..mesh.num_faces() as u32 {
+            assert_eq!(
+                mesh.face_neighbors(f),
+                searched.face_neighbors(f),
+                "face {f}"
+            );
         }
     }
 
