@@ -27,9 +27,9 @@ pub fn encode_srgb8(x: f32) -> u8 {
             .map(|i| (linear_to_srgb(i as f32 / SRGB_STEPS as f32) * 255.0 + 0.5) as u8)
             .collect()
     });
-    // `max`/`min` send NaN to 0; through i32 the (saturating) conversion is a few instructions
-    // cheaper than straight to usize, and the value is in 0.5..=4095.5 anyway.
-    table[(x.max(0.0).min(1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize]
+    // Through i32 the (saturating, NaN to 0) conversion is a few instructions cheaper than
+    // straight to usize; the value is in 0.5..=4095.5 (or NaN) anyway.
+    table[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize]
 }
 
 const SRGB_STEPS: usize = 4095;
