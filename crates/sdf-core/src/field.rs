@@ -323,12 +323,34 @@ impl Bounds {
             }
         }
         // Bit j: the sign of d² − reach², negative where the window may reach.
-        let mut bits = [0u32; GROUP];
+        let mut diff = [0.0f32; GROUP];
         for j in 0..GROUP {
             let reach = s.radius + r[j];
-            bits[j] = ((d2[j] - reach * reach).to_bits() >> 31) << j;
+            diff[j] = d2[j] - reach * reach;
         }
-        bits.iter().fold(0, |a, &b| a | b)
+        sign_bits(&diff)
+    }
+}
+
+/// The sign bits of 8 values as a mask: SSE's move-mask, two instructions (the portable
+/// shift-and-or reduction compiles to a dozen).
+#[inline(always)]
+fn sign_bits(x: &[f32; 8]) -> u32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_loadu_ps, _mm_movemask_ps};
+        // SAFETY: SSE is part of x86_64; the loads read 4 + 4 values of the array.
+        unsafe {
+            let lo = _mm_movemask_ps(_mm_loadu_ps(x.as_ptr()));
+            let hi = _mm_movemask_ps(_mm_loadu_ps(x.as_ptr().add(4)));
+            (lo | hi << 4) as u32
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        x.iter()
+            .enumerate()
+            .fold(0, |a, (j, v)| a | (v.to_bits() >> 31) << j)
     }
 }
 
