@@ -99,6 +99,8 @@ pub struct Scene {
     /// Intersection-friendly copies (precomputed edges and normal) in BVH order.
     bvh_tris: Vec<RtTriangle>,
     pub bounds: Bounds,
+    /// Use the AVX2 traversal of [`crate::traverse`] (detected at build time of the scene).
+    avx2: bool,
     /// Core obvhs build time.
     pub build_time: Duration,
 }
@@ -140,6 +142,7 @@ impl Scene {
             bvh,
             bvh_tris,
             bounds,
+            avx2: crate::traverse::avx2_available(),
             build_time: start.elapsed(),
         }
     }
@@ -147,29 +150,50 @@ impl Scene {
     /// Closest hit.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut hit = RayHit::none();
         let bray = ray.to_bvh();
-        if !self
-            .bvh
-            .ray_traverse(bray, &mut hit, |r, id| self.bvh_tris[id].intersect(r))
-        {
-            return None;
-        }
-        let triangle = hit.primitive_id;
+        #[cfg(target_arch = "x86_64")]
+        let found = if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU has AVX2 and FMA.
+            unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.bvh_tris, &bray) }
+        } else {
+            self.closest_hit_portable(bray)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let found = self.closest_hit_portable(bray);
+        let (triangle, t) = found?;
         let tri = &self.model.triangles[triangle as usize];
         Some(Hit {
             triangle,
-            t: hit.t,
+            t,
             bary: barycentrics(tri, ray),
         })
+    }
+
+    /// obvhs' own traversal, for CPUs without AVX2.
+    fn closest_hit_portable(&self, ray: BvhRay) -> Option<(u32, f32)> {
+        let mut hit = RayHit::none();
+        self.bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.bvh_tris[id].intersect(r))
+            .then_some((hit.primitive_id, hit.t))
     }
 
     /// Any hit closer than `ray.tmax`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
+        let bray = ray.to_bvh();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `intersect`.
+            return unsafe { crate::traverse::any_hit_avx2(&self.bvh, &self.bvh_tris, &bray) };
+        }
         !self
             .bvh
-            .ray_traverse_miss(ray.to_bvh(), |r, id| self.bvh_tris[id].intersect(r))
+            .ray_traverse_miss(bray, |r, id| self.bvh_tris[id].intersect(r))
+    }
+
+    /// Switch to obvhs' portable traversal (tests compare both paths).
+    pub fn force_portable_traversal(&mut self) {
+        self.avx2 = false;
     }
 
     /// Shading data at a hit.
@@ -346,10 +370,19 @@ mod brute {
                 material: 0,
             });
         }
-        let scene = Scene::new(model.clone());
+        let fast = Scene::new(model.clone());
+        let mut portable = Scene::new(model.clone());
+        portable.force_portable_traversal();
+        for scene in [&fast, &portable] {
+            agrees_with_brute_force(&model, scene);
+        }
+    }
+
+    fn agrees_with_brute_force(model: &Model, scene: &Scene) {
         let mut s = Sampler::new(1);
         let mut disagree = 0;
         let mut hits = 0;
+        let mut occlusion_disagree = 0;
         for i in 0..2000 {
             s.start_pixel_sample(i, 0);
             let o = Vec3::new(
@@ -381,8 +414,15 @@ mod brute {
             {
                 disagree += 1;
             }
+            // Shadow rays to a point before or after the closest hit.
+            let tmax = if i % 2 == 0 { brute * 0.9 } else { brute * 1.1 };
+            let shadow = Ray { tmax, ..ray };
+            if tmax.is_finite() && scene.occluded(&shadow) != (i % 2 == 1) {
+                occlusion_disagree += 1;
+            }
         }
         assert!(hits > 100);
         assert_eq!(disagree, 0, "of {hits} hits");
+        assert_eq!(occlusion_disagree, 0, "of {hits} hits");
     }
 }

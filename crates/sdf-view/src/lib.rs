@@ -59,6 +59,7 @@ pub mod reference;
 pub mod sampler;
 pub mod scene;
 pub mod texture;
+pub mod traverse;
 
 pub use accel::{Ray, Scene, SurfaceInteraction};
 pub use camera::Camera;

@@ -1,0 +1,193 @@
+//! Closest-hit and any-hit traversal of obvhs' CWBVH with an AVX2 node test, chosen at run
+//! time (`is_x86_feature_detected!`), so one binary stays correct on any x86-64 machine.
+//!
+//! Why not `CwBvh::ray_traverse`: obvhs' SSE2 node test converts the 48 quantised child planes
+//! to `f32` one scalar at a time and builds the hit mask with a branch per child; on incoherent
+//! rays that is most of the traversal time. Here each of the six plane sets is converted eight
+//! children at once and the hit mask is assembled branch-free. The walk itself is the one of
+//! obvhs' `traverse!` macro (Ylitie et al. 2017), with the same child ordering.
+
+use obvhs::cwbvh::CwBvh;
+use obvhs::ray::Ray;
+use obvhs::rt_triangle::RtTriangle;
+
+// `node_hits` reads the plane arrays by byte offset.
+const _: () = {
+    use obvhs::cwbvh::node::CwBvhNode;
+    assert!(std::mem::offset_of!(CwBvhNode, child_min_x) == 32);
+    assert!(std::mem::offset_of!(CwBvhNode, child_max_x) == 40);
+    assert!(std::mem::offset_of!(CwBvhNode, child_min_y) == 48);
+    assert!(std::mem::offset_of!(CwBvhNode, child_max_z) == 72);
+};
+
+/// Deeper than any CWBVH obvhs builds (its `validate` asserts depth < 32); one entry per level.
+const STACK: usize = 64;
+
+/// Whether the AVX2 path can run on this CPU.
+pub fn avx2_available() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Closest hit `(primitive in BVH order, t)` with `t <= ray.tmax`, or `None`.
+///
+/// # Safety
+/// The CPU must support AVX2 and FMA ([`avx2_available`]); `tris` is in BVH primitive order.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub unsafe fn closest_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> Option<(u32, f32)> {
+    let mut tmax = ray.tmax;
+    let mut best = u32::MAX;
+    walk(bvh, ray, &mut tmax, |id, r, tmax| {
+        let t = tris[id as usize].intersect(&Ray { tmax: *tmax, ..*r });
+        if t < *tmax {
+            *tmax = t;
+            best = id;
+        }
+        false
+    });
+    (best != u32::MAX).then_some((best, tmax))
+}
+
+/// Whether anything is hit at `t <= ray.tmax` (stops at the first hit found).
+///
+/// # Safety
+/// As [`closest_hit_avx2`].
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> bool {
+    let mut tmax = ray.tmax;
+    let mut hit = false;
+    walk(bvh, ray, &mut tmax, |id, r, tmax| {
+        hit = tris[id as usize].intersect(&Ray { tmax: *tmax, ..*r }) < *tmax;
+        hit
+    });
+    hit
+}
+
+/// The traversal loop. `prim(id, ray, tmax)` tests one primitive, may shrink `tmax`, and
+/// returns true to stop.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn walk(bvh: &CwBvh, ray: &Ray, tmax: &mut f32, mut prim: impl FnMut(u32, &Ray, &mut f32) -> bool) {
+    if bvh.nodes.is_empty() {
+        return;
+    }
+    let d = ray.direction;
+    // obvhs' child order key: slots are sorted per octant at build time.
+    let oct_inv4 = (if d.x < 0.0 { 0 } else { 0x0404_0404 })
+        | (if d.y < 0.0 { 0 } else { 0x0202_0202 })
+        | (if d.z < 0.0 { 0 } else { 0x0101_0101 });
+    // Byte offsets of the (near, far) plane arrays of each axis inside `CwBvhNode`
+    // (`child_min_x` at 32, then max_x, min_y, max_y, min_z, max_z, 8 bytes each).
+    let near = |neg: bool, axis: usize| {
+        let min = 32 + 16 * axis;
+        if neg { (min + 8, min) } else { (min, min + 8) }
+    };
+    let planes = [near(d.x < 0.0, 0), near(d.y < 0.0, 1), near(d.z < 0.0, 2)];
+    let mut stack = [(0u32, 0u32); STACK];
+    let mut sp = 0usize;
+    // (child base, hit bits in the high byte | imask) and (primitive base, hit bits).
+    let mut group = (0u32, 0x8000_0000u32);
+    let mut prims = (0u32, 0u32);
+    loop {
+        while prims.1 != 0 {
+            let local = 31 - prims.1.leading_zeros();
+            prims.1 &= !(1 << local);
+            if prim(prims.0 + local, ray, tmax) {
+                return;
+            }
+        }
+        if group.1 & 0xff00_0000 != 0 {
+            let hits = group.1;
+            let child_offset = 31 - hits.leading_zeros();
+            group.1 &= !(1 << child_offset);
+            if group.1 & 0xff00_0000 != 0 {
+                stack[sp] = group;
+                sp += 1;
+            }
+            let slot = (child_offset - 24) ^ (oct_inv4 & 0xff);
+            let relative = (hits & !(u32::MAX << slot)).count_ones();
+            let node = &bvh.nodes[(group.0 + relative) as usize];
+            // SAFETY: the caller guarantees AVX2 and FMA (this is only inlined into
+            // `#[target_feature]` functions).
+            let hitmask = unsafe { node_hits(node, ray, *tmax, oct_inv4, &planes) };
+            group = (
+                node.child_base_idx,
+                (hitmask & 0xff00_0000) | node.imask as u32,
+            );
+            prims = (node.primitive_base_idx, hitmask & 0x00ff_ffff);
+        } else {
+            group = (0, 0);
+        }
+        if prims.1 == 0 && group.1 & 0xff00_0000 == 0 {
+            if sp == 0 {
+                return;
+            }
+            sp -= 1;
+            group = stack[sp];
+        }
+    }
+}
+
+/// obvhs' node hit mask: internal children hit set bit `24 + priority`, leaf children their
+/// unary primitive-count bits at the primitive offset.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+unsafe fn node_hits(
+    node: &obvhs::cwbvh::node::CwBvhNode,
+    ray: &Ray,
+    tmax: f32,
+    oct_inv4: u32,
+    planes: &[(usize, usize); 3],
+) -> u32 {
+    use std::arch::x86_64::*;
+    let extent = node.compute_extent();
+    let p = bvh_glam::Vec3A::from(node.p);
+    let scale = extent * ray.inv_direction;
+    let offset = (p - ray.origin) * ray.inv_direction;
+    let base = node as *const _ as *const u8;
+    unsafe {
+        // Eight quantised planes (u8) to f32, at byte offset `at` of the node.
+        let load = |at: usize| {
+            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
+                base.add(at) as *const __m128i
+            )))
+        };
+        let axis = |a: usize, s: f32, o: f32| {
+            let (s, o) = (_mm256_set1_ps(s), _mm256_set1_ps(o));
+            let (n, f) = planes[a];
+            (
+                _mm256_fmadd_ps(load(n), s, o),
+                _mm256_fmadd_ps(load(f), s, o),
+            )
+        };
+        let (nx, fx) = axis(0, scale.x, offset.x);
+        let (ny, fy) = axis(1, scale.y, offset.y);
+        let (nz, fz) = axis(2, scale.z, offset.z);
+        let tmin = _mm256_max_ps(
+            _mm256_max_ps(nx, ny),
+            _mm256_max_ps(nz, _mm256_setzero_ps()),
+        );
+        let tfar = _mm256_min_ps(
+            _mm256_min_ps(fx, fy),
+            _mm256_min_ps(fz, _mm256_set1_ps(tmax)),
+        );
+        let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(tmin, tfar));
+
+        let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
+        let bits = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(child_bits8 as i64));
+        let index = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bit_index8 as i64));
+        let m = _mm256_and_si256(_mm256_sllv_epi32(bits, index), hit);
+        let m = _mm_or_si128(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
+        let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
+        let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b10_11_00_01>(m));
+        _mm_cvtsi128_si32(m) as u32
+    }
+}
