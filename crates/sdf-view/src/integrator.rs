@@ -228,18 +228,47 @@ pub fn render_albedo(
     albedo: &dyn Albedo,
     background: Option<&Lights>,
 ) -> Film {
+    render_albedo_samples(scene, camera, albedo, background, 1, 0)
+}
+
+/// First-hit base colour averaged over the pixel: `spp` samples at the same jittered positions
+/// as [`render`]'s camera rays for `seed` (a box filter, as denoiser albedo AOVs are), one
+/// sample at the centre when `spp` is 1. Why average: a single centre sample point-samples
+/// pattern edges narrower than a pixel, so the AOV would measure aliasing (which texel centre
+/// a ray happens to land between) rather than the colour a pixel shows. Deterministic for a
+/// seed on any thread count.
+pub fn render_albedo_samples(
+    scene: &Scene,
+    camera: &Camera,
+    albedo: &dyn Albedo,
+    background: Option<&Lights>,
+    spp: u32,
+    seed: u64,
+) -> Film {
     let w = camera.width as usize;
+    let spp = spp.max(1);
     let mut film = Film::new(camera.width, camera.height);
     film.pixels
         .par_chunks_mut(w)
         .enumerate()
         .for_each(|(y, row)| {
+            let mut sampler = Sampler::new(seed);
             for (x, px) in row.iter_mut().enumerate() {
-                let ray = camera.generate_ray(x as f32 + 0.5, y as f32 + 0.5);
-                *px = match scene.intersect(&ray) {
-                    Some(hit) => albedo.base_colour(scene, &scene.interaction(&ray, &hit)),
-                    None => background.map_or(Vec3::ZERO, |l| l.sky.radiance(ray.dir)),
-                };
+                let mut sum = Vec3::ZERO;
+                for s in 0..spp {
+                    let [jx, jy] = if spp == 1 {
+                        [0.5, 0.5]
+                    } else {
+                        sampler.start_pixel_sample((y * w + x) as u64, s as u64);
+                        sampler.get_2d()
+                    };
+                    let ray = camera.generate_ray(x as f32 + jx, y as f32 + jy);
+                    sum += match scene.intersect(&ray) {
+                        Some(hit) => albedo.base_colour(scene, &scene.interaction(&ray, &hit)),
+                        None => background.map_or(Vec3::ZERO, |l| l.sky.radiance(ray.dir)),
+                    };
+                }
+                *px = sum / spp as f32;
             }
         });
     film

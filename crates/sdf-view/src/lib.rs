@@ -16,7 +16,8 @@
 //!   independent of the texture.
 //! - [`integrator`]: path tracing ([`integrator::render`]) with sun next-event estimation,
 //!   depth-only Russian roulette, Lambertian or GGX metallic-roughness [`bsdf`]s, skies from
-//!   [`light`]; the first-hit albedo AOV ([`integrator::render_albedo`]); the
+//!   [`light`]; the first-hit albedo AOV averaged over the pixel
+//!   ([`integrator::render_albedo_samples`]); the
 //!   [`integrator::Albedo`] trait that the baked texture ([`integrator::BakedAlbedo`]) and the
 //!   reference pattern ([`reference::ReferenceAlbedo`]) implement.
 //! - [`film`]: the framebuffer, PNG (tone-mapped sRGB) and EXR (linear) output, atomic writes.
@@ -66,7 +67,9 @@ pub use camera::Camera;
 pub use compare::Metrics;
 pub use error::{Result, ViewError};
 pub use film::{Film, Tonemap};
-pub use integrator::{Albedo, BakedAlbedo, GgxMode, RenderSettings, render, render_albedo};
+pub use integrator::{
+    Albedo, BakedAlbedo, GgxMode, RenderSettings, render, render_albedo, render_albedo_samples,
+};
 pub use light::{Lights, Sky, Sun};
 pub use load::{LoadOptions, Model};
 pub use reference::ReferenceAlbedo;

@@ -37,7 +37,8 @@ enum Command {
 
 #[derive(Clone, Copy, Debug, ValueEnum)]
 enum Aov {
-    /// First-hit base colour through pixel centres (noise-free).
+    /// First-hit base colour averaged over --spp jittered samples per pixel (the beauty
+    /// render's positions; the pixel centre for --spp 1).
     Albedo,
 }
 
@@ -364,7 +365,16 @@ fn render(args: RenderArgs) -> Result<()> {
     let film = match args.aov {
         Some(Aov::Albedo) => {
             let bg = matches!(args.aov_background, AovBackground::Sky).then_some(&lights);
-            pool.install(|| sdf_view::render_albedo(&scene, &camera, albedo, bg))
+            pool.install(|| {
+                sdf_view::render_albedo_samples(
+                    &scene,
+                    &camera,
+                    albedo,
+                    bg,
+                    settings.spp,
+                    settings.seed,
+                )
+            })
         }
         None => {
             let bar = if args.quiet {
@@ -395,7 +405,7 @@ fn render(args: RenderArgs) -> Result<()> {
             load_time.as_secs_f64() * 1e3,
             scene.build_time.as_secs_f64() * 1e3,
             render_time.as_secs_f64(),
-            if args.aov.is_some() { 1 } else { settings.spp },
+            settings.spp,
             pool.current_num_threads(),
             if reference.is_some() {
                 ", reference pattern"

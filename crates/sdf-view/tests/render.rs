@@ -7,7 +7,7 @@ use sdf_view::load::{Material, TextureRef, Triangle};
 use sdf_view::texture::{ColourSpace, Image, Texture, WrapMode};
 use sdf_view::{
     Albedo, BakedAlbedo, Camera, GgxMode, Lights, Model, RenderSettings, Scene, Sky,
-    SurfaceInteraction, render, render_albedo,
+    SurfaceInteraction, render, render_albedo, render_albedo_samples,
 };
 
 fn quad(z: f32, half: f32, material: u32) -> Vec<Triangle> {
@@ -289,6 +289,62 @@ fn deterministic_across_thread_counts() {
         bits(&a),
         bits(&run(2, 12)),
         "another seed gives another image"
+    );
+}
+
+/// Black for `x < 0`, white otherwise: an edge no texture lookup blurs.
+struct Step;
+
+impl Albedo for Step {
+    fn base_colour(&self, _scene: &Scene, si: &SurfaceInteraction) -> Vec3 {
+        Vec3::splat(if si.p.x < 0.0 { 0.0 } else { 1.0 })
+    }
+}
+
+#[test]
+fn albedo_aov_averages_the_pixel_footprint() {
+    let scene = textured_scene();
+    let cam = close_camera(40, 30);
+    let run = |threads: usize, spp: u32| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| render_albedo_samples(&scene, &cam, &BakedAlbedo, None, spp, 3))
+    };
+    let centre = render_albedo(&scene, &cam, &BakedAlbedo, None);
+    assert_eq!(
+        run(2, 1).pixels,
+        centre.pixels,
+        "one sample is the pixel centre"
+    );
+    assert_eq!(run(1, 16).pixels, run(2, 16).pixels, "1 vs 2 threads");
+
+    // A 2×1 image, 90° vertical field of view at distance 1: pixels 2 units wide, the
+    // boundary between them half a unit right of the step, so the left pixel is a quarter
+    // white, which only footprint averaging sees (its centre is black).
+    let quad_scene = Scene::new(Model {
+        triangles: quad(0.0, 10.0, 0),
+        materials: vec![white()],
+        textures: vec![],
+        warnings: vec![],
+    });
+    let shift = -0.5;
+    let cam = Camera::look_at(
+        Vec3::new(-shift, 0.0, 1.0),
+        Vec3::new(-shift, 0.0, 0.0),
+        Vec3::Y,
+        90.0,
+        2,
+        1,
+    )
+    .unwrap();
+    let film = render_albedo_samples(&quad_scene, &cam, &Step, None, 256, 1);
+    let left = film.get(0, 0).x;
+    assert!((left - 0.25).abs() < 0.06, "left pixel {left}");
+    assert_eq!(
+        render_albedo(&quad_scene, &cam, &Step, None).get(0, 0).x,
+        0.0
     );
 }
 
