@@ -14,6 +14,7 @@ use obvhs::rt_triangle::RtTriangle;
 // `node_hits` reads the plane arrays by byte offset.
 const _: () = {
     use obvhs::cwbvh::node::CwBvhNode;
+    assert!(std::mem::offset_of!(CwBvhNode, child_meta) == 24);
     assert!(std::mem::offset_of!(CwBvhNode, child_min_x) == 32);
     assert!(std::mem::offset_of!(CwBvhNode, child_max_x) == 40);
     assert!(std::mem::offset_of!(CwBvhNode, child_min_y) == 48);
@@ -181,9 +182,16 @@ unsafe fn node_hits(
         );
         let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(tmin, tfar));
 
-        let (child_bits8, bit_index8) = node.get_child_and_index_bits(oct_inv4);
-        let bits = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(child_bits8 as i64));
-        let index = _mm256_cvtepu8_epi32(_mm_cvtsi64_si128(bit_index8 as i64));
+        // obvhs' `get_child_and_index_bits`, eight children at once: `meta >> 5` is the
+        // unary primitive count of a leaf (1 for an internal child), the low 5 bits its
+        // primitive offset, or 24 + slot for an internal child, whose slot is XORed with the
+        // octant so children come out in near-to-far order.
+        let meta = _mm256_cvtepu8_epi32(_mm_loadl_epi64(base.add(24) as *const __m128i));
+        let low = _mm256_and_si256(meta, _mm256_set1_epi32(0x1f));
+        let inner = _mm256_cmpgt_epi32(low, _mm256_set1_epi32(23));
+        let oct = _mm256_set1_epi32((oct_inv4 & 0x7) as i32);
+        let index = _mm256_xor_si256(low, _mm256_and_si256(inner, oct));
+        let bits = _mm256_srli_epi32::<5>(meta);
         let m = _mm256_and_si256(_mm256_sllv_epi32(bits, index), hit);
         let m = _mm_or_si128(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
         let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
