@@ -153,7 +153,7 @@ impl Scene {
         let bray = ray.to_bvh();
         #[cfg(target_arch = "x86_64")]
         let found = if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU has AVX2 and FMA.
+            // SAFETY: `avx2` is set only when the CPU has what `avx2_available` checks.
             unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.bvh_tris, &bray) }
         } else {
             self.closest_hit_portable(bray)

@@ -28,7 +28,15 @@ const STACK: usize = 64;
 pub fn avx2_available() -> bool {
     #[cfg(target_arch = "x86_64")]
     {
-        is_x86_feature_detected!("avx2") && is_x86_feature_detected!("fma")
+        // Every AVX2 CPU so far has the bit-manipulation sets too (Haswell, Zen), but each
+        // is checked: the walk's popcount and leading-zero counts compile to single
+        // instructions only with them.
+        is_x86_feature_detected!("avx2")
+            && is_x86_feature_detected!("fma")
+            && is_x86_feature_detected!("popcnt")
+            && is_x86_feature_detected!("lzcnt")
+            && is_x86_feature_detected!("bmi1")
+            && is_x86_feature_detected!("bmi2")
     }
     #[cfg(not(target_arch = "x86_64"))]
     {
@@ -39,9 +47,9 @@ pub fn avx2_available() -> bool {
 /// Closest hit `(primitive in BVH order, t)` with `t <= ray.tmax`, or `None`.
 ///
 /// # Safety
-/// The CPU must support AVX2 and FMA ([`avx2_available`]); `tris` is in BVH primitive order.
+/// The CPU must support the features [`avx2_available`] checks; `tris` is in BVH primitive order.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
 pub unsafe fn closest_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> Option<(u32, f32)> {
     let mut tmax = ray.tmax;
     let mut best = u32::MAX;
@@ -61,7 +69,7 @@ pub unsafe fn closest_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> O
 /// # Safety
 /// As [`closest_hit_avx2`].
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
+#[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
 pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> bool {
     let mut tmax = ray.tmax;
     let mut hit = false;
@@ -116,7 +124,7 @@ fn walk(bvh: &CwBvh, ray: &Ray, tmax: &mut f32, mut prim: impl FnMut(u32, &Ray, 
             let slot = (child_offset - 24) ^ (oct_inv4 & 0xff);
             let relative = (hits & !(u32::MAX << slot)).count_ones();
             let node = &bvh.nodes[(group.0 + relative) as usize];
-            // SAFETY: the caller guarantees AVX2 and FMA (this is only inlined into
+            // SAFETY: the caller guarantees the CPU features (this is only inlined into
             // `#[target_feature]` functions).
             let hitmask = unsafe { node_hits(node, ray, *tmax, oct_inv4, &planes) };
             group = (
