@@ -98,6 +98,8 @@ pub struct Scene {
     bvh: CwBvh,
     /// Intersection-friendly copies (precomputed edges and normal) in BVH order.
     bvh_tris: Vec<RtTriangle>,
+    /// The same, compact, for the AVX2 traversal.
+    packed_tris: Vec<crate::traverse::PackedTriangle>,
     pub bounds: Bounds,
     /// Use the AVX2 traversal of [`crate::traverse`] (detected at build time of the scene).
     avx2: bool,
@@ -126,11 +128,12 @@ impl Scene {
             .collect();
         let mut core = Duration::ZERO;
         let bvh = build_cwbvh_from_tris(&tris, params, &mut core);
-        let bvh_tris = bvh
+        let bvh_tris: Vec<RtTriangle> = bvh
             .primitive_indices
             .iter()
             .map(|&i| RtTriangle::from(&tris[i as usize]))
             .collect();
+        let packed_tris = bvh_tris.iter().map(Into::into).collect();
         model.triangles = bvh
             .primitive_indices
             .iter()
@@ -141,6 +144,7 @@ impl Scene {
             model,
             bvh,
             bvh_tris,
+            packed_tris,
             bounds,
             avx2: crate::traverse::avx2_available(),
             build_time: start.elapsed(),
@@ -154,7 +158,7 @@ impl Scene {
         #[cfg(target_arch = "x86_64")]
         let found = if self.avx2 {
             // SAFETY: `avx2` is set only when the CPU has what `avx2_available` checks.
-            unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.bvh_tris, &bray) }
+            unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.packed_tris, &bray) }
         } else {
             self.closest_hit_portable(bray)
         };
@@ -184,7 +188,7 @@ impl Scene {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: as in `intersect`.
-            return unsafe { crate::traverse::any_hit_avx2(&self.bvh, &self.bvh_tris, &bray) };
+            return unsafe { crate::traverse::any_hit_avx2(&self.bvh, &self.packed_tris, &bray) };
         }
         !self
             .bvh

@@ -11,6 +11,57 @@ use obvhs::cwbvh::CwBvh;
 use obvhs::ray::Ray;
 use obvhs::rt_triangle::RtTriangle;
 
+/// [`RtTriangle`] without its padding and precomputed normal: 36 bytes instead of 64. Most
+/// of a diffuse ray's cache misses are triangle loads (the bunny's 69k triangles are 4.4 MB
+/// as `RtTriangle`s, its CWBVH nodes 0.6 MB), and recomputing the normal costs one cross
+/// product per test.
+#[derive(Clone, Copy, Debug, Default)]
+#[repr(C)]
+pub struct PackedTriangle {
+    v0: [f32; 3],
+    /// `v0 - v1`, as `RtTriangle::e1`.
+    e1: [f32; 3],
+    /// `v2 - v0`, as `RtTriangle::e2`.
+    e2: [f32; 3],
+}
+
+impl From<&RtTriangle> for PackedTriangle {
+    fn from(t: &RtTriangle) -> Self {
+        PackedTriangle {
+            v0: t.v0.to_array(),
+            e1: t.e1.to_array(),
+            e2: t.e2.to_array(),
+        }
+    }
+}
+
+impl PackedTriangle {
+    /// `RtTriangle::intersect` (Möller–Trumbore): `t`, or infinity for a miss or `t` outside
+    /// `[ray.tmin, tmax]`.
+    #[inline(always)]
+    fn intersect(&self, ray: &Ray, tmax: f32) -> f32 {
+        use bvh_glam::Vec3A;
+        let v0 = Vec3A::from_array(self.v0);
+        let e1 = Vec3A::from_array(self.e1);
+        let e2 = Vec3A::from_array(self.e2);
+        let ng = e1.cross(e2);
+        let c = v0 - ray.origin;
+        let r = ray.direction.cross(c);
+        let inv_det = 1.0 / ng.dot(ray.direction);
+        let u = r.dot(e2) * inv_det;
+        let v = r.dot(e1) * inv_det;
+        let w = 1.0 - u - v;
+        // All three non-negative (a negative zero counts as outside, as in obvhs).
+        if inv_det != 0.0 && (u.to_bits() | v.to_bits() | w.to_bits()) & 0x8000_0000 == 0 {
+            let t = ng.dot(c) * inv_det;
+            if t >= ray.tmin && t <= tmax {
+                return t;
+            }
+        }
+        f32::INFINITY
+    }
+}
+
 // `node_hits` reads the plane arrays by byte offset.
 const _: () = {
     use obvhs::cwbvh::node::CwBvhNode;
@@ -50,11 +101,15 @@ pub fn avx2_available() -> bool {
 /// The CPU must support the features [`avx2_available`] checks; `tris` is in BVH primitive order.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-pub unsafe fn closest_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> Option<(u32, f32)> {
+pub unsafe fn closest_hit_avx2(
+    bvh: &CwBvh,
+    tris: &[PackedTriangle],
+    ray: &Ray,
+) -> Option<(u32, f32)> {
     let mut tmax = ray.tmax;
     let mut best = u32::MAX;
     walk(bvh, ray, &mut tmax, |id, r, tmax| {
-        let t = tris[id as usize].intersect(&Ray { tmax: *tmax, ..*r });
+        let t = tris[id as usize].intersect(r, *tmax);
         if t < *tmax {
             *tmax = t;
             best = id;
@@ -70,11 +125,11 @@ pub unsafe fn closest_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> O
 /// As [`closest_hit_avx2`].
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[RtTriangle], ray: &Ray) -> bool {
+pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> bool {
     let mut tmax = ray.tmax;
     let mut hit = false;
     walk(bvh, ray, &mut tmax, |id, r, tmax| {
-        hit = tris[id as usize].intersect(&Ray { tmax: *tmax, ..*r }) < *tmax;
+        hit = tris[id as usize].intersect(r, *tmax) < *tmax;
         hit
     });
     hit
