@@ -108,7 +108,7 @@ pub unsafe fn closest_hit_avx2(
 ) -> Option<(u32, f32)> {
     let mut tmax = ray.tmax;
     let mut best = u32::MAX;
-    walk(bvh, ray, &mut tmax, |id, r, tmax| {
+    walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
         let t = tris[id as usize].intersect(r, *tmax);
         if t < *tmax {
             *tmax = t;
@@ -128,7 +128,7 @@ pub unsafe fn closest_hit_avx2(
 pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> bool {
     let mut tmax = ray.tmax;
     let mut hit = false;
-    walk(bvh, ray, &mut tmax, |id, r, tmax| {
+    walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
         hit = tris[id as usize].intersect(r, *tmax) < *tmax;
         hit
     });
@@ -139,7 +139,13 @@ pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> b
 /// returns true to stop.
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn walk(bvh: &CwBvh, ray: &Ray, tmax: &mut f32, mut prim: impl FnMut(u32, &Ray, &mut f32) -> bool) {
+fn walk(
+    bvh: &CwBvh,
+    tris: &[PackedTriangle],
+    ray: &Ray,
+    tmax: &mut f32,
+    mut prim: impl FnMut(u32, &Ray, &mut f32) -> bool,
+) {
     if bvh.nodes.is_empty() {
         return;
     }
@@ -187,6 +193,21 @@ fn walk(bvh: &CwBvh, ray: &Ray, tmax: &mut f32, mut prim: impl FnMut(u32, &Ray, 
                 (hitmask & 0xff00_0000) | node.imask as u32,
             );
             prims = (node.primitive_base_idx, hitmask & 0x00ff_ffff);
+            // Start every triangle load of this node now: they mostly miss the caches, and
+            // the tests run one after another behind hard-to-predict branches.
+            let mut bits = prims.1;
+            while bits != 0 {
+                let i = (prims.0 + bits.trailing_zeros()) as usize;
+                if let Some(t) = tris.get(i) {
+                    // SAFETY: prefetching has no architectural effect.
+                    unsafe {
+                        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
+                            t as *const _ as *const i8,
+                        )
+                    };
+                }
+                bits &= bits - 1;
+            }
         } else {
             group = (0, 0);
         }
