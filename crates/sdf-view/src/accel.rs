@@ -98,7 +98,11 @@ pub struct Scene {
     bvh: CwBvh,
     /// Intersection-friendly copies (precomputed edges and normal) in BVH order.
     bvh_tris: Vec<RtTriangle>,
+    /// The same, compact, for the AVX2 traversal.
+    packed_tris: Vec<crate::traverse::PackedTriangle>,
     pub bounds: Bounds,
+    /// Use the AVX2 traversal of [`crate::traverse`] (detected at build time of the scene).
+    avx2: bool,
     /// Core obvhs build time.
     pub build_time: Duration,
 }
@@ -124,11 +128,12 @@ impl Scene {
             .collect();
         let mut core = Duration::ZERO;
         let bvh = build_cwbvh_from_tris(&tris, params, &mut core);
-        let bvh_tris = bvh
+        let bvh_tris: Vec<RtTriangle> = bvh
             .primitive_indices
             .iter()
             .map(|&i| RtTriangle::from(&tris[i as usize]))
             .collect();
+        let packed_tris = bvh_tris.iter().map(Into::into).collect();
         model.triangles = bvh
             .primitive_indices
             .iter()
@@ -139,7 +144,9 @@ impl Scene {
             model,
             bvh,
             bvh_tris,
+            packed_tris,
             bounds,
+            avx2: crate::traverse::avx2_available(),
             build_time: start.elapsed(),
         }
     }
@@ -147,29 +154,50 @@ impl Scene {
     /// Closest hit.
     #[inline]
     pub fn intersect(&self, ray: &Ray) -> Option<Hit> {
-        let mut hit = RayHit::none();
         let bray = ray.to_bvh();
-        if !self
-            .bvh
-            .ray_traverse(bray, &mut hit, |r, id| self.bvh_tris[id].intersect(r))
-        {
-            return None;
-        }
-        let triangle = hit.primitive_id;
+        #[cfg(target_arch = "x86_64")]
+        let found = if self.avx2 {
+            // SAFETY: `avx2` is set only when the CPU has what `avx2_available` checks.
+            unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.packed_tris, &bray) }
+        } else {
+            self.closest_hit_portable(bray)
+        };
+        #[cfg(not(target_arch = "x86_64"))]
+        let found = self.closest_hit_portable(bray);
+        let (triangle, t) = found?;
         let tri = &self.model.triangles[triangle as usize];
         Some(Hit {
             triangle,
-            t: hit.t,
+            t,
             bary: barycentrics(tri, ray),
         })
+    }
+
+    /// obvhs' own traversal, for CPUs without AVX2.
+    fn closest_hit_portable(&self, ray: BvhRay) -> Option<(u32, f32)> {
+        let mut hit = RayHit::none();
+        self.bvh
+            .ray_traverse(ray, &mut hit, |r, id| self.bvh_tris[id].intersect(r))
+            .then_some((hit.primitive_id, hit.t))
     }
 
     /// Any hit closer than `ray.tmax`.
     #[inline]
     pub fn occluded(&self, ray: &Ray) -> bool {
+        let bray = ray.to_bvh();
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: as in `intersect`.
+            return unsafe { crate::traverse::any_hit_avx2(&self.bvh, &self.packed_tris, &bray) };
+        }
         !self
             .bvh
-            .ray_traverse_miss(ray.to_bvh(), |r, id| self.bvh_tris[id].intersect(r))
+            .ray_traverse_miss(bray, |r, id| self.bvh_tris[id].intersect(r))
+    }
+
+    /// Switch to obvhs' portable traversal (tests compare both paths).
+    pub fn force_portable_traversal(&mut self) {
+        self.avx2 = false;
     }
 
     /// Shading data at a hit.
@@ -346,10 +374,19 @@ mod brute {
                 material: 0,
             });
         }
-        let scene = Scene::new(model.clone());
+        let fast = Scene::new(model.clone());
+        let mut portable = Scene::new(model.clone());
+        portable.force_portable_traversal();
+        for scene in [&fast, &portable] {
+            agrees_with_brute_force(&model, scene);
+        }
+    }
+
+    fn agrees_with_brute_force(model: &Model, scene: &Scene) {
         let mut s = Sampler::new(1);
         let mut disagree = 0;
         let mut hits = 0;
+        let mut occlusion_disagree = 0;
         for i in 0..2000 {
             s.start_pixel_sample(i, 0);
             let o = Vec3::new(
@@ -381,8 +418,15 @@ mod brute {
             {
                 disagree += 1;
             }
+            // Shadow rays to a point before or after the closest hit.
+            let tmax = if i % 2 == 0 { brute * 0.9 } else { brute * 1.1 };
+            let shadow = Ray { tmax, ..ray };
+            if tmax.is_finite() && scene.occluded(&shadow) != (i % 2 == 1) {
+                occlusion_disagree += 1;
+            }
         }
         assert!(hits > 100);
         assert_eq!(disagree, 0, "of {hits} hits");
+        assert_eq!(occlusion_disagree, 0, "of {hits} hits");
     }
 }
