@@ -248,6 +248,8 @@ const FILL_ABOVE: f32 = 0.66;
 const GOOD_HOLE: f32 = 0.70;
 /// Rounds of [`polish`] at most (each one pass of both).
 const POLISH_ROUNDS: usize = 16;
+/// Holes larger than this fraction of the spacing get a point moved into them.
+const TELEPORT_ABOVE: f32 = 0.85;
 /// [`polish`] gives up after this many rounds that neither shrink the largest hole nor
 /// reduce the close pairs.
 const POLISH_PATIENCE: usize = 3;
@@ -283,13 +285,24 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
         } else {
             probes_around(mesh, &moved, spacing, seed)
         };
-        let (worst_hole, filled) = fill_holes(mesh, points, fixed, spacing, &probes);
+        let (worst_hole, worst_at, mut filled) = fill_holes(mesh, points, fixed, spacing, &probes);
         let separated = separate_close_pairs(mesh, points, fixed, spacing);
         if worst_hole <= GOOD_HOLE * spacing && separated.is_empty() {
             break;
         }
+        // A hole too large to close by drawing its neighbours in (typically at the tip of a
+        // part thinner than the spacing, whose ring of points crowds as they are drawn in):
+        // move the most crowded point there instead.
+        let mut teleported = false;
+        if let Some(hole) = worst_at.filter(|_| worst_hole > TELEPORT_ABOVE * spacing)
+            && let Some(j) = most_crowded(mesh, points, fixed, spacing, hole)
+        {
+            points[j] = hole;
+            filled.push(hole);
+            teleported = true;
+        }
         // Progress: the largest hole 2 % smaller, or a tenth fewer close pairs.
-        if worst_hole < 0.98 * best.0 || 10 * separated.len() < 9 * best.1 {
+        if teleported || worst_hole < 0.98 * best.0 || 10 * separated.len() < 9 * best.1 {
             best = (best.0.min(worst_hole), best.1.min(separated.len()));
             stalled = 0;
         } else {
@@ -310,8 +323,40 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
     }
 }
 
-/// A place on the surface where holes are looked for: position, component, smooth normal.
-type Probe = (Vec3, u32, Vec3);
+/// The free point of `hole`'s component closest to its nearest neighbour (same component,
+/// facing alike), lowest index on ties; `None` if no free point there has a neighbour.
+fn most_crowded(
+    mesh: &TriMesh,
+    points: &[SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    hole: SurfacePoint,
+) -> Option<usize> {
+    let components = mesh.components();
+    let c = components[hole.triangle as usize];
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let grid = PointGrid::new(&pos, spacing);
+    (fixed..points.len())
+        .into_par_iter()
+        .filter(|&i| components[points[i].triangle as usize] == c)
+        .filter_map(|i| {
+            let [p, ni] = pn[i];
+            grid.nearest(p, &pos, |j| {
+                let j = j as usize;
+                j != i
+                    && components[points[j].triangle as usize] == c
+                    && pn[j][1].dot(ni) > FACING_CUTOFF
+            })
+            .map(|(_, d)| (d, i))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .map(|(_, i)| i)
+}
+
+/// A place on the surface where holes are looked for: position, component, smooth normal,
+/// and the place itself.
+type Probe = (Vec3, u32, Vec3, SurfacePoint);
 
 /// Random surface samples, `per_area` of them per unit area, plus the mesh vertices (tips
 /// and rims are where holes hide).
@@ -336,12 +381,18 @@ fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
         .collect();
     let mut seen = vec![false; mesh.positions().len()];
     for (t, tri) in mesh.triangles().iter().enumerate() {
-        for &v in tri {
+        for (k, &v) in tri.iter().enumerate() {
             if !std::mem::replace(&mut seen[v as usize], true) {
+                let mut bary = [0.0; 3];
+                bary[k] = 1.0;
                 probes.push((
                     mesh.positions()[v as usize],
                     components[t],
                     mesh.vertex_normals()[v as usize],
+                    SurfacePoint {
+                        triangle: t as u32,
+                        bary,
+                    },
                 ));
             }
         }
@@ -380,6 +431,7 @@ fn probe(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Probe {
         position(mesh, t, bary),
         mesh.components()[t as usize],
         smooth_normal(mesh, t, bary),
+        SurfacePoint { triangle: t, bary },
     )
 }
 
@@ -433,7 +485,7 @@ fn fill_holes(
     fixed: usize,
     spacing: f32,
     probes: &[Probe],
-) -> (f32, Vec<SurfacePoint>) {
+) -> (f32, Option<SurfacePoint>, Vec<SurfacePoint>) {
     let components = mesh.components();
     let pn = positions_normals(mesh, points);
     let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
@@ -446,7 +498,7 @@ fn fill_holes(
     let holes: Vec<(usize, f32)> = probes
         .par_iter()
         .enumerate()
-        .filter_map(|(k, &(x, c, n))| {
+        .filter_map(|(k, &(x, c, n, _))| {
             // Nearly every probe has a point well within the limit: look for one first.
             let mut covered = false;
             grid.for_each_candidate(x, limit, |j| {
@@ -470,14 +522,21 @@ fn fill_holes(
             (near.1 > limit).then_some((k, near.1))
         })
         .collect();
-    let worst = holes.iter().map(|h| h.1).fold(0.0, f32::max);
+    // The largest hole (lowest probe index on ties) and where it is.
+    let (worst, worst_at) = holes.iter().fold((0.0, None), |(w, at), &(k, r)| {
+        if r > w {
+            (r, Some(probes[k].3))
+        } else {
+            (w, at)
+        }
+    });
     if holes.is_empty() {
-        return (worst, Vec::new());
+        return (worst, worst_at, Vec::new());
     }
     // For every point on the rim of a hole: the largest hole (lowest probe index on ties).
     let mut best: Vec<Option<(f32, usize)>> = vec![None; points.len()];
     for &(k, radius) in &holes {
-        let (x, c, _) = probes[k];
+        let (x, c, _, _) = probes[k];
         let reach = radius + 0.05 * spacing;
         grid.for_each_candidate(x, reach, |j| {
             let j = j as usize;
@@ -494,7 +553,7 @@ fn fill_holes(
         .enumerate()
         .map(|(j, b)| b.map(|(excess, k)| (probes[k].0 - pos[j]).normalize_or_zero() * excess))
         .collect();
-    (worst, apply_moves(mesh, points, moves, spacing))
+    (worst, worst_at, apply_moves(mesh, points, moves, spacing))
 }
 
 /// One pass pushing apart the pairs closer than [`SEPARATE_BELOW`]·`spacing`: both points by
