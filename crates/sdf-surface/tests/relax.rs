@@ -2,7 +2,7 @@
 
 use glam::Vec3;
 use sdf_surface::quality::quality;
-use sdf_surface::{Error, RelaxParams, SurfacePoint, TriMesh, relax_points, test_shapes};
+use sdf_surface::{Error, RawMesh, RelaxParams, SurfacePoint, TriMesh, relax_points, test_shapes};
 
 fn positions(mesh: &TriMesh, points: &[SurfacePoint]) -> Vec<Vec3> {
     points.iter().map(|p| p.position(mesh).unwrap()).collect()
@@ -41,6 +41,16 @@ fn point_triangle_distance(p: Vec3, [a, b, c]: [Vec3; 3]) -> f32 {
     p.distance(a + ab * (vb * denom) + ac * (vc * denom))
 }
 
+/// Relaxes `n` points on `raw` and checks every quality target.
+fn assert_quality_targets(name: &str, raw: RawMesh, n: usize) {
+    let mesh = raw.weld().unwrap();
+    let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
+    assert_eq!(r.points.len(), n);
+    let q = quality(&mesh, &r.points).unwrap();
+    eprintln!("{name}: {} iterations: {q}", r.iterations);
+    assert!(q.meets_targets(), "{name}: {q}");
+}
+
 #[test]
 fn quality_targets_on_sphere_and_torus() {
     for (name, raw, n) in [
@@ -48,12 +58,7 @@ fn quality_targets_on_sphere_and_torus() {
         ("uv sphere", test_shapes::uv_sphere(1.0, 96, 48), 3000),
         ("torus", test_shapes::torus(1.0, 0.35, 128, 48), 3000),
     ] {
-        let mesh = raw.weld().unwrap();
-        let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
-        assert_eq!(r.points.len(), n);
-        let q = quality(&mesh, &r.points).unwrap();
-        eprintln!("{name}: {} iterations: {q}", r.iterations);
-        assert!(q.meets_targets(), "{name}: {q}");
+        assert_quality_targets(name, raw, n);
     }
 }
 
@@ -298,7 +303,7 @@ fn quality_targets_on_open_surfaces() {
         .iter()
         .copied()
         .filter(|t| {
-            let c = t.iter().fold(glam::Vec3::ZERO, |acc, &v| {
+            let c = t.iter().fold(Vec3::ZERO, |acc, &v| {
                 acc + disc_with_hole.positions[v as usize]
             }) / 3.0;
             c.x.abs().max(c.y.abs()) > 0.4
@@ -309,11 +314,6 @@ fn quality_targets_on_open_surfaces() {
         ("flat grid", test_shapes::flat_grid(1.0, 32), 2000),
         ("grid with a hole", disc_with_hole, 3000),
     ] {
-        let mesh = raw.weld().unwrap();
-        let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
-        assert_eq!(r.points.len(), n);
-        let q = quality(&mesh, &r.points).unwrap();
-        eprintln!("{name}: {} iterations: {q}", r.iterations);
-        assert!(q.meets_targets(), "{name}: {q}");
+        assert_quality_targets(name, raw, n);
     }
 }
