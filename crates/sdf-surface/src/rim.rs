@@ -188,10 +188,10 @@ fn closest_on_segment(p: Vec3, a: Vec3, b: Vec3) -> Vec3 {
 /// packing), so that the rim row is as dense as the rows behind it.
 const RIM_STEP: f32 = 0.9;
 
-/// Points placed evenly along the boundary loops of `mesh`, `local(x)` apart at position `x`
-/// (arc length), for every loop of a component in `components_wanted`. Loops shorter than
-/// three spacings are left to the free points. Deterministic: loops start at their
-/// lowest-index edge.
+/// Points placed evenly along the boundary loops of `mesh`, [`RIM_STEP`]`·local(x)` apart in
+/// straight lines at position `x`, for every loop of a component `component_wanted` accepts.
+/// Loops shorter than three spacings are left to the free points. Deterministic: loops
+/// start at their lowest-index edge.
 ///
 /// A row of points on the rim covers it (the farthest rim point is half a spacing from one)
 /// and keeps the free points' rows parallel to it, which relaxation alone does not achieve:
@@ -279,7 +279,17 @@ pub(crate) fn rim_points(
                     ((last.distance(first) - step).abs() / step, stops)
                 })
                 .min_by(|a, b| a.0.total_cmp(&b.0))
-                .map(|(_, stops)| stops)
+                .map(|(_, mut stops)| {
+                    // A short loop may not close well at any scale: rather a wider last gap
+                    // than two fixed points too close, which nothing could part.
+                    if let (Some(first), Some(last)) = (stops.first(), stops.last())
+                        && stops.len() > 1
+                        && first.2.distance(last.2) < 0.8 * RIM_STEP * local(last.2)
+                    {
+                        stops.pop();
+                    }
+                    stops
+                })
                 .unwrap_or_default()
         } else {
             place(1.0)
@@ -321,6 +331,32 @@ mod tests {
         assert!((hit.point.x - lo.x).abs() < 1e-6);
         assert!((hit.out - Vec3::NEG_X).length() < 1e-6);
         assert!(walls.nearest(centre, 0.2, 0, |c| c > 0.0, n).is_none());
+    }
+
+    #[test]
+    fn rim_points_line_a_square_a_chord_step_apart() {
+        let mesh = test_shapes::flat_grid(1.0, 10).weld().unwrap();
+        let spacing = 0.05;
+        let points = rim_points(&mesh, |_| spacing, |_| true);
+        // Perimeter 4 over steps of 0.9 spacing.
+        let expected = 4.0 / (RIM_STEP * spacing);
+        assert!((points.len() as f32 - expected).abs() <= 0.1 * expected);
+        let pos: Vec<Vec3> = points.iter().map(|p| p.position(&mesh).unwrap()).collect();
+        for &p in &pos {
+            let to_rim = (0.5 - p.x.abs()).min(0.5 - p.y.abs());
+            assert!(to_rim.abs() < 1e-5, "{p} lies on the rim");
+        }
+        // Every point's nearest neighbour is about one step away, none closer.
+        for (i, &p) in pos.iter().enumerate() {
+            let nearest = pos
+                .iter()
+                .enumerate()
+                .filter(|&(j, _)| j != i)
+                .map(|(_, q)| p.distance(*q))
+                .fold(f32::INFINITY, f32::min);
+            assert!(nearest > 0.75 * RIM_STEP * spacing, "{p}: {nearest}");
+            assert!(nearest < 1.2 * RIM_STEP * spacing, "{p}: {nearest}");
+        }
     }
 
     #[test]
