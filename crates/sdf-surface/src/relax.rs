@@ -63,7 +63,8 @@ pub struct RelaxParams<'a> {
     pub target: PointTarget,
     /// Upper bound on relaxation iterations (0 only scatters the points).
     pub max_iterations: u32,
-    /// Stop once the mean movement in one iteration falls below `tolerance · spacing`.
+    /// Stop once the mean movement in one iteration (of all but the 5 % farthest-moving
+    /// points) falls below `tolerance · spacing`.
     pub tolerance: f32,
     /// Seed of the scattering; the result depends only on the mesh, the parameters and this.
     pub seed: u64,
@@ -121,7 +122,8 @@ pub struct Relaxation {
     pub spacing: f32,
     /// Iterations performed.
     pub iterations: u32,
-    /// Mean movement of the last iteration, relative to `spacing`.
+    /// Mean movement of the last iteration (without the 5 % farthest-moving points),
+    /// relative to `spacing`.
     pub last_movement: f32,
     /// Whether the tolerance was reached before the iteration cap.
     pub converged: bool,
@@ -1049,8 +1051,14 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 )
             })
             .collect();
-        // Sequential sum: the same rounding for any thread count.
-        let total: f64 = moved.iter().map(|&(_, m)| m.length() as f64).sum();
+        // Mean movement of all but the farthest-moving twentieth: a few hundred points
+        // rocking across the folds of a badly triangulated model must not keep the rest
+        // iterating (the polish deals with what they leave). Sorted, then summed in order:
+        // the same rounding for any thread count.
+        let mut lengths: Vec<f32> = moved.iter().map(|&(_, m)| m.length()).collect();
+        lengths.sort_unstable_by(f32::total_cmp);
+        let kept = &lengths[..n - n / 20];
+        let total: f64 = kept.iter().map(|&m| m as f64).sum();
         // A point that turns back has overshot (typically rocking across a crease between
         // two triangles): halve its step. Steps recover while it keeps its direction.
         for ((g, last), &(_, m)) in gain.iter_mut().zip(&mut last_move).zip(&moved) {
@@ -1078,7 +1086,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         {
             lists = None;
         }
-        last_movement = (total / n as f64) as f32 / spacing;
+        last_movement = (total / kept.len() as f64) as f32 / spacing;
         if last_movement < params.tolerance {
             converged = true;
             break;
