@@ -250,6 +250,8 @@ const FILL_ABOVE: f32 = 0.66;
 const GOOD_HOLE: f32 = 0.70;
 /// Rounds of [`polish`] at most (each one pass of both).
 const POLISH_ROUNDS: usize = 16;
+/// Holes are measured up to this many spacings.
+const HOLE_SEARCH: f32 = 2.0;
 /// Holes larger than this fraction of the spacing get a point moved into them.
 const TELEPORT_ABOVE: f32 = 0.85;
 /// [`polish`] gives up after this many rounds that neither shrink the largest hole nor
@@ -516,12 +518,24 @@ fn fill_holes(
             if covered {
                 return None;
             }
-            let near = grid
-                .nearest(x, &pos, |j| {
-                    comp[j as usize] == c && pn[j as usize][1].dot(n) > FACING_CUTOFF
-                })
-                .or_else(|| grid.nearest(x, &pos, |j| comp[j as usize] == c))?;
-            (near.1 > limit).then_some((k, near.1))
+            // The hole's radius, up to a cap: an unbounded nearest-point search with the
+            // facing test can roam far on thin parts, and beyond the cap the size of a hole
+            // no longer matters. As in `quality`, where no point faces alike, the nearest
+            // point of the component counts.
+            let cap = HOLE_SEARCH * spacing;
+            let (mut facing, mut any) = (cap * cap, cap * cap);
+            grid.for_each_candidate(x, cap, |j| {
+                let j = j as usize;
+                if comp[j] == c {
+                    let d2 = pos[j].distance_squared(x);
+                    any = any.min(d2);
+                    if pn[j][1].dot(n) > FACING_CUTOFF {
+                        facing = facing.min(d2);
+                    }
+                }
+            });
+            let radius = if facing < cap * cap { facing } else { any }.sqrt();
+            (radius > limit).then_some((k, radius))
         })
         .collect();
     // The largest hole (lowest probe index on ties) and where it is.
