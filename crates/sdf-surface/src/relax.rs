@@ -261,8 +261,8 @@ const POLISH_PATIENCE: usize = 3;
 const FINAL_SEPARATIONS: usize = 4;
 /// Surface probes per point for finding holes, in the first round of [`polish`].
 const PROBES_PER_POINT: usize = 16;
-/// Probes around every moved point in the later rounds (a disc of about 15 points' area;
-/// the discs of neighbouring moved points overlap).
+/// Probes around every moved point in the later rounds, at most (a disc of about 15 points'
+/// area; the discs of neighbouring moved points overlap).
 const PROBES_AROUND: usize = 64;
 
 /// Repairs the worst spots the relaxation leaves: its forces settle the bulk of the points,
@@ -287,7 +287,11 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
         let probes = if round == 0 {
             probes(mesh, per_area, seed)
         } else {
-            probes_around(mesh, &moved, spacing, seed)
+            // Where a great many points keep moving (a model whose folds the polish cannot
+            // mend), no more probes than a quarter of the first round's.
+            let budget = PROBES_PER_POINT * points.len() / 4;
+            let per_centre = (budget / moved.len().max(1)).clamp(4, PROBES_AROUND);
+            probes_around(mesh, &moved, per_centre, spacing, seed)
         };
         let (worst_hole, worst_at, mut filled) = fill_holes(mesh, points, fixed, spacing, &probes);
         let separated = separate_close_pairs(mesh, points, fixed, spacing);
@@ -404,15 +408,21 @@ fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
     probes
 }
 
-/// Probes around each of `centres`: [`PROBES_AROUND`] random spots within two spacings,
+/// Probes around each of `centres`: `per_centre` random spots within two spacings,
 /// reached by walking along the surface (so that needle triangles cost no more than others).
-fn probes_around(mesh: &TriMesh, centres: &[SurfacePoint], spacing: f32, seed: u64) -> Vec<Probe> {
+fn probes_around(
+    mesh: &TriMesh,
+    centres: &[SurfacePoint],
+    per_centre: usize,
+    spacing: f32,
+    seed: u64,
+) -> Vec<Probe> {
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x6172_6f75_6e64);
-    let offsets: Vec<[f32; 2]> = (0..centres.len() * PROBES_AROUND)
+    let offsets: Vec<[f32; 2]> = (0..centres.len() * per_centre)
         .map(|_| [rng.random::<f32>(), rng.random::<f32>()])
         .collect();
     offsets
-        .par_chunks(PROBES_AROUND)
+        .par_chunks(per_centre)
         .zip(centres)
         .flat_map_iter(|(offsets, c)| {
             let [a, b, _] = mesh.corners(c.triangle);
