@@ -106,14 +106,14 @@ impl Default for AtlasParams {
 /// A UV layout for a mesh.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Atlas {
-    /// Per output vertex UV in glTF convention: u right, v DOWN, in [0,1].
+    /// Per output vertex UV in glTF convention: u right, v DOWN, in `[0, 1]`.
     pub uvs: Vec<Vec2>,
     /// Output vertex -> input vertex index it was split from (so other attributes like normals can be copied).
     pub vertex_source: Vec<u32>,
     /// Same count and order as the input triangles, indexing output vertices.
     pub triangles: Vec<[u32; 3]>,
     pub charts: usize,
-    /// Fraction of the [0,1]^2 square covered by chart triangles.
+    /// Fraction of the `[0, 1]²` square covered by chart triangles.
     pub utilisation: f32,
     /// Mean area stretch (see the crate documentation), >= 1.
     pub stretch: f32,
