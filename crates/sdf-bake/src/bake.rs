@@ -57,58 +57,36 @@ pub fn bake(
     size: usize,
     samples: usize,
     evaluate: &Evaluate,
-    tick: &dyn Fn(usize),
+    tick: &(dyn Fn(usize) + Sync),
 ) -> Result<Baked> {
     let offsets = sample_offsets(samples);
     let buckets = raster::bucket_triangles(uvs, triangles, size);
     let mut texels = vec![Texel::default(); size * size];
     let mut coverage = vec![false; size * size];
-    for (band, candidates) in buckets.iter().enumerate() {
-        let y0 = band * raster::BAND;
-        let rows = raster::BAND.min(size - y0);
-        let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>); size * rows];
-        for &offset in &offsets {
-            let hits = raster::rasterize_band(uvs, triangles, candidates, size, (y0, rows), offset);
-            let mut values: Vec<Option<Sample>> = vec![None; hits.len()];
-            values
-                .par_chunks_mut(size * BATCH_ROWS)
-                .zip(hits.par_chunks(size * BATCH_ROWS))
-                .for_each(|(values, hits)| {
-                    let (slots, queries): (Vec<usize>, Vec<(u32, [f32; 3])>) = hits
-                        .iter()
-                        .enumerate()
-                        .filter_map(|(i, h)| h.map(|h| (i, (h.triangle, h.bary))))
-                        .unzip();
-                    let mut found = vec![None; queries.len()];
-                    evaluate(&queries, &mut found);
-                    for (i, s) in slots.into_iter().zip(found) {
-                        values[i] = s;
-                    }
-                });
-            for (acc, v) in sum.iter_mut().zip(values) {
-                if let Some(s) = v {
-                    for k in 0..3 {
-                        acc.0[k] += s.colour[k];
-                    }
-                    acc.1 += 1;
-                    acc.2.get_or_insert(s);
-                }
-            }
-        }
-        for (i, (colour, n, first)) in sum.into_iter().enumerate() {
-            if let Some(s) = first {
-                let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
-                texels[y0 * size + i] = Texel {
-                    colour: colour.map(|c| c / n as f32),
-                    field: s.field.clamp(-1.0e4, 1.0e4),
-                    region: id(s.region),
-                    label: id(s.label),
-                };
-                coverage[y0 * size + i] = true;
-            }
-        }
-        tick(rows);
-    }
+    // Bands run in parallel too, so one band's (serial) rasterisation overlaps another's
+    // evaluation. Each band writes only its own rows and its batches are fixed by the band,
+    // so the result does not depend on the thread count.
+    texels
+        .par_chunks_mut(size * raster::BAND)
+        .zip(coverage.par_chunks_mut(size * raster::BAND))
+        .zip(buckets.par_iter())
+        .enumerate()
+        .for_each(|(band, ((texels, coverage), candidates))| {
+            let y0 = band * raster::BAND;
+            let rows = raster::BAND.min(size - y0);
+            bake_band(
+                uvs,
+                triangles,
+                candidates,
+                size,
+                (y0, rows),
+                &offsets,
+                evaluate,
+                texels,
+                coverage,
+            );
+            tick(rows);
+        });
     if !coverage.iter().any(|&c| c) {
         bail!("no texel is covered: the UV layout is empty or degenerate");
     }
@@ -117,6 +95,62 @@ pub fn bake(
     let mut filled = coverage.clone();
     raster::dilate(&mut texels, &mut filled, size, usize::MAX);
     Ok(Baked { texels, coverage })
+}
+
+/// Bakes the rows `y0..y0 + rows` into `texels` / `coverage` (that band's rows only).
+#[allow(clippy::too_many_arguments)]
+fn bake_band(
+    uvs: &[Vec2],
+    triangles: &[[u32; 3]],
+    candidates: &[u32],
+    size: usize,
+    (y0, rows): (usize, usize),
+    offsets: &[Vec2],
+    evaluate: &Evaluate,
+    texels: &mut [Texel],
+    coverage: &mut [bool],
+) {
+    let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>); size * rows];
+    for &offset in offsets {
+        let hits = raster::rasterize_band(uvs, triangles, candidates, size, (y0, rows), offset);
+        let mut values: Vec<Option<Sample>> = vec![None; hits.len()];
+        values
+            .par_chunks_mut(size * BATCH_ROWS)
+            .zip(hits.par_chunks(size * BATCH_ROWS))
+            .for_each(|(values, hits)| {
+                let (slots, queries): (Vec<usize>, Vec<(u32, [f32; 3])>) = hits
+                    .iter()
+                    .enumerate()
+                    .filter_map(|(i, h)| h.map(|h| (i, (h.triangle, h.bary))))
+                    .unzip();
+                let mut found = vec![None; queries.len()];
+                evaluate(&queries, &mut found);
+                for (i, s) in slots.into_iter().zip(found) {
+                    values[i] = s;
+                }
+            });
+        for (acc, v) in sum.iter_mut().zip(values) {
+            if let Some(s) = v {
+                for k in 0..3 {
+                    acc.0[k] += s.colour[k];
+                }
+                acc.1 += 1;
+                acc.2.get_or_insert(s);
+            }
+        }
+    }
+    for (i, (colour, n, first)) in sum.into_iter().enumerate() {
+        if let Some(s) = first {
+            let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
+            texels[i] = Texel {
+                colour: colour.map(|c| c / n as f32),
+                field: s.field.clamp(-1.0e4, 1.0e4),
+                region: id(s.region),
+                label: id(s.label),
+            };
+            coverage[i] = true;
+        }
+    }
 }
 
 #[cfg(test)]
