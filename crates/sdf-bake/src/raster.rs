@@ -43,9 +43,28 @@ pub fn rasterize_band(
         if yhi < ylo as f32 || xhi < xlo as f32 {
             continue;
         }
+        // A texel farther than `reach` beyond one edge's line is farther than that from the
+        // triangle: most texels of the bounding box are rejected on that alone, without the
+        // edge search of `closest_point`. The distance to the line is computed from the
+        // edge's own endpoints (error ~1e-7 × atlas size, far below the margin), so exactly
+        // the texels the full test keeps are kept. Degenerate triangles skip this test.
+        let den = (b - a).perp_dot(c - a);
+        let sign = if den > 0.0 {
+            1.0
+        } else if den < 0.0 {
+            -1.0
+        } else {
+            0.0
+        };
+        let edges = [(a, b), (b, c), (c, a)]
+            .map(|(u, v)| (u, (v - u) * (sign / (v - u).length().max(1e-20))));
+        let far = reach + 1e-2;
         for y in ylo..=yhi as usize {
             for x in xlo..=xhi as usize {
                 let p = Vec2::new(x as f32, y as f32) + offset;
+                if edges.iter().any(|&(u, e)| e.perp_dot(p - u) < -far) {
+                    continue;
+                }
                 let (q, bary) = closest_point(a, b, c, p);
                 let d = (q - p).length();
                 if d > reach {
