@@ -210,7 +210,32 @@ impl SurfaceTexture {
                 None => out[i] = None,
             }
         }
-        keys.sort_unstable();
+        /// Sorts `(face << 32 | index)` keys, pushed in increasing index, by face: a stable
+        /// least-significant-digit radix sort on the face bytes actually used, so the order is the
+        /// one `sort_unstable` gives (face, then index), in a few linear passes instead of
+        /// `n log n` comparisons.
+        fn radix_sort_by_face(keys: &mut Vec<u64>) {
+            let top = keys.iter().map(|&k| k >> 32).max().unwrap_or(0);
+            let mut buf = vec![0u64; keys.len()];
+            let mut shift = 32;
+            while shift < 64 && (shift == 32 || top >> (shift - 32) != 0) {
+                let mut count = [0usize; 257];
+                for &k in keys.iter() {
+                    count[((k >> shift) & 0xff) as usize + 1] += 1;
+                }
+                for d in 0..256 {
+                    count[d + 1] += count[d];
+                }
+                for &k in keys.iter() {
+                    let d = ((k >> shift) & 0xff) as usize;
+                    buf[count[d]] = k;
+                    count[d] += 1;
+                }
+                std::mem::swap(keys, &mut buf);
+                shift += 8;
+            }
+        }
+        radix_sort_by_face(&mut keys);
         let mut points = Vec::new();
         let mut samples = Vec::new();
         for run in keys.chunk_by(|a, b| a >> 32 == b >> 32) {
