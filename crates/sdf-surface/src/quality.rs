@@ -3,14 +3,16 @@
 use std::fmt;
 
 use glam::Vec3;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
-use crate::relax::{FACING_CUTOFF, SurfacePoint, position, smooth_normal};
+use crate::relax::{
+    AreaSampler, FACING_CUTOFF, SurfacePoint, position, smooth_normal, vertex_corners,
+};
 
 /// Lower bound on [`Quality::relative_radius`] that a good distribution meets.
 pub const TARGET_RELATIVE_RADIUS: f32 = 0.75;
@@ -151,38 +153,30 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
     for &(c, _) in &info {
         covered[c as usize] = true;
     }
-    let mut samples: Vec<(Vec3, u32, Vec3)> = Vec::new();
-    let mut cdf = Vec::with_capacity(mesh.triangle_count());
-    let mut acc = 0.0f64;
-    for (t, &a) in mesh.areas().iter().enumerate() {
-        if covered[components[t] as usize] {
-            acc += a as f64;
-        }
-        cdf.push(acc);
-    }
+    let sampler = AreaSampler::new(mesh, |c| covered[c as usize]);
     let mut rng = Pcg64Mcg::seed_from_u64(COVERAGE_SEED);
-    for _ in 0..COVERAGE_SAMPLES_PER_POINT * n {
-        let x = rng.random::<f64>() * acc;
-        let t = cdf.partition_point(|&c| c <= x).min(cdf.len() - 1);
-        let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
-        let s = r1.sqrt();
-        let bary = [1.0 - s, s * (1.0 - r2), s * r2];
-        let p = position(mesh, t as u32, bary);
-        samples.push((p, components[t], smooth_normal(mesh, t as u32, bary)));
-    }
+    let mut samples: Vec<(Vec3, u32, Vec3)> = (0..COVERAGE_SAMPLES_PER_POINT * n)
+        .map(|_| {
+            let SurfacePoint { triangle: t, bary } = sampler.sample(&mut rng);
+            (
+                position(mesh, t, bary),
+                components[t as usize],
+                smooth_normal(mesh, t, bary),
+            )
+        })
+        .collect();
     // Vertices once each (a vertex lies in one component), with their smooth normal.
-    let mut seen = vec![false; mesh.positions().len()];
-    for (t, tri) in mesh.triangles().iter().enumerate() {
-        if covered[components[t] as usize] {
-            for &v in tri {
-                if !std::mem::replace(&mut seen[v as usize], true) {
-                    let p = mesh.positions()[v as usize];
-                    let n = mesh.vertex_normals()[v as usize];
-                    samples.push((p, components[t], n));
-                }
-            }
-        }
-    }
+    samples.extend(
+        vertex_corners(mesh, |c| covered[c as usize])
+            .into_iter()
+            .map(|(v, t, _)| {
+                (
+                    mesh.positions()[v as usize],
+                    components[t as usize],
+                    mesh.vertex_normals()[v as usize],
+                )
+            }),
+    );
     let worst: Vec<f32> = samples
         .par_iter()
         .map(|&(p, c, nrm)| {

@@ -46,6 +46,72 @@ pub(crate) fn smooth_normal(mesh: &TriMesh, t: u32, bary: [f32; 3]) -> Vec3 {
     mesh.smooth_normal(t, bary).unwrap_or(Vec3::Z)
 }
 
+/// Draws points uniformly by area over the triangles of the components a filter accepts.
+pub(crate) struct AreaSampler {
+    /// Cumulative area over all triangles (rejected ones add nothing).
+    cdf: Vec<f64>,
+}
+
+impl AreaSampler {
+    pub(crate) fn new(mesh: &TriMesh, include: impl Fn(u32) -> bool) -> Self {
+        let components = mesh.components();
+        let mut acc = 0.0f64;
+        let cdf = mesh
+            .areas()
+            .iter()
+            .enumerate()
+            .map(|(t, &a)| {
+                if include(components[t]) {
+                    acc += a as f64;
+                }
+                acc
+            })
+            .collect();
+        Self { cdf }
+    }
+
+    /// Total area of the accepted triangles.
+    pub(crate) fn area(&self) -> f64 {
+        self.cdf.last().copied().unwrap_or(0.0)
+    }
+
+    pub(crate) fn sample(&self, rng: &mut impl Rng) -> SurfacePoint {
+        let x = rng.random::<f64>() * self.area();
+        let t = self
+            .cdf
+            .partition_point(|&c| c <= x)
+            .min(self.cdf.len().saturating_sub(1));
+        let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
+        let s = r1.sqrt();
+        SurfacePoint {
+            triangle: t as u32,
+            bary: [1.0 - s, s * (1.0 - r2), s * r2],
+        }
+    }
+}
+
+/// Every vertex of the components `include` accepts, once: `(vertex, triangle, corner)` with
+/// the first triangle that uses it and the vertex's corner index there.
+pub(crate) fn vertex_corners(
+    mesh: &TriMesh,
+    include: impl Fn(u32) -> bool,
+) -> Vec<(u32, u32, usize)> {
+    let components = mesh.components();
+    let mut seen = vec![false; mesh.positions().len()];
+    let mut corners = Vec::new();
+    for (t, tri) in mesh.triangles().iter().enumerate() {
+        if !include(components[t]) {
+            continue;
+        }
+        for (k, &v) in tri.iter().enumerate() {
+            if !std::mem::replace(&mut seen[v as usize], true) {
+                corners.push((v, t as u32, k));
+            }
+        }
+    }
+    corners
+}
+
 /// How many points to place.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum PointTarget {
@@ -369,42 +435,25 @@ type Probe = (Vec3, u32, Vec3, SurfacePoint);
 /// Random surface samples, `per_area` of them per unit area, plus the mesh vertices (tips
 /// and rims are where holes hide).
 fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
-    let components = mesh.components();
-    let mut cdf = Vec::with_capacity(mesh.triangle_count());
-    let mut acc = 0.0f64;
-    for &a in mesh.areas() {
-        acc += a as f64;
-        cdf.push(acc);
-    }
-    let count = (acc * per_area).ceil() as usize;
+    let sampler = AreaSampler::new(mesh, |_| true);
+    let count = (sampler.area() * per_area).ceil() as usize;
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
     let mut probes: Vec<Probe> = (0..count)
         .map(|_| {
-            let x = rng.random::<f64>() * acc;
-            let t = cdf.partition_point(|&c| c <= x).min(cdf.len() - 1) as u32;
-            let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
-            let s = r1.sqrt();
-            probe(mesh, t, [1.0 - s, s * (1.0 - r2), s * r2])
+            let p = sampler.sample(&mut rng);
+            probe(mesh, p.triangle, p.bary)
         })
         .collect();
-    let mut seen = vec![false; mesh.positions().len()];
-    for (t, tri) in mesh.triangles().iter().enumerate() {
-        for (k, &v) in tri.iter().enumerate() {
-            if !std::mem::replace(&mut seen[v as usize], true) {
-                let mut bary = [0.0; 3];
-                bary[k] = 1.0;
-                probes.push((
-                    mesh.positions()[v as usize],
-                    components[t],
-                    mesh.vertex_normals()[v as usize],
-                    SurfacePoint {
-                        triangle: t as u32,
-                        bary,
-                    },
-                ));
-            }
-        }
-    }
+    probes.extend(vertex_corners(mesh, |_| true).into_iter().map(|(v, t, k)| {
+        let mut bary = [0.0; 3];
+        bary[k] = 1.0;
+        (
+            mesh.positions()[v as usize],
+            mesh.components()[t as usize],
+            mesh.vertex_normals()[v as usize],
+            SurfacePoint { triangle: t, bary },
+        )
+    }));
     probes
 }
 
