@@ -232,28 +232,25 @@ fn cli_render_and_compare() {
     let dir = tempfile::tempdir().unwrap();
     write_obj_quad(dir.path());
     let obj = dir.path().join("quad.obj");
+    // The same render (same seed) to PNG and to EXR.
+    let render = |to: &std::path::Path| {
+        let out = bin()
+            .args(["render", obj.to_str().unwrap(), "-o", to.to_str().unwrap()])
+            .args([
+                "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
+            ])
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
     let a = dir.path().join("a.png");
-    let out = bin()
-        .args(["render", obj.to_str().unwrap(), "-o", a.to_str().unwrap()])
-        .args([
-            "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    render(&a);
     let b = dir.path().join("b.exr");
-    let out = bin()
-        .args(["render", obj.to_str().unwrap(), "-o", b.to_str().unwrap()])
-        .args([
-            "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
-        ])
-        .output()
-        .unwrap();
-    assert!(out.status.success());
+    render(&b);
     // Same seed, PNG vs EXR: equal up to 8-bit quantisation.
     let diff = dir.path().join("diff.png");
     let out = bin()
