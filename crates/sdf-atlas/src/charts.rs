@@ -36,6 +36,17 @@ impl Patch {
     fn len(&self) -> usize {
         self.tris.len()
     }
+
+    /// Area-weighted mean of per-triangle `normals` over the patch (+Z if they cancel).
+    pub fn mean_normal(&self, mesh: &Mesh, normals: &[DVec3]) -> DVec3 {
+        self.tris
+            .iter()
+            .fold(DVec3::ZERO, |s, &g| {
+                s + normals[g as usize] * mesh.area[g as usize]
+            })
+            .try_normalize()
+            .unwrap_or(DVec3::Z)
+    }
 }
 
 /// Non-negative finite costs order like their bit patterns, which keeps the heap total and
@@ -248,14 +259,7 @@ pub(crate) fn split(mesh: &Mesh, tris: &[u32], by_normal: bool) -> Vec<Vec<u32>>
         return vec![patch.tris];
     }
     if by_normal {
-        let mean = patch
-            .tris
-            .iter()
-            .fold(DVec3::ZERO, |s, &g| {
-                s + mesh.smooth_normal[g as usize] * mesh.area[g as usize]
-            })
-            .try_normalize()
-            .unwrap_or(DVec3::Z);
+        let mean = patch.mean_normal(mesh, &mesh.smooth_normal);
         let pick = |reference: DVec3| {
             let mut best = (f64::INFINITY, 0u32);
             for (i, &g) in patch.tris.iter().enumerate() {

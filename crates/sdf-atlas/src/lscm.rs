@@ -341,14 +341,7 @@ pub(crate) fn parameterise(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Resul
 
     // Start from the projection onto the chart's mean plane: for the near-flat charts the
     // segmentation produces it is close to the answer, so CG needs few iterations.
-    let normal = patch
-        .tris
-        .iter()
-        .fold(DVec3::ZERO, |s, &g| {
-            s + mesh.normal[g as usize] * mesh.area[g as usize]
-        })
-        .try_normalize()
-        .unwrap_or(DVec3::Z);
+    let normal = patch.mean_normal(mesh, &mesh.normal);
     let (bx, by) = normal.any_orthonormal_pair();
     let mut uv: Vec<DVec2> = pos
         .iter()
