@@ -82,21 +82,18 @@ impl Walls {
         }
         let step = spacing.max(f32::MIN_POSITIVE);
         let (mut samples, mut sample_wall) = (Vec::new(), Vec::new());
+        let mut slack = 0.0f32;
         for (w, wall) in walls.iter().enumerate() {
-            let pieces = ((wall.a.distance(wall.b) / step).ceil() as usize).clamp(1, 1 << 16);
+            let length = wall.a.distance(wall.b);
+            let pieces = ((length / step).ceil() as usize).clamp(1, 1 << 16);
             for k in 0..pieces {
                 let s = (k as f32 + 0.5) / pieces as f32;
                 samples.push(wall.a.lerp(wall.b, s));
                 sample_wall.push(w as u32);
             }
+            // Every point of the wall is within half a piece of a sample.
+            slack = slack.max(0.5 * length / pieces as f32);
         }
-        let slack = walls
-            .iter()
-            .map(|w| {
-                let pieces = (w.a.distance(w.b) / step).ceil().clamp(1.0, 65536.0);
-                0.5 * w.a.distance(w.b) / pieces
-            })
-            .fold(0.0, f32::max);
         Some(Self {
             grid: PointGrid::new(&samples, step),
             walls,
