@@ -37,6 +37,37 @@ fn floor_cell(v: Vec3) -> IVec3 {
     IVec3::select(v.cmplt(t.as_vec3()), t - IVec3::ONE, t)
 }
 
+/// A permutation that puts `points` in Morton (Z-curve) order of cubic cells of edge `cell`,
+/// input order within a cell. Points near each other in space end up near each other in
+/// memory, so that neighbour queries over them hit the cache.
+pub(crate) fn spatial_order(points: &[Vec3], cell: f32) -> Vec<u32> {
+    /// The low 21 bits of `v` spread to every third bit.
+    fn spread(v: u32) -> u64 {
+        let mut x = (v & 0x1f_ffff) as u64;
+        x = (x | x << 32) & 0x001f_0000_0000_ffff;
+        x = (x | x << 16) & 0x001f_0000_ff00_00ff;
+        x = (x | x << 8) & 0x100f_00f0_0f00_f00f;
+        x = (x | x << 4) & 0x10c3_0c30_c30c_30c3;
+        x = (x | x << 2) & 0x1249_2492_4924_9249;
+        x
+    }
+    let inv = 1.0 / cell;
+    let cells: Vec<IVec3> = points.iter().map(|&p| floor_cell(p * inv)).collect();
+    let lo = cells
+        .iter()
+        .fold(IVec3::splat(i32::MAX), |lo, &c| lo.min(c));
+    let mut keyed: Vec<(u64, u32)> = cells
+        .iter()
+        .enumerate()
+        .map(|(i, &c)| {
+            let d = (c - lo).as_uvec3();
+            (spread(d.x) | spread(d.y) << 1 | spread(d.z) << 2, i as u32)
+        })
+        .collect();
+    keyed.sort_unstable();
+    keyed.into_iter().map(|(_, i)| i).collect()
+}
+
 impl PointGrid {
     /// Builds the grid with cubic cells of edge `cell` (> 0).
     pub(crate) fn new(points: &[Vec3], cell: f32) -> Self {

@@ -9,7 +9,7 @@ use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use crate::error::{Error, Result};
-use crate::grid::PointGrid;
+use crate::grid::{PointGrid, spatial_order};
 use crate::mesh::{NONE, TriMesh};
 use crate::rim::{WallHit, Walls, rim_points};
 
@@ -210,12 +210,15 @@ const MIN_GAIN: f32 = 1.0 / 16.0;
 /// Iterations after which crowded pairs are broken up (see [`relocate_crowded`]).
 const RELOCATE_AT: [u32; 4] = [12, 24, 36, 48];
 
+/// Random places tried for every crowded point (see [`relocate_crowded`]).
+const RELOCATE_CANDIDATES: usize = 48;
+
 /// Pairs closer than this fraction of the hexagonal spacing count as crowded.
 const CROWDED: f32 = 0.8;
 
 /// Moves one point of every pair closer than [`CROWDED`]·`spacing` (same component, facing
 /// alike) to the candidate surface position farthest from all points, among a few dozen random
-/// ones. Sequential and seeded: deterministic. Returns how many points moved.
+/// ones. Seeded, and the same for any thread count. Returns how many points moved.
 fn relocate_crowded(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
@@ -237,6 +240,7 @@ fn relocate_crowded(
     let limit = CROWDED * spacing;
     // The later point of each crowded pair moves.
     let mut crowded: Vec<usize> = (fixed..n)
+        .into_par_iter()
         .filter(|&i| {
             let mut close = false;
             grid.for_each_candidate(pos[i], limit, |j| {
@@ -258,7 +262,8 @@ fn relocate_crowded(
         return 0;
     }
     // Area-weighted random candidates within the point's own component, so that every
-    // component keeps its share of points.
+    // component keeps its share of points. Drawn up front from one seeded stream, so that
+    // their distances to the points can be found in parallel.
     let n_comp = components
         .iter()
         .map(|&c| c as usize + 1)
@@ -271,12 +276,11 @@ fn relocate_crowded(
         list.push((t as u32, acc));
     }
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x7265_6c6f_6361_7465);
-    let mut moved_to: Vec<Vec3> = Vec::new();
+    let mut candidates = Vec::with_capacity(crowded.len() * RELOCATE_CANDIDATES);
     for &i in &crowded {
         let list = &tris[components[points[i].triangle as usize] as usize];
         let total = list.last().map_or(0.0, |l| l.1);
-        let mut best: Option<(f32, SurfacePoint, Vec3)> = None;
-        for _ in 0..48 {
+        for _ in 0..RELOCATE_CANDIDATES {
             let x = rng.random::<f64>() * total;
             let t = list[list.partition_point(|&(_, c)| c < x).min(list.len() - 1)].0;
             let (u, v): (f32, f32) = (rng.random(), rng.random());
@@ -285,24 +289,51 @@ fn relocate_crowded(
             } else {
                 (u, v)
             };
-            let bary = [1.0 - u - v, u, v];
-            let q = position(mesh, t, bary);
-            let mut nearest = f32::MAX;
-            grid.for_each_candidate(q, 2.0 * spacing, |j| {
-                if j as usize != i {
-                    nearest = nearest.min(q.distance(pos[j as usize]));
-                }
+            candidates.push(SurfacePoint {
+                triangle: t,
+                bary: [1.0 - u - v, u, v],
             });
+        }
+    }
+    // Every candidate's distance to the nearest point other than the one that would move.
+    let clearance: Vec<(Vec3, f32)> = candidates
+        .par_iter()
+        .enumerate()
+        .map(|(k, c)| {
+            let i = crowded[k / RELOCATE_CANDIDATES] as u32;
+            let q = position(mesh, c.triangle, c.bary);
+            let d = grid
+                .nearest(q, &pos, |j| j != i)
+                .map_or(f32::MAX, |(_, d)| d);
+            (q, d)
+        })
+        .collect();
+    // In order, each point goes to its candidate farthest from the points and from the
+    // places taken before it (first candidate on ties). A candidate can only lose clearance
+    // to those places, so they are measured only for candidates that could still win.
+    let mut moved_to: Vec<Vec3> = Vec::new();
+    let mut order: Vec<usize> = Vec::with_capacity(RELOCATE_CANDIDATES);
+    for (slot, &i) in crowded.iter().enumerate() {
+        let base = slot * RELOCATE_CANDIDATES;
+        order.clear();
+        order.extend(base..base + RELOCATE_CANDIDATES);
+        order.sort_by(|&a, &b| clearance[b].1.total_cmp(&clearance[a].1).then(a.cmp(&b)));
+        let mut best: Option<(f32, usize)> = None;
+        for &k in &order {
+            let (q, mut nearest) = clearance[k];
+            if best.is_some_and(|(b, _)| nearest < b) {
+                break;
+            }
             for &m in &moved_to {
                 nearest = nearest.min(q.distance(m));
             }
-            if best.as_ref().is_none_or(|b| nearest > b.0) {
-                best = Some((nearest, SurfacePoint { triangle: t, bary }, q));
+            if best.is_none_or(|(b, bk)| nearest > b || (nearest == b && k < bk)) {
+                best = Some((nearest, k));
             }
         }
-        if let Some((_, p, q)) = best {
-            points[i] = p;
-            moved_to.push(q);
+        if let Some((_, k)) = best {
+            points[i] = candidates[k];
+            moved_to.push(clearance[k].0);
         }
     }
     crowded.len()
@@ -323,10 +354,13 @@ const TELEPORT_ABOVE: f32 = 0.85;
 /// [`polish`] gives up after this many rounds that neither shrink the largest hole nor
 /// reduce the close pairs.
 const POLISH_PATIENCE: usize = 3;
+/// Epochs of [`polish`] at most (see [`polish_epoch`]); later ones run only while the
+/// previous one made progress.
+const POLISH_EPOCHS: usize = 3;
 /// Separation passes at most after the last round of [`polish`].
 const FINAL_SEPARATIONS: usize = 4;
-/// Surface probes per point for finding holes, in the first round of [`polish`].
-const PROBES_PER_POINT: usize = 16;
+/// Surface probes per point for finding holes, in the whole-surface rounds of [`polish`].
+const PROBES_PER_POINT: usize = 24;
 /// Probes around every moved point in the later rounds, at most (a disc of about 15 points'
 /// area; the discs of neighbouring moved points overlap).
 const PROBES_AROUND: usize = 64;
@@ -340,8 +374,43 @@ const PROBES_AROUND: usize = 64;
 /// each pass, so the result does not depend on threads.
 fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f32, seed: u64) {
     let per_area = (PROBES_PER_POINT * points.len()) as f64 / mesh.total_area();
-    // The first round probes the whole surface; later ones only around the points that
-    // moved, where holes and pairs are left (or were just made).
+    let mut previous: Option<(f32, usize)> = None;
+    for epoch in 0..POLISH_EPOCHS {
+        let (worst_hole, pairs) = polish_epoch(
+            mesh,
+            points,
+            fixed,
+            spacing,
+            seed ^ (epoch * POLISH_ROUNDS) as u64,
+            per_area,
+        );
+        let good = worst_hole <= GOOD_HOLE * spacing && pairs == 0;
+        if good || previous.is_some_and(|(h, p)| !(worst_hole < 0.98 * h || 10 * pairs < 9 * p)) {
+            break;
+        }
+        previous = Some((worst_hole, pairs));
+    }
+    // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
+    // with separation alone.
+    for _ in 0..FINAL_SEPARATIONS {
+        if separate_close_pairs(mesh, points, fixed, spacing).is_empty() {
+            break;
+        }
+    }
+}
+
+/// One epoch of [`polish`]: a round over the whole surface, then rounds around the points
+/// that moved (where holes and pairs are left, or were just made) until they stop making
+/// progress. Returns the largest hole and the number of close pairs the first round found.
+fn polish_epoch(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    seed: u64,
+    per_area: f64,
+) -> (f32, usize) {
+    let mut global = (0.0, 0);
     let mut moved: Vec<SurfacePoint> = Vec::new();
     // Where moves cannot help (e.g. pairs straddling a fold, whose separation lies out of
     // both tangent planes) the rounds would go on in vain: stop after a few without progress.
@@ -361,6 +430,9 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
         };
         let (worst_hole, worst_at, mut filled) = fill_holes(mesh, points, fixed, spacing, &probes);
         let separated = separate_close_pairs(mesh, points, fixed, spacing);
+        if round == 0 {
+            global = (worst_hole, separated.len());
+        }
         if worst_hole <= GOOD_HOLE * spacing && separated.is_empty() {
             break;
         }
@@ -388,13 +460,7 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
         moved = filled;
         moved.extend(separated);
     }
-    // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
-    // with separation alone.
-    for _ in 0..FINAL_SEPARATIONS {
-        if separate_close_pairs(mesh, points, fixed, spacing).is_empty() {
-            break;
-        }
-    }
+    global
 }
 
 /// The free point of `hole`'s component closest to its nearest neighbour (same component,
@@ -848,6 +914,17 @@ fn scatter(
         }
     }
     let free = eliminate(mesh, params, candidates, &counts, spacing, floor);
+    // In space order (in cells of a few spacings, so that few points sit near a cell border
+    // where rounding could order them differently on a scaled copy of the model): the
+    // relaxation's neighbour queries then run through memory nearly in order.
+    let at: Vec<Vec3> = free
+        .iter()
+        .map(|p| position(mesh, p.triangle, p.bary))
+        .collect();
+    let free: Vec<SurfacePoint> = spatial_order(&at, 4.0 * spacing)
+        .into_iter()
+        .map(|i| free[i as usize])
+        .collect();
     let on_rims = rim.len();
     rim.extend(free);
     Ok((rim, spacing, on_rims))
@@ -868,9 +945,6 @@ fn eliminate(
     spacing: f32,
     floor: Option<f32>,
 ) -> Vec<SurfacePoint> {
-    use std::cmp::Reverse;
-    use std::collections::BinaryHeap;
-
     let m = candidates.len();
     let pos: Vec<Vec3> = candidates
         .iter()
@@ -923,16 +997,10 @@ fn eliminate(
         remaining[c as usize] += 1;
     }
     let mut removed = vec![false; m];
-    // Max-heap on (weight, lower index first); stale entries are skipped when popped.
-    let mut heap: BinaryHeap<(u32, Reverse<u32>)> = (0..m)
-        .map(|i| (weight[i].to_bits(), Reverse(i as u32)))
-        .collect();
-    while let Some((w, Reverse(i))) = heap.pop() {
-        let i = i as usize;
-        if removed[i] || w != weight[i].to_bits() {
-            continue;
-        }
+    let mut heap = CrowdingHeap::new(&weight);
+    while let Some(i) = heap.top() {
         let c = comp[i] as usize;
+        heap.pop(&weight);
         if remaining[c] <= counts[c] {
             // This component is done; the candidate stays.
             continue;
@@ -943,7 +1011,7 @@ fn eliminate(
             let j = j as usize;
             if !removed[j] {
                 weight[j] = (weight[j] - wj).max(0.0);
-                heap.push((weight[j].to_bits(), Reverse(j as u32)));
+                heap.lowered(j, &weight);
             }
         }
     }
@@ -952,6 +1020,86 @@ fn eliminate(
         .zip(removed)
         .filter_map(|(p, r)| (!r).then_some(p))
         .collect()
+}
+
+/// Max-heap of candidate indices by crowding weight (lower index first on ties) that
+/// tracks where each index sits, so that a weight that drops moves its entry in place: the
+/// heap never holds more than one entry per candidate.
+struct CrowdingHeap {
+    heap: Vec<u32>,
+    slot: Vec<u32>,
+}
+
+/// Not in the heap.
+const OUT: u32 = u32::MAX;
+
+impl CrowdingHeap {
+    fn new(weight: &[f32]) -> Self {
+        let mut h = CrowdingHeap {
+            heap: (0..weight.len() as u32).collect(),
+            slot: (0..weight.len() as u32).collect(),
+        };
+        for k in (0..h.heap.len() / 2).rev() {
+            h.sift_down(k, weight);
+        }
+        h
+    }
+
+    /// Whether `a` comes out before `b`.
+    #[inline]
+    fn before(a: u32, b: u32, weight: &[f32]) -> bool {
+        let (wa, wb) = (weight[a as usize], weight[b as usize]);
+        wa > wb || (wa == wb && a < b)
+    }
+
+    fn top(&self) -> Option<usize> {
+        self.heap.first().map(|&i| i as usize)
+    }
+
+    fn pop(&mut self, weight: &[f32]) {
+        let last = self.heap.pop().expect("pop from a non-empty heap");
+        if self.heap.is_empty() {
+            self.slot[last as usize] = OUT;
+            return;
+        }
+        self.slot[self.heap[0] as usize] = OUT;
+        self.heap[0] = last;
+        self.slot[last as usize] = 0;
+        self.sift_down(0, weight);
+    }
+
+    /// Restores the order after `weight[i]` decreased.
+    fn lowered(&mut self, i: usize, weight: &[f32]) {
+        let k = self.slot[i];
+        if k != OUT {
+            self.sift_down(k as usize, weight);
+        }
+    }
+
+    fn sift_down(&mut self, mut k: usize, weight: &[f32]) {
+        let n = self.heap.len();
+        let item = self.heap[k];
+        loop {
+            let left = 2 * k + 1;
+            if left >= n {
+                break;
+            }
+            let right = left + 1;
+            let child = if right < n && Self::before(self.heap[right], self.heap[left], weight) {
+                right
+            } else {
+                left
+            };
+            if !Self::before(self.heap[child], item, weight) {
+                break;
+            }
+            self.heap[k] = self.heap[child];
+            self.slot[self.heap[k] as usize] = k as u32;
+            k = child;
+        }
+        self.heap[k] = item;
+        self.slot[item as usize] = k as u32;
+    }
 }
 
 /// Scatters points over `mesh` and relaxes them by mutual repulsion into an even (locally
@@ -1028,16 +1176,12 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 .collect(),
             _ => vec![spacing; n],
         };
-        let stale = match &lists {
+        // A full rebuild when there are no lists yet, with a density (radii change), or
+        // when too many points have left their build positions to be tracked one by one.
+        let stale = match &mut lists {
             None => true,
             Some(l) => {
-                skin == 0.0
-                    || pn
-                        .par_iter()
-                        .zip(&l.built_at)
-                        .map(|(&[p, _], &q)| p.distance_squared(q))
-                        .reduce(|| 0.0, f32::max)
-                        > 0.25 * skin * skin
+                skin == 0.0 || !l.track_escapes(&pn, &comp, params.radius_factor * spacing, skin)
             }
         };
         if stale {
@@ -1068,17 +1212,17 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 let r = params.radius_factor * d_i;
                 let inv_r = 1.0 / r;
                 let mut force = Vec3::ZERO;
-                for &j in nl.of(i) {
+                nl.for_each(i, |j| {
                     let j = j as usize;
                     let [pj, nj] = pn[j];
                     let delta = p - pj;
                     let d2 = delta.length_squared();
                     if d2 >= r * r {
-                        continue;
+                        return;
                     }
                     let facing = facing_weight(nj.dot(ni));
                     if facing == 0.0 {
-                        continue;
+                        return;
                     }
                     let d = d2.sqrt();
                     let w = 1.0 - d * inv_r;
@@ -1099,7 +1243,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                         let dir = (b - a).normalize_or_zero();
                         force += if i < j { dir } else { -dir };
                     }
-                }
+                });
                 if let Some(hit) = walls
                     .as_ref()
                     .and_then(|w| w.nearest(p, 0.5 * r, comp[i], |c| facing_weight(c) > 0.0, ni))
@@ -1194,11 +1338,43 @@ fn wall_force(hit: WallHit, p: Vec3, face_n: Vec3, r: f32) -> Vec3 {
 const SKIN: f32 = 1.0;
 
 /// Per-point neighbour lists in compressed rows, and the positions they were built at.
+///
+/// Between rebuilds, points that have moved more than half the skin ("escaped", typically a
+/// few rocking across a crease) are tracked one by one instead of rebuilding every list:
+/// their own rows are searched afresh each iteration, and every other point gets them as
+/// extra neighbours. The others' rows stay valid, since two points that have each moved
+/// less than half the skin were within the radius plus the skin at the build.
 struct NeighbourLists {
     offsets: Vec<u32>,
     items: Vec<u32>,
     built_at: Vec<Vec3>,
+    /// Grid over `built_at`.
+    grid: PointGrid,
+    /// Escaped points in the order they escaped, and each point's place in that list.
+    escaped: Vec<u32>,
+    escape_slot: Vec<u32>,
+    /// Rows of the escaped points (in `escaped` order), searched at their current positions.
+    fresh: Rows,
+    /// For every point that has not escaped: the escaped points near it.
+    extra: Rows,
 }
+
+/// Compressed rows: row `i` is `items[offsets[i]..offsets[i + 1]]`.
+#[derive(Default)]
+struct Rows {
+    offsets: Vec<u32>,
+    items: Vec<u32>,
+}
+
+impl Rows {
+    #[inline]
+    fn row(&self, i: usize) -> &[u32] {
+        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+}
+
+/// Not escaped (see [`NeighbourLists`]).
+const STAYED: u32 = u32::MAX;
 
 impl NeighbourLists {
     /// Lists of the points in the same component within `radius_factor · local[i] + skin` of
@@ -1241,18 +1417,139 @@ impl NeighbourLists {
         for row in rows {
             items.extend(row);
         }
+        let n = pos.len();
         NeighbourLists {
             offsets,
             items,
             built_at: pos,
+            grid,
+            escaped: Vec::new(),
+            escape_slot: vec![STAYED; n],
+            fresh: Rows::default(),
+            extra: Rows::default(),
         }
     }
 
+    /// Calls `f` with every neighbour candidate of point `i` (a superset of the points
+    /// within the repulsion radius), in an order that depends only on the positions.
     #[inline]
-    fn of(&self, i: usize) -> &[u32] {
-        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    fn for_each(&self, i: usize, mut f: impl FnMut(u32)) {
+        let slot = self.escape_slot[i];
+        if slot != STAYED {
+            self.fresh.row(slot as usize).iter().for_each(|&j| f(j));
+            return;
+        }
+        let row = &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize];
+        if self.escaped.is_empty() {
+            row.iter().for_each(|&j| f(j));
+            return;
+        }
+        for &j in row {
+            if self.escape_slot[j as usize] == STAYED {
+                f(j);
+            }
+        }
+        self.extra.row(i).iter().for_each(|&j| f(j));
+    }
+
+    /// Brings the lists up to date with the points at `pn` for a uniform repulsion radius
+    /// `r` and the lists' `skin`; returns `false` when so many points have escaped that a
+    /// rebuild is cheaper.
+    fn track_escapes(&mut self, pn: &[[Vec3; 2]], comp: &[u32], r: f32, skin: f32) -> bool {
+        let n = pn.len();
+        let limit = 0.25 * skin * skin;
+        let newly: Vec<u32> = (0..n as u32)
+            .into_par_iter()
+            .filter(|&i| {
+                self.escape_slot[i as usize] == STAYED
+                    && pn[i as usize][0].distance_squared(self.built_at[i as usize]) > limit
+            })
+            .collect();
+        if newly.is_empty() {
+            // Escaped points moved: their rows are searched again below all the same.
+            if self.escaped.is_empty() {
+                return true;
+            }
+        }
+        if self.escaped.len() + newly.len() > MAX_ESCAPED.max(n / 64) {
+            return false;
+        }
+        for i in newly {
+            self.escape_slot[i as usize] = self.escaped.len() as u32;
+            self.escaped.push(i);
+        }
+        // Fresh rows: points that stayed, found around the escaped point's current position
+        // in the build grid (they are within half the skin of their build positions), then
+        // the other escaped points.
+        let (grid, built_at, escaped, slot) =
+            (&self.grid, &self.built_at, &self.escaped, &self.escape_slot);
+        let rows: Vec<Vec<u32>> = escaped
+            .par_iter()
+            .map(|&e| {
+                let e = e as usize;
+                let p = pn[e][0];
+                let mut row = Vec::with_capacity(32);
+                let reach = r + 0.5 * skin;
+                grid.for_each_candidate(p, reach, |j| {
+                    let j = j as usize;
+                    if slot[j] == STAYED
+                        && comp[j] == comp[e]
+                        && built_at[j].distance_squared(p) < reach * reach
+                    {
+                        row.push(j as u32);
+                    }
+                });
+                for &o in escaped {
+                    let o = o as usize;
+                    if o != e && comp[o] == comp[e] && pn[o][0].distance_squared(p) < r * r {
+                        row.push(o as u32);
+                    }
+                }
+                row
+            })
+            .collect();
+        // Extra rows: the escaped points near each point that stayed, in escape order.
+        let mut counts = vec![0u32; n + 1];
+        for row in &rows {
+            for &j in row {
+                if slot[j as usize] == STAYED {
+                    counts[j as usize + 1] += 1;
+                }
+            }
+        }
+        for k in 0..n {
+            counts[k + 1] += counts[k];
+        }
+        let mut fill = counts.clone();
+        let mut extra = vec![0u32; counts[n] as usize];
+        for (row, &e) in rows.iter().zip(escaped) {
+            for &j in row {
+                if slot[j as usize] == STAYED {
+                    extra[fill[j as usize] as usize] = e;
+                    fill[j as usize] += 1;
+                }
+            }
+        }
+        self.extra = Rows {
+            offsets: counts,
+            items: extra,
+        };
+        let mut offsets = Vec::with_capacity(rows.len() + 1);
+        offsets.push(0u32);
+        for row in &rows {
+            offsets.push(offsets.last().copied().unwrap_or(0) + row.len() as u32);
+        }
+        self.fresh = Rows {
+            offsets,
+            items: rows.into_iter().flatten().collect(),
+        };
+        true
     }
 }
+
+/// Escaped points tracked one by one at most (or a sixty-fourth of the points, if more)
+/// before the neighbour lists are rebuilt (see [`NeighbourLists`]).
+const MAX_ESCAPED: usize = 64;
 
 /// Below this cosine between two triangle normals, points do not interact at all: they are on
 /// opposite sides of a thin part (the two faces of a slab, across a leg).
