@@ -299,7 +299,39 @@ pub(crate) fn rim_points(
             points.push(SurfacePoint { triangle: t, bary });
         }
     }
+    without_doubles(mesh, points, local)
+}
+
+/// `points` without those closer than half a step to an earlier one: chains that meet at a
+/// pinch vertex, or where the winding of the triangles flips, both start (or end) there.
+fn without_doubles(
+    mesh: &TriMesh,
+    points: Vec<SurfacePoint>,
+    local: impl Fn(Vec3) -> f32,
+) -> Vec<SurfacePoint> {
+    let pos: Vec<Vec3> = points
+        .iter()
+        .map(|p| crate::relax::position(mesh, p.triangle, p.bary))
+        .collect();
+    let reach: Vec<f32> = pos.iter().map(|&p| 0.5 * RIM_STEP * local(p)).collect();
+    let Some(cell) = reach.iter().copied().reduce(f32::max).filter(|&c| c > 0.0) else {
+        return points;
+    };
+    let grid = PointGrid::new(&pos, cell);
+    let mut kept = vec![true; points.len()];
+    for i in 0..points.len() {
+        let mut double = false;
+        grid.for_each_candidate(pos[i], reach[i], |j| {
+            let j = j as usize;
+            double |= j < i && kept[j] && pos[j].distance(pos[i]) < reach[i];
+        });
+        kept[i] = !double;
+    }
     points
+        .into_iter()
+        .zip(kept)
+        .filter_map(|(p, k)| k.then_some(p))
+        .collect()
 }
 
 #[cfg(test)]
@@ -353,6 +385,33 @@ mod tests {
                 .fold(f32::INFINITY, f32::min);
             assert!(nearest > 0.75 * RIM_STEP * spacing, "{p}: {nearest}");
             assert!(nearest < 1.2 * RIM_STEP * spacing, "{p}: {nearest}");
+        }
+    }
+
+    #[test]
+    fn rims_that_meet_at_a_vertex_put_one_point_there() {
+        // Two unit squares folded along a shared edge, wound oppositely: the rim splits into
+        // two chains that both start at (1, 0, 0) and both end at the origin.
+        let positions = [
+            Vec3::ZERO,
+            Vec3::X,
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::Y,
+            Vec3::Z,
+            Vec3::new(1.0, 0.0, 1.0),
+        ];
+        let triangles = [[0, 1, 2], [0, 2, 3], [0, 1, 5], [0, 5, 4]];
+        let mesh = TriMesh::new(&positions, &triangles).unwrap();
+        let spacing = 0.15;
+        let pos: Vec<Vec3> = rim_points(&mesh, |_| spacing, |_| true)
+            .iter()
+            .map(|p| p.position(&mesh).unwrap())
+            .collect();
+        assert!(pos.len() > 20);
+        for (i, p) in pos.iter().enumerate() {
+            for q in &pos[..i] {
+                assert!(p.distance(*q) > 0.5 * RIM_STEP * spacing, "{p} and {q}");
+            }
         }
     }
 
