@@ -286,6 +286,7 @@ fn run_model(args: &Args) -> Result<()> {
         );
     }
     let progress = Progress::new(args.quiet);
+    let started = Instant::now();
     let mut stages = Vec::new();
 
     let t = Instant::now();
@@ -299,32 +300,57 @@ fn run_model(args: &Args) -> Result<()> {
     }
     stages.push(("load", t.elapsed()));
 
-    let spinner = progress.spinner(format!("putting {} on the surface", preset.name()));
-    let surface = sdf_surface::SurfaceTexture::build(
-        &mesh,
-        &spec,
-        &sdf_surface::SurfaceOptions {
-            seed: args.seed,
-            points: args.points,
-            spacing: args.spacing,
+    let t = Instant::now();
+    let generate = needs_atlas(args.uv, &model, &progress)?;
+    stages.push(("UV check", t.elapsed()));
+
+    // The surface pattern and the atlas need only the model: build them side by side.
+    let spinner = progress.spinner(format!(
+        "putting {} on the surface{}",
+        preset.name(),
+        if generate {
+            " and generating a UV atlas"
+        } else {
+            ""
+        }
+    ));
+    let (surface, generated) = rayon::join(
+        || {
+            sdf_surface::SurfaceTexture::build(
+                &mesh,
+                &spec,
+                &sdf_surface::SurfaceOptions {
+                    seed: args.seed,
+                    points: args.points,
+                    spacing: args.spacing,
+                },
+            )
         },
-    )
-    .with_context(|| {
+        || {
+            generate.then(|| {
+                let t = Instant::now();
+                generate_atlas(&model, size).map(|atlas| (atlas, t.elapsed()))
+            })
+        },
+    );
+    spinner.finish_and_clear();
+    let surface = surface.with_context(|| {
         format!(
             "cannot put preset `{}` on {}",
             preset.name(),
             path.display()
         )
     })?;
-    spinner.finish_and_clear();
     stages.extend(surface.stage_times().iter().copied());
-
-    let t = Instant::now();
-    let layout = choose_layout(args.uv, &model, size, &progress)?;
-    let atlas_time = t.elapsed();
-    if layout.generated.is_some() {
-        stages.push(("atlas", atlas_time));
-    }
+    let layout = match generated.transpose()? {
+        Some((atlas, time)) => {
+            stages.push(("atlas (alongside)", time));
+            ChosenLayout {
+                generated: Some(atlas),
+            }
+        }
+        None => ChosenLayout { generated: None },
+    };
 
     let t = Instant::now();
     let (uvs, triangles) = layout.uvs_and_triangles(&model);
@@ -425,7 +451,8 @@ fn run_model(args: &Args) -> Result<()> {
                 None => "; the model's own UVs".into(),
             }
         );
-        let total: f64 = stages.iter().map(|(_, d)| d.as_secs_f64()).sum();
+        // Wall clock: the atlas overlaps the surface stages.
+        let total = started.elapsed().as_secs_f64();
         let times: Vec<String> = stages
             .iter()
             .map(|(name, d)| format!("{name} {:.2} s", d.as_secs_f64()))
@@ -467,14 +494,9 @@ impl ChosenLayout {
     }
 }
 
-/// Keeps the model's UVs when asked or when they can hold a unique texture; otherwise
-/// generates an atlas (with a warning saying why, in `auto` mode).
-fn choose_layout(
-    mode: UvMode,
-    model: &load::Model,
-    size: usize,
-    progress: &Progress,
-) -> Result<ChosenLayout> {
+/// Whether to generate an atlas: not when asked to keep the model's UVs or when they can
+/// hold a unique texture (in `auto` mode, a warning says why they cannot).
+fn needs_atlas(mode: UvMode, model: &load::Model, progress: &Progress) -> Result<bool> {
     let problem = match &model.uvs {
         None => Some("the model has no texture coordinates".to_string()),
         Some(uvs) => uv_problem(&model.positions, uvs, &model.triangles),
@@ -502,21 +524,18 @@ fn choose_layout(
             true
         }
     };
-    if !generate {
-        return Ok(ChosenLayout { generated: None });
-    }
-    let spinner = progress.spinner("generating a UV atlas".into());
+    Ok(generate)
+}
+
+/// A new UV atlas for `model`, padded for a `size`² texture.
+fn generate_atlas(model: &load::Model, size: usize) -> Result<sdf_atlas::Atlas> {
     let params = sdf_atlas::AtlasParams {
         resolution: size as u32,
         padding: (size as u32 / 512).max(2),
         ..Default::default()
     };
-    let atlas = sdf_atlas::generate(&model.positions, &model.triangles, &params)
-        .context("cannot generate a UV atlas")?;
-    spinner.finish_and_clear();
-    Ok(ChosenLayout {
-        generated: Some(atlas),
-    })
+    sdf_atlas::generate(&model.positions, &model.triangles, &params)
+        .context("cannot generate a UV atlas")
 }
 
 /// How many texture coordinates lie outside the square `[lo, hi]²`.
