@@ -13,11 +13,23 @@ use sdf_surface::{
 mod common;
 use common::{load_obj, models_dir};
 
+/// Relaxation parameters for `count` points, with the seed from `SDF_BENCH_SEED` (default 1).
+fn params(count: usize) -> RelaxParams<'static> {
+    let mut params = RelaxParams::with_count(count);
+    if let Some(seed) = std::env::var("SDF_BENCH_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+    {
+        params.seed = seed;
+    }
+    params
+}
+
 /// With `SDF_BENCH_CACHE=DIR`, relaxed points are read from (or written to) `DIR`, so that
 /// graph experiments skip the relaxation.
 fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result<Relaxation> {
     let Ok(dir) = std::env::var("SDF_BENCH_CACHE") else {
-        return relax_points(mesh, &RelaxParams::with_count(count));
+        return relax_points(mesh, &params(count));
     };
     let path = std::path::Path::new(&dir).join(format!("{name}-{count}.txt"));
     if let Ok(text) = std::fs::read_to_string(&path) {
@@ -39,7 +51,7 @@ fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result
             converged: true,
         });
     }
-    let r = relax_points(mesh, &RelaxParams::with_count(count))?;
+    let r = relax_points(mesh, &params(count))?;
     let text: String = r
         .points
         .iter()
@@ -102,7 +114,8 @@ fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
 }
 
 /// `SDF_BENCH=giraffe_uv:20528,bunny:20528` runs only these models (from `../shared/models`)
-/// with these point counts, `SDF_BENCH_REPEAT` times each (default 1).
+/// with these point counts, `SDF_BENCH_REPEAT` times each (default 1); `SDF_BENCH_SEED`
+/// picks the seed.
 fn selected(list: &str) {
     let repeat: usize = std::env::var("SDF_BENCH_REPEAT")
         .ok()

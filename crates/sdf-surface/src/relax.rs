@@ -218,14 +218,17 @@ const CROWDED: f32 = 0.8;
 
 /// Moves one point of every pair closer than [`CROWDED`]·`spacing` (same component, facing
 /// alike) to the candidate surface position farthest from all points, among a few dozen random
-/// ones. Seeded, and the same for any thread count. Returns how many points moved.
+/// ones, unless there are not a quarter fewer such points than `crowded_before` (the count
+/// at the last call). Seeded, and the same for any thread count. Returns how many points moved
+/// and how many were crowded.
 fn relocate_crowded(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
     fixed: usize,
     spacing: f32,
     seed: u64,
-) -> usize {
+    crowded_before: usize,
+) -> (usize, usize) {
     let n = points.len();
     let pos: Vec<Vec3> = points
         .iter()
@@ -257,10 +260,11 @@ fn relocate_crowded(
             close
         })
         .collect();
-    crowded.truncate(n / 20 + 1);
-    if crowded.is_empty() {
-        return 0;
+    let count = crowded.len();
+    if count == 0 || 4 * count > 3 * crowded_before {
+        return (0, count);
     }
+    crowded.truncate(n / 20 + 1);
     // Area-weighted random candidates within the point's own component, so that every
     // component keeps its share of points. Drawn up front from one seeded stream, so that
     // their distances to the points can be found in parallel.
@@ -336,7 +340,7 @@ fn relocate_crowded(
             moved_to.push(clearance[k].0);
         }
     }
-    crowded.len()
+    (crowded.len(), count)
 }
 /// After the relaxation, pairs closer than this fraction of the spacing are pushed apart...
 const SEPARATE_BELOW: f32 = 0.78;
@@ -1153,6 +1157,8 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
     let mut gain = vec![1.0f32; n];
     let mut last_move = vec![Vec3::ZERO; n];
     let mut iterations = 0;
+    let mut crowded_before = usize::MAX;
+    let mut relocating = true;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
     while iterations < params.max_iterations {
@@ -1290,18 +1296,23 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         iterations += 1;
         // Points can get trapped in pairs on features smaller than the spacing (horn tips,
         // rims), where tangential repulsion cannot separate them. A few times during the run,
-        // move one point of every such pair to the largest gap, then keep relaxing.
-        if params.density.is_none()
-            && RELOCATE_AT.contains(&iterations)
-            && relocate_crowded(
+        // move one point of every such pair to the largest gap, then keep relaxing; but not
+        // where that has stopped helping (pairs straddling the folds of a badly made model
+        // form again wherever they are moved, and each move unsettles the points around).
+        if params.density.is_none() && RELOCATE_AT.contains(&iterations) && relocating {
+            let (moved, crowded) = relocate_crowded(
                 mesh,
                 &mut points,
                 fixed,
                 plain_spacing,
                 params.seed ^ iterations as u64,
-            ) > 0
-        {
-            lists = None;
+                crowded_before,
+            );
+            crowded_before = crowded;
+            relocating = moved > 0;
+            if moved > 0 {
+                lists = None;
+            }
         }
         last_movement = (total / kept.len() as f64) as f32 / spacing;
         if last_movement < params.tolerance {
