@@ -361,6 +361,9 @@ const POLISH_PATIENCE: usize = 3;
 /// Epochs of [`polish`] at most (see [`polish_epoch`]); later ones run only while the
 /// previous one made progress.
 const POLISH_EPOCHS: usize = 3;
+/// No further epochs of [`polish`] when one finds more close pairs than one point in this
+/// many.
+const HOPELESS_PAIRS: usize = 50;
 /// Separation passes at most after the last round of [`polish`].
 const FINAL_SEPARATIONS: usize = 4;
 /// Surface probes per point for finding holes, in the whole-surface rounds of [`polish`].
@@ -389,7 +392,13 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
             per_area,
         );
         let good = worst_hole <= GOOD_HOLE * spacing && pairs == 0;
-        if good || previous.is_some_and(|(h, p)| !(worst_hole < 0.98 * h || 10 * pairs < 9 * p)) {
+        // Close pairs by the thousand are not a few defects but a model's folds, which
+        // more epochs would not mend.
+        let hopeless = pairs * HOPELESS_PAIRS > points.len();
+        if good
+            || hopeless
+            || previous.is_some_and(|(h, p)| !(worst_hole < 0.98 * h || 10 * pairs < 9 * p))
+        {
             break;
         }
         previous = Some((worst_hole, pairs));
