@@ -134,33 +134,21 @@ impl Mask {
     fn runs(&self) -> [Vec<(u32, u32, u32)>; 4] {
         let (w, h) = (self.w as u32, self.h as u32);
         let mut out: [Vec<(u32, u32, u32)>; 4] = Default::default();
-        let push_runs = |line: &mut dyn Iterator<Item = bool>, emit: &mut dyn FnMut(u32, u32)| {
-            let (mut i, mut start) = (0u32, None);
-            for b in line {
-                match (b, start) {
-                    (true, None) => start = Some(i),
-                    (false, Some(s)) => {
-                        emit(s, i - s);
-                        start = None;
-                    }
-                    _ => {}
-                }
-                i += 1;
-            }
-            if let Some(s) = start {
-                emit(s, i - s);
-            }
-        };
-        for y in 0..h {
-            let row = &self.bits[(y * w) as usize..((y + 1) * w) as usize];
-            push_runs(&mut row.iter().copied(), &mut |s, len| {
+        for (y, row) in self.bits.chunks_exact(self.w).enumerate() {
+            let y = y as u32;
+            line_runs(row, |s, len| {
                 out[0].push((y, s, len));
                 out[2].push((h - 1 - y, w - s - len, len));
             });
         }
-        for x in 0..w {
-            let mut col = (0..h).map(|y| self.bits[(y * w + x) as usize]);
-            push_runs(&mut col, &mut |s, len| {
+        // Columns are read as rows of the transposed mask.
+        let mut col = vec![false; self.h];
+        for x in 0..self.w {
+            for (c, row) in col.iter_mut().zip(self.bits.chunks_exact(self.w)) {
+                *c = row[x];
+            }
+            let x = x as u32;
+            line_runs(&col, |s, len| {
                 out[1].push((x, h - s - len, len));
                 out[3].push((w - 1 - x, s, len));
             });
@@ -175,48 +163,16 @@ impl Mask {
         }
         out
     }
+}
 
-    /// The footprint grown by `pad` texels in every direction (Chebyshev); its texel
-    /// `(x, y)` is this mask's `(x - pad, y - pad)`.
-    fn padded(&self, pad: usize) -> Mask {
-        let (w, h) = (self.w + 2 * pad, self.h + 2 * pad);
-        let win = 2 * pad + 1;
-        // Separable: a sliding-window count along rows, then along columns.
-        let mut horiz = vec![false; w * self.h];
-        for y in 0..self.h {
-            let src = &self.bits[y * self.w..(y + 1) * self.w];
-            let mut count = 0usize;
-            for x in 0..w {
-                if x < self.w && src[x] {
-                    count += 1;
-                }
-                if x >= win && src[x - win] {
-                    count -= 1;
-                }
-                horiz[y * w + x] = count > 0;
-            }
-        }
-        let mut bits = vec![false; w * h];
-        let mut count = vec![0usize; w];
-        for y in 0..h {
-            if y < self.h {
-                for (c, &b) in count.iter_mut().zip(&horiz[y * w..(y + 1) * w]) {
-                    *c += b as usize;
-                }
-            }
-            if y >= win {
-                for (c, &b) in count
-                    .iter_mut()
-                    .zip(&horiz[(y - win) * w..(y - win + 1) * w])
-                {
-                    *c -= b as usize;
-                }
-            }
-            for (o, &c) in bits[y * w..(y + 1) * w].iter_mut().zip(&count) {
-                *o = c > 0;
-            }
-        }
-        Mask { w, h, bits }
+/// Calls `emit(start, len)` for every run of set texels in the line, left to right.
+fn line_runs(line: &[bool], mut emit: impl FnMut(u32, u32)) {
+    let mut x = 0;
+    while let Some(d) = line[x..].iter().position(|&b| b) {
+        let s = x + d;
+        let len = line[s..].iter().position(|&b| !b).unwrap_or(line.len() - s);
+        emit(s as u32, len as u32);
+        x = s + len;
     }
 }
 
@@ -224,9 +180,63 @@ impl Mask {
 struct Pose {
     w: usize,
     h: usize,
+    /// Runs `(row, start, len)` in the order they are tested.
     runs: Vec<(u32, u32, u32)>,
-    padded: Vec<(u32, u32, u32)>,
+    /// `(row, longest run in it)` for every row, most demanding first: a placement at
+    /// `y` is only possible if each atlas row `y + row` has a free run at least that long.
+    demand: Vec<(u32, u16)>,
 }
+
+impl Pose {
+    fn new(w: usize, h: usize, runs: Vec<(u32, u32, u32)>) -> Pose {
+        let mut longest = vec![0u16; h];
+        for &(r, _, len) in &runs {
+            longest[r as usize] = longest[r as usize].max(len as u16);
+        }
+        let mut demand: Vec<(u32, u16)> = (0..h as u32)
+            .map(|r| (r, longest[r as usize]))
+            .filter(|d| d.1 > 0)
+            .collect();
+        demand.sort_unstable_by_key(|&(r, len)| (std::cmp::Reverse(len), r));
+        Pose { w, h, runs, demand }
+    }
+
+    /// The footprint grown by `pad` texels in every direction (Chebyshev), as merged spans
+    /// `(row, x0, x1)`, where row `r` and column `x` are the pose's `r - pad` and `x - pad`.
+    fn padded_spans(&self, pad: usize) -> Vec<(usize, usize, usize)> {
+        let mut by_row: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.h];
+        for &(r, s, len) in &self.runs {
+            by_row[r as usize].push((s as usize, (s + len) as usize));
+        }
+        let mut out = Vec::new();
+        let mut row: Vec<(usize, usize)> = Vec::new();
+        for pr in 0..self.h + 2 * pad {
+            // Pose rows within `pad` of padded row `pr`, i.e. pose rows `pr - 2 pad ..= pr`.
+            row.clear();
+            for src in &by_row[pr.saturating_sub(2 * pad)..(pr + 1).min(self.h)] {
+                row.extend(src.iter().map(|&(a, b)| (a, b + 2 * pad)));
+            }
+            row.sort_unstable();
+            let mut spans = row.iter().copied();
+            let Some(mut cur) = spans.next() else {
+                continue;
+            };
+            for (a, b) in spans {
+                if a <= cur.1 {
+                    cur.1 = cur.1.max(b);
+                } else {
+                    out.push((pr, cur.0, cur.1));
+                    cur = (a, b);
+                }
+            }
+            out.push((pr, cur.0, cur.1));
+        }
+        out
+    }
+}
+
+/// Rows tested together against the atlas rows' longest free runs.
+const BLOCK: usize = 16;
 
 /// Occupancy of the atlas, one signed run length per texel: `> 0` free texels from here to
 /// the right, `< 0` minus the occupied texels from here. Lets a failed test jump straight
@@ -234,17 +244,20 @@ struct Pose {
 struct Grid {
     res: usize,
     cell: Vec<i16>,
-    /// Longest free run in each row.
-    widest: Vec<u32>,
+    /// Longest free run in each row, and `BLOCK` zeros after the last one, so that a block
+    /// of rows can always be read whole.
+    widest: Vec<u16>,
 }
 
 impl Grid {
     fn new(res: usize) -> Grid {
         let row: Vec<i16> = (0..res).map(|x| (res - x) as i16).collect();
+        let mut widest = vec![res as u16; res];
+        widest.resize(res + BLOCK, 0);
         Grid {
             res,
             cell: row.repeat(res),
-            widest: vec![res as u32; res],
+            widest,
         }
     }
 
@@ -257,28 +270,35 @@ impl Grid {
             return None;
         }
         let last = y_max.min(res - pose.h);
-        const BAND: usize = 16;
-        (0..last / BAND + 1)
-            .into_par_iter()
-            .find_map_first(|b| self.find_in(pose, b * BAND, (b * BAND + BAND - 1).min(last)))
+        const BAND: usize = 4 * BLOCK;
+        (0..last / BAND + 1).into_par_iter().find_map_first(|b| {
+            (b * BAND..=(b * BAND + BAND - 1).min(last))
+                .step_by(BLOCK)
+                .find_map(|y0| self.find_in(pose, y0, (y0 + BLOCK - 1).min(last)))
+        })
     }
 
+    /// `find` among rows `y0..=y1`, at most `BLOCK` of them.
     fn find_in(&self, pose: &Pose, y0: usize, y1: usize) -> Option<(usize, usize)> {
+        // By how much some pose row's longest run exceeds the longest free run beside it,
+        // for all rows of the block at once (saturating u16 lanes, so the compiler
+        // vectorises it); rows past `y1` start out failed.
+        let mut short = [u16::MAX; BLOCK];
+        short[..=y1 - y0].fill(0);
+        for (i, &(r, len)) in pose.demand.iter().enumerate() {
+            let widest: &[u16; BLOCK] = self.widest[y0 + r as usize..][..BLOCK].try_into().unwrap();
+            for (s, &w) in short.iter_mut().zip(widest) {
+                *s |= len.saturating_sub(w);
+            }
+            if i % 4 == 3 && short.iter().all(|&s| s != 0) {
+                return None;
+            }
+        }
         let res = self.res;
         // The run that failed last is tried first: it usually fails again.
         let mut hint = 0usize;
         let runs = &pose.runs;
-        'rows: for y in y0..=y1 {
-            // Cheap rejection: some chart row needs a longer gap than its atlas row has.
-            if self.widest[y + runs[hint].0 as usize] < runs[hint].2 {
-                continue;
-            }
-            for (i, &(r, _, len)) in runs.iter().enumerate() {
-                if self.widest[y + r as usize] < len {
-                    hint = i;
-                    continue 'rows;
-                }
-            }
+        for y in (y0..=y1).filter(|&y| short[y - y0] == 0) {
             let mut x = 0;
             'scan: while x + pose.w <= res {
                 for i in std::iter::once(hint).chain(0..runs.len()) {
@@ -303,25 +323,26 @@ impl Grid {
         None
     }
 
+    /// Marks the pose at `(x, y)` and `pad` texels around it as occupied.
     fn occupy(&mut self, pose: &Pose, x: usize, y: usize, pad: usize) {
-        let res = self.res as i64;
-        let mut rows = Vec::new();
-        for &(r, s, len) in &pose.padded {
-            let yy = y as i64 + r as i64 - pad as i64;
-            if !(0..res).contains(&yy) {
+        let res = self.res;
+        let spans = pose.padded_spans(pad);
+        for row_spans in spans.chunk_by(|a, b| a.0 == b.0) {
+            let Some(yy) = (y + row_spans[0].0).checked_sub(pad).filter(|&yy| yy < res) else {
                 continue;
+            };
+            let row = &mut self.cell[yy * res..(yy + 1) * res];
+            let clamp = |v: usize| v.saturating_sub(pad).min(res);
+            let (mut left, mut right) = (res, 0);
+            for &(_, a, b) in row_spans {
+                let (x0, x1) = (clamp(x + a), clamp(x + b));
+                row[x0..x1.max(x0)].fill(-1);
+                left = left.min(x0);
+                right = right.max(x1);
             }
-            let x0 = (x as i64 + s as i64 - pad as i64).max(0);
-            let x1 = (x as i64 + s as i64 + len as i64 - pad as i64).min(res);
-            let row = &mut self.cell[(yy * res) as usize..((yy + 1) * res) as usize];
-            for c in &mut row[x0 as usize..x1.max(x0) as usize] {
-                *c = -1;
-            }
-            rows.push((yy as usize, x1 as usize));
-        }
-        for (yy, right) in rows {
-            let row = &mut self.cell[yy * self.res..(yy + 1) * self.res];
-            let mut next = if right < self.res { row[right] } else { 0 };
+            // Run lengths from the right end of the change leftwards; left of the change
+            // everything is as before once a value repeats.
+            let mut next = if right < res { row[right] } else { 0 };
             for x in (0..right).rev() {
                 let v = if row[x] < 0 {
                     if next < 0 { next - 1 } else { -1 }
@@ -330,14 +351,13 @@ impl Grid {
                 } else {
                     1
                 };
-                // Left of the change everything is as before once a value repeats.
-                if v == row[x] && x + pose.w + 2 * pad < right {
+                if v == row[x] && x < left {
                     break;
                 }
                 row[x] = v;
                 next = v;
             }
-            self.widest[yy] = row.iter().copied().max().unwrap_or(0).max(0) as u32;
+            self.widest[yy] = row.iter().copied().max().unwrap_or(0).max(0) as u16;
         }
     }
 }
@@ -490,15 +510,9 @@ fn attempt(
         .map(|item| {
             let m = &item.mask;
             let [r0, r1, r2, r3] = m.runs();
-            let [p0, p1, p2, p3] = m.padded(pad).runs();
             let (w, h) = (m.w, m.h);
-            [
-                (w, h, r0, p0),
-                (h, w, r1, p1),
-                (w, h, r2, p2),
-                (h, w, r3, p3),
-            ]
-            .map(|(w, h, runs, padded)| Pose { w, h, runs, padded })
+            [(w, h, r0), (h, w, r1), (w, h, r2), (h, w, r3)]
+                .map(|(w, h, runs)| Pose::new(w, h, runs))
         })
         .collect();
     let total: f64 = areas.iter().sum();
