@@ -145,14 +145,17 @@ impl BlockMatrix {
     }
 
     fn mul(&self, x: &[DVec2], y: &mut [DVec2]) {
-        for (r, out) in y.iter_mut().enumerate() {
-            let mut acc = DVec2::ZERO;
-            for k in self.start[r] as usize..self.start[r + 1] as usize {
-                let (d, s) = self.val[k];
-                let v = x[self.col[k] as usize];
-                acc += DVec2::new(d * v.x - s * v.y, s * v.x + d * v.y);
+        for (out, range) in y.iter_mut().zip(self.start.windows(2)) {
+            let (a, b) = (range[0] as usize, range[1] as usize);
+            // Written lane-wise, so that the compiler can keep both lanes in one register.
+            let mut acc = [0.0f64; 2];
+            for (&c, &(d, s)) in self.col[a..b].iter().zip(&self.val[a..b]) {
+                let v = x[c as usize];
+                let re = [d * v.x, d * v.y];
+                let im = [s * v.y, s * v.x];
+                acc = [acc[0] + (re[0] - im[0]), acc[1] + (re[1] + im[1])];
             }
-            *out = acc;
+            *out = DVec2::from_array(acc);
         }
     }
 }
@@ -190,31 +193,37 @@ fn solve(m: &BlockMatrix, x: &mut [DVec2], pinned: &[usize]) -> usize {
     let max_iter = (10 * n).clamp(200, 20_000);
     for it in 0..max_iter {
         m.mul(&p, &mut q);
-        for i in 0..n {
-            if !free[i] {
-                q[i] = DVec2::ZERO;
-            }
+        for &i in pinned {
+            q[i] = DVec2::ZERO;
         }
         let pq = dot(&p, &q);
         if pq <= 0.0 {
             return it;
         }
         let alpha = rz / pq;
-        for i in 0..n {
-            x[i] += alpha * p[i];
-            r[i] -= alpha * q[i];
+        // One pass for the step, the residual, the preconditioned residual and their dot
+        // products (summed in the same order as `dot`).
+        let (mut rr, mut rz_new) = (0.0, 0.0);
+        for ((((x, r), z), p), (q, inv)) in x
+            .iter_mut()
+            .zip(&mut r)
+            .zip(&mut z)
+            .zip(&p)
+            .zip(q.iter().zip(&inv))
+        {
+            *x += alpha * *p;
+            *r -= alpha * *q;
+            *z = *r * *inv;
+            rr += r.dot(*r);
+            rz_new += r.dot(*z);
         }
-        if dot(&r, &r).sqrt() <= 1e-6 * r0 {
+        if rr.sqrt() <= 1e-6 * r0 {
             return it + 1;
         }
-        for i in 0..n {
-            z[i] = r[i] * inv[i];
-        }
-        let rz_new = dot(&r, &z);
         let beta = rz_new / rz;
         rz = rz_new;
-        for i in 0..n {
-            p[i] = z[i] + beta * p[i];
+        for (p, z) in p.iter_mut().zip(&z) {
+            *p = *z + beta * *p;
         }
     }
     max_iter
