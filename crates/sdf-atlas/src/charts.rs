@@ -49,23 +49,40 @@ impl Patch {
     }
 }
 
-/// Non-negative finite costs order like their bit patterns, which keeps the heap total and
-/// deterministic (ties broken by triangle, then region).
-type HeapItem = Reverse<(u64, u32, u32)>;
+/// A heap entry: `(cost, triangle, region)` packed into one integer that orders like the
+/// tuple, so that comparing two is cheap. Non-negative finite costs order like their bit
+/// patterns, which keeps the heap total and deterministic (ties broken by triangle, then
+/// region).
+#[derive(Clone, Copy, PartialEq, Eq, PartialOrd, Ord)]
+struct HeapItem(Reverse<u128>);
+
+impl HeapItem {
+    fn new(cost: f64, t: u32, r: u32) -> HeapItem {
+        HeapItem(Reverse(
+            (cost.to_bits() as u128) << 64 | (t as u128) << 32 | r as u128,
+        ))
+    }
+
+    /// Cost, triangle, region.
+    fn get(self) -> (f64, u32, u32) {
+        let v = self.0.0;
+        (f64::from_bits((v >> 64) as u64), (v >> 32) as u32, v as u32)
+    }
+}
 
 /// Grows all regions at once from their seeds, cheapest triangle first.
 fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
-    let cost = |t: u32, r: u32| -> u64 {
+    let cost = |t: u32, r: u32| -> f64 {
         let g = patch.tris[t as usize] as usize;
         let d = mesh.smooth_normal[g] - proxies[r as usize];
-        (mesh.area[g] * d.length_squared()).to_bits()
+        mesh.area[g] * d.length_squared()
     };
     let mut label = vec![NONE; patch.len()];
     let mut heap: BinaryHeap<HeapItem> = BinaryHeap::with_capacity(patch.len());
     for (r, &s) in seeds.iter().enumerate() {
-        heap.push(Reverse((0, s, r as u32)));
+        heap.push(HeapItem::new(0.0, s, r as u32));
     }
-    while let Some(Reverse((_, t, r))) = heap.pop() {
+    while let Some((_, t, r)) = heap.pop().map(HeapItem::get) {
         if label[t as usize] != NONE {
             continue;
         }
@@ -78,9 +95,9 @@ fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32
                     .iter()
                     .filter(|&&w| w != NONE && label[w as usize] == r)
                     .count();
-                let c = f64::from_bits(cost(u, r));
+                let c = cost(u, r);
                 let c = if k >= 2 { 0.3 * c } else { c };
-                heap.push(Reverse((c.to_bits(), u, r)));
+                heap.push(HeapItem::new(c, u, r));
             }
         }
     }
@@ -219,10 +236,9 @@ fn dijkstra(mesh: &Mesh, patch: &Patch, sources: &[u32]) -> (Vec<f64>, Vec<u32>)
     let mut label = vec![NONE; patch.len()];
     let mut heap: BinaryHeap<HeapItem> = BinaryHeap::new();
     for (r, &s) in sources.iter().enumerate() {
-        heap.push(Reverse((0f64.to_bits(), s, r as u32)));
+        heap.push(HeapItem::new(0.0, s, r as u32));
     }
-    while let Some(Reverse((d, t, r))) = heap.pop() {
-        let d = f64::from_bits(d);
+    while let Some((d, t, r)) = heap.pop().map(HeapItem::get) {
         if label[t as usize] != NONE {
             continue;
         }
@@ -232,7 +248,7 @@ fn dijkstra(mesh: &Mesh, patch: &Patch, sources: &[u32]) -> (Vec<f64>, Vec<u32>)
         for &u in &patch.adj[t as usize] {
             if u != NONE && label[u as usize] == NONE {
                 let nd = d + c.distance(mesh.centroid[patch.tris[u as usize] as usize]);
-                heap.push(Reverse((nd.to_bits(), u, r)));
+                heap.push(HeapItem::new(nd, u, r));
             }
         }
     }
