@@ -184,16 +184,16 @@ struct Pose {
     runs: Vec<(u32, u32, u32)>,
     /// `(row, longest run in it)` for every row, most demanding first: a placement at
     /// `y` is only possible if each atlas row `y + row` has a free run at least that long.
-    demand: Vec<(u32, u16)>,
+    demand: Vec<(u32, i16)>,
 }
 
 impl Pose {
     fn new(w: usize, h: usize, runs: Vec<(u32, u32, u32)>) -> Pose {
-        let mut longest = vec![0u16; h];
+        let mut longest = vec![0i16; h];
         for &(r, _, len) in &runs {
-            longest[r as usize] = longest[r as usize].max(len as u16);
+            longest[r as usize] = longest[r as usize].max(len as i16);
         }
-        let mut demand: Vec<(u32, u16)> = (0..h as u32)
+        let mut demand: Vec<(u32, i16)> = (0..h as u32)
             .map(|r| (r, longest[r as usize]))
             .filter(|d| d.1 > 0)
             .collect();
@@ -238,27 +238,92 @@ impl Pose {
 /// Rows tested together against the atlas rows' longest free runs.
 const BLOCK: usize = 16;
 
-/// Occupancy of the atlas, one signed run length per texel: `> 0` free texels from here to
-/// the right, `< 0` minus the occupied texels from here. Lets a failed test jump straight
-/// past the obstacle.
+/// Occupancy of the atlas, one bit per texel (bit `i` of a row's word `j` is `x = 64 j + i`;
+/// bits past the last column are set). A row is 256 bytes at 2048², so the whole bitmap
+/// stays in the cache where a texel-sized map would not.
 struct Grid {
     res: usize,
-    cell: Vec<i16>,
+    /// Words per row.
+    stride: usize,
+    bits: Vec<u64>,
     /// Longest free run in each row, and `BLOCK` zeros after the last one, so that a block
     /// of rows can always be read whole.
-    widest: Vec<u16>,
+    widest: Vec<i16>,
+}
+
+/// Position of the first set bit at or after `from` in the row, or something `>= to` if
+/// there is none before `to`.
+fn first_set(row: &[u64], from: usize, to: usize) -> usize {
+    let mut i = from / 64;
+    let mut w = row[i] & (!0u64 << (from % 64));
+    while w == 0 {
+        i += 1;
+        if i * 64 >= to {
+            return to;
+        }
+        w = row[i];
+    }
+    i * 64 + w.trailing_zeros() as usize
+}
+
+/// Position of the first clear bit at or after `from` in the row, or `end` if none.
+fn first_clear(row: &[u64], from: usize, end: usize) -> usize {
+    let mut i = from / 64;
+    let mut w = !row[i] & (!0u64 << (from % 64));
+    while w == 0 {
+        i += 1;
+        if i == row.len() {
+            return end;
+        }
+        w = !row[i];
+    }
+    i * 64 + w.trailing_zeros() as usize
+}
+
+/// Longest run of clear bits in the row.
+fn longest_clear(row: &[u64]) -> usize {
+    let (mut best, mut run) = (0u32, 0u32);
+    for &w in row {
+        if w == 0 {
+            run += 64;
+            continue;
+        }
+        // The clear bits at the low end continue the run from the words before.
+        best = best.max(run + w.trailing_zeros());
+        if 64 - w.count_ones() > best {
+            // Longest run inside the word: each step shortens every run of ones by one.
+            let (mut z, mut len) = (!w, 0);
+            while z != 0 {
+                z &= z >> 1;
+                len += 1;
+            }
+            best = best.max(len);
+        }
+        run = w.leading_zeros();
+    }
+    best.max(run) as usize
 }
 
 impl Grid {
     fn new(res: usize) -> Grid {
-        let row: Vec<i16> = (0..res).map(|x| (res - x) as i16).collect();
-        let mut widest = vec![res as u16; res];
+        let stride = res.div_ceil(64);
+        let mut row = vec![0u64; stride];
+        let tail = res % 64;
+        if tail > 0 {
+            row[stride - 1] = !0u64 << tail;
+        }
+        let mut widest = vec![res as i16; res];
         widest.resize(res + BLOCK, 0);
         Grid {
             res,
-            cell: row.repeat(res),
+            stride,
+            bits: row.repeat(res),
             widest,
         }
+    }
+
+    fn row(&self, y: usize) -> &[u64] {
+        &self.bits[y * self.stride..(y + 1) * self.stride]
     }
 
     /// Lowest, then leftmost position with `y <= y_max` where the pose's texels are all
@@ -280,17 +345,20 @@ impl Grid {
 
     /// `find` among rows `y0..=y1`, at most `BLOCK` of them.
     fn find_in(&self, pose: &Pose, y0: usize, y1: usize) -> Option<(usize, usize)> {
-        // By how much some pose row's longest run exceeds the longest free run beside it,
-        // for all rows of the block at once (saturating u16 lanes, so the compiler
-        // vectorises it); rows past `y1` start out failed.
-        let mut short = [u16::MAX; BLOCK];
+        // By how much some pose row's longest run exceeds the longest free run beside it
+        // (fits if <= 0), for all rows of the block at once: i16 lanes, so that the
+        // compiler vectorises the loop. Rows past `y1` start out failed.
+        let mut short = [1i16; BLOCK];
         short[..=y1 - y0].fill(0);
-        for (i, &(r, len)) in pose.demand.iter().enumerate() {
-            let widest: &[u16; BLOCK] = self.widest[y0 + r as usize..][..BLOCK].try_into().unwrap();
-            for (s, &w) in short.iter_mut().zip(widest) {
-                *s |= len.saturating_sub(w);
+        for chunk in pose.demand.chunks(4) {
+            for &(r, len) in chunk {
+                let widest: &[i16; BLOCK] =
+                    self.widest[y0 + r as usize..][..BLOCK].try_into().unwrap();
+                for (s, &w) in short.iter_mut().zip(widest) {
+                    *s = (*s).max(len - w);
+                }
             }
-            if i % 4 == 3 && short.iter().all(|&s| s != 0) {
+            if short.iter().copied().min().unwrap() > 0 {
                 return None;
             }
         }
@@ -298,23 +366,21 @@ impl Grid {
         // The run that failed last is tried first: it usually fails again.
         let mut hint = 0usize;
         let runs = &pose.runs;
-        for y in (y0..=y1).filter(|&y| short[y - y0] == 0) {
+        for y in (y0..=y1).filter(|&y| short[y - y0] <= 0) {
             let mut x = 0;
             'scan: while x + pose.w <= res {
                 for i in std::iter::once(hint).chain(0..runs.len()) {
                     let (r, s, len) = runs[i];
-                    let at = (y + r as usize) * res + x + s as usize;
-                    let v = self.cell[at] as i32;
-                    if v >= len as i32 {
+                    let row = self.row(y + r as usize);
+                    let at = x + s as usize;
+                    let end = at + len as usize;
+                    let hit = first_set(row, at, end);
+                    if hit >= end {
                         continue;
                     }
                     hint = i;
-                    x += if v > 0 {
-                        // Skip the free part and the obstacle after it.
-                        (v - self.cell[at + v as usize] as i32) as usize
-                    } else {
-                        (-v) as usize
-                    };
+                    // Skip the free part and the obstacle after it.
+                    x += first_clear(row, hit, res) - at;
                     continue 'scan;
                 }
                 return Some((x, y));
@@ -331,33 +397,25 @@ impl Grid {
             let Some(yy) = (y + row_spans[0].0).checked_sub(pad).filter(|&yy| yy < res) else {
                 continue;
             };
-            let row = &mut self.cell[yy * res..(yy + 1) * res];
+            let row = &mut self.bits[yy * self.stride..(yy + 1) * self.stride];
             let clamp = |v: usize| v.saturating_sub(pad).min(res);
-            let (mut left, mut right) = (res, 0);
             for &(_, a, b) in row_spans {
                 let (x0, x1) = (clamp(x + a), clamp(x + b));
-                row[x0..x1.max(x0)].fill(-1);
-                left = left.min(x0);
-                right = right.max(x1);
-            }
-            // Run lengths from the right end of the change leftwards; left of the change
-            // everything is as before once a value repeats.
-            let mut next = if right < res { row[right] } else { 0 };
-            for x in (0..right).rev() {
-                let v = if row[x] < 0 {
-                    if next < 0 { next - 1 } else { -1 }
-                } else if next > 0 {
-                    next + 1
-                } else {
-                    1
-                };
-                if v == row[x] && x < left {
-                    break;
+                for (i, word) in row
+                    .iter_mut()
+                    .enumerate()
+                    .take(x1.div_ceil(64))
+                    .skip(x0 / 64)
+                {
+                    // Bits x0..x1 that fall in word i.
+                    let lo = x0.saturating_sub(64 * i).min(64);
+                    let hi = (x1 - 64 * i).min(64);
+                    if lo < hi {
+                        *word |= (!0u64 >> (64 - (hi - lo))) << lo;
+                    }
                 }
-                row[x] = v;
-                next = v;
             }
-            self.widest[yy] = row.iter().copied().max().unwrap_or(0).max(0) as u16;
+            self.widest[yy] = longest_clear(row) as i16;
         }
     }
 }
@@ -672,4 +730,49 @@ fn rotate_pts(pts: &[DVec2], mut w: f64, mut h: f64, k: usize) -> Vec<DVec2> {
         std::mem::swap(&mut w, &mut h);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of a 150-texel grid (three words, the last one part padding) with spans set.
+    fn rows() -> Vec<Vec<bool>> {
+        let mut out = Vec::new();
+        let mut seed = 7u32;
+        for k in 0..200 {
+            let mut row = vec![false; 150];
+            for _ in 0..k % 6 {
+                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let a = (seed >> 8) as usize % 150;
+                let len = (seed >> 20) as usize % 70;
+                row[a..(a + len).min(150)].fill(true);
+            }
+            out.push(row);
+        }
+        out
+    }
+
+    #[test]
+    fn bit_searches_match_a_texel_walk() {
+        let res = 150;
+        for texels in rows() {
+            let mut grid = Grid::new(res);
+            for (x, _) in texels.iter().enumerate().filter(|t| *t.1) {
+                let pose = Pose::new(1, 1, vec![(0, 0, 1)]);
+                grid.occupy(&pose, x, 0, 0);
+            }
+            let row = grid.row(0);
+            for from in 0..res {
+                for to in from + 1..=res {
+                    let set = (from..to).find(|&x| texels[x]).unwrap_or(to);
+                    assert_eq!(first_set(row, from, to).min(to), set);
+                }
+                let clear = (from..res).find(|&x| !texels[x]).unwrap_or(res);
+                assert_eq!(first_clear(row, from, res), clear);
+            }
+            let longest = texels.split(|&b| b).map(|run| run.len()).max().unwrap();
+            assert_eq!(grid.widest[0] as usize, longest);
+        }
+    }
 }

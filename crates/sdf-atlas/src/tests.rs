@@ -247,6 +247,20 @@ fn sphere_is_valid() {
 }
 
 #[test]
+fn resolution_off_the_word_size_is_valid() {
+    // 300 texels is not a multiple of the packer's 64-texel words.
+    let (pos, tris) = sphere(2);
+    let params = AtlasParams {
+        resolution: 300,
+        padding: 3,
+        ..Default::default()
+    };
+    let atlas = generate(&pos, &tris, &params).unwrap();
+    check(&pos, &tris, &params, &atlas);
+    assert!(atlas.utilisation > 0.4, "utilisation {}", atlas.utilisation);
+}
+
+#[test]
 fn deterministic_across_runs_and_thread_counts() {
     let (pos, tris) = sphere(3);
     let params = small();
