@@ -57,6 +57,9 @@ impl Patch {
 struct HeapItem(Reverse<u128>);
 
 impl HeapItem {
+    /// Pops after every other entry.
+    const LAST: HeapItem = HeapItem(Reverse(u128::MAX));
+
     fn new(cost: f64, t: u32, r: u32) -> HeapItem {
         HeapItem(Reverse(
             (cost.to_bits() as u128) << 64 | (t as u128) << 32 | r as u128,
@@ -78,9 +81,16 @@ fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32
         mesh.area[g] * d.length_squared()
     };
     let mut label = vec![NONE; patch.len()];
+    // The best entry pushed so far for each triangle: a later one that does not beat it
+    // could never be popped first, so it is not pushed at all.
+    let mut best = vec![HeapItem::LAST; patch.len()];
     let mut heap: BinaryHeap<HeapItem> = BinaryHeap::with_capacity(patch.len());
     for (r, &s) in seeds.iter().enumerate() {
-        heap.push(HeapItem::new(0.0, s, r as u32));
+        let item = HeapItem::new(0.0, s, r as u32);
+        if item > best[s as usize] {
+            best[s as usize] = item;
+            heap.push(item);
+        }
     }
     while let Some((_, t, r)) = heap.pop().map(HeapItem::get) {
         if label[t as usize] != NONE {
@@ -97,7 +107,11 @@ fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32
                     .count();
                 let c = cost(u, r);
                 let c = if k >= 2 { 0.3 * c } else { c };
-                heap.push(HeapItem::new(c, u, r));
+                let item = HeapItem::new(c, u, r);
+                if item > best[u as usize] {
+                    best[u as usize] = item;
+                    heap.push(item);
+                }
             }
         }
     }

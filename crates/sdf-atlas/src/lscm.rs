@@ -83,7 +83,8 @@ fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
 struct BlockMatrix {
     start: Vec<u32>,
     col: Vec<u32>,
-    val: Vec<(f64, f64)>,
+    /// `[d, -s, s]` per entry.
+    val: Vec<[f64; 3]>,
     diag: Vec<f64>,
 }
 
@@ -116,7 +117,7 @@ impl BlockMatrix {
         trip.sort_unstable_by_key(|t| (t.0, t.1));
         let mut start = vec![0u32; n + 1];
         let mut col = Vec::with_capacity(trip.len() / 2);
-        let mut val: Vec<(f64, f64)> = Vec::with_capacity(trip.len() / 2);
+        let mut val: Vec<[f64; 3]> = Vec::with_capacity(trip.len() / 2);
         let mut diag = vec![0.0; n];
         let mut k = 0;
         for row in 0..n as u32 {
@@ -132,7 +133,7 @@ impl BlockMatrix {
                     diag[row as usize] = d;
                 }
                 col.push(c);
-                val.push((d, s));
+                val.push([d, -s, s]);
             }
             start[row as usize + 1] = col.len() as u32;
         }
@@ -147,13 +148,15 @@ impl BlockMatrix {
     fn mul(&self, x: &[DVec2], y: &mut [DVec2]) {
         for (out, range) in y.iter_mut().zip(self.start.windows(2)) {
             let (a, b) = (range[0] as usize, range[1] as usize);
-            // Written lane-wise, so that the compiler can keep both lanes in one register.
+            // `(d + i s)(x + i y)` written lane-wise with `-s` stored beside `s`, so that
+            // the compiler can keep both lanes in one register: two multiplications and
+            // two additions per entry (the same roundings as `d x - s y`, `s x + d y`).
             let mut acc = [0.0f64; 2];
-            for (&c, &(d, s)) in self.col[a..b].iter().zip(&self.val[a..b]) {
+            for (&c, &[d, neg_s, s]) in self.col[a..b].iter().zip(&self.val[a..b]) {
                 let v = x[c as usize];
                 let re = [d * v.x, d * v.y];
-                let im = [s * v.y, s * v.x];
-                acc = [acc[0] + (re[0] - im[0]), acc[1] + (re[1] + im[1])];
+                let im = [neg_s * v.y, s * v.x];
+                acc = [acc[0] + (re[0] + im[0]), acc[1] + (re[1] + im[1])];
             }
             *out = DVec2::from_array(acc);
         }

@@ -96,8 +96,9 @@ impl Mask {
             let t = c.map(|v| pts[v as usize]);
             let lo = t[0].min(t[1]).min(t[2]);
             let up = t[0].max(t[1]).max(t[2]);
-            let y0 = (lo.y - SLACK).floor().max(0.0) as usize;
-            let y1 = ((up.y + SLACK).floor() as usize).min(h - 1);
+            // A cast to usize is the floor here: it truncates, and saturates below zero.
+            let y0 = (lo.y - SLACK) as usize;
+            let y1 = ((up.y + SLACK) as usize).min(h - 1);
             for y in y0..=y1 {
                 let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
                 let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -118,8 +119,8 @@ impl Mask {
                 if xa > xb {
                     continue;
                 }
-                let x0 = (xa - SLACK).floor().max(0.0) as usize;
-                let x1 = ((xb + SLACK).floor() as usize).min(w - 1);
+                let x0 = (xa - SLACK) as usize;
+                let x1 = ((xb + SLACK) as usize).min(w - 1);
                 if x0 <= x1 {
                     bits[y * w + x0..=y * w + x1].fill(true);
                 }
