@@ -171,9 +171,13 @@ fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<Cha
             if parts.len() < 2 {
                 return tris.iter().map(|&t| single_triangle(mesh, t)).collect();
             }
+            // The parts in parallel, collected in order (independent of the thread count).
             parts
-                .iter()
-                .flat_map(|p| parameterise_or_split(mesh, p, max_stretch))
+                .par_iter()
+                .map(|p| parameterise_or_split(mesh, p, max_stretch))
+                .collect::<Vec<_>>()
+                .into_iter()
+                .flatten()
                 .collect()
         }
     }

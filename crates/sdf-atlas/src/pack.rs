@@ -142,17 +142,27 @@ impl Mask {
                 out[2].push((h - 1 - y, w - s - len, len));
             });
         }
-        // Columns are read as rows of the transposed mask.
-        let mut col = vec![false; self.h];
-        for x in 0..self.w {
-            for (c, row) in col.iter_mut().zip(self.bits.chunks_exact(self.w)) {
-                *c = row[x];
+        // Column runs in one pass over the rows (in memory order): where each column's
+        // current run started, or `NONE`.
+        const NONE: u32 = u32::MAX;
+        let mut start = vec![NONE; self.w];
+        let mut column_run = |x: usize, s: u32, end: u32| {
+            let (x, len) = (x as u32, end - s);
+            out[1].push((x, h - s - len, len));
+            out[3].push((w - 1 - x, s, len));
+        };
+        for (y, row) in self.bits.chunks_exact(self.w).enumerate() {
+            for (x, (&b, s)) in row.iter().zip(&mut start).enumerate() {
+                if b && *s == NONE {
+                    *s = y as u32;
+                } else if !b && *s != NONE {
+                    column_run(x, *s, y as u32);
+                    *s = NONE;
+                }
             }
-            let x = x as u32;
-            line_runs(&col, |s, len| {
-                out[1].push((x, h - s - len, len));
-                out[3].push((w - 1 - x, s, len));
-            });
+        }
+        for (x, &s) in start.iter().enumerate().filter(|(_, s)| **s != NONE) {
+            column_run(x, s, h);
         }
         // Rows in bit-reversed order (middle, quarters, eighths, ...): an obstacle that
         // covers k consecutive rows is met after about h / k tests.
