@@ -102,17 +102,23 @@ impl Mask {
             for y in y0..=y1 {
                 let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
                 let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
+                // Plain comparisons rather than `f64::min`: nothing here is NaN.
+                let mut take = |x: f64| {
+                    if x < xa {
+                        xa = x;
+                    }
+                    if x > xb {
+                        xb = x;
+                    }
+                };
                 for e in 0..3 {
                     let (a, b) = (t[e], t[(e + 1) % 3]);
                     if (s0..=s1).contains(&a.y) {
-                        xa = xa.min(a.x);
-                        xb = xb.max(a.x);
+                        take(a.x);
                     }
                     for sy in [s0, s1] {
                         if (a.y < sy) != (b.y < sy) {
-                            let x = a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y);
-                            xa = xa.min(x);
-                            xb = xb.max(x);
+                            take(a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y));
                         }
                     }
                 }
