@@ -83,8 +83,8 @@ fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
 struct BlockMatrix {
     start: Vec<u32>,
     col: Vec<u32>,
-    /// `[d, -s, s]` per entry.
-    val: Vec<[f64; 3]>,
+    /// `[d, d, -s, s]` per entry.
+    val: Vec<[f64; 4]>,
     diag: Vec<f64>,
 }
 
@@ -117,7 +117,7 @@ impl BlockMatrix {
         trip.sort_unstable_by_key(|t| (t.0, t.1));
         let mut start = vec![0u32; n + 1];
         let mut col = Vec::with_capacity(trip.len() / 2);
-        let mut val: Vec<[f64; 3]> = Vec::with_capacity(trip.len() / 2);
+        let mut val: Vec<[f64; 4]> = Vec::with_capacity(trip.len() / 2);
         let mut diag = vec![0.0; n];
         let mut k = 0;
         for row in 0..n as u32 {
@@ -133,7 +133,7 @@ impl BlockMatrix {
                     diag[row as usize] = d;
                 }
                 col.push(c);
-                val.push([d, -s, s]);
+                val.push([d, d, -s, s]);
             }
             start[row as usize + 1] = col.len() as u32;
         }
@@ -146,19 +146,76 @@ impl BlockMatrix {
     }
 
     fn mul(&self, x: &[DVec2], y: &mut [DVec2]) {
-        for (out, range) in y.iter_mut().zip(self.start.windows(2)) {
-            let (a, b) = (range[0] as usize, range[1] as usize);
-            // `(d + i s)(x + i y)` written lane-wise with `-s` stored beside `s`, so that
-            // the compiler can keep both lanes in one register: two multiplications and
-            // two additions per entry (the same roundings as `d x - s y`, `s x + d y`).
-            let mut acc = [0.0f64; 2];
-            for (&c, &[d, neg_s, s]) in self.col[a..b].iter().zip(&self.val[a..b]) {
-                let v = x[c as usize];
-                let re = [d * v.x, d * v.y];
-                let im = [neg_s * v.y, s * v.x];
-                acc = [acc[0] + (re[0] + im[0]), acc[1] + (re[1] + im[1])];
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx") {
+            // SAFETY: the processor has AVX.
+            unsafe { self.mul_avx(x, y) };
+            return;
+        }
+        for (r, out) in y.iter_mut().enumerate() {
+            *out = DVec2::from_array(self.row_tail(x, r, 0, [0.0; 2]));
+        }
+    }
+
+    /// Row `r` of the product from its entry `skip` on, added to `acc`.
+    ///
+    /// `(d + i s)(x + i y)` written lane-wise with `[d, d]` and `[-s, s]` stored, so that
+    /// the compiler keeps both lanes in one register: two multiplications and two additions
+    /// per entry (the same roundings as `d x - s y`, `s x + d y`).
+    #[inline(always)]
+    fn row_tail(&self, x: &[DVec2], r: usize, skip: usize, mut acc: [f64; 2]) -> [f64; 2] {
+        let (a, b) = (self.start[r] as usize + skip, self.start[r + 1] as usize);
+        for (&c, &[d0, d1, neg_s, s]) in self.col[a..b].iter().zip(&self.val[a..b]) {
+            let v = x[c as usize];
+            let re = [d0 * v.x, d1 * v.y];
+            let im = [neg_s * v.y, s * v.x];
+            acc = [acc[0] + (re[0] + im[0]), acc[1] + (re[1] + im[1])];
+        }
+        acc
+    }
+
+    /// [`Self::mul`] two rows at a time, one in each half of a 256-bit register. Each row
+    /// still sums its entries in order with the same operations, so the result is the same
+    /// to the bit.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx")]
+    unsafe fn mul_avx(&self, x: &[DVec2], y: &mut [DVec2]) {
+        use std::arch::x86_64::*;
+        let pair = |v: &[f64; 2], w: &[f64; 2]| {
+            // SAFETY: both are two readable f64s; AVX is enabled for this function.
+            unsafe {
+                _mm256_insertf128_pd(
+                    _mm256_castpd128_pd256(_mm_loadu_pd(v.as_ptr())),
+                    _mm_loadu_pd(w.as_ptr()),
+                    1,
+                )
             }
-            *out = DVec2::from_array(acc);
+        };
+        let n = y.len();
+        for r in (0..n - n % 2).step_by(2) {
+            let (a, b) = (self.start[r] as usize, self.start[r + 1] as usize);
+            let c = self.start[r + 2] as usize;
+            let both = (b - a).min(c - b);
+            // Lanes: row r (u, v), row r + 1 (u, v).
+            let mut acc = _mm256_setzero_pd();
+            let first = self.col[a..a + both].iter().zip(&self.val[a..a + both]);
+            let second = self.col[b..b + both].iter().zip(&self.val[b..b + both]);
+            for ((&ca, ea), (&cb, eb)) in first.zip(second) {
+                let v = pair(x[ca as usize].as_ref(), x[cb as usize].as_ref());
+                let d = pair(&[ea[0], ea[1]], &[eb[0], eb[1]]);
+                let s = pair(&[ea[2], ea[3]], &[eb[2], eb[3]]);
+                let re = _mm256_mul_pd(d, v);
+                let im = _mm256_mul_pd(s, _mm256_permute_pd(v, 0b0101));
+                acc = _mm256_add_pd(acc, _mm256_add_pd(re, im));
+            }
+            let mut lanes = [0.0f64; 4];
+            // SAFETY: four writable f64s.
+            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc) };
+            y[r] = DVec2::from_array(self.row_tail(x, r, both, [lanes[0], lanes[1]]));
+            y[r + 1] = DVec2::from_array(self.row_tail(x, r + 1, both, [lanes[2], lanes[3]]));
+        }
+        if n % 2 == 1 {
+            y[n - 1] = DVec2::from_array(self.row_tail(x, n - 1, 0, [0.0; 2]));
         }
     }
 }
@@ -422,4 +479,50 @@ pub(crate) fn parameterise(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Resul
         corners,
         uv,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn two_row_product_matches_one_row_at_a_time_to_the_bit() {
+        // Rows of 0 to 9 entries (odd row count), values of mixed sign and magnitude.
+        let n = 57;
+        let mut seed = 11u64;
+        let mut next = || {
+            seed = seed
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            seed >> 11
+        };
+        let mut m = BlockMatrix {
+            start: vec![0],
+            col: Vec::new(),
+            val: Vec::new(),
+            diag: vec![1.0; n],
+        };
+        for _ in 0..n {
+            for _ in 0..next() % 10 {
+                m.col.push((next() % n as u64) as u32);
+                let d = (next() % 2001) as f64 / 7.0 - 140.0;
+                let s = (next() % 3) as f64 * 0.5 - 0.5;
+                m.val.push([d, d, -s, s]);
+            }
+            m.start.push(m.col.len() as u32);
+        }
+        let x: Vec<DVec2> = (0..n)
+            .map(|_| DVec2::new(next() as f64 / 3e12 - 1e3, 1.0 / (1 + next() % 97) as f64))
+            .collect();
+        let mut y = vec![DVec2::ZERO; n];
+        m.mul(&x, &mut y);
+        for (r, y) in y.iter().enumerate() {
+            let one = m.row_tail(&x, r, 0, [0.0; 2]);
+            assert_eq!(
+                y.to_array().map(f64::to_bits),
+                one.map(f64::to_bits),
+                "row {r}"
+            );
+        }
+    }
 }
