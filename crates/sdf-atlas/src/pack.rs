@@ -221,18 +221,27 @@ impl Pose {
     /// The footprint grown by `pad` texels in every direction (Chebyshev), as merged spans
     /// `(row, x0, x1)`, where row `r` and column `x` are the pose's `r - pad` and `x - pad`.
     fn padded_spans(&self, pad: usize) -> Vec<(usize, usize, usize)> {
-        let mut by_row: Vec<Vec<(usize, usize)>> = vec![Vec::new(); self.h];
-        for &(r, s, len) in &self.runs {
-            by_row[r as usize].push((s as usize, (s + len) as usize));
+        // Runs in row order; those of pose row `r` are `runs[first[r]..first[r + 1]]`.
+        let mut runs = self.runs.clone();
+        runs.sort_unstable();
+        let mut first = vec![0usize; self.h + 1];
+        for &(r, _, _) in &runs {
+            first[r as usize + 1] += 1;
+        }
+        for r in 0..self.h {
+            first[r + 1] += first[r];
         }
         let mut out = Vec::new();
         let mut row: Vec<(usize, usize)> = Vec::new();
         for pr in 0..self.h + 2 * pad {
             // Pose rows within `pad` of padded row `pr`, i.e. pose rows `pr - 2 pad ..= pr`.
+            let rows = first[pr.saturating_sub(2 * pad).min(self.h)]..first[(pr + 1).min(self.h)];
             row.clear();
-            for src in &by_row[pr.saturating_sub(2 * pad)..(pr + 1).min(self.h)] {
-                row.extend(src.iter().map(|&(a, b)| (a, b + 2 * pad)));
-            }
+            row.extend(
+                runs[rows]
+                    .iter()
+                    .map(|&(_, s, len)| (s as usize, (s + len) as usize + 2 * pad)),
+            );
             row.sort_unstable();
             let mut spans = row.iter().copied();
             let Some(mut cur) = spans.next() else {
