@@ -96,30 +96,37 @@ impl Mask {
             let t = c.map(|v| pts[v as usize]);
             let lo = t[0].min(t[1]).min(t[2]);
             let up = t[0].max(t[1]).max(t[2]);
-            let y0 = (lo.y - SLACK).floor().max(0.0) as usize;
-            let y1 = ((up.y + SLACK).floor() as usize).min(h - 1);
+            // A cast to usize is the floor here: it truncates, and saturates below zero.
+            let y0 = (lo.y - SLACK) as usize;
+            let y1 = ((up.y + SLACK) as usize).min(h - 1);
             for y in y0..=y1 {
                 let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
                 let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
+                // Plain comparisons rather than `f64::min`: nothing here is NaN.
+                let mut take = |x: f64| {
+                    if x < xa {
+                        xa = x;
+                    }
+                    if x > xb {
+                        xb = x;
+                    }
+                };
                 for e in 0..3 {
                     let (a, b) = (t[e], t[(e + 1) % 3]);
                     if (s0..=s1).contains(&a.y) {
-                        xa = xa.min(a.x);
-                        xb = xb.max(a.x);
+                        take(a.x);
                     }
                     for sy in [s0, s1] {
                         if (a.y < sy) != (b.y < sy) {
-                            let x = a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y);
-                            xa = xa.min(x);
-                            xb = xb.max(x);
+                            take(a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y));
                         }
                     }
                 }
                 if xa > xb {
                     continue;
                 }
-                let x0 = (xa - SLACK).floor().max(0.0) as usize;
-                let x1 = ((xb + SLACK).floor() as usize).min(w - 1);
+                let x0 = (xa - SLACK) as usize;
+                let x1 = ((xb + SLACK) as usize).min(w - 1);
                 if x0 <= x1 {
                     bits[y * w + x0..=y * w + x1].fill(true);
                 }
@@ -134,36 +141,34 @@ impl Mask {
     fn runs(&self) -> [Vec<(u32, u32, u32)>; 4] {
         let (w, h) = (self.w as u32, self.h as u32);
         let mut out: [Vec<(u32, u32, u32)>; 4] = Default::default();
-        let push_runs = |line: &mut dyn Iterator<Item = bool>, emit: &mut dyn FnMut(u32, u32)| {
-            let (mut i, mut start) = (0u32, None);
-            for b in line {
-                match (b, start) {
-                    (true, None) => start = Some(i),
-                    (false, Some(s)) => {
-                        emit(s, i - s);
-                        start = None;
-                    }
-                    _ => {}
-                }
-                i += 1;
-            }
-            if let Some(s) = start {
-                emit(s, i - s);
-            }
-        };
-        for y in 0..h {
-            let row = &self.bits[(y * w) as usize..((y + 1) * w) as usize];
-            push_runs(&mut row.iter().copied(), &mut |s, len| {
+        for (y, row) in self.bits.chunks_exact(self.w).enumerate() {
+            let y = y as u32;
+            line_runs(row, |s, len| {
                 out[0].push((y, s, len));
                 out[2].push((h - 1 - y, w - s - len, len));
             });
         }
-        for x in 0..w {
-            let mut col = (0..h).map(|y| self.bits[(y * w + x) as usize]);
-            push_runs(&mut col, &mut |s, len| {
-                out[1].push((x, h - s - len, len));
-                out[3].push((w - 1 - x, s, len));
-            });
+        // Column runs in one pass over the rows (in memory order): where each column's
+        // current run started, or `NONE`.
+        const NONE: u32 = u32::MAX;
+        let mut start = vec![NONE; self.w];
+        let mut column_run = |x: usize, s: u32, end: u32| {
+            let (x, len) = (x as u32, end - s);
+            out[1].push((x, h - s - len, len));
+            out[3].push((w - 1 - x, s, len));
+        };
+        for (y, row) in self.bits.chunks_exact(self.w).enumerate() {
+            for (x, (&b, s)) in row.iter().zip(&mut start).enumerate() {
+                if b && *s == NONE {
+                    *s = y as u32;
+                } else if !b && *s != NONE {
+                    column_run(x, *s, y as u32);
+                    *s = NONE;
+                }
+            }
+        }
+        for (x, &s) in start.iter().enumerate().filter(|(_, s)| **s != NONE) {
+            column_run(x, s, h);
         }
         // Rows in bit-reversed order (middle, quarters, eighths, ...): an obstacle that
         // covers k consecutive rows is met after about h / k tests.
@@ -175,48 +180,16 @@ impl Mask {
         }
         out
     }
+}
 
-    /// The footprint grown by `pad` texels in every direction (Chebyshev); its texel
-    /// `(x, y)` is this mask's `(x - pad, y - pad)`.
-    fn padded(&self, pad: usize) -> Mask {
-        let (w, h) = (self.w + 2 * pad, self.h + 2 * pad);
-        let win = 2 * pad + 1;
-        // Separable: a sliding-window count along rows, then along columns.
-        let mut horiz = vec![false; w * self.h];
-        for y in 0..self.h {
-            let src = &self.bits[y * self.w..(y + 1) * self.w];
-            let mut count = 0usize;
-            for x in 0..w {
-                if x < self.w && src[x] {
-                    count += 1;
-                }
-                if x >= win && src[x - win] {
-                    count -= 1;
-                }
-                horiz[y * w + x] = count > 0;
-            }
-        }
-        let mut bits = vec![false; w * h];
-        let mut count = vec![0usize; w];
-        for y in 0..h {
-            if y < self.h {
-                for (c, &b) in count.iter_mut().zip(&horiz[y * w..(y + 1) * w]) {
-                    *c += b as usize;
-                }
-            }
-            if y >= win {
-                for (c, &b) in count
-                    .iter_mut()
-                    .zip(&horiz[(y - win) * w..(y - win + 1) * w])
-                {
-                    *c -= b as usize;
-                }
-            }
-            for (o, &c) in bits[y * w..(y + 1) * w].iter_mut().zip(&count) {
-                *o = c > 0;
-            }
-        }
-        Mask { w, h, bits }
+/// Calls `emit(start, len)` for every run of set texels in the line, left to right.
+fn line_runs(line: &[bool], mut emit: impl FnMut(u32, u32)) {
+    let mut x = 0;
+    while let Some(d) = line[x..].iter().position(|&b| b) {
+        let s = x + d;
+        let len = line[s..].iter().position(|&b| !b).unwrap_or(line.len() - s);
+        emit(s as u32, len as u32);
+        x = s + len;
     }
 }
 
@@ -224,28 +197,159 @@ impl Mask {
 struct Pose {
     w: usize,
     h: usize,
+    /// Runs `(row, start, len)` in the order they are tested.
     runs: Vec<(u32, u32, u32)>,
-    padded: Vec<(u32, u32, u32)>,
+    /// `(row, longest run in it)` for every row, most demanding first: a placement at
+    /// `y` is only possible if each atlas row `y + row` has a free run at least that long.
+    demand: Vec<(u32, i16)>,
 }
 
-/// Occupancy of the atlas, one signed run length per texel: `> 0` free texels from here to
-/// the right, `< 0` minus the occupied texels from here. Lets a failed test jump straight
-/// past the obstacle.
+impl Pose {
+    fn new(w: usize, h: usize, runs: Vec<(u32, u32, u32)>) -> Pose {
+        let mut longest = vec![0i16; h];
+        for &(r, _, len) in &runs {
+            longest[r as usize] = longest[r as usize].max(len as i16);
+        }
+        let mut demand: Vec<(u32, i16)> = (0..h as u32)
+            .map(|r| (r, longest[r as usize]))
+            .filter(|d| d.1 > 0)
+            .collect();
+        demand.sort_unstable_by_key(|&(r, len)| (std::cmp::Reverse(len), r));
+        Pose { w, h, runs, demand }
+    }
+
+    /// The footprint grown by `pad` texels in every direction (Chebyshev), as merged spans
+    /// `(row, x0, x1)`, where row `r` and column `x` are the pose's `r - pad` and `x - pad`.
+    fn padded_spans(&self, pad: usize) -> Vec<(usize, usize, usize)> {
+        // Runs in row order; those of pose row `r` are `runs[first[r]..first[r + 1]]`.
+        let mut runs = self.runs.clone();
+        runs.sort_unstable();
+        let mut first = vec![0usize; self.h + 1];
+        for &(r, _, _) in &runs {
+            first[r as usize + 1] += 1;
+        }
+        for r in 0..self.h {
+            first[r + 1] += first[r];
+        }
+        let mut out = Vec::new();
+        let mut row: Vec<(usize, usize)> = Vec::new();
+        for pr in 0..self.h + 2 * pad {
+            // Pose rows within `pad` of padded row `pr`, i.e. pose rows `pr - 2 pad ..= pr`.
+            let rows = first[pr.saturating_sub(2 * pad).min(self.h)]..first[(pr + 1).min(self.h)];
+            row.clear();
+            row.extend(
+                runs[rows]
+                    .iter()
+                    .map(|&(_, s, len)| (s as usize, (s + len) as usize + 2 * pad)),
+            );
+            row.sort_unstable();
+            let mut spans = row.iter().copied();
+            let Some(mut cur) = spans.next() else {
+                continue;
+            };
+            for (a, b) in spans {
+                if a <= cur.1 {
+                    cur.1 = cur.1.max(b);
+                } else {
+                    out.push((pr, cur.0, cur.1));
+                    cur = (a, b);
+                }
+            }
+            out.push((pr, cur.0, cur.1));
+        }
+        out
+    }
+}
+
+/// Rows tested together against the atlas rows' longest free runs.
+const BLOCK: usize = 16;
+
+/// Occupancy of the atlas, one bit per texel (bit `i` of a row's word `j` is `x = 64 j + i`;
+/// bits past the last column are set). A row is 256 bytes at 2048², so the whole bitmap
+/// stays in the cache where a texel-sized map would not.
 struct Grid {
     res: usize,
-    cell: Vec<i16>,
-    /// Longest free run in each row.
-    widest: Vec<u32>,
+    /// Words per row.
+    stride: usize,
+    bits: Vec<u64>,
+    /// Longest free run in each row, and `BLOCK` zeros after the last one, so that a block
+    /// of rows can always be read whole.
+    widest: Vec<i16>,
+}
+
+/// Position of the first set bit at or after `from` in the row, or something `>= to` if
+/// there is none before `to`.
+fn first_set(row: &[u64], from: usize, to: usize) -> usize {
+    let mut i = from / 64;
+    let mut w = row[i] & (!0u64 << (from % 64));
+    while w == 0 {
+        i += 1;
+        if i * 64 >= to {
+            return to;
+        }
+        w = row[i];
+    }
+    i * 64 + w.trailing_zeros() as usize
+}
+
+/// Position of the first clear bit at or after `from` in the row, or `end` if none.
+fn first_clear(row: &[u64], from: usize, end: usize) -> usize {
+    let mut i = from / 64;
+    let mut w = !row[i] & (!0u64 << (from % 64));
+    while w == 0 {
+        i += 1;
+        if i == row.len() {
+            return end;
+        }
+        w = !row[i];
+    }
+    i * 64 + w.trailing_zeros() as usize
+}
+
+/// Longest run of clear bits in the row.
+fn longest_clear(row: &[u64]) -> usize {
+    let (mut best, mut run) = (0u32, 0u32);
+    for &w in row {
+        if w == 0 {
+            run += 64;
+            continue;
+        }
+        // The clear bits at the low end continue the run from the words before.
+        best = best.max(run + w.trailing_zeros());
+        if 64 - w.count_ones() > best {
+            // Longest run inside the word: each step shortens every run of ones by one.
+            let (mut z, mut len) = (!w, 0);
+            while z != 0 {
+                z &= z >> 1;
+                len += 1;
+            }
+            best = best.max(len);
+        }
+        run = w.leading_zeros();
+    }
+    best.max(run) as usize
 }
 
 impl Grid {
     fn new(res: usize) -> Grid {
-        let row: Vec<i16> = (0..res).map(|x| (res - x) as i16).collect();
+        let stride = res.div_ceil(64);
+        let mut row = vec![0u64; stride];
+        let tail = res % 64;
+        if tail > 0 {
+            row[stride - 1] = !0u64 << tail;
+        }
+        let mut widest = vec![res as i16; res];
+        widest.resize(res + BLOCK, 0);
         Grid {
             res,
-            cell: row.repeat(res),
-            widest: vec![res as u32; res],
+            stride,
+            bits: row.repeat(res),
+            widest,
         }
+    }
+
+    fn row(&self, y: usize) -> &[u64] {
+        &self.bits[y * self.stride..(y + 1) * self.stride]
     }
 
     /// Lowest, then leftmost position with `y <= y_max` where the pose's texels are all
@@ -257,44 +361,52 @@ impl Grid {
             return None;
         }
         let last = y_max.min(res - pose.h);
-        const BAND: usize = 16;
-        (0..last / BAND + 1)
-            .into_par_iter()
-            .find_map_first(|b| self.find_in(pose, b * BAND, (b * BAND + BAND - 1).min(last)))
+        const BAND: usize = 4 * BLOCK;
+        (0..last / BAND + 1).into_par_iter().find_map_first(|b| {
+            (b * BAND..=(b * BAND + BAND - 1).min(last))
+                .step_by(BLOCK)
+                .find_map(|y0| self.find_in(pose, y0, (y0 + BLOCK - 1).min(last)))
+        })
     }
 
+    /// `find` among rows `y0..=y1`, at most `BLOCK` of them.
     fn find_in(&self, pose: &Pose, y0: usize, y1: usize) -> Option<(usize, usize)> {
+        // By how much some pose row's longest run exceeds the longest free run beside it
+        // (fits if <= 0), for all rows of the block at once: i16 lanes, so that the
+        // compiler vectorises the loop. Rows past `y1` start out failed.
+        let mut short = [1i16; BLOCK];
+        short[..=y1 - y0].fill(0);
+        for chunk in pose.demand.chunks(4) {
+            for &(r, len) in chunk {
+                let widest: &[i16; BLOCK] =
+                    self.widest[y0 + r as usize..][..BLOCK].try_into().unwrap();
+                for (s, &w) in short.iter_mut().zip(widest) {
+                    *s = (*s).max(len - w);
+                }
+            }
+            if short.iter().copied().min().unwrap() > 0 {
+                return None;
+            }
+        }
         let res = self.res;
         // The run that failed last is tried first: it usually fails again.
         let mut hint = 0usize;
         let runs = &pose.runs;
-        'rows: for y in y0..=y1 {
-            // Cheap rejection: some chart row needs a longer gap than its atlas row has.
-            if self.widest[y + runs[hint].0 as usize] < runs[hint].2 {
-                continue;
-            }
-            for (i, &(r, _, len)) in runs.iter().enumerate() {
-                if self.widest[y + r as usize] < len {
-                    hint = i;
-                    continue 'rows;
-                }
-            }
+        for y in (y0..=y1).filter(|&y| short[y - y0] <= 0) {
             let mut x = 0;
             'scan: while x + pose.w <= res {
                 for i in std::iter::once(hint).chain(0..runs.len()) {
                     let (r, s, len) = runs[i];
-                    let at = (y + r as usize) * res + x + s as usize;
-                    let v = self.cell[at] as i32;
-                    if v >= len as i32 {
+                    let row = self.row(y + r as usize);
+                    let at = x + s as usize;
+                    let end = at + len as usize;
+                    let hit = first_set(row, at, end);
+                    if hit >= end {
                         continue;
                     }
                     hint = i;
-                    x += if v > 0 {
-                        // Skip the free part and the obstacle after it.
-                        (v - self.cell[at + v as usize] as i32) as usize
-                    } else {
-                        (-v) as usize
-                    };
+                    // Skip the free part and the obstacle after it.
+                    x += first_clear(row, hit, res) - at;
                     continue 'scan;
                 }
                 return Some((x, y));
@@ -303,41 +415,33 @@ impl Grid {
         None
     }
 
+    /// Marks the pose at `(x, y)` and `pad` texels around it as occupied.
     fn occupy(&mut self, pose: &Pose, x: usize, y: usize, pad: usize) {
-        let res = self.res as i64;
-        let mut rows = Vec::new();
-        for &(r, s, len) in &pose.padded {
-            let yy = y as i64 + r as i64 - pad as i64;
-            if !(0..res).contains(&yy) {
+        let res = self.res;
+        let spans = pose.padded_spans(pad);
+        for row_spans in spans.chunk_by(|a, b| a.0 == b.0) {
+            let Some(yy) = (y + row_spans[0].0).checked_sub(pad).filter(|&yy| yy < res) else {
                 continue;
-            }
-            let x0 = (x as i64 + s as i64 - pad as i64).max(0);
-            let x1 = (x as i64 + s as i64 + len as i64 - pad as i64).min(res);
-            let row = &mut self.cell[(yy * res) as usize..((yy + 1) * res) as usize];
-            for c in &mut row[x0 as usize..x1.max(x0) as usize] {
-                *c = -1;
-            }
-            rows.push((yy as usize, x1 as usize));
-        }
-        for (yy, right) in rows {
-            let row = &mut self.cell[yy * self.res..(yy + 1) * self.res];
-            let mut next = if right < self.res { row[right] } else { 0 };
-            for x in (0..right).rev() {
-                let v = if row[x] < 0 {
-                    if next < 0 { next - 1 } else { -1 }
-                } else if next > 0 {
-                    next + 1
-                } else {
-                    1
-                };
-                // Left of the change everything is as before once a value repeats.
-                if v == row[x] && x + pose.w + 2 * pad < right {
-                    break;
+            };
+            let row = &mut self.bits[yy * self.stride..(yy + 1) * self.stride];
+            let clamp = |v: usize| v.saturating_sub(pad).min(res);
+            for &(_, a, b) in row_spans {
+                let (x0, x1) = (clamp(x + a), clamp(x + b));
+                for (i, word) in row
+                    .iter_mut()
+                    .enumerate()
+                    .take(x1.div_ceil(64))
+                    .skip(x0 / 64)
+                {
+                    // Bits x0..x1 that fall in word i.
+                    let lo = x0.saturating_sub(64 * i).min(64);
+                    let hi = (x1 - 64 * i).min(64);
+                    if lo < hi {
+                        *word |= (!0u64 >> (64 - (hi - lo))) << lo;
+                    }
                 }
-                row[x] = v;
-                next = v;
             }
-            self.widest[yy] = row.iter().copied().max().unwrap_or(0).max(0) as u32;
+            self.widest[yy] = longest_clear(row) as i16;
         }
     }
 }
@@ -490,15 +594,9 @@ fn attempt(
         .map(|item| {
             let m = &item.mask;
             let [r0, r1, r2, r3] = m.runs();
-            let [p0, p1, p2, p3] = m.padded(pad).runs();
             let (w, h) = (m.w, m.h);
-            [
-                (w, h, r0, p0),
-                (h, w, r1, p1),
-                (w, h, r2, p2),
-                (h, w, r3, p3),
-            ]
-            .map(|(w, h, runs, padded)| Pose { w, h, runs, padded })
+            [(w, h, r0), (h, w, r1), (w, h, r2), (h, w, r3)]
+                .map(|(w, h, runs)| Pose::new(w, h, runs))
         })
         .collect();
     let total: f64 = areas.iter().sum();
@@ -658,4 +756,49 @@ fn rotate_pts(pts: &[DVec2], mut w: f64, mut h: f64, k: usize) -> Vec<DVec2> {
         std::mem::swap(&mut w, &mut h);
     }
     out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Rows of a 150-texel grid (three words, the last one part padding) with spans set.
+    fn rows() -> Vec<Vec<bool>> {
+        let mut out = Vec::new();
+        let mut seed = 7u32;
+        for k in 0..200 {
+            let mut row = vec![false; 150];
+            for _ in 0..k % 6 {
+                seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+                let a = (seed >> 8) as usize % 150;
+                let len = (seed >> 20) as usize % 70;
+                row[a..(a + len).min(150)].fill(true);
+            }
+            out.push(row);
+        }
+        out
+    }
+
+    #[test]
+    fn bit_searches_match_a_texel_walk() {
+        let res = 150;
+        for texels in rows() {
+            let mut grid = Grid::new(res);
+            for (x, _) in texels.iter().enumerate().filter(|t| *t.1) {
+                let pose = Pose::new(1, 1, vec![(0, 0, 1)]);
+                grid.occupy(&pose, x, 0, 0);
+            }
+            let row = grid.row(0);
+            for from in 0..res {
+                for to in from + 1..=res {
+                    let set = (from..to).find(|&x| texels[x]).unwrap_or(to);
+                    assert_eq!(first_set(row, from, to).min(to), set);
+                }
+                let clear = (from..res).find(|&x| !texels[x]).unwrap_or(res);
+                assert_eq!(first_clear(row, from, res), clear);
+            }
+            let longest = texels.split(|&b| b).map(|run| run.len()).max().unwrap();
+            assert_eq!(grid.widest[0] as usize, longest);
+        }
+    }
 }
