@@ -157,12 +157,12 @@ impl std::fmt::Debug for RelaxParams<'_> {
 }
 
 impl RelaxParams<'_> {
-    /// Defaults for `count` points: 80 iterations at most, tolerance 2e-3, seed 1, radius 2.
+    /// Defaults for `count` points: 80 iterations at most, tolerance 3e-3, seed 1, radius 2.
     pub fn with_count(count: usize) -> Self {
         Self {
             target: PointTarget::Count(count),
             max_iterations: 80,
-            tolerance: 2e-3,
+            tolerance: 3e-3,
             seed: 1,
             radius_factor: 2.0,
             density: None,
