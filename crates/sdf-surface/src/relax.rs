@@ -219,7 +219,7 @@ const CROWDED: f32 = 0.8;
 /// Moves one point of every pair closer than [`CROWDED`]·`spacing` (same component, facing
 /// alike) to the candidate surface position farthest from all points, among a few dozen random
 /// ones, unless there are not a quarter fewer such points than `crowded_before` (the count
-/// at the last call). Seeded, and the same for any thread count. Returns how many points moved
+/// at the last call, if any). Seeded, and the same for any thread count. Returns how many points moved
 /// and how many were crowded.
 fn relocate_crowded(
     mesh: &TriMesh,
@@ -227,7 +227,7 @@ fn relocate_crowded(
     fixed: usize,
     spacing: f32,
     seed: u64,
-    crowded_before: usize,
+    crowded_before: Option<usize>,
 ) -> (usize, usize) {
     let n = points.len();
     let pos: Vec<Vec3> = points
@@ -261,7 +261,7 @@ fn relocate_crowded(
         })
         .collect();
     let count = crowded.len();
-    if count == 0 || 4 * count > 3 * crowded_before {
+    if count == 0 || crowded_before.is_some_and(|before| 4 * count > 3 * before) {
         return (0, count);
     }
     crowded.truncate(n / 20 + 1);
@@ -461,7 +461,10 @@ fn polish_epoch(
             teleported = true;
         }
         // Progress: the largest hole 2 % smaller, or a tenth fewer close pairs.
-        if teleported || worst_hole < 0.98 * best.0 || 10 * separated.len() < 9 * best.1 {
+        if teleported
+            || worst_hole < 0.98 * best.0
+            || 10 * separated.len() < best.1.saturating_mul(9)
+        {
             best = (best.0.min(worst_hole), best.1.min(separated.len()));
             stalled = 0;
         } else {
@@ -1166,7 +1169,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
     let mut gain = vec![1.0f32; n];
     let mut last_move = vec![Vec3::ZERO; n];
     let mut iterations = 0;
-    let mut crowded_before = usize::MAX;
+    let mut crowded_before = None;
     let mut relocating = true;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
@@ -1317,7 +1320,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
                 params.seed ^ iterations as u64,
                 crowded_before,
             );
-            crowded_before = crowded;
+            crowded_before = Some(crowded);
             relocating = moved > 0;
             if moved > 0 {
                 lists = None;
