@@ -213,6 +213,10 @@ pub struct SurfaceGraph {
     owner: Vec<u32>,
     /// Per graph face, precomputed projection data for [`SurfaceGraph::locate`].
     planes: Vec<FacePlane>,
+    /// The same planes gathered around every graph vertex, [`LANES`] faces to a block:
+    /// vertex `v`'s faces are in `fan_blocks[fan_start[v]..fan_start[v + 1]]`.
+    fan_start: Vec<u32>,
+    fan_blocks: Vec<PlaneBlock>,
     stats: GraphStats,
 }
 
@@ -243,6 +247,157 @@ impl FacePlane {
             n: n / nn.sqrt(),
         })
     }
+
+    /// The plane of a degenerate face: every result is NaN, so it never wins.
+    const DEGENERATE: FacePlane = FacePlane {
+        origin: Vec3::ZERO,
+        gv: Vec3::NAN,
+        gw: Vec3::NAN,
+        n: Vec3::ZERO,
+    };
+
+    /// Barycentrics of the projection of `p` and its signed distance to the plane.
+    #[inline]
+    fn project(&self, p: Vec3) -> ([f32; 3], f32) {
+        let d = p - self.origin;
+        let (v, w, h) = (d.dot(self.gv), d.dot(self.gw), d.dot(self.n));
+        ([1.0 - v - w, v, w], h)
+    }
+
+    /// [`locate_key`] of `p` against face `f` (this plane).
+    #[inline]
+    fn key(&self, f: u32, p: Vec3) -> u64 {
+        let (b, h) = self.project(p);
+        locate_key(b[0].min(b[1]).min(b[2]), h, f)
+    }
+}
+
+/// Faces per [`PlaneBlock`]: graph vertices have 4 to 8 faces almost everywhere.
+const LANES: usize = 8;
+
+/// The [`FacePlane`]s of up to [`LANES`] faces, component by component, so that
+/// [`SurfaceGraph::locate`] tests them together (four at a time with SSE2 on x86-64). Unused
+/// lanes hold a degenerate plane and face [`NONE`].
+#[derive(Debug, Clone, Copy)]
+struct PlaneBlock {
+    origin: [[f32; LANES]; 3],
+    gv: [[f32; LANES]; 3],
+    gw: [[f32; LANES]; 3],
+    n: [[f32; LANES]; 3],
+    face: [u32; LANES],
+}
+
+impl PlaneBlock {
+    fn new(faces: &[u32], planes: &[FacePlane]) -> PlaneBlock {
+        let mut block = PlaneBlock {
+            origin: [[0.0; LANES]; 3],
+            gv: [[f32::NAN; LANES]; 3],
+            gw: [[f32::NAN; LANES]; 3],
+            n: [[0.0; LANES]; 3],
+            face: [NONE; LANES],
+        };
+        for (i, &f) in faces.iter().enumerate() {
+            let pl = &planes[f as usize];
+            for c in 0..3 {
+                block.origin[c][i] = pl.origin[c];
+                block.gv[c][i] = pl.gv[c];
+                block.gw[c][i] = pl.gw[c];
+                block.n[c][i] = pl.n[c];
+            }
+            block.face[i] = f;
+        }
+        block
+    }
+
+    /// The smallest [`locate_key`] of `p` over the block's faces.
+    #[inline]
+    fn best_key(&self, p: Vec3) -> u64 {
+        #[cfg(target_arch = "x86_64")]
+        let rank = self.ranks_sse2(p);
+        #[cfg(not(target_arch = "x86_64"))]
+        let rank = self.ranks(p);
+        let top = rank.iter().copied().min().unwrap_or(u32::MAX);
+        let face = (0..LANES)
+            .map(|i| if rank[i] == top { self.face[i] } else { NONE })
+            .min()
+            .unwrap_or(NONE);
+        ((top as u64) << 32) | face as u64
+    }
+
+    /// [`locate_rank`] of `p` in every lane: the same arithmetic as [`FacePlane::key`], so
+    /// the same bits.
+    #[cfg(any(not(target_arch = "x86_64"), test))]
+    fn ranks(&self, p: Vec3) -> [u32; LANES] {
+        std::array::from_fn(|i| {
+            let g = |a: &[[f32; LANES]; 3]| Vec3::new(a[0][i], a[1][i], a[2][i]);
+            let d = p - g(&self.origin);
+            let (v, w, h) = (d.dot(g(&self.gv)), d.dot(g(&self.gw)), d.dot(g(&self.n)));
+            locate_rank((1.0 - v - w).min(v).min(w), h)
+        })
+    }
+
+    /// [`PlaneBlock::ranks`] four lanes at a time with SSE2 (always there on x86-64): the
+    /// same operations in the same order, so the same bits. (`f32::min` returns the other
+    /// operand where one is NaN; `minps` returns the second, hence the blend.)
+    #[cfg(target_arch = "x86_64")]
+    #[inline]
+    fn ranks_sse2(&self, p: Vec3) -> [u32; LANES] {
+        use std::arch::x86_64::*;
+        let mut rank = [0u32; LANES];
+        // SAFETY: SSE2 is part of x86-64, and every load and store below addresses four
+        // lanes `at..at + 4 <= LANES` of an array.
+        unsafe {
+            let min = |a: __m128, b: __m128| {
+                let b_nan = _mm_cmpunord_ps(b, b);
+                _mm_or_ps(_mm_and_ps(b_nan, a), _mm_andnot_ps(b_nan, _mm_min_ps(a, b)))
+            };
+            for at in (0..LANES).step_by(4) {
+                let load = |a: &[f32; LANES]| _mm_loadu_ps(a[at..at + 4].as_ptr());
+                let d = [0, 1, 2].map(|c| _mm_sub_ps(_mm_set1_ps(p[c]), load(&self.origin[c])));
+                let dot = |g: &[[f32; LANES]; 3]| {
+                    let xy =
+                        _mm_add_ps(_mm_mul_ps(d[0], load(&g[0])), _mm_mul_ps(d[1], load(&g[1])));
+                    _mm_add_ps(xy, _mm_mul_ps(d[2], load(&g[2])))
+                };
+                let (v, w, h) = (dot(&self.gv), dot(&self.gw), dot(&self.n));
+                let m = min(min(_mm_sub_ps(_mm_sub_ps(_mm_set1_ps(1.0), v), w), v), w);
+                let eps = _mm_set1_ps(-LOCATE_EPS);
+                let (inside, outside) = (_mm_cmpge_ps(m, eps), _mm_cmplt_ps(m, eps));
+                let h_abs = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
+                let all = _mm_castsi128_ps(_mm_set1_epi32(-1));
+                let neither = _mm_andnot_ps(_mm_or_ps(inside, outside), all);
+                let r = _mm_or_ps(
+                    _mm_or_ps(_mm_and_ps(inside, h_abs), _mm_and_ps(outside, m)),
+                    neither,
+                );
+                _mm_storeu_si128(rank[at..at + 4].as_mut_ptr().cast(), _mm_castps_si128(r));
+            }
+        }
+        rank
+    }
+}
+
+/// Order of candidates in [`SurfaceGraph::locate`] as one integer, smaller is better: faces
+/// the point projects into (smallest barycentric `m ≥ −ε`) by distance `|h|` to their plane,
+/// then the others by how far outside they are (`−m`, flagged by the top bit), then
+/// degenerate faces (`u32::MAX`). Both quantities are non-negative, so their bit patterns
+/// order like their values; the face index in the low half breaks ties.
+#[inline]
+fn locate_rank(m: f32, h: f32) -> u32 {
+    // For m < −ε the bits of m are those of −m with the top bit set.
+    if m >= -LOCATE_EPS {
+        h.abs().to_bits()
+    } else if m < -LOCATE_EPS {
+        m.to_bits()
+    } else {
+        u32::MAX
+    }
+}
+
+/// [`locate_rank`] with the face index below it.
+#[inline]
+fn locate_key(m: f32, h: f32, f: u32) -> u64 {
+    ((locate_rank(m, h) as u64) << 32) | f as u64
 }
 
 #[inline]
@@ -943,20 +1098,23 @@ impl SurfaceGraph {
             components,
             valence_histogram,
         };
-        let planes = faces
+        let planes: Vec<FacePlane> = faces
             .par_iter()
-            .map(|t| {
-                // A degenerate face gets a plane that never wins (NaN barycentrics).
-                FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane {
-                    origin: Vec3::ZERO,
-                    gv: Vec3::NAN,
-                    gw: Vec3::NAN,
-                    n: Vec3::ZERO,
-                })
-            })
+            .map(|t| FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane::DEGENERATE))
             .collect();
+        let mut fan_start = Vec::with_capacity(np + 1);
+        let mut fan_blocks = Vec::with_capacity(np + np / 8);
+        fan_start.push(0);
+        for v in 0..np as u32 {
+            for chunk in graph.vertex_faces(v).chunks(LANES) {
+                fan_blocks.push(PlaneBlock::new(chunk, &planes));
+            }
+            fan_start.push(fan_blocks.len() as u32);
+        }
         Ok(SurfaceGraph {
             planes,
+            fan_start,
+            fan_blocks,
             mesh: graph,
             points: points.to_vec(),
             roots: r.roots(),
@@ -1010,36 +1168,38 @@ impl SurfaceGraph {
         // The input position, rebuilt from the refined triangle (the same flat surface).
         let p = self.refined_point(ft, fb);
 
-        let mut best = Best::default();
-        for (k, &o) in owners.iter().enumerate() {
-            if o == NONE || owners[..k].contains(&o) {
-                continue;
-            }
-            for &f in self.mesh.vertex_faces(o) {
-                self.try_face(f, p, &mut best);
+        // Candidates are ranked by one integer key (see `locate_rank`), so the winner is the
+        // smallest key, whatever order the candidates come in.
+        let distinct = |k: usize| owners[k] != NONE && !owners[..k].contains(&owners[k]);
+        let mut best = u64::MAX;
+        for k in (0..3).filter(|&k| distinct(k)) {
+            let o = owners[k] as usize;
+            for block in
+                &self.fan_blocks[self.fan_start[o] as usize..self.fan_start[o + 1] as usize]
+            {
+                best = best.min(block.best_key(p));
             }
         }
-        if !best.inside() {
-            for (k, &o) in owners.iter().enumerate() {
-                if o == NONE || owners[..k].contains(&o) {
-                    continue;
-                }
-                for &f in self.mesh.vertex_faces(o) {
+        if best >> 63 != 0 {
+            // Inside none of them: try their neighbours too.
+            for k in (0..3).filter(|&k| distinct(k)) {
+                for &f in self.mesh.vertex_faces(owners[k]) {
                     for g in self.mesh.face_neighbors(f) {
                         if g != sdf_core::mesh::NO_FACE {
-                            self.try_face(g, p, &mut best);
+                            best = best.min(self.planes[g as usize].key(g, p));
                         }
                     }
                 }
             }
         }
-        if best.face == NONE {
+        if best >> 32 == u32::MAX as u64 {
             return None;
         }
-        let b = clamp_bary(best.bary);
-        let [a, bb, c] = self.mesh.triangle(best.face);
+        let face = best as u32;
+        let b = clamp_bary(self.planes[face as usize].project(p).0);
+        let [a, bb, c] = self.mesh.triangle(face);
         Some(GraphLocation {
-            face: best.face,
+            face,
             bary: b,
             position: a * b[0] + bb * b[1] + c * b[2],
         })
@@ -1050,62 +1210,6 @@ impl SurfaceGraph {
         let t = self.refined[ft as usize];
         let [a, bb, c] = t.map(|v| self.refined_pos[v as usize]);
         a * b[0] + bb * b[1] + c * b[2]
-    }
-
-    #[inline]
-    fn try_face(&self, f: u32, p: Vec3, best: &mut Best) {
-        let pl = &self.planes[f as usize];
-        let d = p - pl.origin;
-        let (v, w, h) = (d.dot(pl.gv), d.dot(pl.gw), d.dot(pl.n));
-        let b = [1.0 - v - w, v, w];
-        let m = b[0].min(b[1]).min(b[2]);
-        if m.is_nan() {
-            return;
-        }
-        let inside = m >= -LOCATE_EPS;
-        let better = if best.face == NONE {
-            true
-        } else {
-            match (inside, best.inside()) {
-                (true, false) => true,
-                (false, true) => false,
-                (true, true) => (h.abs(), f) < (best.dist, best.face),
-                (false, false) => (Reverse(m), f) < (Reverse(best.min), best.face),
-            }
-        };
-        if better {
-            *best = Best {
-                face: f,
-                bary: b,
-                dist: h.abs(),
-                min: m,
-            };
-        }
-    }
-}
-
-/// Best candidate so far in [`SurfaceGraph::locate`].
-struct Best {
-    face: u32,
-    bary: [f32; 3],
-    dist: f32,
-    min: f32,
-}
-
-impl Default for Best {
-    fn default() -> Self {
-        Best {
-            face: NONE,
-            bary: [0.0; 3],
-            dist: f32::INFINITY,
-            min: f32::NEG_INFINITY,
-        }
-    }
-}
-
-impl Best {
-    fn inside(&self) -> bool {
-        self.face != NONE && self.min >= -LOCATE_EPS
     }
 }
 
@@ -1174,4 +1278,57 @@ fn component_euler(
             graph: graph[c],
         })
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The lane-wise ranks (portable and SSE2) agree bit for bit with the one-face key, also
+    /// for degenerate faces, empty lanes and points far outside.
+    #[test]
+    fn block_ranks_match_face_keys() {
+        let corners = [
+            [Vec3::ZERO, Vec3::X, Vec3::Y],
+            [Vec3::X, Vec3::new(1.0, 1.0, 0.3), Vec3::Y],
+            [Vec3::ZERO, Vec3::Y, Vec3::new(-0.7, 0.4, -0.2)],
+            [Vec3::ZERO, Vec3::X, Vec3::X * 2.0],
+            [
+                Vec3::new(0.1, -0.5, 0.2),
+                Vec3::new(0.9, -0.4, 0.1),
+                Vec3::X,
+            ],
+        ];
+        let planes: Vec<FacePlane> = corners
+            .iter()
+            .map(|&c| FacePlane::new(c).unwrap_or(FacePlane::DEGENERATE))
+            .collect();
+        let faces: Vec<u32> = (0..planes.len() as u32).collect();
+        let block = PlaneBlock::new(&faces, &planes);
+        let mut state = 0x2545_f491u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32 * 4.0 - 2.0
+        };
+        for _ in 0..2000 {
+            let p = Vec3::new(next(), next(), next() * 0.5);
+            let ranks = block.ranks(p);
+            #[cfg(target_arch = "x86_64")]
+            assert_eq!(ranks, block.ranks_sse2(p), "at {p}");
+            for (f, pl) in planes.iter().enumerate() {
+                assert_eq!(
+                    ((ranks[f] as u64) << 32) | f as u64,
+                    pl.key(f as u32, p),
+                    "face {f} at {p}"
+                );
+            }
+            assert!(ranks[planes.len()..].iter().all(|&r| r == u32::MAX));
+            let best = (0..planes.len() as u32)
+                .map(|f| planes[f as usize].key(f, p))
+                .min();
+            assert_eq!(Some(block.best_key(p)), best);
+        }
+    }
 }

@@ -58,17 +58,27 @@ impl Refinement {
 struct Bisection {
     pos: Vec<Vec3>,
     border: Vec<bool>,
-    tri: Vec<[u32; 3]>,
+    node: Vec<Node>,
+}
+
+/// One node of the bisection trees. One record per node, so that a bisection, which reads
+/// and writes the nodes on both sides of an edge, touches one place in memory per node.
+#[derive(Clone, Copy)]
+struct Node {
+    tri: [u32; 3],
     /// Neighbour across the edge opposite each corner (leaves only).
-    adj: Vec<[u32; 3]>,
+    adj: [u32; 3],
     /// First child, or [`NONE`] for a leaf.
-    child: Vec<u32>,
-    split: Vec<u8>,
-    depth: Vec<u8>,
-    /// Corner opposite the longest edge and that edge's squared length, per node.
-    long: Vec<(u8, f32)>,
-    /// Squared edge length below which a node needs no refinement (inherited from the root).
-    limit: Vec<f32>,
+    child: u32,
+    /// Squared length of the longest edge.
+    long_len: f32,
+    /// Squared edge length below which the node needs no refinement (inherited from the root).
+    limit: f32,
+    /// Corner opposite the longest edge.
+    long_k: u8,
+    /// Corner opposite the split edge (inner nodes).
+    split: u8,
+    depth: u8,
 }
 
 #[inline]
@@ -76,26 +86,28 @@ fn edge_key(a: u32, b: u32) -> u64 {
     ((a.min(b) as u64) << 32) | a.max(b) as u64
 }
 
+/// Corner of triangle `v` opposite its longest edge, with that edge's squared length; ties go
+/// to the smaller edge key, so that the order of edges is strict and LEPP always terminates.
+#[inline]
+fn longest_edge(pos: &[Vec3], v: [u32; 3]) -> (u8, f32) {
+    let mut best = (0usize, -1.0f32, 0u64);
+    for k in 0..3 {
+        let (a, b) = (v[(k + 1) % 3], v[(k + 2) % 3]);
+        let l = pos[a as usize].distance_squared(pos[b as usize]);
+        // The edge key only matters between equal lengths.
+        if l > best.1 || (l == best.1 && edge_key(a, b) < best.2) {
+            best = (k, l, edge_key(a, b));
+        }
+    }
+    (best.0 as u8, best.1)
+}
+
 impl Bisection {
-    /// Corner opposite the longest edge, with that edge's squared length; ties go to the
-    /// smaller edge key, so that the order of edges is strict and LEPP always terminates.
+    /// Corner opposite the longest edge of node `t`, with that edge's squared length.
     #[inline]
     fn longest(&self, t: u32) -> (usize, f32) {
-        let (k, l) = self.long[t as usize];
-        (k as usize, l)
-    }
-
-    fn compute_longest(&self, v: [u32; 3]) -> (u8, f32) {
-        let mut best = (0usize, -1.0f32, 0u64);
-        for k in 0..3 {
-            let (a, b) = (v[(k + 1) % 3], v[(k + 2) % 3]);
-            let l = self.pos[a as usize].distance_squared(self.pos[b as usize]);
-            let key = edge_key(a, b);
-            if l > best.1 || (l == best.1 && key < best.2) {
-                best = (k, l, key);
-            }
-        }
-        (best.0 as u8, best.1)
+        let n = &self.node[t as usize];
+        (n.long_k as usize, n.long_len)
     }
 
     /// Splits leaf `t` at vertex `m` on the edge opposite corner `k`. Returns the children
@@ -103,10 +115,9 @@ impl Bisection {
     /// left to the caller.
     fn bisect(&mut self, t: u32, k: usize, m: u32) -> (u32, u32) {
         let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
-        let tu = t as usize;
-        let v = self.tri[tu];
-        let adj = self.adj[tu];
-        let c0 = self.tri.len() as u32;
+        let parent = self.node[t as usize];
+        let (v, adj) = (parent.tri, parent.adj);
+        let c0 = self.node.len() as u32;
         let c1 = c0 + 1;
         let mut v1 = v;
         v1[k2] = m;
@@ -124,28 +135,33 @@ impl Bisection {
             (adj[k1], c1, edge_key(v[k2], v[k])),
         ] {
             if x != NONE {
-                let w = self.tri[x as usize];
+                let nx = &mut self.node[x as usize];
+                let w = nx.tri;
                 for s in 0..3 {
-                    if self.adj[x as usize][s] == t && edge_key(w[(s + 1) % 3], w[(s + 2) % 3]) == e
-                    {
-                        self.adj[x as usize][s] = c;
+                    if nx.adj[s] == t && edge_key(w[(s + 1) % 3], w[(s + 2) % 3]) == e {
+                        nx.adj[s] = c;
                     }
                 }
             }
         }
-        let d = self.depth[tu] + 1;
-        self.tri.extend([v1, v2]);
-        self.adj.extend([a1, a2]);
-        self.child.extend([NONE, NONE]);
-        self.split.extend([0, 0]);
-        self.depth.extend([d, d]);
-        let l1 = self.compute_longest(v1);
-        let l2 = self.compute_longest(v2);
-        self.long.extend([l1, l2]);
-        let lim = self.limit[tu];
-        self.limit.extend([lim, lim]);
-        self.child[tu] = c0;
-        self.split[tu] = k as u8;
+        let child = |tri: [u32; 3], adj: [u32; 3]| {
+            let (long_k, long_len) = longest_edge(&self.pos, tri);
+            Node {
+                tri,
+                adj,
+                child: NONE,
+                long_len,
+                limit: parent.limit,
+                long_k,
+                split: 0,
+                depth: parent.depth + 1,
+            }
+        };
+        let children = [child(v1, a1), child(v2, a2)];
+        self.node.extend(children);
+        let p = &mut self.node[t as usize];
+        p.child = c0;
+        p.split = k as u8;
         (c0, c1)
     }
 
@@ -155,14 +171,14 @@ impl Bisection {
         stack.clear();
         stack.push(t);
         while let Some(&x) = stack.last() {
-            if self.child[x as usize] != NONE {
+            if self.node[x as usize].child != NONE {
                 stack.pop();
                 continue;
             }
             let (k, _) = self.longest(x);
-            let v = self.tri[x as usize];
+            let v = self.node[x as usize].tri;
             let (b, c) = (v[(k + 1) % 3], v[(k + 2) % 3]);
-            let u = self.adj[x as usize][k];
+            let u = self.node[x as usize].adj[k];
             if u == NONE {
                 let m = self.midpoint(b, c, true);
                 self.bisect(x, k, m);
@@ -170,7 +186,7 @@ impl Bisection {
                 continue;
             }
             let (ku, _) = self.longest(u);
-            let vu = self.tri[u as usize];
+            let vu = self.node[u as usize].tri;
             if edge_key(vu[(ku + 1) % 3], vu[(ku + 2) % 3]) != edge_key(b, c) {
                 // The neighbour's longest edge is longer: split it first.
                 stack.push(u);
@@ -184,10 +200,10 @@ impl Bisection {
             } else {
                 (u2, u1)
             };
-            self.adj[xb as usize][k] = ub;
-            self.adj[ub as usize][ku] = xb;
-            self.adj[xc as usize][k] = uc;
-            self.adj[uc as usize][ku] = xc;
+            self.node[xb as usize].adj[k] = ub;
+            self.node[ub as usize].adj[ku] = xb;
+            self.node[xc as usize].adj[k] = uc;
+            self.node[uc as usize].adj[ku] = xc;
             stack.pop();
         }
     }
@@ -206,10 +222,10 @@ impl Bisection {
     fn descend(&self, root: u32, bary: [f32; 3]) -> (u32, [f32; 3]) {
         let mut n = root;
         let mut b = bary;
-        while self.child[n as usize] != NONE {
-            let k = self.split[n as usize] as usize;
+        while self.node[n as usize].child != NONE {
+            let k = self.node[n as usize].split as usize;
             let (first, nb) = step(k, b);
-            n = self.child[n as usize] + first;
+            n = self.node[n as usize].child + first;
             b = nb;
         }
         (n, b)
@@ -217,21 +233,22 @@ impl Bisection {
 }
 
 /// One descent step at a node split opposite corner `k`: which child (0 or 1) holds the
-/// point with barycentrics `b`, and its barycentrics in that child.
+/// point with barycentrics `b`, and its barycentrics in that child. Without branches: the
+/// comparison goes either way about equally often, and a descent takes a dozen steps.
 #[inline]
 fn step(k: usize, b: [f32; 3]) -> (u32, [f32; 3]) {
-    let (k1, k2) = ((k + 1) % 3, (k + 2) % 3);
+    const NEXT: [usize; 3] = [1, 2, 0];
+    let (k1, k2) = (NEXT[k], NEXT[NEXT[k]]);
+    let (x, y) = (b[k1], b[k2]);
+    // Child 0 (corners k, k + 1 and the midpoint in slot k + 2) when b[k1] >= b[k2]: then
+    // b[k1] becomes b[k1] - b[k2] and b[k2] doubles; child 1 the other way round.
+    let first = x >= y;
+    let (hi, lo) = if first { (x, y) } else { (y, x) };
+    let (diff, twice) = (hi - lo, 2.0 * lo);
     let mut nb = b;
-    if b[k1] >= b[k2] {
-        // Child 0: corners k, k + 1 and the midpoint in slot k + 2.
-        nb[k1] = b[k1] - b[k2];
-        nb[k2] = 2.0 * b[k2];
-        (0, nb)
-    } else {
-        nb[k2] = b[k2] - b[k1];
-        nb[k1] = 2.0 * b[k1];
-        (1, nb)
-    }
+    nb[k1] = if first { diff } else { twice };
+    nb[k2] = if first { twice } else { diff };
+    (!first as u32, nb)
 }
 
 /// Refined triangle holding the point `(t, bary)` of the input mesh, and its barycentrics
@@ -295,32 +312,29 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
     let mut b = Bisection {
         pos: Vec::with_capacity(guess / 2 + mesh.positions().len()),
         border: Vec::with_capacity(guess / 2 + mesh.positions().len()),
-        tri: Vec::with_capacity(guess),
-        adj: Vec::with_capacity(guess),
-        child: Vec::with_capacity(guess),
-        split: Vec::with_capacity(guess),
-        depth: Vec::with_capacity(guess),
-        long: Vec::with_capacity(guess),
-        limit: Vec::with_capacity(guess),
+        node: Vec::with_capacity(guess),
     };
     b.pos.extend_from_slice(mesh.positions());
     b.border.extend_from_slice(&border);
-    b.tri.extend_from_slice(&tri);
-    b.adj.extend_from_slice(&adj);
-    b.child.resize(nt, NONE);
-    b.split.resize(nt, 0);
-    b.depth.resize(nt, 0);
     let limit = max_edge * max_edge;
-    for &v in &tri {
-        let l = b.compute_longest(v);
-        b.long.push(l);
-        b.limit.push(limit.min(l.1 * RELATIVE * RELATIVE));
+    for (&v, &a) in tri.iter().zip(&adj) {
+        let (long_k, long_len) = longest_edge(&b.pos, v);
+        b.node.push(Node {
+            tri: v,
+            adj: a,
+            child: NONE,
+            long_len,
+            limit: limit.min(long_len * RELATIVE * RELATIVE),
+            long_k,
+            split: 0,
+            depth: 0,
+        });
     }
 
     let mut stack = Vec::new();
     let mut i = 0;
-    while i < b.tri.len() {
-        if b.child[i] == NONE && b.longest(i as u32).1 > b.limit[i] {
+    while i < b.node.len() {
+        if b.node[i].child == NONE && b.node[i].long_len > b.node[i].limit {
             b.lepp(i as u32, &mut stack);
         }
         i += 1;
@@ -336,7 +350,7 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
         leaves.sort_unstable();
         let mut crowded: Vec<u32> = leaves
             .chunk_by(|x, y| x == y)
-            .filter(|g| g.len() > 1 && b.depth[g[0] as usize] < MAX_DEPTH)
+            .filter(|g| g.len() > 1 && b.node[g[0] as usize].depth < MAX_DEPTH)
             .map(|g| g[0])
             .collect();
         crowded.dedup();
@@ -344,24 +358,26 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
             break;
         }
         for t in crowded {
-            if b.child[t as usize] == NONE && b.longest(t).1 > 0.0 {
+            if b.node[t as usize].child == NONE && b.longest(t).1 > 0.0 {
                 b.lepp(t, &mut stack);
             }
         }
     }
 
     // Leaves in node order are the refined triangles.
-    let mut triangles = Vec::with_capacity(b.tri.len() / 2 + nt);
+    let mut triangles = Vec::with_capacity(b.node.len() / 2 + nt);
     let mut depth = 0u32;
-    let tree: Vec<u32> = (0..b.tri.len())
+    let tree: Vec<u32> = b
+        .node
+        .iter()
         .map(|n| {
-            if b.child[n] == NONE {
+            if n.child == NONE {
                 let leaf = LEAF | triangles.len() as u32;
-                triangles.push(b.tri[n]);
-                depth = depth.max(b.depth[n] as u32);
+                triangles.push(n.tri);
+                depth = depth.max(n.depth as u32);
                 leaf
             } else {
-                (b.child[n] << 2) | b.split[n] as u32
+                (n.child << 2) | n.split as u32
             }
         })
         .collect();
