@@ -930,7 +930,11 @@ impl SurfaceGraph {
         let np = points.len();
         let spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * np as f64)).sqrt() as f32;
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
-        let r = refine(mesh, REFINE_EDGE * spacing, &on_input);
+        // The input's Euler characteristics on the other core while the refinement runs.
+        let (input, r) = rayon::join(
+            || input_euler(mesh),
+            || refine(mesh, REFINE_EDGE * spacing, &on_input),
+        );
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -1038,7 +1042,7 @@ impl SurfaceGraph {
                         in_face[v as usize] = true;
                     }
                 }
-                component_euler(mesh, points, &faces, &in_face)
+                component_euler(mesh, &input, points, &faces, &in_face)
                     .iter()
                     .map(|c| (c.input - c.graph).abs())
                     .sum()
@@ -1059,24 +1063,27 @@ impl SurfaceGraph {
         }
         faces.sort_unstable();
 
-        let c = census(&faces, None);
-        let graph = sdf_core::Mesh::from_faces(pos.clone(), faces.clone())
-            .map_err(|e| Error::GraphMesh(e.to_string()))?;
-
-        // Valences and per-component Euler characteristics.
+        // Valences and per-component Euler characteristics; the mesh is built meanwhile.
         let mut in_face = vec![false; np];
         for t in &faces {
             for &v in t {
                 in_face[v as usize] = true;
             }
         }
+        let ((c, components), graph) = rayon::join(
+            || {
+                let c = census(&faces, None);
+                (c, component_euler(mesh, &input, points, &faces, &in_face))
+            },
+            || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
+        );
+        let graph = graph.map_err(|e| Error::GraphMesh(e.to_string()))?;
         let isolated_points = in_face.iter().filter(|&&x| !x).count();
         let mut valence_histogram = vec![0usize; 16];
         for v in 0..np as u32 {
             let k = graph.neighbors(v).len().min(15);
             valence_histogram[k] += 1;
         }
-        let components = component_euler(mesh, points, &faces, &in_face);
 
         let stats = GraphStats {
             points: np,
@@ -1213,17 +1220,10 @@ impl SurfaceGraph {
     }
 }
 
-/// Euler characteristic of every input component holding points, for the input and for the
-/// graph over its points.
-fn component_euler(
-    mesh: &TriMesh,
-    points: &[SurfacePoint],
-    faces: &[[u32; 3]],
-    in_face: &[bool],
-) -> Vec<ComponentEuler> {
+/// Euler characteristic `V − E + F` of every input component (used vertices only).
+fn input_euler(mesh: &TriMesh) -> Vec<i64> {
     let nc = mesh.component_areas().len();
     let comp = mesh.components();
-    // Input: used vertices, edges and triangles per component.
     let mut input = vec![0i64; nc];
     let mut vcomp = vec![NONE; mesh.positions().len()];
     for (t, tri) in mesh.triangles().iter().enumerate() {
@@ -1248,6 +1248,20 @@ fn component_euler(
     for &(_, c) in &edges {
         input[c as usize] -= 1;
     }
+    input
+}
+
+/// Euler characteristic of every input component holding points, for the input (`input`,
+/// from [`input_euler`]) and for the graph over its points.
+fn component_euler(
+    mesh: &TriMesh,
+    input: &[i64],
+    points: &[SurfacePoint],
+    faces: &[[u32; 3]],
+    in_face: &[bool],
+) -> Vec<ComponentEuler> {
+    let nc = input.len();
+    let comp = mesh.components();
     // Graph.
     let pc = |v: u32| comp[points[v as usize].triangle as usize];
     let mut graph = vec![0i64; nc];
