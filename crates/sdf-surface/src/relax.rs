@@ -520,11 +520,13 @@ fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
     let sampler = AreaSampler::new(mesh, |_| true);
     let count = (sampler.area() * per_area).ceil() as usize;
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
-    let mut probes: Vec<Probe> = (0..count)
-        .map(|_| {
-            let p = sampler.sample(&mut rng);
-            probe(mesh, p.triangle, p.bary)
-        })
+    let mut places: Vec<SurfacePoint> = (0..count).map(|_| sampler.sample(&mut rng)).collect();
+    // By triangle: the corners, and then the points near each probe, are read nearly in
+    // memory order instead of at random.
+    places.sort_by_key(|p| p.triangle);
+    let mut probes: Vec<Probe> = places
+        .par_iter()
+        .map(|p| probe(mesh, p.triangle, p.bary))
         .collect();
     probes.extend(vertex_corners(mesh, |_| true).into_iter().map(|(v, t, k)| {
         let mut bary = [0.0; 3];
