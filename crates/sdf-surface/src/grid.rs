@@ -140,6 +140,44 @@ impl PointGrid {
         }
     }
 
+    /// Whether `f` holds for a point whose cell overlaps the cube of half-size `radius`
+    /// around `p` (the candidates of [`for_each_candidate`](Self::for_each_candidate)).
+    /// Looks in `p`'s own cell first and stops at the first success.
+    pub(crate) fn any_candidate(
+        &self,
+        p: Vec3,
+        radius: f32,
+        mut f: impl FnMut(u32) -> bool,
+    ) -> bool {
+        if self.items.is_empty() {
+            return false;
+        }
+        let mut in_cell = |c: IVec3| {
+            let k = (hash(c) & self.mask) as usize;
+            self.items[self.starts[k] as usize..self.starts[k + 1] as usize]
+                .iter()
+                .any(|&i| self.cells[i as usize] == c && f(i))
+        };
+        let own = self.cell_of(p);
+        let a = self.cell_of(p - Vec3::splat(radius)).max(self.lo);
+        let b = self.cell_of(p + Vec3::splat(radius)).min(self.hi);
+        let own_in_range = own.cmpge(a).all() && own.cmple(b).all();
+        if own_in_range && in_cell(own) {
+            return true;
+        }
+        for z in a.z..=b.z {
+            for y in a.y..=b.y {
+                for x in a.x..=b.x {
+                    let c = IVec3::new(x, y, z);
+                    if c != own && in_cell(c) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
     /// Nearest point to `p` among those accepted by `accept`, with its distance, or `None`
     /// when no point is accepted. Searches shells of cells outwards and stops once no
     /// unvisited cell can hold anything closer.
@@ -239,6 +277,8 @@ mod tests {
                         within.push(i)
                     }
                 });
+                let any = grid.any_candidate(q, r, |i| points[i as usize].distance(q) < r);
+                assert_eq!(any, !within.is_empty());
                 within.sort_unstable();
                 let expected: Vec<u32> = (0..points.len() as u32)
                     .filter(|&i| points[i as usize].distance(q) < r)

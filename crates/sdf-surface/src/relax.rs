@@ -245,19 +245,14 @@ fn relocate_crowded(
     let mut crowded: Vec<usize> = (fixed..n)
         .into_par_iter()
         .filter(|&i| {
-            let mut close = false;
-            grid.for_each_candidate(pos[i], limit, |j| {
+            grid.any_candidate(pos[i], limit, |j| {
                 let j = j as usize;
-                if j < i
+                j < i
                     && components[points[j].triangle as usize]
                         == components[points[i].triangle as usize]
                     && facing_weight(nrm[i].dot(nrm[j])) > 0.0
                     && pos[i].distance_squared(pos[j]) < limit * limit
-                {
-                    close = true;
-                }
-            });
-            close
+            })
         })
         .collect();
     let count = crowded.len();
@@ -647,16 +642,11 @@ fn fill_holes(
         .enumerate()
         .filter_map(|(k, &(x, c, n, _))| {
             // Nearly every probe has a point well within the limit: look for one first.
-            let mut covered = false;
-            grid.for_each_candidate(x, limit, |j| {
+            let covered = grid.any_candidate(x, limit, |j| {
                 let j = j as usize;
-                if !covered
-                    && comp[j] == c
+                comp[j] == c
                     && pos[j].distance_squared(x) <= limit * limit
                     && pn[j][1].dot(n) > FACING_CUTOFF
-                {
-                    covered = true;
-                }
             });
             if covered {
                 return None;
