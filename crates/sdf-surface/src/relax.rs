@@ -1347,10 +1347,10 @@ fn wall_force(hit: WallHit, p: Vec3, face_n: Vec3, r: f32) -> Vec3 {
     inward.normalize_or_zero() * (w * w)
 }
 
-/// Extra radius of the neighbour lists, as a fraction of the spacing. Large enough that
-/// points rocking across a crease (about a third of the spacing per iteration on coarse
-/// models) do not force a rebuild every iteration.
-const SKIN: f32 = 1.0;
+/// Extra radius of the neighbour lists, as a fraction of the spacing. Small, since every
+/// candidate costs a distance test each iteration, and the few points that outrun half of it
+/// (rocking across a crease) are tracked on their own rather than forcing a rebuild.
+const SKIN: f32 = 0.5;
 
 /// Per-point neighbour lists in compressed rows, and the positions they were built at.
 ///
