@@ -363,6 +363,8 @@ const HOPELESS_PAIRS: usize = 50;
 const FINAL_SEPARATIONS: usize = 4;
 /// Surface probes per point for finding holes, in the whole-surface rounds of [`polish`].
 const PROBES_PER_POINT: usize = 24;
+/// Probes per point in all, at most, in a round of [`polish`] around moved points.
+const LOCAL_PROBES_PER_POINT: usize = 4;
 /// Probes around every moved point in the later rounds, at most (a disc of about 15 points'
 /// area; the discs of neighbouring moved points overlap).
 const PROBES_AROUND: usize = 64;
@@ -431,8 +433,8 @@ fn polish_epoch(
             probes(mesh, per_area, seed)
         } else {
             // Where a great many points keep moving (a model whose folds the polish cannot
-            // mend), no more probes than a quarter of the first round's.
-            let budget = PROBES_PER_POINT * points.len() / 4;
+            // mend), no more than a few probes per point.
+            let budget = LOCAL_PROBES_PER_POINT * points.len();
             let per_centre = (budget / moved.len().max(1)).clamp(4, PROBES_AROUND);
             probes_around(mesh, &moved, per_centre, spacing, seed)
         };
