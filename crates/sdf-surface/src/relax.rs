@@ -1362,8 +1362,8 @@ const SKIN: f32 = 0.5;
 /// extra neighbours. The others' rows stay valid, since two points that have each moved
 /// less than half the skin were within the radius plus the skin at the build.
 struct NeighbourLists {
-    offsets: Vec<u32>,
-    items: Vec<u32>,
+    /// Each point's candidates at the build.
+    rows: Rows,
     built_at: Vec<Vec3>,
     /// Grid over `built_at`.
     grid: PointGrid,
@@ -1384,6 +1384,18 @@ struct Rows {
 }
 
 impl Rows {
+    fn new(rows: Vec<Vec<u32>>) -> Self {
+        let mut offsets = Vec::with_capacity(rows.len() + 1);
+        offsets.push(0u32);
+        for row in &rows {
+            offsets.push(offsets[offsets.len() - 1] + row.len() as u32);
+        }
+        Rows {
+            offsets,
+            items: rows.into_iter().flatten().collect(),
+        }
+    }
+
     #[inline]
     fn row(&self, i: usize) -> &[u32] {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
@@ -1423,21 +1435,9 @@ impl NeighbourLists {
                 row
             })
             .collect();
-        let mut offsets = Vec::with_capacity(pos.len() + 1);
-        offsets.push(0u32);
-        let mut total = 0u32;
-        for row in &rows {
-            total += row.len() as u32;
-            offsets.push(total);
-        }
-        let mut items = Vec::with_capacity(total as usize);
-        for row in rows {
-            items.extend(row);
-        }
         let n = pos.len();
         NeighbourLists {
-            offsets,
-            items,
+            rows: Rows::new(rows),
             built_at: pos,
             grid,
             escaped: Vec::new(),
@@ -1456,7 +1456,7 @@ impl NeighbourLists {
             self.fresh.row(slot as usize).iter().for_each(|&j| f(j));
             return;
         }
-        let row = &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize];
+        let row = self.rows.row(i);
         if self.escaped.is_empty() {
             row.iter().for_each(|&j| f(j));
             return;
@@ -1551,15 +1551,7 @@ impl NeighbourLists {
             offsets: counts,
             items: extra,
         };
-        let mut offsets = Vec::with_capacity(rows.len() + 1);
-        offsets.push(0u32);
-        for row in &rows {
-            offsets.push(offsets.last().copied().unwrap_or(0) + row.len() as u32);
-        }
-        self.fresh = Rows {
-            offsets,
-            items: rows.into_iter().flatten().collect(),
-        };
+        self.fresh = Rows::new(rows);
         true
     }
 }
