@@ -392,9 +392,7 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
         // Close pairs by the thousand are not a few defects but a model's folds, which
         // more epochs would not mend.
         let hopeless = pairs * HOPELESS_PAIRS > points.len();
-        if good
-            || hopeless
-            || previous.is_some_and(|(h, p)| !(worst_hole < 0.98 * h || 10 * pairs < 9 * p))
+        if good || hopeless || previous.is_some_and(|before| !progress((worst_hole, pairs), before))
         {
             break;
         }
@@ -407,6 +405,12 @@ fn polish(mesh: &TriMesh, points: &mut [SurfacePoint], fixed: usize, spacing: f3
             break;
         }
     }
+}
+
+/// Whether a polish round's largest hole and number of close pairs improve on `best`: the
+/// hole 2 % smaller, or a tenth fewer pairs.
+fn progress((hole, pairs): (f32, usize), (best_hole, best_pairs): (f32, usize)) -> bool {
+    hole < 0.98 * best_hole || 10 * pairs < best_pairs.saturating_mul(9)
 }
 
 /// One epoch of [`polish`]: a round over the whole surface, then rounds around the points
@@ -457,11 +461,7 @@ fn polish_epoch(
             filled.push(hole);
             teleported = true;
         }
-        // Progress: the largest hole 2 % smaller, or a tenth fewer close pairs.
-        if teleported
-            || worst_hole < 0.98 * best.0
-            || 10 * separated.len() < best.1.saturating_mul(9)
-        {
+        if teleported || progress((worst_hole, separated.len()), best) {
             best = (best.0.min(worst_hole), best.1.min(separated.len()));
             stalled = 0;
         } else {
