@@ -1062,6 +1062,14 @@ impl SurfaceGraph {
             *f = canonical(*f);
         }
         faces.sort_unstable();
+        if faces.is_empty() {
+            // Seen on a fold whose two sides are wound oppositely: no texture could be
+            // evaluated anywhere, so say so here rather than bake nothing.
+            return Err(Error::GraphMesh(
+                "no triangle of the graph survived its repair (is the model wound consistently?)"
+                    .into(),
+            ));
+        }
 
         // Valences and per-component Euler characteristics; the mesh is built meanwhile.
         let mut in_face = vec![false; np];
