@@ -12,6 +12,16 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_sdf-view"))
 }
 
+/// Runs `command` and asserts that it succeeds, showing its stderr otherwise.
+fn succeed(command: &mut Command) {
+    let out = command.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
 fn shared_model(name: &str) -> Option<PathBuf> {
     let p = Path::new(env!("CARGO_MANIFEST_DIR"))
         .join("../../../shared/models")
@@ -234,17 +244,12 @@ fn cli_render_and_compare() {
     let obj = dir.path().join("quad.obj");
     // The same render (same seed) to PNG and to EXR.
     let render = |to: &std::path::Path| {
-        let out = bin()
-            .args(["render", obj.to_str().unwrap(), "-o", to.to_str().unwrap()])
-            .args([
-                "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
-            ])
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        succeed(
+            bin()
+                .args(["render", obj.to_str().unwrap(), "-o", to.to_str().unwrap()])
+                .args([
+                    "--width", "32", "--height", "16", "--spp", "4", "--quiet", "--sun", "0,45,2",
+                ]),
         );
     };
     let a = dir.path().join("a.png");
@@ -282,17 +287,12 @@ fn cli_render_and_compare() {
     )
     .unwrap();
     let c = dir.path().join("c.png");
-    let out = bin()
-        .args(["render", "--quiet", "--scene"])
-        .arg(dir.path().join("s.toml"))
-        .arg("-o")
-        .arg(&c)
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    succeed(
+        bin()
+            .args(["render", "--quiet", "--scene"])
+            .arg(dir.path().join("s.toml"))
+            .arg("-o")
+            .arg(&c),
     );
     assert_eq!(image::open(&c).unwrap().width(), 8);
 }
