@@ -111,15 +111,30 @@ impl PointGrid {
         floor_cell(p * self.inv_cell)
     }
 
+    /// The points in the cell `c`.
+    #[inline]
+    fn in_cell(&self, c: IVec3) -> impl Iterator<Item = u32> + '_ {
+        let k = (hash(c) & self.mask) as usize;
+        self.items[self.starts[k] as usize..self.starts[k + 1] as usize]
+            .iter()
+            .copied()
+            .filter(move |&i| self.cells[i as usize] == c)
+    }
+
     /// Calls `f` for every point in the cell `c`.
     #[inline]
     fn visit_cell(&self, c: IVec3, f: &mut impl FnMut(u32)) {
-        let k = (hash(c) & self.mask) as usize;
-        for &i in &self.items[self.starts[k] as usize..self.starts[k + 1] as usize] {
-            if self.cells[i as usize] == c {
-                f(i);
-            }
-        }
+        self.in_cell(c).for_each(f);
+    }
+
+    /// The occupied cells overlapping the cube of half-size `radius` around `p`, as the
+    /// corners of a box (clamped, so that huge radii do not loop over empty space).
+    #[inline]
+    fn cell_box(&self, p: Vec3, radius: f32) -> (IVec3, IVec3) {
+        (
+            self.cell_of(p - Vec3::splat(radius)).max(self.lo),
+            self.cell_of(p + Vec3::splat(radius)).min(self.hi),
+        )
     }
 
     /// Calls `f` for every point whose cell overlaps the cube of half-size `radius` around
@@ -128,9 +143,7 @@ impl PointGrid {
         if self.items.is_empty() {
             return;
         }
-        // Clamp to the occupied range so that huge radii do not loop over empty space.
-        let a = self.cell_of(p - Vec3::splat(radius)).max(self.lo);
-        let b = self.cell_of(p + Vec3::splat(radius)).min(self.hi);
+        let (a, b) = self.cell_box(p, radius);
         for z in a.z..=b.z {
             for y in a.y..=b.y {
                 for x in a.x..=b.x {
@@ -152,24 +165,17 @@ impl PointGrid {
         if self.items.is_empty() {
             return false;
         }
-        let mut in_cell = |c: IVec3| {
-            let k = (hash(c) & self.mask) as usize;
-            self.items[self.starts[k] as usize..self.starts[k + 1] as usize]
-                .iter()
-                .any(|&i| self.cells[i as usize] == c && f(i))
-        };
         let own = self.cell_of(p);
-        let a = self.cell_of(p - Vec3::splat(radius)).max(self.lo);
-        let b = self.cell_of(p + Vec3::splat(radius)).min(self.hi);
-        let own_in_range = own.cmpge(a).all() && own.cmple(b).all();
-        if own_in_range && in_cell(own) {
+        let (a, b) = self.cell_box(p, radius);
+        let own_in_box = own.cmpge(a).all() && own.cmple(b).all();
+        if own_in_box && self.in_cell(own).any(&mut f) {
             return true;
         }
         for z in a.z..=b.z {
             for y in a.y..=b.y {
                 for x in a.x..=b.x {
                     let c = IVec3::new(x, y, z);
-                    if c != own && in_cell(c) {
+                    if c != own && self.in_cell(c).any(&mut f) {
                         return true;
                     }
                 }
