@@ -304,7 +304,8 @@ fn run_model(args: &Args) -> Result<()> {
     let generate = needs_atlas(args.uv, &model, &progress)?;
     stages.push(("UV check", t.elapsed()));
 
-    // The surface pattern and the atlas need only the model: build them side by side.
+    // The surface pattern and the atlas need only the model: the atlas is built while the
+    // surface graph leaves a core idle.
     let spinner = progress.spinner(format!(
         "putting {} on the surface{}",
         preset.name(),
@@ -314,17 +315,13 @@ fn run_model(args: &Args) -> Result<()> {
             ""
         }
     ));
-    let (surface, generated) = rayon::join(
-        || {
-            sdf_surface::SurfaceTexture::build(
-                &mesh,
-                &spec,
-                &sdf_surface::SurfaceOptions {
-                    seed: args.seed,
-                    points: args.points,
-                    spacing: args.spacing,
-                },
-            )
+    let built = sdf_surface::SurfaceTexture::build_alongside(
+        &mesh,
+        &spec,
+        &sdf_surface::SurfaceOptions {
+            seed: args.seed,
+            points: args.points,
+            spacing: args.spacing,
         },
         || {
             generate.then(|| {
@@ -334,7 +331,7 @@ fn run_model(args: &Args) -> Result<()> {
         },
     );
     spinner.finish_and_clear();
-    let surface = surface.with_context(|| {
+    let (surface, generated) = built.with_context(|| {
         format!(
             "cannot put preset `{}` on {}",
             preset.name(),

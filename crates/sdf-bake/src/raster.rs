@@ -128,46 +128,122 @@ fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
     (best.1, best.2)
 }
 
-/// Fills uncovered texels from the nearest covered one (breadth-first, 8-neighbour), out to
-/// `radius` texels (or everywhere for `usize::MAX`), so filtering never mixes in background.
+/// Fills uncovered texels from the nearest covered one (exact Euclidean nearest, ties to the
+/// lower row, then the lower column), out to `radius` texels (or everywhere for
+/// `usize::MAX`), so filtering never mixes in background. Filled texels become covered.
+///
+/// A separable distance transform (Felzenszwalb and Huttenlocher): a column pass finds the
+/// nearest covered row of every texel's column, and a row pass, in parallel, the lower
+/// envelope of the parabolas those rows give. Linear in the texels however far the gutters
+/// reach, and the same for any thread count.
 pub fn dilate<T: Copy + Send + Sync>(
     colours: &mut [T],
     covered: &mut [bool],
     size: usize,
     radius: usize,
 ) {
-    let mut frontier: Vec<usize> = (0..size * size).filter(|&i| covered[i]).collect();
-    let mut step = 0;
-    while !frontier.is_empty() && step < radius {
-        step += 1;
-        let next: Vec<(usize, T)> = frontier
-            .par_iter()
-            .flat_map_iter(|&i| {
-                let (x, y) = ((i % size) as i64, (i / size) as i64);
-                let c = colours[i];
-                let covered = &covered;
-                (-1i64..=1)
-                    .flat_map(move |dy| (-1i64..=1).map(move |dx| (dx, dy)))
-                    .filter_map(move |(dx, dy)| {
-                        let (nx, ny) = (x + dx, y + dy);
-                        if nx < 0 || ny < 0 || nx >= size as i64 || ny >= size as i64 {
-                            return None;
-                        }
-                        let j = ny as usize * size + nx as usize;
-                        (!covered[j]).then_some((j, c))
-                    })
-            })
-            .collect();
-        frontier.clear();
-        // First writer wins, in a fixed order: deterministic for any thread count.
-        for (j, c) in next {
-            if !covered[j] {
-                covered[j] = true;
-                colours[j] = c;
-                frontier.push(j);
+    assert_eq!(colours.len(), size * size, "a square atlas");
+    assert_eq!(covered.len(), size * size, "a square atlas");
+    let nearest = nearest_covered(covered, size);
+    let reach = (radius as u64).saturating_mul(radius as u64);
+    for (i, &s) in nearest.iter().enumerate() {
+        if covered[i] || s == NO_TEXEL {
+            continue;
+        }
+        let s = s as usize;
+        let (dx, dy) = ((i % size).abs_diff(s % size), (i / size).abs_diff(s / size));
+        if (dx * dx + dy * dy) as u64 <= reach {
+            // `s` was covered before this loop, so its colour is the chart's own.
+            colours[i] = colours[s];
+            covered[i] = true;
+        }
+    }
+}
+
+const NO_TEXEL: u32 = u32::MAX;
+
+/// For every texel the index of its nearest covered texel (itself if covered), `NO_TEXEL`
+/// where nothing is covered.
+fn nearest_covered(covered: &[bool], size: usize) -> Vec<u32> {
+    // Column pass: nearest covered row in the texel's own column, first from above, then
+    // from below where that is strictly closer.
+    let mut rows = vec![NO_TEXEL; size * size];
+    let mut last = vec![NO_TEXEL; size];
+    for y in 0..size {
+        let line = y * size..(y + 1) * size;
+        for ((l, &c), r) in last
+            .iter_mut()
+            .zip(&covered[line.clone()])
+            .zip(&mut rows[line])
+        {
+            if c {
+                *l = y as u32;
+            }
+            *r = *l;
+        }
+    }
+    last.fill(NO_TEXEL);
+    for y in (0..size).rev() {
+        let (line, y) = (y * size..(y + 1) * size, y as u32);
+        for ((l, &c), r) in last
+            .iter_mut()
+            .zip(&covered[line.clone()])
+            .zip(&mut rows[line])
+        {
+            if c {
+                *l = y;
+            }
+            let (below, above) = (*l, *r);
+            if below != NO_TEXEL && (above == NO_TEXEL || below - y < y - above) {
+                *r = below;
             }
         }
     }
+    // Row pass: texel x of row y takes the column q minimising (x − q)² + (y − row_q)²,
+    // from the lower envelope of those parabolas; the row is rewritten in place.
+    rows.par_chunks_mut(size).enumerate().for_each(|(y, row)| {
+        let height = |q: usize, r: &[u32]| {
+            let d = (y as i64 - r[q] as i64) as f64;
+            d * d
+        };
+        let column_rows = row.to_vec();
+        let r = &column_rows;
+        // Parabola apexes of the envelope and where each one starts.
+        let mut apex: Vec<usize> = Vec::new();
+        let mut from: Vec<f64> = Vec::new();
+        for q in (0..size).filter(|&q| r[q] != NO_TEXEL) {
+            let fq = height(q, r) + (q * q) as f64;
+            loop {
+                let Some(&p) = apex.last() else {
+                    apex.push(q);
+                    from.push(f64::NEG_INFINITY);
+                    break;
+                };
+                let fp = height(p, r) + (p * p) as f64;
+                let meet = (fq - fp) / (2.0 * (q - p) as f64);
+                if meet <= *from.last().expect("one start per apex") {
+                    apex.pop();
+                    from.pop();
+                } else {
+                    apex.push(q);
+                    from.push(meet);
+                    break;
+                }
+            }
+        }
+        if apex.is_empty() {
+            return;
+        }
+        let mut k = 0;
+        for (x, out) in row.iter_mut().enumerate() {
+            while k + 1 < apex.len() && from[k + 1] < x as f64 {
+                k += 1;
+            }
+            let q = apex[k];
+            *out = r[q] * size as u32 + q as u32;
+        }
+    });
+    rows
 }
 
 #[cfg(test)]
@@ -242,8 +318,42 @@ mod tests {
         colours[5 * size + 5] = [200, 10, 10];
         covered[5 * size + 5] = true;
         dilate(&mut colours, &mut covered, size, 3);
-        assert_eq!(colours[8 * size + 8], [200, 10, 10]);
-        assert!(!covered[9 * size + 9]);
+        assert_eq!(colours[7 * size + 7], [200, 10, 10]);
+        assert_eq!(colours[5 * size + 8], [200, 10, 10]);
+        assert!(!covered[8 * size + 8], "4.2 texels away: beyond the radius");
+        assert!(!covered[5 * size + 9]);
+    }
+
+    /// The transform against brute force: every filled texel takes a covered texel at the
+    /// least Euclidean distance.
+    #[test]
+    fn dilation_takes_the_nearest_covered_texel() {
+        let size = 37;
+        let mut state = 0x9e37_79b9_u32;
+        let mut covered: Vec<bool> = (0..size * size)
+            .map(|_| {
+                state ^= state << 13;
+                state ^= state >> 17;
+                state ^= state << 5;
+                state.is_multiple_of(23)
+            })
+            .collect();
+        let original = covered.clone();
+        let sites: Vec<usize> = (0..size * size).filter(|&i| original[i]).collect();
+        assert!(sites.len() > 20);
+        let mut colours: Vec<usize> = (0..size * size).collect();
+        dilate(&mut colours, &mut covered, size, usize::MAX);
+        let dist2 = |i: usize, j: usize| {
+            let (dx, dy) = ((i % size).abs_diff(j % size), (i / size).abs_diff(j / size));
+            dx * dx + dy * dy
+        };
+        for i in 0..size * size {
+            assert!(covered[i]);
+            let s = colours[i];
+            assert!(original[s], "texel {i} took the uncovered {s}");
+            let best = sites.iter().map(|&j| dist2(i, j)).min().unwrap();
+            assert_eq!(dist2(i, s), best, "texel {i}");
+        }
     }
 }
 

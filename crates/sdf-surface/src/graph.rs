@@ -428,9 +428,12 @@ fn incidence(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 }
 
 /// Multi-source Dijkstra: the nearest point (along refined edges, 3D lengths) of every
-/// refined vertex. Ties go to the lower point index, so the result is deterministic; it is
-/// the least fixed point of `(d, o)(v) = min(seed(v), min_u (d(u) + |uv|, o(u)))`, which a
-/// parallel Bellman–Ford also finds, but was no faster on two cores.
+/// refined vertex. Ties go to the lower point index, so the result is deterministic: it is
+/// the least fixed point of `(d, o)(v) = min(seed(v), min_u (d(u) + |uv|, o(u)))`, which any
+/// label-correcting order reaches. That is what makes it parallel: the two halves of the
+/// mesh either side of a median plane are searched at once, each on its own, and a second
+/// search from the cut corrects the vertices that the other half reaches sooner (a band a
+/// cell or so wide).
 fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     let n = r.positions.len();
     // Neighbour rows: the two other corners of every incident triangle, in one flat array
@@ -455,45 +458,150 @@ fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
             fill[v as usize] += 2;
         }
     }
-    let mut dist = vec![f32::INFINITY; n];
-    let mut owner = vec![NONE; n];
-    let mut done = vec![false; n];
-    let mut heap = BinaryHeap::with_capacity(seeds.len() * 3);
+    let rows = NeighbourRows {
+        pos: &r.positions,
+        off: &noff,
+        nbr: &nbr,
+    };
+    let mut label = Labels {
+        dist: vec![f32::INFINITY; n],
+        owner: vec![NONE; n],
+    };
+    let mut seeded = Vec::with_capacity(3 * seeds.len());
     for (i, &(ft, p)) in seeds.iter().enumerate() {
         for c in r.triangles[ft as usize] {
-            let d = r.positions[c as usize].distance(p);
-            let cu = c as usize;
-            if d < dist[cu] || (d == dist[cu] && (i as u32) < owner[cu]) {
-                dist[cu] = d;
-                owner[cu] = i as u32;
-                heap.push(Reverse(((d.to_bits() as u64) << 32) | c as u64));
+            if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                seeded.push(c);
             }
         }
     }
-    // Non-negative f32 distances order like their bit patterns, so (distance, vertex) packs
-    // into one u64 key: cheaper heap comparisons than a tuple.
-    while let Some(Reverse(key)) = heap.pop() {
-        let (bits, v) = ((key >> 32) as u32, key as u32);
-        let vu = v as usize;
-        if done[vu] || bits != dist[vu].to_bits() {
-            continue;
+    let upper = upper_half(&r.positions);
+    let halves = [false, true].map(|side| {
+        seeded
+            .iter()
+            .copied()
+            .filter(|&v| upper[v as usize] == side)
+            .collect::<Vec<u32>>()
+    });
+    let search_half = |side: bool, starts: &[u32]| {
+        let mut own = label.clone();
+        rows.settle(&mut own, starts, |v| upper[v as usize] == side);
+        own
+    };
+    let (lower, higher) = rayon::join(
+        || search_half(false, &halves[0]),
+        || search_half(true, &halves[1]),
+    );
+    for (v, &up) in upper.iter().enumerate() {
+        let from = if up { &higher } else { &lower };
+        label.dist[v] = from.dist[v];
+        label.owner[v] = from.owner[v];
+    }
+    // The cut: every vertex that a neighbour across it reaches sooner restarts the search.
+    let mut starts = Vec::new();
+    for v in 0..n as u32 {
+        for &u in rows.row(v) {
+            if upper[u as usize] != upper[v as usize] && label.owner[u as usize] != NONE {
+                let d = label.dist[u as usize] + rows.length(u, v);
+                if label.improve(v, d, label.owner[u as usize]) {
+                    starts.push(v);
+                }
+            }
         }
-        done[vu] = true;
-        let (d, o, pv) = (dist[vu], owner[vu], r.positions[vu]);
-        for &u in &nbr[noff[vu] as usize..noff[vu + 1] as usize] {
-            let uu = u as usize;
-            if done[uu] {
+    }
+    rows.settle(&mut label, &starts, |_| true);
+    label.owner
+}
+
+/// Distances and owners of the Voronoi search.
+#[derive(Clone)]
+struct Labels {
+    dist: Vec<f32>,
+    owner: Vec<u32>,
+}
+
+impl Labels {
+    /// Takes `(d, o)` at `v` if it is lexicographically smaller than what `v` has.
+    #[inline]
+    fn improve(&mut self, v: u32, d: f32, o: u32) -> bool {
+        let v = v as usize;
+        if d < self.dist[v] || (d == self.dist[v] && o < self.owner[v]) {
+            self.dist[v] = d;
+            self.owner[v] = o;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The refined mesh's vertex adjacency, as rows of one flat array.
+struct NeighbourRows<'a> {
+    pos: &'a [Vec3],
+    off: &'a [u32],
+    nbr: &'a [u32],
+}
+
+impl NeighbourRows<'_> {
+    #[inline]
+    fn row(&self, v: u32) -> &[u32] {
+        &self.nbr[self.off[v as usize] as usize..self.off[v as usize + 1] as usize]
+    }
+
+    #[inline]
+    fn length(&self, u: u32, v: u32) -> f32 {
+        self.pos[u as usize].distance(self.pos[v as usize])
+    }
+
+    /// Label-correcting search in distance order from `starts` (whose labels are set), over
+    /// the vertices `within` accepts, until no label improves.
+    fn settle(&self, label: &mut Labels, starts: &[u32], within: impl Fn(u32) -> bool) {
+        // Non-negative f32 distances order like their bit patterns, so (distance, vertex)
+        // packs into one u64 key: cheaper heap comparisons than a tuple.
+        let key = |d: f32, v: u32| Reverse(((d.to_bits() as u64) << 32) | v as u64);
+        let mut heap: BinaryHeap<Reverse<u64>> = starts
+            .iter()
+            .map(|&v| key(label.dist[v as usize], v))
+            .collect();
+        while let Some(Reverse(k)) = heap.pop() {
+            let (bits, v) = ((k >> 32) as u32, k as u32);
+            let (d, o) = (label.dist[v as usize], label.owner[v as usize]);
+            if bits != d.to_bits() {
                 continue;
             }
-            let nd = d + pv.distance(r.positions[uu]);
-            if nd < dist[uu] || (nd == dist[uu] && o < owner[uu]) {
-                dist[uu] = nd;
-                owner[uu] = o;
-                heap.push(Reverse(((nd.to_bits() as u64) << 32) | u as u64));
+            let pv = self.pos[v as usize];
+            for &u in self.row(v) {
+                if within(u) && label.improve(u, d + pv.distance(self.pos[u as usize]), o) {
+                    heap.push(key(label.dist[u as usize], u));
+                }
             }
         }
     }
-    owner
+}
+
+/// Which side of the median plane across the longest axis of the bounding box each point
+/// lies on (ties by index, so the halves are even and fixed by the input alone).
+fn upper_half(pos: &[Vec3]) -> Vec<bool> {
+    let (lo, hi) = pos.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
+    let axis = (hi - lo).max_position();
+    let mut order: Vec<(f32, u32)> = pos
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (p[axis], i as u32))
+        .collect();
+    let mut upper = vec![false; pos.len()];
+    if order.is_empty() {
+        return upper;
+    }
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for &(_, i) in &order[mid..] {
+        upper[i as usize] = true;
+    }
+    upper
 }
 
 /// Rotation of an oriented triangle that puts its smallest vertex first.

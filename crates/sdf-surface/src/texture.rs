@@ -49,6 +49,19 @@ impl SurfaceTexture {
         preset: &PresetSpec,
         options: &SurfaceOptions,
     ) -> Result<SurfaceTexture> {
+        Self::build_alongside(mesh, preset, options, || ()).map(|(texture, ())| texture)
+    }
+
+    /// As [`SurfaceTexture::build`], running `side` meanwhile once the points are relaxed:
+    /// the relaxation keeps every core busy, the surface graph's refinement leaves one idle,
+    /// so independent work (a UV atlas, say) is cheapest there. `side` is not run when the
+    /// relaxation fails.
+    pub fn build_alongside<R: Send>(
+        mesh: &TriMesh,
+        preset: &PresetSpec,
+        options: &SurfaceOptions,
+        side: impl FnOnce() -> R + Send,
+    ) -> Result<(SurfaceTexture, R)> {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let target = match options.points {
@@ -61,9 +74,13 @@ impl SurfaceTexture {
         let start = Instant::now();
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
-        let mut texture = SurfaceTexture::with_points(mesh, preset, options.seed, relaxation)?;
+        let (texture, beside) = rayon::join(
+            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation),
+            side,
+        );
+        let mut texture = texture?;
         texture.stages.insert(0, ("relaxation", relaxed));
-        Ok(texture)
+        Ok((texture, beside))
     }
 
     /// Builds `preset`'s pattern on `mesh` over points already relaxed.
