@@ -56,7 +56,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::mesh::{NONE, TriMesh};
-use crate::refine::{Refinement, clamp_bary, descend, refine};
+use crate::refine::{Refinement, clamp_bary, descend, descend_many, refine};
 use crate::relax::SurfacePoint;
 
 /// Longest refined edge as a fraction of the point spacing: 2–3 refined edges across a cell
@@ -1286,6 +1286,42 @@ impl SurfaceGraph {
             return None;
         }
         let (ft, fb) = descend(&self.tree, triangle, bary);
+        self.locate_refined(ft, fb)
+    }
+
+    /// [`locate`](Self::locate) for many points, with the same result for each, faster: the
+    /// descents into the refined mesh run interleaved.
+    pub fn locate_many(&self, queries: &[(u32, [f32; 3])], out: &mut [Option<GraphLocation>]) {
+        assert_eq!(queries.len(), out.len(), "one output per query");
+        if self.roots == 0 {
+            out.fill(None);
+            return;
+        }
+        // Triangles outside the input go down the first tree and are answered `None` below.
+        let valid: Vec<(u32, [f32; 3])> = queries
+            .iter()
+            .map(|&(t, b)| {
+                if (t as usize) < self.roots {
+                    (t, b)
+                } else {
+                    (0, b)
+                }
+            })
+            .collect();
+        let mut leaves = vec![(0u32, [0.0f32; 3]); queries.len()];
+        descend_many(&self.tree, &valid, &mut leaves);
+        for ((o, &(t, _)), &(ft, fb)) in out.iter_mut().zip(queries).zip(&leaves) {
+            *o = if (t as usize) < self.roots {
+                self.locate_refined(ft, fb)
+            } else {
+                None
+            };
+        }
+    }
+
+    /// [`locate`](Self::locate) from the refined triangle `ft` holding the point and its
+    /// barycentrics `fb` there.
+    fn locate_refined(&self, ft: u32, fb: [f32; 3]) -> Option<GraphLocation> {
         let corners = self.refined.get(ft as usize)?;
         let owners = corners.map(|v| self.owner[v as usize]);
         // The input position, rebuilt from the refined triangle (the same flat surface).

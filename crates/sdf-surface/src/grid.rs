@@ -5,20 +5,30 @@ use glam::{IVec3, Vec3};
 
 /// A static spatial hash over a set of points.
 ///
-/// Cells are hashed into a power-of-two table; each table slot lists the points of every cell
-/// hashing there, in increasing point index. Queries check the exact cell of each candidate,
-/// so hash collisions never duplicate or invent neighbours, and iteration order depends only
+/// The occupied cells sit in an open-addressing table (linear probing, at most half full),
+/// each with the range of its points, in increasing point index, in one flat array. A cell is
+/// found by comparing cell keys, never by testing its points, and iteration order depends only
 /// on the input — never on threads.
 pub(crate) struct PointGrid {
     inv_cell: f32,
     cell: f32,
-    mask: u64,
-    starts: Vec<u32>,
+    mask: usize,
+    table: Vec<CellSlot>,
     items: Vec<u32>,
-    cells: Vec<IVec3>,
     lo: IVec3,
     hi: IVec3,
 }
+
+/// One slot of the cell table: a cell and its points `items[start..end]`.
+#[derive(Copy, Clone)]
+struct CellSlot {
+    cell: IVec3,
+    start: u32,
+    end: u32,
+}
+
+/// Start of a free table slot.
+const FREE: u32 = u32::MAX;
 
 fn hash(c: IVec3) -> u64 {
     // Large odd multipliers, then the high bits mixed down: cheap and spreads lattice
@@ -72,35 +82,65 @@ impl PointGrid {
     /// Builds the grid with cubic cells of edge `cell` (> 0).
     pub(crate) fn new(points: &[Vec3], cell: f32) -> Self {
         let inv_cell = 1.0 / cell;
+        // At least twice as many slots as cells (there are at most as many cells as points).
         let slots = (points.len() * 2).next_power_of_two().max(16);
-        let mask = slots as u64 - 1;
+        let mask = slots - 1;
         let cells: Vec<IVec3> = points.iter().map(|&p| floor_cell(p * inv_cell)).collect();
         let (lo, hi) = cells.iter().fold(
             (IVec3::splat(i32::MAX), IVec3::splat(i32::MIN)),
             |(lo, hi), &c| (lo.min(c), hi.max(c)),
         );
-        // Counting sort by slot keeps points in index order within each slot.
-        let mut starts = vec![0u32; slots + 1];
-        let keys: Vec<usize> = cells.iter().map(|&c| (hash(c) & mask) as usize).collect();
-        for &k in &keys {
-            starts[k + 1] += 1;
+        let mut table = vec![
+            CellSlot {
+                cell: IVec3::ZERO,
+                start: FREE,
+                end: 0,
+            };
+            slots
+        ];
+        // Each point's slot; `end` counts the cell's points for now.
+        let slot_of: Vec<usize> = cells
+            .iter()
+            .map(|&c| {
+                let mut k = hash(c) as usize & mask;
+                loop {
+                    let e = &mut table[k];
+                    if e.start == FREE {
+                        *e = CellSlot {
+                            cell: c,
+                            start: 0,
+                            end: 1,
+                        };
+                        return k;
+                    }
+                    if e.cell == c {
+                        e.end += 1;
+                        return k;
+                    }
+                    k = (k + 1) & mask;
+                }
+            })
+            .collect();
+        // Ranges in slot order, then the points in index order within each (a counting sort).
+        let mut next = 0u32;
+        for e in table.iter_mut().filter(|e| e.start != FREE) {
+            let count = e.end;
+            e.start = next;
+            e.end = next;
+            next += count;
         }
-        for s in 0..slots {
-            starts[s + 1] += starts[s];
-        }
-        let mut fill = starts.clone();
         let mut items = vec![0u32; points.len()];
-        for (i, &k) in keys.iter().enumerate() {
-            items[fill[k] as usize] = i as u32;
-            fill[k] += 1;
+        for (i, &k) in slot_of.iter().enumerate() {
+            let e = &mut table[k];
+            items[e.end as usize] = i as u32;
+            e.end += 1;
         }
         Self {
             inv_cell,
             cell,
             mask,
-            starts,
+            table,
             items,
-            cells,
             lo,
             hi,
         }
@@ -111,14 +151,21 @@ impl PointGrid {
         floor_cell(p * self.inv_cell)
     }
 
-    /// The points in the cell `c`.
+    /// The points in the cell `c`, in increasing index.
     #[inline]
     fn in_cell(&self, c: IVec3) -> impl Iterator<Item = u32> + '_ {
-        let k = (hash(c) & self.mask) as usize;
-        self.items[self.starts[k] as usize..self.starts[k + 1] as usize]
-            .iter()
-            .copied()
-            .filter(move |&i| self.cells[i as usize] == c)
+        let mut k = hash(c) as usize & self.mask;
+        let range = loop {
+            let e = &self.table[k];
+            if e.start == FREE {
+                break 0..0;
+            }
+            if e.cell == c {
+                break e.start as usize..e.end as usize;
+            }
+            k = (k + 1) & self.mask;
+        };
+        self.items[range].iter().copied()
     }
 
     /// Calls `f` for every point in the cell `c`.

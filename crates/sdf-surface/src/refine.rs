@@ -237,17 +237,32 @@ impl Bisection {
 /// comparison goes either way about equally often, and a descent takes a dozen steps.
 #[inline]
 fn step(k: usize, b: [f32; 3]) -> (u32, [f32; 3]) {
-    const NEXT: [usize; 3] = [1, 2, 0];
-    let (k1, k2) = (NEXT[k], NEXT[NEXT[k]]);
-    let (x, y) = (b[k1], b[k2]);
+    // Slots picked by selects rather than indexing, so the coordinates stay in registers (an
+    // indexed store and reload per step costs more than the arithmetic).
+    let (is0, is1) = (k == 0, k == 1);
+    let pick = |on0: f32, on1: f32, on2: f32| {
+        if is0 {
+            on0
+        } else if is1 {
+            on1
+        } else {
+            on2
+        }
+    };
+    let (x, y) = (pick(b[1], b[2], b[0]), pick(b[2], b[0], b[1]));
     // Child 0 (corners k, k + 1 and the midpoint in slot k + 2) when b[k1] >= b[k2]: then
     // b[k1] becomes b[k1] - b[k2] and b[k2] doubles; child 1 the other way round.
     let first = x >= y;
-    let (hi, lo) = if first { (x, y) } else { (y, x) };
+    // max and min pick exactly x and y here (coordinates are never NaN or −0).
+    let (hi, lo) = (x.max(y), x.min(y));
     let (diff, twice) = (hi - lo, 2.0 * lo);
-    let mut nb = b;
-    nb[k1] = if first { diff } else { twice };
-    nb[k2] = if first { twice } else { diff };
+    let (at_k1, at_k2) = if first { (diff, twice) } else { (twice, diff) };
+    // Slot j holds b[j] at k, the new b[k1] at k1 and the new b[k2] at k2.
+    let nb = [
+        pick(b[0], at_k2, at_k1),
+        pick(at_k1, b[1], at_k2),
+        pick(at_k2, at_k1, b[2]),
+    ];
     (!first as u32, nb)
 }
 
@@ -264,6 +279,107 @@ pub(crate) fn descend(tree: &[u32], t: u32, bary: [f32; 3]) -> (u32, [f32; 3]) {
         b = nb;
     }
     (n & !LEAF, clamp_bary(b))
+}
+
+/// [`descend`] for many points at once, with the same result for each. Where the processor
+/// has AVX2, eight descents run side by side in vector lanes (the same IEEE operations in
+/// the same order, so the same bits): a descent is a dozen or more steps of a few
+/// selects and one subtraction, which one at a time cost far more in bookkeeping than in
+/// arithmetic.
+pub(crate) fn descend_many(tree: &[u32], queries: &[(u32, [f32; 3])], out: &mut [(u32, [f32; 3])]) {
+    assert_eq!(queries.len(), out.len(), "one output per query");
+    #[cfg(target_arch = "x86_64")]
+    if std::is_x86_feature_detected!("avx2") {
+        for (qs, os) in queries.chunks(8).zip(out.chunks_mut(8)) {
+            let mut node = [LEAF; 8];
+            let mut bary = [[0.0f32; 3]; 8];
+            for (l, &(t, b)) in qs.iter().enumerate() {
+                node[l] = tree[t as usize];
+                bary[l] = clamp_bary(b);
+            }
+            // SAFETY: the processor supports AVX2, just checked; every inner entry of `tree`
+            // points at children inside it (as `descend` relies on too).
+            unsafe { avx2::descend8(tree, &mut node, &mut bary) };
+            for (o, (&n, &b)) in os.iter_mut().zip(node.iter().zip(&bary)) {
+                *o = (n & !LEAF, clamp_bary(b));
+            }
+        }
+        return;
+    }
+    for (o, &(t, b)) in out.iter_mut().zip(queries) {
+        *o = descend(tree, t, b);
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::LEAF;
+    use std::arch::x86_64::*;
+
+    /// Descends the eight lanes from the tree entries `node` (leaves stay as they are) to
+    /// their leaves; `bary` follows, as [`super::step`] computes it.
+    #[target_feature(enable = "avx2")]
+    pub(super) fn descend8(tree: &[u32], node: &mut [u32; 8], bary: &mut [[f32; 3]; 8]) {
+        // SAFETY (all intrinsics): AVX2 is enabled for this function; loads and stores go
+        // through arrays of exactly eight lanes; the gather reads `tree` only at entry 0
+        // (for lanes at a leaf) or at children of inner entries, which lie inside `tree`.
+        unsafe {
+            let column = |k: usize| {
+                _mm256_setr_ps(
+                    bary[0][k], bary[1][k], bary[2][k], bary[3][k], bary[4][k], bary[5][k],
+                    bary[6][k], bary[7][k],
+                )
+            };
+            let (mut b0, mut b1, mut b2) = (column(0), column(1), column(2));
+            let mut n = _mm256_loadu_si256(node.as_ptr().cast());
+            let leaf = _mm256_set1_epi32(LEAF as i32);
+            let zero = _mm256_setzero_si256();
+            let one = _mm256_set1_epi32(1);
+            let three = _mm256_set1_epi32(3);
+            loop {
+                let inner = _mm256_cmpeq_epi32(_mm256_and_si256(n, leaf), zero);
+                if _mm256_movemask_epi8(inner) == 0 {
+                    break;
+                }
+                let k = _mm256_and_si256(n, three);
+                let is0 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(k, zero));
+                let is1 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(k, one));
+                let pick = |on0: __m256, on1: __m256, on2: __m256| {
+                    _mm256_blendv_ps(_mm256_blendv_ps(on2, on1, is1), on0, is0)
+                };
+                let (x, y) = (pick(b1, b2, b0), pick(b2, b0, b1));
+                let first = _mm256_cmp_ps::<_CMP_GE_OQ>(x, y);
+                let (hi, lo) = (_mm256_max_ps(x, y), _mm256_min_ps(x, y));
+                let (diff, twice) = (
+                    _mm256_sub_ps(hi, lo),
+                    _mm256_mul_ps(_mm256_set1_ps(2.0), lo),
+                );
+                let at_k1 = _mm256_blendv_ps(twice, diff, first);
+                let at_k2 = _mm256_blendv_ps(diff, twice, first);
+                let nb0 = pick(b0, at_k2, at_k1);
+                let nb1 = pick(at_k1, b1, at_k2);
+                let nb2 = pick(at_k2, at_k1, b2);
+                // Child 1 where the first test failed; leaves read entry 0 and keep their own.
+                let second = _mm256_andnot_si256(_mm256_castps_si256(first), one);
+                let child = _mm256_add_epi32(_mm256_srli_epi32::<2>(n), second);
+                let index = _mm256_and_si256(child, inner);
+                let next = _mm256_i32gather_epi32::<4>(tree.as_ptr().cast(), index);
+                n = _mm256_blendv_epi8(n, next, inner);
+                let inner_ps = _mm256_castsi256_ps(inner);
+                b0 = _mm256_blendv_ps(b0, nb0, inner_ps);
+                b1 = _mm256_blendv_ps(b1, nb1, inner_ps);
+                b2 = _mm256_blendv_ps(b2, nb2, inner_ps);
+            }
+            _mm256_storeu_si256(node.as_mut_ptr().cast(), n);
+            let mut cols = [[0.0f32; 8]; 3];
+            _mm256_storeu_ps(cols[0].as_mut_ptr(), b0);
+            _mm256_storeu_ps(cols[1].as_mut_ptr(), b1);
+            _mm256_storeu_ps(cols[2].as_mut_ptr(), b2);
+            for (l, b) in bary.iter_mut().enumerate() {
+                *b = [cols[0][l], cols[1][l], cols[2][l]];
+            }
+        }
+    }
 }
 
 /// Barycentrics clamped to non-negative values and renormalised (centroid if all vanish or
@@ -386,7 +502,72 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
         triangles,
         border: b.border,
         depth,
-        tree,
+        tree: subtrees_together(&tree, nt),
         roots: nt,
+    }
+}
+
+/// The same trees with every input triangle's subtree stored in one run, depth first (nodes
+/// were numbered in the order bisections happened, which scatters a tree over the whole
+/// array): the texels of one input triangle then descend through a few cache lines.
+fn subtrees_together(tree: &[u32], roots: usize) -> Vec<u32> {
+    let mut out = Vec::with_capacity(tree.len());
+    out.extend_from_slice(&tree[..roots]);
+    // (node in `tree`, its slot in `out`)
+    let mut stack: Vec<(usize, usize)> = Vec::new();
+    for root in 0..roots {
+        stack.push((root, root));
+        while let Some((node, slot)) = stack.pop() {
+            let entry = tree[node];
+            if entry & LEAF != 0 {
+                out[slot] = entry;
+                continue;
+            }
+            let (first, at) = ((entry >> 2) as usize, out.len());
+            out.extend([0, 0]);
+            out[slot] = ((at as u32) << 2) | (entry & 3);
+            // The first child's subtree goes first.
+            stack.push((first + 1, at + 1));
+            stack.push((first, at));
+        }
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::test_shapes;
+
+    /// The batched descent (vector lanes where the processor has them) gives exactly what
+    /// one descent at a time gives, leaf and barycentrics to the bit, on a deeply refined
+    /// mesh and over partial batches.
+    #[test]
+    fn batched_descents_match_single_ones() {
+        let mesh = test_shapes::icosphere(1.0, 1).weld().unwrap();
+        let mut state = 0x2545_f491_u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32
+        };
+        let mut random_point = || {
+            let t = (next() * mesh.triangle_count() as f32) as u32 % mesh.triangle_count() as u32;
+            let (a, b) = (next(), next());
+            (t, [a, b, 1.0 - a - b])
+        };
+        // Points clustered in a few places force deep trees there.
+        let points: Vec<(u32, [f32; 3])> = (0..300).map(|_| random_point()).collect();
+        let r = refine(&mesh, 0.05, &points);
+        assert!(r.depth > 8, "depth {}", r.depth);
+        let queries: Vec<(u32, [f32; 3])> = (0..1001).map(|_| random_point()).collect();
+        let mut batched = vec![(0, [0.0; 3]); queries.len()];
+        descend_many(&r.tree, &queries, &mut batched);
+        for (&(t, b), &(leaf, lb)) in queries.iter().zip(&batched) {
+            let (one_leaf, one_b) = descend(&r.tree, t, b);
+            assert_eq!(leaf, one_leaf);
+            assert_eq!(lb.map(f32::to_bits), one_b.map(f32::to_bits));
+        }
     }
 }

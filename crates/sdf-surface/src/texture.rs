@@ -218,8 +218,10 @@ impl SurfaceTexture {
         // (face << 32 | query index): sorting these plain keys groups the queries by face.
         let mut keys: Vec<u64> = Vec::with_capacity(queries.len());
         let mut positions = vec![Vec3::ZERO; queries.len()];
-        for (i, &(triangle, bary)) in queries.iter().enumerate() {
-            match self.graph.locate(triangle, bary) {
+        let mut located = vec![None; queries.len()];
+        self.graph.locate_many(queries, &mut located);
+        for (i, loc) in located.into_iter().enumerate() {
+            match loc {
                 Some(loc) => {
                     keys.push((loc.face as u64) << 32 | i as u64);
                     positions[i] = loc.position / self.unit;
