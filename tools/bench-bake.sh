@@ -18,11 +18,18 @@ for spec in "../shared/models/giraffe_uv.obj giraffe" "../shared/models/bunny.ob
     echo "$model: missing, skipped"
     continue
   fi
+  walls=()
   for i in $(seq "$runs"); do
     start=$(date +%s.%N)
     "$bake" "$model" --preset "$preset" --size 2048 -o "$tmp/out.glb" 2>"$tmp/log"
     end=$(date +%s.%N)
-    printf '%s run %d: wall %.2f s; %s\n' "$(basename "$model")" "$i" "$(echo "$end - $start" | bc)" \
+    wall=$(echo "$end - $start" | bc)
+    walls+=("$wall")
+    printf '%s run %d: wall %.2f s; %s\n' "$(basename "$model")" "$i" "$wall" \
       "$(grep -E '^  load' "$tmp/log" | sed 's/^  //')"
   done
+  # Median and fastest of the runs (the machine is shared: the fastest is the least disturbed).
+  sorted=$(printf '%s\n' "${walls[@]}" | sort -g)
+  printf '%s: median %.2f s, fastest %.2f s of %d runs\n' "$(basename "$model")" \
+    "$(echo "$sorted" | sed -n "$(( (runs + 1) / 2 ))p")" "$(echo "$sorted" | head -1)" "$runs"
 done

@@ -2,6 +2,7 @@
 //! nearest-neighbour queries among points on a surface.
 
 use glam::{IVec3, Vec3};
+use rayon::prelude::*;
 
 /// A static spatial hash over a set of points.
 ///
@@ -74,7 +75,8 @@ pub(crate) fn spatial_order(points: &[Vec3], cell: f32) -> Vec<u32> {
             (spread(d.x) | spread(d.y) << 1 | spread(d.z) << 2, i as u32)
         })
         .collect();
-    keyed.sort_unstable();
+    // Keys are distinct (the index breaks ties), so the parallel sort is deterministic.
+    keyed.par_sort_unstable();
     keyed.into_iter().map(|(_, i)| i).collect()
 }
 
