@@ -1452,21 +1452,22 @@ impl NeighbourLists {
     #[inline]
     fn for_each(&self, i: usize, mut f: impl FnMut(u32)) {
         let slot = self.escape_slot[i];
-        if slot != STAYED {
-            self.fresh.row(slot as usize).iter().for_each(|&j| f(j));
-            return;
-        }
-        let row = self.rows.row(i);
-        if self.escaped.is_empty() {
-            row.iter().for_each(|&j| f(j));
-            return;
-        }
-        for &j in row {
-            if self.escape_slot[j as usize] == STAYED {
-                f(j);
+        // (row, how much of it lists build-time neighbours, which skip escaped points)
+        let (built, rest): (&[u32], &[u32]) = if slot != STAYED {
+            (&[], self.fresh.row(slot as usize))
+        } else if self.escaped.is_empty() {
+            (&[], self.rows.row(i))
+        } else {
+            (self.rows.row(i), self.extra.row(i))
+        };
+        // One loop, so that `f` (the force kernel) is inlined once rather than called.
+        let n_built = built.len();
+        for (k, &j) in built.iter().chain(rest).enumerate() {
+            if k < n_built && self.escape_slot[j as usize] != STAYED {
+                continue;
             }
+            f(j);
         }
-        self.extra.row(i).iter().for_each(|&j| f(j));
     }
 
     /// Brings the lists up to date with the points at `pn` for a uniform repulsion radius
