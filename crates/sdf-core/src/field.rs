@@ -424,13 +424,17 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
 #[allow(clippy::needless_range_loop)] // lane loops become SIMD
 pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
     let mut out = [0.0f32; LANES];
+    // Every lane computed, then the empty ones replaced: a select the lanes share (with the
+    // test first, LLVM built part of it from scalar comparisons).
     macro_rules! lanes {
-        ($f:expr) => {
+        ($f:expr) => {{
             for l in 0..LANES {
-                let s = sums[l];
-                out[l] = if s <= 1.0e-36 { FAR } else { $f(s) };
+                out[l] = $f(sums[l]);
             }
-        };
+            for l in 0..LANES {
+                out[l] = if sums[l] <= 1.0e-36 { FAR } else { out[l] };
+            }
+        }};
     }
     let m = params.m;
     if m == 8.0 {

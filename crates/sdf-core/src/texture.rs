@@ -210,6 +210,7 @@ impl<P: Position> Texture<P> {
     }
 
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn fast_many_in(&self, points: &[P], face: u32, out: &mut [Sample], scratch: &mut Scratch) {
         let Scratch { batches, sums } = scratch;
         batches.clear();
@@ -244,11 +245,16 @@ impl<P: Position> Texture<P> {
                 let region = &self.regions.regions()[fr.region as usize];
                 let style = self.style(region.style);
                 let k = self.params.offset + style.offset;
-                let dn: [f32; LANES] = std::array::from_fn(|l| {
-                    region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior) - k
-                });
-                let w: [f32; LANES] =
-                    std::array::from_fn(|l| blend_weight(dn[l], self.params.blend));
+                // Plain lane loops (with `array::from_fn` LLVM built half of this from
+                // 4-wide vectors and scalar lanes).
+                let mut dn = [0.0f32; LANES];
+                for l in 0..LANES {
+                    dn[l] = region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior) - k;
+                }
+                let mut w = [0.0f32; LANES];
+                for l in 0..LANES {
+                    w[l] = blend_weight(dn[l], self.params.blend);
+                }
                 let colour = style.colour_lanes(&dn, region.label, self.seed);
                 acc.add(fr.region, region.label, &dn, &w, &colour);
             }
