@@ -99,7 +99,6 @@ impl FlatTexture {
                     spans,
                     pixels,
                     points,
-                    samples,
                 } = scratch;
                 let (y0, nrows) = (band * BAND, rows.len() / width);
                 claimed.clear();
@@ -132,13 +131,12 @@ impl FlatTexture {
                     if pixels.is_empty() {
                         continue;
                     }
-                    samples.clear();
-                    samples.resize(pixels.len(), Sample::default());
-                    self.texture.sample_many(points, f, evaluator, samples);
-                    for (&i, s) in pixels.iter().zip(samples.iter()) {
-                        rows[i as usize] = map(s);
-                        claimed[i as usize] = true;
-                    }
+                    // Each sample goes straight to its pixel: only what `map` reads is kept.
+                    self.texture.sample_many_with(points, f, evaluator, |k, s| {
+                        let i = pixels[k] as usize;
+                        rows[i] = map(s);
+                        claimed[i] = true;
+                    });
                 }
                 // Pixels no face claimed (outside the mesh, or missed by rounding on an
                 // edge): the locator decides, with its tolerance.
@@ -190,7 +188,6 @@ struct BandScratch {
     spans: Vec<(u32, u32, u32)>,
     pixels: Vec<u32>,
     points: Vec<Vec2>,
-    samples: Vec<Sample>,
 }
 
 /// The pixels of a `width × height` image whose centres lie in triangle `t` (barycentrics

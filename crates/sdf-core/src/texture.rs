@@ -169,19 +169,32 @@ impl<P: Position> Texture<P> {
     /// each point.
     pub fn sample_many(&self, points: &[P], face: u32, evaluator: Evaluator, out: &mut [Sample]) {
         assert_eq!(points.len(), out.len(), "one output per point");
+        self.sample_many_with(points, face, evaluator, |i, s| out[i] = *s);
+    }
+
+    /// As [`Texture::sample_many`], handing point `i`'s sample to `sink(i, sample)` instead
+    /// of storing it: a caller that keeps only part of each sample (a renderer's colour)
+    /// lets the rest go uncomputed, and needs no buffer of samples.
+    pub fn sample_many_with(
+        &self,
+        points: &[P],
+        face: u32,
+        evaluator: Evaluator,
+        mut sink: impl FnMut(usize, &Sample),
+    ) {
         if evaluator == Evaluator::Fast {
             let per_call = LANES * MAX_BATCHES;
-            for (pts, out) in points.chunks(per_call).zip(out.chunks_mut(per_call)) {
-                self.fast_many(pts, face, out);
+            for (c, pts) in points.chunks(per_call).enumerate() {
+                self.fast_many(pts, face, |i, s| sink(c * per_call + i, s));
             }
             return;
         }
-        for (pts, out) in points.chunks(LANES).zip(out.chunks_mut(LANES)) {
+        for (c, pts) in points.chunks(LANES).enumerate() {
             let batch = Batch::new(pts);
             let mut acc = [Accumulator::new(self.background); LANES];
             self.naive_batch(&batch, face, &mut acc);
-            for (o, a) in out.iter_mut().zip(acc) {
-                *o = a.finish();
+            for (l, a) in acc.into_iter().take(pts.len()).enumerate() {
+                sink(c * LANES + l, &a.finish());
             }
         }
     }
@@ -189,29 +202,41 @@ impl<P: Position> Texture<P> {
     /// Up to [`MAX_BATCHES`] batches of one face: only regions whose support reaches `face`,
     /// only primitives whose windows reach each batch, each primitive evaluated once per batch
     /// and added to every sum it feeds.
-    fn fast_many(&self, points: &[P], face: u32, out: &mut [Sample]) {
+    fn fast_many(&self, points: &[P], face: u32, sink: impl FnMut(usize, &Sample)) {
         SCRATCH.with_borrow_mut(|scratch| {
             // The lane loops compiled for AVX2 where the processor has it; no operation is
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                 // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(points, face, out, scratch) };
+                unsafe { self.fast_many_avx2(points, face, sink, scratch) };
                 return;
             }
-            self.fast_many_in(points, face, out, scratch)
+            self.fast_many_in(points, face, sink, scratch)
         });
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,fma")]
-    fn fast_many_avx2(&self, points: &[P], face: u32, out: &mut [Sample], scratch: &mut Scratch) {
-        self.fast_many_in(points, face, out, scratch)
+    fn fast_many_avx2(
+        &self,
+        points: &[P],
+        face: u32,
+        sink: impl FnMut(usize, &Sample),
+        scratch: &mut Scratch,
+    ) {
+        self.fast_many_in(points, face, sink, scratch)
     }
 
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
-    fn fast_many_in(&self, points: &[P], face: u32, out: &mut [Sample], scratch: &mut Scratch) {
+    fn fast_many_in(
+        &self,
+        points: &[P],
+        face: u32,
+        mut sink: impl FnMut(usize, &Sample),
+        scratch: &mut Scratch,
+    ) {
         let Scratch { batches, sums } = scratch;
         batches.clear();
         batches.extend(points.chunks(LANES).map(Batch::new));
@@ -236,7 +261,7 @@ impl<P: Position> Texture<P> {
                 }
             },
         );
-        for (b, (batch, out)) in batches.iter().zip(out.chunks_mut(LANES)).enumerate() {
+        for (b, batch) in batches.iter().enumerate() {
             let mut acc = Lanes::new();
             let sums = &sums[b * stride..];
             for (e, fr) in entries.iter().enumerate() {
@@ -258,7 +283,7 @@ impl<P: Position> Texture<P> {
                 let colour = style.colour_lanes(&dn, region.label, self.seed);
                 acc.add(fr.region, region.label, &dn, &w, &colour);
             }
-            acc.finish(self.background, &mut out[..batch.len()]);
+            acc.finish(self.background, batch.len(), |l, s| sink(b * LANES + l, s));
         }
     }
 
@@ -428,10 +453,10 @@ impl Lanes {
         }
     }
 
-    /// [`Accumulator::finish`] per lane, into `out` (the batch's real points).
+    /// [`Accumulator::finish`] per lane, for the batch's `n` real points, to `sink(lane, sample)`.
     #[inline(always)]
-    fn finish(&self, background: Rgb, out: &mut [Sample]) {
-        for (l, o) in out.iter_mut().enumerate() {
+    fn finish(&self, background: Rgb, n: usize, mut sink: impl FnMut(usize, &Sample)) {
+        for l in 0..n {
             let fill = (1.0 - self.weight[l]).max(0.0);
             let norm = 1.0 / self.weight[l].max(1.0);
             let colour = std::array::from_fn(|i| (self.colour[i][l] + fill * background[i]) * norm);
@@ -440,13 +465,14 @@ impl Lanes {
             } else {
                 self.best_dn[l]
             };
-            *o = Sample {
+            let sample = Sample {
                 colour,
                 field,
                 region: self.best_region[l],
                 label: self.best_label[l],
                 weight: self.weight[l],
             };
+            sink(l, &sample);
         }
     }
 }
