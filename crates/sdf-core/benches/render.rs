@@ -18,14 +18,24 @@ fn preset(name: &str, sets: &[(&str, &str)]) -> Preset {
     p
 }
 
-/// Median wall time of `runs` runs of build + render.
-fn time_total(
-    p: &Preset,
-    opts: &BuildOptions,
-    size: usize,
-    runs: usize,
-) -> (Duration, Stages, Duration, FlatTexture) {
-    let mut totals = Vec::new();
+fn median(mut v: Vec<Duration>) -> Duration {
+    v.sort();
+    v[v.len() / 2]
+}
+
+/// Medians over `runs` runs of build + fast render, each taken separately (so the total's
+/// median need not be the sum of the others), with the last run's stages and texture.
+struct Timed {
+    total: Duration,
+    build: Duration,
+    render: Duration,
+    stages: Stages,
+    last_render: Duration,
+    tex: FlatTexture,
+}
+
+fn time_total(p: &Preset, opts: &BuildOptions, size: usize, runs: usize) -> Timed {
+    let (mut totals, mut builds, mut renders) = (Vec::new(), Vec::new(), Vec::new());
     let mut last = None;
     for _ in 0..runs {
         let t0 = Instant::now();
@@ -36,11 +46,19 @@ fn time_total(
         std::hint::black_box(&px);
         let render = t1.elapsed();
         totals.push(t0.elapsed());
+        builds.push(t1 - t0);
+        renders.push(render);
         last = Some((stages, render, tex));
     }
-    totals.sort();
-    let (stages, render, tex) = last.unwrap();
-    (totals[totals.len() / 2], stages, render, tex)
+    let (stages, last_render, tex) = last.unwrap();
+    Timed {
+        total: median(totals),
+        build: median(builds),
+        render: median(renders),
+        stages,
+        last_render,
+        tex,
+    }
 }
 
 fn print_stages(stages: &Stages, render: Duration, tex: &FlatTexture) {
@@ -53,7 +71,7 @@ fn print_stages(stages: &Stages, render: Duration, tex: &FlatTexture) {
         .map(|(n, d)| format!("{n} {:.2}", ms(*d)))
         .collect();
     println!(
-        "  stages (ms): {}, render {:.2}   [contours {:.2}, face index {:.2}]",
+        "  last run's stages (ms): {}, render {:.2}   [contours {:.2}, face index {:.2}]",
         parts.join(", "),
         ms(render),
         ms(contours),
@@ -83,18 +101,37 @@ fn table61() {
             seed: 1,
             tileable: false,
         };
-        let (total, stages, render, tex) = time_total(&p, &opts, 400, 15);
-        let t0 = Instant::now();
-        let px = tex.render(400, 400, Evaluator::Naive, None, |s| s.colour[0]);
-        std::hint::black_box(&px);
-        let naive = t0.elapsed();
-        println!(
-            "d = {d}: fast total (mesh + labels + regions + render) {:.2} ms (median of 15); naive render alone {:.1} ms; naive/fast = {:.0}x",
-            ms(total),
-            ms(naive),
-            naive.as_secs_f64() / total.as_secs_f64()
+        let t = time_total(&p, &opts, 400, 15);
+        let naive = median(
+            (0..3)
+                .map(|_| {
+                    let t0 = Instant::now();
+                    let px = t
+                        .tex
+                        .render(400, 400, Evaluator::Naive, None, |s| s.colour[0]);
+                    std::hint::black_box(&px);
+                    t0.elapsed()
+                })
+                .collect(),
         );
-        print_stages(&stages, render, &tex);
+        let ratio = |a: Duration, b: Duration| a.as_secs_f64() / b.as_secs_f64();
+        println!("d = {d}:");
+        println!(
+            "  fast whole texture (points + mesh + labels + regions + render) {:.2} ms, of which build {:.2} ms and render {:.2} ms (medians of 15)",
+            ms(t.total),
+            ms(t.build),
+            ms(t.render)
+        );
+        println!("  naive render alone {:.1} ms (median of 3)", ms(naive));
+        println!(
+            "  evaluator ratio = naive render / fast render = {:.1}x",
+            ratio(naive, t.render)
+        );
+        println!(
+            "  whole-texture ratio = (build + naive render) / fast whole texture = {:.1}x",
+            ratio(t.build + naive, t.total)
+        );
+        print_stages(&t.stages, t.last_render, &t.tex);
     }
 }
 
@@ -105,9 +142,9 @@ fn giraffe() {
         seed: 1,
         tileable: true,
     };
-    let (total, stages, render, tex) = time_total(&p, &opts, 4096, 3);
-    println!("total {:.1} ms (median of 3)", ms(total));
-    print_stages(&stages, render, &tex);
+    let t = time_total(&p, &opts, 4096, 3);
+    println!("total {:.1} ms (median of 3)", ms(t.total));
+    print_stages(&t.stages, t.last_render, &t.tex);
 }
 
 fn scaling() {
@@ -213,12 +250,12 @@ fn explore() {
                 seed: 1,
                 tileable: false,
             };
-            let (_, _, render, tex) = time_total(&p, &opts, 400, 3);
-            let (entries, refs) = tex.texture().regions().index_size();
+            let t = time_total(&p, &opts, 400, 3);
+            let (entries, refs) = t.tex.texture().regions().index_size();
             let (same, worst, mean) = agreement(&p, 0.025, 200);
             println!(
                 "| {m} | {w} | {:.1} | {:.1} | {:.5} | {:.4} | {:.5} |",
-                ms(render),
+                ms(t.render),
                 refs as f64 / entries as f64,
                 same,
                 worst,
