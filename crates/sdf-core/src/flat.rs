@@ -104,9 +104,11 @@ impl FlatTexture {
                 claimed.clear();
                 claimed.resize(rows.len(), false);
                 // Face by face, in face order (where rounding lets two faces claim a pixel,
-                // the later one's value stays). Each face's pixels go in 4×2 tiles, so that
-                // its batches of 8 are compact (primitives whose windows miss a batch are
-                // skipped; the values do not depend on the grouping).
+                // the later one's value stays). Each face's pixels go column by column through
+                // strips of 4 rows, alternate strips right to left, so that its batches of 8
+                // are compact (about 2×4 pixels, also where a batch runs on into the next
+                // strip or the face's edge cuts a strip short): primitives whose windows miss
+                // a batch are skipped. The values do not depend on the grouping.
                 for &f in buckets.get(band) {
                     triangle_spans(mesh.triangle(f), width, height, y0, nrows, spans);
                     if spans.is_empty() {
@@ -114,18 +116,23 @@ impl FlatTexture {
                     }
                     pixels.clear();
                     points.clear();
-                    for pair in spans.chunk_by(|a, b| a.0 / 2 == b.0 / 2) {
-                        let x0 = pair.iter().map(|s| s.1).min().unwrap_or(0) & !3;
-                        let x1 = pair.iter().map(|s| s.2).max().unwrap_or(0);
-                        for tx in (x0..=x1).step_by(4) {
-                            for &(y, a, b) in pair {
-                                let row = (y as usize - y0) * width;
-                                let py = (y as f32 + 0.5) * scale.y;
-                                for x in a.max(tx)..=b.min(tx + 3) {
+                    for (n, strip) in spans.chunk_by(|a, b| a.0 / 4 == b.0 / 4).enumerate() {
+                        let x0 = strip.iter().map(|s| s.1).min().unwrap_or(0);
+                        let x1 = strip.iter().map(|s| s.2).max().unwrap_or(0);
+                        let mut col = |x: u32| {
+                            for &(y, a, b) in strip {
+                                if a <= x && x <= b {
+                                    let row = (y as usize - y0) * width;
+                                    let py = (y as f32 + 0.5) * scale.y;
                                     pixels.push((row + x as usize) as u32);
                                     points.push(Vec2::new((x as f32 + 0.5) * scale.x, py));
                                 }
                             }
+                        };
+                        if n % 2 == 0 {
+                            (x0..=x1).for_each(&mut col);
+                        } else {
+                            (x0..=x1).rev().for_each(&mut col);
                         }
                     }
                     if pixels.is_empty() {
