@@ -82,7 +82,8 @@ pub struct Regions<P> {
 
 /// One primitive reaching a face and the (up to) two sums it feeds there: codes `2·e + k`
 /// (entry `e`, interior `k = 0` or exterior `k = 1`); the spare code `2·entries` stands for
-/// "none". A primitive feeding more sums appears again with the next two.
+/// "none". A primitive feeding more sums appears again with the next two. No code exceeds
+/// `2·entries`: the evaluator indexes its sums by them unchecked.
 #[derive(Copy, Clone, Debug)]
 struct FaceItem {
     prim: u32,
