@@ -185,7 +185,9 @@ impl<P: Position> Texture<P> {
         if evaluator == Evaluator::Fast {
             let per_call = LANES * MAX_BATCHES;
             for (c, pts) in points.chunks(per_call).enumerate() {
-                self.fast_many(pts, face, |i, s| sink(c * per_call + i, s));
+                // The offset by value: captured by reference, it was reloaded per point.
+                let (base, sink) = (c * per_call, &mut sink);
+                self.fast_many(pts, face, move |i, s| sink(base + i, s));
             }
             return;
         }
@@ -248,12 +250,14 @@ impl<P: Position> Texture<P> {
         sums.clear();
         sums.resize(stride * batches.len(), [0.0f32; LANES]);
         let batches_len = batches.len();
+        // Captured by value (`stride` by reference was reloaded per evaluation).
+        let slots = &mut sums[..];
         for_each_term_many(
             batches,
             self.regions.face_primitives(face),
             fp,
             true,
-            |codes: [u16; 2], b, t| {
+            move |codes: [u16; 2], b, t| {
                 let base = b * stride;
                 for code in codes {
                     debug_assert!((code as usize) < stride && b < batches_len);
@@ -261,7 +265,7 @@ impl<P: Position> Texture<P> {
                     // 2·entries (the spare slot), so `code < stride`; `b` indexes `batches`
                     // (the kernel has just read `batches[b]`), and `sums` holds `stride`
                     // slots per batch. Unchecked, the kernel runs 7 % fewer instructions.
-                    let acc = unsafe { sums.get_unchecked_mut(base + code as usize) };
+                    let acc = unsafe { slots.get_unchecked_mut(base + code as usize) };
                     for (acc, x) in acc.iter_mut().zip(t) {
                         *acc += x;
                     }
@@ -290,7 +294,8 @@ impl<P: Position> Texture<P> {
                 let colour = style.colour_lanes(&dn, region.label, self.seed);
                 acc.add(fr.region, region.label, &dn, &w, &colour);
             }
-            acc.finish(self.background, batch.len(), |l, s| sink(b * LANES + l, s));
+            let (base, sink) = (b * LANES, &mut sink);
+            acc.finish(self.background, batch.len(), move |l, s| sink(base + l, s));
         }
     }
 
