@@ -21,15 +21,14 @@ pub fn linear_to_srgb(x: f32) -> f32 {
 /// table's resolution; far cheaper than `powf` per channel).
 #[inline]
 pub fn encode_srgb8(x: f32) -> u8 {
-    static TABLE: std::sync::OnceLock<Vec<u8>> = std::sync::OnceLock::new();
+    static TABLE: std::sync::OnceLock<[u8; SRGB_STEPS + 1]> = std::sync::OnceLock::new();
     let table = TABLE.get_or_init(|| {
-        (0..=SRGB_STEPS)
-            .map(|i| (linear_to_srgb(i as f32 / SRGB_STEPS as f32) * 255.0 + 0.5) as u8)
-            .collect()
+        std::array::from_fn(|i| (linear_to_srgb(i as f32 / SRGB_STEPS as f32) * 255.0 + 0.5) as u8)
     });
     // Through i32 the (saturating, NaN to 0) conversion is a few instructions cheaper than
-    // straight to usize; the value is in 0.5..=4095.5 (or NaN) anyway.
-    table[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize]
+    // straight to usize; the value is in 0.5..=4095.5 (or NaN) anyway, so the mask changes
+    // nothing but spares the bounds check.
+    table[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize & SRGB_STEPS]
 }
 
 const SRGB_STEPS: usize = 4095;
