@@ -119,13 +119,18 @@ impl FlatTexture {
                     for (n, strip) in spans.chunk_by(|a, b| a.0 / 4 == b.0 / 4).enumerate() {
                         let x0 = strip.iter().map(|s| s.1).min().unwrap_or(0);
                         let x1 = strip.iter().map(|s| s.2).max().unwrap_or(0);
+                        // The strip's rows (at most 4): span, first pixel and centre y, once.
+                        let mut at = [(0u32, 0u32, 0usize, 0.0f32); 4];
+                        for (r, &(y, a, b)) in at.iter_mut().zip(strip) {
+                            *r = (a, b, (y as usize - y0) * width, (y as f32 + 0.5) * scale.y);
+                        }
+                        let at = &at[..strip.len().min(4)];
                         let mut col = |x: u32| {
-                            for &(y, a, b) in strip {
+                            let px = (x as f32 + 0.5) * scale.x;
+                            for &(a, b, row, py) in at {
                                 if a <= x && x <= b {
-                                    let row = (y as usize - y0) * width;
-                                    let py = (y as f32 + 0.5) * scale.y;
                                     pixels.push((row + x as usize) as u32);
-                                    points.push(Vec2::new((x as f32 + 0.5) * scale.x, py));
+                                    points.push(Vec2::new(px, py));
                                 }
                             }
                         };
