@@ -102,7 +102,7 @@ impl FlatTexture {
                 } = scratch;
                 let (y0, nrows) = (band * BAND, rows.len() / width);
                 claimed.clear();
-                claimed.resize(rows.len(), false);
+                claimed.resize(rows.len(), 0);
                 // Face by face, in face order (where rounding lets two faces claim a pixel,
                 // the later one's value stays). Each face's pixels go column by column through
                 // strips of 4 rows, alternate strips right to left, so that its batches of 8
@@ -147,14 +147,22 @@ impl FlatTexture {
                     self.texture.sample_many_with(points, f, evaluator, |k, s| {
                         let i = pixels[k] as usize;
                         rows[i] = map(s);
-                        claimed[i] = true;
+                        claimed[i] = 1;
                     });
                 }
                 // Pixels no face claimed (outside the mesh, or missed by rounding on an
                 // edge): the locator decides, with its tolerance.
-                for (i, _) in claimed.iter().enumerate().filter(|(_, c)| !**c) {
-                    let p = (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale;
-                    rows[i] = map(&self.evaluate(p, evaluator));
+                // Eight at a time: nearly every pixel is claimed.
+                for (c, eight) in claimed.chunks(8).enumerate() {
+                    if <[u8; 8]>::try_from(eight).is_ok_and(|e| e == [1; 8]) {
+                        continue;
+                    }
+                    for (j, _) in eight.iter().enumerate().filter(|(_, c)| **c == 0) {
+                        let i = 8 * c + j;
+                        let p =
+                            (Vec2::new((i % width) as f32, (y0 + i / width) as f32) + 0.5) * scale;
+                        rows[i] = map(&self.evaluate(p, evaluator));
+                    }
                 }
                 if let Some(f) = progress {
                     f(nrows);
@@ -196,7 +204,8 @@ impl FlatTexture {
 /// Per-task buffers of the renderer.
 #[derive(Default)]
 struct BandScratch {
-    claimed: Vec<bool>,
+    /// 1 where a face wrote the pixel (bytes, so that they are tested eight at a time).
+    claimed: Vec<u8>,
     spans: Vec<(u32, u32, u32)>,
     pixels: Vec<u32>,
     points: Vec<Vec2>,
