@@ -249,10 +249,29 @@ fn triangle_spans(
         // s·(e.x·(Y − a.y) − e.y·(X − a.x)) + tol = A·X + c0 + c1·Y
         (-s * e.y, s * (e.y * a.x - e.x * a.y) + tol, s * e.x)
     });
-    for y in ylo as u32..=yhi as u32 {
+    // SAFETY: SSE2 is part of x86_64.
+    #[cfg(target_arch = "x86_64")]
+    unsafe {
+        edge_rows_sse2(&edges, [ylo as u32, yhi as u32], [xlo, xhi], spans)
+    };
+    #[cfg(not(target_arch = "x86_64"))]
+    edge_rows(&edges, [ylo as u32, yhi as u32], [xlo, xhi], spans);
+}
+
+/// The rows `ylo..=yhi` of [`triangle_spans`] within the box's columns `xlo..=xhi`, edge by
+/// edge: edge k bounds the span on the left where `A > 0`, on the right where `A < 0`, and
+/// where `A = 0` (parallel to the rows) keeps the whole row or none of it.
+#[cfg(any(test, not(target_arch = "x86_64")))]
+fn edge_rows(
+    edges: &[(f32, f32, f32); 3],
+    [ylo, yhi]: [u32; 2],
+    [xlo, xhi]: [f32; 2],
+    spans: &mut Vec<(u32, u32, u32)>,
+) {
+    for y in ylo..=yhi {
         let py = y as f32 + 0.5;
         let (mut x0, mut x1) = (xlo, xhi);
-        for &(a, c0, c1) in &edges {
+        for &(a, c0, c1) in edges {
             let b = c1 * py + c0;
             if a > 0.0 {
                 x0 = x0.max(ceil(-b / a - 0.5));
@@ -263,6 +282,62 @@ fn triangle_spans(
             }
         }
         if x1 >= x0 {
+            spans.push((y, x0 as u32, x1 as u32));
+        }
+    }
+}
+
+/// [`edge_rows`] with the three edges side by side in SSE2 lanes (and a fourth that bounds
+/// nothing): per row a few vector operations instead of a branch, a division and a rounding
+/// per edge, giving exactly the same spans (tested).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "sse2")]
+fn edge_rows_sse2(
+    edges: &[(f32, f32, f32); 3],
+    [ylo, yhi]: [u32; 2],
+    [xlo, xhi]: [f32; 2],
+    spans: &mut Vec<(u32, u32, u32)>,
+) {
+    use std::arch::x86_64::*;
+    let lanes =
+        |f: fn(&(f32, f32, f32)) -> f32| _mm_setr_ps(f(&edges[0]), f(&edges[1]), f(&edges[2]), 0.0);
+    let (a, c0, c1) = (lanes(|e| e.0), lanes(|e| e.1), lanes(|e| e.2));
+    let (zero, one) = (_mm_setzero_ps(), _mm_set1_ps(1.0));
+    let (left, right, flat) = (
+        _mm_cmpgt_ps(a, zero),
+        _mm_cmplt_ps(a, zero),
+        _mm_cmpeq_ps(a, zero),
+    );
+    // Where A = 0 the quotient is not used; dividing by 1 keeps it finite.
+    let div = _mm_or_ps(_mm_andnot_ps(flat, a), _mm_and_ps(flat, one));
+    let (neg_inf, pos_inf) = (_mm_set1_ps(f32::NEG_INFINITY), _mm_set1_ps(f32::INFINITY));
+    // Truncation turns values beyond i32 into i32::MIN where `as i32` saturates: clamped
+    // first, they agree wherever it matters (beyond ±2³¹ the span is empty or unbounded on
+    // that side either way, as in `ceil` and `floor`).
+    let (vmin, vmax) = (_mm_set1_ps(-2_147_483_648.0), _mm_set1_ps(2_147_483_520.0));
+    let (box_lo, box_hi) = (_mm_set_ss(xlo), _mm_set_ss(xhi));
+    for y in ylo..=yhi {
+        let py = _mm_set1_ps(y as f32 + 0.5);
+        let b = _mm_add_ps(_mm_mul_ps(c1, py), c0);
+        let v = _mm_sub_ps(
+            _mm_div_ps(_mm_xor_ps(b, _mm_set1_ps(-0.0)), div),
+            _mm_set1_ps(0.5),
+        );
+        let v = _mm_min_ps(_mm_max_ps(v, vmin), vmax);
+        let t = _mm_cvtepi32_ps(_mm_cvttps_epi32(v));
+        let up = _mm_add_ps(t, _mm_and_ps(_mm_cmplt_ps(t, v), one));
+        let down = _mm_sub_ps(t, _mm_and_ps(_mm_cmpgt_ps(t, v), one));
+        let lo = _mm_or_ps(_mm_and_ps(left, up), _mm_andnot_ps(left, neg_inf));
+        let hi = _mm_or_ps(_mm_and_ps(right, down), _mm_andnot_ps(right, pos_inf));
+        let cut = _mm_movemask_ps(_mm_and_ps(flat, _mm_cmplt_ps(b, zero)));
+        // Maximum and minimum over the lanes and the box (no NaN or −0 occurs, so the order
+        // is immaterial).
+        let lo = _mm_max_ps(lo, _mm_movehl_ps(lo, lo));
+        let lo = _mm_max_ss(_mm_max_ss(lo, _mm_shuffle_ps(lo, lo, 1)), box_lo);
+        let hi = _mm_min_ps(hi, _mm_movehl_ps(hi, hi));
+        let hi = _mm_min_ss(_mm_min_ss(hi, _mm_shuffle_ps(hi, hi, 1)), box_hi);
+        let (x0, x1) = (_mm_cvtss_f32(lo), _mm_cvtss_f32(hi));
+        if cut == 0 && x1 >= x0 {
             spans.push((y, x0 as u32, x1 as u32));
         }
     }
@@ -281,4 +356,50 @@ fn floor(x: f32) -> f32 {
 fn ceil(x: f32) -> f32 {
     let t = x as i32 as f32;
     if t < x { t + 1.0 } else { t }
+}
+
+#[cfg(all(test, target_arch = "x86_64"))]
+mod tests {
+    use super::*;
+
+    /// The SSE2 rows against the edge-by-edge loop, on random triangles (some with an edge
+    /// parallel to the rows, some nearly so, some reaching far beyond the image).
+    #[test]
+    fn sse2_rows_match_the_portable_loop() {
+        let mut state = 0x9E37_79B9_7F4A_7C15u64;
+        let mut next = || {
+            state = state
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (state >> 40) as f32 / (1u64 << 24) as f32
+        };
+        let (mut portable, mut sse2) = (Vec::new(), Vec::new());
+        for i in 0..20_000 {
+            let scale = [1.0, 1.0, 30.0, 1e-3][i % 4];
+            let mut t: [Vec2; 3] =
+                std::array::from_fn(|_| Vec2::new(next() - 0.25, next() - 0.25) * scale + 0.5);
+            match i % 5 {
+                0 => t[1].y = t[0].y,
+                1 => t[2].y = t[1].y + 1e-7,
+                _ => {}
+            }
+            let p = t.map(|v| v * 64.0);
+            let area2 = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+            if area2 == 0.0 {
+                continue;
+            }
+            let (s, tol) = (area2.signum(), 1e-6 * area2.abs());
+            let edges: [(f32, f32, f32); 3] = std::array::from_fn(|k| {
+                let (a, b) = (p[k], p[(k + 1) % 3]);
+                let e = b - a;
+                (-s * e.y, s * (e.y * a.x - e.x * a.y) + tol, s * e.x)
+            });
+            portable.clear();
+            sse2.clear();
+            edge_rows(&edges, [0, 63], [0.0, 63.0], &mut portable);
+            // SAFETY: SSE2 is part of x86_64.
+            unsafe { edge_rows_sse2(&edges, [0, 63], [0.0, 63.0], &mut sse2) };
+            assert_eq!(portable, sse2, "triangle {t:?}");
+        }
+    }
 }
