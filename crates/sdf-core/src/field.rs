@@ -173,7 +173,7 @@ pub struct Batch {
 
 impl Batch {
     /// A batch of 1 to [`LANES`] points.
-    #[inline(always)] // into the evaluator's AVX2 code (out of line it is SSE2)
+    #[inline(always)] // no call and no copy of the 120-byte result per batch
     pub fn new<P: Position>(points: &[P]) -> Batch {
         assert!(
             !points.is_empty() && points.len() <= LANES,
