@@ -359,6 +359,10 @@ const POLISH_EPOCHS: usize = 3;
 /// No further epochs of [`polish`] when one finds more close pairs than one point in this
 /// many.
 const HOPELESS_PAIRS: usize = 50;
+/// Rounds of [`polish_epoch`] at most after the whole-surface one where that found close
+/// pairs by the thousand (see [`HOPELESS_PAIRS`]): each round still shrinks the largest hole
+/// a little, but the pairs straddle the model's folds and stay.
+const HOPELESS_ROUNDS: usize = 3;
 /// Separation passes at most after the last round of [`polish`].
 const FINAL_SEPARATIONS: usize = 4;
 /// Surface probes per point for finding holes, in the whole-surface rounds of [`polish`].
@@ -446,6 +450,8 @@ fn polish_epoch(
         let separated = separate_close_pairs(mesh, points, fixed, spacing);
         if round == 0 {
             global = (worst_hole, separated.len());
+        } else if global.1 * HOPELESS_PAIRS > points.len() && round >= HOPELESS_ROUNDS {
+            break;
         }
         if worst_hole <= GOOD_HOLE * spacing && separated.is_empty() {
             break;
