@@ -128,9 +128,10 @@ fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
     (best.1, best.2)
 }
 
-/// Fills uncovered texels from the nearest covered one (exact Euclidean nearest, ties to the
-/// lower row, then the lower column), out to `radius` texels (or everywhere for
-/// `usize::MAX`), so filtering never mixes in background. Filled texels become covered.
+/// Fills uncovered texels from the nearest covered one (exact Euclidean nearest; ties go to
+/// the lower column, and within a column to the lower row), out to `radius` texels (or
+/// everywhere for `usize::MAX`), so filtering never mixes in background. Filled texels
+/// become covered.
 ///
 /// A separable distance transform (Felzenszwalb and Huttenlocher): a column pass finds the
 /// nearest covered row of every texel's column, and a row pass, in parallel, the lower
