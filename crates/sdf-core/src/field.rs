@@ -187,24 +187,43 @@ impl Batch {
                 c[l] = p.coord(k);
             }
         }
-        let mut centre = [0.0f32; 3];
-        let mut r2 = 0.0f32;
+        let (mut lo, mut hi) = ([0.0f32; 3], [0.0f32; 3]);
         for k in 0..P::DIM {
             // Plain comparisons (one instruction each; `f32::min` adds NaN handling, and
             // coordinates are finite).
-            let lo = coords[k]
+            lo[k] = coords[k]
                 .iter()
                 .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
-            let hi = coords[k]
+            hi[k] = coords[k]
                 .iter()
                 .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
-            centre[k] = 0.5 * (lo + hi);
-            let h = 0.5 * (hi - lo);
+        }
+        Batch::from_bounds(coords, points.len(), P::DIM, lo, hi)
+    }
+
+    /// A batch of `len` (1 to [`LANES`]) points already laid out coordinate-major in the first
+    /// `dim` rows of `coords`, lanes from `len` on repeating the last point (as
+    /// [`Batch::new`] lays them out), with `lo` and `hi` the least and greatest of each
+    /// coordinate over the points: the bounds come out as [`Batch::new`]'s.
+    #[inline(always)]
+    pub(crate) fn from_bounds(
+        coords: [[f32; LANES]; 3],
+        len: usize,
+        dim: usize,
+        lo: [f32; 3],
+        hi: [f32; 3],
+    ) -> Batch {
+        debug_assert!((1..=LANES).contains(&len) && (1..=3).contains(&dim));
+        let mut centre = [0.0f32; 3];
+        let mut r2 = 0.0f32;
+        for k in 0..dim {
+            centre[k] = 0.5 * (lo[k] + hi[k]);
+            let h = 0.5 * (hi[k] - lo[k]);
             r2 += h * h;
         }
         Batch {
             coords,
-            len: points.len(),
+            len,
             centre,
             // Rounded up: the culling test must never drop a window that reaches a point.
             radius: r2.sqrt() * (1.0 + 1e-5)

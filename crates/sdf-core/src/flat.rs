@@ -1,6 +1,7 @@
 //! Flat textures over the unit square: random access `evaluate(p)` and the parallel
 //! fixed-resolution renderer (thesis §6.2.1–6.2.2), both through [`Texture::sample`].
 
+use crate::field::{Batch, LANES};
 use crate::mesh::{Csr, FaceLocator};
 use crate::texture::{Evaluator, Sample, Texture};
 use glam::Vec2;
@@ -97,8 +98,7 @@ impl FlatTexture {
                 let BandScratch {
                     claimed,
                     spans,
-                    pixels,
-                    points,
+                    batches,
                 } = scratch;
                 let (y0, nrows) = (band * BAND, rows.len() / width);
                 claimed.clear();
@@ -108,47 +108,25 @@ impl FlatTexture {
                 // strips of 4 rows, alternate strips right to left, so that its batches of 8
                 // are compact (about 2×4 pixels, also where a batch runs on into the next
                 // strip or the face's edge cuts a strip short): primitives whose windows miss
-                // a batch are skipped. The values do not depend on the grouping.
+                // a batch are skipped. The values do not depend on the grouping. The batches
+                // are filled straight from the spans (no list of points to transpose).
                 for &f in buckets.get(band) {
                     triangle_spans(mesh.triangle(f), width, height, y0, nrows, spans);
                     if spans.is_empty() {
                         continue;
                     }
-                    pixels.clear();
-                    points.clear();
-                    for (n, strip) in spans.chunk_by(|a, b| a.0 / 4 == b.0 / 4).enumerate() {
-                        let x0 = strip.iter().map(|s| s.1).min().unwrap_or(0);
-                        let x1 = strip.iter().map(|s| s.2).max().unwrap_or(0);
-                        // The strip's rows (at most 4): span, first pixel and centre y, once.
-                        let mut at = [(0u32, 0u32, 0usize, 0.0f32); 4];
-                        for (r, &(y, a, b)) in at.iter_mut().zip(strip) {
-                            *r = (a, b, (y as usize - y0) * width, (y as f32 + 0.5) * scale.y);
-                        }
-                        let at = &at[..strip.len().min(4)];
-                        let mut col = |x: u32| {
-                            let px = (x as f32 + 0.5) * scale.x;
-                            for &(a, b, row, py) in at {
-                                if a <= x && x <= b {
-                                    pixels.push((row + x as usize) as u32);
-                                    points.push(Vec2::new(px, py));
-                                }
-                            }
-                        };
-                        if n % 2 == 0 {
-                            (x0..=x1).for_each(&mut col);
-                        } else {
-                            (x0..=x1).rev().for_each(&mut col);
-                        }
-                    }
-                    if pixels.is_empty() {
+                    batches.gather(spans, y0, width, scale);
+                    if batches.batches.is_empty() {
                         continue;
                     }
                     // Each sample goes straight to its pixel: only what `map` reads is kept.
-                    self.texture.sample_many_with(points, f, evaluator, |k, s| {
-                        let i = pixels[k] as usize;
-                        rows[i] = map(s);
-                        claimed[i] = 1;
-                    });
+                    let pixels = &batches.pixels;
+                    self.texture
+                        .sample_batches_with(&batches.batches, f, evaluator, |b, l, s| {
+                            let i = pixels[b][l] as usize;
+                            rows[i] = map(s);
+                            claimed[i] = 1;
+                        });
                 }
                 // Pixels no face claimed (outside the mesh, or missed by rounding on an
                 // edge): the locator decides, with its tolerance.
@@ -207,8 +185,93 @@ struct BandScratch {
     /// 1 where a face wrote the pixel (bytes, so that they are tested eight at a time).
     claimed: Vec<u8>,
     spans: Vec<(u32, u32, u32)>,
-    pixels: Vec<u32>,
-    points: Vec<Vec2>,
+    batches: PixelBatches,
+}
+
+/// One face's pixels gathered into evaluation batches, with the pixel each lane stands for.
+#[derive(Default)]
+struct PixelBatches {
+    batches: Vec<Batch>,
+    pixels: Vec<[u32; LANES]>,
+}
+
+impl PixelBatches {
+    /// The batches of one face's pixels in one band, from its spans (`(row, first, last)`,
+    /// rows from `y0` in increasing order, in an image `width` pixels wide whose pixel size
+    /// is `scale`): strip by strip of 4 rows, column by column, alternate strips right to
+    /// left (see [`FlatTexture::render`]).
+    fn gather(&mut self, spans: &[(u32, u32, u32)], y0: usize, width: usize, scale: Vec2) {
+        self.batches.clear();
+        self.pixels.clear();
+        // The batch being filled: coordinates, pixels, lane count, and the least and
+        // greatest coordinates so far (for its bounds, without a pass over the lanes).
+        let mut coords = [[0.0f32; LANES]; 2];
+        let mut lanes = [0u32; LANES];
+        let mut n = 0usize;
+        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        for (s, strip) in spans.chunk_by(|a, b| a.0 / 4 == b.0 / 4).enumerate() {
+            let x0 = strip.iter().map(|s| s.1).min().unwrap_or(0);
+            let x1 = strip.iter().map(|s| s.2).max().unwrap_or(0);
+            // The strip's rows (at most 4): span, first pixel and centre y, once.
+            let mut at = [(0u32, 0u32, 0usize, 0.0f32); 4];
+            for (r, &(y, a, b)) in at.iter_mut().zip(strip) {
+                *r = (a, b, (y as usize - y0) * width, (y as f32 + 0.5) * scale.y);
+            }
+            let at = &at[..strip.len().min(4)];
+            let reverse = s % 2 == 1;
+            for i in 0..=x1 - x0 {
+                let x = if reverse { x1 - i } else { x0 + i };
+                let px = (x as f32 + 0.5) * scale.x;
+                for &(a, b, row, py) in at {
+                    if a <= x && x <= b {
+                        let l = n % LANES; // `n` itself (< LANES here); spares a bounds check
+                        coords[0][l] = px;
+                        coords[1][l] = py;
+                        lanes[l] = (row + x as usize) as u32;
+                        // Plain comparisons (pixel centres are finite and positive).
+                        lo = [
+                            if px < lo[0] { px } else { lo[0] },
+                            if py < lo[1] { py } else { lo[1] },
+                        ];
+                        hi = [
+                            if px > hi[0] { px } else { hi[0] },
+                            if py > hi[1] { py } else { hi[1] },
+                        ];
+                        n = l + 1;
+                        if n == LANES {
+                            self.close(&coords, &lanes, n, lo, hi);
+                            n = 0;
+                            (lo, hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+                        }
+                    }
+                }
+            }
+        }
+        if n > 0 {
+            self.close(&coords, &lanes, n, lo, hi);
+        }
+    }
+
+    /// Adds the batch of the first `n` (1 to [`LANES`]) lanes of `coords` and `pixels`, its
+    /// unused lanes repeating the last pixel (as [`Batch::new`] fills them).
+    #[inline]
+    fn close(
+        &mut self,
+        coords: &[[f32; LANES]; 2],
+        pixels: &[u32; LANES],
+        n: usize,
+        lo: [f32; 2],
+        hi: [f32; 2],
+    ) {
+        let mut all = [[0.0f32; LANES]; 3];
+        for (c, src) in all.iter_mut().zip(coords) {
+            *c = *src;
+            c[n..].fill(src[n - 1]);
+        }
+        let (lo, hi) = ([lo[0], lo[1], 0.0], [hi[0], hi[1], 0.0]);
+        self.batches.push(Batch::from_bounds(all, n, 2, lo, hi));
+        self.pixels.push(*pixels);
+    }
 }
 
 /// The pixels of a `width × height` image whose centres lie in triangle `t` (barycentrics

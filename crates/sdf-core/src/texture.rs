@@ -184,11 +184,15 @@ impl<P: Position> Texture<P> {
     ) {
         if evaluator == Evaluator::Fast {
             let per_call = LANES * MAX_BATCHES;
-            for (c, pts) in points.chunks(per_call).enumerate() {
-                // The offset by value: captured by reference, it was reloaded per point.
-                let (base, sink) = (c * per_call, &mut sink);
-                self.fast_many(pts, face, move |i, s| sink(base + i, s));
-            }
+            BATCHES.with_borrow_mut(|batches| {
+                for (c, pts) in points.chunks(per_call).enumerate() {
+                    batches.clear();
+                    batches.extend(pts.chunks(LANES).map(Batch::new));
+                    // The offset by value: captured by reference, it was reloaded per point.
+                    let (base, sink) = (c * per_call, &mut sink);
+                    self.fast_many(batches, face, move |b, l, s| sink(base + b * LANES + l, s));
+                }
+            });
             return;
         }
         for (c, pts) in points.chunks(LANES).enumerate() {
@@ -201,20 +205,46 @@ impl<P: Position> Texture<P> {
         }
     }
 
+    /// As [`Texture::sample_many_with`] for points already gathered into batches (a
+    /// renderer builds them straight from its pixel spans): `sink(b, l, sample)` gets lane
+    /// `l < batches[b].len()` of batch `b`.
+    pub(crate) fn sample_batches_with(
+        &self,
+        batches: &[Batch],
+        face: u32,
+        evaluator: Evaluator,
+        mut sink: impl FnMut(usize, usize, &Sample),
+    ) {
+        if evaluator == Evaluator::Fast {
+            for (c, chunk) in batches.chunks(MAX_BATCHES).enumerate() {
+                let (base, sink) = (c * MAX_BATCHES, &mut sink);
+                self.fast_many(chunk, face, move |b, l, s| sink(base + b, l, s));
+            }
+            return;
+        }
+        for (b, batch) in batches.iter().enumerate() {
+            let mut acc = [Accumulator::new(self.background); LANES];
+            self.naive_batch(batch, face, &mut acc);
+            for (l, a) in acc.into_iter().take(batch.len()).enumerate() {
+                sink(b, l, &a.finish());
+            }
+        }
+    }
+
     /// Up to [`MAX_BATCHES`] batches of one face: only regions whose support reaches `face`,
     /// only primitives whose windows reach each batch, each primitive evaluated once per batch
-    /// and added to every sum it feeds.
-    fn fast_many(&self, points: &[P], face: u32, sink: impl FnMut(usize, &Sample)) {
-        SCRATCH.with_borrow_mut(|scratch| {
+    /// and added to every sum it feeds; `sink(b, l, sample)` per real lane.
+    fn fast_many(&self, batches: &[Batch], face: u32, sink: impl FnMut(usize, usize, &Sample)) {
+        SUMS.with_borrow_mut(|sums| {
             // The lane loops compiled for AVX2 where the processor has it; no operation is
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                 // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(points, face, sink, scratch) };
+                unsafe { self.fast_many_avx2(batches, face, sink, sums) };
                 return;
             }
-            self.fast_many_in(points, face, sink, scratch)
+            self.fast_many_in(batches, face, sink, sums)
         });
     }
 
@@ -222,26 +252,23 @@ impl<P: Position> Texture<P> {
     #[target_feature(enable = "avx2,fma")]
     fn fast_many_avx2(
         &self,
-        points: &[P],
+        batches: &[Batch],
         face: u32,
-        sink: impl FnMut(usize, &Sample),
-        scratch: &mut Scratch,
+        sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
     ) {
-        self.fast_many_in(points, face, sink, scratch)
+        self.fast_many_in(batches, face, sink, sums)
     }
 
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn fast_many_in(
         &self,
-        points: &[P],
+        batches: &[Batch],
         face: u32,
-        mut sink: impl FnMut(usize, &Sample),
-        scratch: &mut Scratch,
+        mut sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
     ) {
-        let Scratch { batches, sums } = scratch;
-        batches.clear();
-        batches.extend(points.chunks(LANES).map(Batch::new));
         let entries = self.regions.face_regions(face);
         let fp = &self.params.field;
         // Sums per batch: interior of entry e at 2e, exterior at 2e + 1, and a spare slot
@@ -294,8 +321,8 @@ impl<P: Position> Texture<P> {
                 let colour = style.colour_lanes(&dn, region.label, self.seed);
                 acc.add(fr.region, region.label, &dn, &w, &colour);
             }
-            let (base, sink) = (b * LANES, &mut sink);
-            acc.finish(self.background, batch.len(), move |l, s| sink(base + l, s));
+            let sink = &mut sink;
+            acc.finish(self.background, batch.len(), move |l, s| sink(b, l, s));
         }
     }
 
@@ -489,15 +516,11 @@ impl Lanes {
     }
 }
 
-/// Per-thread buffers of the fast evaluator.
-#[derive(Default)]
-struct Scratch {
-    batches: Vec<Batch>,
-    sums: Vec<[f32; LANES]>,
-}
-
 thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+    /// Per-thread buffers of the fast evaluator: batches of [`Texture::sample_many_with`]'s
+    /// points, and the term sums.
+    static BATCHES: std::cell::RefCell<Vec<Batch>> = const { std::cell::RefCell::new(Vec::new()) };
+    static SUMS: std::cell::RefCell<Vec<[f32; LANES]>> = const { std::cell::RefCell::new(Vec::new()) };
 }
 
 /// Sums weighted colours and tracks the dominant region (eq. 4.8, with a background fill
