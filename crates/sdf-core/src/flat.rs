@@ -120,7 +120,8 @@ impl FlatTexture {
                         continue;
                     }
                     // Each sample goes straight to its pixel: only what `map` reads is kept.
-                    let pixels = &batches.pixels;
+                    // Slices, so that their lengths stay in registers.
+                    let (pixels, claimed) = (&batches.pixels[..], &mut claimed[..]);
                     self.texture
                         .sample_batches_with(&batches.batches, f, evaluator, |b, l, s| {
                             let i = pixels[b][l] as usize;

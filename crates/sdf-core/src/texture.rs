@@ -493,20 +493,28 @@ impl Lanes {
     }
 
     /// [`Accumulator::finish`] per lane, for the batch's `n` real points, to `sink(lane, sample)`.
+    /// The arithmetic runs across all lanes first (SIMD), then each point takes its lane.
     #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn finish(&self, background: Rgb, n: usize, mut sink: impl FnMut(usize, &Sample)) {
-        for l in 0..n {
+        let mut colour = [[0.0f32; LANES]; 3];
+        let mut field = [0.0f32; LANES];
+        for l in 0..LANES {
             let fill = (1.0 - self.weight[l]).max(0.0);
             let norm = 1.0 / self.weight[l].max(1.0);
-            let colour = std::array::from_fn(|i| (self.colour[i][l] + fill * background[i]) * norm);
-            let field = if self.best_region[l] == u32::MAX {
+            for i in 0..3 {
+                colour[i][l] = (self.colour[i][l] + fill * background[i]) * norm;
+            }
+            field[l] = if self.best_region[l] == u32::MAX {
                 self.nearest[l]
             } else {
                 self.best_dn[l]
             };
+        }
+        for l in 0..n.min(LANES) {
             let sample = Sample {
-                colour,
-                field,
+                colour: [colour[0][l], colour[1][l], colour[2][l]],
+                field: field[l],
                 region: self.best_region[l],
                 label: self.best_label[l],
                 weight: self.weight[l],
