@@ -441,30 +441,38 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
 /// `d = S^(−1/m)` from each lane's sum of terms, [`FAR`] where nothing contributed;
 /// dispatched on `m` once so the lane loop vectorises.
 #[inline(always)]
-#[allow(clippy::needless_range_loop)] // lane loops become SIMD
 pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
+    let m = params.m;
+    if m == 8.0 {
+        distances_m::<8>(sums, m)
+    } else if m == 4.0 {
+        distances_m::<4>(sums, m)
+    } else if m == 2.0 {
+        distances_m::<2>(sums, m)
+    } else {
+        distances_m::<0>(sums, m)
+    }
+}
+
+/// [`distances_from_sums`] for a compile-time order `M` (`M = 0`: any order `m`, at run time;
+/// otherwise `m = M`), for callers that dispatch on `m` once for many sums.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops become SIMD
+pub(crate) fn distances_m<const M: u32>(sums: &[f32; LANES], m: f32) -> [f32; LANES] {
     let mut out = [0.0f32; LANES];
     // Every lane computed, then the empty ones replaced: a select the lanes share (with the
     // test first, LLVM built part of it from scalar comparisons).
-    macro_rules! lanes {
-        ($f:expr) => {{
-            for l in 0..LANES {
-                out[l] = $f(sums[l]);
-            }
-            for l in 0..LANES {
-                out[l] = if sums[l] <= 1.0e-36 { FAR } else { out[l] };
-            }
-        }};
+    for l in 0..LANES {
+        let s = sums[l];
+        out[l] = match M {
+            8 => s.sqrt().sqrt().sqrt().recip(),
+            4 => s.sqrt().sqrt().recip(),
+            2 => s.sqrt().recip(),
+            _ => s.powf(-1.0 / m),
+        };
     }
-    let m = params.m;
-    if m == 8.0 {
-        lanes!(|s: f32| s.sqrt().sqrt().sqrt().recip())
-    } else if m == 4.0 {
-        lanes!(|s: f32| s.sqrt().sqrt().recip())
-    } else if m == 2.0 {
-        lanes!(|s: f32| s.sqrt().recip())
-    } else {
-        lanes!(|s: f32| s.powf(-1.0 / m))
+    for l in 0..LANES {
+        out[l] = if sums[l] <= 1.0e-36 { FAR } else { out[l] };
     }
     out
 }

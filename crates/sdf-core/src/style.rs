@@ -138,11 +138,25 @@ impl Style {
         label: u32,
         seed: u64,
     ) -> [[f32; N]; 3] {
+        self.band_lanes(self.tint(label, seed), dn)
+    }
+
+    /// The fill of a region carrying `label`, varied by `seed` (the colour before bands).
+    #[inline]
+    pub fn tint(&self, label: u32, seed: u64) -> Rgb {
         let mut c = self.fill;
         if self.variation != 0.0 {
             let k = 1.0 + self.variation * (2.0 * hash_unit(label as u64, seed) - 1.0);
             c = [c[0] * k, c[1] * k, c[2] * k];
         }
+        c
+    }
+
+    /// The bands applied to the tint `c` at `N` field values, channel-major (the second half
+    /// of [`Style::colour_lanes`]).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    pub fn band_lanes<const N: usize>(&self, c: Rgb, dn: &[f32; N]) -> [[f32; N]; 3] {
         let mut out = [[0.0f32; N]; 3];
         for i in 0..3 {
             out[i] = [c[i]; N];

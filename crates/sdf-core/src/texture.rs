@@ -4,7 +4,7 @@
 use crate::error::{Error, Result};
 use crate::field::{
     Batch, FAR, FieldParams, LANES, MAX_BATCHES, blend_weight, contour_distances,
-    distances_from_sums, for_each_term, for_each_term_many, region_field,
+    distances_from_sums, distances_m, for_each_term, for_each_term_many, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -235,16 +235,16 @@ impl<P: Position> Texture<P> {
     /// only primitives whose windows reach each batch, each primitive evaluated once per batch
     /// and added to every sum it feeds; `sink(b, l, sample)` per real lane.
     fn fast_many(&self, batches: &[Batch], face: u32, sink: impl FnMut(usize, usize, &Sample)) {
-        SUMS.with_borrow_mut(|sums| {
+        SCRATCH.with_borrow_mut(|Scratch { sums, entries }| {
             // The lane loops compiled for AVX2 where the processor has it; no operation is
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                 // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(batches, face, sink, sums) };
+                unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
                 return;
             }
-            self.fast_many_in(batches, face, sink, sums)
+            self.fast_many_in(batches, face, sink, sums, entries)
         });
     }
 
@@ -256,8 +256,9 @@ impl<P: Position> Texture<P> {
         face: u32,
         sink: impl FnMut(usize, usize, &Sample),
         sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
     ) {
-        self.fast_many_in(batches, face, sink, sums)
+        self.fast_many_in(batches, face, sink, sums, entry_info)
     }
 
     #[inline(always)]
@@ -266,8 +267,9 @@ impl<P: Position> Texture<P> {
         &self,
         batches: &[Batch],
         face: u32,
-        mut sink: impl FnMut(usize, usize, &Sample),
+        sink: impl FnMut(usize, usize, &Sample),
         sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
     ) {
         let entries = self.regions.face_regions(face);
         let fp = &self.params.field;
@@ -299,27 +301,71 @@ impl<P: Position> Texture<P> {
                 }
             },
         );
-        for (b, batch) in batches.iter().enumerate() {
+        // What each entry's finishing needs, once per call instead of once per batch.
+        entry_info.clear();
+        entry_info.extend(entries.iter().map(|fr| {
+            let region = &self.regions.regions()[fr.region as usize];
+            let style_index = (region.style as usize).min(self.styles.len() - 1);
+            let style = &self.styles[style_index];
+            Entry {
+                region: fr.region,
+                label: region.label,
+                k: self.params.offset + style.offset,
+                tint: style.tint(region.label, self.seed),
+                style: style_index,
+                bands: !style.bands.is_empty(),
+                in_interior: fr.in_interior,
+                in_exterior: fr.in_exterior,
+            }
+        }));
+        // The order dispatched once for all batches.
+        let (m, sums) = (fp.m, &sums[..]);
+        if m == 8.0 {
+            self.finish_batches::<8>(batches, entry_info, sums, m, sink)
+        } else if m == 4.0 {
+            self.finish_batches::<4>(batches, entry_info, sums, m, sink)
+        } else if m == 2.0 {
+            self.finish_batches::<2>(batches, entry_info, sums, m, sink)
+        } else {
+            self.finish_batches::<0>(batches, entry_info, sums, m, sink)
+        }
+    }
+
+    /// The samples of `batches` from their term sums (`2·entries + 1` per batch, see
+    /// [`Texture::fast_many_in`]), for order `M` ([`distances_m`]).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    fn finish_batches<const M: u32>(
+        &self,
+        batches: &[Batch],
+        entries: &[Entry],
+        sums: &[[f32; LANES]],
+        m: f32,
+        mut sink: impl FnMut(usize, usize, &Sample),
+    ) {
+        let stride = 2 * entries.len() + 1;
+        let blend = self.params.blend;
+        for ((b, batch), sums) in batches.iter().enumerate().zip(sums.chunks_exact(stride)) {
             let mut acc = Lanes::new();
-            let sums = &sums[b * stride..];
-            for (e, fr) in entries.iter().enumerate() {
-                let d_int = distances_from_sums(&sums[2 * e], fp);
-                let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
-                let region = &self.regions.regions()[fr.region as usize];
-                let style = self.style(region.style);
-                let k = self.params.offset + style.offset;
+            for (pair, en) in sums.chunks_exact(2).zip(entries) {
+                let d_int = distances_m::<M>(&pair[0], m);
+                let d_ext = distances_m::<M>(&pair[1], m);
                 // Plain lane loops (with `array::from_fn` LLVM built half of this from
                 // 4-wide vectors and scalar lanes).
                 let mut dn = [0.0f32; LANES];
                 for l in 0..LANES {
-                    dn[l] = region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior) - k;
+                    dn[l] = region_field(d_int[l], d_ext[l], en.in_interior, en.in_exterior) - en.k;
                 }
                 let mut w = [0.0f32; LANES];
                 for l in 0..LANES {
-                    w[l] = blend_weight(dn[l], self.params.blend);
+                    w[l] = blend_weight(dn[l], blend);
                 }
-                let colour = style.colour_lanes(&dn, region.label, self.seed);
-                acc.add(fr.region, region.label, &dn, &w, &colour);
+                let colour = if en.bands {
+                    self.styles[en.style].band_lanes(en.tint, &dn)
+                } else {
+                    en.tint.map(|c| [c; LANES])
+                };
+                acc.add(en.region, en.label, &dn, &w, &colour);
             }
             let sink = &mut sink;
             acc.finish(self.background, batch.len(), move |l, s| sink(b, l, s));
@@ -526,9 +572,33 @@ impl Lanes {
 
 thread_local! {
     /// Per-thread buffers of the fast evaluator: batches of [`Texture::sample_many_with`]'s
-    /// points, and the term sums.
+    /// points; the fast evaluator's buffers.
     static BATCHES: std::cell::RefCell<Vec<Batch>> = const { std::cell::RefCell::new(Vec::new()) };
-    static SUMS: std::cell::RefCell<Vec<[f32; LANES]>> = const { std::cell::RefCell::new(Vec::new()) };
+    static SCRATCH: std::cell::RefCell<Scratch> = const {
+        std::cell::RefCell::new(Scratch { sums: Vec::new(), entries: Vec::new() })
+    };
+}
+
+/// The fast evaluator's per-call buffers: term sums, and what each face entry's finishing
+/// needs.
+struct Scratch {
+    sums: Vec<[f32; LANES]>,
+    entries: Vec<Entry>,
+}
+
+/// One face entry's region, label, offset `K` and colouring, looked up once per call.
+#[derive(Copy, Clone)]
+struct Entry {
+    region: u32,
+    label: u32,
+    k: f32,
+    /// The style's fill with the label's variation.
+    tint: Rgb,
+    style: usize,
+    /// Whether the style has bands (else the colour is `tint`).
+    bands: bool,
+    in_interior: bool,
+    in_exterior: bool,
 }
 
 /// Sums weighted colours and tracks the dominant region (eq. 4.8, with a background fill
