@@ -309,7 +309,6 @@ impl<P: Position> Texture<P> {
             let style = &self.styles[style_index];
             Entry {
                 region: fr.region,
-                label: region.label,
                 k: self.params.offset + style.offset,
                 tint: style.tint(region.label, self.seed),
                 style: style_index,
@@ -365,10 +364,14 @@ impl<P: Position> Texture<P> {
                 } else {
                     en.tint.map(|c| [c; LANES])
                 };
-                acc.add(en.region, en.label, &dn, &w, &colour);
+                acc.add(en.region, &dn, &w, &colour);
             }
             let sink = &mut sink;
-            acc.finish(self.background, batch.len(), move |l, s| sink(b, l, s));
+            let regions = self.regions.regions();
+            let label = move |r: u32| regions.get(r as usize).map_or(u32::MAX, |g| g.label);
+            acc.finish(self.background, batch.len(), label, move |l, s| {
+                sink(b, l, s)
+            });
         }
     }
 
@@ -492,7 +495,6 @@ struct Lanes {
     weight: [f32; LANES],
     best_w: [f32; LANES],
     best_region: [u32; LANES],
-    best_label: [u32; LANES],
     best_dn: [f32; LANES],
     nearest: [f32; LANES],
 }
@@ -505,7 +507,6 @@ impl Lanes {
             weight: [0.0; LANES],
             best_w: [0.0; LANES],
             best_region: [u32::MAX; LANES],
-            best_label: [u32::MAX; LANES],
             best_dn: [FAR; LANES],
             nearest: [FAR; LANES],
         }
@@ -518,13 +519,18 @@ impl Lanes {
     fn add(
         &mut self,
         region: u32,
-        label: u32,
         dn: &[f32; LANES],
         w: &[f32; LANES],
         colour: &[[f32; LANES]; 3],
     ) {
         for l in 0..LANES {
-            self.nearest[l] = self.nearest[l].min(dn[l]);
+            // `min` as one comparison: `nearest` is never NaN (it starts at FAR), and where
+            // `dn` is NaN both keep `nearest`.
+            self.nearest[l] = if dn[l] < self.nearest[l] {
+                dn[l]
+            } else {
+                self.nearest[l]
+            };
             let take = w[l] > 0.0
                 && (w[l] > self.best_w[l] || (w[l] == self.best_w[l] && dn[l] < self.best_dn[l]));
             for i in 0..3 {
@@ -534,7 +540,6 @@ impl Lanes {
             self.best_w[l] = if take { w[l] } else { self.best_w[l] };
             self.best_dn[l] = if take { dn[l] } else { self.best_dn[l] };
             self.best_region[l] = if take { region } else { self.best_region[l] };
-            self.best_label[l] = if take { label } else { self.best_label[l] };
         }
     }
 
@@ -542,7 +547,13 @@ impl Lanes {
     /// The arithmetic runs across all lanes first (SIMD), then each point takes its lane.
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
-    fn finish(&self, background: Rgb, n: usize, mut sink: impl FnMut(usize, &Sample)) {
+    fn finish(
+        &self,
+        background: Rgb,
+        n: usize,
+        label: impl Fn(u32) -> u32,
+        mut sink: impl FnMut(usize, &Sample),
+    ) {
         let mut colour = [[0.0f32; LANES]; 3];
         let mut field = [0.0f32; LANES];
         for l in 0..LANES {
@@ -562,7 +573,7 @@ impl Lanes {
                 colour: [colour[0][l], colour[1][l], colour[2][l]],
                 field: field[l],
                 region: self.best_region[l],
-                label: self.best_label[l],
+                label: label(self.best_region[l]),
                 weight: self.weight[l],
             };
             sink(l, &sample);
@@ -586,11 +597,10 @@ struct Scratch {
     entries: Vec<Entry>,
 }
 
-/// One face entry's region, label, offset `K` and colouring, looked up once per call.
+/// One face entry's region, offset `K` and colouring, looked up once per call.
 #[derive(Copy, Clone)]
 struct Entry {
     region: u32,
-    label: u32,
     k: f32,
     /// The style's fill with the label's variation.
     tint: Rgb,
