@@ -548,7 +548,7 @@ impl Lanes {
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn finish(
-        &self,
+        self,
         background: Rgb,
         n: usize,
         label: impl Fn(u32) -> u32,
