@@ -187,24 +187,43 @@ impl Batch {
                 c[l] = p.coord(k);
             }
         }
-        let mut centre = [0.0f32; 3];
-        let mut r2 = 0.0f32;
+        let (mut lo, mut hi) = ([0.0f32; 3], [0.0f32; 3]);
         for k in 0..P::DIM {
             // Plain comparisons (one instruction each; `f32::min` adds NaN handling, and
             // coordinates are finite).
-            let lo = coords[k]
+            lo[k] = coords[k]
                 .iter()
                 .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
-            let hi = coords[k]
+            hi[k] = coords[k]
                 .iter()
                 .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
-            centre[k] = 0.5 * (lo + hi);
-            let h = 0.5 * (hi - lo);
+        }
+        Batch::from_bounds(coords, points.len(), P::DIM, lo, hi)
+    }
+
+    /// A batch of `len` (1 to [`LANES`]) points already laid out coordinate-major in the first
+    /// `dim` rows of `coords`, lanes from `len` on repeating the last point (as
+    /// [`Batch::new`] lays them out), with `lo` and `hi` the least and greatest of each
+    /// coordinate over the points: the bounds come out as [`Batch::new`]'s.
+    #[inline(always)]
+    pub(crate) fn from_bounds(
+        coords: [[f32; LANES]; 3],
+        len: usize,
+        dim: usize,
+        lo: [f32; 3],
+        hi: [f32; 3],
+    ) -> Batch {
+        debug_assert!((1..=LANES).contains(&len) && (1..=3).contains(&dim));
+        let mut centre = [0.0f32; 3];
+        let mut r2 = 0.0f32;
+        for k in 0..dim {
+            centre[k] = 0.5 * (lo[k] + hi[k]);
+            let h = 0.5 * (hi[k] - lo[k]);
             r2 += h * h;
         }
         Batch {
             coords,
-            len: points.len(),
+            len,
             centre,
             // Rounded up: the culling test must never drop a window that reaches a point.
             radius: r2.sqrt() * (1.0 + 1e-5)
@@ -422,30 +441,38 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
 /// `d = S^(−1/m)` from each lane's sum of terms, [`FAR`] where nothing contributed;
 /// dispatched on `m` once so the lane loop vectorises.
 #[inline(always)]
-#[allow(clippy::needless_range_loop)] // lane loops become SIMD
 pub fn distances_from_sums(sums: &[f32; LANES], params: &FieldParams) -> [f32; LANES] {
+    let m = params.m;
+    if m == 8.0 {
+        distances_m::<8>(sums, m)
+    } else if m == 4.0 {
+        distances_m::<4>(sums, m)
+    } else if m == 2.0 {
+        distances_m::<2>(sums, m)
+    } else {
+        distances_m::<0>(sums, m)
+    }
+}
+
+/// [`distances_from_sums`] for a compile-time order `M` (`M = 0`: any order `m`, at run time;
+/// otherwise `m = M`), for callers that dispatch on `m` once for many sums.
+#[inline(always)]
+#[allow(clippy::needless_range_loop)] // lane loops become SIMD
+pub(crate) fn distances_m<const M: u32>(sums: &[f32; LANES], m: f32) -> [f32; LANES] {
     let mut out = [0.0f32; LANES];
     // Every lane computed, then the empty ones replaced: a select the lanes share (with the
     // test first, LLVM built part of it from scalar comparisons).
-    macro_rules! lanes {
-        ($f:expr) => {{
-            for l in 0..LANES {
-                out[l] = $f(sums[l]);
-            }
-            for l in 0..LANES {
-                out[l] = if sums[l] <= 1.0e-36 { FAR } else { out[l] };
-            }
-        }};
+    for l in 0..LANES {
+        let s = sums[l];
+        out[l] = match M {
+            8 => s.sqrt().sqrt().sqrt().recip(),
+            4 => s.sqrt().sqrt().recip(),
+            2 => s.sqrt().recip(),
+            _ => s.powf(-1.0 / m),
+        };
     }
-    let m = params.m;
-    if m == 8.0 {
-        lanes!(|s: f32| s.sqrt().sqrt().sqrt().recip())
-    } else if m == 4.0 {
-        lanes!(|s: f32| s.sqrt().sqrt().recip())
-    } else if m == 2.0 {
-        lanes!(|s: f32| s.sqrt().recip())
-    } else {
-        lanes!(|s: f32| s.powf(-1.0 / m))
+    for l in 0..LANES {
+        out[l] = if sums[l] <= 1.0e-36 { FAR } else { out[l] };
     }
     out
 }

@@ -4,7 +4,7 @@
 use crate::error::{Error, Result};
 use crate::field::{
     Batch, FAR, FieldParams, LANES, MAX_BATCHES, blend_weight, contour_distances,
-    distances_from_sums, for_each_term, for_each_term_many, region_field,
+    distances_from_sums, distances_m, for_each_term, for_each_term_many, region_field,
 };
 use crate::geom::Position;
 use crate::mesh::Mesh;
@@ -184,11 +184,15 @@ impl<P: Position> Texture<P> {
     ) {
         if evaluator == Evaluator::Fast {
             let per_call = LANES * MAX_BATCHES;
-            for (c, pts) in points.chunks(per_call).enumerate() {
-                // The offset by value: captured by reference, it was reloaded per point.
-                let (base, sink) = (c * per_call, &mut sink);
-                self.fast_many(pts, face, move |i, s| sink(base + i, s));
-            }
+            BATCHES.with_borrow_mut(|batches| {
+                for (c, pts) in points.chunks(per_call).enumerate() {
+                    batches.clear();
+                    batches.extend(pts.chunks(LANES).map(Batch::new));
+                    // The offset by value: captured by reference, it was reloaded per point.
+                    let (base, sink) = (c * per_call, &mut sink);
+                    self.fast_many(batches, face, move |b, l, s| sink(base + b * LANES + l, s));
+                }
+            });
             return;
         }
         for (c, pts) in points.chunks(LANES).enumerate() {
@@ -201,20 +205,46 @@ impl<P: Position> Texture<P> {
         }
     }
 
+    /// As [`Texture::sample_many_with`] for points already gathered into batches (a
+    /// renderer builds them straight from its pixel spans): `sink(b, l, sample)` gets lane
+    /// `l < batches[b].len()` of batch `b`.
+    pub(crate) fn sample_batches_with(
+        &self,
+        batches: &[Batch],
+        face: u32,
+        evaluator: Evaluator,
+        mut sink: impl FnMut(usize, usize, &Sample),
+    ) {
+        if evaluator == Evaluator::Fast {
+            for (c, chunk) in batches.chunks(MAX_BATCHES).enumerate() {
+                let (base, sink) = (c * MAX_BATCHES, &mut sink);
+                self.fast_many(chunk, face, move |b, l, s| sink(base + b, l, s));
+            }
+            return;
+        }
+        for (b, batch) in batches.iter().enumerate() {
+            let mut acc = [Accumulator::new(self.background); LANES];
+            self.naive_batch(batch, face, &mut acc);
+            for (l, a) in acc.into_iter().take(batch.len()).enumerate() {
+                sink(b, l, &a.finish());
+            }
+        }
+    }
+
     /// Up to [`MAX_BATCHES`] batches of one face: only regions whose support reaches `face`,
     /// only primitives whose windows reach each batch, each primitive evaluated once per batch
-    /// and added to every sum it feeds.
-    fn fast_many(&self, points: &[P], face: u32, sink: impl FnMut(usize, &Sample)) {
-        SCRATCH.with_borrow_mut(|scratch| {
+    /// and added to every sum it feeds; `sink(b, l, sample)` per real lane.
+    fn fast_many(&self, batches: &[Batch], face: u32, sink: impl FnMut(usize, usize, &Sample)) {
+        SCRATCH.with_borrow_mut(|Scratch { sums, entries }| {
             // The lane loops compiled for AVX2 where the processor has it; no operation is
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
                 // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(points, face, sink, scratch) };
+                unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
                 return;
             }
-            self.fast_many_in(points, face, sink, scratch)
+            self.fast_many_in(batches, face, sink, sums, entries)
         });
     }
 
@@ -222,26 +252,25 @@ impl<P: Position> Texture<P> {
     #[target_feature(enable = "avx2,fma")]
     fn fast_many_avx2(
         &self,
-        points: &[P],
+        batches: &[Batch],
         face: u32,
-        sink: impl FnMut(usize, &Sample),
-        scratch: &mut Scratch,
+        sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
     ) {
-        self.fast_many_in(points, face, sink, scratch)
+        self.fast_many_in(batches, face, sink, sums, entry_info)
     }
 
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn fast_many_in(
         &self,
-        points: &[P],
+        batches: &[Batch],
         face: u32,
-        mut sink: impl FnMut(usize, &Sample),
-        scratch: &mut Scratch,
+        sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
     ) {
-        let Scratch { batches, sums } = scratch;
-        batches.clear();
-        batches.extend(points.chunks(LANES).map(Batch::new));
         let entries = self.regions.face_regions(face);
         let fp = &self.params.field;
         // Sums per batch: interior of entry e at 2e, exterior at 2e + 1, and a spare slot
@@ -272,30 +301,77 @@ impl<P: Position> Texture<P> {
                 }
             },
         );
-        for (b, batch) in batches.iter().enumerate() {
+        // What each entry's finishing needs, once per call instead of once per batch.
+        entry_info.clear();
+        entry_info.extend(entries.iter().map(|fr| {
+            let region = &self.regions.regions()[fr.region as usize];
+            let style_index = (region.style as usize).min(self.styles.len() - 1);
+            let style = &self.styles[style_index];
+            Entry {
+                region: fr.region,
+                k: self.params.offset + style.offset,
+                tint: style.tint(region.label, self.seed),
+                style: style_index,
+                bands: !style.bands.is_empty(),
+                in_interior: fr.in_interior,
+                in_exterior: fr.in_exterior,
+            }
+        }));
+        // The order dispatched once for all batches.
+        let (m, sums) = (fp.m, &sums[..]);
+        if m == 8.0 {
+            self.finish_batches::<8>(batches, entry_info, sums, m, sink)
+        } else if m == 4.0 {
+            self.finish_batches::<4>(batches, entry_info, sums, m, sink)
+        } else if m == 2.0 {
+            self.finish_batches::<2>(batches, entry_info, sums, m, sink)
+        } else {
+            self.finish_batches::<0>(batches, entry_info, sums, m, sink)
+        }
+    }
+
+    /// The samples of `batches` from their term sums (`2·entries + 1` per batch, see
+    /// [`Texture::fast_many_in`]), for order `M` ([`distances_m`]).
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    fn finish_batches<const M: u32>(
+        &self,
+        batches: &[Batch],
+        entries: &[Entry],
+        sums: &[[f32; LANES]],
+        m: f32,
+        mut sink: impl FnMut(usize, usize, &Sample),
+    ) {
+        let stride = 2 * entries.len() + 1;
+        let blend = self.params.blend;
+        for ((b, batch), sums) in batches.iter().enumerate().zip(sums.chunks_exact(stride)) {
             let mut acc = Lanes::new();
-            let sums = &sums[b * stride..];
-            for (e, fr) in entries.iter().enumerate() {
-                let d_int = distances_from_sums(&sums[2 * e], fp);
-                let d_ext = distances_from_sums(&sums[2 * e + 1], fp);
-                let region = &self.regions.regions()[fr.region as usize];
-                let style = self.style(region.style);
-                let k = self.params.offset + style.offset;
+            for (pair, en) in sums.chunks_exact(2).zip(entries) {
+                let d_int = distances_m::<M>(&pair[0], m);
+                let d_ext = distances_m::<M>(&pair[1], m);
                 // Plain lane loops (with `array::from_fn` LLVM built half of this from
                 // 4-wide vectors and scalar lanes).
                 let mut dn = [0.0f32; LANES];
                 for l in 0..LANES {
-                    dn[l] = region_field(d_int[l], d_ext[l], fr.in_interior, fr.in_exterior) - k;
+                    dn[l] = region_field(d_int[l], d_ext[l], en.in_interior, en.in_exterior) - en.k;
                 }
                 let mut w = [0.0f32; LANES];
                 for l in 0..LANES {
-                    w[l] = blend_weight(dn[l], self.params.blend);
+                    w[l] = blend_weight(dn[l], blend);
                 }
-                let colour = style.colour_lanes(&dn, region.label, self.seed);
-                acc.add(fr.region, region.label, &dn, &w, &colour);
+                let colour = if en.bands {
+                    self.styles[en.style].band_lanes(en.tint, &dn)
+                } else {
+                    en.tint.map(|c| [c; LANES])
+                };
+                acc.add(en.region, &dn, &w, &colour);
             }
-            let (base, sink) = (b * LANES, &mut sink);
-            acc.finish(self.background, batch.len(), move |l, s| sink(base + l, s));
+            let sink = &mut sink;
+            let regions = self.regions.regions();
+            let label = move |r: u32| regions.get(r as usize).map_or(u32::MAX, |g| g.label);
+            acc.finish(self.background, batch.len(), label, move |l, s| {
+                sink(b, l, s)
+            });
         }
     }
 
@@ -419,7 +495,6 @@ struct Lanes {
     weight: [f32; LANES],
     best_w: [f32; LANES],
     best_region: [u32; LANES],
-    best_label: [u32; LANES],
     best_dn: [f32; LANES],
     nearest: [f32; LANES],
 }
@@ -432,7 +507,6 @@ impl Lanes {
             weight: [0.0; LANES],
             best_w: [0.0; LANES],
             best_region: [u32::MAX; LANES],
-            best_label: [u32::MAX; LANES],
             best_dn: [FAR; LANES],
             nearest: [FAR; LANES],
         }
@@ -445,13 +519,18 @@ impl Lanes {
     fn add(
         &mut self,
         region: u32,
-        label: u32,
         dn: &[f32; LANES],
         w: &[f32; LANES],
         colour: &[[f32; LANES]; 3],
     ) {
         for l in 0..LANES {
-            self.nearest[l] = self.nearest[l].min(dn[l]);
+            // `min` as one comparison: `nearest` is never NaN (it starts at FAR), and where
+            // `dn` is NaN both keep `nearest`.
+            self.nearest[l] = if dn[l] < self.nearest[l] {
+                dn[l]
+            } else {
+                self.nearest[l]
+            };
             let take = w[l] > 0.0
                 && (w[l] > self.best_w[l] || (w[l] == self.best_w[l] && dn[l] < self.best_dn[l]));
             for i in 0..3 {
@@ -461,27 +540,40 @@ impl Lanes {
             self.best_w[l] = if take { w[l] } else { self.best_w[l] };
             self.best_dn[l] = if take { dn[l] } else { self.best_dn[l] };
             self.best_region[l] = if take { region } else { self.best_region[l] };
-            self.best_label[l] = if take { label } else { self.best_label[l] };
         }
     }
 
     /// [`Accumulator::finish`] per lane, for the batch's `n` real points, to `sink(lane, sample)`.
+    /// The arithmetic runs across all lanes first (SIMD), then each point takes its lane.
     #[inline(always)]
-    fn finish(&self, background: Rgb, n: usize, mut sink: impl FnMut(usize, &Sample)) {
-        for l in 0..n {
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    fn finish(
+        self,
+        background: Rgb,
+        n: usize,
+        label: impl Fn(u32) -> u32,
+        mut sink: impl FnMut(usize, &Sample),
+    ) {
+        let mut colour = [[0.0f32; LANES]; 3];
+        let mut field = [0.0f32; LANES];
+        for l in 0..LANES {
             let fill = (1.0 - self.weight[l]).max(0.0);
             let norm = 1.0 / self.weight[l].max(1.0);
-            let colour = std::array::from_fn(|i| (self.colour[i][l] + fill * background[i]) * norm);
-            let field = if self.best_region[l] == u32::MAX {
+            for i in 0..3 {
+                colour[i][l] = (self.colour[i][l] + fill * background[i]) * norm;
+            }
+            field[l] = if self.best_region[l] == u32::MAX {
                 self.nearest[l]
             } else {
                 self.best_dn[l]
             };
+        }
+        for l in 0..n.min(LANES) {
             let sample = Sample {
-                colour,
-                field,
+                colour: [colour[0][l], colour[1][l], colour[2][l]],
+                field: field[l],
                 region: self.best_region[l],
-                label: self.best_label[l],
+                label: label(self.best_region[l]),
                 weight: self.weight[l],
             };
             sink(l, &sample);
@@ -489,15 +581,34 @@ impl Lanes {
     }
 }
 
-/// Per-thread buffers of the fast evaluator.
-#[derive(Default)]
-struct Scratch {
-    batches: Vec<Batch>,
-    sums: Vec<[f32; LANES]>,
+thread_local! {
+    /// Per-thread buffers of the fast evaluator: batches of [`Texture::sample_many_with`]'s
+    /// points; the fast evaluator's buffers.
+    static BATCHES: std::cell::RefCell<Vec<Batch>> = const { std::cell::RefCell::new(Vec::new()) };
+    static SCRATCH: std::cell::RefCell<Scratch> = const {
+        std::cell::RefCell::new(Scratch { sums: Vec::new(), entries: Vec::new() })
+    };
 }
 
-thread_local! {
-    static SCRATCH: std::cell::RefCell<Scratch> = std::cell::RefCell::new(Scratch::default());
+/// The fast evaluator's per-call buffers: term sums, and what each face entry's finishing
+/// needs.
+struct Scratch {
+    sums: Vec<[f32; LANES]>,
+    entries: Vec<Entry>,
+}
+
+/// One face entry's region, offset `K` and colouring, looked up once per call.
+#[derive(Copy, Clone)]
+struct Entry {
+    region: u32,
+    k: f32,
+    /// The style's fill with the label's variation.
+    tint: Rgb,
+    style: usize,
+    /// Whether the style has bands (else the colour is `tint`).
+    bands: bool,
+    in_interior: bool,
+    in_exterior: bool,
 }
 
 /// Sums weighted colours and tracks the dominant region (eq. 4.8, with a background fill
