@@ -88,6 +88,9 @@ impl FlatTexture {
         progress: Option<&(dyn Fn(usize) + Sync)>,
         map: impl Fn(&Sample) -> T + Sync,
     ) -> Vec<T> {
+        if width == 0 || height == 0 {
+            return Vec::new();
+        }
         let buckets = self.band_faces(width, height);
         let mut out = vec![T::default(); width * height];
         let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);

@@ -315,3 +315,13 @@ fn one_label_texture_is_constant() {
     let img = tex.render(32, 32, Evaluator::Fast, None, |s| s.colour);
     assert!(img.iter().all(|c| *c == img[0]));
 }
+
+/// An empty image is an empty buffer, not a panic.
+#[test]
+fn zero_sized_renders_are_empty() {
+    let tex = build("random-binary", &[], false);
+    for (w, h) in [(0, 0), (0, 16), (16, 0)] {
+        let px = tex.render(w, h, Evaluator::Fast, None, |s| s.label);
+        assert!(px.is_empty(), "{w}x{h}");
+    }
+}
