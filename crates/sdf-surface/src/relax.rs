@@ -962,14 +962,10 @@ fn eliminate(
     floor: Option<f32>,
 ) -> Vec<SurfacePoint> {
     let m = candidates.len();
-    let pos: Vec<Vec3> = candidates
-        .iter()
-        .map(|p| position(mesh, p.triangle, p.bary))
-        .collect();
-    let nrm: Vec<Vec3> = candidates
-        .iter()
-        .map(|p| smooth_normal(mesh, p.triangle, p.bary))
-        .collect();
+    let (pos, nrm): (Vec<Vec3>, Vec<Vec3>) = positions_normals(mesh, &candidates)
+        .into_iter()
+        .map(|[p, n]| (p, n))
+        .unzip();
     let comp: Vec<u32> = candidates
         .iter()
         .map(|p| mesh.components()[p.triangle as usize])
@@ -984,10 +980,14 @@ fn eliminate(
     };
     let r_max = radius.iter().copied().fold(0.0, f32::max);
     let grid = PointGrid::new(&pos, spacing);
-    // Neighbour lists once (symmetric radius), reused for the weight updates.
-    let neighbours: Vec<Vec<(u32, f32)>> = (0..m)
-        .into_par_iter()
-        .map(|i| {
+    // Neighbour lists once (symmetric radius), reused for the weight updates. Queried in
+    // space order (candidates come in random order, and each query reads its neighbours'
+    // data), then put back in index order: each list is the same either way.
+    let order = spatial_order(&pos, spacing);
+    let in_order: Vec<Vec<(u32, f32)>> = order
+        .par_iter()
+        .map(|&i| {
+            let i = i as usize;
             let mut list = Vec::new();
             grid.for_each_candidate(pos[i], 0.5 * (radius[i] + r_max), |j| {
                 let j = j as usize;
@@ -1004,6 +1004,10 @@ fn eliminate(
             list
         })
         .collect();
+    let mut neighbours: Vec<Vec<(u32, f32)>> = vec![Vec::new(); m];
+    for (&i, list) in order.iter().zip(in_order) {
+        neighbours[i as usize] = list;
+    }
     let mut weight: Vec<f32> = neighbours
         .iter()
         .map(|l| l.iter().map(|&(_, w)| w).sum())
