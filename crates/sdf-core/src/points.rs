@@ -4,7 +4,8 @@
 use crate::error::{Error, Result};
 use crate::maps::ScalarMap;
 use glam::Vec2;
-use rand::Rng;
+use rand::{Rng, SeedableRng};
+use rayon::prelude::*;
 
 /// Points of a flat texture. The first `n_canonical` are the real points; the rest are ghosts
 /// (periodic copies, `canonical[i]` names the original) that make the mesh tile.
@@ -58,6 +59,12 @@ fn check_count(n: f64) -> Result<()> {
 
 /// Poisson-disk points (Bridson). With a density map `F ∈ [0,1]`, the local spacing is
 /// `spacing · lerp(sparse, 1, F)`: dense where `F = 1`.
+///
+/// The domain is cut into horizontal stripes of grid rows, each at least one conflict radius
+/// high. Even stripes are sampled first, in parallel: no two of them can conflict, since an
+/// odd stripe lies between. Then the odd stripes, in parallel, each grown from the points its
+/// neighbours left near its borders. Every stripe draws from its own generator seeded from
+/// `rng`, so the points do not depend on the thread count.
 pub fn poisson(
     domain: Domain,
     spacing: f32,
@@ -74,135 +81,265 @@ pub fn poisson(
     let (lo, hi) = domain.bounds();
     let extent = hi - lo;
     check_count((extent.x * extent.y) as f64 / (spacing as f64 * spacing as f64) * 0.8)?;
-    let radius = |p: Vec2| match density {
-        Some((map, sparse)) => spacing * (sparse + (1.0 - sparse) * map.sample(p)),
-        None => spacing,
+    let sampler = Bridson::new(domain, spacing, density);
+    let stripes = sampler.stripes();
+    let seeds: Vec<u64> = stripes.iter().map(|_| rng.random()).collect();
+    let stripe = |k: usize, halo: &[Vec2]| {
+        let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seeds[k]);
+        sampler.sample(stripes[k].clone(), halo, &mut rng)
     };
-    let r_max = spacing * sparse;
-    // Grid with cells no larger than spacing/√2 holds at most one point each.
-    let nx = ((extent.x * std::f32::consts::SQRT_2 / spacing).ceil() as usize).max(1);
-    let ny = ((extent.y * std::f32::consts::SQRT_2 / spacing).ceil() as usize).max(1);
-    let cell = Vec2::new(extent.x / nx as f32, extent.y / ny as f32);
-    let reach = (r_max / cell.x.min(cell.y)).ceil() as i64;
-    let mut grid = vec![u32::MAX; nx * ny];
-    // The same cells holding positions, infinitely far where empty, with `reach` empty cells
-    // of padding all round so that the search needs no bounds tests.
-    let pad = reach.max(1) as usize;
-    let stride = nx + 2 * pad;
-    let mut at = vec![Vec2::INFINITY; stride * (ny + 2 * pad)];
-    let padded = |cx: i64, cy: i64| (cy as usize + pad) * stride + cx as usize + pad;
-    // Offsets of the cells beyond the nearest 3×3 within `reach`.
-    let ring: Vec<isize> = (-reach..=reach)
-        .flat_map(|dy| (-reach..=reach).map(move |dx| (dx, dy)))
-        .filter(|&(dx, dy)| dx.abs() > 1 || dy.abs() > 1)
-        .map(|(dx, dy)| dy as isize * stride as isize + dx as isize)
+    let even: Vec<Vec<Vec2>> = (0..stripes.len())
+        .into_par_iter()
+        .step_by(2)
+        .map(|k| stripe(k, &[]))
         .collect();
-    let mut pts: Vec<Vec2> = Vec::new();
-    let mut active: Vec<u32> = Vec::new();
-
-    let wrap = |d: f32, e: f32| {
-        if domain.periodic {
-            d - e * (d / e).round()
+    let sampled_first: Vec<Vec2> = even.iter().flatten().copied().collect();
+    let odd: Vec<Vec<Vec2>> = (1..stripes.len())
+        .into_par_iter()
+        .step_by(2)
+        .map(|k| stripe(k, &sampled_first))
+        .collect();
+    let mut pts = Vec::with_capacity(sampled_first.len() + odd.iter().map(Vec::len).sum::<usize>());
+    for k in 0..stripes.len() {
+        pts.extend_from_slice(if k % 2 == 0 {
+            &even[k / 2]
         } else {
-            d
+            &odd[k / 2]
+        });
+    }
+    Ok(pts)
+}
+
+/// Candidates drawn around each active point before it retires (Bridson's `k`).
+const ATTEMPTS: usize = 30;
+
+/// The sampling grid of [`poisson`] and the rules every stripe shares.
+struct Bridson<'a> {
+    domain: Domain,
+    lo: Vec2,
+    extent: Vec2,
+    /// Cells no larger than spacing/√2, so that each holds at most one point.
+    cell: Vec2,
+    nx: usize,
+    ny: usize,
+    /// How many cells away a conflicting point may lie.
+    reach: usize,
+    spacing: f32,
+    density: Option<(&'a ScalarMap, f32)>,
+}
+
+impl<'a> Bridson<'a> {
+    fn new(domain: Domain, spacing: f32, density: Option<(&'a ScalarMap, f32)>) -> Self {
+        let (lo, hi) = domain.bounds();
+        let extent = hi - lo;
+        let r_max = spacing * density.map_or(1.0, |d| d.1);
+        let nx = ((extent.x * std::f32::consts::SQRT_2 / spacing).ceil() as usize).max(1);
+        let ny = ((extent.y * std::f32::consts::SQRT_2 / spacing).ceil() as usize).max(1);
+        let cell = Vec2::new(extent.x / nx as f32, extent.y / ny as f32);
+        let reach = ((r_max / cell.x.min(cell.y)).ceil() as usize).max(1);
+        Bridson {
+            domain,
+            lo,
+            extent,
+            cell,
+            nx,
+            ny,
+            reach,
+            spacing,
+            density,
         }
-    };
-    let cell_of = |p: Vec2| {
-        let c = (p - lo) / cell;
-        (
-            (c.x as i64).clamp(0, nx as i64 - 1),
-            (c.y as i64).clamp(0, ny as i64 - 1),
-        )
-    };
-    let constant = density.is_none();
-    let spacing2 = spacing * spacing;
-    let fits = |q: Vec2, rq: f32, pts: &[Vec2], grid: &[u32], at: &[Vec2]| {
-        let (cx, cy) = cell_of(q);
-        if constant && !domain.periodic {
-            // The common case, tight: no wrapping, one radius, positions stored in the padded
-            // grid (∞ where empty). The nearest 3×3 cells first: that is where a rejected
-            // candidate's conflict almost always lies, so the search ends early.
-            let centre = padded(cx, cy);
-            let near =
-                |o: isize| (q - at[(centre as isize + o) as usize]).length_squared() < spacing2;
-            let s = stride as isize;
-            return ![-s - 1, -s, -s + 1, -1, 0, 1, s - 1, s, s + 1]
-                .into_iter()
-                .any(near)
-                && !ring.iter().any(|&o| near(o));
+    }
+
+    /// Row ranges of the stripes: four (two per phase, and each border costs the retiring of
+    /// the points beside it), fewer where the grid is small, each at least `reach` rows high
+    /// (so that a stripe's conflicts lie within its neighbours), an even number when periodic
+    /// (so that the last, odd, stripe borders the first, even one).
+    fn stripes(&self) -> Vec<std::ops::Range<usize>> {
+        let mut n = (self.ny / self.reach.max(4)).clamp(1, 4);
+        if self.domain.periodic && n % 2 == 1 {
+            n -= 1;
         }
-        for dy in -reach..=reach {
-            for dx in -reach..=reach {
-                let (mut gx, mut gy) = (cx + dx, cy + dy);
-                if domain.periodic {
-                    gx = gx.rem_euclid(nx as i64);
-                    gy = gy.rem_euclid(ny as i64);
-                } else if gx < 0 || gy < 0 || gx >= nx as i64 || gy >= ny as i64 {
-                    continue;
-                }
-                let id = grid[gy as usize * nx + gx as usize];
-                if id != u32::MAX {
-                    let p = pts[id as usize];
-                    let d = Vec2::new(wrap(q.x - p.x, extent.x), wrap(q.y - p.y, extent.y));
-                    let r2 = if constant {
-                        spacing2
-                    } else {
-                        let r = 0.5 * (rq + radius(p));
-                        r * r
-                    };
-                    if d.length_squared() < r2 {
-                        return false;
+        let n = n.max(1);
+        (0..n)
+            .map(|k| k * self.ny / n..(k + 1) * self.ny / n)
+            .collect()
+    }
+
+    /// Local conflict radius at `p`.
+    fn radius(&self, p: Vec2) -> f32 {
+        match self.density {
+            Some((map, sparse)) => self.spacing * (sparse + (1.0 - sparse) * map.sample(p)),
+            None => self.spacing,
+        }
+    }
+
+    /// The cell of `p`, unclamped (halo copies lie outside the grid).
+    fn cell_of(&self, p: Vec2) -> (i64, i64) {
+        let c = (p - self.lo) / self.cell;
+        (floor_i64(c.x), floor_i64(c.y))
+    }
+
+    /// Bridson's sampling of the grid rows `rows`, with `others` (points of other stripes)
+    /// as fixed neighbours and as the first active points. Returns the stripe's new points.
+    fn sample(
+        &self,
+        rows: std::ops::Range<usize>,
+        others: &[Vec2],
+        rng: &mut rand_pcg::Pcg64Mcg,
+    ) -> Vec<Vec2> {
+        let (nx, ny) = (self.nx as i64, self.ny as i64);
+        let (r0, r1) = (rows.start as i64, rows.end as i64);
+        let whole = r0 == 0 && r1 == ny;
+        let periodic = self.domain.periodic;
+        // Cells of the stripe with `pad` cells all round, positions stored in place and
+        // infinitely far where empty, so that the search needs no bounds tests. Neighbours
+        // across a periodic border are stored as shifted copies, so it needs no wrapping.
+        let pad = self.reach as i64;
+        let stride = nx + 2 * pad;
+        let mut at = vec![Vec2::INFINITY; (stride * (r1 - r0 + 2 * pad)) as usize];
+        let slot = |cx: i64, cy: i64| ((cy - r0 + pad) * stride + cx + pad) as usize;
+        let inside =
+            |cx: i64, cy: i64| (-pad..nx + pad).contains(&cx) && (r0 - pad..r1 + pad).contains(&cy);
+        let wraps = |n: i64| {
+            let k = if periodic { pad / n + 1 } else { 0 };
+            -k..=k
+        };
+        // Stores `p` (in cell `c`) and every periodic copy of it that falls in the padding.
+        let store = |at: &mut Vec<Vec2>, p: Vec2, (cx, cy): (i64, i64), wrap_y: bool| {
+            for sy in if wrap_y { wraps(ny) } else { 0..=0 } {
+                for sx in wraps(nx) {
+                    let (gx, gy) = (cx + sx * nx, cy + sy * ny);
+                    if inside(gx, gy) {
+                        let shift = Vec2::new(sx as f32, sy as f32) * self.extent;
+                        at[slot(gx, gy)] = p + shift;
                     }
                 }
             }
-        }
-        true
-    };
-    let insert = |q: Vec2,
-                  pts: &mut Vec<Vec2>,
-                  grid: &mut Vec<u32>,
-                  at: &mut Vec<Vec2>,
-                  active: &mut Vec<u32>| {
-        let (cx, cy) = cell_of(q);
-        grid[cy as usize * nx + cx as usize] = pts.len() as u32;
-        at[padded(cx, cy)] = q;
-        active.push(pts.len() as u32);
-        pts.push(q);
-    };
-    let first = lo + Vec2::new(rng.random::<f32>(), rng.random::<f32>()) * extent;
-    insert(first, &mut pts, &mut grid, &mut at, &mut active);
-    while !active.is_empty() {
-        let k = rng.random_range(0..active.len());
-        let p = pts[active[k] as usize];
-        let rp = radius(p);
-        let mut placed = false;
-        for _ in 0..30 {
-            let angle = rng.random::<f32>() * std::f32::consts::TAU;
-            let dist = rp * (1.0 + rng.random::<f32>());
-            let mut q = p + Vec2::from_angle(angle) * dist;
-            if domain.periodic {
-                q = lo
-                    + Vec2::new(
-                        wrap_period(q.x - lo.x, extent.x),
-                        wrap_period(q.y - lo.y, extent.y),
-                    );
-                // rem_euclid may round up to the extent itself.
-                q = q.min(hi - Vec2::splat(1e-7));
-            } else if q.x < lo.x || q.y < lo.y || q.x >= hi.x || q.y >= hi.y {
-                continue;
-            }
-            let rq = radius(q);
-            if fits(q, rq, &pts, &grid, &at) {
-                insert(q, &mut pts, &mut grid, &mut at, &mut active);
-                placed = true;
-                break;
+        };
+        let mut active: Vec<Vec2> = Vec::new();
+        // Other stripes' points near this one, with their periodic copies across the
+        // vertical border (a single stripe borders itself there instead).
+        for &p in others {
+            let (cx, cy) = self.cell_of(p);
+            let (cx, cy) = (cx.clamp(0, nx - 1), cy.clamp(0, ny - 1));
+            for sy in wraps(ny) {
+                let gy = cy + sy * ny;
+                if (r0 - pad..r1 + pad).contains(&gy) && !(r0..r1).contains(&gy) {
+                    let q = p + Vec2::new(0.0, sy as f32 * self.extent.y);
+                    store(&mut at, q, (cx, gy), false);
+                    active.push(q);
+                }
             }
         }
-        if !placed {
-            active.swap_remove(k);
+        let constant = self.density.is_none();
+        let spacing2 = self.spacing * self.spacing;
+        // Offsets of the cells beyond the nearest 3×3 within `reach`.
+        let ring: Vec<isize> = (-pad..=pad)
+            .flat_map(|dy| (-pad..=pad).map(move |dx| (dx, dy)))
+            .filter(|&(dx, dy)| dx.abs() > 1 || dy.abs() > 1)
+            .map(|(dx, dy)| (dy * stride + dx) as isize)
+            .collect();
+        let s = stride as isize;
+        let near3 = [-s - 1, -s, -s + 1, -1, 0, 1, s - 1, s, s + 1];
+        let fits = |at: &[Vec2], q: Vec2, centre: usize| {
+            if constant {
+                // The nearest 3×3 cells first: that is where a rejected candidate's conflict
+                // almost always lies, so the search ends early.
+                let near = |o: &isize| {
+                    (q - at[(centre as isize + o) as usize]).length_squared() < spacing2
+                };
+                return !near3.iter().any(near) && !ring.iter().any(near);
+            }
+            let rq = self.radius(q);
+            !near3.iter().chain(&ring).any(|o| {
+                let p = at[(centre as isize + o) as usize];
+                p.x.is_finite() && {
+                    let r = 0.5 * (rq + self.radius(p));
+                    (q - p).length_squared() < r * r
+                }
+            })
+        };
+        let mut pts: Vec<Vec2> = Vec::new();
+        let y0 = self.lo.y + r0 as f32 * self.cell.y;
+        let h = (r1 - r0) as f32 * self.cell.y;
+        if active.is_empty() {
+            let first = Vec2::new(
+                self.lo.x + rng.random::<f32>() * self.extent.x,
+                y0 + rng.random::<f32>() * h,
+            );
+            let (cx, cy) = self.cell_of(first);
+            let c = (cx.clamp(0, nx - 1), cy.clamp(r0, r1 - 1));
+            store(&mut at, first, c, whole);
+            pts.push(first);
+            active.push(first);
         }
+        while !active.is_empty() {
+            let k = rng.random_range(0..active.len());
+            let p = active[k];
+            let rp = self.radius(p);
+            let mut placed = false;
+            for _ in 0..ATTEMPTS {
+                let mut q =
+                    p + unit_vector(rng.random::<f32>()) * (rp * (1.0 + rng.random::<f32>()));
+                if periodic {
+                    // rem_euclid may round up to the extent itself.
+                    let wrap =
+                        |v: f32, lo: f32, e: f32| (lo + wrap_period(v - lo, e)).min(lo + e - 1e-7);
+                    q.x = wrap(q.x, self.lo.x, self.extent.x);
+                    if whole {
+                        q.y = wrap(q.y, self.lo.y, self.extent.y);
+                    }
+                } else if q.x < self.lo.x || q.x >= self.lo.x + self.extent.x {
+                    continue;
+                }
+                let (cx, cy) = self.cell_of(q);
+                if !(r0..r1).contains(&cy) || !(0..nx).contains(&cx) {
+                    continue;
+                }
+                if fits(&at, q, slot(cx, cy)) {
+                    store(&mut at, q, (cx, cy), whole);
+                    pts.push(q);
+                    active.push(q);
+                    placed = true;
+                    break;
+                }
+            }
+            if !placed {
+                active.swap_remove(k);
+            }
+        }
+        pts
     }
-    Ok(pts)
+}
+
+/// `x.floor() as i64` without a call to `floorf` (the baseline target has no rounding
+/// instruction).
+#[inline]
+fn floor_i64(x: f32) -> i64 {
+    let t = x as i64;
+    t - (x < t as f32) as i64
+}
+
+/// The unit vector at `turns · 2π`, from short polynomials on an eighth of the circle (error
+/// below 1e-6; `sin_cos` was a sixth of the sampler's time).
+#[inline]
+fn unit_vector(turns: f32) -> Vec2 {
+    let t = turns * 4.0;
+    let quadrant = t as i32; // turns ≥ 0: truncation is floor.
+    // Angle from the quadrant's middle, in [−π/4, π/4).
+    let a = (t - quadrant as f32 - 0.5) * std::f32::consts::FRAC_PI_2;
+    let a2 = a * a;
+    let sin = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0))));
+    let cos = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0))));
+    // Rotate by the quadrant's middle: 45° then whole quarter turns.
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    let v = Vec2::new(h * (cos - sin), h * (cos + sin));
+    match quadrant & 3 {
+        0 => v,
+        1 => v.perp(),
+        2 => -v,
+        _ => -v.perp(),
+    }
 }
 
 /// `v.rem_euclid(e)`, without `fmodf` when `v` lies within one period of `[0, e)` (as every
@@ -450,6 +587,64 @@ mod tests {
             let area = if periodic { 1.0 } else { 1.44 };
             let density = pts.len() as f32 * 0.05 * 0.05 / area;
             assert!(density > 0.55 && density < 0.85, "{density}");
+        }
+    }
+
+    #[test]
+    fn stripe_borders_leave_no_trace() {
+        // Points per band one spacing high, at −4…4 spacings from every stripe border
+        // (periodic: no domain edge is a border), against the mean density.
+        let dom = Domain {
+            periodic: true,
+            margin: 0.0,
+        };
+        let d = 0.004;
+        let sampler = Bridson::new(dom, d, None);
+        let borders: Vec<f32> = sampler
+            .stripes()
+            .iter()
+            .map(|r| r.start as f32 / sampler.ny as f32)
+            .collect();
+        assert!(borders.len() >= 4);
+        let mut bands = [0usize; 8];
+        let mut n = 0;
+        for seed in 0..2 {
+            let pts = poisson(dom, d, None, &mut rand_pcg::Pcg64Mcg::seed_from_u64(seed)).unwrap();
+            n += pts.len();
+            for p in &pts {
+                for &b in &borders {
+                    let off = ((p.y - b + 0.5).rem_euclid(1.0) - 0.5) / d;
+                    if (-4.0..4.0).contains(&off) {
+                        bands[(off + 4.0) as usize] += 1;
+                    }
+                }
+            }
+        }
+        let expected = n as f32 * d * borders.len() as f32;
+        for (i, &c) in bands.iter().enumerate() {
+            let ratio = c as f32 / expected;
+            assert!(
+                (0.9..1.1).contains(&ratio),
+                "band {i}: {ratio} of the mean density"
+            );
+        }
+    }
+
+    #[test]
+    fn unit_vectors_match_sin_cos() {
+        for i in 0..10_000 {
+            let t = i as f32 / 10_000.0;
+            let v = unit_vector(t);
+            let (s, c) = (t * std::f32::consts::TAU).sin_cos();
+            assert!((v - Vec2::new(c, s)).length() < 2e-6, "{t}: {v} vs {c} {s}");
+        }
+    }
+
+    #[test]
+    fn floor_matches_std() {
+        for i in -3000..3000 {
+            let x = i as f32 * 0.37;
+            assert_eq!(floor_i64(x), x.floor() as i64, "{x}");
         }
     }
 
