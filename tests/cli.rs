@@ -774,3 +774,55 @@ fn baked_texture_matches_the_reference_in_the_viewer() {
     eprintln!("baked vs reference albedo: {m:?}");
     assert!(m.psnr > 38.0, "baked vs reference albedo: {m:?}");
 }
+
+#[test]
+fn inconsistently_wound_obj_bakes_and_comes_out_consistently_wound() {
+    // The test sphere with every third face written the other way round.
+    let obj: String = sphere_obj(32, 16)
+        .lines()
+        .enumerate()
+        .map(|(i, l)| match l.strip_prefix("f ") {
+            Some(f) if i % 3 == 0 => {
+                let v: Vec<&str> = f.split(' ').collect();
+                format!("f {} {} {}\n", v[0], v[2], v[1])
+            }
+            _ => format!("{l}\n"),
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ball.obj"), obj).unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj", "--preset", "spots", "--points", "800", "--size", "128", "--stats",
+        ],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("0 isolated"), "the graph is whole: {err}");
+    assert!(
+        err.contains("320 triangles were wound against their neighbours"),
+        "{err}"
+    );
+    let glb = dir.path().join("ball_spots.glb");
+    validate_gltf(&glb);
+    let (doc, buffers, _) = gltf::import(&glb).unwrap();
+    for mesh in doc.meshes() {
+        for prim in mesh.primitives() {
+            let reader = prim.reader(|b| Some(&buffers[b.index()]));
+            let pos: Vec<[f32; 3]> = reader.read_positions().unwrap().collect();
+            let nrm: Vec<[f32; 3]> = reader.read_normals().unwrap().collect();
+            let idx: Vec<u32> = reader.read_indices().unwrap().into_u32().collect();
+            for t in idx.chunks(3) {
+                let [a, b, c] = [t[0], t[1], t[2]].map(|i| glam::Vec3::from(pos[i as usize]));
+                let face = (b - a).cross(c - a);
+                // Every face turns outwards, as the majority did, and its vertex normals agree
+                // (they would cancel where neighbours disagreed).
+                assert!(face.dot(a + b + c) > 0.0, "face {t:?} turns inwards");
+                for &i in t {
+                    assert!(glam::Vec3::from(nrm[i as usize]).dot(face) > 0.0);
+                }
+            }
+        }
+    }
+}

@@ -116,6 +116,27 @@ fn load_obj(path: &Path) -> Result<Model> {
     if out.triangles.is_empty() {
         bail!("the model has no triangles");
     }
+    // OBJ files often have triangles wound against their neighbours. The output is written
+    // from these triangles, so they are turned round here: otherwise their normals would
+    // cancel their neighbours' in the smooth normals (dark seams), and engines that cull back
+    // faces would drop them. (glTF input keeps its own index buffers; the surface is
+    // oriented internally either way.)
+    let turned = wound_against_neighbours(&out.positions, &out.triangles);
+    if turned.iter().any(|&t| t) {
+        let per_object = objects.iter_mut().flat_map(|o| o.4.iter_mut());
+        for ((tri, all), _) in per_object
+            .zip(&mut out.triangles)
+            .zip(&turned)
+            .filter(|(_, t)| **t)
+        {
+            tri.swap(1, 2);
+            all.swap(1, 2);
+        }
+        out.warnings.push(format!(
+            "{} triangles were wound against their neighbours; turned round",
+            turned.iter().filter(|&&t| t).count()
+        ));
+    }
     let name = path
         .file_stem()
         .map_or("model".into(), |s| s.to_string_lossy().into_owned());
@@ -134,6 +155,18 @@ fn load_obj(path: &Path) -> Result<Model> {
         .collect();
     out.document = document::from_obj(&views, &name)?;
     Ok(out)
+}
+
+/// For every triangle, whether sdf-surface's consistent orientation turns it round (none
+/// where the mesh is unusable: the bake reports that itself).
+fn wound_against_neighbours(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
+    let mut turned = vec![false; triangles.len()];
+    if let Ok(mesh) = sdf_surface::TriMesh::new(positions, triangles) {
+        for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
+            turned[o as usize] = mesh.is_flipped(w as u32);
+        }
+    }
+    turned
 }
 
 fn load_gltf(path: &Path) -> Result<Model> {

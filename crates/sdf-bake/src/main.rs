@@ -361,8 +361,9 @@ fn run_model(args: &Args) -> Result<()> {
         let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
             .iter()
             .enumerate()
-            .map(|(i, &(t, bary))| ((welded_of[t as usize], bary), i))
-            .filter(|((w, _), _)| *w != u32::MAX)
+            .map(|(i, &(t, bary))| (welded_of[t as usize], bary, i))
+            .filter(|&(w, _, _)| w != u32::MAX)
+            .map(|(w, bary, i)| ((w, mesh.bary_from_input(w, bary)), i))
             .unzip();
         let mut found = vec![None; kept.len()];
         surface.evaluate_many(&kept, &mut found);

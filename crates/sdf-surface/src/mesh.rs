@@ -30,6 +30,7 @@ pub struct TriMesh {
     triangles: Vec<[u32; 3]>,
     original_to_welded: Vec<u32>,
     triangle_to_original: Vec<u32>,
+    flipped: Vec<bool>,
     areas: Vec<f32>,
     normals: Vec<Vec3>,
     vertex_normals: Vec<Vec3>,
@@ -65,6 +66,8 @@ pub struct MeshReport {
     pub boundary_edges: usize,
     /// Edges with more than two incident triangles.
     pub non_manifold_edges: usize,
+    /// Triangles turned round to agree with their neighbours' winding.
+    pub flipped_triangles: usize,
     /// Number of edge-connected components.
     pub components: usize,
     /// Euler characteristic `V − E + F` over used vertices (2 for a sphere, 0 for a torus).
@@ -78,7 +81,8 @@ impl fmt::Display for MeshReport {
         write!(
             f,
             "{} -> {} vertices ({} used), {} -> {} triangles ({} degenerate dropped), {} edges \
-             ({} boundary, {} non-manifold), {} components, chi = {}, area = {:.6}",
+             ({} boundary, {} non-manifold), {} triangles turned to agree with their neighbours, \
+             {} components, chi = {}, area = {:.6}",
             self.input_vertices,
             self.vertices,
             self.used_vertices,
@@ -88,6 +92,7 @@ impl fmt::Display for MeshReport {
             self.edges,
             self.boundary_edges,
             self.non_manifold_edges,
+            self.flipped_triangles,
             self.components,
             self.euler_characteristic,
             self.total_area
@@ -98,6 +103,62 @@ impl fmt::Display for MeshReport {
 /// Bit pattern of a coordinate for exact welding; `-0.0` and `0.0` must weld together.
 fn weld_bits(x: f32) -> u32 {
     if x == 0.0 { 0 } else { x.to_bits() }
+}
+
+/// Orients every patch of triangles connected across manifold edges consistently, so that
+/// each such edge is traversed once in each direction; a patch keeps the winding of the larger
+/// part of its area. Swaps corners 1 and 2 (and the matching adjacency entries) of the
+/// triangles it turns, and returns which those are. On a non-orientable patch (a Möbius
+/// strip) some edge must stay inconsistent; which one depends only on the triangle order.
+fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> Vec<bool> {
+    let nt = tris.len();
+    // Whether `u` runs along the edge (a, b) in the same direction.
+    let same_direction =
+        |u: &[u32; 3], a: u32, b: u32| (0..3).any(|j| u[j] == a && u[(j + 1) % 3] == b);
+    let mut turn = vec![false; nt];
+    let mut seen = vec![false; nt];
+    let mut patch: Vec<u32> = Vec::new();
+    for start in 0..nt {
+        if seen[start] {
+            continue;
+        }
+        seen[start] = true;
+        patch.clear();
+        patch.push(start as u32);
+        // Breadth-first through the patch; `turn` relative to its first triangle.
+        let mut k = 0;
+        while k < patch.len() {
+            let t = patch[k] as usize;
+            k += 1;
+            for i in 0..3 {
+                let u = adjacency[t][i];
+                if u == NONE || seen[u as usize] {
+                    continue;
+                }
+                let (a, b) = (tris[t][(i + 1) % 3], tris[t][(i + 2) % 3]);
+                seen[u as usize] = true;
+                turn[u as usize] = turn[t] ^ same_direction(&tris[u as usize], a, b);
+                patch.push(u);
+            }
+        }
+        let turned: f64 = patch
+            .iter()
+            .filter(|&&t| turn[t as usize])
+            .map(|&t| areas[t as usize])
+            .sum();
+        let total: f64 = patch.iter().map(|&t| areas[t as usize]).sum();
+        if 2.0 * turned > total {
+            for &t in &patch {
+                turn[t as usize] = !turn[t as usize];
+            }
+        }
+    }
+    for t in (0..nt).filter(|&t| turn[t]) {
+        tris[t].swap(1, 2);
+        // Local edge i lies opposite corner i: the edges opposite corners 1 and 2 swap too.
+        adjacency[t].swap(1, 2);
+    }
+    turn
 }
 
 /// Disjoint-set forest used to find connected components.
@@ -241,6 +302,16 @@ impl TriMesh {
             }
         }
 
+        // Consistent winding: models often come with some triangles wound against their
+        // neighbours, which would turn their normals (and the surface graph's triangles)
+        // inside out there. Each patch connected across manifold edges is oriented to agree
+        // with the larger part of its own area.
+        let flipped = orient(&mut tris, &mut adjacency, &areas);
+        for (n, _) in normals.iter_mut().zip(&flipped).filter(|(_, f)| **f) {
+            *n = -*n;
+        }
+        let flipped_triangles = flipped.iter().filter(|&&f| f).count();
+
         // Component ids numbered in order of their first triangle.
         let mut root_to_id = HashMap::new();
         let mut component = Vec::with_capacity(nt);
@@ -300,6 +371,7 @@ impl TriMesh {
             edges: edge_count,
             boundary_edges,
             non_manifold_edges,
+            flipped_triangles,
             components: component_areas.len(),
             euler_characteristic: used_vertices as i64 - edge_count as i64 + nt as i64,
             total_area,
@@ -310,6 +382,7 @@ impl TriMesh {
             triangles: tris,
             original_to_welded,
             triangle_to_original,
+            flipped,
             areas: areas.iter().map(|&a| a as f32).collect(),
             normals,
             vertex_normals,
@@ -323,6 +396,22 @@ impl TriMesh {
             bbox_max,
             report,
         })
+    }
+
+    /// Whether triangle `t` is wound against its input triangle (corners 1 and 2 swapped to
+    /// agree with its neighbours).
+    pub fn is_flipped(&self, t: u32) -> bool {
+        self.flipped[t as usize]
+    }
+
+    /// Barycentrics on triangle `t` from barycentrics on its input triangle (corner order as
+    /// given to [`TriMesh::new`]).
+    pub fn bary_from_input(&self, t: u32, [a, b, c]: [f32; 3]) -> [f32; 3] {
+        if self.is_flipped(t) {
+            [a, c, b]
+        } else {
+            [a, b, c]
+        }
     }
 
     /// Welded vertex positions.

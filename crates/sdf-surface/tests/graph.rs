@@ -57,6 +57,17 @@ fn closed_synthetic_shapes_give_closed_graphs() {
     let mut raw = test_shapes::icosphere(1.0, 3);
     raw.append(&test_shapes::torus(1.0, 0.35, 96, 32).translated(Vec3::new(4.0, 0.0, 0.0)));
     check_closed("sphere + torus", &raw.weld().unwrap(), 1500);
+    // Wound inconsistently (a third of the triangles turned, as in carelessly exported
+    // models): the graph comes out as on the clean sphere.
+    let mut raw = test_shapes::icosphere(1.0, 4);
+    for tri in raw.triangles.iter_mut().step_by(3) {
+        tri.swap(1, 2);
+    }
+    check_closed(
+        "icosphere, wound inconsistently",
+        &raw.weld().unwrap(),
+        2000,
+    );
 }
 
 #[test]

@@ -125,3 +125,81 @@ fn bad_input_is_an_error() {
         .is_err()
     );
 }
+
+/// Every manifold edge is traversed once in each direction.
+fn consistently_wound(mesh: &TriMesh) -> bool {
+    let mut directed = std::collections::HashSet::new();
+    mesh.triangles()
+        .iter()
+        .flat_map(|t| (0..3).map(move |i| (t[i], t[(i + 1) % 3])))
+        .all(|e| directed.insert(e))
+}
+
+#[test]
+fn inconsistent_winding_is_turned_round() {
+    for raw in [
+        test_shapes::icosphere(1.0, 3),
+        test_shapes::torus(1.0, 0.35, 48, 16),
+        test_shapes::flat_grid(1.0, 12),
+    ] {
+        let clean = raw.weld().unwrap();
+        assert_eq!(clean.report().flipped_triangles, 0);
+        // Turn a third of the triangles, scattered.
+        let mut bad = raw.clone();
+        let turned: Vec<bool> = (0..bad.triangles.len()).map(|t| t * 7 % 3 == 0).collect();
+        for (tri, _) in bad.triangles.iter_mut().zip(&turned).filter(|(_, t)| **t) {
+            tri.swap(0, 1);
+        }
+        let mesh = bad.weld().unwrap();
+        assert!(consistently_wound(&mesh));
+        assert_eq!(
+            mesh.report().flipped_triangles,
+            turned.iter().filter(|&&t| t).count()
+        );
+        // The majority kept its winding, so every normal is the clean mesh's again, and
+        // barycentrics given on the input triangles name the same points.
+        for t in 0..mesh.triangle_count() as u32 {
+            let n = (mesh.normals()[t as usize], clean.normals()[t as usize]);
+            assert!(n.0.dot(n.1) > 0.999, "triangle {t}: {n:?}");
+            let o = mesh.triangle_to_original()[t as usize] as usize;
+            let input = bad.triangles[o].map(|v| bad.positions[v as usize]);
+            let bary = [0.2, 0.3, 0.5];
+            let p_in = input[0] * bary[0] + input[1] * bary[1] + input[2] * bary[2];
+            let b = mesh.bary_from_input(t, bary);
+            let c = mesh.corners(t);
+            let p = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
+            assert!((p - p_in).length() < 1e-6);
+        }
+        // Smooth normals agree with the clean mesh's too (they would cancel otherwise).
+        for (a, b) in mesh.vertex_normals().iter().zip(clean.vertex_normals()) {
+            assert!(a.dot(*b) > 0.999);
+        }
+    }
+}
+
+#[test]
+fn a_mobius_strip_is_oriented_as_far_as_it_can_be() {
+    // A twisted band: no consistent winding exists; the mesh still builds, deterministically.
+    let (n, mut raw) = (24u32, RawMesh::default());
+    for i in 0..n {
+        let a = i as f32 / n as f32 * std::f32::consts::TAU;
+        let twist = a / 2.0;
+        let centre = Vec3::new(a.cos(), a.sin(), 0.0) * 2.0;
+        let across = Vec3::new(a.cos() * twist.cos(), a.sin() * twist.cos(), twist.sin()) * 0.4;
+        raw.positions.extend([centre - across, centre + across]);
+    }
+    for i in 0..n {
+        let (a, b) = (2 * i, 2 * i + 1);
+        // The band closes with its sides exchanged.
+        let (c, d) = if i + 1 == n {
+            (1, 0)
+        } else {
+            (2 * i + 2, 2 * i + 3)
+        };
+        raw.triangles.extend([[a, c, b], [b, c, d]]);
+    }
+    let first = raw.weld().unwrap();
+    let second = raw.weld().unwrap();
+    assert_eq!(first.triangles(), second.triangles());
+    assert_eq!(first.report().boundary_edges, 2 * n as usize);
+}
