@@ -826,3 +826,51 @@ fn inconsistently_wound_obj_bakes_and_comes_out_consistently_wound() {
         }
     }
 }
+
+#[test]
+fn duplicated_faces_are_dropped_from_the_surface_and_keep_their_twins_texture() {
+    // The test sphere with every fifth face written twice, the second time turned round (a
+    // double-sided face): before, every edge of those faces was non-manifold.
+    let mut faces = 0;
+    let obj: String = sphere_obj(32, 16)
+        .lines()
+        .map(|l| match l.strip_prefix("f ") {
+            Some(f) => {
+                faces += 1;
+                let v: Vec<&str> = f.split(' ').collect();
+                if faces % 5 == 0 {
+                    format!("{l}\nf {} {} {}\n", v[0], v[2], v[1])
+                } else {
+                    format!("{l}\n")
+                }
+            }
+            None => format!("{l}\n"),
+        })
+        .collect();
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ball.obj"), obj).unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj", "--preset", "spots", "--points", "800", "--size", "128", "--stats",
+        ],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    assert!(
+        err.contains(&format!("{} duplicates dropped", faces / 5)),
+        "{err}"
+    );
+    assert!(
+        err.contains("0 non-manifold") && err.contains("0 isolated"),
+        "{err}"
+    );
+    let utilisation: f32 = err
+        .split("utilisation ")
+        .nth(1)
+        .and_then(|s| s.split(' ').next())
+        .and_then(|s| s.trim_end_matches('%').parse().ok())
+        .expect("the summary gives the utilisation");
+    assert!(utilisation >= 50.0, "{err}");
+    validate_gltf(&dir.path().join("ball_spots.glb"));
+}

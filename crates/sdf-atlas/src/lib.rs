@@ -286,17 +286,36 @@ pub fn generate(
         let p = uv_of(g);
         DVec2::new(p.x as f32 as f64, (1.0 - p.y) as f32 as f64)
     };
+    // Chart corners of each triangle in its own corner order: its twin's for a duplicate.
+    let twin_corners = |t: usize| {
+        let u = mesh.twin[t] as usize;
+        let (ci, k) = slot[u];
+        let c = &charts[ci as usize];
+        let g = c.corners[k as usize].map(|v| offset[ci as usize] + v);
+        let at = |w: u32| {
+            mesh.tris[u]
+                .iter()
+                .position(|&x| x == w)
+                .expect("same vertices")
+        };
+        (ci, mesh.tris[t].map(|w| g[at(w)]))
+    };
     for (t, input) in triangles.iter().enumerate() {
         let (ci, k) = slot[t];
-        let globals = if ci == NONE {
-            None
+        let twin = mesh.twin[t] != NONE && slot[mesh.twin[t] as usize].0 != NONE;
+        let (ci, globals) = if twin {
+            // Reversed twins are mirrored in UV space by design: no flip test.
+            let (ci, g) = twin_corners(t);
+            (ci, Some(g))
+        } else if ci == NONE {
+            (ci, None)
         } else {
             let c = &charts[ci as usize];
             let g = c.corners[k as usize].map(|v| offset[ci as usize] + v);
             // f32 rounding could still flip a sliver; such a triangle is collapsed instead.
             let q = g.map(f32_uv);
             let flipped = (q[1] - q[0]).perp_dot(q[2] - q[0]) >= 0.0;
-            (!flipped).then_some(g)
+            (ci, (!flipped).then_some(g))
         };
         match globals {
             Some(g) => {
@@ -314,7 +333,12 @@ pub fn generate(
             }
         }
     }
-    let m = metrics::measure(positions, &out_tris, &uvs, &vertex_source);
+    // Duplicates lie on their twins and would count twice.
+    let measured: Vec<[u32; 3]> = (out_tris.iter().zip(&mesh.twin))
+        .filter(|(_, twin)| **twin == NONE)
+        .map(|(t, _)| *t)
+        .collect();
+    let m = metrics::measure(positions, &measured, &uvs, &vertex_source);
     Ok(Atlas {
         uvs,
         vertex_source,

@@ -23,6 +23,10 @@ pub(crate) struct Mesh {
     /// Zero or near-zero area: kept out of charts (they would make the solver singular)
     /// and collapsed to a point in the final layout.
     pub degenerate: Vec<bool>,
+    /// An earlier triangle on the same three vertices, or [`NONE`]. Such duplicates are kept
+    /// out of charts like degenerate triangles (they would make every edge non-manifold) and
+    /// take their twin's place in the layout.
+    pub twin: Vec<u32>,
     /// Neighbour across edge `e` (corner `e` -> corner `e+1`), or [`NONE`] where the edge is
     /// open, non-manifold, inconsistently oriented or next to a degenerate triangle.
     pub adj: Vec<[u32; 3]>,
@@ -90,6 +94,8 @@ impl Mesh {
         let mut area = vec![0.0; n];
         let mut centroid = vec![DVec3::ZERO; n];
         let mut degenerate = vec![false; n];
+        let mut twin = vec![NONE; n];
+        let mut first_on: HashMap<[u32; 3], u32> = HashMap::with_capacity(n);
         for (t, tri) in tris.iter().enumerate() {
             let [a, b, c] = tri.map(|i| pos[i as usize]);
             centroid[t] = (a + b + c) / 3.0;
@@ -106,6 +112,14 @@ impl Mesh {
                 || tri[0] == tri[2]
                 || len <= 1e-5 * max_e2
                 || len <= 1e-13 * diag2;
+            let mut key = *tri;
+            key.sort_unstable();
+            if !degen && let Some(&first) = first_on.get(&key) {
+                twin[t] = first;
+            } else if !degen {
+                first_on.insert(key, t as u32);
+            }
+            let degen = degen || twin[t] != NONE;
             degenerate[t] = degen;
             area[t] = 0.5 * len;
             if !degen {
@@ -175,6 +189,7 @@ impl Mesh {
             area,
             centroid,
             degenerate,
+            twin,
             adj,
             adj_edge,
         })

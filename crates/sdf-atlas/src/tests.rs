@@ -380,3 +380,34 @@ fn bad_input_is_reported() {
         Err(Error::DoesNotFit { .. })
     ));
 }
+
+#[test]
+fn duplicated_faces_share_their_twins_place() {
+    let (pos, tris) = sphere(3);
+    let params = small();
+    let clean = generate(&pos, &tris, &params).unwrap();
+    // Every fifth face again, alternately as it was and turned round (double-sided faces).
+    let mut doubled = tris.clone();
+    let twins: Vec<usize> = (0..tris.len()).step_by(5).collect();
+    for (i, &t) in twins.iter().enumerate() {
+        let [a, b, c] = tris[t];
+        doubled.push(if i % 2 == 0 { [a, b, c] } else { [a, c, b] });
+    }
+    let atlas = generate(&pos, &doubled, &params).unwrap();
+    // The duplicates change nothing else: the same charts, the same layout.
+    assert_eq!(atlas.charts, clean.charts);
+    assert_eq!(atlas.utilisation.to_bits(), clean.utilisation.to_bits());
+    let uv = |a: &Atlas, t: usize| a.triangles[t].map(|v| a.uvs[v as usize]);
+    for t in 0..tris.len() {
+        assert_eq!(uv(&atlas, t), uv(&clean, t), "triangle {t}");
+    }
+    // Each duplicate's corners sit where its twin's same vertices do.
+    for (i, &t) in twins.iter().enumerate() {
+        let d = tris.len() + i;
+        assert_eq!(atlas.triangle_chart[d], atlas.triangle_chart[t]);
+        for (k, &v) in doubled[d].iter().enumerate() {
+            let j = tris[t].iter().position(|&w| w == v).unwrap();
+            assert_eq!(uv(&atlas, d)[k], uv(&atlas, t)[j]);
+        }
+    }
+}

@@ -301,7 +301,7 @@ fn run_model(args: &Args) -> Result<()> {
     stages.push(("load", t.elapsed()));
 
     let t = Instant::now();
-    let generate = needs_atlas(args.uv, &model, &progress)?;
+    let generate = needs_atlas(args.uv, &model, &mesh, &progress)?;
     stages.push(("UV check", t.elapsed()));
 
     // The surface pattern and the atlas need only the model: the atlas is built while the
@@ -351,19 +351,12 @@ fn run_model(args: &Args) -> Result<()> {
 
     let t = Instant::now();
     let (uvs, triangles) = layout.uvs_and_triangles(&model);
-    // Layout triangle → welded triangle (degenerate ones were dropped and stay unbaked).
-    let mut welded_of = vec![u32::MAX; model.triangles.len()];
-    for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
-        welded_of[o as usize] = w as u32;
-    }
     let evaluate = |queries: &[(u32, [f32; 3])], out: &mut [Option<sdf_core::Sample>]| {
-        // Degenerate triangles have no welded triangle and stay unbaked.
+        // Layout triangle → welded triangle; degenerate ones were dropped and stay unbaked.
         let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
             .iter()
             .enumerate()
-            .map(|(i, &(t, bary))| (welded_of[t as usize], bary, i))
-            .filter(|&(w, _, _)| w != u32::MAX)
-            .map(|(w, bary, i)| ((w, mesh.bary_from_input(w, bary)), i))
+            .filter_map(|(i, &(t, bary))| Some((mesh.from_input(t, bary)?, i)))
             .unzip();
         let mut found = vec![None; kept.len()];
         surface.evaluate_many(&kept, &mut found);
@@ -494,10 +487,24 @@ impl ChosenLayout {
 
 /// Whether to generate an atlas: not when asked to keep the model's UVs or when they can
 /// hold a unique texture (in `auto` mode, a warning says why they cannot).
-fn needs_atlas(mode: UvMode, model: &load::Model, progress: &Progress) -> Result<bool> {
+fn needs_atlas(
+    mode: UvMode,
+    model: &load::Model,
+    mesh: &sdf_surface::TriMesh,
+    progress: &Progress,
+) -> Result<bool> {
     let problem = match &model.uvs {
         None => Some("the model has no texture coordinates".to_string()),
-        Some(uvs) => uv_problem(&model.positions, uvs, &model.triangles),
+        Some(uvs) => {
+            // Only the triangles the surface keeps: a duplicated face overlapping its twin in
+            // UV space shows the same surface there, and is baked through its twin.
+            let kept: Vec<[u32; 3]> = mesh
+                .triangle_to_original()
+                .iter()
+                .map(|&o| model.triangles[o as usize])
+                .collect();
+            uv_problem(&model.positions, uvs, &kept)
+        }
     };
     let generate = match (mode, &problem) {
         (UvMode::Generate, _) => true,

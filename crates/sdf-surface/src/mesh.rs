@@ -30,6 +30,9 @@ pub struct TriMesh {
     triangles: Vec<[u32; 3]>,
     original_to_welded: Vec<u32>,
     triangle_to_original: Vec<u32>,
+    /// Per input triangle: the triangle standing for it (`NONE` if degenerate) and where
+    /// each of its corners is there.
+    from_input: Vec<(u32, [u8; 3])>,
     flipped: Vec<bool>,
     areas: Vec<f32>,
     normals: Vec<Vec3>,
@@ -60,6 +63,8 @@ pub struct MeshReport {
     pub triangles: usize,
     /// Number of triangles dropped as degenerate.
     pub degenerate_triangles: usize,
+    /// Number of triangles dropped as duplicates (the same three vertices as an earlier one).
+    pub duplicate_triangles: usize,
     /// Number of distinct edges.
     pub edges: usize,
     /// Edges with exactly one incident triangle.
@@ -80,7 +85,7 @@ impl fmt::Display for MeshReport {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "{} -> {} vertices ({} used), {} -> {} triangles ({} degenerate dropped), {} edges \
+            "{} -> {} vertices ({} used), {} -> {} triangles ({} degenerate, {} duplicates dropped), {} edges \
              ({} boundary, {} non-manifold), {} triangles turned to agree with their neighbours, \
              {} components, chi = {}, area = {:.6}",
             self.input_vertices,
@@ -89,6 +94,7 @@ impl fmt::Display for MeshReport {
             self.input_triangles,
             self.triangles,
             self.degenerate_triangles,
+            self.duplicate_triangles,
             self.edges,
             self.boundary_edges,
             self.non_manifold_edges,
@@ -243,10 +249,20 @@ impl TriMesh {
         let mut areas = Vec::with_capacity(triangles.len());
         let mut normals = Vec::with_capacity(triangles.len());
         let mut degenerate = 0usize;
+        // A second triangle on the same three vertices (either winding) would make all its
+        // edges non-manifold: it is dropped, and points given on it are mapped to its twin.
+        let mut kept_on: HashMap<[u32; 3], u32> = HashMap::with_capacity(triangles.len());
+        let mut duplicates: Vec<(u32, u32)> = Vec::new(); // (input triangle, kept triangle)
         for (t, tri) in triangles.iter().enumerate() {
             let w = tri.map(|v| original_to_welded[v as usize]);
             if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
                 degenerate += 1;
+                continue;
+            }
+            let mut key = w;
+            key.sort_unstable();
+            if let Some(&twin) = kept_on.get(&key) {
+                duplicates.push((t as u32, twin));
                 continue;
             }
             let [a, b, c] = w.map(|v| welded[v as usize].as_dvec3());
@@ -257,6 +273,7 @@ impl TriMesh {
                 degenerate += 1;
                 continue;
             }
+            kept_on.insert(key, tris.len() as u32);
             tris.push(w);
             triangle_to_original.push(t as u32);
             areas.push(area);
@@ -311,6 +328,20 @@ impl TriMesh {
             *n = -*n;
         }
         let flipped_triangles = flipped.iter().filter(|&&f| f).count();
+        // Where each input triangle went, with its corners' places there (after turning).
+        let mut from_input = vec![(NONE, [0u8; 3]); triangles.len()];
+        let place = |input: u32, kept: u32| {
+            let w = triangles[input as usize].map(|v| original_to_welded[v as usize]);
+            let k = tris[kept as usize];
+            let at = |v: u32| k.iter().position(|&c| c == v).expect("same vertices") as u8;
+            (kept, w.map(at))
+        };
+        for (kept, &input) in triangle_to_original.iter().enumerate() {
+            from_input[input as usize] = place(input, kept as u32);
+        }
+        for &(input, twin) in &duplicates {
+            from_input[input as usize] = place(input, twin);
+        }
 
         // Component ids numbered in order of their first triangle.
         let mut root_to_id = HashMap::new();
@@ -368,6 +399,7 @@ impl TriMesh {
             used_vertices,
             triangles: nt,
             degenerate_triangles: degenerate,
+            duplicate_triangles: duplicates.len(),
             edges: edge_count,
             boundary_edges,
             non_manifold_edges,
@@ -382,6 +414,7 @@ impl TriMesh {
             triangles: tris,
             original_to_welded,
             triangle_to_original,
+            from_input,
             flipped,
             areas: areas.iter().map(|&a| a as f32).collect(),
             normals,
@@ -404,14 +437,20 @@ impl TriMesh {
         self.flipped[t as usize]
     }
 
-    /// Barycentrics on triangle `t` from barycentrics on its input triangle (corner order as
-    /// given to [`TriMesh::new`]).
-    pub fn bary_from_input(&self, t: u32, [a, b, c]: [f32; 3]) -> [f32; 3] {
-        if self.is_flipped(t) {
-            [a, c, b]
-        } else {
-            [a, b, c]
+    /// The triangle and barycentrics standing for a point given on input triangle `input`
+    /// (an index into the triangles given to [`TriMesh::new`], corners in that order): the
+    /// input triangle itself, perhaps turned round, or the twin that a duplicate was dropped
+    /// for. `None` for degenerate (dropped) triangles and indices out of range.
+    pub fn from_input(&self, input: u32, bary: [f32; 3]) -> Option<(u32, [f32; 3])> {
+        let &(t, place) = self.from_input.get(input as usize)?;
+        if t == NONE {
+            return None;
         }
+        let mut out = [0.0; 3];
+        for (b, &k) in bary.iter().zip(&place) {
+            out[k as usize] = *b;
+        }
+        Some((t, out))
     }
 
     /// Welded vertex positions.

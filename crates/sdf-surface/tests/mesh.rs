@@ -165,7 +165,8 @@ fn inconsistent_winding_is_turned_round() {
             let input = bad.triangles[o].map(|v| bad.positions[v as usize]);
             let bary = [0.2, 0.3, 0.5];
             let p_in = input[0] * bary[0] + input[1] * bary[1] + input[2] * bary[2];
-            let b = mesh.bary_from_input(t, bary);
+            let (same, b) = mesh.from_input(o as u32, bary).unwrap();
+            assert_eq!(same, t);
             let c = mesh.corners(t);
             let p = c[0] * b[0] + c[1] * b[1] + c[2] * b[2];
             assert!((p - p_in).length() < 1e-6);
@@ -202,4 +203,35 @@ fn a_mobius_strip_is_oriented_as_far_as_it_can_be() {
     let second = raw.weld().unwrap();
     assert_eq!(first.triangles(), second.triangles());
     assert_eq!(first.report().boundary_edges, 2 * n as usize);
+}
+
+#[test]
+fn duplicate_triangles_are_dropped_and_mapped_to_their_twins() {
+    let mut raw = test_shapes::icosphere(1.0, 2);
+    let clean = raw.weld().unwrap();
+    let n = raw.triangles.len();
+    // Every fourth face again: as it was, turned round, or with its corners rotated.
+    for t in (0..n).step_by(4) {
+        let [a, b, c] = raw.triangles[t];
+        raw.triangles.push(match t % 3 {
+            0 => [a, b, c],
+            1 => [a, c, b],
+            _ => [b, c, a],
+        });
+    }
+    let mesh = raw.weld().unwrap();
+    let r = mesh.report();
+    assert_eq!(r.duplicate_triangles, n.div_ceil(4));
+    assert_eq!((r.non_manifold_edges, r.flipped_triangles), (0, 0));
+    assert_eq!(mesh.triangles(), clean.triangles());
+    let bary = [0.6, 0.3, 0.1];
+    for d in n..raw.triangles.len() {
+        let input = raw.triangles[d].map(|v| raw.positions[v as usize]);
+        let p_in = input[0] * bary[0] + input[1] * bary[1] + input[2] * bary[2];
+        let (t, b) = mesh.from_input(d as u32, bary).unwrap();
+        assert_eq!(t as usize, (d - n) * 4, "the twin stands for the duplicate");
+        let c = mesh.corners(t);
+        assert!((c[0] * b[0] + c[1] * b[1] + c[2] * b[2] - p_in).length() < 1e-6);
+    }
+    assert_eq!(mesh.from_input(raw.triangles.len() as u32, bary), None);
 }
