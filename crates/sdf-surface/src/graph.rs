@@ -49,7 +49,6 @@
 //! ```
 
 use std::cmp::Reverse;
-use std::collections::BinaryHeap;
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -436,9 +435,8 @@ fn incidence(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
 /// cell or so wide).
 fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     let n = r.positions.len();
-    // Neighbour rows: the two other corners of every incident triangle, in one flat array
-    // (each edge appears twice, from both triangles), so the inner loop reads neighbours
-    // without going through the triangles.
+    // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
+    // arrays, so the inner loop reads neighbours without going through the triangles.
     let mut noff = vec![0u32; n + 1];
     for t in &r.triangles {
         for &v in t {
@@ -449,19 +447,39 @@ fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
         noff[v + 1] += noff[v];
     }
     let mut fill = noff.clone();
-    let mut nbr = vec![0u32; noff[n] as usize];
+    let mut twice = vec![0u32; noff[n] as usize];
     for &[a, b, c] in &r.triangles {
         for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
             let at = fill[v as usize] as usize;
-            nbr[at] = x;
-            nbr[at + 1] = y;
+            twice[at] = x;
+            twice[at + 1] = y;
             fill[v as usize] += 2;
         }
     }
+    // Inside a surface every edge came twice, from both its triangles.
+    let (mut off, mut nbr, mut len) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
+    off.push(0u32);
+    let mut row = Vec::new();
+    for v in 0..n {
+        row.clear();
+        row.extend_from_slice(&twice[noff[v] as usize..noff[v + 1] as usize]);
+        row.sort_unstable();
+        row.dedup();
+        let pv = r.positions[v];
+        nbr.extend_from_slice(&row);
+        len.extend(row.iter().map(|&u| pv.distance(r.positions[u as usize])));
+        off.push(nbr.len() as u32);
+    }
+    drop(twice);
+    // Buckets of the search's queue: half the mean edge, so that most relaxations land in
+    // a later bucket.
+    let mean = len.iter().map(|&l| l as f64).sum::<f64>() / len.len().max(1) as f64;
     let rows = NeighbourRows {
         pos: &r.positions,
-        off: &noff,
+        off: &off,
         nbr: &nbr,
+        len: &len,
+        bucket: (0.5 * mean) as f32,
     };
     let mut label = Labels {
         dist: vec![f32::INFINITY; n],
@@ -535,11 +553,15 @@ impl Labels {
     }
 }
 
-/// The refined mesh's vertex adjacency, as rows of one flat array.
+/// The refined mesh's vertex adjacency, as rows of one flat array, with edge lengths.
 struct NeighbourRows<'a> {
     pos: &'a [Vec3],
     off: &'a [u32],
     nbr: &'a [u32],
+    /// `len[k]`: distance from the row's vertex to `nbr[k]`.
+    len: &'a [f32],
+    /// Width of the search queue's distance buckets.
+    bucket: f32,
 }
 
 impl NeighbourRows<'_> {
@@ -553,26 +575,47 @@ impl NeighbourRows<'_> {
         self.pos[u as usize].distance(self.pos[v as usize])
     }
 
-    /// Label-correcting search in distance order from `starts` (whose labels are set), over
-    /// the vertices `within` accepts, until no label improves.
+    /// Label-correcting search from `starts` (whose labels are set), over the vertices
+    /// `within` accepts, until no label improves. The labels it ends with do not depend on
+    /// the order vertices are taken in, so the queue is a bucket queue: vertices roughly in
+    /// distance order (by buckets of `bucket`), any order within a bucket, a vertex whose
+    /// label improved after it was taken taken again.
     fn settle(&self, label: &mut Labels, starts: &[u32], within: impl Fn(u32) -> bool) {
-        // Non-negative f32 distances order like their bit patterns, so (distance, vertex)
-        // packs into one u64 key: cheaper heap comparisons than a tuple.
-        let key = |d: f32, v: u32| Reverse(((d.to_bits() as u64) << 32) | v as u64);
-        let mut heap: BinaryHeap<Reverse<u64>> = starts
-            .iter()
-            .map(|&v| key(label.dist[v as usize], v))
-            .collect();
-        while let Some(Reverse(k)) = heap.pop() {
-            let (bits, v) = ((k >> 32) as u32, k as u32);
+        // Buckets far out (a seed alone on a large part) share the last one: still correct.
+        const MAX_BUCKETS: usize = 1 << 20;
+        let inv = 1.0 / self.bucket.max(f32::MIN_POSITIVE);
+        let bucket_of = |d: f32| ((d * inv) as usize).min(MAX_BUCKETS - 1);
+        // (distance bits, vertex): an entry is stale once the vertex's distance changed.
+        let mut buckets: Vec<Vec<(u32, u32)>> = Vec::new();
+        let push = |buckets: &mut Vec<Vec<(u32, u32)>>, d: f32, v: u32| {
+            let b = bucket_of(d);
+            if b >= buckets.len() {
+                buckets.resize_with(b + 1, Vec::new);
+            }
+            buckets[b].push((d.to_bits(), v));
+        };
+        for &v in starts {
+            push(&mut buckets, label.dist[v as usize], v);
+        }
+        // Pushes never go below the bucket being emptied: a vertex's neighbours get at least
+        // its own distance. Starts may lie anywhere, so the scan begins at the first.
+        let mut current = 0;
+        while current < buckets.len() {
+            let Some((bits, v)) = buckets[current].pop() else {
+                current += 1;
+                continue;
+            };
             let (d, o) = (label.dist[v as usize], label.owner[v as usize]);
             if bits != d.to_bits() {
                 continue;
             }
-            let pv = self.pos[v as usize];
-            for &u in self.row(v) {
-                if within(u) && label.improve(u, d + pv.distance(self.pos[u as usize]), o) {
-                    heap.push(key(label.dist[u as usize], u));
+            let (lo, hi) = (
+                self.off[v as usize] as usize,
+                self.off[v as usize + 1] as usize,
+            );
+            for (&u, &l) in self.nbr[lo..hi].iter().zip(&self.len[lo..hi]) {
+                if within(u) && label.improve(u, d + l, o) {
+                    push(&mut buckets, d + l, u);
                 }
             }
         }
@@ -1449,6 +1492,79 @@ fn component_euler(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// The two-half bucket-queue search gives the owners a textbook Dijkstra (one binary
+    /// heap over the whole refined mesh, ties to the lower seed) gives.
+    #[test]
+    fn voronoi_matches_a_plain_dijkstra() {
+        use std::collections::BinaryHeap;
+        let mesh = crate::test_shapes::torus(1.0, 0.35, 40, 16).weld().unwrap();
+        let mut state = 0x9e37_79b9u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state
+        };
+        let points: Vec<(u32, [f32; 3])> = (0..300)
+            .map(|_| {
+                let t = next() % mesh.triangle_count() as u32;
+                let (a, b) = (
+                    (next() % 1000) as f32 / 1000.0,
+                    (next() % 1000) as f32 / 1000.0,
+                );
+                let (a, b) = if a + b > 1.0 {
+                    (1.0 - a, 1.0 - b)
+                } else {
+                    (a, b)
+                };
+                (t, [1.0 - a - b, a, b])
+            })
+            .collect();
+        let r = refine(&mesh, 0.05, &points);
+        let seeds: Vec<(u32, Vec3)> = points
+            .iter()
+            .map(|&(t, w)| {
+                let [a, b, c] = mesh.corners(t);
+                (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
+            })
+            .collect();
+        let owner = voronoi(&r, &seeds);
+
+        let n = r.positions.len();
+        let mut nbrs = vec![Vec::new(); n];
+        for &[a, b, c] in &r.triangles {
+            for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+                nbrs[v as usize].extend([x, y]);
+            }
+        }
+        let mut label = Labels {
+            dist: vec![f32::INFINITY; n],
+            owner: vec![NONE; n],
+        };
+        let mut heap = BinaryHeap::new();
+        for (i, &(ft, p)) in seeds.iter().enumerate() {
+            for c in r.triangles[ft as usize] {
+                if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                    heap.push(Reverse((label.dist[c as usize].to_bits(), c)));
+                }
+            }
+        }
+        while let Some(Reverse((bits, v))) = heap.pop() {
+            let (d, o) = (label.dist[v as usize], label.owner[v as usize]);
+            if bits != d.to_bits() {
+                continue;
+            }
+            let pv = r.positions[v as usize];
+            for &u in &nbrs[v as usize] {
+                if label.improve(u, d + pv.distance(r.positions[u as usize]), o) {
+                    heap.push(Reverse((label.dist[u as usize].to_bits(), u)));
+                }
+            }
+        }
+        assert!(n > 5000, "a refined mesh worth searching: {n} vertices");
+        assert_eq!(owner, label.owner);
+    }
 
     /// The lane-wise ranks (portable and SSE2) agree bit for bit with the one-face key, also
     /// for degenerate faces, empty lanes and points far outside.
