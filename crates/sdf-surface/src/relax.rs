@@ -1295,7 +1295,7 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         // iterating (the polish deals with what they leave). Sorted, then summed in order:
         // the same rounding for any thread count.
         let mut lengths: Vec<f32> = moved.iter().map(|&(_, m)| m.length()).collect();
-        lengths.sort_unstable_by(f32::total_cmp);
+        lengths.par_sort_unstable_by(f32::total_cmp);
         let kept = &lengths[..n - n / 20];
         let total: f64 = kept.iter().map(|&m| m as f64).sum();
         // A point that turns back has overshot (typically rocking across a crease between
