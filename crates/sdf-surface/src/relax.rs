@@ -75,6 +75,10 @@ impl AreaSampler {
         self.cdf.last().copied().unwrap_or(0.0)
     }
 
+    /// Draws from the generator per [`AreaSampler::sample`] (one `f64`, two `f32`, each one
+    /// step of a 64-bit generator).
+    const DRAWS: usize = 3;
+
     pub(crate) fn sample(&self, rng: &mut impl Rng) -> SurfacePoint {
         let x = rng.random::<f64>() * self.area();
         let t = self
@@ -522,11 +526,34 @@ type Probe = (Vec3, u32, Vec3, SurfacePoint);
 fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
     let sampler = AreaSampler::new(mesh, |_| true);
     let count = (sampler.area() * per_area).ceil() as usize;
-    let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
-    let mut places: Vec<SurfacePoint> = (0..count).map(|_| sampler.sample(&mut rng)).collect();
-    // By triangle: the corners, and then the points near each probe, are read nearly in
-    // memory order instead of at random.
-    places.sort_by_key(|p| p.triangle);
+    let rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
+    // Drawn in parallel runs, each generator jumped ahead to where its run starts in the one
+    // sequence (a sample takes exactly three draws): the same places as drawn one by one.
+    const RUN: usize = 8192;
+    let drawn: Vec<SurfacePoint> = (0..count.div_ceil(RUN))
+        .into_par_iter()
+        .flat_map_iter(|run| {
+            let mut rng = rng.clone();
+            rng.advance((AreaSampler::DRAWS * run * RUN) as u128);
+            let n = RUN.min(count - run * RUN);
+            let sampler = &sampler;
+            (0..n).map(move |_| sampler.sample(&mut rng))
+        })
+        .collect();
+    // By triangle (a stable counting sort): the corners, and then the points near each
+    // probe, are read nearly in memory order instead of at random.
+    let mut start = vec![0usize; mesh.triangle_count() + 1];
+    for p in &drawn {
+        start[p.triangle as usize + 1] += 1;
+    }
+    for t in 0..mesh.triangle_count() {
+        start[t + 1] += start[t];
+    }
+    let mut places = drawn.clone();
+    for p in drawn {
+        places[start[p.triangle as usize]] = p;
+        start[p.triangle as usize] += 1;
+    }
     let mut probes: Vec<Probe> = places
         .par_iter()
         .map(|p| probe(mesh, p.triangle, p.bary))
@@ -1680,4 +1707,25 @@ pub(crate) fn walk(mesh: &TriMesh, mut t: u32, bary: [f32; 3], mut disp: Vec3) -
         lambda = nl;
     }
     (t, lambda)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// [`probes`] draws its places in runs from jumped-ahead generators: that is the one
+    /// sequence only if a sample takes exactly [`AreaSampler::DRAWS`] steps.
+    #[test]
+    fn samples_take_a_fixed_number_of_draws() {
+        let mesh = crate::test_shapes::torus(1.0, 0.35, 24, 12).weld().unwrap();
+        let sampler = AreaSampler::new(&mesh, |_| true);
+        let mut one_by_one = Pcg64Mcg::seed_from_u64(5);
+        let all: Vec<SurfacePoint> = (0..100).map(|_| sampler.sample(&mut one_by_one)).collect();
+        for k in [0, 1, 37, 99] {
+            let mut jumped = Pcg64Mcg::seed_from_u64(5);
+            jumped.advance((AreaSampler::DRAWS * k) as u128);
+            let p = sampler.sample(&mut jumped);
+            assert_eq!((p.triangle, p.bary), (all[k].triangle, all[k].bary));
+        }
+    }
 }
