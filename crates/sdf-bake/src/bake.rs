@@ -62,7 +62,12 @@ pub fn bake(
 ) -> Result<Baked> {
     let offsets = sample_offsets(samples);
     let buckets = raster::bucket_triangles(uvs, triangles, size);
-    let mut texels = vec![Texel::default(); size * size];
+    // Filled in parallel: at 4096² this is 400 MB, whose first touch alone took a serial
+    // 20–80 ms.
+    let mut texels: Vec<Texel> = (0..size * size)
+        .into_par_iter()
+        .map(|_| Texel::default())
+        .collect();
     let mut coverage = vec![false; size * size];
     // Bands run in parallel too, so one band's (serial) rasterisation overlaps another's
     // evaluation. Each band writes only its own rows and its batches are fixed by the band,
