@@ -16,6 +16,9 @@ pub(crate) struct PointGrid {
     mask: usize,
     table: Vec<CellSlot>,
     items: Vec<u32>,
+    /// `item_pos[k]`: the position of point `items[k]`, so that a query reads the positions
+    /// of a cell's points in a row instead of one by one from wherever they sit.
+    item_pos: Vec<Vec3>,
     lo: IVec3,
     hi: IVec3,
 }
@@ -132,9 +135,11 @@ impl PointGrid {
             next += count;
         }
         let mut items = vec![0u32; points.len()];
+        let mut item_pos = vec![Vec3::ZERO; points.len()];
         for (i, &k) in slot_of.iter().enumerate() {
             let e = &mut table[k];
             items[e.end as usize] = i as u32;
+            item_pos[e.end as usize] = points[i];
             e.end += 1;
         }
         Self {
@@ -143,6 +148,7 @@ impl PointGrid {
             mask,
             table,
             items,
+            item_pos,
             lo,
             hi,
         }
@@ -153,21 +159,26 @@ impl PointGrid {
         floor_cell(p * self.inv_cell)
     }
 
+    /// Where the cell `c`'s points sit in `items`.
+    #[inline]
+    fn cell_range(&self, c: IVec3) -> std::ops::Range<usize> {
+        let mut k = hash(c) as usize & self.mask;
+        loop {
+            let e = &self.table[k];
+            if e.start == FREE {
+                return 0..0;
+            }
+            if e.cell == c {
+                return e.start as usize..e.end as usize;
+            }
+            k = (k + 1) & self.mask;
+        }
+    }
+
     /// The points in the cell `c`, in increasing index.
     #[inline]
     fn in_cell(&self, c: IVec3) -> impl Iterator<Item = u32> + '_ {
-        let mut k = hash(c) as usize & self.mask;
-        let range = loop {
-            let e = &self.table[k];
-            if e.start == FREE {
-                break 0..0;
-            }
-            if e.cell == c {
-                break e.start as usize..e.end as usize;
-            }
-            k = (k + 1) & self.mask;
-        };
-        self.items[range].iter().copied()
+        self.items[self.cell_range(c)].iter().copied()
     }
 
     /// Calls `f` for every point in the cell `c`.
@@ -197,6 +208,25 @@ impl PointGrid {
             for y in a.y..=b.y {
                 for x in a.x..=b.x {
                     self.visit_cell(IVec3::new(x, y, z), &mut f);
+                }
+            }
+        }
+    }
+
+    /// As [`for_each_candidate`](Self::for_each_candidate), with each point's position (as
+    /// given to [`PointGrid::new`]) read from the grid's own copy.
+    pub(crate) fn for_each_candidate_at(&self, p: Vec3, radius: f32, mut f: impl FnMut(u32, Vec3)) {
+        if self.items.is_empty() {
+            return;
+        }
+        let (a, b) = self.cell_box(p, radius);
+        for z in a.z..=b.z {
+            for y in a.y..=b.y {
+                for x in a.x..=b.x {
+                    let range = self.cell_range(IVec3::new(x, y, z));
+                    for (&j, &q) in self.items[range.clone()].iter().zip(&self.item_pos[range]) {
+                        f(j, q);
+                    }
                 }
             }
         }

@@ -1016,13 +1016,16 @@ fn eliminate(
         .map(|&i| {
             let i = i as usize;
             let mut list = Vec::new();
-            grid.for_each_candidate(pos[i], 0.5 * (radius[i] + r_max), |j| {
+            let reach = 0.5 * (radius[i] + r_max);
+            grid.for_each_candidate_at(pos[i], reach, |j, pj| {
                 let j = j as usize;
-                if j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF {
+                // The distance first: it rejects most candidates from the grid's own data.
+                let d = pos[i].distance(pj);
+                if d >= reach || j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF
+                {
                     return;
                 }
                 let r = 0.5 * (radius[i] + radius[j]);
-                let d = pos[i].distance(pos[j]);
                 if d < r {
                     // Yuksel's weight (1 − d/r)^8: steep, so the closest pairs dominate.
                     list.push((j as u32, (1.0 - d / r).powi(8)));
@@ -1461,10 +1464,10 @@ impl NeighbourLists {
                 let p = pos[i];
                 let r = radius_factor * local[i] + skin;
                 let mut row = Vec::with_capacity(32);
-                grid.for_each_candidate(p, r, |j| {
-                    if j as usize != i
+                grid.for_each_candidate_at(p, r, |j, pj| {
+                    if pj.distance_squared(p) < r * r
+                        && j as usize != i
                         && comp[j as usize] == comp[i]
-                        && pos[j as usize].distance_squared(p) < r * r
                     {
                         row.push(j);
                     }
