@@ -263,6 +263,40 @@ impl PointGrid {
         false
     }
 
+    /// As [`any_candidate`](Self::any_candidate), with each point's position read from the
+    /// grid's own copy (see [`for_each_candidate_at`](Self::for_each_candidate_at)).
+    pub(crate) fn any_candidate_at(
+        &self,
+        p: Vec3,
+        radius: f32,
+        mut f: impl FnMut(u32, Vec3) -> bool,
+    ) -> bool {
+        if self.items.is_empty() {
+            return false;
+        }
+        let mut in_cell = |c: IVec3| {
+            let range = self.cell_range(c);
+            (self.items[range.clone()].iter().zip(&self.item_pos[range])).any(|(&j, &q)| f(j, q))
+        };
+        let own = self.cell_of(p);
+        let (a, b) = self.cell_box(p, radius);
+        let own_in_box = own.cmpge(a).all() && own.cmple(b).all();
+        if own_in_box && in_cell(own) {
+            return true;
+        }
+        for z in a.z..=b.z {
+            for y in a.y..=b.y {
+                for x in a.x..=b.x {
+                    let c = IVec3::new(x, y, z);
+                    if c != own && in_cell(c) {
+                        return true;
+                    }
+                }
+            }
+        }
+        false
+    }
+
     /// Nearest point to `p` among those accepted by `accept`, with its distance, or `None`
     /// when no point is accepted. Searches shells of cells outwards and stops once no
     /// unvisited cell can hold anything closer.

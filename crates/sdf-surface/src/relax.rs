@@ -677,10 +677,10 @@ fn fill_holes(
         .enumerate()
         .filter_map(|(k, &(x, c, n, _))| {
             // Nearly every probe has a point well within the limit: look for one first.
-            let covered = grid.any_candidate(x, limit, |j| {
+            let covered = grid.any_candidate_at(x, limit, |j, pj| {
                 let j = j as usize;
-                comp[j] == c
-                    && pos[j].distance_squared(x) <= limit * limit
+                pj.distance_squared(x) <= limit * limit
+                    && comp[j] == c
                     && pn[j][1].dot(n) > FACING_CUTOFF
             });
             if covered {
@@ -765,12 +765,14 @@ fn separate_close_pairs(
             let face_n = mesh.normals()[points[i].triangle as usize];
             let mut push = Vec3::ZERO;
             let mut any = false;
-            grid.for_each_candidate(p, limit, |j| {
-                let j = j as usize;
-                let [q, nj] = pn[j];
+            grid.for_each_candidate_at(p, limit, |j, q| {
                 let d = p.distance(q);
+                if d >= limit {
+                    return;
+                }
+                let j = j as usize;
+                let nj = pn[j][1];
                 if j == i
-                    || d >= limit
                     || components[points[j].triangle as usize] != c
                     || ni.dot(nj) <= FACING_CUTOFF
                 {
