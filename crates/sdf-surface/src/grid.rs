@@ -200,17 +200,7 @@ impl PointGrid {
     /// Calls `f` for every point whose cell overlaps the cube of half-size `radius` around
     /// `p` (a superset of the points within `radius`; callers test the distance).
     pub(crate) fn for_each_candidate(&self, p: Vec3, radius: f32, mut f: impl FnMut(u32)) {
-        if self.items.is_empty() {
-            return;
-        }
-        let (a, b) = self.cell_box(p, radius);
-        for z in a.z..=b.z {
-            for y in a.y..=b.y {
-                for x in a.x..=b.x {
-                    self.visit_cell(IVec3::new(x, y, z), &mut f);
-                }
-            }
-        }
+        self.for_each_candidate_at(p, radius, |j, _| f(j));
     }
 
     /// As [`for_each_candidate`](Self::for_each_candidate), with each point's position (as
@@ -241,26 +231,7 @@ impl PointGrid {
         radius: f32,
         mut f: impl FnMut(u32) -> bool,
     ) -> bool {
-        if self.items.is_empty() {
-            return false;
-        }
-        let own = self.cell_of(p);
-        let (a, b) = self.cell_box(p, radius);
-        let own_in_box = own.cmpge(a).all() && own.cmple(b).all();
-        if own_in_box && self.in_cell(own).any(&mut f) {
-            return true;
-        }
-        for z in a.z..=b.z {
-            for y in a.y..=b.y {
-                for x in a.x..=b.x {
-                    let c = IVec3::new(x, y, z);
-                    if c != own && self.in_cell(c).any(&mut f) {
-                        return true;
-                    }
-                }
-            }
-        }
-        false
+        self.any_candidate_at(p, radius, |j, _| f(j))
     }
 
     /// As [`any_candidate`](Self::any_candidate), with each point's position read from the
