@@ -3,6 +3,8 @@
 //! 1991): points are scattered by area, then repeatedly pushed apart by their neighbours,
 //! moving *on* the surface by walking across triangle edges.
 
+use std::collections::BinaryHeap;
+
 use glam::Vec3;
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -1049,10 +1051,19 @@ fn eliminate(
         remaining[c as usize] += 1;
     }
     let mut removed = vec![false; m];
-    let mut heap = CrowdingHeap::new(&weight);
-    while let Some(i) = heap.top() {
+    // Most crowded first (lower index on ties), from a max-heap of packed keys. Weights only
+    // fall, so an entry is updated lazily: one whose weight fell since it went in comes back
+    // with its new key when it reaches the top. The top entry that is up to date is then the
+    // most crowded candidate, as with an exact decrease-key heap, at a fraction of the cost.
+    let key = |w: f32, i: usize| ((w + 0.0).to_bits() as u64) << 32 | (u32::MAX - i as u32) as u64;
+    let mut heap: BinaryHeap<u64> = weight.iter().enumerate().map(|(i, &w)| key(w, i)).collect();
+    while let Some(k) = heap.pop() {
+        let i = (u32::MAX - k as u32) as usize;
+        if k >> 32 != (weight[i] + 0.0).to_bits() as u64 {
+            heap.push(key(weight[i], i));
+            continue;
+        }
         let c = comp[i] as usize;
-        heap.pop(&weight);
         if remaining[c] <= counts[c] {
             // This component is done; the candidate stays.
             continue;
@@ -1063,7 +1074,6 @@ fn eliminate(
             let j = j as usize;
             if !removed[j] {
                 weight[j] = (weight[j] - wj).max(0.0);
-                heap.lowered(j, &weight);
             }
         }
     }
@@ -1072,86 +1082,6 @@ fn eliminate(
         .zip(removed)
         .filter_map(|(p, r)| (!r).then_some(p))
         .collect()
-}
-
-/// Max-heap of candidate indices by crowding weight (lower index first on ties) that
-/// tracks where each index sits, so that a weight that drops moves its entry in place: the
-/// heap never holds more than one entry per candidate.
-struct CrowdingHeap {
-    heap: Vec<u32>,
-    slot: Vec<u32>,
-}
-
-/// Not in the heap.
-const OUT: u32 = u32::MAX;
-
-impl CrowdingHeap {
-    fn new(weight: &[f32]) -> Self {
-        let mut h = CrowdingHeap {
-            heap: (0..weight.len() as u32).collect(),
-            slot: (0..weight.len() as u32).collect(),
-        };
-        for k in (0..h.heap.len() / 2).rev() {
-            h.sift_down(k, weight);
-        }
-        h
-    }
-
-    /// Whether `a` comes out before `b`.
-    #[inline]
-    fn before(a: u32, b: u32, weight: &[f32]) -> bool {
-        let (wa, wb) = (weight[a as usize], weight[b as usize]);
-        wa > wb || (wa == wb && a < b)
-    }
-
-    fn top(&self) -> Option<usize> {
-        self.heap.first().map(|&i| i as usize)
-    }
-
-    fn pop(&mut self, weight: &[f32]) {
-        let last = self.heap.pop().expect("pop from a non-empty heap");
-        if self.heap.is_empty() {
-            self.slot[last as usize] = OUT;
-            return;
-        }
-        self.slot[self.heap[0] as usize] = OUT;
-        self.heap[0] = last;
-        self.slot[last as usize] = 0;
-        self.sift_down(0, weight);
-    }
-
-    /// Restores the order after `weight[i]` decreased.
-    fn lowered(&mut self, i: usize, weight: &[f32]) {
-        let k = self.slot[i];
-        if k != OUT {
-            self.sift_down(k as usize, weight);
-        }
-    }
-
-    fn sift_down(&mut self, mut k: usize, weight: &[f32]) {
-        let n = self.heap.len();
-        let item = self.heap[k];
-        loop {
-            let left = 2 * k + 1;
-            if left >= n {
-                break;
-            }
-            let right = left + 1;
-            let child = if right < n && Self::before(self.heap[right], self.heap[left], weight) {
-                right
-            } else {
-                left
-            };
-            if !Self::before(self.heap[child], item, weight) {
-                break;
-            }
-            self.heap[k] = self.heap[child];
-            self.slot[self.heap[k] as usize] = k as u32;
-            k = child;
-        }
-        self.heap[k] = item;
-        self.slot[item as usize] = k as u32;
-    }
 }
 
 /// Scatters points over `mesh` and relaxes them by mutual repulsion into an even (locally
