@@ -94,6 +94,7 @@ impl FlatTexture {
         let buckets = self.band_faces(width, height);
         let mut out = vec![T::default(); width * height];
         let scale = Vec2::new(1.0 / width as f32, 1.0 / height as f32);
+        let centres = Centres::new(width, height, scale);
         let mesh = self.texture.mesh();
         out.par_chunks_mut(width * BAND).enumerate().for_each_init(
             BandScratch::default,
@@ -118,7 +119,7 @@ impl FlatTexture {
                     if spans.is_empty() {
                         continue;
                     }
-                    batches.gather(spans, y0, width, scale);
+                    batches.gather(spans, y0, width, &centres);
                     if batches.batches.is_empty() {
                         continue;
                     }
@@ -201,80 +202,212 @@ struct PixelBatches {
 
 impl PixelBatches {
     /// The batches of one face's pixels in one band, from its spans (`(row, first, last)`,
-    /// rows from `y0` in increasing order, in an image `width` pixels wide whose pixel size
-    /// is `scale`): strip by strip of 4 rows, column by column, alternate strips right to
-    /// left (see [`FlatTexture::render`]).
-    fn gather(&mut self, spans: &[(u32, u32, u32)], y0: usize, width: usize, scale: Vec2) {
+    /// rows from `y0` in increasing order, in an image `width` pixels wide; `centres` holds
+    /// each column's and each row's pixel-centre coordinate): strip by strip of 4 rows,
+    /// column by column, alternate strips right to left (see [`FlatTexture::render`]).
+    fn gather(&mut self, spans: &[(u32, u32, u32)], y0: usize, width: usize, centres: &Centres) {
         self.batches.clear();
         self.pixels.clear();
-        // The batch being filled: coordinates, pixels, lane count, and the least and
-        // greatest coordinates so far (for its bounds, without a pass over the lanes).
-        let mut coords = [[0.0f32; LANES]; 2];
-        let mut lanes = [0u32; LANES];
-        let mut n = 0usize;
-        let (mut lo, mut hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
+        // The batch being filled, `n` lanes so far, with room for a column of 4 to run past
+        // its end into the next batch.
+        let mut fill = Filling {
+            coords: [[0.0; LANES + 4]; 2],
+            pixels: [0; LANES + 4],
+            n: 0,
+        };
         for (s, strip) in spans.chunk_by(|a, b| a.0 / 4 == b.0 / 4).enumerate() {
-            let x0 = strip.iter().map(|s| s.1).min().unwrap_or(0);
-            let x1 = strip.iter().map(|s| s.2).max().unwrap_or(0);
-            // The strip's rows (at most 4): span, first pixel and centre y, once.
-            let mut at = [(0u32, 0u32, 0usize, 0.0f32); 4];
-            for (r, &(y, a, b)) in at.iter_mut().zip(strip) {
-                *r = (a, b, (y as usize - y0) * width, (y as f32 + 0.5) * scale.y);
+            // The strip's rows (at most 4): span, first pixel and centre y, once; rows the
+            // strip lacks cover nothing (first > last). Padded, so that rows `r..r + 4` can
+            // be read for any `r < 4`.
+            let (mut first, mut last) = ([i32::MAX; 4], [-1i32; 4]);
+            let (mut row, mut py) = ([0u32; 8], [0.0f32; 8]);
+            let (mut x0, mut x1) = (u32::MAX, 0u32);
+            for (r, &(y, a, b)) in strip.iter().enumerate().take(4) {
+                (first[r], last[r]) = (a as i32, b as i32);
+                row[r] = ((y as usize - y0) * width) as u32;
+                py[r] = centres.y[y as usize];
+                (x0, x1) = (x0.min(a), x1.max(b));
             }
-            let at = &at[..strip.len().min(4)];
+            let covers = Rows::new(first, last);
             let reverse = s % 2 == 1;
             for i in 0..=x1 - x0 {
                 let x = if reverse { x1 - i } else { x0 + i };
-                let px = (x as f32 + 0.5) * scale.x;
-                for &(a, b, row, py) in at {
-                    if a <= x && x <= b {
-                        let l = n % LANES; // `n` itself (< LANES here); spares a bounds check
-                        coords[0][l] = px;
-                        coords[1][l] = py;
-                        lanes[l] = (row + x as usize) as u32;
-                        // Plain comparisons (pixel centres are finite and positive).
-                        lo = [
-                            if px < lo[0] { px } else { lo[0] },
-                            if py < lo[1] { py } else { lo[1] },
-                        ];
-                        hi = [
-                            if px > hi[0] { px } else { hi[0] },
-                            if py > hi[1] { py } else { hi[1] },
-                        ];
-                        n = l + 1;
-                        if n == LANES {
-                            self.close(&coords, &lanes, n, lo, hi);
-                            n = 0;
-                            (lo, hi) = ([f32::INFINITY; 2], [f32::NEG_INFINITY; 2]);
-                        }
+                // The rows covering this column, as bits (one vector test, not one per row).
+                let mask = covers.at(x as i32);
+                let px = centres.x[x as usize];
+                let (r0, k) = RUNS[mask as usize];
+                if k > 0 {
+                    // Rows r0..r0 + k (nearly always one run: the face is a triangle): four
+                    // lanes written at once, of which the first k count.
+                    let r0 = r0 as usize & 3;
+                    let rows: [u32; 4] = std::array::from_fn(|j| row[r0 + j] + x);
+                    let pys: [f32; 4] = std::array::from_fn(|j| py[r0 + j]);
+                    fill.put4([px; 4], pys, rows, k as usize);
+                } else {
+                    let mut mask = mask;
+                    while mask != 0 {
+                        let r = mask.trailing_zeros() as usize & 3;
+                        mask &= mask - 1;
+                        fill.put4([px; 4], [py[r]; 4], [row[r] + x; 4], 1);
                     }
+                }
+                if fill.n >= LANES {
+                    self.close(&fill, LANES);
+                    fill.carry();
                 }
             }
         }
-        if n > 0 {
-            self.close(&coords, &lanes, n, lo, hi);
+        if fill.n > 0 {
+            self.close(&fill, fill.n);
         }
     }
 
-    /// Adds the batch of the first `n` (1 to [`LANES`]) lanes of `coords` and `pixels`, its
-    /// unused lanes repeating the last pixel (as [`Batch::new`] fills them).
-    #[inline]
-    fn close(
-        &mut self,
-        coords: &[[f32; LANES]; 2],
-        pixels: &[u32; LANES],
-        n: usize,
-        lo: [f32; 2],
-        hi: [f32; 2],
-    ) {
+    /// Adds the batch of the first `n` (1 to [`LANES`]) lanes being filled, its unused lanes
+    /// repeating the last pixel (as [`Batch::new`] fills them).
+    #[inline(always)]
+    fn close(&mut self, fill: &Filling, n: usize) {
         let mut all = [[0.0f32; LANES]; 3];
-        for (c, src) in all.iter_mut().zip(coords) {
-            *c = *src;
-            c[n..].fill(src[n - 1]);
+        let (mut lo, mut hi) = ([0.0f32; 3], [0.0f32; 3]);
+        for k in 0..2 {
+            let c = &mut all[k];
+            c.copy_from_slice(&fill.coords[k][..LANES]);
+            let last = c[n - 1];
+            c[n..].fill(last);
+            // Least and greatest over the lanes (the repeats change neither).
+            lo[k] = fold8(c, |a, b| if b < a { b } else { a });
+            hi[k] = fold8(c, |a, b| if b > a { b } else { a });
         }
-        let (lo, hi) = ([lo[0], lo[1], 0.0], [hi[0], hi[1], 0.0]);
         self.batches.push(Batch::from_bounds(all, n, 2, lo, hi));
-        self.pixels.push(*pixels);
+        let mut pixels = [0u32; LANES];
+        pixels.copy_from_slice(&fill.pixels[..LANES]);
+        self.pixels.push(pixels);
+    }
+}
+
+/// `f` over 8 values as a tree (halves side by side, so the first steps are SIMD); for `min`
+/// and `max` as plain comparisons, since pixel centres are finite and positive.
+#[inline(always)]
+fn fold8(c: &[f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
+    let four: [f32; 4] = std::array::from_fn(|j| f(c[j], c[j + 4]));
+    let two = [f(four[0], four[2]), f(four[1], four[3])];
+    f(two[0], two[1])
+}
+
+/// The batch [`PixelBatches::gather`] is filling: `n` lanes so far (below [`LANES`] between
+/// columns), and up to 4 beyond [`LANES`] that a column ran on with.
+struct Filling {
+    coords: [[f32; LANES + 4]; 2],
+    pixels: [u32; LANES + 4],
+    n: usize,
+}
+
+impl Filling {
+    /// Writes four lanes from lane `n` on, and keeps the first `k` of them.
+    #[inline(always)]
+    fn put4(&mut self, x: [f32; 4], y: [f32; 4], pixels: [u32; 4], k: usize) {
+        let n = self.n % LANES; // `n` itself (< LANES here); spares the bounds checks
+        self.coords[0][n..n + 4].copy_from_slice(&x);
+        self.coords[1][n..n + 4].copy_from_slice(&y);
+        self.pixels[n..n + 4].copy_from_slice(&pixels);
+        self.n = n + k;
+    }
+
+    /// After a full batch is closed: the lanes that ran past it start the next.
+    #[inline(always)]
+    fn carry(&mut self) {
+        for c in &mut self.coords {
+            c.copy_within(LANES..LANES + 4, 0);
+        }
+        self.pixels.copy_within(LANES..LANES + 4, 0);
+        self.n -= LANES;
+    }
+}
+
+/// For each set of 4 rows (bits): the first row and the number of rows if they are one run
+/// of consecutive rows, else `(0, 0)` (also for none).
+const RUNS: [(u8, u8); 16] = {
+    let mut t = [(0u8, 0u8); 16];
+    let mut m = 1;
+    while m < 16 {
+        let r0 = (m as u32).trailing_zeros();
+        let run = m >> r0;
+        if run & (run + 1) == 0 {
+            t[m] = (r0 as u8, (run as u32).count_ones() as u8);
+        }
+        m += 1;
+    }
+    t
+};
+
+/// Pixel-centre coordinates of every column and row of an image, computed once per render
+/// (the same expression per pixel as before, so the same bits).
+struct Centres {
+    x: Vec<f32>,
+    y: Vec<f32>,
+}
+
+impl Centres {
+    fn new(width: usize, height: usize, scale: Vec2) -> Centres {
+        let at = |n: usize, s: f32| (0..n).map(|i| (i as f32 + 0.5) * s).collect();
+        Centres {
+            x: at(width, scale.x),
+            y: at(height, scale.y),
+        }
+    }
+}
+
+/// The spans `first[r]..=last[r]` of a strip's (up to) 4 rows, side by side in one vector:
+/// which rows cover a column is one comparison of the column against all four.
+struct Rows {
+    #[cfg(target_arch = "x86_64")]
+    first: std::arch::x86_64::__m128i,
+    #[cfg(target_arch = "x86_64")]
+    last: std::arch::x86_64::__m128i,
+    #[cfg(not(target_arch = "x86_64"))]
+    spans: ([i32; 4], [i32; 4]),
+}
+
+impl Rows {
+    #[inline(always)]
+    fn new(first: [i32; 4], last: [i32; 4]) -> Rows {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::_mm_setr_epi32;
+            // SAFETY: SSE2 is part of x86_64.
+            let v = |a: [i32; 4]| unsafe { _mm_setr_epi32(a[0], a[1], a[2], a[3]) };
+            Rows {
+                first: v(first),
+                last: v(last),
+            }
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        Rows {
+            spans: (first, last),
+        }
+    }
+
+    /// Bit `r` set: row `r` covers column `x` (`x` below 2³¹).
+    #[inline(always)]
+    fn at(&self, x: i32) -> u32 {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::*;
+            // SAFETY: SSE2 is part of x86_64.
+            let outside = unsafe {
+                let x = _mm_set1_epi32(x);
+                let out = _mm_or_si128(
+                    _mm_cmpgt_epi32(self.first, x),
+                    _mm_cmpgt_epi32(x, self.last),
+                );
+                _mm_movemask_ps(_mm_castsi128_ps(out)) as u32
+            };
+            !outside & 0xF
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        {
+            let (first, last) = &self.spans;
+            (0..4).fold(0, |m, r| m | ((first[r] <= x && x <= last[r]) as u32) << r)
+        }
     }
 }
 
