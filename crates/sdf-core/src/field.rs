@@ -282,7 +282,7 @@ pub fn for_each_term_many<'a, P: Position, T: Copy>(
         unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
         return;
     }
-    for_each_term_portable(batches, primitives, params, windowed, sink)
+    for_each_term_portable::<P, T, false>(batches, primitives, params, windowed, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -294,7 +294,7 @@ fn for_each_term_avx2<'a, P: Position, T: Copy>(
     windowed: bool,
     sink: impl FnMut(T, usize, &[f32; LANES]),
 ) {
-    for_each_term_portable(batches, primitives, params, windowed, sink)
+    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
 }
 
 /// Batches per culling group: one SIMD comparison tests a primitive against all of them.
@@ -352,6 +352,31 @@ impl Bounds {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+impl Bounds {
+    /// [`Bounds::hits`] in explicit 8-wide AVX (LLVM builds that loop from 4-wide halves),
+    /// with the same operations per lane, so the same bits. The first square is a plain
+    /// product: `d·d + 0` is `d·d` (never −0).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn hits_avx2<P: Position>(&self, g: usize, s: &Segment<P>) -> u32 {
+        use std::arch::x86_64::*;
+        let c = &self.centre[g];
+        // SAFETY (loads): each row holds GROUP = 8 values.
+        let row = |k: usize| unsafe { _mm256_loadu_ps(c[k].as_ptr()) };
+        let d = _mm256_sub_ps(row(0), _mm256_set1_ps(s.centre.coord(0)));
+        let mut d2 = _mm256_mul_ps(d, d);
+        for k in 1..P::DIM {
+            let d = _mm256_sub_ps(row(k), _mm256_set1_ps(s.centre.coord(k)));
+            d2 = _mm256_fmadd_ps(d, d, d2);
+        }
+        // SAFETY: as above.
+        let r = unsafe { _mm256_loadu_ps(self.radius[g].as_ptr()) };
+        let reach = _mm256_add_ps(_mm256_set1_ps(s.radius), r);
+        _mm256_movemask_ps(_mm256_sub_ps(d2, _mm256_mul_ps(reach, reach))) as u32
+    }
+}
+
 /// The sign bits of 8 values as a mask: SSE's move-mask, two instructions (the portable
 /// shift-and-or reduction compiles to a dozen).
 #[inline(always)]
@@ -374,8 +399,9 @@ fn sign_bits(x: &[f32; 8]) -> u32 {
     }
 }
 
+/// The kernel; `AVX`: inlined into [`for_each_term_avx2`], so AVX2 and FMA may be used.
 #[inline(always)]
-fn for_each_term_portable<'a, P: Position, T: Copy>(
+fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     batches: &[Batch],
     primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
@@ -395,7 +421,18 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
                 }
             } else {
                 for g in 0..bounds.groups {
-                    let mut mask = bounds.hits(g, $s);
+                    let mut mask = if AVX {
+                        // SAFETY: `AVX` is set only in `for_each_term_avx2`, which runs where
+                        // the processor has AVX2 and FMA.
+                        #[cfg(target_arch = "x86_64")]
+                        unsafe {
+                            bounds.hits_avx2::<P>(g, $s)
+                        }
+                        #[cfg(not(target_arch = "x86_64"))]
+                        bounds.hits(g, $s)
+                    } else {
+                        bounds.hits(g, $s)
+                    };
                     while mask != 0 {
                         let i = GROUP * g + mask.trailing_zeros() as usize;
                         mask &= mask - 1;
