@@ -21,17 +21,66 @@ pub fn linear_to_srgb(x: f32) -> f32 {
 /// table's resolution; far cheaper than `powf` per channel).
 #[inline]
 pub fn encode_srgb8(x: f32) -> u8 {
-    static TABLE: std::sync::OnceLock<[u8; SRGB_STEPS + 1]> = std::sync::OnceLock::new();
-    let table = TABLE.get_or_init(|| {
-        std::array::from_fn(|i| (linear_to_srgb(i as f32 / SRGB_STEPS as f32) * 255.0 + 0.5) as u8)
-    });
     // Through i32 the (saturating, NaN to 0) conversion is a few instructions cheaper than
     // straight to usize; the value is in 0.5..=4095.5 (or NaN) anyway, so the mask changes
     // nothing but spares the bounds check.
-    table[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize & SRGB_STEPS]
+    SRGB8[(x.clamp(0.0, 1.0) * SRGB_STEPS as f32 + 0.5) as i32 as usize & SRGB_STEPS]
 }
 
 const SRGB_STEPS: usize = 4095;
+
+/// [`encode_srgb8`]'s table, `(linear_to_srgb(i / 4095) · 255 + 0.5) as u8`, computed at
+/// compile time (no initialisation check per pixel; a test compares it with
+/// [`linear_to_srgb`]).
+static SRGB8: [u8; SRGB_STEPS + 1] = {
+    let mut table = [0u8; SRGB_STEPS + 1];
+    let mut i = 0;
+    while i <= SRGB_STEPS {
+        // The steps of `linear_to_srgb` in f32, with `powf` as a correctly rounded power.
+        let x = i as f32 / SRGB_STEPS as f32;
+        let s = if x <= 0.003_130_8 {
+            12.92 * x
+        } else {
+            1.055 * const_pow(x, 1.0 / 2.4) - 0.055
+        };
+        table[i] = (s * 255.0 + 0.5) as u8;
+        i += 1;
+    }
+    table
+};
+
+/// `x^y` for `x` in `(0, 1]` and small `y`, in f64 (about 1e-16 relative), rounded to f32:
+/// `exp(y ln x)` with `ln` from the atanh series and `exp` from its Taylor series.
+const fn const_pow(x: f32, y: f32) -> f32 {
+    let ln2 = std::f64::consts::LN_2;
+    // x = m·2^e with m in [1, 2), then m in [√½, √2).
+    let bits = (x as f64).to_bits();
+    let mut e = ((bits >> 52) & 0x7ff) as i64 - 1023;
+    let mut m = f64::from_bits((bits & ((1 << 52) - 1)) | (1023 << 52));
+    if m > std::f64::consts::SQRT_2 {
+        m *= 0.5;
+        e += 1;
+    }
+    // ln m = 2·atanh(s), s = (m − 1)/(m + 1), |s| < 0.18.
+    let s = (m - 1.0) / (m + 1.0);
+    let (s2, mut p, mut ln_m, mut k) = (s * s, s, 0.0, 1.0);
+    while k < 40.0 {
+        ln_m += p / k;
+        p *= s2;
+        k += 2.0;
+    }
+    let z = y as f64 * (e as f64 * ln2 + 2.0 * ln_m);
+    // exp z = 2^n·exp r, r = z − n ln 2 in (−ln 2, ln 2).
+    let n = (z / ln2) as i64;
+    let r = z - n as f64 * ln2;
+    let (mut term, mut sum, mut k) = (1.0f64, 1.0f64, 1.0f64);
+    while k < 30.0 {
+        term *= r / k;
+        sum += term;
+        k += 1.0;
+    }
+    (sum * f64::from_bits(((n + 1023) as u64) << 52)) as f32
+}
 
 /// sRGB transfer function, encoded → linear.
 #[inline]
@@ -207,6 +256,14 @@ mod tests {
         for i in 0..=255 {
             let x = i as f32 / 255.0;
             assert!((linear_to_srgb(srgb_to_linear(x)) - x).abs() < 1e-5);
+        }
+    }
+
+    #[test]
+    fn srgb8_table_matches_the_transfer_function() {
+        for (i, &v) in SRGB8.iter().enumerate() {
+            let x = i as f32 / SRGB_STEPS as f32;
+            assert_eq!(v, (linear_to_srgb(x) * 255.0 + 0.5) as u8, "entry {i}");
         }
     }
 
