@@ -278,11 +278,38 @@ pub fn for_each_term_many<'a, P: Position, T: Copy>(
     // explicit (`mul_add`, exactly rounded), so every path gives bit-identical results.
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the processor supports AVX2 and FMA, just checked.
-        unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+        if has_avx512() {
+            // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just checked.
+            unsafe { for_each_term_avx512(batches, primitives, params, windowed, sink) };
+        } else {
+            // SAFETY: the processor supports AVX2 and FMA, just checked.
+            unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+        }
         return;
     }
     for_each_term_portable::<P, T, false>(batches, primitives, params, windowed, sink)
+}
+
+/// Whether the processor has AVX-512 F and VL: the AVX2 code compiled for it still runs on
+/// 8 lanes, but with 32 vector registers instead of 16, so that the kernel's and the
+/// finishing's accumulators and constants stay in registers (the same operations, so the
+/// same bits; Valgrind does not offer AVX-512, so instruction counts show the AVX2 path).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+fn for_each_term_avx512<'a, P: Position, T: Copy>(
+    batches: &[Batch],
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
+    params: &FieldParams,
+    windowed: bool,
+    sink: impl FnMut(T, usize, &[f32; LANES]),
+) {
+    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -399,7 +426,8 @@ fn sign_bits(x: &[f32; 8]) -> u32 {
     }
 }
 
-/// The kernel; `AVX`: inlined into [`for_each_term_avx2`], so AVX2 and FMA may be used.
+/// The kernel; `AVX`: inlined into [`for_each_term_avx2`] or [`for_each_term_avx512`], so
+/// AVX2 and FMA may be used.
 #[inline(always)]
 fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     batches: &[Batch],
@@ -422,8 +450,8 @@ fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
             } else {
                 for g in 0..bounds.groups {
                     let mut mask = if AVX {
-                        // SAFETY: `AVX` is set only in `for_each_term_avx2`, which runs where
-                        // the processor has AVX2 and FMA.
+                        // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`,
+                        // which run where the processor has AVX2 and FMA.
                         #[cfg(target_arch = "x86_64")]
                         unsafe {
                             bounds.hits_avx2::<P>(g, $s)

@@ -240,12 +240,33 @@ impl<P: Position> Texture<P> {
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
+                if crate::field::has_avx512() {
+                    // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just
+                    // checked.
+                    unsafe { self.fast_many_avx512(batches, face, sink, sums, entries) };
+                } else {
+                    // SAFETY: the processor supports AVX2 and FMA, just checked.
+                    unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
+                }
                 return;
             }
             self.fast_many_in(batches, face, sink, sums, entries)
         });
+    }
+
+    /// [`Texture::fast_many_avx2`] with AVX-512's 32 registers (see
+    /// [`crate::field::has_avx512`]): the finishing's accumulators stay in registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn fast_many_avx512(
+        &self,
+        batches: &[Batch],
+        face: u32,
+        sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
+    ) {
+        self.fast_many_in(batches, face, sink, sums, entry_info)
     }
 
     #[cfg(target_arch = "x86_64")]
