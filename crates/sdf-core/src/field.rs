@@ -439,34 +439,42 @@ fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     let m = params.m;
     assert!(batches.len() <= MAX_BATCHES, "at most MAX_BATCHES batches");
     let bounds = Bounds::new::<P>(if windowed { batches } else { &[] });
+    // The window-reach masks of every group side by side: bit `i` for batch `i`.
+    const { assert!(MAX_BATCHES <= 32) };
+    let reach = |s: &Segment<P>| {
+        let mut hit = 0u32;
+        for g in 0..bounds.groups {
+            let mask = if AVX {
+                // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`, which
+                // run where the processor has AVX2 and FMA.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    bounds.hits_avx2::<P>(g, s)
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                bounds.hits(g, s)
+            } else {
+                bounds.hits(g, s)
+            };
+            hit |= mask << (GROUP * g);
+        }
+        hit
+    };
     // Dispatch once to a kernel specialised for the order, trim and window.
     macro_rules! each_batch {
-        ($s:expr, $tag:expr, $m:literal, $smooth:literal, $windowed:literal, $point:literal) => {{
+        ($s:expr, $tag:expr, $hit:expr, $m:literal, $smooth:literal, $windowed:literal, $point:literal) => {{
             let pr = Prim::of($s);
             if !$windowed {
                 for (i, b) in batches.iter().enumerate() {
                     sink($tag, i, &terms::<P, $m, $smooth, false, $point>(&pr, b, m));
                 }
             } else {
-                for g in 0..bounds.groups {
-                    let mut mask = if AVX {
-                        // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`,
-                        // which run where the processor has AVX2 and FMA.
-                        #[cfg(target_arch = "x86_64")]
-                        unsafe {
-                            bounds.hits_avx2::<P>(g, $s)
-                        }
-                        #[cfg(not(target_arch = "x86_64"))]
-                        bounds.hits(g, $s)
-                    } else {
-                        bounds.hits(g, $s)
-                    };
-                    while mask != 0 {
-                        let i = GROUP * g + mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let t = terms::<P, $m, $smooth, true, $point>(&pr, &batches[i], m);
-                        sink($tag, i, &t);
-                    }
+                let mut hit: u32 = $hit;
+                while hit != 0 {
+                    let i = hit.trailing_zeros() as usize;
+                    hit &= hit - 1;
+                    let t = terms::<P, $m, $smooth, true, $point>(&pr, &batches[i], m);
+                    sink($tag, i, &t);
                 }
             }
         }};
@@ -474,10 +482,16 @@ fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     macro_rules! kernel {
         ($m:literal, $smooth:literal, $windowed:literal) => {
             for (s, tag) in primitives {
+                // Windowed, the reach is tested first: a primitive reaching none of the
+                // batches costs no set-up.
+                let hit = if $windowed { reach(s) } else { 0 };
+                if $windowed && hit == 0 {
+                    continue;
+                }
                 if s.inv_len == 0.0 {
-                    each_batch!(s, tag, $m, $smooth, $windowed, true)
+                    each_batch!(s, tag, hit, $m, $smooth, $windowed, true)
                 } else {
-                    each_batch!(s, tag, $m, $smooth, $windowed, false)
+                    each_batch!(s, tag, hit, $m, $smooth, $windowed, false)
                 }
             }
         };
