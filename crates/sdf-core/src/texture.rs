@@ -552,8 +552,10 @@ impl Lanes {
             } else {
                 self.nearest[l]
             };
-            let take = w[l] > 0.0
-                && (w[l] > self.best_w[l] || (w[l] == self.best_w[l] && dn[l] < self.best_dn[l]));
+            // As `w > 0 && (w > best_w || (w == best_w && dn < best_dn))`: `w > best_w`
+            // implies `w > 0` (`best_w` is never negative). Masks, not branches.
+            let take = (w[l] > self.best_w[l])
+                | ((w[l] == self.best_w[l]) & (dn[l] < self.best_dn[l]) & (w[l] > 0.0));
             for i in 0..3 {
                 self.colour[i][l] += w[l] * colour[i][l];
             }
