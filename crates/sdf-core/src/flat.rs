@@ -274,8 +274,7 @@ impl PixelBatches {
             let last = c[n - 1];
             c[n..].fill(last);
             // Least and greatest over the lanes (the repeats change neither).
-            lo[k] = fold8(c, |a, b| if b < a { b } else { a });
-            hi[k] = fold8(c, |a, b| if b > a { b } else { a });
+            (lo[k], hi[k]) = min_max8(c);
         }
         self.batches.push(Batch::from_bounds(all, n, 2, lo, hi));
         let mut pixels = [0u32; LANES];
@@ -284,13 +283,39 @@ impl PixelBatches {
     }
 }
 
-/// `f` over 8 values as a tree (halves side by side, so the first steps are SIMD); for `min`
-/// and `max` as plain comparisons, since pixel centres are finite and positive.
+/// The least and greatest of 8 values (pixel centres: finite and positive, so the order of
+/// the comparisons is immaterial), as a tree of SSE steps: LLVM built the plain-Rust tree
+/// from shuffled scalars.
 #[inline(always)]
-fn fold8(c: &[f32; LANES], f: impl Fn(f32, f32) -> f32) -> f32 {
-    let four: [f32; 4] = std::array::from_fn(|j| f(c[j], c[j + 4]));
-    let two = [f(four[0], four[2]), f(four[1], four[3])];
-    f(two[0], two[1])
+fn min_max8(c: &[f32; LANES]) -> (f32, f32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE is part of x86_64; the loads read 4 + 4 values of the array.
+        unsafe {
+            let (a, b) = (_mm_loadu_ps(c.as_ptr()), _mm_loadu_ps(c.as_ptr().add(4)));
+            let (lo, hi) = (_mm_min_ps(a, b), _mm_max_ps(a, b));
+            let (lo, hi) = (
+                _mm_min_ps(lo, _mm_movehl_ps(lo, lo)),
+                _mm_max_ps(hi, _mm_movehl_ps(hi, hi)),
+            );
+            let (lo, hi) = (
+                _mm_min_ss(lo, _mm_shuffle_ps(lo, lo, 1)),
+                _mm_max_ss(hi, _mm_shuffle_ps(hi, hi, 1)),
+            );
+            (_mm_cvtss_f32(lo), _mm_cvtss_f32(hi))
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let lo = c
+            .iter()
+            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
+        let hi = c
+            .iter()
+            .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
+        (lo, hi)
+    }
 }
 
 /// The batch [`PixelBatches::gather`] is filling: `n` lanes so far (below [`LANES`] between
