@@ -563,7 +563,9 @@ fn edge_rows_sse2(
         let hi = _mm_min_ss(_mm_min_ss(hi, _mm_shuffle_ps(hi, hi, 1)), box_hi);
         let (x0, x1) = (_mm_cvtss_f32(lo), _mm_cvtss_f32(hi));
         if cut == 0 && x1 >= x0 {
-            spans.push((y, x0 as u32, x1 as u32));
+            // Whole numbers within the box's columns (0 to width − 1), so the plain
+            // truncation gives what the saturating `as u32` would, without its range checks.
+            spans.push((y, _mm_cvttss_si32(lo) as u32, _mm_cvttss_si32(hi) as u32));
         }
     }
 }
