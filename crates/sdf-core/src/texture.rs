@@ -560,9 +560,13 @@ impl Lanes {
                 self.colour[i][l] += w[l] * colour[i][l];
             }
             self.weight[l] += w[l];
-            self.best_w[l] = if take { w[l] } else { self.best_w[l] };
-            self.best_dn[l] = if take { dn[l] } else { self.best_dn[l] };
-            self.best_region[l] = if take { region } else { self.best_region[l] };
+            // Bit blends, not selects: LLVM made masked stores of the selects, which kept the
+            // accumulator in memory.
+            let m = (take as u32).wrapping_neg();
+            let blend = |a: u32, b: u32| (a & m) | (b & !m);
+            self.best_w[l] = f32::from_bits(blend(w[l].to_bits(), self.best_w[l].to_bits()));
+            self.best_dn[l] = f32::from_bits(blend(dn[l].to_bits(), self.best_dn[l].to_bits()));
+            self.best_region[l] = blend(region, self.best_region[l]);
         }
     }
 
