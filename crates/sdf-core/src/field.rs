@@ -443,7 +443,8 @@ fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     const { assert!(MAX_BATCHES <= 32) };
     let reach = |s: &Segment<P>| {
         let mut hit = 0u32;
-        for g in 0..bounds.groups {
+        // (`groups` never exceeds the arrays; the `min` lets the compiler see it.)
+        for g in 0..bounds.groups.min(MAX_BATCHES / GROUP) {
             let mask = if AVX {
                 // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`, which
                 // run where the processor has AVX2 and FMA.
