@@ -67,6 +67,8 @@ pub struct Texture<P> {
     background: Rgb,
     params: TextureParams,
     seed: u64,
+    /// Per region: what the fast evaluator's finishing needs of its style (see [`Look`]).
+    looks: Vec<Look>,
 }
 
 impl<P: Position> Texture<P> {
@@ -120,6 +122,20 @@ impl<P: Position> Texture<P> {
             },
             || side(&mesh),
         );
+        // Each region's offset and colouring, once (was: per region entry per call).
+        let looks = regions
+            .regions()
+            .iter()
+            .map(|region| {
+                let style = (region.style as usize).min(styles.len() - 1);
+                Look {
+                    k: params.offset + styles[style].offset,
+                    tint: styles[style].tint(region.label, seed),
+                    style,
+                    bands: !styles[style].bands.is_empty(),
+                }
+            })
+            .collect();
         let texture = Texture {
             mesh,
             labels,
@@ -128,6 +144,7 @@ impl<P: Position> Texture<P> {
             background,
             params,
             seed,
+            looks,
         };
         Ok((texture, beside))
     }
@@ -325,15 +342,13 @@ impl<P: Position> Texture<P> {
         // What each entry's finishing needs, once per call instead of once per batch.
         entry_info.clear();
         entry_info.extend(entries.iter().map(|fr| {
-            let region = &self.regions.regions()[fr.region as usize];
-            let style_index = (region.style as usize).min(self.styles.len() - 1);
-            let style = &self.styles[style_index];
+            let look = self.looks[fr.region as usize];
             Entry {
                 region: fr.region,
-                k: self.params.offset + style.offset,
-                tint: style.tint(region.label, self.seed),
-                style: style_index,
-                bands: !style.bands.is_empty(),
+                k: look.k,
+                tint: look.tint,
+                style: look.style,
+                bands: look.bands,
                 in_interior: fr.in_interior,
                 in_exterior: fr.in_exterior,
             }
@@ -622,6 +637,16 @@ thread_local! {
 struct Scratch {
     sums: Vec<[f32; LANES]>,
     entries: Vec<Entry>,
+}
+
+/// A region's offset `K` (texture's plus style's), its style's fill with the label's
+/// variation, the style, and whether the style has bands.
+#[derive(Copy, Clone, Debug)]
+struct Look {
+    k: f32,
+    tint: Rgb,
+    style: usize,
+    bands: bool,
 }
 
 /// One face entry's region, offset `K` and colouring, looked up once per call.
