@@ -278,11 +278,38 @@ pub fn for_each_term_many<'a, P: Position, T: Copy>(
     // explicit (`mul_add`, exactly rounded), so every path gives bit-identical results.
     #[cfg(target_arch = "x86_64")]
     if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        // SAFETY: the processor supports AVX2 and FMA, just checked.
-        unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+        if has_avx512() {
+            // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just checked.
+            unsafe { for_each_term_avx512(batches, primitives, params, windowed, sink) };
+        } else {
+            // SAFETY: the processor supports AVX2 and FMA, just checked.
+            unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+        }
         return;
     }
-    for_each_term_portable(batches, primitives, params, windowed, sink)
+    for_each_term_portable::<P, T, false>(batches, primitives, params, windowed, sink)
+}
+
+/// Whether the processor has AVX-512 F and VL: the AVX2 code compiled for it still runs on
+/// 8 lanes, but with 32 vector registers instead of 16, so that the kernel's and the
+/// finishing's accumulators and constants stay in registers (the same operations, so the
+/// same bits; Valgrind does not offer AVX-512, so instruction counts show the AVX2 path).
+#[cfg(target_arch = "x86_64")]
+#[inline]
+pub(crate) fn has_avx512() -> bool {
+    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+fn for_each_term_avx512<'a, P: Position, T: Copy>(
+    batches: &[Batch],
+    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
+    params: &FieldParams,
+    windowed: bool,
+    sink: impl FnMut(T, usize, &[f32; LANES]),
+) {
+    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
 }
 
 #[cfg(target_arch = "x86_64")]
@@ -294,7 +321,7 @@ fn for_each_term_avx2<'a, P: Position, T: Copy>(
     windowed: bool,
     sink: impl FnMut(T, usize, &[f32; LANES]),
 ) {
-    for_each_term_portable(batches, primitives, params, windowed, sink)
+    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
 }
 
 /// Batches per culling group: one SIMD comparison tests a primitive against all of them.
@@ -352,6 +379,31 @@ impl Bounds {
     }
 }
 
+#[cfg(target_arch = "x86_64")]
+impl Bounds {
+    /// [`Bounds::hits`] in explicit 8-wide AVX (LLVM builds that loop from 4-wide halves),
+    /// with the same operations per lane, so the same bits. The first square is a plain
+    /// product: `d·d + 0` is `d·d` (never −0).
+    #[target_feature(enable = "avx2,fma")]
+    #[inline]
+    fn hits_avx2<P: Position>(&self, g: usize, s: &Segment<P>) -> u32 {
+        use std::arch::x86_64::*;
+        let c = &self.centre[g];
+        // SAFETY (loads): each row holds GROUP = 8 values.
+        let row = |k: usize| unsafe { _mm256_loadu_ps(c[k].as_ptr()) };
+        let d = _mm256_sub_ps(row(0), _mm256_set1_ps(s.centre.coord(0)));
+        let mut d2 = _mm256_mul_ps(d, d);
+        for k in 1..P::DIM {
+            let d = _mm256_sub_ps(row(k), _mm256_set1_ps(s.centre.coord(k)));
+            d2 = _mm256_fmadd_ps(d, d, d2);
+        }
+        // SAFETY: as above.
+        let r = unsafe { _mm256_loadu_ps(self.radius[g].as_ptr()) };
+        let reach = _mm256_add_ps(_mm256_set1_ps(s.radius), r);
+        _mm256_movemask_ps(_mm256_sub_ps(d2, _mm256_mul_ps(reach, reach))) as u32
+    }
+}
+
 /// The sign bits of 8 values as a mask: SSE's move-mask, two instructions (the portable
 /// shift-and-or reduction compiles to a dozen).
 #[inline(always)]
@@ -374,8 +426,10 @@ fn sign_bits(x: &[f32; 8]) -> u32 {
     }
 }
 
+/// The kernel; `AVX`: inlined into [`for_each_term_avx2`] or [`for_each_term_avx512`], so
+/// AVX2 and FMA may be used.
 #[inline(always)]
-fn for_each_term_portable<'a, P: Position, T: Copy>(
+fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     batches: &[Batch],
     primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
@@ -385,23 +439,43 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
     let m = params.m;
     assert!(batches.len() <= MAX_BATCHES, "at most MAX_BATCHES batches");
     let bounds = Bounds::new::<P>(if windowed { batches } else { &[] });
+    // The window-reach masks of every group side by side: bit `i` for batch `i`.
+    const { assert!(MAX_BATCHES <= 32) };
+    let reach = |s: &Segment<P>| {
+        let mut hit = 0u32;
+        // (`groups` never exceeds the arrays; the `min` lets the compiler see it.)
+        for g in 0..bounds.groups.min(MAX_BATCHES / GROUP) {
+            let mask = if AVX {
+                // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`, which
+                // run where the processor has AVX2 and FMA.
+                #[cfg(target_arch = "x86_64")]
+                unsafe {
+                    bounds.hits_avx2::<P>(g, s)
+                }
+                #[cfg(not(target_arch = "x86_64"))]
+                bounds.hits(g, s)
+            } else {
+                bounds.hits(g, s)
+            };
+            hit |= mask << (GROUP * g);
+        }
+        hit
+    };
     // Dispatch once to a kernel specialised for the order, trim and window.
     macro_rules! each_batch {
-        ($s:expr, $tag:expr, $m:literal, $smooth:literal, $windowed:literal, $point:literal) => {{
+        ($s:expr, $tag:expr, $hit:expr, $m:literal, $smooth:literal, $windowed:literal, $point:literal) => {{
             let pr = Prim::of($s);
             if !$windowed {
                 for (i, b) in batches.iter().enumerate() {
                     sink($tag, i, &terms::<P, $m, $smooth, false, $point>(&pr, b, m));
                 }
             } else {
-                for g in 0..bounds.groups {
-                    let mut mask = bounds.hits(g, $s);
-                    while mask != 0 {
-                        let i = GROUP * g + mask.trailing_zeros() as usize;
-                        mask &= mask - 1;
-                        let t = terms::<P, $m, $smooth, true, $point>(&pr, &batches[i], m);
-                        sink($tag, i, &t);
-                    }
+                let mut hit: u32 = $hit;
+                while hit != 0 {
+                    let i = hit.trailing_zeros() as usize;
+                    hit &= hit - 1;
+                    let t = terms::<P, $m, $smooth, true, $point>(&pr, &batches[i], m);
+                    sink($tag, i, &t);
                 }
             }
         }};
@@ -409,10 +483,16 @@ fn for_each_term_portable<'a, P: Position, T: Copy>(
     macro_rules! kernel {
         ($m:literal, $smooth:literal, $windowed:literal) => {
             for (s, tag) in primitives {
+                // Windowed, the reach is tested first: a primitive reaching none of the
+                // batches costs no set-up.
+                let hit = if $windowed { reach(s) } else { 0 };
+                if $windowed && hit == 0 {
+                    continue;
+                }
                 if s.inv_len == 0.0 {
-                    each_batch!(s, tag, $m, $smooth, $windowed, true)
+                    each_batch!(s, tag, hit, $m, $smooth, $windowed, true)
                 } else {
-                    each_batch!(s, tag, $m, $smooth, $windowed, false)
+                    each_batch!(s, tag, hit, $m, $smooth, $windowed, false)
                 }
             }
         };

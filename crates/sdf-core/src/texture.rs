@@ -67,6 +67,8 @@ pub struct Texture<P> {
     background: Rgb,
     params: TextureParams,
     seed: u64,
+    /// Per region: what the fast evaluator's finishing needs of its style (see [`Look`]).
+    looks: Vec<Look>,
 }
 
 impl<P: Position> Texture<P> {
@@ -120,6 +122,20 @@ impl<P: Position> Texture<P> {
             },
             || side(&mesh),
         );
+        // Each region's offset and colouring, once (was: per region entry per call).
+        let looks = regions
+            .regions()
+            .iter()
+            .map(|region| {
+                let style = (region.style as usize).min(styles.len() - 1);
+                Look {
+                    k: params.offset + styles[style].offset,
+                    tint: styles[style].tint(region.label, seed),
+                    style,
+                    bands: !styles[style].bands.is_empty(),
+                }
+            })
+            .collect();
         let texture = Texture {
             mesh,
             labels,
@@ -128,6 +144,7 @@ impl<P: Position> Texture<P> {
             background,
             params,
             seed,
+            looks,
         };
         Ok((texture, beside))
     }
@@ -240,12 +257,33 @@ impl<P: Position> Texture<P> {
             // contracted or reordered, so both paths give the same bits.
             #[cfg(target_arch = "x86_64")]
             if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                // SAFETY: the processor supports AVX2 and FMA, just checked.
-                unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
+                if crate::field::has_avx512() {
+                    // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just
+                    // checked.
+                    unsafe { self.fast_many_avx512(batches, face, sink, sums, entries) };
+                } else {
+                    // SAFETY: the processor supports AVX2 and FMA, just checked.
+                    unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
+                }
                 return;
             }
             self.fast_many_in(batches, face, sink, sums, entries)
         });
+    }
+
+    /// [`Texture::fast_many_avx2`] with AVX-512's 32 registers (see
+    /// [`crate::field::has_avx512`]): the finishing's accumulators stay in registers.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
+    fn fast_many_avx512(
+        &self,
+        batches: &[Batch],
+        face: u32,
+        sink: impl FnMut(usize, usize, &Sample),
+        sums: &mut Vec<[f32; LANES]>,
+        entry_info: &mut Vec<Entry>,
+    ) {
+        self.fast_many_in(batches, face, sink, sums, entry_info)
     }
 
     #[cfg(target_arch = "x86_64")]
@@ -304,15 +342,13 @@ impl<P: Position> Texture<P> {
         // What each entry's finishing needs, once per call instead of once per batch.
         entry_info.clear();
         entry_info.extend(entries.iter().map(|fr| {
-            let region = &self.regions.regions()[fr.region as usize];
-            let style_index = (region.style as usize).min(self.styles.len() - 1);
-            let style = &self.styles[style_index];
+            let look = self.looks[fr.region as usize];
             Entry {
                 region: fr.region,
-                k: self.params.offset + style.offset,
-                tint: style.tint(region.label, self.seed),
-                style: style_index,
-                bands: !style.bands.is_empty(),
+                k: look.k,
+                tint: look.tint,
+                style: look.style,
+                bands: look.bands,
                 in_interior: fr.in_interior,
                 in_exterior: fr.in_exterior,
             }
@@ -531,15 +567,21 @@ impl Lanes {
             } else {
                 self.nearest[l]
             };
-            let take = w[l] > 0.0
-                && (w[l] > self.best_w[l] || (w[l] == self.best_w[l] && dn[l] < self.best_dn[l]));
+            // As `w > 0 && (w > best_w || (w == best_w && dn < best_dn))`: `w > best_w`
+            // implies `w > 0` (`best_w` is never negative). Masks, not branches.
+            let take = (w[l] > self.best_w[l])
+                | ((w[l] == self.best_w[l]) & (dn[l] < self.best_dn[l]) & (w[l] > 0.0));
             for i in 0..3 {
                 self.colour[i][l] += w[l] * colour[i][l];
             }
             self.weight[l] += w[l];
-            self.best_w[l] = if take { w[l] } else { self.best_w[l] };
-            self.best_dn[l] = if take { dn[l] } else { self.best_dn[l] };
-            self.best_region[l] = if take { region } else { self.best_region[l] };
+            // Bit blends, not selects: LLVM made masked stores of the selects, which kept the
+            // accumulator in memory.
+            let m = (take as u32).wrapping_neg();
+            let blend = |a: u32, b: u32| (a & m) | (b & !m);
+            self.best_w[l] = f32::from_bits(blend(w[l].to_bits(), self.best_w[l].to_bits()));
+            self.best_dn[l] = f32::from_bits(blend(dn[l].to_bits(), self.best_dn[l].to_bits()));
+            self.best_region[l] = blend(region, self.best_region[l]);
         }
     }
 
@@ -595,6 +637,16 @@ thread_local! {
 struct Scratch {
     sums: Vec<[f32; LANES]>,
     entries: Vec<Entry>,
+}
+
+/// A region's offset `K` (texture's plus style's), its style's fill with the label's
+/// variation, the style, and whether the style has bands.
+#[derive(Copy, Clone, Debug)]
+struct Look {
+    k: f32,
+    tint: Rgb,
+    style: usize,
+    bands: bool,
 }
 
 /// One face entry's region, offset `K` and colouring, looked up once per call.
