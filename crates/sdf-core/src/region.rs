@@ -359,7 +359,7 @@ impl<P: Position> Regions<P> {
             .collect();
         // Per run of primitives (in parallel, runs in order): for every face a primitive's
         // window reaches, the face and the item(s) naming the sums it feeds there.
-        const RUN: usize = 256;
+        const RUN: usize = 64;
         let np = self.primitives.len();
         let this = &*self;
         let hits: Vec<Vec<(u32, FaceItem)>> = (0..np.div_ceil(RUN))
