@@ -80,9 +80,15 @@ fn shared_models_meet_targets() {
             );
             assert!(atlas.stretch <= 1.2, "{name}: stretch {}", atlas.stretch);
         }
+        // A face repeated on the same three vertices lies on its twin, mirrored where it is
+        // wound the other way (the back of a double-sided face).
+        let mut faces = std::collections::HashSet::new();
         for (t, out) in atlas.triangles.iter().enumerate() {
             assert_eq!(out.map(|v| atlas.vertex_source[v as usize]), tris[t]);
-            if atlas.triangle_chart[t] != u32::MAX {
+            let mut key = tris[t].map(|v| pos[v as usize].to_array().map(|x| (x + 0.0).to_bits()));
+            key.sort_unstable();
+            let repeated = !faces.insert(key);
+            if atlas.triangle_chart[t] != u32::MAX && !repeated {
                 let [a, b, c] = out.map(|v| uv_up(&atlas, v));
                 assert!(cross(b - a, c - a) > 0.0, "{name}: triangle {t} flipped");
             }
