@@ -775,6 +775,22 @@ fn baked_texture_matches_the_reference_in_the_viewer() {
     assert!(m.psnr > 38.0, "baked vs reference albedo: {m:?}");
 }
 
+/// Bakes `obj` (written as `ball.obj`) with the spots preset and `--stats`; returns the folder
+/// and the summary, after checking that the bake succeeded.
+fn bake_ball_with_stats(obj: &str) -> (tempfile::TempDir, String) {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("ball.obj"), obj).unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "ball.obj", "--preset", "spots", "--points", "800", "--size", "128", "--stats",
+        ],
+    );
+    let err = stderr(&o);
+    assert!(o.status.success(), "{err}");
+    (dir, err)
+}
+
 #[test]
 fn inconsistently_wound_obj_bakes_and_comes_out_consistently_wound() {
     // The test sphere with every third face written the other way round.
@@ -789,16 +805,7 @@ fn inconsistently_wound_obj_bakes_and_comes_out_consistently_wound() {
             _ => format!("{l}\n"),
         })
         .collect();
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("ball.obj"), obj).unwrap();
-    let o = run(
-        dir.path(),
-        &[
-            "ball.obj", "--preset", "spots", "--points", "800", "--size", "128", "--stats",
-        ],
-    );
-    let err = stderr(&o);
-    assert!(o.status.success(), "{err}");
+    let (dir, err) = bake_ball_with_stats(&obj);
     assert!(err.contains("0 isolated"), "the graph is whole: {err}");
     assert!(
         err.contains("320 triangles were wound against their neighbours"),
@@ -847,16 +854,7 @@ fn duplicated_faces_are_dropped_from_the_surface_and_keep_their_twins_texture() 
             None => format!("{l}\n"),
         })
         .collect();
-    let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("ball.obj"), obj).unwrap();
-    let o = run(
-        dir.path(),
-        &[
-            "ball.obj", "--preset", "spots", "--points", "800", "--size", "128", "--stats",
-        ],
-    );
-    let err = stderr(&o);
-    assert!(o.status.success(), "{err}");
+    let (dir, err) = bake_ball_with_stats(&obj);
     assert!(
         err.contains(&format!("{} duplicates dropped", faces / 5)),
         "{err}"
