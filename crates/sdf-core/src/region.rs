@@ -357,6 +357,11 @@ impl<P: Position> Regions<P> {
                 triangle_bound(a, b, c)
             })
             .collect();
+        // Slot `nf` stands for NO_FACE: a NaN radius fails every reach test.
+        let mut bounds = bounds;
+        if let Some(&(centroid, _)) = bounds.first() {
+            bounds.push((centroid, f32::NAN));
+        }
         // Per run of primitives (in parallel, runs in order): for every face a primitive's
         // window reaches, the face and the item(s) naming the sums it feeds there.
         const RUN: usize = 64;
@@ -364,81 +369,104 @@ impl<P: Position> Regions<P> {
         let this = &*self;
         let hits: Vec<Vec<(u32, FaceItem)>> = (0..np.div_ceil(RUN))
             .into_par_iter()
-            .map(|run| {
-                let mut seen = vec![u32::MAX; nf];
-                let mut stack = Vec::new();
-                let mut out = Vec::with_capacity(RUN * 40);
-                let first = run * RUN;
-                let prims = this.primitives.iter().zip(seeds).enumerate();
-                for (p, (seg, &seed_vertex)) in prims.skip(first).take(RUN) {
-                    let (c, radius) = (seg.centre(), seg.window_radius());
-                    let Some(&seed) = mesh.vertex_faces(seed_vertex).first() else {
-                        continue;
-                    };
-                    let codes = users.get(p);
-                    // Flood faces from one beside the primitive while they touch its window.
-                    stack.clear();
-                    stack.push(seed);
-                    seen[seed as usize] = p as u32;
-                    while let Some(f) = stack.pop() {
-                        let entries = this.face_regions(f);
-                        let spare = 2 * entries.len() as u16;
-                        let mut pending = None;
-                        for &code in codes {
-                            let (r, kind) = (code >> 1, code & 1);
-                            let Some(e) = entries.iter().position(|fr| fr.region == r) else {
-                                continue;
-                            };
-                            let code = (e as u32 * 2 + kind) as u16;
-                            match pending.take() {
-                                None => pending = Some(code),
-                                Some(first) => out.push((
+            // One `seen` per worker, not per run: marks are primitive ids, unique across runs.
+            .map_init(
+                || (vec![u32::MAX; nf + 1], vec![0u32; nf + 3]),
+                |(seen, stack), run| {
+                    let mut out = Vec::with_capacity(RUN * 48);
+                    let first = run * RUN;
+                    let prims = this.primitives.iter().zip(seeds).enumerate();
+                    for (p, (seg, &seed_vertex)) in prims.skip(first).take(RUN) {
+                        let (c, radius) = (seg.centre(), seg.window_radius());
+                        let Some(&seed) = mesh.vertex_faces(seed_vertex).first() else {
+                            continue;
+                        };
+                        let codes = users.get(p);
+                        // Flood faces from one beside the primitive while they touch its window.
+                        stack[0] = seed;
+                        let mut top = 1;
+                        seen[seed as usize] = p as u32;
+                        while top > 0 {
+                            top -= 1;
+                            let f = stack[top];
+                            let entries = this.face_regions(f);
+                            let spare = 2 * entries.len() as u16;
+                            let mut pending = None;
+                            for &code in codes {
+                                let (r, kind) = (code >> 1, code & 1);
+                                let Some(e) = entries.iter().position(|fr| fr.region == r) else {
+                                    continue;
+                                };
+                                let code = (e as u32 * 2 + kind) as u16;
+                                match pending.take() {
+                                    None => pending = Some(code),
+                                    Some(first) => out.push((
+                                        f,
+                                        FaceItem {
+                                            prim: p as u32,
+                                            codes: [first, code],
+                                        },
+                                    )),
+                                }
+                            }
+                            if let Some(first) = pending {
+                                out.push((
                                     f,
                                     FaceItem {
                                         prim: p as u32,
-                                        codes: [first, code],
+                                        codes: [first, spare],
                                     },
-                                )),
+                                ));
                             }
-                        }
-                        if let Some(first) = pending {
-                            out.push((
-                                f,
-                                FaceItem {
-                                    prim: p as u32,
-                                    codes: [first, spare],
-                                },
-                            ));
-                        }
-                        for g in mesh.face_neighbors(f) {
-                            if g == NO_FACE || seen[g as usize] == p as u32 {
-                                continue;
-                            }
-                            seen[g as usize] = p as u32;
-                            let (centroid, rad) = bounds[g as usize];
-                            let reach = radius + rad;
-                            if (centroid - c).length_squared() < reach * reach {
-                                stack.push(g);
+                            // Without branches: whether a neighbour is new and near is a coin
+                            // toss the predictor loses. Each face is stacked at most once, so
+                            // the stack (nf + 3 slots) never overflows.
+                            for g in mesh.face_neighbors(f) {
+                                let slot = (g as usize).min(nf);
+                                let fresh = seen[slot] != p as u32;
+                                seen[slot] = p as u32;
+                                let (centroid, rad) = bounds[slot];
+                                let reach = radius + rad;
+                                let near = (centroid - c).length_squared() < reach * reach;
+                                stack[top] = g;
+                                top += (fresh & near) as usize;
                             }
                         }
                     }
-                }
-                out
-            })
+                    out
+                },
+            )
             .collect();
 
         // Transpose to faces: counting sort by face, stable, so each face's items are in
-        // primitive order.
+        // primitive order. Each worker owns a range of faces and scans every list for them:
+        // reading twice is cheaper than writing the scattered items on one thread.
+        let parts = rayon::current_num_threads().clamp(1, 8);
+        let ranges: Vec<std::ops::Range<usize>> = (0..parts)
+            .map(|k| k * nf / parts..(k + 1) * nf / parts)
+            .collect();
         let mut offsets = vec![0u32; nf + 1];
-        for list in &hits {
-            for &(f, _) in list {
-                offsets[f as usize + 1] += 1;
+        {
+            let mut slices = Vec::with_capacity(parts);
+            let mut rest = &mut offsets[1..];
+            for r in &ranges {
+                let (head, tail) = rest.split_at_mut(r.len());
+                slices.push((r.start, head));
+                rest = tail;
             }
+            slices.into_par_iter().for_each(|(start, counts)| {
+                for list in &hits {
+                    for &(f, _) in list {
+                        if let Some(c) = counts.get_mut((f as usize).wrapping_sub(start)) {
+                            *c += 1;
+                        }
+                    }
+                }
+            });
         }
         for i in 0..nf {
             offsets[i + 1] += offsets[i];
         }
-        let mut fill = offsets.clone();
         let mut union = vec![
             FaceItem {
                 prim: 0,
@@ -446,12 +474,28 @@ impl<P: Position> Regions<P> {
             };
             offsets[nf] as usize
         ];
-        for list in &hits {
-            for &(f, item) in list {
-                let at = &mut fill[f as usize];
-                union[*at as usize] = item;
-                *at += 1;
+        {
+            let mut slices = Vec::with_capacity(parts);
+            let mut rest = &mut union[..];
+            for r in &ranges {
+                let len = (offsets[r.end] - offsets[r.start]) as usize;
+                let (head, tail) = rest.split_at_mut(len);
+                slices.push((r.clone(), head));
+                rest = tail;
             }
+            let offsets = &offsets;
+            slices.into_par_iter().for_each(|(range, items)| {
+                let base = offsets[range.start];
+                let mut fill: Vec<u32> = offsets[range.clone()].iter().map(|&o| o - base).collect();
+                for list in &hits {
+                    for &(f, item) in list {
+                        if let Some(at) = fill.get_mut((f as usize).wrapping_sub(range.start)) {
+                            items[*at as usize] = item;
+                            *at += 1;
+                        }
+                    }
+                }
+            });
         }
         self.union_offsets = offsets;
         self.union = union;
