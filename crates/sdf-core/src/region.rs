@@ -247,7 +247,23 @@ impl<P: Position> Regions<P> {
                 Segment::new(mesh.position(a), mesh.position(b), r)
             })
             .collect();
-        let id_of = |k: PrimKey| keys.binary_search(&k).unwrap() as u32;
+        // Keys are sorted by first vertex: each vertex's keys form a short run (its contour
+        // edges to higher vertices and its point), searched linearly.
+        let mut first_key = vec![0u32; n + 1];
+        for &(a, _) in &keys {
+            first_key[a as usize + 1] += 1;
+        }
+        for v in 0..n {
+            first_key[v + 1] += first_key[v];
+        }
+        let id_of = |k: PrimKey| {
+            let run = first_key[k.0 as usize]..first_key[k.0 as usize + 1];
+            let at = keys[run.start as usize..run.end as usize]
+                .iter()
+                .position(|&key| key == k)
+                .expect("every use names a primitive");
+            run.start + at as u32
+        };
 
         let mut region_prims = Vec::with_capacity(uses.len());
         let mut regions = Vec::with_capacity(n_groups);
