@@ -134,19 +134,37 @@ impl<P: Position> Regions<P> {
                 .collect::<Vec<_>>(),
         );
 
+        // Per vertex, the distinct regions of its neighbours, sorted: every contour rule below
+        // is a question about these short lists.
+        let mut near_offsets = Vec::with_capacity(n + 1);
+        let mut near_items: Vec<u32> = Vec::with_capacity(3 * n);
+        near_offsets.push(0u32);
+        for v in 0..n as u32 {
+            let start = near_items.len();
+            near_items.extend(mesh.neighbors(v).iter().map(|&u| group[u as usize]));
+            let list = &mut near_items[start..];
+            list.sort_unstable();
+            let mut kept = 0;
+            for i in 0..list.len() {
+                if i == 0 || list[i] != list[kept - 1] {
+                    list[kept] = list[i];
+                    kept += 1;
+                }
+            }
+            near_items.truncate(start + kept);
+            near_offsets.push(near_items.len() as u32);
+        }
+        let near = |v: u32| {
+            &near_items[near_offsets[v as usize] as usize..near_offsets[v as usize + 1] as usize]
+        };
         // D membership: a vertex is in D of its own region iff a neighbour is in another.
         let in_d: Vec<bool> = (0..n as u32)
-            .map(|v| {
-                mesh.neighbors(v)
-                    .iter()
-                    .any(|&u| group[u as usize] != group[v as usize])
-            })
+            .map(|v| near(v).iter().any(|&g| g != group[v as usize]))
             .collect();
 
         // Contour edges (§4.1.4, taken literally). Interior of g: both ends in D of g.
         // Exterior of g: both ends in C_g, i.e. both outside g and both adjacent to g.
         let mut uses: Vec<(u32, u8, PrimKey)> = Vec::new(); // (region, 0 = interior / 1 = exterior, primitive)
-        let mut around: Vec<u32> = Vec::new();
         let mut touched: Vec<(u32, u8, u32)> = Vec::new(); // (region, kind, vertex) touched by an edge
         for (a, b) in mesh.edges() {
             let (ga, gb) = (group[a as usize], group[b as usize]);
@@ -154,19 +172,16 @@ impl<P: Position> Regions<P> {
                 uses.push((ga, 0, (a, b)));
                 touched.extend([(ga, 0, a), (ga, 0, b)]);
             }
-            around.clear();
-            around.extend(
-                mesh.neighbors(a)
-                    .iter()
-                    .map(|&u| group[u as usize])
-                    .filter(|&g| g != ga && g != gb),
-            );
-            around.sort_unstable();
-            around.dedup();
-            for &g in &around {
-                if mesh.neighbors(b).iter().any(|&u| group[u as usize] == g) {
-                    uses.push((g, 1, (a, b)));
-                    touched.extend([(g, 1, a), (g, 1, b)]);
+            // Regions beside both ends, in ascending order (a merge of two sorted lists).
+            let (na, nb) = (near(a), near(b));
+            let (mut i, mut j) = (0, 0);
+            while i < na.len() && j < nb.len() {
+                let (x, y) = (na[i], nb[j]);
+                i += (x <= y) as usize;
+                j += (y <= x) as usize;
+                if x == y && x != ga && x != gb {
+                    uses.push((x, 1, (a, b)));
+                    touched.extend([(x, 1, a), (x, 1, b)]);
                 }
             }
         }
@@ -187,17 +202,8 @@ impl<P: Position> Regions<P> {
             if in_d[v as usize] && untouched(gv, 0, v) {
                 points.push((gv, 0, (v, v)));
             }
-            around.clear();
-            around.extend(
-                mesh.neighbors(v)
-                    .iter()
-                    .map(|&u| group[u as usize])
-                    .filter(|&g| g != gv),
-            );
-            around.sort_unstable();
-            around.dedup();
-            for &g in &around {
-                if untouched(g, 1, v) {
+            for &g in near(v) {
+                if g != gv && untouched(g, 1, v) {
                     points.push((g, 1, (v, v)));
                 }
             }
