@@ -187,17 +187,46 @@ impl<'a> Bridson<'a> {
         others: &[Vec2],
         rng: &mut rand_pcg::Pcg64Mcg,
     ) -> Vec<Vec2> {
+        // Draw from a local copy, handed back at the end: through the reference, every draw
+        // wrote the state back to memory (a panic could have observed it).
+        let mut local = rng.clone();
+        let r = &mut local;
+        // One copy of the loop per case, so that the per-candidate tests of the spacing and
+        // domain kinds fold away.
+        let pts = match (self.density.is_none(), self.domain.periodic) {
+            (true, false) => self.sample_with::<true, false>(rows, others, r),
+            (true, true) => self.sample_with::<true, true>(rows, others, r),
+            (false, false) => self.sample_with::<false, false>(rows, others, r),
+            (false, true) => self.sample_with::<false, true>(rows, others, r),
+        };
+        *rng = local;
+        pts
+    }
+
+    /// [`Bridson::sample`] for constant spacing (`CONSTANT`, no density map) or not, on a
+    /// periodic domain or not.
+    fn sample_with<const CONSTANT: bool, const PERIODIC: bool>(
+        &self,
+        rows: std::ops::Range<usize>,
+        others: &[Vec2],
+        rng: &mut rand_pcg::Pcg64Mcg,
+    ) -> Vec<Vec2> {
         let (nx, ny) = (self.nx as i64, self.ny as i64);
         let (r0, r1) = (rows.start as i64, rows.end as i64);
         let whole = r0 == 0 && r1 == ny;
-        let periodic = self.domain.periodic;
+        let periodic = PERIODIC;
         // Cells of the stripe with `pad` cells all round, positions stored in place and
         // infinitely far where empty, so that the search needs no bounds tests. Neighbours
         // across a periodic border are stored as shifted copies, so it needs no wrapping.
+        // x and y are kept apart (plus `LANES − 1` cells of tail) so that `Probe` can test
+        // four neighbouring cells of a row at once.
         let pad = self.reach as i64;
         let stride = nx + 2 * pad;
-        let mut at = vec![Vec2::INFINITY; (stride * (r1 - r0 + 2 * pad)) as usize];
-        let slot = |cx: i64, cy: i64| ((cy - r0 + pad) * stride + cx + pad) as usize;
+        let cells = (stride * (r1 - r0 + 2 * pad)) as usize;
+        let mut xs = vec![f32::INFINITY; cells + LANES - 1];
+        let mut ys = vec![f32::INFINITY; cells + LANES - 1];
+        let base = (pad - r0) * stride + pad;
+        let slot = |cx: i64, cy: i64| (cy * stride + cx + base) as usize;
         let inside =
             |cx: i64, cy: i64| (-pad..nx + pad).contains(&cx) && (r0 - pad..r1 + pad).contains(&cy);
         let wraps = |n: i64| {
@@ -205,17 +234,21 @@ impl<'a> Bridson<'a> {
             -k..=k
         };
         // Stores `p` (in cell `c`) and every periodic copy of it that falls in the padding.
-        let store = |at: &mut Vec<Vec2>, p: Vec2, (cx, cy): (i64, i64), wrap_y: bool| {
-            for sy in if wrap_y { wraps(ny) } else { 0..=0 } {
-                for sx in wraps(nx) {
-                    let (gx, gy) = (cx + sx * nx, cy + sy * ny);
-                    if inside(gx, gy) {
-                        let shift = Vec2::new(sx as f32, sy as f32) * self.extent;
-                        at[slot(gx, gy)] = p + shift;
+        let store =
+            |xs: &mut Vec<f32>, ys: &mut Vec<f32>, p: Vec2, (cx, cy): (i64, i64), wrap_y: bool| {
+                for sy in if wrap_y { wraps(ny) } else { 0..=0 } {
+                    for sx in wraps(nx) {
+                        let (gx, gy) = (cx + sx * nx, cy + sy * ny);
+                        if inside(gx, gy) {
+                            let shift = Vec2::new(sx as f32, sy as f32) * self.extent;
+                            let v = p + shift;
+                            let i = slot(gx, gy);
+                            xs[i] = v.x;
+                            ys[i] = v.y;
+                        }
                     }
                 }
-            }
-        };
+            };
         let mut active: Vec<Vec2> = Vec::new();
         // Other stripes' points near this one, with their periodic copies across the
         // vertical border (a single stripe borders itself there instead).
@@ -226,38 +259,87 @@ impl<'a> Bridson<'a> {
                 let gy = cy + sy * ny;
                 if (r0 - pad..r1 + pad).contains(&gy) && !(r0..r1).contains(&gy) {
                     let q = p + Vec2::new(0.0, sy as f32 * self.extent.y);
-                    store(&mut at, q, (cx, gy), false);
+                    store(&mut xs, &mut ys, q, (cx, gy), false);
                     active.push(q);
                 }
             }
         }
-        let constant = self.density.is_none();
         let spacing2 = self.spacing * self.spacing;
-        // Offsets of the cells beyond the nearest 3×3 within `reach`.
-        let ring: Vec<isize> = (-pad..=pad)
-            .flat_map(|dy| (-pad..=pad).map(move |dx| (dx, dy)))
-            .filter(|&(dx, dy)| dx.abs() > 1 || dy.abs() > 1)
-            .map(|(dx, dy)| (dy * stride + dx) as isize)
-            .collect();
         let s = stride as isize;
-        let near3 = [-s - 1, -s, -s + 1, -1, 0, 1, s - 1, s, s + 1];
-        let fits = |at: &[Vec2], q: Vec2, centre: usize| {
-            if constant {
-                // The nearest 3×3 cells first: that is where a rejected candidate's conflict
-                // almost always lies, so the search ends early.
-                let near = |o: &isize| {
-                    (q - at[(centre as isize + o) as usize]).length_squared() < spacing2
-                };
-                return !near3.iter().any(near) && !ring.iter().any(near);
+        let w = 2 * pad as usize + 1;
+        // The `w × w` cells within reach are searched as runs of `LANES` cells along a row,
+        // each given by its first cell's offset from the centre and the mask of its lanes
+        // that count. First the nearest cells, the 3×3 (and a fourth column when it is
+        // within reach): that is where a rejected candidate's conflict almost always lies,
+        // so most searches end there.
+        let near_mask = if w < LANES { 0b0111 } else { ALL_LANES };
+        let near_row = |dy: isize| dy * s - 1;
+        // Then the rest, each cell once: runs start every `LANES` cells, the last of a row
+        // early enough not to read past the reach (it overlaps the one before).
+        let mut covered = vec![false; w * w];
+        for dy in 0..3 {
+            for dx in 0..near_mask.count_ones() as usize {
+                covered[(pad as usize - 1 + dy) * w + pad as usize - 1 + dx] = true;
             }
-            let rq = self.radius(q);
-            !near3.iter().chain(&ring).any(|o| {
-                let p = at[(centre as isize + o) as usize];
-                p.x.is_finite() && {
-                    let r = 0.5 * (rq + self.radius(p));
-                    (q - p).length_squared() < r * r
+        }
+        let mut block: Vec<(isize, u32)> = Vec::new();
+        let mut starts: Vec<usize> = (0..=w.saturating_sub(LANES)).step_by(LANES).collect();
+        if w > LANES && starts[starts.len() - 1] + LANES < w {
+            starts.push(w - LANES);
+        }
+        for dy in 0..w {
+            for &dx in &starts {
+                let mut mask = 0;
+                for j in 0..LANES.min(w) {
+                    if !std::mem::replace(&mut covered[dy * w + dx + j], true) {
+                        mask |= 1 << j;
+                    }
                 }
-            })
+                if mask != 0 {
+                    block.push((
+                        (dy as isize - pad as isize) * s + dx as isize - pad as isize,
+                        mask,
+                    ));
+                }
+            }
+        }
+        // SAFETY (for `Probe::run` and `Probe::occupied` below): `centre` is a cell of the
+        // stripe (cx in 0..nx, cy in r0..r1), with `pad` cells of padding all round, so
+        // centre ± (pad·stride + pad) lie in the grid. Every run reads cells centre +
+        // dy·stride + dx with |dy| ≤ pad and |dx| ≤ pad, but for a masked-off lane at
+        // dx = 2 when pad = 1, which is at most one cell past the grid, in the tail. Hence
+        // i + LANES ≤ cells + LANES − 1 = xs.len() = ys.len().
+        let fits_constant = |xs: &[f32], ys: &[f32], q: Vec2, centre: usize| {
+            let centre = centre as isize;
+            let probe = Probe::new(q, spacing2);
+            let run = |o: isize| unsafe { probe.run(xs, ys, (centre + o) as usize) };
+            // The centre row on its own first: it holds most conflicts.
+            if run(near_row(0)) & near_mask != 0 {
+                return false;
+            }
+            let near = (run(near_row(-1)) | run(near_row(1))) & near_mask;
+            near == 0 && !block.iter().any(|&(o, m)| run(o) & m != 0)
+        };
+        // Variable spacing: the map is sampled only at the occupied cells.
+        let fits_variable = |xs: &[f32], ys: &[f32], q: Vec2, centre: usize| {
+            let centre = centre as isize;
+            let rq = self.radius(q);
+            let run = |o: isize, m: u32| {
+                let i = (centre + o) as usize;
+                let mut bits = unsafe { Probe::occupied(xs, i) } & m;
+                while bits != 0 {
+                    let p = i + bits.trailing_zeros() as usize;
+                    let p = Vec2::new(xs[p], ys[p]);
+                    let r = 0.5 * (rq + self.radius(p));
+                    if (q - p).length_squared() < r * r {
+                        return true;
+                    }
+                    bits &= bits - 1;
+                }
+                false
+            };
+            let near = (-1..=1).any(|dy| run(near_row(dy), near_mask));
+            !near && !block.iter().any(|&(o, m)| run(o, m))
         };
         let mut pts: Vec<Vec2> = Vec::new();
         let y0 = self.lo.y + r0 as f32 * self.cell.y;
@@ -269,10 +351,12 @@ impl<'a> Bridson<'a> {
             );
             let (cx, cy) = self.cell_of(first);
             let c = (cx.clamp(0, nx - 1), cy.clamp(r0, r1 - 1));
-            store(&mut at, first, c, whole);
+            store(&mut xs, &mut ys, first, c, whole);
             pts.push(first);
             active.push(first);
         }
+        // The stripe's cells as floats, for testing a candidate's cell without `floor`.
+        let (nx_f, r0_f, r1_f) = (nx as f32, r0 as f32, r1 as f32);
         while !active.is_empty() {
             let k = rng.random_range(0..active.len());
             let p = active[k];
@@ -292,12 +376,35 @@ impl<'a> Bridson<'a> {
                 } else if q.x < self.lo.x || q.x >= self.lo.x + self.extent.x {
                     continue;
                 }
-                let (cx, cy) = self.cell_of(q);
-                if !(r0..r1).contains(&cy) || !(0..nx).contains(&cx) {
+                // The cell of `q` if it lies in the stripe, as `cell_of` would find it: for
+                // integers a ≤ b, a ≤ floor(v) < b exactly when a ≤ v < b, so the floats
+                // decide (nx and the rows are far below 2²⁴, hence exact as f32). c.x ≥ 0
+                // needs no test: q.x ≥ lo.x by now, or is NaN (then c.x < nx fails).
+                let c = (q - self.lo) / self.cell;
+                let (cx, cy) = if c.x < nx_f && c.y >= r0_f && c.y < r1_f {
+                    debug_assert!(c.x >= 0.0);
+                    // Non-negative, so truncation is floor; and far below 2³¹.
+                    (
+                        trunc_small(c.x) as u32 as i64,
+                        trunc_small(c.y) as u32 as i64,
+                    )
+                } else if !(c.x.is_nan() || c.y.is_nan()) {
                     continue;
-                }
-                if fits(&at, q, slot(cx, cy)) {
-                    store(&mut at, q, (cx, cy), whole);
+                } else {
+                    // NaN (only from a density map giving NaN): `floor_i64` maps it to 0.
+                    let (cx, cy) = (floor_i64(c.x), floor_i64(c.y));
+                    if !(r0..r1).contains(&cy) || !(0..nx).contains(&cx) {
+                        continue;
+                    }
+                    (cx, cy)
+                };
+                let fits = if CONSTANT {
+                    fits_constant(&xs, &ys, q, slot(cx, cy))
+                } else {
+                    fits_variable(&xs, &ys, q, slot(cx, cy))
+                };
+                if fits {
+                    store(&mut xs, &mut ys, q, (cx, cy), whole);
                     pts.push(q);
                     active.push(q);
                     placed = true;
@@ -312,6 +419,82 @@ impl<'a> Bridson<'a> {
     }
 }
 
+/// Cells [`Probe::run`] tests at once: one SSE2 register of f32.
+const LANES: usize = 4;
+const ALL_LANES: u32 = (1 << LANES) - 1;
+
+/// A candidate `q` and the squared distance `r2` below which a stored point conflicts.
+#[derive(Copy, Clone)]
+struct Probe {
+    q: Vec2,
+    r2: f32,
+}
+
+impl Probe {
+    fn new(q: Vec2, r2: f32) -> Self {
+        Probe { q, r2 }
+    }
+
+    /// Bit `j` set when cell `i + j` (`j < LANES`) holds a point nearer than √r2, by the
+    /// same arithmetic as `(q − p).length_squared() < r2`: `dx·dx + dy·dy`, in that order.
+    ///
+    /// # Safety
+    /// `i + LANES ≤ xs.len()` and `i + LANES ≤ ys.len()`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn run(&self, xs: &[f32], ys: &[f32], i: usize) -> u32 {
+        use std::arch::x86_64::*;
+        debug_assert!(i + LANES <= xs.len() && i + LANES <= ys.len());
+        // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
+        unsafe {
+            let dx = _mm_sub_ps(_mm_set1_ps(self.q.x), _mm_loadu_ps(xs.as_ptr().add(i)));
+            let dy = _mm_sub_ps(_mm_set1_ps(self.q.y), _mm_loadu_ps(ys.as_ptr().add(i)));
+            let d2 = _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy));
+            _mm_movemask_ps(_mm_cmplt_ps(d2, _mm_set1_ps(self.r2))) as u32
+        }
+    }
+
+    /// Bit `j` set when cell `i + j` (`j < LANES`) holds a point (a finite x).
+    ///
+    /// # Safety
+    /// `i + LANES ≤ xs.len()`.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    unsafe fn occupied(xs: &[f32], i: usize) -> u32 {
+        use std::arch::x86_64::*;
+        debug_assert!(i + LANES <= xs.len());
+        // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
+        unsafe {
+            let x = _mm_loadu_ps(xs.as_ptr().add(i));
+            let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), x);
+            _mm_movemask_ps(_mm_cmplt_ps(abs, _mm_set1_ps(f32::INFINITY))) as u32
+        }
+    }
+
+    /// Portable `occupied`.
+    ///
+    /// # Safety
+    /// None needed (bounds are checked); `unsafe` only to match the x86_64 version.
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    unsafe fn occupied(xs: &[f32], i: usize) -> u32 {
+        (0..LANES).fold(0, |m, j| m | (xs[i + j].is_finite() as u32) << j)
+    }
+
+    /// Portable `run`.
+    ///
+    /// # Safety
+    /// None needed (bounds are checked); `unsafe` only to match the x86_64 version.
+    #[cfg(not(target_arch = "x86_64"))]
+    #[inline(always)]
+    unsafe fn run(&self, xs: &[f32], ys: &[f32], i: usize) -> u32 {
+        (0..LANES).fold(0, |m, j| {
+            let p = Vec2::new(xs[i + j], ys[i + j]);
+            m | (((self.q - p).length_squared() < self.r2) as u32) << j
+        })
+    }
+}
+
 /// `x.floor() as i64` without a call to `floorf` (the baseline target has no rounding
 /// instruction).
 #[inline]
@@ -320,25 +503,105 @@ fn floor_i64(x: f32) -> i64 {
     t - (x < t as f32) as i64
 }
 
-/// The unit vector at `turns · 2π`, from short polynomials on an eighth of the circle (error
-/// below 1e-6; `sin_cos` was a sixth of the sampler's time).
+/// The unit vector at `turns · 2π` (`turns` in [0, 1)), from short polynomials on an eighth
+/// of the circle (error below 1e-6; `sin_cos` was a sixth of the sampler's time).
 #[inline]
 fn unit_vector(turns: f32) -> Vec2 {
     let t = turns * 4.0;
-    let quadrant = t as i32; // turns ≥ 0: truncation is floor.
+    let quadrant = trunc_small(t); // turns ≥ 0: truncation is floor.
     // Angle from the quadrant's middle, in [−π/4, π/4).
     let a = (t - quadrant as f32 - 0.5) * std::f32::consts::FRAC_PI_2;
+    let (sin, cos) = sin_cos_series(a);
+    // Rotate by the quadrant's middle: 45° then whole quarter turns.
+    let h = std::f32::consts::FRAC_1_SQRT_2;
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let v = Vec2::new(h * (cos - sin), h * (cos + sin));
+        match quadrant & 3 {
+            0 => v,
+            1 => v.perp(),
+            2 => -v,
+            _ => -v.perp(),
+        }
+    }
+    // The same without a branch (on a random quadrant, mispredicted three times in four):
+    // swapping x and y, as perp does, is negating sin (cos − (−sin) = cos + sin exactly),
+    // and negating is flipping the sign bit, so the quadrant only picks sign masks.
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        #[repr(align(16))]
+        struct Signs([[f32; 4]; 4]);
+        // Per quadrant, the signs of sin in (x, y) = h·(cos + sin·sx, cos + sin·sy)…
+        static SIN: Signs = Signs([
+            [-0.0, 0.0, 0.0, 0.0],
+            [0.0, -0.0, 0.0, 0.0],
+            [-0.0, 0.0, 0.0, 0.0],
+            [0.0, -0.0, 0.0, 0.0],
+        ]);
+        // … and of the result: v, perp(v) = (−y, x), −v, −perp(v) = (y, −x).
+        static OUT: Signs = Signs([
+            [0.0, 0.0, 0.0, 0.0],
+            [-0.0, 0.0, 0.0, 0.0],
+            [-0.0, -0.0, 0.0, 0.0],
+            [0.0, -0.0, 0.0, 0.0],
+        ]);
+        let q = (quadrant & 3) as usize;
+        // SAFETY: SSE is part of every x86_64 target; the tables are 16-byte aligned.
+        unsafe {
+            let sin = _mm_xor_ps(_mm_set1_ps(sin), _mm_load_ps(SIN.0[q].as_ptr()));
+            let v = _mm_mul_ps(_mm_set1_ps(h), _mm_add_ps(_mm_set1_ps(cos), sin));
+            let v = _mm_xor_ps(v, _mm_load_ps(OUT.0[q].as_ptr()));
+            Vec2::new(_mm_cvtss_f32(v), _mm_cvtss_f32(_mm_shuffle_ps::<1>(v, v)))
+        }
+    }
+}
+
+/// The Taylor series of `(sin a, cos a)` to a⁷ and a⁸, by Horner's rule in a².
+#[cfg(not(target_arch = "x86_64"))]
+#[inline(always)]
+fn sin_cos_series(a: f32) -> (f32, f32) {
     let a2 = a * a;
     let sin = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0))));
     let cos = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0))));
-    // Rotate by the quadrant's middle: 45° then whole quarter turns.
-    let h = std::f32::consts::FRAC_1_SQRT_2;
-    let v = Vec2::new(h * (cos - sin), h * (cos + sin));
-    match quadrant & 3 {
-        0 => v,
-        1 => v.perp(),
-        2 => -v,
-        _ => -v.perp(),
+    (sin, cos)
+}
+
+/// As above, both series side by side in one register: the same operations in the same order,
+/// so the same bits (sin's series, a term shorter, starts with a²·0 + c = c exactly).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn sin_cos_series(a: f32) -> (f32, f32) {
+    use std::arch::x86_64::*;
+    // SAFETY: SSE is part of every x86_64 target.
+    unsafe {
+        let a2 = _mm_set1_ps(a * a);
+        let step = |s, c_sin: f32, c_cos: f32| {
+            _mm_add_ps(_mm_setr_ps(c_sin, c_cos, 0.0, 0.0), _mm_mul_ps(a2, s))
+        };
+        let s = _mm_setr_ps(0.0, 1.0 / 40320.0, 0.0, 0.0);
+        let s = step(s, -1.0 / 5040.0, -1.0 / 720.0);
+        let s = step(s, 1.0 / 120.0, 1.0 / 24.0);
+        let s = step(s, -1.0 / 6.0, -0.5);
+        let s = step(s, 1.0, 1.0);
+        let sin = a * _mm_cvtss_f32(s);
+        (sin, _mm_cvtss_f32(_mm_shuffle_ps::<1>(s, s)))
+    }
+}
+
+/// `t as i32` for `|t| < 2³¹`, without the saturation `as` adds for other values (there the
+/// result is unspecified, but no undefined behaviour).
+#[inline(always)]
+fn trunc_small(t: f32) -> i32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::{_mm_cvttss_si32, _mm_set_ss};
+        // SAFETY: SSE is part of every x86_64 target.
+        unsafe { _mm_cvttss_si32(_mm_set_ss(t)) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        t as i32
     }
 }
 
@@ -637,6 +900,47 @@ mod tests {
             let v = unit_vector(t);
             let (s, c) = (t * std::f32::consts::TAU).sin_cos();
             assert!((v - Vec2::new(c, s)).length() < 2e-6, "{t}: {v} vs {c} {s}");
+        }
+    }
+
+    /// `unit_vector` as first written: the series one at a time, the quadrant by a `match`.
+    fn unit_vector_reference(turns: f32) -> Vec2 {
+        let t = turns * 4.0;
+        let quadrant = t as i32;
+        let a = (t - quadrant as f32 - 0.5) * std::f32::consts::FRAC_PI_2;
+        let a2 = a * a;
+        let sin = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0))));
+        let cos =
+            1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0))));
+        let h = std::f32::consts::FRAC_1_SQRT_2;
+        let v = Vec2::new(h * (cos - sin), h * (cos + sin));
+        match quadrant & 3 {
+            0 => v,
+            1 => v.perp(),
+            2 => -v,
+            _ => -v.perp(),
+        }
+    }
+
+    #[test]
+    fn unit_vectors_are_bit_identical_to_the_reference() {
+        // Every value `rng.random::<f32>()` can give: k / 2²⁴.
+        for k in 0..1u32 << 24 {
+            let t = k as f32 / (1u32 << 24) as f32;
+            let (v, r) = (unit_vector(t), unit_vector_reference(t));
+            assert_eq!(
+                (v.x.to_bits(), v.y.to_bits()),
+                (r.x.to_bits(), r.y.to_bits()),
+                "{t}"
+            );
+        }
+    }
+
+    #[test]
+    fn trunc_small_is_as_i32() {
+        for i in -3000..3000 {
+            let x = i as f32 * 0.37;
+            assert_eq!(trunc_small(x), x as i32, "{x}");
         }
     }
 
