@@ -257,6 +257,30 @@ fn bad_input_gives_one_clear_error_and_no_file() {
             "does not exist",
         ),
         (&["--preset", "giraffe", "-o", "x.png"], "--flat"),
+        // Every output is checked before the first is written: none may be left behind.
+        (
+            &[
+                "--flat",
+                "--size",
+                "8",
+                "-o",
+                "a.png",
+                "--exr",
+                "nodir/x.exr",
+            ],
+            "nodir",
+        ),
+        (
+            &[
+                "--flat", "--size", "8", "-o", "same.png", "--exr", "same.png",
+            ],
+            "must end in .exr",
+        ),
+        (
+            &["--flat", "--size", "8", "-o", "x.jpg"],
+            "must end in .png",
+        ),
+        (&["--flat", "--size", "8", "-o", "."], "must end in .png"),
     ];
     for (args, needle) in cases {
         let o = run(dir.path(), args);
@@ -656,8 +680,13 @@ fn uv_layouts_that_cannot_hold_a_texture_get_a_new_atlas() {
 #[test]
 fn bad_bake_arguments_give_one_clear_error_and_no_file() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&[&str], &str); 7] = [
+    let cases: [(&[&str], &str); 11] = [
         (&["-o", "out.png"], "must end in .glb or .gltf"),
+        (&["--exr", "nodir/x.exr"], "does not exist"),
+        (&["-o", "o.glb", "--texture", "o.glb"], "must end in .png"),
+        // A .gltf writes its .png beside it.
+        (&["-o", "o.gltf", "--texture", "o.png"], "would both write"),
+        (&["--dump-graph", "graph.txt"], "must end in .ply"),
         (&["--samples", "0"], "--samples"),
         (&["--size=100000"], "out of range"),
         (&["--spacing", "0"], "--spacing"),
@@ -680,6 +709,48 @@ fn bad_bake_arguments_give_one_clear_error_and_no_file() {
         assert!(err.contains(needle), "{extra:?}: want `{needle}` in {err}");
         assert_eq!(err.trim().lines().count(), 1, "{extra:?}: one line: {err}");
         assert!(files_in(dir.path()).is_empty(), "{extra:?} left files");
+    }
+}
+
+#[test]
+fn options_of_the_other_mode_are_refused() {
+    let dir = tempfile::tempdir().unwrap();
+    let cases: [&[&str]; 4] = [
+        &["--flat", "--points", "5", "-o", "x.png"],
+        &["--flat", "--texture", "t.png", "-o", "x.png"],
+        &["builtin:sphere", "--tileable", "-o", "x.glb"],
+        &["builtin:sphere", "--azimuth", "10", "-o", "x.glb"],
+    ];
+    for args in cases {
+        let o = run(dir.path(), args);
+        let err = stderr(&o);
+        assert_eq!(o.status.code(), Some(2), "{args:?}: {err}");
+        assert!(err.contains("--"), "{args:?}: names the options: {err}");
+        assert!(files_in(dir.path()).is_empty(), "{args:?} left files");
+    }
+}
+
+#[test]
+fn generated_atlases_smaller_than_a_packing_tile_bake() {
+    // The packer's tiles are 64 texels: smaller atlases once tripped `clamp(64, size)`.
+    let dir = tempfile::tempdir().unwrap();
+    for size in ["9", "16", "48", "63"] {
+        let o = run(
+            dir.path(),
+            &[
+                "builtin:sphere",
+                "--points",
+                "200",
+                "--size",
+                size,
+                "--uv",
+                "generate",
+                "-o",
+                "s.glb",
+                "-q",
+            ],
+        );
+        assert!(o.status.success(), "--size {size}: {}", stderr(&o));
     }
 }
 

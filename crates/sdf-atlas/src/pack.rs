@@ -494,7 +494,8 @@ fn items(masks: Vec<Mask>, order: &[usize], areas: &[f64], pad: usize, res: usiz
         .sum();
     let tile = (4 * small_side + 4 * pad)
         .max((small_area as f64 / 64.0).sqrt() as usize)
-        .clamp(64, res);
+        .max(64)
+        .min(res); // not `clamp(64, res)`: that panics on atlases under 64 texels
     let mut masks: Vec<Option<Mask>> = masks.into_iter().map(Some).collect();
     let mut out: Vec<Item> = Vec::new();
     for &c in order {

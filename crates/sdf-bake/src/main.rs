@@ -15,7 +15,7 @@ use clap::Parser;
 use glam::Vec2;
 use rayon::prelude::*;
 use sdf_core::{BuildOptions, Evaluator, Preset};
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Largest texture side accepted.
@@ -41,33 +41,33 @@ struct Args {
     #[arg(long)]
     flat: bool,
     /// Number of points on the surface (default: from the preset's spacing and the model's size).
-    #[arg(long, conflicts_with = "spacing")]
+    #[arg(long, conflicts_with_all = ["spacing", "flat"])]
     points: Option<usize>,
     /// Point spacing on the surface, in units of the square root of its area (default: the
     /// preset's).
-    #[arg(long)]
+    #[arg(long, conflicts_with = "flat")]
     spacing: Option<f32>,
     /// Texture coordinates: keep the model's when they can hold a unique texture, else
     /// generate an atlas (auto); always keep them; always generate.
-    #[arg(long, value_enum, default_value_t = UvMode::Auto)]
+    #[arg(long, value_enum, default_value_t = UvMode::Auto, conflicts_with = "flat")]
     uv: UvMode,
     /// Samples per texel (supersampling; 1 samples the texel centre).
-    #[arg(long, default_value_t = 1)]
+    #[arg(long, default_value_t = 1, conflicts_with = "flat")]
     samples: usize,
     /// Write the surface graph (positions, label and region per point, faces) as PLY.
-    #[arg(long, value_name = "OUT.ply")]
+    #[arg(long, value_name = "OUT.ply", conflicts_with = "flat")]
     dump_graph: Option<PathBuf>,
     /// Write a quick shaded view of the pattern on the model (evaluated directly, no UVs).
-    #[arg(long, value_name = "OUT.png")]
+    #[arg(long, value_name = "OUT.png", conflicts_with = "flat")]
     preview: Option<PathBuf>,
     /// Camera azimuth for --preview, in degrees.
-    #[arg(long, default_value_t = 35.0)]
+    #[arg(long, default_value_t = 35.0, requires = "preview")]
     azimuth: f32,
     /// Camera elevation for --preview, in degrees.
-    #[arg(long, default_value_t = 20.0)]
+    #[arg(long, default_value_t = 20.0, requires = "preview")]
     elevation: f32,
     /// Also write the baked texture as an sRGB PNG.
-    #[arg(long, value_name = "OUT.png")]
+    #[arg(long, value_name = "OUT.png", conflicts_with = "flat")]
     texture: Option<PathBuf>,
     /// Preset name (see --list-presets) or path to a preset TOML file.
     #[arg(long, short = 'p', default_value = "giraffe")]
@@ -87,13 +87,13 @@ struct Args {
     #[arg(long, default_value_t = 1)]
     seed: u64,
     /// Make the texture tile seamlessly.
-    #[arg(long)]
+    #[arg(long, requires = "flat")]
     tileable: bool,
     /// Override a preset parameter, e.g. `--set labels.p=0.3` (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Field evaluator: fast (windowed, local) or naive (reference: every segment).
-    #[arg(long, value_enum, default_value_t = EvaluatorArg::Fast)]
+    #[arg(long, value_enum, default_value_t = EvaluatorArg::Fast, requires = "flat")]
     evaluator: EvaluatorArg,
     /// List the built-in presets, one per line, name first.
     #[arg(long)]
@@ -121,8 +121,12 @@ enum EvaluatorArg {
 
 fn main() {
     let args = Args::parse();
+    output::clean_up_on_interrupt();
     if let Err(e) = run(args) {
-        eprintln!("sdf-bake: error: {e:#}");
+        eprintln!(
+            "sdf-bake: error: {}",
+            sdf_core::report::one_line(e.as_ref())
+        );
         std::process::exit(1);
     }
 }
@@ -148,6 +152,19 @@ fn run(args: Args) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{}.png", preset.name())));
+    let mut planned = vec![output::Planned {
+        option: "-o",
+        path: output.clone(),
+        extensions: &["png"],
+    }];
+    if let Some(exr) = &args.exr {
+        planned.push(output::Planned {
+            option: "--exr",
+            path: exr.clone(),
+            extensions: &["exr"],
+        });
+    }
+    output::check_outputs(&planned)?;
     let evaluator = match args.evaluator {
         EvaluatorArg::Fast => Evaluator::Fast,
         EvaluatorArg::Naive => Evaluator::Naive,
@@ -222,6 +239,38 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
+/// Every file a model bake writes: the model (with its `.bin` and `.png` beside a `.gltf`),
+/// its texture-state file and the optional extras.
+fn planned_model_outputs(args: &Args, output: &Path) -> Vec<output::Planned<'static>> {
+    let plan = |option, path: PathBuf, extensions| output::Planned {
+        option,
+        path,
+        extensions,
+    };
+    let mut planned = vec![plan("-o", output.to_path_buf(), &["glb", "gltf"][..])];
+    let is_gltf = output
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gltf"));
+    if is_gltf {
+        // export::write_gltf names these after the model's stem.
+        planned.push(plan("-o", output.with_extension("bin"), &["bin"]));
+        planned.push(plan("-o", output.with_extension("png"), &["png"]));
+    }
+    planned.push(plan("-o", output.with_extension("sdfstate"), &["sdfstate"]));
+    let extras = [
+        ("--texture", &args.texture, &["png"][..]),
+        ("--exr", &args.exr, &["exr"]),
+        ("--preview", &args.preview, &["png"]),
+        ("--dump-graph", &args.dump_graph, &["ply"]),
+    ];
+    for (option, path, extensions) in extras {
+        if let Some(path) = path {
+            planned.push(plan(option, path.clone(), extensions));
+        }
+    }
+    planned
+}
+
 /// `--size` must be a usable texture side.
 fn check_size(size: usize) -> Result<()> {
     if size == 0 || size > MAX_SIZE {
@@ -275,16 +324,7 @@ fn run_model(args: &Args) -> Result<()> {
             PathBuf::from(format!("{stem}_{}.glb", preset.name()))
         }
     };
-    if !output
-        .extension()
-        .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("glb") || e.eq_ignore_ascii_case("gltf"))
-    {
-        bail!(
-            "{}: the output model must end in .glb or .gltf (--texture writes the PNG alone)",
-            output.display()
-        );
-    }
+    output::check_outputs(&planned_model_outputs(args, &output))?;
     let progress = Progress::new(args.quiet);
     let started = Instant::now();
     let mut stages = Vec::new();

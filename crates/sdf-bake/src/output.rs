@@ -3,17 +3,121 @@
 
 use anyhow::{Context, Result, bail};
 use std::io::{BufWriter, Write};
-use std::path::Path;
+use std::path::{Path, PathBuf};
+
+/// One file a run will write: the option that names it, its path and the extensions its
+/// format allows (lower case, without the dot).
+pub struct Planned<'a> {
+    pub option: &'a str,
+    pub path: PathBuf,
+    pub extensions: &'a [&'a str],
+}
+
+/// Checks every file a run will write before any work is done, so that a mistake in one path
+/// neither wastes the run nor leaves the other outputs written: each must go into an existing,
+/// writable folder, must not be a folder itself, must carry its format's extension, and no two
+/// may be the same file.
+pub fn check_outputs(planned: &[Planned]) -> Result<()> {
+    let mut seen: Vec<(PathBuf, &str)> = Vec::new();
+    for p in planned {
+        let path = &p.path;
+        let ext = path
+            .extension()
+            .and_then(|e| e.to_str())
+            .map(str::to_ascii_lowercase);
+        if !ext.as_deref().is_some_and(|e| p.extensions.contains(&e)) {
+            let list: Vec<String> = p.extensions.iter().map(|e| format!(".{e}")).collect();
+            bail!(
+                "{} {}: the file name must end in {}",
+                p.option,
+                path.display(),
+                list.join(" or ")
+            );
+        }
+        if path.is_dir() {
+            bail!("{} {}: is a folder, not a file", p.option, path.display());
+        }
+        let dir = folder_of(path);
+        if !dir.is_dir() {
+            bail!(
+                "{} {}: folder {} does not exist",
+                p.option,
+                path.display(),
+                dir.display()
+            );
+        }
+        // Creating (and dropping) a temporary file is the one sure test of writability.
+        tempfile::Builder::new()
+            .prefix(".sdf-bake-")
+            .suffix(".tmp")
+            .tempfile_in(dir)
+            .with_context(|| format!("{} {}: cannot write there", p.option, path.display()))?;
+        let full = std::path::absolute(path).unwrap_or_else(|_| path.clone());
+        if let Some((_, other)) = seen.iter().find(|(q, _)| *q == full) {
+            bail!(
+                "{} and {} would both write {}",
+                other,
+                p.option,
+                path.display()
+            );
+        }
+        seen.push((full, p.option));
+    }
+    Ok(())
+}
+
+/// The folder a file goes into (`.` for a bare name).
+fn folder_of(path: &Path) -> &Path {
+    match path.parent() {
+        Some(d) if !d.as_os_str().is_empty() => d,
+        _ => Path::new("."),
+    }
+}
+
+/// Temporary files being written. An interrupted process runs no destructors, so without
+/// this list Ctrl-C during a write would leave `.sdf-bake-*.tmp` files behind.
+static IN_FLIGHT: std::sync::Mutex<Vec<PathBuf>> = std::sync::Mutex::new(Vec::new());
+
+/// A temporary file's place in [`IN_FLIGHT`], given up when the write ends either way.
+struct InFlight(PathBuf);
+
+impl InFlight {
+    fn register(path: &Path) -> InFlight {
+        let mut list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+        list.push(path.to_path_buf());
+        InFlight(path.to_path_buf())
+    }
+}
+
+impl Drop for InFlight {
+    fn drop(&mut self) {
+        let mut list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+        list.retain(|p| *p != self.0);
+    }
+}
+
+/// On Ctrl-C or SIGTERM: remove the temporary files being written and exit with status 130.
+/// Finished outputs are whole (each was renamed into place complete); the target of an
+/// interrupted write is left as it was.
+pub fn clean_up_on_interrupt() {
+    // Failing to install the handler only loses the clean-up, not the run.
+    let _ = ctrlc::set_handler(|| {
+        // Held until exit, so no write can start a new temporary file meanwhile.
+        let list = IN_FLIGHT.lock().unwrap_or_else(|e| e.into_inner());
+        for p in list.iter() {
+            let _ = std::fs::remove_file(p);
+        }
+        eprintln!("sdf-bake: interrupted");
+        std::process::exit(130);
+    });
+}
 
 /// Writes `write` to a temporary file in `path`'s folder, then renames it to `path`.
 pub fn write_atomically(
     path: &Path,
     write: impl FnOnce(&mut std::fs::File) -> Result<()>,
 ) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
+    let dir = folder_of(path);
     if !dir.is_dir() {
         bail!(
             "cannot write {}: folder {} does not exist",
@@ -26,6 +130,7 @@ pub fn write_atomically(
         .suffix(".tmp")
         .tempfile_in(dir)
         .with_context(|| format!("cannot write {}", path.display()))?;
+    let _registered = InFlight::register(tmp.path());
     write(tmp.as_file_mut()).with_context(|| format!("cannot write {}", path.display()))?;
     tmp.as_file_mut().flush()?;
     // Temporary files are created private (0600); the output should read like any other file.

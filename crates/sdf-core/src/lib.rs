@@ -41,6 +41,7 @@ pub mod mesh;
 pub mod points;
 pub mod preset;
 pub mod region;
+pub mod report;
 pub mod style;
 pub mod texture;
 

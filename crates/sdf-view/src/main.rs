@@ -170,13 +170,27 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("sdf-view: error: {e:#}");
+            eprintln!(
+                "sdf-view: error: {}",
+                sdf_core::report::one_line(e.as_ref())
+            );
             ExitCode::FAILURE
         }
     }
 }
 
 fn compare_cmd(args: CompareArgs) -> Result<()> {
+    if args.diff_max.is_some_and(|v| v.is_nan() || v <= 0.0) {
+        bail!("--diff-max must be > 0");
+    }
+    // The difference image is written as PNG, so the name must say so.
+    if let Some(out) = &args.diff
+        && !out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!("--diff {}: the file name must end in .png", out.display());
+    }
     let a = compare::load_display(&args.a)?;
     let b = compare::load_display(&args.b)?;
     let m = compare::compare(&a, &b)?;
@@ -189,9 +203,6 @@ fn compare_cmd(args: CompareArgs) -> Result<()> {
         m.psnr, m.ssim, m.mae, m.max_abs
     );
     if let Some(out) = &args.diff {
-        if args.diff_max.is_some_and(|v| v.is_nan() || v <= 0.0) {
-            bail!("--diff-max must be > 0");
-        }
         let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
         sdf_view::film::write_atomic(out, |tmp| {
             img.save_with_format(tmp, image::ImageFormat::Png)
@@ -259,9 +270,31 @@ fn render(args: RenderArgs) -> Result<()> {
 
     let width = args.width.or(f.width).unwrap_or(512);
     let height = args.height.or(f.height).unwrap_or(512);
+    // The film holds a few floats per pixel: beyond 2²⁶ pixels (8192²) it outgrows memory
+    // long before the render would finish.
+    const MAX_SIDE: u32 = 65_536;
+    const MAX_PIXELS: u64 = 1 << 26;
+    if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
+        bail!(
+            "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
+        );
+    }
     let spp = args.spp.or(f.spp).unwrap_or(64);
     if spp == 0 {
         bail!("--spp must be at least 1");
+    }
+    const MAX_THREADS: usize = 1024;
+    if args.threads.is_some_and(|t| t > MAX_THREADS) {
+        bail!("--threads must be at most {MAX_THREADS}");
+    }
+    for (name, value) in [
+        ("azimuth", args.azimuth.or(f.camera.azimuth)),
+        ("elevation", args.elevation.or(f.camera.elevation)),
+        ("fov", args.fov.or(f.camera.fov)),
+    ] {
+        if value.is_some_and(|v| !v.is_finite()) {
+            bail!("{name} must be a finite number of degrees");
+        }
     }
     let settings = RenderSettings {
         spp,
