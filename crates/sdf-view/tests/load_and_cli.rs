@@ -354,3 +354,83 @@ fn cli_errors_are_one_line_and_non_zero() {
         "s.toml",
     );
 }
+
+fn bad_model(file: &str) -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("../../tests/bad-models")
+        .join(file)
+}
+
+/// Broken files of `tests/bad-models`: one line naming the problem, a non-zero exit that is
+/// not a panic, no image written.
+#[test]
+fn bad_models_fail_with_one_clear_line() {
+    let cases = [
+        ("node-cycle.gltf", "node 0 is its own ancestor"),
+        ("node-own-child.gltf", "node 0 is its own ancestor"),
+        (
+            "huge-coordinates.obj",
+            "coordinates up to 1e30 are too large",
+        ),
+        (
+            "huge-node-scale.gltf",
+            "coordinates up to 1e38 are too large",
+        ),
+        (
+            "large-node-scale.gltf",
+            "coordinates up to 1e15 are too large",
+        ),
+        ("float-indices.gltf", "index accessor 1 is Scalar F32"),
+        ("short-stride.gltf", "byteStride 4"),
+        ("view-past-buffer.gltf", "buffer view 1"),
+        (
+            "index-count-too-large.gltf",
+            "index accessor 1: 1000 elements",
+        ),
+        ("bad-percent-escape.gltf", "percent-escape"),
+        ("empty.glb", "the file is empty"),
+        ("corrupt-texture.glb", "image 0 (`albedo`)"),
+        ("missing-buffer.gltf", "missing.bin"),
+        ("missing-image.gltf", "missing-image.png"),
+        ("nan-position.obj", "not finite"),
+    ];
+    for (file, needle) in cases {
+        let dir = tempfile::tempdir().unwrap();
+        let out = bin()
+            .current_dir(dir.path())
+            .args(["render", bad_model(file).to_str().unwrap()])
+            .args([
+                "-o", "x.png", "--width", "16", "--height", "16", "--spp", "1",
+            ])
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{file} should fail: {err}");
+        assert_ne!(out.status.code(), Some(101), "{file} panicked: {err}");
+        assert!(out.status.code().is_some(), "{file} was killed: {err}");
+        assert!(!err.contains("panicked"), "{file}: {err}");
+        assert!(
+            err.contains(needle),
+            "{file}: should mention `{needle}`: {err}"
+        );
+        assert_eq!(err.trim().lines().count(), 1, "{file}: one line: {err}");
+        assert_eq!(std::fs::read_dir(dir.path()).unwrap().count(), 0, "{file}");
+    }
+}
+
+#[test]
+fn percent_escaped_buffer_uri_loads() {
+    let model = Model::load(&bad_model("percent-escape.gltf"), &LoadOptions::default()).unwrap();
+    assert_eq!(model.triangles.len(), 4);
+    // Tiny models are fine: the coordinate limit only bounds the large end.
+    let dir = tempfile::tempdir().unwrap();
+    let tiny = dir.path().join("tiny.obj");
+    std::fs::write(&tiny, "v 0 0 0\nv 1e-20 0 0\nv 0 1e-20 0\nf 1 2 3\n").unwrap();
+    assert_eq!(
+        Model::load(&tiny, &LoadOptions::default())
+            .unwrap()
+            .triangles
+            .len(),
+        1
+    );
+}
