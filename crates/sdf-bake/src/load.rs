@@ -71,11 +71,6 @@ pub fn load(path: &Path) -> Result<Model> {
     Ok(model)
 }
 
-/// Largest world-space coordinate accepted. Beyond it the surface code runs out of `f32` range
-/// and precision: from 1e11 on every triangle is dropped, much further out the bake hangs or
-/// eats memory. Real models are many orders of magnitude smaller.
-pub const COORDINATE_LIMIT: f32 = 1e10;
-
 /// Rejects models whose used vertices are not finite or lie too far out, after node
 /// transforms: later stages would fail with puzzling messages or not at all.
 fn check_coordinates(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<()> {
@@ -87,12 +82,7 @@ fn check_coordinates(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<()> {
         }
         largest = largest.max(p.abs().max_element());
     }
-    if largest > COORDINATE_LIMIT {
-        bail!(
-            "coordinates up to {largest:e} are too large (limit {COORDINATE_LIMIT:e}); scale the model down"
-        );
-    }
-    Ok(())
+    sdf_gltf::check_coordinate_extent(largest).map_err(anyhow::Error::msg)
 }
 
 fn load_obj(path: &Path) -> Result<Model> {
@@ -224,27 +214,11 @@ fn load_gltf(path: &Path) -> Result<Model> {
     }
     let parsed =
         gltf::Gltf::from_slice(&bytes).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
-    check_views(&parsed)?;
+    sdf_gltf::check_views(&parsed).map_err(anyhow::Error::msg)?;
     let dir = path.parent().unwrap_or(Path::new("."));
     // Name a missing external buffer or image before importing: the importer's own error does
     // not say which file it wanted (and panics on an undecodable percent-escape).
-    let uris = parsed
-        .buffers()
-        .filter_map(|b| match b.source() {
-            gltf::buffer::Source::Uri(u) => Some(("buffer", u)),
-            gltf::buffer::Source::Bin => None,
-        })
-        .chain(parsed.images().filter_map(|i| match i.source() {
-            gltf::image::Source::Uri { uri, .. } => Some(("image", uri)),
-            gltf::image::Source::View { .. } => None,
-        }));
-    for (what, uri) in uris {
-        if let Some(file) = uri_file(dir, what, uri)?
-            && !file.exists()
-        {
-            bail!("the {what} file `{uri}` it refers to is missing");
-        }
-    }
+    sdf_gltf::check_external_files(&parsed, dir).map_err(anyhow::Error::msg)?;
     let gltf::Gltf {
         document: doc,
         blob,
@@ -276,9 +250,11 @@ fn load_gltf(path: &Path) -> Result<Model> {
     let mut image_files = Vec::new();
     for image in doc.images() {
         image_files.push(match image.source() {
-            gltf::image::Source::Uri { uri, mime_type } => {
-                Some(read_uri(uri_file(dir, "image", uri)?, uri, mime_type)?)
-            }
+            gltf::image::Source::Uri { uri, mime_type } => Some(read_uri(
+                sdf_gltf::uri_file(dir, "image", uri).map_err(anyhow::Error::msg)?,
+                uri,
+                mime_type,
+            )?),
             gltf::image::Source::View { .. } => None,
         });
     }
@@ -289,26 +265,9 @@ fn load_gltf(path: &Path) -> Result<Model> {
         .default_scene()
         .or_else(|| doc.scenes().next())
         .context("the glTF file has no scene")?;
-    // Depth-first with the current path marked: a node that is its own ancestor would make
-    // the walk endless (glTF requires the nodes to form strict trees).
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> =
-        scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
-    let mut path_nodes: Vec<usize> = Vec::new();
-    let mut on_path = vec![false; doc.nodes().len()];
-    while let Some((node, parent, depth)) = stack.pop() {
-        for left in path_nodes.drain(depth..) {
-            on_path[left] = false;
-        }
-        if on_path[node.index()] {
-            bail!(
-                "malformed glTF: node {}{} is its own ancestor (a cycle in the node hierarchy)",
-                node.index(),
-                node.name().map(|n| format!(" (`{n}`)")).unwrap_or_default()
-            );
-        }
-        on_path[node.index()] = true;
-        path_nodes.push(node.index());
-        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+    for (node, world) in
+        sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(anyhow::Error::msg)?
+    {
         if let Some(mesh) = node.mesh() {
             // A skinned mesh ignores its node's transform; in the bind pose every joint
             // matrix times its inverse bind matrix is the identity, so its vertices are
@@ -327,7 +286,7 @@ fn load_gltf(path: &Path) -> Result<Model> {
                     ));
                     continue;
                 }
-                check_primitive(&mesh, &prim)?;
+                sdf_gltf::check_primitive(&mesh, &prim).map_err(anyhow::Error::msg)?;
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
                 let Some(positions) = reader.read_positions() else {
                     out.warnings
@@ -372,9 +331,6 @@ fn load_gltf(path: &Path) -> Result<Model> {
                 }
             }
         }
-        for child in node.children() {
-            stack.push((child, world, depth + 1));
-        }
     }
     out.uvs = (all_uvs && uvs.len() == out.positions.len() && !uvs.is_empty()).then_some(uvs);
     out.document = Document {
@@ -417,167 +373,6 @@ fn read_uri(file: Option<PathBuf>, uri: &str, mime: Option<&str>) -> Result<(Vec
         .to_string()
     });
     Ok((bytes, mime))
-}
-
-/// The file a buffer or image URI names (`None` for a data URI), resolved as the glTF
-/// importer resolves it: `file:` as is, anything else relative to `dir` with its
-/// percent-escapes decoded. Decoding happens here only, so the existence check, the importer
-/// and the image copy agree on the name.
-fn uri_file(dir: &Path, what: &str, uri: &str) -> Result<Option<PathBuf>> {
-    if uri.starts_with("data:") {
-        return Ok(None);
-    }
-    if let Some(rest) = uri
-        .strip_prefix("file://")
-        .or_else(|| uri.strip_prefix("file:"))
-    {
-        return Ok(Some(PathBuf::from(rest)));
-    }
-    if uri.contains(':') {
-        bail!(
-            "the {what} URI `{uri}` uses an unsupported scheme (expected a relative path or a data URI)"
-        );
-    }
-    Ok(Some(dir.join(percent_decode(uri).with_context(|| {
-        format!("the {what} URI `{uri}` has a percent-escape that is not UTF-8")
-    })?)))
-}
-
-/// Decodes `%XX` escapes as the glTF importer does (`urlencoding`): a `%` not followed by
-/// two hex digits stays as it is; the result must be UTF-8.
-fn percent_decode(s: &str) -> Result<String> {
-    let b = s.as_bytes();
-    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%'
-            && let (Some(hi), Some(lo)) = (
-                b.get(i + 1).copied().and_then(hex),
-                b.get(i + 2).copied().and_then(hex),
-            )
-        {
-            out.push(hi << 4 | lo);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    String::from_utf8(out).map_err(|e| anyhow::anyhow!("{e}"))
-}
-
-/// Every buffer view must lie inside its buffer (the importer slices images out of them
-/// without checking).
-fn check_views(doc: &gltf::Document) -> Result<()> {
-    for view in doc.views() {
-        let end = view.offset().checked_add(view.length());
-        if end.is_none_or(|e| e > view.buffer().length()) {
-            bail!(
-                "malformed glTF: buffer view {} (offset {}, length {}) reaches past the end of buffer {} ({} bytes)",
-                view.index(),
-                view.offset(),
-                view.length(),
-                view.buffer().index(),
-                view.buffer().length()
-            );
-        }
-    }
-    Ok(())
-}
-
-/// Checks the accessors of a triangle primitive that the loader reads, so that the glTF
-/// reader neither panics (wrong component type, short stride) nor silently reads less than
-/// the file claims (data past the end of its buffer view).
-fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> {
-    use gltf::accessor::{DataType as D, Dimensions};
-    let mesh_name = || match mesh.name() {
-        Some(n) => format!("mesh {} (`{n}`)", mesh.index()),
-        None => format!("mesh {}", mesh.index()),
-    };
-    let check = |semantic: &str, a: gltf::Accessor, types: &[D], dims: Dimensions| {
-        let name = || format!("{}: {semantic} accessor {}", mesh_name(), a.index());
-        if !types.contains(&a.data_type()) || a.dimensions() != dims {
-            bail!(
-                "malformed glTF: {} is {:?} {:?}, expected {dims:?} of {types:?}",
-                name(),
-                a.dimensions(),
-                a.data_type()
-            );
-        }
-        check_accessor(&a).map_err(|e| anyhow::anyhow!("malformed glTF: {}: {e}", name()))
-    };
-    for (semantic, a) in prim.attributes() {
-        match semantic {
-            gltf::Semantic::Positions => check("POSITION", a, &[D::F32], Dimensions::Vec3)?,
-            gltf::Semantic::TexCoords(0) => {
-                check("TEXCOORD_0", a, &[D::F32, D::U8, D::U16], Dimensions::Vec2)?
-            }
-            _ => {}
-        }
-    }
-    if let Some(a) = prim.indices() {
-        check("index", a, &[D::U8, D::U16, D::U32], Dimensions::Scalar)?;
-    }
-    Ok(())
-}
-
-/// Whether an accessor's elements (dense and sparse) lie inside their buffer views, with a
-/// stride the reader can use.
-fn check_accessor(a: &gltf::Accessor) -> std::result::Result<(), String> {
-    let size = a.size();
-    if let Some(view) = a.view() {
-        fits(&view, a.offset(), a.count(), size)?;
-    }
-    if let Some(sparse) = a.sparse() {
-        let n = sparse.count();
-        let indices = sparse.indices();
-        fits(
-            &indices.view(),
-            indices.offset(),
-            n,
-            indices.index_type().size(),
-        )
-        .map_err(|e| format!("sparse indices: {e}"))?;
-        let values = sparse.values();
-        fits(&values.view(), values.offset(), n, size)
-            .map_err(|e| format!("sparse values: {e}"))?;
-    }
-    Ok(())
-}
-
-/// Whether `count` elements of `size` bytes from `offset` fit in `view`.
-fn fits(
-    view: &gltf::buffer::View,
-    offset: usize,
-    count: usize,
-    size: usize,
-) -> std::result::Result<(), String> {
-    let stride = match view.stride() {
-        Some(s) if s < size || s > 252 || s % 4 != 0 => {
-            return Err(format!(
-                "buffer view {} has byteStride {s} (must be a multiple of 4 from the element size {size} to 252)",
-                view.index()
-            ));
-        }
-        Some(s) => s,
-        None => size,
-    };
-    if count == 0 {
-        return Ok(());
-    }
-    let end = stride
-        .checked_mul(count - 1)
-        .and_then(|b| b.checked_add(offset))
-        .and_then(|b| b.checked_add(size));
-    if end.is_none_or(|e| e > view.length()) {
-        return Err(format!(
-            "{count} elements of {size} bytes from offset {offset} do not fit in buffer view {} ({} bytes)",
-            view.index(),
-            view.length()
-        ));
-    }
-    Ok(())
 }
 
 fn gltf_error(e: gltf::Error) -> String {

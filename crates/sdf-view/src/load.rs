@@ -9,7 +9,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use glam::{Mat3, Mat4, Vec2, Vec3, Vec4};
+use glam::{Mat3, Vec2, Vec3, Vec4};
 
 use crate::error::{Result, ViewError};
 use crate::texture::{ColourSpace, Filter, Image, Texture, WrapMode};
@@ -121,9 +121,7 @@ impl Bounds {
     }
 }
 
-/// Largest world-space coordinate (after node transforms) a model may have: the same limit as
-/// `sdf-bake`'s, far beyond real models, well before `f32` products overflow.
-pub const COORDINATE_LIMIT: f32 = 1e10;
+pub use sdf_gltf::COORDINATE_LIMIT;
 
 /// Options for [`Model::load`].
 #[derive(Clone, Debug, Default)]
@@ -185,14 +183,7 @@ impl Model {
         // Far-out coordinates overflow the BVH builder (obvhs panics) and the camera fit.
         let b = model.bounds();
         let largest = b.min.abs().max(b.max.abs()).max_element();
-        if largest > COORDINATE_LIMIT {
-            return Err(ViewError::model(
-                path,
-                format!(
-                    "coordinates up to {largest:e} are too large (limit {COORDINATE_LIMIT:e}); scale the model down"
-                ),
-            ));
-        }
+        sdf_gltf::check_coordinate_extent(largest).map_err(|e| ViewError::model(path, e))?;
         if let Some(tex) = &options.texture {
             model.override_texture(tex)?;
         }
@@ -405,29 +396,11 @@ fn load_gltf(path: &Path) -> Result<Model> {
         return Err(fail("the file is empty".into()));
     }
     let parsed = gltf::Gltf::from_slice(&bytes).map_err(|e| fail(format!("glTF: {e}")))?;
-    check_views(&parsed).map_err(fail)?;
+    sdf_gltf::check_views(&parsed).map_err(fail)?;
     // As `gltf::import` does, but checking first what it would panic on or report without
     // naming the file or image.
     let dir = path.parent().unwrap_or(Path::new("./"));
-    let uris = parsed
-        .buffers()
-        .filter_map(|b| match b.source() {
-            gltf::buffer::Source::Uri(u) => Some(("buffer", u)),
-            gltf::buffer::Source::Bin => None,
-        })
-        .chain(parsed.images().filter_map(|i| match i.source() {
-            gltf::image::Source::Uri { uri, .. } => Some(("image", uri)),
-            gltf::image::Source::View { .. } => None,
-        }));
-    for (what, uri) in uris {
-        if let Some(file) = uri_file(dir, what, uri).map_err(fail)?
-            && !file.exists()
-        {
-            return Err(fail(format!(
-                "the {what} file `{uri}` it refers to is missing"
-            )));
-        }
-    }
+    sdf_gltf::check_external_files(&parsed, dir).map_err(fail)?;
     let gltf::Gltf {
         document: doc,
         blob,
@@ -491,34 +464,11 @@ fn load_gltf(path: &Path) -> Result<Model> {
 
     let mut triangles = Vec::new();
     let mut warnings = Vec::new();
-    // Depth-first with the current path marked: a node that is its own ancestor would make
-    // the walk endless (glTF requires the nodes to form strict trees).
-    let mut stack: Vec<(gltf::Node, Mat4, usize)> =
-        scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
-    let mut path_nodes: Vec<usize> = Vec::new();
-    let mut on_path = vec![false; doc.nodes().len()];
-    while let Some((node, parent, depth)) = stack.pop() {
-        for left in path_nodes.drain(depth..) {
-            on_path[left] = false;
-        }
-        if on_path[node.index()] {
-            return Err(fail(format!(
-                "malformed glTF: node {}{} is its own ancestor (a cycle in the node hierarchy)",
-                node.index(),
-                node.name().map(|n| format!(" (`{n}`)")).unwrap_or_default()
-            )));
-        }
-        on_path[node.index()] = true;
-        path_nodes.push(node.index());
-        let local = Mat4::from_cols_array_2d(&node.transform().matrix());
-        let world = parent * local;
-        for child in node.children() {
-            stack.push((child, world, depth + 1));
-        }
+    for (node, world) in sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(fail)? {
         let Some(mesh) = node.mesh() else { continue };
         let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
         for prim in mesh.primitives() {
-            check_primitive(&mesh, &prim).map_err(fail)?;
+            sdf_gltf::check_primitive(&mesh, &prim).map_err(fail)?;
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
             let Some(positions) = reader.read_positions() else {
                 warnings.push(format!(
@@ -631,166 +581,6 @@ fn load_gltf(path: &Path) -> Result<Model> {
         textures: tex.textures,
         warnings,
     })
-}
-
-/// The file a buffer or image URI names (`None` for a data URI), resolved as the glTF
-/// importer resolves it: `file:` as is, anything else relative to `dir` with its
-/// percent-escapes decoded (the importer panics on one that is not UTF-8).
-fn uri_file(dir: &Path, what: &str, uri: &str) -> std::result::Result<Option<PathBuf>, String> {
-    if uri.starts_with("data:") {
-        return Ok(None);
-    }
-    if let Some(rest) = uri
-        .strip_prefix("file://")
-        .or_else(|| uri.strip_prefix("file:"))
-    {
-        return Ok(Some(PathBuf::from(rest)));
-    }
-    if uri.contains(':') {
-        return Err(format!(
-            "the {what} URI `{uri}` uses an unsupported scheme (expected a relative path or a data URI)"
-        ));
-    }
-    let decoded = percent_decode(uri).map_err(|e| {
-        format!("the {what} URI `{uri}` has a percent-escape that is not UTF-8: {e}")
-    })?;
-    Ok(Some(dir.join(decoded)))
-}
-
-/// Decodes `%XX` escapes as the glTF importer does (`urlencoding`): a `%` not followed by
-/// two hex digits stays as it is; the result must be UTF-8.
-fn percent_decode(s: &str) -> std::result::Result<String, std::string::FromUtf8Error> {
-    let b = s.as_bytes();
-    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
-    let mut out = Vec::with_capacity(b.len());
-    let mut i = 0;
-    while i < b.len() {
-        if b[i] == b'%'
-            && let (Some(hi), Some(lo)) = (
-                b.get(i + 1).copied().and_then(hex),
-                b.get(i + 2).copied().and_then(hex),
-            )
-        {
-            out.push(hi << 4 | lo);
-            i += 3;
-        } else {
-            out.push(b[i]);
-            i += 1;
-        }
-    }
-    String::from_utf8(out)
-}
-
-/// Every buffer view must lie inside its buffer (the importer slices images out of them
-/// without checking).
-fn check_views(doc: &gltf::Document) -> std::result::Result<(), String> {
-    for view in doc.views() {
-        let end = view.offset().checked_add(view.length());
-        if end.is_none_or(|e| e > view.buffer().length()) {
-            return Err(format!(
-                "malformed glTF: buffer view {} (offset {}, length {}) reaches past the end of buffer {} ({} bytes)",
-                view.index(),
-                view.offset(),
-                view.length(),
-                view.buffer().index(),
-                view.buffer().length()
-            ));
-        }
-    }
-    Ok(())
-}
-
-/// Checks the accessors of a primitive that the loader reads, so that the glTF reader neither
-/// panics (wrong component type, short stride) nor silently reads less than the file claims.
-fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> std::result::Result<(), String> {
-    use gltf::accessor::{DataType as D, Dimensions};
-    let check = |semantic: &str, a: gltf::Accessor, types: &[D], dims: Dimensions| {
-        let name = format!("mesh {}: {semantic} accessor {}", mesh.index(), a.index());
-        if !types.contains(&a.data_type()) || a.dimensions() != dims {
-            return Err(format!(
-                "malformed glTF: {name} is {:?} {:?}, expected {dims:?} of {types:?}",
-                a.dimensions(),
-                a.data_type()
-            ));
-        }
-        check_accessor(&a).map_err(|e| format!("malformed glTF: {name}: {e}"))
-    };
-    for (semantic, a) in prim.attributes() {
-        match semantic {
-            gltf::Semantic::Positions => check("POSITION", a, &[D::F32], Dimensions::Vec3)?,
-            gltf::Semantic::Normals => check("NORMAL", a, &[D::F32], Dimensions::Vec3)?,
-            gltf::Semantic::TexCoords(set @ (0 | 1)) => check(
-                &format!("TEXCOORD_{set}"),
-                a,
-                &[D::F32, D::U8, D::U16],
-                Dimensions::Vec2,
-            )?,
-            _ => {}
-        }
-    }
-    if let Some(a) = prim.indices() {
-        check("index", a, &[D::U8, D::U16, D::U32], Dimensions::Scalar)?;
-    }
-    Ok(())
-}
-
-/// Whether an accessor's elements (dense and sparse) lie inside their buffer views, with a
-/// stride the reader can use.
-fn check_accessor(a: &gltf::Accessor) -> std::result::Result<(), String> {
-    let size = a.size();
-    if let Some(view) = a.view() {
-        fits(&view, a.offset(), a.count(), size)?;
-    }
-    if let Some(sparse) = a.sparse() {
-        let n = sparse.count();
-        let indices = sparse.indices();
-        fits(
-            &indices.view(),
-            indices.offset(),
-            n,
-            indices.index_type().size(),
-        )
-        .map_err(|e| format!("sparse indices: {e}"))?;
-        let values = sparse.values();
-        fits(&values.view(), values.offset(), n, size)
-            .map_err(|e| format!("sparse values: {e}"))?;
-    }
-    Ok(())
-}
-
-/// Whether `count` elements of `size` bytes from `offset` fit in `view`, with a valid stride
-/// (glTF: a multiple of 4, at least the element size, at most 252).
-fn fits(
-    view: &gltf::buffer::View,
-    offset: usize,
-    count: usize,
-    size: usize,
-) -> std::result::Result<(), String> {
-    let stride = match view.stride() {
-        Some(s) if s < size || s > 252 || s % 4 != 0 => {
-            return Err(format!(
-                "buffer view {} has byteStride {s} (must be a multiple of 4 from the element size {size} to 252)",
-                view.index()
-            ));
-        }
-        Some(s) => s,
-        None => size,
-    };
-    if count == 0 {
-        return Ok(());
-    }
-    let end = stride
-        .checked_mul(count - 1)
-        .and_then(|b| b.checked_add(offset))
-        .and_then(|b| b.checked_add(size));
-    if end.is_none_or(|e| e > view.length()) {
-        return Err(format!(
-            "{count} elements of {size} bytes from offset {offset} do not fit in buffer view {} ({} bytes)",
-            view.index(),
-            view.length()
-        ));
-    }
-    Ok(())
 }
 
 /// Zero-length normals in a file (it happens) fall back to the face normal.

@@ -1,0 +1,240 @@
+//! # sdf-gltf
+//!
+//! The checks both model loaders (sdf-bake's and sdf-view's) run on a glTF document before
+//! the `gltf` crate reads its data. That crate trusts the file: a float index accessor, a
+//! stride shorter than its element, an accessor past the end of its view or a cycle in the
+//! node tree make it panic, misread or loop forever. Each check returns a message naming
+//! the part of the file at fault; the loaders wrap it in their own error types.
+
+use glam::Mat4;
+use std::path::{Path, PathBuf};
+
+/// Largest coordinate (after node transforms) a model may have: beyond it the surface
+/// sampler's and the BVH builder's arithmetic overflows.
+pub const COORDINATE_LIMIT: f32 = 1e10;
+
+/// An error for coordinates up to `largest` when they exceed [`COORDINATE_LIMIT`].
+pub fn check_coordinate_extent(largest: f32) -> Result<(), String> {
+    if largest > COORDINATE_LIMIT {
+        return Err(format!(
+            "coordinates up to {largest:e} are too large (limit {COORDINATE_LIMIT:e}); scale the model down"
+        ));
+    }
+    Ok(())
+}
+
+/// The file a buffer or image URI names, relative to `dir` and percent-decoded, or `None`
+/// for a `data:` URI. `what` ("buffer", "image") names the URI in messages.
+pub fn uri_file(dir: &Path, what: &str, uri: &str) -> Result<Option<PathBuf>, String> {
+    if uri.starts_with("data:") {
+        return Ok(None);
+    }
+    if let Some(rest) = uri
+        .strip_prefix("file://")
+        .or_else(|| uri.strip_prefix("file:"))
+    {
+        return Ok(Some(PathBuf::from(rest)));
+    }
+    if uri.contains(':') {
+        return Err(format!(
+            "the {what} URI `{uri}` uses an unsupported scheme (expected a relative path or a data URI)"
+        ));
+    }
+    let decoded = percent_decode(uri).map_err(|e| {
+        format!("the {what} URI `{uri}` has a percent-escape that is not UTF-8: {e}")
+    })?;
+    Ok(Some(dir.join(decoded)))
+}
+
+/// Every external buffer and image file the document names exists beside it (the importer's
+/// own error does not say which file it wanted).
+pub fn check_external_files(doc: &gltf::Document, dir: &Path) -> Result<(), String> {
+    let uris = doc
+        .buffers()
+        .filter_map(|b| match b.source() {
+            gltf::buffer::Source::Uri(u) => Some(("buffer", u)),
+            gltf::buffer::Source::Bin => None,
+        })
+        .chain(doc.images().filter_map(|i| match i.source() {
+            gltf::image::Source::Uri { uri, .. } => Some(("image", uri)),
+            gltf::image::Source::View { .. } => None,
+        }));
+    for (what, uri) in uris {
+        if let Some(file) = uri_file(dir, what, uri)?
+            && !file.exists()
+        {
+            return Err(format!("the {what} file `{uri}` it refers to is missing"));
+        }
+    }
+    Ok(())
+}
+
+/// The nodes of `scene` that may carry meshes, depth first, each with its world transform;
+/// an error if a node is its own ancestor (glTF requires the nodes to form strict trees, and
+/// a cycle would make the walk endless).
+pub fn scene_nodes<'a>(
+    scene: &gltf::Scene<'a>,
+    node_count: usize,
+) -> Result<Vec<(gltf::Node<'a>, Mat4)>, String> {
+    let mut stack: Vec<(gltf::Node, Mat4, usize)> =
+        scene.nodes().map(|n| (n, Mat4::IDENTITY, 0)).collect();
+    let mut path: Vec<usize> = Vec::new();
+    let mut on_path = vec![false; node_count];
+    let mut out = Vec::new();
+    while let Some((node, parent, depth)) = stack.pop() {
+        for left in path.drain(depth..) {
+            on_path[left] = false;
+        }
+        if on_path[node.index()] {
+            return Err(format!(
+                "malformed glTF: node {}{} is its own ancestor (a cycle in the node hierarchy)",
+                node.index(),
+                node.name().map(|n| format!(" (`{n}`)")).unwrap_or_default()
+            ));
+        }
+        on_path[node.index()] = true;
+        path.push(node.index());
+        let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
+        for child in node.children() {
+            stack.push((child, world, depth + 1));
+        }
+        out.push((node, world));
+    }
+    Ok(out)
+}
+
+/// Checks the accessors a primitive's triangles are read from: their types (indices
+/// scalar u8/u16/u32, POSITION and NORMAL vec3 f32, TEXCOORD_0/1 vec2 f32, u8 or u16) and
+/// that each lies within its buffer view.
+pub fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<(), String> {
+    use gltf::accessor::{DataType as D, Dimensions};
+    let mesh_name = || match mesh.name() {
+        Some(n) => format!("mesh {} (`{n}`)", mesh.index()),
+        None => format!("mesh {}", mesh.index()),
+    };
+    let check = |semantic: &str, a: gltf::Accessor, types: &[D], dims: Dimensions| {
+        let name = format!("{}: {semantic} accessor {}", mesh_name(), a.index());
+        if !types.contains(&a.data_type()) || a.dimensions() != dims {
+            return Err(format!(
+                "malformed glTF: {name} is {:?} {:?}, expected {dims:?} of {types:?}",
+                a.dimensions(),
+                a.data_type()
+            ));
+        }
+        check_accessor(&a).map_err(|e| format!("malformed glTF: {name}: {e}"))
+    };
+    for (semantic, a) in prim.attributes() {
+        match semantic {
+            gltf::Semantic::Positions => check("POSITION", a, &[D::F32], Dimensions::Vec3)?,
+            gltf::Semantic::Normals => check("NORMAL", a, &[D::F32], Dimensions::Vec3)?,
+            gltf::Semantic::TexCoords(set @ (0 | 1)) => check(
+                &format!("TEXCOORD_{set}"),
+                a,
+                &[D::F32, D::U8, D::U16],
+                Dimensions::Vec2,
+            )?,
+            _ => {}
+        }
+    }
+    if let Some(a) = prim.indices() {
+        check("index", a, &[D::U8, D::U16, D::U32], Dimensions::Scalar)?;
+    }
+    Ok(())
+}
+
+/// Every buffer view must lie inside its buffer (the importer slices images out of them
+/// without checking).
+pub fn check_views(doc: &gltf::Document) -> Result<(), String> {
+    for view in doc.views() {
+        let end = view.offset().checked_add(view.length());
+        if end.is_none_or(|e| e > view.buffer().length()) {
+            return Err(format!(
+                "malformed glTF: buffer view {} (offset {}, length {}) reaches past the end of buffer {} ({} bytes)",
+                view.index(),
+                view.offset(),
+                view.length(),
+                view.buffer().index(),
+                view.buffer().length()
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Whether an accessor's elements (dense and sparse) lie inside their buffer views, with a
+/// stride the reader can use.
+fn check_accessor(a: &gltf::Accessor) -> Result<(), String> {
+    let size = a.size();
+    if let Some(view) = a.view() {
+        fits(&view, a.offset(), a.count(), size)?;
+    }
+    if let Some(sparse) = a.sparse() {
+        let n = sparse.count();
+        let indices = sparse.indices();
+        fits(
+            &indices.view(),
+            indices.offset(),
+            n,
+            indices.index_type().size(),
+        )
+        .map_err(|e| format!("sparse indices: {e}"))?;
+        let values = sparse.values();
+        fits(&values.view(), values.offset(), n, size)
+            .map_err(|e| format!("sparse values: {e}"))?;
+    }
+    Ok(())
+}
+
+/// Whether `count` elements of `size` bytes from `offset` fit in `view`, with a valid stride
+/// (glTF: a multiple of 4, at least the element size, at most 252).
+fn fits(view: &gltf::buffer::View, offset: usize, count: usize, size: usize) -> Result<(), String> {
+    let stride = match view.stride() {
+        Some(s) if s < size || s > 252 || s % 4 != 0 => {
+            return Err(format!(
+                "buffer view {} has byteStride {s} (must be a multiple of 4 from the element size {size} to 252)",
+                view.index()
+            ));
+        }
+        Some(s) => s,
+        None => size,
+    };
+    if count == 0 {
+        return Ok(());
+    }
+    let end = stride
+        .checked_mul(count - 1)
+        .and_then(|b| b.checked_add(offset))
+        .and_then(|b| b.checked_add(size));
+    if end.is_none_or(|e| e > view.length()) {
+        return Err(format!(
+            "{count} elements of {size} bytes from offset {offset} do not fit in buffer view {} ({} bytes)",
+            view.index(),
+            view.length()
+        ));
+    }
+    Ok(())
+}
+
+/// Decodes `%XX` escapes as the glTF importer does (`urlencoding`): a `%` not followed by
+/// two hex digits stays as it is; the result must be UTF-8.
+fn percent_decode(s: &str) -> Result<String, std::string::FromUtf8Error> {
+    let b = s.as_bytes();
+    let hex = |c: u8| (c as char).to_digit(16).map(|d| d as u8);
+    let mut out = Vec::with_capacity(b.len());
+    let mut i = 0;
+    while i < b.len() {
+        if b[i] == b'%'
+            && let (Some(hi), Some(lo)) = (
+                b.get(i + 1).copied().and_then(hex),
+                b.get(i + 2).copied().and_then(hex),
+            )
+        {
+            out.push(hi << 4 | lo);
+            i += 3;
+        } else {
+            out.push(b[i]);
+            i += 1;
+        }
+    }
+    String::from_utf8(out)
+}
