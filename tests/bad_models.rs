@@ -69,6 +69,7 @@ fn huge_coordinates_are_reported() {
             "large-node-scale.gltf",
             "coordinates up to 1e15 are too large",
         ),
+        ("tiny.obj", "scale it up"),
     ]);
 }
 

@@ -71,18 +71,33 @@ pub fn load(path: &Path) -> Result<Model> {
     Ok(model)
 }
 
-/// Rejects models whose used vertices are not finite or lie too far out, after node
-/// transforms: later stages would fail with puzzling messages or not at all.
+/// Smallest model (bounding-box diagonal) the bake handles: below about 1e-11 the surface
+/// code's area and length tolerances swallow every triangle. Real models are far larger.
+const MIN_EXTENT: f32 = 1e-9;
+
+/// Rejects models whose used vertices are not finite, lie too far out or span too little,
+/// after node transforms: later stages would fail with puzzling messages or not at all.
 fn check_coordinates(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<()> {
-    let mut largest = 0.0f32;
+    let (mut lo, mut hi) = (Vec3::INFINITY, Vec3::NEG_INFINITY);
     for &i in triangles.iter().flatten() {
         let p = positions[i as usize];
         if !p.is_finite() {
             bail!("vertex {i} has a non-finite position {p} (after node transforms)");
         }
-        largest = largest.max(p.abs().max_element());
+        (lo, hi) = (lo.min(p), hi.max(p));
     }
-    sdf_gltf::check_coordinate_extent(largest).map_err(anyhow::Error::msg)
+    if triangles.is_empty() {
+        return Ok(());
+    }
+    let largest = lo.abs().max(hi.abs()).max_element();
+    sdf_gltf::check_coordinate_extent(largest).map_err(anyhow::Error::msg)?;
+    let extent = (hi - lo).length();
+    if extent < MIN_EXTENT {
+        bail!(
+            "the model is only {extent:e} across (at least {MIN_EXTENT:e} is needed); scale it up"
+        );
+    }
+    Ok(())
 }
 
 fn load_obj(path: &Path) -> Result<Model> {
