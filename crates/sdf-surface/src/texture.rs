@@ -199,6 +199,14 @@ impl SurfaceTexture {
         self.evaluate(triangle, bary)
     }
 
+    /// Distance from `p` to the closest point of the surface the texture was made on (`None`
+    /// for a non-finite point): what tells a texture state made for another model.
+    pub fn distance_to_surface(&self, p: Vec3) -> Option<f32> {
+        let (triangle, [u, v, w]) = self.locator.closest(&self.mesh, p)?;
+        let [a, b, c] = self.mesh.corners(triangle);
+        Some((a * u + b * v + c * w - p).length())
+    }
+
     /// Evaluates the pattern at a point of the input surface, given as (triangle, barycentric).
     /// Returns `None` only for points the graph does not cover (components too small to hold a
     /// point).

@@ -340,7 +340,11 @@ fn render(args: RenderArgs) -> Result<()> {
 
     let reference_path = args.reference.clone().or(f.reference.clone());
     let reference = match &reference_path {
-        Some(p) => Some(ReferenceAlbedo::load(p)?),
+        Some(p) => {
+            let reference = ReferenceAlbedo::load(p)?;
+            reference.check_fits(&scene, p)?;
+            Some(reference)
+        }
         None => None,
     };
     let albedo: &dyn Albedo = match &reference {

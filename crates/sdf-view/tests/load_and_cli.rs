@@ -232,6 +232,25 @@ fn reference_mode_evaluates_the_pattern() {
         .count();
     assert!(distinct > 5, "a pattern, not a flat colour");
 
+    // A state fits the model it was made for, not another one (here: the same sphere moved).
+    reference.check_fits(&scene, &state).unwrap();
+    let moved = Model {
+        triangles: scene
+            .model
+            .triangles
+            .iter()
+            .map(|t| sdf_view::load::Triangle {
+                p: t.p.map(|p| p + Vec3::new(3.0, 0.0, 0.0)),
+                ..t.clone()
+            })
+            .collect(),
+        ..Model::default()
+    };
+    let err = reference
+        .check_fits(&Scene::new(moved), &state)
+        .unwrap_err();
+    assert!(err.to_string().contains("another model"), "{err}");
+
     assert!(ReferenceAlbedo::load(&dir.path().join("missing.state")).is_err());
     std::fs::write(dir.path().join("bad.state"), b"not a state").unwrap();
     assert!(ReferenceAlbedo::load(&dir.path().join("bad.state")).is_err());
