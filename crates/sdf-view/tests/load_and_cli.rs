@@ -241,7 +241,7 @@ fn reference_mode_evaluates_the_pattern() {
             .iter()
             .map(|t| sdf_view::load::Triangle {
                 p: t.p.map(|p| p + Vec3::new(3.0, 0.0, 0.0)),
-                ..t.clone()
+                ..*t
             })
             .collect(),
         ..Model::default()
