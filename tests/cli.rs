@@ -680,8 +680,9 @@ fn uv_layouts_that_cannot_hold_a_texture_get_a_new_atlas() {
 #[test]
 fn bad_bake_arguments_give_one_clear_error_and_no_file() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&[&str], &str); 11] = [
+    let cases: [(&[&str], &str); 12] = [
         (&["-o", "out.png"], "must end in .glb or .gltf"),
+        (&["--preview", "p.png", "--azimuth", "nan"], "--azimuth"),
         (&["--exr", "nodir/x.exr"], "does not exist"),
         (&["-o", "o.glb", "--texture", "o.glb"], "must end in .png"),
         // A .gltf writes its .png beside it.

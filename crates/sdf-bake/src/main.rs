@@ -309,6 +309,9 @@ fn run_model(args: &Args) -> Result<()> {
             "--spacing {s} is out of range ({MIN_SPACING} to 0.5, in units of the square root of the surface area)"
         );
     }
+    if !(args.azimuth.is_finite() && args.elevation.is_finite()) {
+        bail!("--azimuth and --elevation must be finite numbers of degrees");
+    }
     if args.samples == 0 || args.samples > 64 {
         bail!("--samples must be between 1 and 64");
     }
