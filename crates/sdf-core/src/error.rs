@@ -36,5 +36,32 @@ impl Error {
     }
 }
 
+/// `Ok(v)` when `v` is finite, else the error naming `name`. NaN fails every comparison, so
+/// a range test written as `v < lo` lets it through, and infinities pass `v > 0`: every float
+/// parameter goes through here (or through [`in_range`]) first.
+pub(crate) fn finite(name: &str, v: f32) -> Result<f32> {
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(Error::param(
+            name,
+            format!("must be a finite number, not {v}"),
+        ))
+    }
+}
+
+/// `Ok(v)` when `v` is finite and in `lo..=hi`, else the error naming `name` and the range.
+pub(crate) fn in_range(name: &str, v: f32, lo: f32, hi: f32) -> Result<f32> {
+    finite(name, v)?;
+    if (lo..=hi).contains(&v) {
+        Ok(v)
+    } else {
+        Err(Error::param(
+            name,
+            format!("{v} is out of range: must be between {lo} and {hi}"),
+        ))
+    }
+}
+
 /// Shorthand for results of this crate.
 pub type Result<T> = std::result::Result<T, Error>;

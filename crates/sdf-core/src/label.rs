@@ -305,7 +305,8 @@ pub fn round_robin<P: Position>(
 
 /// Branching structure (thesis fig. 4.17): an approximate Steiner tree through `terminals`
 /// (Mehlhorn: minimum spanning tree of the terminals' graph-Voronoi adjacency, expanded to
-/// shortest paths). Tree vertices are foreground, grown by `thickness` rings.
+/// shortest paths). Tree vertices are foreground, grown by `thickness` rings (any thickness:
+/// the work does not grow with it).
 pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u32) -> Labels {
     let n = g.len();
     let mut fg = vec![false; n];
@@ -352,11 +353,24 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
             mark_path(&mut fg, u);
         }
     }
+    // `thickness` rings, breadth-first from the tree: the same set as growing by every
+    // neighbour `thickness` times (the graph is symmetric), in time independent of the
+    // thickness; one past the graph's reach covers everything reachable.
+    let mut ring: Vec<u32> = (0..n as u32).filter(|&v| fg[v as usize]).collect();
+    let mut next = Vec::new();
     for _ in 0..thickness {
-        let grown: Vec<bool> = (0..n as u32)
-            .map(|v| fg[v as usize] || g.neighbors(v).iter().any(|&u| fg[u as usize]))
-            .collect();
-        fg = grown;
+        if ring.is_empty() {
+            break;
+        }
+        for &v in &ring {
+            for &u in g.neighbors(v) {
+                if !std::mem::replace(&mut fg[u as usize], true) {
+                    next.push(u);
+                }
+            }
+        }
+        ring.clear();
+        std::mem::swap(&mut ring, &mut next);
     }
     binary(fg.into_iter())
 }
@@ -364,6 +378,7 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
 /// Irregular Voronoi / giraffe (thesis §5.5.2): each vertex takes the label of its nearest
 /// site along the graph (sites `site_spacing` apart); vertices on a cell border, grown by
 /// `width − 1` rings, become the outline (label 0, style 0). Cells get labels 1.. and style 1.
+/// A width past what the cells can hold adds nothing more, and costs nothing more.
 pub fn voronoi<P: Position>(
     g: &LabelGraph<P>,
     site_spacing: f32,
@@ -384,7 +399,13 @@ pub fn voronoi<P: Position>(
         })
         .collect();
     let mut side_b = vec![false; n];
+    // Rings that add nothing, in a row: after two (one of each side) nothing changes any
+    // more, so a width past the cells' size costs no more than one that fills them.
+    let mut idle = 0;
     for ring in 1..width.max(1) {
+        if idle >= 2 {
+            break;
+        }
         let (from_a, into_b) = (ring % 2 == 1, ring % 2 == 1);
         let first_b = into_b && !side_b.iter().any(|&b| b);
         let grow: Vec<bool> = (0..n as u32)
@@ -406,9 +427,12 @@ pub fn voronoi<P: Position>(
             })
             .collect();
         let target = if into_b { &mut side_b } else { &mut side_a };
+        let mut grew = false;
         for (t, g) in target.iter_mut().zip(grow) {
+            grew |= g && !*t;
             *t |= g;
         }
+        idle = if grew { 0 } else { idle + 1 };
     }
     let mut outline: Vec<bool> = side_a.iter().zip(&side_b).map(|(a, b)| *a || *b).collect();
     // Cell remnants of a few points cut off by the outline would show as specks: fold them

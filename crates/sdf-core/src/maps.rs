@@ -1,7 +1,7 @@
 //! Scalar maps over the texture domain, `[0,1]`-valued: density maps, label images and
 //! cluster-size images (thesis §5.6), procedural or loaded from a grayscale file.
 
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, finite, in_range};
 use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
@@ -49,29 +49,77 @@ pub enum ScalarMap {
     },
 }
 
+/// Largest coordinate of a gradient's or radial map's points, in units of the unit square:
+/// far beyond the texture, and small enough that squared distances stay finite in f32 (a
+/// gradient from −1e30 to 1e30 would divide infinity by infinity, and a NaN density map
+/// makes the Poisson sampler place NaN points forever).
+pub const MAX_MAP_COORDINATE: f32 = 1000.0;
+
+impl MapSpec {
+    /// Checks the parameters, naming each as `key.field` (`key` is where the map sits in the
+    /// preset, e.g. `points.density`; empty: the field alone).
+    pub fn validate(&self, key: &str) -> Result<()> {
+        let name = |field: &str| {
+            if key.is_empty() {
+                field.to_string()
+            } else {
+                format!("{key}.{field}")
+            }
+        };
+        let point = |field: &str, p: &[f32; 2]| -> Result<()> {
+            for (i, &c) in p.iter().enumerate() {
+                let m = MAX_MAP_COORDINATE;
+                in_range(&format!("{}.{i}", name(field)), c, -m, m)?;
+            }
+            Ok(())
+        };
+        match self {
+            MapSpec::Constant { value } => {
+                finite(&name("value"), *value)?;
+            }
+            MapSpec::Gradient { from, to } => {
+                point("from", from)?;
+                point("to", to)?;
+            }
+            MapSpec::Radial { centre, radius } => {
+                point("centre", centre)?;
+                // Finite by now, so the comparison decides.
+                if finite(&name("radius"), *radius)? <= 0.0 {
+                    return Err(Error::param(&name("radius"), "must be > 0"));
+                }
+            }
+            MapSpec::Noise { scale } => {
+                if !(*scale >= 1.0 && *scale <= 1024.0) {
+                    return Err(Error::param(&name("scale"), "must be between 1 and 1024"));
+                }
+            }
+            MapSpec::Maze { cells } => {
+                if !(2..=512).contains(cells) {
+                    return Err(Error::param(&name("cells"), "must be between 2 and 512"));
+                }
+            }
+            MapSpec::Image { .. } => {}
+        }
+        Ok(())
+    }
+}
+
 impl ScalarMap {
     /// Loads `spec`; relative image paths are resolved against `base`. `seed` drives noise
     /// and mazes.
     pub fn load(spec: &MapSpec, base: Option<&Path>, seed: u64) -> Result<ScalarMap> {
+        spec.validate("")?;
         Ok(match spec {
             MapSpec::Constant { value } => ScalarMap::Constant(value.clamp(0.0, 1.0)),
             MapSpec::Gradient { from, to } => ScalarMap::Gradient {
                 from: Vec2::from(*from),
                 to: Vec2::from(*to),
             },
-            MapSpec::Radial { centre, radius } => {
-                if radius.is_nan() || *radius <= 0.0 {
-                    return Err(Error::param("radius", "must be > 0"));
-                }
-                ScalarMap::Radial {
-                    centre: Vec2::from(*centre),
-                    radius: *radius,
-                }
-            }
+            MapSpec::Radial { centre, radius } => ScalarMap::Radial {
+                centre: Vec2::from(*centre),
+                radius: *radius,
+            },
             MapSpec::Noise { scale } => {
-                if !(*scale >= 1.0 && *scale <= 1024.0) {
-                    return Err(Error::param("scale", "must be between 1 and 1024"));
-                }
                 let n = scale.round() as usize;
                 let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ 0x006e_6f69_7365);
                 ScalarMap::Grid {
@@ -82,12 +130,7 @@ impl ScalarMap {
                     nearest: false,
                 }
             }
-            MapSpec::Maze { cells } => {
-                if !(2..=512).contains(cells) {
-                    return Err(Error::param("cells", "must be between 2 and 512"));
-                }
-                maze(*cells as usize, seed)
-            }
+            MapSpec::Maze { cells } => maze(*cells as usize, seed),
             MapSpec::Image { path, invert } => {
                 let full = match base {
                     Some(b) if path.is_relative() => b.join(path),

@@ -51,7 +51,7 @@ fn check_count(n: f64) -> Result<()> {
     if n > MAX_POINTS as f64 {
         return Err(Error::param(
             "spacing",
-            format!("would need about {n:.0} points, more than {MAX_POINTS}"),
+            format!("would need about {n:.0} points, more than the limit of {MAX_POINTS}"),
         ));
     }
     Ok(())
@@ -646,6 +646,7 @@ pub fn grid(
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(Error::param("spacing", "must be > 0"));
     }
+    crate::error::finite("jitter", jitter)?;
     let (lo, hi) = domain.bounds();
     // Periodic grids need a whole number of cells across the unit square.
     let step = if domain.periodic {
@@ -685,6 +686,10 @@ pub fn sine_rows(
             "column width and row heights must be > 0",
         ));
     }
+    // Not finite, they make NaN points, which the triangulation rejects unclearly.
+    crate::error::finite("frequency", freq)?;
+    crate::error::finite("amplitude", amplitude)?;
+    crate::error::finite("step", step)?;
     let (lo, hi) = domain.bounds();
     let cols = if domain.periodic {
         (1.0 / w).round().max(1.0) as usize
@@ -740,12 +745,16 @@ pub fn add_rings(
     rings: u32,
     spacing: f32,
 ) -> Result<()> {
-    if !(radius > 0.0 && spacing > 0.0 && (1..=2).contains(&rings)) {
+    if !(radius.is_finite() && radius > 0.0 && spacing > 0.0 && (1..=2).contains(&rings)) {
         return Err(Error::param(
             "rings",
-            "need radius > 0, spacing > 0 and 1 or 2 rings",
+            "need a finite radius > 0, spacing > 0 and 1 or 2 rings",
         ));
     }
+    crate::error::finite("rings", centre.x + centre.y)?;
+    // The ring points count against the limit like any others (an infinite radius asked for
+    // an endless loop of them).
+    check_count(std::f64::consts::TAU * radius as f64 / spacing as f64 * rings as f64)?;
     let radii: Vec<f32> = (0..rings)
         .map(|k| radius - k as f32 * spacing * 0.87)
         .collect();

@@ -3,7 +3,7 @@
 //! [`FlatTexture`] from them.
 
 use crate::cells::voronoi_cells;
-use crate::error::{Error, Result};
+use crate::error::{Error, Result, finite, in_range};
 use crate::field::{FieldParams, Trim};
 use crate::flat::FlatTexture;
 use crate::geom::Position;
@@ -273,19 +273,21 @@ impl Preset {
 
     /// The validated, typed preset.
     pub fn spec(&self) -> Result<PresetSpec> {
-        let spec: PresetSpec =
-            toml::Value::Table(self.table.clone())
-                .try_into()
-                .map_err(|e: toml::de::Error| Error::Preset {
-                    name: self.name.clone(),
-                    reason: e.message().to_string(),
-                })?;
+        let table = toml::Value::Table(self.table.clone());
+        check_finite(&table, "")?;
+        let spec: PresetSpec = table
+            .try_into()
+            .map_err(|e: toml::de::Error| Error::Preset {
+                name: self.name.clone(),
+                reason: user_words(e.message()),
+            })?;
         if spec.style.is_empty() {
             return Err(Error::Preset {
                 name: self.name.clone(),
                 reason: "at least one [[style]] is needed".into(),
             });
         }
+        spec.validate()?;
         Ok(spec)
     }
 
@@ -310,6 +312,154 @@ impl Preset {
     ) -> Result<FlatTexture> {
         self.spec()?
             .build_flat_timed(self.base.as_deref(), options, stages)
+    }
+}
+
+/// Every float in the preset must be finite, as f32 too (`1e39` is infinite there): NaN and
+/// infinities pass serde and then hang the build or blacken the image. One walk over the
+/// table catches them all, named by their `--set` key path (`style.1.bands.0.at`).
+fn check_finite(value: &toml::Value, path: &str) -> Result<()> {
+    let join = |k: &str| {
+        if path.is_empty() {
+            k.to_string()
+        } else {
+            format!("{path}.{k}")
+        }
+    };
+    match value {
+        toml::Value::Float(f) if !f.is_finite() => Err(Error::param(
+            path,
+            format!("must be a finite number, not {f}"),
+        )),
+        toml::Value::Float(f) if !(*f as f32).is_finite() => Err(Error::param(
+            path,
+            format!("{f} is too large (at most {:e})", f32::MAX),
+        )),
+        toml::Value::Table(t) => t.iter().try_for_each(|(k, v)| check_finite(v, &join(k))),
+        toml::Value::Array(a) => a
+            .iter()
+            .enumerate()
+            .try_for_each(|(i, v)| check_finite(v, &join(&i.to_string()))),
+        _ => Ok(()),
+    }
+}
+
+/// Serde's messages in the preset's words: its types' Rust names mean nothing to a user.
+fn user_words(message: &str) -> String {
+    const KINDS: &[(&str, &str)] = &[
+        (
+            "internally tagged enum PointsSpec",
+            "points must be a table with a `kind` (poisson, uniform, grid, sine-rows)",
+        ),
+        (
+            "internally tagged enum MeshSpec",
+            "mesh must be a table with a `kind` (delaunay, voronoi-cells)",
+        ),
+        (
+            "internally tagged enum LabelSpec",
+            "labels must be a table with a `kind` (random, spots, stripes, clusters, \
+             branching, voronoi, unique, bands, rows, image, image-probability, cells)",
+        ),
+        (
+            "internally tagged enum MapSpec",
+            "a map must be a table with a `kind` (constant, gradient, radial, noise, maze, \
+             image)",
+        ),
+        (
+            "struct RingSpec",
+            "points.rings must be a table (centre, radius, count)",
+        ),
+        (
+            "struct CircleSpec",
+            "labels.mask must be a table (centre, radius)",
+        ),
+        (
+            "struct FieldSpec",
+            "field must be a table (m, trim, window, blend, offset)",
+        ),
+        (
+            "struct StyleSpec",
+            "each style must be a table (fill, variation, offset, bands)",
+        ),
+        (
+            "struct BandSpec",
+            "each band must be a table (at, colour, soft)",
+        ),
+        ("struct PresetSpec", "the preset must be a table"),
+        ("enum Trim", "field.trim must be \"smooth\" or \"thesis\""),
+    ];
+    const TYPES: &[(&str, &str)] = &[
+        (
+            "expected u32",
+            "expected a whole number from 0 to 4294967295",
+        ),
+        ("expected f32", "expected a number"),
+    ];
+    // "invalid type: integer `3`, expected internally tagged enum PointsSpec" becomes
+    // "points must be a table with a `kind` (…), not integer `3`".
+    if let Some((got, expected)) = message
+        .strip_prefix("invalid type: ")
+        .and_then(|m| m.split_once(", expected "))
+        && let Some((_, words)) = KINDS.iter().find(|(rust, _)| expected.trim() == *rust)
+    {
+        return format!("{words}, not {got}");
+    }
+    let mut out = message.to_string();
+    for (rust, words) in KINDS.iter().chain(TYPES) {
+        out = out.replace(rust, words);
+    }
+    out
+}
+
+/// Largest point spacing, sine-row column width, row height and row step, in units of the
+/// unit square: a Poisson set this sparse has about 0.7 / 0.5² ≈ 3 points there, and sparser
+/// ones leave too few to triangulate (and, past √2, sized the sampler's search grid from
+/// spacing / cell and asked for terabytes).
+pub const MAX_SPACING: f32 = 0.5;
+
+/// Largest Voronoi site spacing: one site already claims the whole texture.
+pub const MAX_SITE_SPACING: f32 = 1.0;
+
+/// Largest ring radius: a ring this wide lies far outside the texture (at most 2 units
+/// across) wherever it is centred near it, and the ring points grow with the radius.
+pub const MAX_RING_RADIUS: f32 = 10.0;
+
+/// Largest coordinate of a ring or mask centre and sine-row
+/// amplitude: far beyond the texture, while sums of squares stay well inside f32.
+pub const MAX_CENTRE: f32 = 1000.0;
+
+/// Most bands per unit of length (`|direction| / width`): far narrower than any point
+/// spacing, and it keeps band numbers within a label's range.
+pub const MAX_BANDS: f32 = 1.0e6;
+
+/// The error for a spacing-like `key` of `value` above `max`; `what` are the things it spaces.
+fn too_sparse(key: &str, value: f32, max: f32, what: &str) -> Error {
+    Error::param(
+        key,
+        format!("{value} leaves fewer than {what} in the unit square; use at most {max}"),
+    )
+}
+
+/// `v` must be finite and in `(0, max]`; `what`: what a larger one leaves too few of.
+fn spacing_in_range(key: &str, v: f32, max: f32, what: &str) -> Result<()> {
+    if finite(key, v)? <= 0.0 {
+        return Err(Error::param(key, format!("{v} must be > 0")));
+    }
+    if v > max {
+        return Err(too_sparse(key, v, max, what));
+    }
+    Ok(())
+}
+
+fn not_a_colour(c: &str) -> String {
+    format!("`{c}` is not a #rrggbb colour")
+}
+
+/// Renames a point generator's error (they name their own argument) to the preset key.
+fn rekey(key: &str, value: f32) -> impl Fn(Error) -> Error + '_ {
+    move |e| match e {
+        Error::InvalidParameter { reason, .. } => Error::param(key, format!("{value} {reason}")),
+        other => other,
     }
 }
 
@@ -530,6 +680,193 @@ pub struct BandSpec {
 }
 
 impl PresetSpec {
+    /// Checks every parameter that does not depend on the build (the point-count limit
+    /// does, on the domain: [`PresetSpec::build_flat`] checks it), naming each by its
+    /// `--set` key. [`Preset::spec`] calls this; specs built by hand should too.
+    pub fn validate(&self) -> Result<()> {
+        let pair = |key: &str, p: &[f32; 2]| -> Result<()> {
+            for (i, &c) in p.iter().enumerate() {
+                in_range(&format!("{key}.{i}"), c, -MAX_CENTRE, MAX_CENTRE)?;
+            }
+            Ok(())
+        };
+        let points = "about 3 points";
+        match &self.points {
+            PointsSpec::Poisson {
+                spacing,
+                density,
+                sparse,
+                rings,
+            } => {
+                spacing_in_range("points.spacing", *spacing, MAX_SPACING, points)?;
+                finite("points.sparse", *sparse)?;
+                if let Some(d) = density {
+                    in_range("points.sparse", *sparse, 1.0, 20.0)?;
+                    d.validate("points.density")?;
+                }
+                if let Some(r) = rings {
+                    pair("points.rings.centre", &r.centre)?;
+                    let radius = finite("points.rings.radius", r.radius)?;
+                    if !(radius > 0.0 && radius <= MAX_RING_RADIUS) {
+                        return Err(Error::param(
+                            "points.rings.radius",
+                            format!(
+                                "{radius} is out of range: must be > 0 and at most \
+                                 {MAX_RING_RADIUS} (a wider ring lies far outside the texture)"
+                            ),
+                        ));
+                    }
+                    if !(1..=2).contains(&r.count) {
+                        return Err(Error::param("points.rings.count", "must be 1 or 2"));
+                    }
+                }
+            }
+            PointsSpec::Uniform { spacing } => {
+                spacing_in_range("points.spacing", *spacing, MAX_SPACING, points)?;
+            }
+            PointsSpec::Grid { spacing, jitter } => {
+                spacing_in_range("points.spacing", *spacing, MAX_SPACING, "4 points")?;
+                finite("points.jitter", *jitter)?;
+            }
+            PointsSpec::SineRows {
+                width,
+                height,
+                step,
+                frequency,
+                amplitude,
+            } => {
+                spacing_in_range("points.width", *width, MAX_SPACING, "2 columns")?;
+                spacing_in_range("points.height", *height, MAX_SPACING, "2 rows")?;
+                finite("points.step", *step)?;
+                if *step > MAX_SPACING {
+                    return Err(too_sparse("points.step", *step, MAX_SPACING, "3 rows"));
+                }
+                if height + step * 10.0 <= 0.0 {
+                    return Err(Error::param(
+                        "points.step",
+                        format!(
+                            "{step} shrinks the rows to nothing: points.height + 10 · \
+                             points.step must be > 0"
+                        ),
+                    ));
+                }
+                finite("points.frequency", *frequency)?;
+                // Far beyond the texture, the rows' points lose the precision to stay apart.
+                in_range("points.amplitude", *amplitude, -MAX_CENTRE, MAX_CENTRE)?;
+            }
+        }
+        if let MeshSpec::VoronoiCells { shrink } = self.mesh
+            && !(0.0..0.95).contains(&finite("mesh.shrink", shrink)?)
+        {
+            return Err(Error::param("mesh.shrink", "must be in [0, 0.95)"));
+        }
+        match &self.labels {
+            LabelSpec::Random { p, mask } => {
+                in_range("labels.p", *p, 0.0, 1.0)?;
+                if let Some(m) = mask {
+                    pair("labels.mask.centre", &m.centre)?;
+                    finite("labels.mask.radius", m.radius)?;
+                }
+            }
+            LabelSpec::Spots {
+                size,
+                size_map,
+                size_min,
+            } => {
+                // The work does not grow with the size (each point joins one cluster), but
+                // a spot of more than 100000 points is a mistake.
+                for (key, v) in [("labels.size", *size), ("labels.size-min", *size_min)] {
+                    if v > 100_000 || (key == "labels.size" && v == 0) {
+                        return Err(Error::param(
+                            key,
+                            format!("{v} is out of range: must be between 1 and 100000"),
+                        ));
+                    }
+                }
+                if let Some(m) = size_map {
+                    m.validate("labels.size-map")?;
+                }
+            }
+            LabelSpec::Stripes { length } => {
+                if *length == 0 || *length > 100_000 {
+                    return Err(Error::param(
+                        "labels.length",
+                        format!("{length} is out of range: must be between 1 and 100000"),
+                    ));
+                }
+            }
+            // More centres than points means one cluster per point.
+            LabelSpec::Clusters { centres } => {
+                if *centres == 0 {
+                    return Err(Error::param("labels.centres", "must be at least 1"));
+                }
+            }
+            // More terminals than points means every point; any thickness costs one pass.
+            LabelSpec::Branching { .. } => {}
+            // Any width costs at most what fills the cells.
+            LabelSpec::Voronoi { site_spacing, .. } => {
+                spacing_in_range(
+                    "labels.site-spacing",
+                    *site_spacing,
+                    MAX_SITE_SPACING,
+                    "2 cells",
+                )?;
+            }
+            LabelSpec::Bands { direction, width } => {
+                for (i, &d) in direction.iter().enumerate() {
+                    in_range(&format!("labels.direction.{i}"), d, -MAX_BANDS, MAX_BANDS)?;
+                }
+                // A width wider than the texture is one band.
+                if finite("labels.width", *width)? <= 0.0 {
+                    return Err(Error::param("labels.width", format!("{width} must be > 0")));
+                }
+                let length = Vec2::new(direction[0], direction[1]).length() + direction[2].abs();
+                if length > MAX_BANDS * width {
+                    return Err(Error::param(
+                        "labels.width",
+                        format!(
+                            "{width} makes more than {MAX_BANDS} bands per unit (along \
+                             labels.direction); use at least {}",
+                            length / MAX_BANDS
+                        ),
+                    ));
+                }
+            }
+            LabelSpec::Image { map, threshold } => {
+                map.validate("labels.map")?;
+                finite("labels.threshold", *threshold)?;
+            }
+            LabelSpec::ImageProbability { map } => map.validate("labels.map")?,
+            LabelSpec::Unique | LabelSpec::Rows | LabelSpec::Cells => {}
+        }
+        // The texture checks these too, but by their bare names.
+        let f = &self.field;
+        in_range("field.m", f.m, 1.0, 32.0)?;
+        in_range("field.window", f.window, 1.0, 16.0)?;
+        if finite("field.blend", f.blend)? < 0.0 {
+            return Err(Error::param("field.blend", "must be >= 0"));
+        }
+        finite("field.offset", f.offset)?;
+        if let Some(c) = &self.background {
+            parse_hex_colour(c).map_err(|_| Error::param("background", not_a_colour(c)))?;
+        }
+        for (i, st) in self.style.iter().enumerate() {
+            let key = format!("style.{i}");
+            parse_hex_colour(&st.fill)
+                .map_err(|_| Error::param(&format!("{key}.fill"), not_a_colour(&st.fill)))?;
+            finite(&format!("{key}.variation"), st.variation)?;
+            finite(&format!("{key}.offset"), st.offset)?;
+            for (j, b) in st.bands.iter().enumerate() {
+                let key = format!("{key}.bands.{j}");
+                parse_hex_colour(&b.colour)
+                    .map_err(|_| Error::param(&format!("{key}.colour"), not_a_colour(&b.colour)))?;
+                finite(&format!("{key}.at"), b.at)?;
+                finite(&format!("{key}.soft"), b.soft)?;
+            }
+        }
+        Ok(())
+    }
+
     /// Typical point spacing, in units of the texture width (flat) or of the square root of
     /// the surface area (surfaces).
     pub fn spacing(&self) -> f32 {
@@ -616,10 +953,8 @@ impl PresetSpec {
         options: &BuildOptions,
         stages: &mut Stages,
     ) -> Result<FlatTexture> {
+        self.validate()?;
         let spacing = self.spacing();
-        if !(spacing.is_finite() && spacing > 0.0) {
-            return Err(Error::param("spacing", "must be > 0"));
-        }
         let site_spacing = match &self.labels {
             LabelSpec::Voronoi { site_spacing, .. } => *site_spacing,
             _ => 0.0,
@@ -679,7 +1014,8 @@ impl PresetSpec {
                     *spacing,
                     map.as_ref().map(|m| (m, *sparse)),
                     &mut rng,
-                )?;
+                )
+                .map_err(rekey("points.spacing", *spacing))?;
                 let n = pts.len();
                 (pts, vec![0; n])
             }
@@ -693,11 +1029,13 @@ impl PresetSpec {
                     1.0 + 2.0 * domain.margin
                 };
                 let count = (0.7 * side * side / (spacing * spacing)) as usize;
-                let pts = points::uniform(domain, count, &mut rng)?;
+                let pts = points::uniform(domain, count, &mut rng)
+                    .map_err(rekey("points.spacing", *spacing))?;
                 (pts, vec![0; count])
             }
             PointsSpec::Grid { spacing, jitter } => {
-                points::grid(domain, *spacing, *jitter, &mut rng)?
+                points::grid(domain, *spacing, *jitter, &mut rng)
+                    .map_err(rekey("points.spacing", *spacing))?
             }
             PointsSpec::SineRows {
                 width,
@@ -705,7 +1043,14 @@ impl PresetSpec {
                 step,
                 frequency,
                 amplitude,
-            } => points::sine_rows(domain, *width, *height, *step, *frequency, *amplitude)?,
+            } => points::sine_rows(domain, *width, *height, *step, *frequency, *amplitude)
+                .map_err(|e| match e {
+                    Error::InvalidParameter { reason, .. } => Error::param(
+                        "points.width",
+                        format!("{width} (with points.height = {height}) {reason}"),
+                    ),
+                    other => other,
+                })?,
         };
         if let PointsSpec::Poisson {
             spacing,
@@ -720,7 +1065,8 @@ impl PresetSpec {
                 r.radius,
                 r.count,
                 *spacing,
-            )?;
+            )
+            .map_err(rekey("points.rings.radius", r.radius))?;
         }
         Ok(points::finish(pts, tags, domain))
     }
