@@ -80,6 +80,17 @@ pub fn poisson(
     }
     let (lo, hi) = domain.bounds();
     let extent = hi - lo;
+    // Wider, the sampler's grid is a single cell and its search reach, spacing / cell, sizes
+    // a padded grid of reach² cells: terabytes for a spacing of a million.
+    if spacing > extent.min_element() {
+        return Err(Error::param(
+            "spacing",
+            format!(
+                "must be at most the domain's side, {}, to leave more than one point",
+                extent.min_element()
+            ),
+        ));
+    }
     check_count((extent.x * extent.y) as f64 / (spacing as f64 * spacing as f64) * 0.8)?;
     let sampler = Bridson::new(domain, spacing, density);
     let stripes = sampler.stripes();
@@ -1013,6 +1024,7 @@ mod tests {
             margin: 0.0,
         };
         assert!(poisson(dom, 1e-5, None, &mut rng()).is_err());
+        assert!(poisson(dom, 1e6, None, &mut rng()).is_err());
         assert!(uniform(dom, usize::MAX / 2, &mut rng()).is_err());
     }
 }

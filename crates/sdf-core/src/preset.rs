@@ -572,15 +572,17 @@ pub enum LabelSpec {
     },
     /// DFS clusters of at most `length` points.
     Stripes { length: u32 },
-    /// Round-robin clusters from `centres` seeds.
+    /// Round-robin clusters from `centres` seeds (more centres than points: one per point).
     Clusters { centres: u32 },
-    /// Approximate Steiner tree through `terminals` random points.
+    /// Approximate Steiner tree through `terminals` random points (more than there are
+    /// points: every point), grown by `thickness` rings (thicker than the graph: everything).
     Branching {
         terminals: u32,
         #[serde(default)]
         thickness: u32,
     },
-    /// Irregular Voronoi cells with outlines `width` rings wide.
+    /// Irregular Voronoi cells, sites `site-spacing` apart (at most [`MAX_SITE_SPACING`]),
+    /// with outlines `width` rings wide (wider than the cells: as wide as they allow).
     Voronoi {
         #[serde(rename = "site-spacing")]
         site_spacing: f32,
