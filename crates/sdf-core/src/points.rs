@@ -51,7 +51,7 @@ fn check_count(n: f64) -> Result<()> {
     if n > MAX_POINTS as f64 {
         return Err(Error::param(
             "spacing",
-            format!("would need about {n:.0} points, more than {MAX_POINTS}"),
+            format!("would need about {n:.0} points, more than the limit of {MAX_POINTS}"),
         ));
     }
     Ok(())
@@ -80,6 +80,17 @@ pub fn poisson(
     }
     let (lo, hi) = domain.bounds();
     let extent = hi - lo;
+    // Wider, the sampler's grid is a single cell and its search reach, spacing / cell, sizes
+    // a padded grid of reach² cells: terabytes for a spacing of a million.
+    if spacing > extent.min_element() {
+        return Err(Error::param(
+            "spacing",
+            format!(
+                "must be at most the domain's side, {}, to leave more than one point",
+                extent.min_element()
+            ),
+        ));
+    }
     check_count((extent.x * extent.y) as f64 / (spacing as f64 * spacing as f64) * 0.8)?;
     let sampler = Bridson::new(domain, spacing, density);
     let stripes = sampler.stripes();
@@ -646,6 +657,7 @@ pub fn grid(
     if !(spacing.is_finite() && spacing > 0.0) {
         return Err(Error::param("spacing", "must be > 0"));
     }
+    crate::error::finite("jitter", jitter)?;
     let (lo, hi) = domain.bounds();
     // Periodic grids need a whole number of cells across the unit square.
     let step = if domain.periodic {
@@ -685,6 +697,10 @@ pub fn sine_rows(
             "column width and row heights must be > 0",
         ));
     }
+    // Not finite, they make NaN points, which the triangulation rejects unclearly.
+    crate::error::finite("frequency", freq)?;
+    crate::error::finite("amplitude", amplitude)?;
+    crate::error::finite("step", step)?;
     let (lo, hi) = domain.bounds();
     let cols = if domain.periodic {
         (1.0 / w).round().max(1.0) as usize
@@ -740,12 +756,16 @@ pub fn add_rings(
     rings: u32,
     spacing: f32,
 ) -> Result<()> {
-    if !(radius > 0.0 && spacing > 0.0 && (1..=2).contains(&rings)) {
+    if !(radius.is_finite() && radius > 0.0 && spacing > 0.0 && (1..=2).contains(&rings)) {
         return Err(Error::param(
             "rings",
-            "need radius > 0, spacing > 0 and 1 or 2 rings",
+            "need a finite radius > 0, spacing > 0 and 1 or 2 rings",
         ));
     }
+    crate::error::finite("rings", centre.x + centre.y)?;
+    // The ring points count against the limit like any others (an infinite radius asked for
+    // an endless loop of them).
+    check_count(std::f64::consts::TAU * radius as f64 / spacing as f64 * rings as f64)?;
     let radii: Vec<f32> = (0..rings)
         .map(|k| radius - k as f32 * spacing * 0.87)
         .collect();
@@ -1004,6 +1024,7 @@ mod tests {
             margin: 0.0,
         };
         assert!(poisson(dom, 1e-5, None, &mut rng()).is_err());
+        assert!(poisson(dom, 1e6, None, &mut rng()).is_err());
         assert!(uniform(dom, usize::MAX / 2, &mut rng()).is_err());
     }
 }
