@@ -51,6 +51,7 @@ fn node_cycles_are_reported() {
     fails(&[
         ("node-cycle.gltf", "node 0 is its own ancestor"),
         ("node-own-child.gltf", "node 0 is its own ancestor"),
+        ("node-fan-out.gltf", "places more than 1000000 nodes"),
     ]);
 }
 

@@ -69,9 +69,15 @@ pub fn check_external_files(doc: &gltf::Document, dir: &Path) -> Result<(), Stri
     Ok(())
 }
 
+/// Most node instances a scene may place. glTF asks for strict trees, but a file that lists
+/// a node under several parents makes each parent place its own copy, so a few dozen nodes
+/// can ask for 2³⁰ copies; real scenes have far fewer than a million nodes.
+pub const MAX_NODE_INSTANCES: usize = 1_000_000;
+
 /// The nodes of `scene` that may carry meshes, depth first, each with its world transform;
 /// an error if a node is its own ancestor (glTF requires the nodes to form strict trees, and
-/// a cycle would make the walk endless).
+/// a cycle would make the walk endless) or the scene places more than
+/// [`MAX_NODE_INSTANCES`] nodes.
 pub fn scene_nodes<'a>(
     scene: &gltf::Scene<'a>,
     node_count: usize,
@@ -90,6 +96,11 @@ pub fn scene_nodes<'a>(
                 "malformed glTF: node {}{} is its own ancestor (a cycle in the node hierarchy)",
                 node.index(),
                 node.name().map(|n| format!(" (`{n}`)")).unwrap_or_default()
+            ));
+        }
+        if out.len() == MAX_NODE_INSTANCES {
+            return Err(format!(
+                "malformed glTF: the scene places more than {MAX_NODE_INSTANCES} nodes (nodes listed under several parents are copied for each)"
             ));
         }
         on_path[node.index()] = true;

@@ -387,6 +387,7 @@ fn bad_models_fail_with_one_clear_line() {
     let cases = [
         ("node-cycle.gltf", "node 0 is its own ancestor"),
         ("node-own-child.gltf", "node 0 is its own ancestor"),
+        ("node-fan-out.gltf", "places more than 1000000 nodes"),
         (
             "huge-coordinates.obj",
             "coordinates up to 1e30 are too large",
