@@ -70,6 +70,22 @@ pub fn load_linear(path: &Path) -> Result<Film> {
             message: e.to_string(),
         },
     };
+    // The header alone can claim 60000² pixels: check the size before the film is allocated.
+    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(err)?;
+    for header in &meta.headers {
+        let size = header.layer_size;
+        if size.area() as u64 > crate::film::MAX_PIXELS {
+            return Err(ViewError::Exr {
+                path: path.to_path_buf(),
+                message: format!(
+                    "{}×{} pixels is too large (at most {} in all)",
+                    size.width(),
+                    size.height(),
+                    crate::film::MAX_PIXELS
+                ),
+            });
+        }
+    }
     let img = read_first_rgba_layer_from_file(
         path,
         |res, _| Film::new(res.width() as u32, res.height() as u32),

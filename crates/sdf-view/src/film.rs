@@ -54,6 +54,10 @@ pub struct Film {
     pub non_finite_samples: u64,
 }
 
+/// Most pixels an image may have: a film holds several floats per pixel, so beyond 2²⁶
+/// (8192²) it outgrows memory long before a render would finish.
+pub const MAX_PIXELS: u64 = 1 << 26;
+
 impl Film {
     pub fn new(width: u32, height: u32) -> Film {
         Film {

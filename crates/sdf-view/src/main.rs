@@ -270,10 +270,8 @@ fn render(args: RenderArgs) -> Result<()> {
 
     let width = args.width.or(f.width).unwrap_or(512);
     let height = args.height.or(f.height).unwrap_or(512);
-    // The film holds a few floats per pixel: beyond 2²⁶ pixels (8192²) it outgrows memory
-    // long before the render would finish.
     const MAX_SIDE: u32 = 65_536;
-    const MAX_PIXELS: u64 = 1 << 26;
+    use sdf_view::film::MAX_PIXELS;
     if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
         bail!(
             "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
@@ -282,6 +280,10 @@ fn render(args: RenderArgs) -> Result<()> {
     let spp = args.spp.or(f.spp).unwrap_or(64);
     if spp == 0 {
         bail!("--spp must be at least 1");
+    }
+    const MAX_SPP: u32 = 1 << 20;
+    if spp > MAX_SPP {
+        bail!("--spp must be at most {MAX_SPP}");
     }
     const MAX_THREADS: usize = 1024;
     if args.threads.is_some_and(|t| t > MAX_THREADS) {
@@ -321,6 +323,9 @@ fn render(args: RenderArgs) -> Result<()> {
         },
     };
     let exposure = args.exposure.or(f.exposure).unwrap_or(1.0);
+    if !(exposure.is_finite() && exposure > 0.0) {
+        bail!("exposure must be a finite number > 0, not {exposure}");
+    }
 
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
@@ -356,13 +361,17 @@ fn render(args: RenderArgs) -> Result<()> {
     let fov = args.fov.or(f.camera.fov).unwrap_or(40.0);
     let look_from = args.look_from.or(f.camera.look_from.map(Vec3::from_array));
     let look_at = args.look_at.or(f.camera.look_at.map(Vec3::from_array));
+    let up = args.up.or(f.camera.up.map(Vec3::from_array));
+    // The command line parses only finite vectors; scene files must hold to the same.
+    for (name, v) in [("look-from", look_from), ("look-at", look_at), ("up", up)] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            bail!("camera {name} must be three finite numbers");
+        }
+    }
     let camera = match (look_from, look_at) {
         (Some(from), at) => {
             let at = at.unwrap_or(scene.bounds.centre());
-            let up = args
-                .up
-                .or(f.camera.up.map(Vec3::from_array))
-                .unwrap_or(Vec3::Y);
+            let up = up.unwrap_or(Vec3::Y);
             Camera::look_at(from, at, up, fov, width, height)?
         }
         (None, Some(_)) => bail!("--look-at needs --look-from"),
@@ -394,8 +403,13 @@ fn render(args: RenderArgs) -> Result<()> {
     let sun = args
         .sun
         .map(|v| v.to_array())
-        .or(f.lights.sun.map(|s| s.values()))
-        .map(|[az, el, i]| Sun::from_angles(az, el, i));
+        .or(f.lights.sun.map(|s| s.values()));
+    if sun
+        .is_some_and(|[az, el, i]| !(az.is_finite() && el.is_finite() && i.is_finite() && i >= 0.0))
+    {
+        bail!("sun must be a finite azimuth, elevation and intensity >= 0");
+    }
+    let sun = sun.map(|[az, el, i]| Sun::from_angles(az, el, i));
     let lights = Lights { sky, sun };
 
     let t1 = Instant::now();

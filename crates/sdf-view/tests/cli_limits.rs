@@ -24,7 +24,27 @@ fn impossible_settings_give_one_clear_error_and_no_file() {
     image::RgbImage::new(4, 4)
         .save(dir.path().join("a.png"))
         .unwrap();
-    let cases: [(&[&str], &str); 6] = [
+    std::fs::write(
+        dir.path().join("nan-up.toml"),
+        "model = \"tri.obj\"\n[camera]\nlook_from = [0, 0, 3]\nup = [nan, 0, 0]\n",
+    )
+    .unwrap();
+    std::fs::write(
+        dir.path().join("nan-sun.toml"),
+        "model = \"tri.obj\"\n[lights]\nsun = [30, 45, nan]\n",
+    )
+    .unwrap();
+    let cases: [(&[&str], &str); 10] = [
+        (
+            &["render", "tri.obj", "--spp", "4294967295", "-o", "r.png"],
+            "--spp",
+        ),
+        (
+            &["render", "tri.obj", "--exposure", "nan", "-o", "r.png"],
+            "exposure",
+        ),
+        (&["render", "--scene", "nan-up.toml", "-o", "r.png"], "up"),
+        (&["render", "--scene", "nan-sun.toml", "-o", "r.png"], "sun"),
         (
             &[
                 "render", "tri.obj", "--width", "100000", "--height", "100000", "-o", "r.png",
