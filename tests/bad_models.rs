@@ -52,6 +52,10 @@ fn node_cycles_are_reported() {
         ("node-cycle.gltf", "node 0 is its own ancestor"),
         ("node-own-child.gltf", "node 0 is its own ancestor"),
         ("node-fan-out.gltf", "places more than 1000000 nodes"),
+        (
+            "triangle-fan-out.gltf",
+            "places more than 10000000 triangles",
+        ),
     ]);
 }
 

@@ -74,10 +74,15 @@ pub fn check_external_files(doc: &gltf::Document, dir: &Path) -> Result<(), Stri
 /// can ask for 2³⁰ copies; real scenes have far fewer than a million nodes.
 pub const MAX_NODE_INSTANCES: usize = 1_000_000;
 
+/// Most triangles a scene may place (counting every copy of a shared mesh): the viewer's
+/// BVH takes about 300 bytes a triangle, so 41 million took 11 GB before it was stopped.
+/// Real models are far smaller (the Stanford bunny has 69 451).
+pub const MAX_TRIANGLES: u64 = 10_000_000;
+
 /// The nodes of `scene` that may carry meshes, depth first, each with its world transform;
 /// an error if a node is its own ancestor (glTF requires the nodes to form strict trees, and
 /// a cycle would make the walk endless) or the scene places more than
-/// [`MAX_NODE_INSTANCES`] nodes.
+/// [`MAX_NODE_INSTANCES`] nodes or [`MAX_TRIANGLES`] triangles.
 pub fn scene_nodes<'a>(
     scene: &gltf::Scene<'a>,
     node_count: usize,
@@ -87,6 +92,7 @@ pub fn scene_nodes<'a>(
     let mut path: Vec<usize> = Vec::new();
     let mut on_path = vec![false; node_count];
     let mut out = Vec::new();
+    let mut triangles = 0u64;
     while let Some((node, parent, depth)) = stack.pop() {
         for left in path.drain(depth..) {
             on_path[left] = false;
@@ -108,6 +114,21 @@ pub fn scene_nodes<'a>(
         let world = parent * Mat4::from_cols_array_2d(&node.transform().matrix());
         for child in node.children() {
             stack.push((child, world, depth + 1));
+        }
+        if let Some(mesh) = node.mesh() {
+            triangles += mesh
+                .primitives()
+                .filter(|p| p.mode() == gltf::mesh::Mode::Triangles)
+                .map(|p| {
+                    let corners = p.indices().or_else(|| p.get(&gltf::Semantic::Positions));
+                    corners.map_or(0, |a| a.count() as u64 / 3)
+                })
+                .sum::<u64>();
+            if triangles > MAX_TRIANGLES {
+                return Err(format!(
+                    "the scene places more than {MAX_TRIANGLES} triangles (counting every copy of a shared mesh)"
+                ));
+            }
         }
         out.push((node, world));
     }

@@ -389,6 +389,10 @@ fn bad_models_fail_with_one_clear_line() {
         ("node-own-child.gltf", "node 0 is its own ancestor"),
         ("node-fan-out.gltf", "places more than 1000000 nodes"),
         (
+            "triangle-fan-out.gltf",
+            "places more than 10000000 triangles",
+        ),
+        (
             "huge-coordinates.obj",
             "coordinates up to 1e30 are too large",
         ),
