@@ -680,8 +680,10 @@ fn uv_layouts_that_cannot_hold_a_texture_get_a_new_atlas() {
 #[test]
 fn bad_bake_arguments_give_one_clear_error_and_no_file() {
     let dir = tempfile::tempdir().unwrap();
-    let cases: [(&[&str], &str); 12] = [
+    let cases: [(&[&str], &str); 13] = [
         (&["-o", "out.png"], "must end in .glb or .gltf"),
+        // The flat check allows it; on a surface it asks for billions of points.
+        (&["--set", "points.spacing=1e-4"], "points.spacing"),
         (&["--preview", "p.png", "--azimuth", "nan"], "--azimuth"),
         (&["--exr", "nodir/x.exr"], "does not exist"),
         (&["-o", "o.glb", "--texture", "o.glb"], "must end in .png"),
@@ -697,7 +699,8 @@ fn bad_bake_arguments_give_one_clear_error_and_no_file() {
     ];
     for (extra, needle) in cases {
         let mut args = vec!["builtin:sphere"];
-        if extra[0] != "--spacing" {
+        // --points would override the spacing under test.
+        if extra[0] != "--spacing" && !extra.iter().any(|a| a.starts_with("points.spacing")) {
             args.extend_from_slice(&["--points", "200"]);
         }
         if !extra[0].starts_with("--size") {

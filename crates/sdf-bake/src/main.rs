@@ -15,6 +15,8 @@ use clap::Parser;
 use glam::Vec2;
 use rayon::prelude::*;
 use sdf_core::{BuildOptions, Evaluator, Preset};
+// Smallest `--spacing` accepted: about 1.2 million points (the surface's own limit).
+use sdf_surface::MIN_SPACING;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
@@ -23,9 +25,6 @@ const MAX_SIZE: usize = 16384;
 
 /// Most surface points accepted (about two minutes of relaxation on two cores).
 const MAX_POINTS: usize = 1_000_000;
-
-/// Smallest `--spacing` accepted: about 1.2 million points.
-const MIN_SPACING: f32 = 0.001;
 
 #[derive(Parser, Debug)]
 #[command(

@@ -49,4 +49,4 @@ pub use quality::{Quality, quality};
 pub use relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points, scatter_points};
 pub use sdf_core::Sample;
 pub use state::TextureState;
-pub use texture::{SurfaceOptions, SurfaceTexture};
+pub use texture::{MIN_SPACING, SurfaceOptions, SurfaceTexture};

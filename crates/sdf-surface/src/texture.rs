@@ -66,7 +66,17 @@ impl SurfaceTexture {
         let unit = (mesh.total_area() as f32).sqrt();
         let target = match options.points {
             Some(n) => PointTarget::Count(n),
-            None => PointTarget::Spacing(options.spacing.unwrap_or(preset.spacing()) * unit),
+            None => {
+                let spacing = options.spacing.unwrap_or(preset.spacing());
+                // The preset's spacing is checked for the flat square only; on a surface its
+                // unit is √area, and a tiny one would ask for billions of points.
+                if spacing.is_nan() || spacing < MIN_SPACING {
+                    return Err(Error::Texture(format!(
+                        "points.spacing = {spacing} is below {MIN_SPACING} (in units of √area) on a surface: that needs over a million points"
+                    )));
+                }
+                PointTarget::Spacing(spacing * unit)
+            }
         };
         let mut params = RelaxParams::with_count(1);
         params.target = target;
@@ -320,6 +330,9 @@ impl SurfaceTexture {
 }
 
 /// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
+/// Smallest point spacing on a surface, in units of `√area`: about a million points.
+pub const MIN_SPACING: f32 = 0.001;
+
 fn check_surface_preset(preset: &PresetSpec) -> Result<()> {
     if preset.is_flat_only() {
         return Err(Error::InvalidParameter(
