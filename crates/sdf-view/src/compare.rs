@@ -65,6 +65,13 @@ pub fn load_linear(path: &Path) -> Result<Film> {
     use exr::prelude::*;
     let err = |e: exr::error::Error| match e {
         exr::error::Error::Io(io) => ViewError::io(path, io),
+        // The exr crate's words for "no layer has R, G and B".
+        exr::error::Error::Invalid(m) if m.contains("no layer in the image matched") => {
+            ViewError::Exr {
+                path: path.to_path_buf(),
+                message: "no layer has the R, G and B channels a comparison needs".into(),
+            }
+        }
         e => ViewError::Exr {
             path: path.to_path_buf(),
             message: e.to_string(),
