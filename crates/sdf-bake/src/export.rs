@@ -6,9 +6,9 @@
 
 use crate::document::{ARRAY_BUFFER, Blob, Document, push_item};
 use crate::load::Model;
-use crate::output::write_atomically;
 use anyhow::{Context, Result, bail};
 use glam::Vec2;
+use sdf_io::OutputSet;
 use serde_json::{Value, json};
 use std::collections::{BTreeSet, HashMap};
 use std::io::Write;
@@ -28,8 +28,14 @@ pub enum Layout<'a> {
 }
 
 /// Writes `model` with the baked texture (`png`: encoded PNG bytes) to `path` (`.glb` or
-/// `.gltf`).
-pub fn write_gltf(path: &Path, model: &Model, layout: &Layout, png: &[u8]) -> Result<()> {
+/// `.gltf`, with its `.bin` and `.png` beside it) in the run's output set.
+pub fn write_gltf(
+    set: &mut OutputSet,
+    path: &Path,
+    model: &Model,
+    layout: &Layout,
+    png: &[u8],
+) -> Result<()> {
     let binary = match path.extension().and_then(|e| e.to_str()) {
         Some(e) if e.eq_ignore_ascii_case("glb") => true,
         Some(e) if e.eq_ignore_ascii_case("gltf") => false,
@@ -95,13 +101,14 @@ pub fn write_gltf(path: &Path, model: &Model, layout: &Layout, png: &[u8]) -> Re
         let bytes = glb
             .to_vec()
             .map_err(|e| anyhow::anyhow!("cannot encode GLB: {e}"))?;
-        write_atomically(path, |f| Ok(f.write_all(&bytes)?))
+        set.write(path, |f| f.write_all(&bytes))?;
     } else {
         let dir = path.parent().unwrap_or(Path::new(""));
-        write_atomically(&dir.join(&bin_name), |f| Ok(f.write_all(&blob.data)?))?;
-        write_atomically(&dir.join(&png_name), |f| Ok(f.write_all(png)?))?;
-        write_atomically(path, |f| Ok(f.write_all(&text)?))
+        set.write(&dir.join(&bin_name), |f| f.write_all(&blob.data))?;
+        set.write(&dir.join(&png_name), |f| f.write_all(png))?;
+        set.write(path, |f| f.write_all(&text))?;
     }
+    Ok(())
 }
 
 /// Copies every input buffer into `blob` (8-byte aligned, so every accessor stays aligned)

@@ -4,6 +4,7 @@
 use crate::document::{self, Document, ObjObject, Part};
 use anyhow::{Context, Result, bail};
 use glam::{Mat4, Vec2, Vec3};
+use sdf_io::Access;
 use std::path::{Path, PathBuf};
 
 /// A model as loaded: triangles in world space (glTF node transforms applied, bind pose).
@@ -20,17 +21,13 @@ pub struct Model {
     pub warnings: Vec<String>,
     /// The file as a glTF document, which the output edits.
     pub document: Document,
+    /// Every file read (the model and what it names), so that no output replaces one.
+    pub files: Vec<PathBuf>,
 }
 
-/// Required glTF extensions that do not change how geometry and texture coordinates are read.
-const SUPPORTED_EXTENSIONS: &[&str] = &[
-    "KHR_materials_unlit",
-    "KHR_texture_transform",
-    "KHR_materials_emissive_strength",
-];
-
-/// Loads an `.obj`, `.gltf` or `.glb` file.
-pub fn load(path: &Path) -> Result<Model> {
+/// Loads an `.obj`, `.gltf` or `.glb` file; the files a glTF names must lie in its folder
+/// unless `access` allows any.
+pub fn load(path: &Path, access: Access) -> Result<Model> {
     if let Some(name) = path.to_str().and_then(|p| p.strip_prefix("builtin:")) {
         return crate::builtin::model(name);
     }
@@ -44,7 +41,7 @@ pub fn load(path: &Path) -> Result<Model> {
         .to_ascii_lowercase();
     let model = match ext.as_str() {
         "obj" => load_obj(path),
-        "gltf" | "glb" => load_gltf(path),
+        "gltf" | "glb" => load_gltf(path, access),
         _ => bail!(
             "{}: unsupported model format (expected .obj, .gltf or .glb)",
             path.display()
@@ -90,7 +87,7 @@ fn check_coordinates(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<()> {
         return Ok(());
     }
     let largest = lo.abs().max(hi.abs()).max_element();
-    sdf_gltf::check_coordinate_extent(largest).map_err(anyhow::Error::msg)?;
+    sdf_gltf::check_coordinate_extent(largest)?;
     let extent = (hi - lo).length();
     if extent < MIN_EXTENT {
         bail!(
@@ -107,9 +104,16 @@ fn load_obj(path: &Path) -> Result<Model> {
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, _materials) =
-        tobj::load_obj(path, &options).map_err(|e| anyhow::anyhow!("malformed OBJ: {e}"))?;
-    let mut out = Model::default();
+    let bytes = sdf_io::read_file("model", path, sdf_io::limits::MODEL)?;
+    // Materials are not used: the material library is not even opened.
+    let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
+        Err(tobj::LoadError::OpenFileFailed)
+    })
+    .map_err(|e| anyhow::anyhow!("malformed OBJ: {e}"))?;
+    let mut out = Model {
+        files: vec![path.canonicalize()?],
+        ..Model::default()
+    };
     let mut uvs = Vec::new();
     let mut all_uvs = true;
     // Per object: (name, positions, normals, uvs, triangles), for the glTF document.
@@ -212,67 +216,22 @@ fn wound_against_neighbours(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<b
     turned
 }
 
-fn load_gltf(path: &Path) -> Result<Model> {
-    let bytes = std::fs::read(path)?;
-    // The JSON parser's "EOF while parsing" would hide the plain cause.
-    if bytes.is_empty() {
-        bail!("the file is empty");
-    }
-    // Required extensions we cannot decode (Draco, meshopt, …) would otherwise surface as
-    // puzzling validation errors about missing accessor data: look before validating.
-    if let Ok(raw) = gltf::Gltf::from_slice_without_validation(&bytes)
-        && let Some(ext) = raw
-            .extensions_required()
-            .find(|e| !SUPPORTED_EXTENSIONS.contains(e))
-    {
-        bail!("the model requires the glTF extension `{ext}`, which sdf-bake does not support");
-    }
-    let parsed =
-        gltf::Gltf::from_slice(&bytes).map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
-    sdf_gltf::check_views(&parsed).map_err(anyhow::Error::msg)?;
-    let dir = path.parent().unwrap_or(Path::new("."));
-    // Name a missing external buffer or image before importing: the importer's own error does
-    // not say which file it wanted (and panics on an undecodable percent-escape).
-    sdf_gltf::check_external_files(&parsed, dir).map_err(anyhow::Error::msg)?;
-    let gltf::Gltf {
-        document: doc,
-        blob,
-    } = parsed;
-    let buffers = gltf::import_buffers(&doc, Some(dir), blob)
-        .map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
-    // Decoded one by one (not by `gltf::import`) so that a corrupt image is named.
-    for image in doc.images() {
-        gltf::image::Data::from_source(image.source(), Some(dir), &buffers).map_err(|e| {
-            anyhow::anyhow!(
-                "image {}{} cannot be decoded: {}",
-                image.index(),
-                image
-                    .name()
-                    .map(|n| format!(" (`{n}`)"))
-                    .unwrap_or_default(),
-                gltf_error(e)
-            )
-        })?;
-    }
-    let mut out = Model::default();
-    let json: serde_json::Value = if bytes.starts_with(b"glTF") {
-        let glb = gltf::binary::Glb::from_slice(&bytes)
-            .map_err(|e| anyhow::anyhow!("{}", gltf_error(e)))?;
-        serde_json::from_slice(&glb.json)?
-    } else {
-        serde_json::from_slice(&bytes)?
-    };
+fn load_gltf(path: &Path, access: Access) -> Result<Model> {
+    let mut opened = sdf_gltf::open(path, access)?;
+    let json: serde_json::Value = serde_json::from_slice(&opened.json)?;
+    let doc = opened.document.clone();
+    // Each image is decoded once, so that a corrupt one is named now rather than in a viewer.
     let mut image_files = Vec::new();
     for image in doc.images() {
+        let data = opened.image(&image)?;
+        // Images in buffers travel with the buffers; the others are embedded from these bytes.
         image_files.push(match image.source() {
-            gltf::image::Source::Uri { uri, mime_type } => Some(read_uri(
-                sdf_gltf::uri_file(dir, "image", uri).map_err(anyhow::Error::msg)?,
-                uri,
-                mime_type,
-            )?),
+            gltf::image::Source::Uri { .. } => Some((data.bytes, data.mime)),
             gltf::image::Source::View { .. } => None,
         });
     }
+    let buffers = &opened.buffers;
+    let mut out = Model::default();
     let mut parts = Vec::new();
     let mut uvs: Vec<Vec2> = Vec::new();
     let mut all_uvs = true;
@@ -280,9 +239,7 @@ fn load_gltf(path: &Path) -> Result<Model> {
         .default_scene()
         .or_else(|| doc.scenes().next())
         .context("the glTF file has no scene")?;
-    for (node, world) in
-        sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(anyhow::Error::msg)?
-    {
+    for (node, world) in sdf_gltf::scene_nodes(&scene, doc.nodes().len())? {
         if let Some(mesh) = node.mesh() {
             // A skinned mesh ignores its node's transform; in the bind pose every joint
             // matrix times its inverse bind matrix is the identity, so its vertices are
@@ -301,8 +258,8 @@ fn load_gltf(path: &Path) -> Result<Model> {
                     ));
                     continue;
                 }
-                sdf_gltf::check_primitive(&mesh, &prim).map_err(anyhow::Error::msg)?;
-                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+                sdf_gltf::check_primitive(&mesh, &prim)?;
+                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
                 let Some(positions) = reader.read_positions() else {
                     out.warnings
                         .push("a primitive without positions was skipped".into());
@@ -348,64 +305,12 @@ fn load_gltf(path: &Path) -> Result<Model> {
         }
     }
     out.uvs = (all_uvs && uvs.len() == out.positions.len() && !uvs.is_empty()).then_some(uvs);
+    out.files = std::mem::take(&mut opened.files);
     out.document = Document {
         json,
-        buffers: buffers.into_iter().map(|b| b.0).collect(),
+        buffers: opened.buffers,
         image_files,
         parts,
     };
     Ok(out)
-}
-
-/// The encoded bytes and MIME type of an image given by URI (a data URI or a file beside the
-/// model), for embedding it in the output.
-fn read_uri(file: Option<PathBuf>, uri: &str, mime: Option<&str>) -> Result<(Vec<u8>, String)> {
-    use base64::Engine;
-    let Some(file) = file else {
-        let rest = uri.strip_prefix("data:").unwrap_or(uri);
-        let (header, data) = rest
-            .split_once(',')
-            .context("malformed data URI for an image")?;
-        let bytes = base64::engine::general_purpose::STANDARD
-            .decode(data)
-            .context("malformed base64 in an image data URI")?;
-        let mime = header.split(';').next().filter(|m| !m.is_empty());
-        return Ok((bytes, mime.unwrap_or("image/png").to_string()));
-    };
-    let bytes = std::fs::read(&file).with_context(|| format!("cannot read image {uri}"))?;
-    let mime = mime.map(str::to_string).unwrap_or_else(|| {
-        match file
-            .extension()
-            .and_then(|e| e.to_str())
-            .map(str::to_ascii_lowercase)
-            .as_deref()
-        {
-            Some("jpg" | "jpeg") => "image/jpeg",
-            Some("ktx2") => "image/ktx2",
-            Some("webp") => "image/webp",
-            _ => "image/png",
-        }
-        .to_string()
-    });
-    Ok((bytes, mime))
-}
-
-fn gltf_error(e: gltf::Error) -> String {
-    match e {
-        gltf::Error::Io(e) => format!("cannot read a file the model needs: {e}"),
-        gltf::Error::Deserialize(e) => format!("malformed glTF JSON: {e}"),
-        gltf::Error::Validation(v) => {
-            let first = v
-                .first()
-                .map(|(p, e)| format!("{p}: {e}"))
-                .unwrap_or_default();
-            format!("invalid glTF ({} problems, first: {first})", v.len())
-        }
-        gltf::Error::Binary(e) => format!("malformed GLB: {e}"),
-        gltf::Error::BufferLength { .. } => {
-            format!("a buffer is shorter than it claims (truncated file?): {e}")
-        }
-        gltf::Error::MissingBlob => "the GLB has no binary chunk".into(),
-        other => other.to_string(),
-    }
 }

@@ -15,6 +15,7 @@ use clap::Parser;
 use glam::Vec2;
 use rayon::prelude::*;
 use sdf_core::{BuildOptions, Evaluator, Preset};
+use sdf_io::{Access, OutputSet, Planned};
 // Smallest `--spacing` accepted: about 1.2 million points (the surface's own limit).
 use sdf_surface::MIN_SPACING;
 use std::path::{Path, PathBuf};
@@ -100,6 +101,10 @@ struct Args {
     /// Print more figures: mesh, point quality, graph.
     #[arg(long)]
     stats: bool,
+    /// Let model and preset files name files outside their own folder (absolute paths,
+    /// `file:` URLs, `..`): only for files you trust.
+    #[arg(long)]
+    allow_outside_paths: bool,
     /// No progress bars or summary (warnings and errors still go to stderr).
     #[arg(long, short = 'q')]
     quiet: bool,
@@ -120,7 +125,7 @@ enum EvaluatorArg {
 
 fn main() {
     let args = Args::parse();
-    output::clean_up_on_interrupt();
+    sdf_io::clean_up_on_interrupt("sdf-bake");
     if let Err(e) = run(args) {
         eprintln!(
             "sdf-bake: error: {}",
@@ -151,19 +156,25 @@ fn run(args: Args) -> Result<()> {
         .output
         .clone()
         .unwrap_or_else(|| PathBuf::from(format!("{}.png", preset.name())));
-    let mut planned = vec![output::Planned {
+    let mut planned = vec![Planned {
         option: "-o",
         path: output.clone(),
         extensions: &["png"],
     }];
     if let Some(exr) = &args.exr {
-        planned.push(output::Planned {
+        planned.push(Planned {
             option: "--exr",
             path: exr.clone(),
             extensions: &["exr"],
         });
     }
-    output::check_outputs(&planned)?;
+    let preset_file = Path::new(&args.preset);
+    let inputs: Vec<&Path> = preset_file
+        .is_file()
+        .then_some(preset_file)
+        .into_iter()
+        .collect();
+    OutputSet::check(&planned, &inputs)?;
     let evaluator = match args.evaluator {
         EvaluatorArg::Fast => Evaluator::Fast,
         EvaluatorArg::Naive => Evaluator::Naive,
@@ -199,12 +210,14 @@ fn run(args: Args) -> Result<()> {
     bar.finish_and_clear();
     let t_render = t1.elapsed();
 
-    output::write_png(&output, n, n, &rgb)?;
+    let mut set = OutputSet::new("sdf-bake");
+    output::write_png(&mut set, &output, n, n, &rgb)?;
     if let (Some(path), Some(samples)) = (&args.exr, exr) {
         let channel =
             |f: &dyn Fn(&sdf_core::Sample) -> f32| samples.iter().map(f).collect::<Vec<f32>>();
         let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
         output::write_exr(
+            &mut set,
             path,
             n,
             n,
@@ -219,6 +232,7 @@ fn run(args: Args) -> Result<()> {
             ],
         )?;
     }
+    set.commit()?;
     if args.stats {
         let tex = texture.texture();
         let (entries, refs) = tex.regions().index_size();
@@ -240,8 +254,8 @@ fn run(args: Args) -> Result<()> {
 
 /// Every file a model bake writes: the model (with its `.bin` and `.png` beside a `.gltf`),
 /// its texture-state file and the optional extras.
-fn planned_model_outputs(args: &Args, output: &Path) -> Vec<output::Planned<'static>> {
-    let plan = |option, path: PathBuf, extensions| output::Planned {
+fn planned_model_outputs(args: &Args, output: &Path) -> Vec<Planned<'static>> {
+    let plan = |option, path: PathBuf, extensions| Planned {
         option,
         path,
         extensions,
@@ -270,6 +284,15 @@ fn planned_model_outputs(args: &Args, output: &Path) -> Vec<output::Planned<'sta
     planned
 }
 
+/// What model and preset files may name.
+fn access(args: &Args) -> Access {
+    if args.allow_outside_paths {
+        Access::Anywhere
+    } else {
+        Access::Confined
+    }
+}
+
 /// `--size` must be a usable texture side.
 fn check_size(size: usize) -> Result<()> {
     if size == 0 || size > MAX_SIZE {
@@ -280,7 +303,7 @@ fn check_size(size: usize) -> Result<()> {
 
 /// The preset named by `--preset`, with every `--set` applied.
 fn load_preset(args: &Args) -> Result<Preset> {
-    let mut preset = Preset::load(&args.preset)?;
+    let mut preset = Preset::load(&args.preset, access(args))?;
     for kv in &args.set {
         let (key, value) = kv
             .split_once('=')
@@ -326,14 +349,23 @@ fn run_model(args: &Args) -> Result<()> {
             PathBuf::from(format!("{stem}_{}.glb", preset.name()))
         }
     };
-    output::check_outputs(&planned_model_outputs(args, &output))?;
+    let planned = planned_model_outputs(args, &output);
+    let preset_file = Path::new(&args.preset);
+    let inputs: Vec<&Path> = [path.as_path(), preset_file]
+        .into_iter()
+        .filter(|p| p.is_file())
+        .collect();
+    OutputSet::check(&planned, &inputs)?;
     let progress = Progress::new(args.quiet);
     let started = Instant::now();
     let mut stages = Vec::new();
 
     let t = Instant::now();
     let spinner = progress.spinner(format!("loading {}", path.display()));
-    let model = load::load(path)?;
+    let model = load::load(path, access(args))?;
+    // The files the model named are known only now (a .gltf's buffers and images).
+    let read: Vec<&Path> = model.files.iter().map(PathBuf::as_path).collect();
+    OutputSet::check(&planned, &read)?;
     let mesh = sdf_surface::TriMesh::new(&model.positions, &model.triangles)
         .with_context(|| format!("{}: unusable mesh", path.display()))?;
     spinner.finish_and_clear();
@@ -420,8 +452,9 @@ fn run_model(args: &Args) -> Result<()> {
         .collect();
     stages.push(("bake", t.elapsed()));
 
-    // Everything is computed; now write (each file atomically).
+    // Everything is computed; now write, all files together or none.
     let t = Instant::now();
+    let mut set = OutputSet::new("sdf-bake");
     let png = output::encode_png(size, size, &srgb)?;
     let export_layout = match &layout.generated {
         None => export::Layout::Kept,
@@ -431,20 +464,20 @@ fn run_model(args: &Args) -> Result<()> {
             triangles: &a.triangles,
         },
     };
-    export::write_gltf(&output, &model, &export_layout, &png)?;
+    export::write_gltf(&mut set, &output, &model, &export_layout, &png)?;
     let state_path = output.with_extension("sdfstate");
     let state = surface.state(&preset).to_bytes();
-    output::write_atomically(&state_path, |f| Ok(std::io::Write::write_all(f, &state)?))?;
+    set.write(&state_path, |f| std::io::Write::write_all(f, &state))?;
     if let Some(out) = &args.texture {
-        output::write_atomically(out, |f| Ok(std::io::Write::write_all(f, &png)?))?;
+        set.write(out, |f| std::io::Write::write_all(f, &png))?;
     }
     if let Some(out) = &args.exr {
-        output::write_exr_texels(out, size, &baked.texels, &baked.coverage)?;
+        output::write_exr_texels(&mut set, out, size, &baked.texels, &baked.coverage)?;
     }
     if let Some(out) = &args.preview {
         let n = size.min(2048);
         let shaded = preview::render(&mesh, &surface, n, args.azimuth, args.elevation);
-        output::write_png(out, n, n, &shaded)?;
+        output::write_png(&mut set, out, n, n, &shaded)?;
     }
     if let Some(out) = &args.dump_graph {
         let tex = surface.texture();
@@ -453,8 +486,16 @@ fn run_model(args: &Args) -> Result<()> {
         let regions: Vec<u32> = (0..graph.num_vertices() as u32)
             .map(|v| tex.regions().group_of(v))
             .collect();
-        output::write_graph_ply(out, graph.positions(), labels, &regions, graph.faces())?;
+        output::write_graph_ply(
+            &mut set,
+            out,
+            graph.positions(),
+            labels,
+            &regions,
+            graph.faces(),
+        )?;
     }
+    set.commit()?;
     stages.push(("write", t.elapsed()));
 
     if !args.quiet {

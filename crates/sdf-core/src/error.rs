@@ -22,6 +22,9 @@ pub enum Error {
         #[source]
         source: std::io::Error,
     },
+    /// A file could not be read (missing, outside the preset's folder, too large).
+    #[error(transparent)]
+    File(#[from] sdf_io::Error),
     /// An image (for labels or densities) could not be decoded.
     #[error("{}: {reason}", path.display())]
     Image { path: PathBuf, reason: String },

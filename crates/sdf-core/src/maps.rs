@@ -5,7 +5,7 @@ use crate::error::{Error, Result, finite, in_range};
 use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use serde::{Deserialize, Serialize};
-use std::path::{Path, PathBuf};
+use std::path::PathBuf;
 
 /// How a scalar map is described in a preset.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -107,7 +107,7 @@ impl MapSpec {
 impl ScalarMap {
     /// Loads `spec`; relative image paths are resolved against `base`. `seed` drives noise
     /// and mazes.
-    pub fn load(spec: &MapSpec, base: Option<&Path>, seed: u64) -> Result<ScalarMap> {
+    pub fn load(spec: &MapSpec, base: Option<&sdf_io::Folder>, seed: u64) -> Result<ScalarMap> {
         spec.validate("")?;
         Ok(match spec {
             MapSpec::Constant { value } => ScalarMap::Constant(value.clamp(0.0, 1.0)),
@@ -132,13 +132,16 @@ impl ScalarMap {
             }
             MapSpec::Maze { cells } => maze(*cells as usize, seed),
             MapSpec::Image { path, invert } => {
-                let full = match base {
-                    Some(b) if path.is_relative() => b.join(path),
-                    _ => path.clone(),
+                let what = "preset image map";
+                let bytes = match (base, path.to_str()) {
+                    (Some(folder), Some(reference)) => {
+                        folder.read(what, reference, sdf_io::limits::IMAGE)?
+                    }
+                    _ => sdf_io::read_file(what, path, sdf_io::limits::IMAGE)?,
                 };
-                let img = image::open(&full).map_err(|e| Error::Image {
-                    path: full.clone(),
-                    reason: e.to_string(),
+                let img = sdf_io::decode_image(&bytes, None).map_err(|reason| Error::Image {
+                    path: path.clone(),
+                    reason,
                 })?;
                 let g = img.to_luma32f();
                 let values = g

@@ -16,8 +16,9 @@ use crate::style::{Band, Style, parse_hex_colour};
 use crate::texture::{Texture, TextureParams};
 use glam::Vec2;
 use rand::SeedableRng;
+use sdf_io::{Access, Folder};
 use serde::Deserialize;
-use std::path::{Path, PathBuf};
+use std::path::Path;
 
 /// The presets compiled into the crate, as `(name, TOML text)`.
 pub const BUILTIN: &[(&str, &str)] = &[
@@ -101,7 +102,8 @@ const STREAM_LABELS: u64 = 0x6c61_6265_6c73;
 pub struct Preset {
     name: String,
     table: toml::Table,
-    base: Option<PathBuf>,
+    /// The preset file's folder: its image maps resolve (and stay) there.
+    base: Option<Folder>,
 }
 
 /// How long each build stage took, in order.
@@ -137,27 +139,31 @@ impl Preset {
         Preset::parse(name, text, None)
     }
 
-    /// A built-in preset by name, or else a TOML file at that path.
-    pub fn load(name_or_path: &str) -> Result<Preset> {
+    /// A built-in preset by name, or else a TOML file at that path, whose image maps must lie
+    /// in its folder unless `access` allows any file.
+    pub fn load(name_or_path: &str, access: Access) -> Result<Preset> {
         if BUILTIN.iter().any(|(n, _)| *n == name_or_path) {
             return Preset::builtin(name_or_path);
         }
         let path = Path::new(name_or_path);
         if path.extension().is_some_and(|e| e == "toml") || path.exists() {
-            let text = std::fs::read_to_string(path).map_err(|source| Error::Io {
-                path: path.to_path_buf(),
-                source,
+            let bytes = sdf_io::read_file("preset", path, sdf_io::limits::TEXT)?;
+            let text = String::from_utf8(bytes).map_err(|_| Error::Preset {
+                name: name_or_path.into(),
+                reason: "the file is not UTF-8 text".into(),
             })?;
             let name = path
                 .file_stem()
                 .map_or(name_or_path.to_string(), |s| s.to_string_lossy().into());
-            return Preset::parse(&name, &text, path.parent().map(Path::to_path_buf));
+            let folder = Folder::of(path, access)?;
+            return Preset::parse(&name, &text, Some(folder));
         }
         Preset::builtin(name_or_path)
     }
 
-    /// Parses preset TOML; `base` resolves relative image paths.
-    pub fn parse(name: &str, text: &str, base: Option<PathBuf>) -> Result<Preset> {
+    /// Parses preset TOML; relative image paths resolve in `base` (without one, from the
+    /// working folder).
+    pub fn parse(name: &str, text: &str, base: Option<Folder>) -> Result<Preset> {
         let table: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Preset {
             name: name.into(),
             reason: e.message().to_string(),
@@ -266,9 +272,9 @@ impl Preset {
         toml::to_string(&self.table).expect("a TOML table always serialises")
     }
 
-    /// The directory relative image paths are resolved against.
-    pub fn base(&self) -> Option<&Path> {
-        self.base.as_deref()
+    /// The folder relative image paths are resolved in.
+    pub fn base(&self) -> Option<&Folder> {
+        self.base.as_ref()
     }
 
     /// The validated, typed preset.
@@ -301,7 +307,7 @@ impl Preset {
             },
             other => other,
         };
-        spec.build_flat(self.base.as_deref(), options).map_err(wrap)
+        spec.build_flat(self.base.as_ref(), options).map_err(wrap)
     }
 
     /// As [`Preset::build_flat`], recording stage timings.
@@ -311,7 +317,7 @@ impl Preset {
         stages: &mut Stages,
     ) -> Result<FlatTexture> {
         self.spec()?
-            .build_flat_timed(self.base.as_deref(), options, stages)
+            .build_flat_timed(self.base.as_ref(), options, stages)
     }
 }
 
@@ -944,14 +950,14 @@ impl PresetSpec {
     }
 
     /// Builds the flat texture.
-    pub fn build_flat(&self, base: Option<&Path>, options: &BuildOptions) -> Result<FlatTexture> {
+    pub fn build_flat(&self, base: Option<&Folder>, options: &BuildOptions) -> Result<FlatTexture> {
         self.build_flat_timed(base, options, &mut Stages::default())
     }
 
     /// Builds the flat texture, recording how long each stage took.
     pub fn build_flat_timed(
         &self,
-        base: Option<&Path>,
+        base: Option<&Folder>,
         options: &BuildOptions,
         stages: &mut Stages,
     ) -> Result<FlatTexture> {
@@ -998,7 +1004,7 @@ impl PresetSpec {
         Ok(flat)
     }
 
-    fn points(&self, domain: Domain, base: Option<&Path>, seed: u64) -> Result<PointSet> {
+    fn points(&self, domain: Domain, base: Option<&Folder>, seed: u64) -> Result<PointSet> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ STREAM_POINTS);
         let (mut pts, mut tags) = match &self.points {
             PointsSpec::Poisson {
@@ -1076,7 +1082,7 @@ impl PresetSpec {
     fn mesh_and_labels(
         &self,
         set: &PointSet,
-        base: Option<&Path>,
+        base: Option<&Folder>,
         seed: u64,
     ) -> Result<(Mesh<Vec2>, Labels)> {
         let mut rng = rand_pcg::Pcg64Mcg::seed_from_u64(seed ^ STREAM_LABELS);

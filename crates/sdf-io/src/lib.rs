@@ -21,5 +21,5 @@ mod read;
 mod write;
 
 pub use error::{Error, Result};
-pub use read::{Access, Folder, limits, read_file};
+pub use read::{Access, Folder, MAX_IMAGE_SIDE, decode_image, limits, read_file};
 pub use write::{OutputSet, Planned, clean_up_on_interrupt, same_file};

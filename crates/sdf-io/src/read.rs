@@ -94,6 +94,40 @@ impl Folder {
         Ok(canonical)
     }
 
+    /// Where an output that `reference` names goes (a scene's image): its folder must exist
+    /// and lie inside this one; the file itself need not exist yet.
+    pub fn output(&self, what: &str, reference: &str) -> Result<PathBuf> {
+        let path = Path::new(reference);
+        if self.access == Access::Confined && path.has_root() {
+            return Err(Error::Absolute {
+                what: what.into(),
+                reference: reference.into(),
+                folder: self.root.clone(),
+            });
+        }
+        let joined = self.root.join(path);
+        let (Some(dir), Some(name)) = (joined.parent(), joined.file_name()) else {
+            return Err(Error::Output(format!(
+                "the {what} `{reference}` names no file"
+            )));
+        };
+        let dir = dir.canonicalize().map_err(|e| match e.kind() {
+            std::io::ErrorKind::NotFound => Error::Missing {
+                what: format!("folder of the {what}"),
+                path: dir.into(),
+            },
+            _ => Error::io("write", dir, e),
+        })?;
+        if self.access == Access::Confined && !dir.starts_with(&self.root) {
+            return Err(Error::Outside {
+                what: what.into(),
+                reference: reference.into(),
+                folder: self.root.clone(),
+            });
+        }
+        Ok(dir.join(name))
+    }
+
     /// The bytes of the file `reference` names, at most `limit` of them.
     pub fn read(&self, what: &str, reference: &str, limit: u64) -> Result<Vec<u8>> {
         read_file(what, &self.resolve(what, reference)?, limit)
@@ -162,4 +196,24 @@ fn open(path: &Path) -> std::io::Result<std::fs::File> {
         options.custom_flags(libc::O_NONBLOCK);
     }
     options.open(path)
+}
+
+/// Largest image side decoded (16K: beyond what texture pipelines use).
+pub const MAX_IMAGE_SIDE: u32 = 16384;
+
+/// Decodes a PNG or JPEG (by MIME type, else by its first bytes), refusing before allocation
+/// images wider or taller than [`MAX_IMAGE_SIDE`] or needing more than 1 GiB.
+pub fn decode_image(bytes: &[u8], mime: Option<&str>) -> Result<image::DynamicImage, String> {
+    let mut reader = image::ImageReader::new(std::io::Cursor::new(bytes));
+    match mime {
+        Some("image/png") => reader.set_format(image::ImageFormat::Png),
+        Some("image/jpeg") => reader.set_format(image::ImageFormat::Jpeg),
+        _ => reader = reader.with_guessed_format().map_err(|e| e.to_string())?,
+    }
+    let mut limits = image::Limits::default();
+    limits.max_image_width = Some(MAX_IMAGE_SIDE);
+    limits.max_image_height = Some(MAX_IMAGE_SIDE);
+    limits.max_alloc = Some(1 << 30);
+    reader.limits(limits);
+    reader.decode().map_err(|e| e.to_string())
 }

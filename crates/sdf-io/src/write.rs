@@ -73,7 +73,13 @@ impl OutputSet {
                 .extension()
                 .and_then(|e| e.to_str())
                 .map(str::to_ascii_lowercase);
-            let fail = |why: String| Err(Error::Output(format!("{} {}: {why}", p.option, path.display())));
+            let fail = |why: String| {
+                Err(Error::Output(format!(
+                    "{} {}: {why}",
+                    p.option,
+                    path.display()
+                )))
+            };
             if !ext.as_deref().is_some_and(|e| p.extensions.contains(&e)) {
                 let list: Vec<String> = p.extensions.iter().map(|e| format!(".{e}")).collect();
                 return fail(format!("the file name must end in {}", list.join(" or ")));
@@ -122,7 +128,10 @@ impl OutputSet {
         E: Into<Box<dyn std::error::Error + Send + Sync>>,
     {
         if self.staged.iter().any(|(t, _)| same_file(t, path)) {
-            return Err(Error::Output(format!("{} is written twice", path.display())));
+            return Err(Error::Output(format!(
+                "{} is written twice",
+                path.display()
+            )));
         }
         let dir = folder_of(path);
         if !dir.is_dir() {
@@ -133,7 +142,9 @@ impl OutputSet {
             )));
         }
         self.sweep(dir);
-        let tmp = self.temporary(dir, "tmp").map_err(|e| Error::io("write", path, e))?;
+        let tmp = self
+            .temporary(dir, "tmp")
+            .map_err(|e| Error::io("write", path, e))?;
         let mut registered = Registered::new(tmp.path());
         let (file, tmp) = tmp.into_parts();
         let mut out = BufWriter::new(file);
@@ -169,7 +180,10 @@ impl OutputSet {
             let _ = std::fs::remove_file(backup);
         }
         list.retain(|p| {
-            !staged.iter().any(|(_, t)| p.as_path() == t.as_ref() as &Path) && !backups.iter().any(|(_, b)| b == p)
+            !staged
+                .iter()
+                .any(|(_, t)| p.as_path() == t.as_ref() as &Path)
+                && !backups.iter().any(|(_, b)| b == p)
         });
         if result.is_ok() {
             for (_, tmp) in staged {

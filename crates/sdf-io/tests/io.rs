@@ -16,12 +16,23 @@ fn references_stay_inside_the_folder() {
     write(&dir.join("sub/a.bin"), "abcd");
     write(&top.path().join("secret.txt"), "root:x:0:0");
     let folder = Folder::of(&dir.join("model.gltf"), Access::Confined).unwrap();
-    assert_eq!(folder.read("buffer URI", "sub/a.bin", 100).unwrap(), b"abcd");
-    assert_eq!(folder.read("buffer URI", "sub/../sub/a.bin", 100).unwrap(), b"abcd");
+    assert_eq!(
+        folder.read("buffer URI", "sub/a.bin", 100).unwrap(),
+        b"abcd"
+    );
+    assert_eq!(
+        folder.read("buffer URI", "sub/../sub/a.bin", 100).unwrap(),
+        b"abcd"
+    );
     let outside = folder.read("buffer URI", "../secret.txt", 100).unwrap_err();
     assert!(matches!(outside, Error::Outside { .. }), "{outside}");
-    assert!(outside.to_string().contains("--allow-outside-paths"), "{outside}");
-    let absolute = folder.read("buffer URI", "/etc/passwd", 1 << 20).unwrap_err();
+    assert!(
+        outside.to_string().contains("--allow-outside-paths"),
+        "{outside}"
+    );
+    let absolute = folder
+        .read("buffer URI", "/etc/passwd", 1 << 20)
+        .unwrap_err();
     assert!(matches!(absolute, Error::Absolute { .. }), "{absolute}");
     let missing = folder.read("image URI", "nope.png", 100).unwrap_err();
     assert!(matches!(missing, Error::Missing { .. }), "{missing}");
@@ -34,7 +45,11 @@ fn references_stay_inside_the_folder() {
         b"root:x:0:0"
     );
     let abs = top.path().join("secret.txt");
-    assert!(anywhere.read("buffer URI", abs.to_str().unwrap(), 100).is_ok());
+    assert!(
+        anywhere
+            .read("buffer URI", abs.to_str().unwrap(), 100)
+            .is_ok()
+    );
 }
 
 #[cfg(unix)]
@@ -48,9 +63,14 @@ fn links_and_special_files_are_refused() {
     std::os::unix::fs::symlink(top.path().join("secret.txt"), dir.join("link.bin")).unwrap();
     std::os::unix::fs::symlink(dir.join("inside.bin"), dir.join("good.bin")).unwrap();
     let folder = Folder::of(&dir.join("x.obj"), Access::Confined).unwrap();
-    let e = folder.read("material library", "link.bin", 100).unwrap_err();
+    let e = folder
+        .read("material library", "link.bin", 100)
+        .unwrap_err();
     assert!(matches!(e, Error::Outside { .. }), "{e}");
-    assert_eq!(folder.read("material library", "good.bin", 100).unwrap(), b"ok");
+    assert_eq!(
+        folder.read("material library", "good.bin", 100).unwrap(),
+        b"ok"
+    );
     // A FIFO would block a plain read forever.
     let fifo = dir.join("x.obj");
     let made = std::process::Command::new("mkfifo").arg(&fifo).status();
@@ -70,7 +90,17 @@ fn sizes_are_checked_before_reading() {
     let big = dir.path().join("big.bin");
     write(&big, &"x".repeat(1000));
     let e = read_file("buffer", &big, 999).unwrap_err();
-    assert!(matches!(e, Error::TooLarge { size: 1000, limit: 999, .. }), "{e}");
+    assert!(
+        matches!(
+            e,
+            Error::TooLarge {
+                size: 1000,
+                limit: 999,
+                ..
+            }
+        ),
+        "{e}"
+    );
     assert_eq!(read_file("buffer", &big, 1000).unwrap().len(), 1000);
     // A /proc file reports size 0 but holds more.
     if Path::new("/proc/self/status").exists() {
@@ -96,15 +126,18 @@ fn a_set_appears_whole_or_not_at_all() {
     write(&b, "old b");
     // Dropped before commit: nothing changes, nothing is left.
     let mut set = OutputSet::new("sdf-test");
-    set.write(&a, |w| std::io::Write::write_all(w, b"new a")).unwrap();
+    set.write(&a, |w| std::io::Write::write_all(w, b"new a"))
+        .unwrap();
     drop(set);
     assert_eq!(names(dir.path()), ["a.glb", "a.sdfstate"]);
     assert_eq!(std::fs::read_to_string(&a).unwrap(), "old a");
     // A failure in the middle of the renames puts the first target back.
     let c = dir.path().join("c.png");
     let mut set = OutputSet::new("sdf-test");
-    set.write(&a, |w| std::io::Write::write_all(w, b"new a")).unwrap();
-    set.write(&c, |w| std::io::Write::write_all(w, b"new c")).unwrap();
+    set.write(&a, |w| std::io::Write::write_all(w, b"new a"))
+        .unwrap();
+    set.write(&c, |w| std::io::Write::write_all(w, b"new c"))
+        .unwrap();
     std::fs::create_dir(&c).unwrap();
     std::fs::write(c.join("keep"), "x").unwrap();
     assert!(set.commit().is_err());
@@ -121,8 +154,10 @@ fn a_set_appears_whole_or_not_at_all() {
     assert_eq!(names(dir.path()), ["a.glb", "a.sdfstate"]);
     // Success: both new, with ordinary permissions.
     let mut set = OutputSet::new("sdf-test");
-    set.write(&a, |w| std::io::Write::write_all(w, b"new a")).unwrap();
-    set.write(&b, |w| std::io::Write::write_all(w, b"new b")).unwrap();
+    set.write(&a, |w| std::io::Write::write_all(w, b"new a"))
+        .unwrap();
+    set.write(&b, |w| std::io::Write::write_all(w, b"new b"))
+        .unwrap();
     set.commit().unwrap();
     assert_eq!(std::fs::read_to_string(&a).unwrap(), "new a");
     assert_eq!(std::fs::read_to_string(&b).unwrap(), "new b");
@@ -149,8 +184,10 @@ fn temporaries_of_dead_runs_are_swept() {
     write(&dead, "stale");
     write(&mine, "in use");
     let mut set = OutputSet::new("sdf-test");
-    set.write(&dir.path().join("x.png"), |w| std::io::Write::write_all(w, b"x"))
-        .unwrap();
+    set.write(&dir.path().join("x.png"), |w| {
+        std::io::Write::write_all(w, b"x")
+    })
+    .unwrap();
     set.commit().unwrap();
     assert!(!dead.exists());
     assert!(mine.exists());
@@ -181,5 +218,9 @@ fn outputs_are_checked_against_inputs_and_each_other() {
     let e = OutputSet::check(&[plan("-o", dir.path().join("x.txt"))], &[]).unwrap_err();
     assert!(e.to_string().contains("must end in"), "{e}");
     OutputSet::check(&[plan("-o", dir.path().join("out.glb"))], &[&model]).unwrap();
-    assert_eq!(names(dir.path()), ["in.glb", "sub"], "the check leaves nothing");
+    assert_eq!(
+        names(dir.path()),
+        ["in.glb", "sub"],
+        "the check leaves nothing"
+    );
 }

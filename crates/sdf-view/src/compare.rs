@@ -117,7 +117,11 @@ pub fn load_display(path: &Path) -> Result<DisplayImage> {
     if is_exr {
         return Ok(DisplayImage::from_linear(&load_linear(path)?));
     }
-    let img = image::open(path).map_err(|e| ViewError::image(path, e))?;
+    let bytes = sdf_io::read_file("image", path, sdf_io::limits::IMAGE)?;
+    let img = sdf_io::decode_image(&bytes, None).map_err(|reason| ViewError::Image {
+        path: path.into(),
+        reason,
+    })?;
     Ok(match img {
         image::DynamicImage::ImageRgb8(_) | image::DynamicImage::ImageRgba8(_) => {
             DisplayImage::from_rgb8(&img.to_rgb8())

@@ -16,12 +16,11 @@ pub enum ViewError {
     },
     #[error("{}: not found", .0.display())]
     NotFound(PathBuf),
-    #[error("{}: cannot read image: {source}", path.display())]
-    Image {
-        path: PathBuf,
-        #[source]
-        source: image::ImageError,
-    },
+    #[error("{}: cannot read image: {reason}", path.display())]
+    Image { path: PathBuf, reason: String },
+    /// A file that cannot be read: outside its folder, special, too large.
+    #[error(transparent)]
+    File(#[from] sdf_io::Error),
     #[error("{}: {message}", path.display())]
     Model { path: PathBuf, message: String },
     #[error("{}: {message}", path.display())]
@@ -43,14 +42,6 @@ impl ViewError {
             ViewError::NotFound(path)
         } else {
             ViewError::Io { path, source }
-        }
-    }
-
-    pub(crate) fn image(path: impl Into<PathBuf>, source: image::ImageError) -> Self {
-        let path = path.into();
-        match source {
-            image::ImageError::IoError(e) => ViewError::io(path, e),
-            source => ViewError::Image { path, source },
         }
     }
 

@@ -84,9 +84,15 @@ impl Film {
         out
     }
 
-    /// Write by extension: `.png` (8-bit sRGB) or `.exr` (linear `f32`, exposure applied,
-    /// no tone map).
-    pub fn write(&self, path: &Path, tonemap: Tonemap, exposure: f32) -> Result<()> {
+    /// Writes by extension into the run's output set: `.png` (8-bit sRGB) or `.exr` (linear
+    /// `f32`, exposure applied, no tone map).
+    pub fn write(
+        &self,
+        set: &mut sdf_io::OutputSet,
+        path: &Path,
+        tonemap: Tonemap,
+        exposure: f32,
+    ) -> Result<()> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -95,46 +101,27 @@ impl Film {
         match ext.as_str() {
             "png" => {
                 let img = self.to_rgb8(tonemap, exposure);
-                write_atomic(path, |tmp| {
-                    img.save_with_format(tmp, image::ImageFormat::Png)
-                        .map_err(|e| ViewError::image(path, e))
-                })
+                set.write(path, |w| img.write_to(w, image::ImageFormat::Png))?;
             }
-            "exr" => write_atomic(path, |tmp| {
+            "exr" => {
+                use exr::prelude::*;
                 let w = self.width as usize;
-                exr::prelude::write_rgb_file(tmp, w, self.height as usize, |x, y| {
-                    let c = self.pixels[y * w + x] * exposure;
+                let channels = SpecificChannels::rgb(|p: Vec2<usize>| {
+                    let c = self.pixels[p.y() * w + p.x()] * exposure;
                     (c.x, c.y, c.z)
-                })
-                .map_err(|e| ViewError::Exr {
-                    path: path.to_path_buf(),
-                    message: e.to_string(),
-                })
-            }),
-            _ => Err(ViewError::Invalid(format!(
-                "{}: output must end in .png or .exr",
-                path.display()
-            ))),
+                });
+                let image = Image::from_channels((w, self.height as usize), channels);
+                set.write(path, |out| image.write().to_buffered(out))?;
+            }
+            _ => {
+                return Err(ViewError::Invalid(format!(
+                    "{}: output must end in .png or .exr",
+                    path.display()
+                )));
+            }
         }
+        Ok(())
     }
-}
-
-/// Run `write` on a temporary path next to `path`, then rename it into place.
-pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Result<()> {
-    let dir = match path.parent() {
-        Some(d) if !d.as_os_str().is_empty() => d,
-        _ => Path::new("."),
-    };
-    let ext = path.extension().and_then(|e| e.to_str()).unwrap_or("tmp");
-    let tmp = tempfile::Builder::new()
-        .prefix(".sdf-view-")
-        .suffix(&format!(".{ext}"))
-        .tempfile_in(dir)
-        .map_err(|e| ViewError::io(dir, e))?;
-    write(tmp.path())?;
-    tmp.persist(path)
-        .map_err(|e| ViewError::io(path, e.error))?;
-    Ok(())
 }
 
 #[cfg(test)]
@@ -161,12 +148,12 @@ mod tests {
         f.pixels[4] = Vec3::new(2.0, 0.25, 0.0);
         let png = dir.path().join("a.png");
         let exr = dir.path().join("a.exr");
-        f.write(&png, Tonemap::Clamp, 1.0).unwrap();
-        f.write(&exr, Tonemap::Clamp, 1.0).unwrap();
-        assert!(
-            f.write(&dir.path().join("a.bmp"), Tonemap::Clamp, 1.0)
-                .is_err()
-        );
+        let mut set = sdf_io::OutputSet::new("sdf-view");
+        f.write(&mut set, &png, Tonemap::Clamp, 1.0).unwrap();
+        f.write(&mut set, &exr, Tonemap::Clamp, 1.0).unwrap();
+        let bmp = dir.path().join("a.bmp");
+        assert!(f.write(&mut set, &bmp, Tonemap::Clamp, 1.0).is_err());
+        set.commit().unwrap();
         let names: Vec<_> = std::fs::read_dir(dir.path())
             .unwrap()
             .map(|e| e.unwrap().file_name().into_string().unwrap())

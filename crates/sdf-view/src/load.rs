@@ -128,6 +128,8 @@ pub use sdf_gltf::COORDINATE_LIMIT;
 pub struct LoadOptions {
     /// Replace every material's base colour texture with this file (UV set 0, factor 1).
     pub texture: Option<PathBuf>,
+    /// Whether the model may name files outside its folder.
+    pub access: sdf_io::Access,
 }
 
 /// A loaded scene: triangles, materials and textures.
@@ -152,8 +154,8 @@ impl Model {
             .map(|e| e.to_ascii_lowercase())
             .unwrap_or_default();
         let mut model = match ext.as_str() {
-            "gltf" | "glb" => load_gltf(path)?,
-            "obj" => load_obj(path)?,
+            "gltf" | "glb" => load_gltf(path, options.access)?,
+            "obj" => load_obj(path, options.access)?,
             _ => {
                 return Err(ViewError::model(
                     path,
@@ -180,15 +182,16 @@ impl Model {
                 before - model.triangles.len()
             ));
         }
+        if model.triangles.is_empty() {
+            return Err(ViewError::model(path, "no triangles in the default scene"));
+        }
         // Far-out coordinates overflow the BVH builder (obvhs panics) and the camera fit.
         let b = model.bounds();
         let largest = b.min.abs().max(b.max.abs()).max_element();
-        sdf_gltf::check_coordinate_extent(largest).map_err(|e| ViewError::model(path, e))?;
+        sdf_gltf::check_coordinate_extent(largest)
+            .map_err(|e| ViewError::model(path, e.to_string()))?;
         if let Some(tex) = &options.texture {
             model.override_texture(tex)?;
-        }
-        if model.triangles.is_empty() {
-            return Err(ViewError::model(path, "no triangles in the default scene"));
         }
         Ok(model)
     }
@@ -262,72 +265,8 @@ fn wrap(mode: gltf::texture::WrappingMode) -> WrapMode {
     }
 }
 
-fn gltf_image(data: &gltf::image::Data, space: ColourSpace) -> Option<Image> {
-    use gltf::image::Format as F;
-    let (w, h) = (data.width, data.height);
-    let n = (w * h) as usize;
-    let px = &data.pixels;
-    let rgba8 = |ch: usize| -> Vec<u8> {
-        let mut out = Vec::with_capacity(n * 4);
-        for p in px.chunks_exact(ch) {
-            match ch {
-                1 => out.extend_from_slice(&[p[0], p[0], p[0], 255]),
-                2 => out.extend_from_slice(&[p[0], p[0], p[0], p[1]]),
-                3 => out.extend_from_slice(&[p[0], p[1], p[2], 255]),
-                _ => out.extend_from_slice(&[p[0], p[1], p[2], p[3]]),
-            }
-        }
-        out
-    };
-    let dynamic = match data.format {
-        F::R8 => return Some(Image::from_rgba8(w, h, &rgba8(1), space)),
-        F::R8G8 => return Some(Image::from_rgba8(w, h, &rgba8(2), space)),
-        F::R8G8B8 => return Some(Image::from_rgba8(w, h, &rgba8(3), space)),
-        F::R8G8B8A8 => return Some(Image::from_rgba8(w, h, px, space)),
-        F::R16 | F::R16G16 | F::R16G16B16 | F::R16G16B16A16 => {
-            let ch = match data.format {
-                F::R16 => 1,
-                F::R16G16 => 2,
-                F::R16G16B16 => 3,
-                _ => 4,
-            };
-            let v: Vec<u16> = px
-                .chunks_exact(2)
-                .map(|b| u16::from_le_bytes([b[0], b[1]]))
-                .collect();
-            let mut out = Vec::with_capacity(n * 4);
-            for p in v.chunks_exact(ch) {
-                match ch {
-                    1 => out.extend_from_slice(&[p[0], p[0], p[0], u16::MAX]),
-                    2 => out.extend_from_slice(&[p[0], p[0], p[0], p[1]]),
-                    3 => out.extend_from_slice(&[p[0], p[1], p[2], u16::MAX]),
-                    _ => out.extend_from_slice(p),
-                }
-            }
-            image::DynamicImage::ImageRgba16(image::ImageBuffer::from_raw(w, h, out)?)
-        }
-        F::R32G32B32FLOAT | F::R32G32B32A32FLOAT => {
-            let ch = if data.format == F::R32G32B32FLOAT {
-                3
-            } else {
-                4
-            };
-            let v: Vec<f32> = px
-                .chunks_exact(4)
-                .map(|b| f32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-                .collect();
-            let mut out = Vec::with_capacity(n * 4);
-            for p in v.chunks_exact(ch) {
-                out.extend_from_slice(&[p[0], p[1], p[2], if ch == 4 { p[3] } else { 1.0 }]);
-            }
-            image::DynamicImage::ImageRgba32F(image::ImageBuffer::from_raw(w, h, out)?)
-        }
-    };
-    Some(Image::from_dynamic(&dynamic, space))
-}
-
 struct GltfTextures<'a> {
-    images: &'a [gltf::image::Data],
+    images: &'a [image::DynamicImage],
     decoded: HashMap<(usize, ColourSpace), Arc<Image>>,
     textures: Vec<Texture>,
     warnings: Vec<String>,
@@ -351,12 +290,7 @@ impl GltfTextures<'_> {
         let image = match self.decoded.get(&(index, space)) {
             Some(i) => i.clone(),
             None => {
-                let Some(img) = gltf_image(data, space) else {
-                    self.warnings
-                        .push(format!("image {index}: unsupported pixel data, ignored"));
-                    return None;
-                };
-                let img = Arc::new(img);
+                let img = Arc::new(Image::from_dynamic(data, space));
                 self.decoded.insert((index, space), img.clone());
                 img
             }
@@ -388,40 +322,20 @@ impl GltfTextures<'_> {
     }
 }
 
-fn load_gltf(path: &Path) -> Result<Model> {
+fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
     let fail = |message: String| ViewError::model(path, message);
-    let bytes = std::fs::read(path).map_err(|e| ViewError::io(path, e))?;
-    // The JSON parser's "EOF while parsing" would hide the plain cause.
-    if bytes.is_empty() {
-        return Err(fail("the file is empty".into()));
-    }
-    let parsed = gltf::Gltf::from_slice(&bytes).map_err(|e| fail(format!("glTF: {e}")))?;
-    sdf_gltf::check_views(&parsed).map_err(fail)?;
-    // As `gltf::import` does, but checking first what it would panic on or report without
-    // naming the file or image.
-    let dir = path.parent().unwrap_or(Path::new("./"));
-    sdf_gltf::check_external_files(&parsed, dir).map_err(fail)?;
-    let gltf::Gltf {
-        document: doc,
-        blob,
-    } = parsed;
-    let buffers =
-        gltf::import_buffers(&doc, Some(dir), blob).map_err(|e| fail(format!("glTF: {e}")))?;
+    let mut opened = sdf_gltf::open(path, access).map_err(|e| fail(e.to_string()))?;
+    let doc = opened.document.clone();
     let images = doc
         .images()
         .map(|image| {
-            gltf::image::Data::from_source(image.source(), Some(dir), &buffers).map_err(|e| {
-                fail(format!(
-                    "image {}{} cannot be decoded: {e}",
-                    image.index(),
-                    image
-                        .name()
-                        .map(|n| format!(" (`{n}`)"))
-                        .unwrap_or_default()
-                ))
-            })
+            opened
+                .image(&image)
+                .map(|i| i.pixels)
+                .map_err(|e| fail(e.to_string()))
         })
         .collect::<Result<Vec<_>>>()?;
+    let buffers = &opened.buffers;
     let mut tex = GltfTextures {
         images: &images,
         decoded: HashMap::new(),
@@ -464,12 +378,14 @@ fn load_gltf(path: &Path) -> Result<Model> {
 
     let mut triangles = Vec::new();
     let mut warnings = Vec::new();
-    for (node, world) in sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(fail)? {
+    for (node, world) in
+        sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(|e| fail(e.to_string()))?
+    {
         let Some(mesh) = node.mesh() else { continue };
         let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
         for prim in mesh.primitives() {
-            sdf_gltf::check_primitive(&mesh, &prim).map_err(fail)?;
-            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+            sdf_gltf::check_primitive(&mesh, &prim).map_err(|e| fail(e.to_string()))?;
+            let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
             let Some(positions) = reader.read_positions() else {
                 warnings.push(format!(
                     "mesh {}: primitive without POSITION skipped",
@@ -598,27 +514,52 @@ fn fix_zero_normals(tris: &mut [Triangle]) {
 // ---------------------------------------------------------------------------------------------
 // OBJ
 
-fn resolve_map(dir: &Path, name: &str) -> Option<PathBuf> {
-    let direct = dir.join(name);
-    if direct.exists() {
-        return Some(direct);
+/// The image a `map_Kd` names, inside `folder`: the whole value, or its last word
+/// (`map_Kd -s 1 1 1 file.png` puts options before the file name). `None` if neither exists.
+fn resolve_map(folder: &sdf_io::Folder, name: &str) -> Result<Option<PathBuf>> {
+    let what = "texture map";
+    let last = name.split_whitespace().last().unwrap_or(name);
+    for candidate in [name, last] {
+        match folder.resolve(what, candidate) {
+            Ok(p) => return Ok(Some(p)),
+            Err(sdf_io::Error::Missing { .. }) => continue,
+            Err(e) => return Err(e.into()),
+        }
     }
-    // `map_Kd -s 1 1 1 file.png`: options before the file name.
-    let last = name.split_whitespace().last()?;
-    let p = dir.join(last);
-    p.exists().then_some(p)
+    Ok(None)
 }
 
-fn load_obj(path: &Path) -> Result<Model> {
+fn load_obj(path: &Path, access: sdf_io::Access) -> Result<Model> {
     let opts = tobj::LoadOptions {
         triangulate: true,
         single_index: false,
         ignore_points: true,
         ignore_lines: true,
     };
-    let (models, mtl) =
-        tobj::load_obj(path, &opts).map_err(|e| ViewError::model(path, format!("OBJ: {e}")))?;
-    let dir = path.parent().unwrap_or(Path::new("."));
+    let bytes = sdf_io::read_file("model", path, sdf_io::limits::MODEL)?;
+    let folder = sdf_io::Folder::of(path, access)?;
+    // tobj reports only "cannot open" for a material library; the real reason is kept here.
+    let refused: std::cell::RefCell<Option<sdf_io::Error>> = Default::default();
+    let (models, mtl) = tobj::load_obj_buf(&mut &bytes[..], &opts, |name| {
+        let read = folder.read(
+            "material library",
+            &name.to_string_lossy(),
+            sdf_io::limits::TEXT,
+        );
+        match read {
+            Ok(text) => tobj::load_mtl_buf(&mut &text[..]),
+            Err(e) => {
+                if !matches!(e, sdf_io::Error::Missing { .. }) {
+                    *refused.borrow_mut() = Some(e);
+                }
+                Err(tobj::LoadError::OpenFileFailed)
+            }
+        }
+    })
+    .map_err(|e| ViewError::model(path, format!("OBJ: {e}")))?;
+    if let Some(e) = refused.into_inner() {
+        return Err(e.into());
+    }
     let mut warnings = Vec::new();
     let mut materials = Vec::new();
     let mut textures = Vec::new();
@@ -633,7 +574,7 @@ fn load_obj(path: &Path) -> Result<Model> {
                     mat.base_colour = Vec4::new(kd[0], kd[1], kd[2], 1.0);
                 }
                 if let Some(map) = m.diffuse_texture.as_deref().filter(|s| !s.is_empty()) {
-                    match resolve_map(dir, map) {
+                    match resolve_map(&folder, map)? {
                         Some(p) => {
                             let image = Arc::new(Image::load(&p, ColourSpace::Srgb)?);
                             textures.push(Texture::new(image));

@@ -9,6 +9,7 @@ use anyhow::{Context, Result, bail};
 use clap::{Args, Parser, Subcommand, ValueEnum};
 use glam::Vec3;
 
+use sdf_io::{Access, OutputSet};
 use sdf_view::compare;
 use sdf_view::scene::SceneFile;
 use sdf_view::{
@@ -125,6 +126,10 @@ struct RenderArgs {
     /// Worker threads (default: all cores).
     #[arg(long)]
     threads: Option<usize>,
+    /// Let the model and scene files name files outside their own folder (absolute paths,
+    /// `file:` URLs, `..`): only for files you trust.
+    #[arg(long)]
+    allow_outside_paths: bool,
     /// Print the camera as --look-from/--look-at/--up/--fov arguments.
     #[arg(long)]
     print_camera: bool,
@@ -163,6 +168,7 @@ fn parse_tonemap(s: &str) -> std::result::Result<Tonemap, String> {
 
 fn main() -> ExitCode {
     let cli = Cli::parse();
+    sdf_io::clean_up_on_interrupt("sdf-view");
     let result = match cli.command {
         Command::Render(args) => render(*args),
         Command::Compare(args) => compare_cmd(args),
@@ -204,10 +210,9 @@ fn compare_cmd(args: CompareArgs) -> Result<()> {
     );
     if let Some(out) = &args.diff {
         let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
-        sdf_view::film::write_atomic(out, |tmp| {
-            img.save_with_format(tmp, image::ImageFormat::Png)
-                .map_err(|e| sdf_view::ViewError::Invalid(format!("{}: {e}", out.display())))
-        })?;
+        let mut set = OutputSet::new("sdf-view");
+        set.write(out, |w| img.write_to(w, image::ImageFormat::Png))?;
+        set.commit()?;
         let _ = writeln!(
             stdout,
             "diff {} (viridis, yellow = {:.4})",
@@ -218,26 +223,26 @@ fn compare_cmd(args: CompareArgs) -> Result<()> {
     Ok(())
 }
 
-fn check_output(path: &Path) -> Result<()> {
-    let ext = path
-        .extension()
-        .and_then(|e| e.to_str())
-        .map(|e| e.to_ascii_lowercase());
-    match ext.as_deref() {
-        Some("png") | Some("exr") => {}
-        _ => bail!("{}: output must end in .png or .exr", path.display()),
-    }
-    if let Some(dir) = path.parent().filter(|d| !d.as_os_str().is_empty())
-        && !dir.is_dir()
-    {
-        bail!("{}: output directory does not exist", dir.display());
-    }
+/// The render's output must be a `.png` or `.exr` in an existing folder, and none of its inputs.
+fn check_output(path: &Path, inputs: &[Option<&PathBuf>]) -> Result<()> {
+    let planned = [sdf_io::Planned {
+        option: "-o",
+        path: path.to_path_buf(),
+        extensions: &["png", "exr"],
+    }];
+    let inputs: Vec<&Path> = inputs.iter().flatten().map(|p| p.as_path()).collect();
+    OutputSet::check(&planned, &inputs)?;
     Ok(())
 }
 
 fn render(args: RenderArgs) -> Result<()> {
+    let access = if args.allow_outside_paths {
+        Access::Anywhere
+    } else {
+        Access::Confined
+    };
     let file = match &args.scene {
-        Some(p) => Some(SceneFile::load(p)?),
+        Some(p) => Some(SceneFile::load(p, access)?),
         None => None,
     };
     if let Some(f) = &file
@@ -266,7 +271,16 @@ fn render(args: RenderArgs) -> Result<()> {
         .clone()
         .or(f.output.clone())
         .unwrap_or_else(|| PathBuf::from("render.png"));
-    check_output(&output)?;
+    check_output(
+        &output,
+        &[
+            Some(&model_path),
+            args.scene.as_ref(),
+            args.texture.as_ref().or(f.texture.as_ref()),
+            args.reference.as_ref().or(f.reference.as_ref()),
+            args.env.as_ref().or(f.lights.env.as_ref()),
+        ],
+    )?;
 
     let width = args.width.or(f.width).unwrap_or(512);
     let height = args.height.or(f.height).unwrap_or(512);
@@ -334,7 +348,7 @@ fn render(args: RenderArgs) -> Result<()> {
 
     let t0 = Instant::now();
     let texture = args.texture.clone().or(f.texture.clone());
-    let model = Model::load(&model_path, &LoadOptions { texture })?;
+    let model = Model::load(&model_path, &LoadOptions { texture, access })?;
     if !args.quiet {
         for w in &model.warnings {
             eprintln!("sdf-view: warning: {}: {w}", model_path.display());
@@ -448,7 +462,9 @@ fn render(args: RenderArgs) -> Result<()> {
     } else {
         (tonemap, exposure)
     };
-    film.write(&output, tm, ex)?;
+    let mut set = OutputSet::new("sdf-view");
+    film.write(&mut set, &output, tm, ex)?;
+    set.commit()?;
     if !args.quiet {
         eprintln!(
             "sdf-view: {} triangles, load+BVH {:.0} ms (BVH {:.1} ms), render {:.2} s ({} spp, {} threads){} -> {}",

@@ -148,10 +148,36 @@ impl SceneFile {
         Ok(s)
     }
 
-    pub fn load(path: &Path) -> Result<SceneFile> {
-        let text = std::fs::read_to_string(path).map_err(|e| ViewError::io(path, e))?;
-        let dir = path.parent().unwrap_or(Path::new(""));
-        SceneFile::parse(&text, dir, path)
+    /// Reads a scene file. The files it names must lie in its folder (its output too) unless
+    /// `access` allows any.
+    pub fn load(path: &Path, access: sdf_io::Access) -> Result<SceneFile> {
+        let bytes = sdf_io::read_file("scene file", path, sdf_io::limits::TEXT)?;
+        let text = String::from_utf8(bytes).map_err(|_| ViewError::Scene {
+            path: path.to_path_buf(),
+            message: "the file is not UTF-8 text".into(),
+        })?;
+        let folder = sdf_io::Folder::of(path, access)?;
+        let mut s = SceneFile::parse(&text, Path::new(""), path)?;
+        let resolve = |what: &str, p: &mut PathBuf| -> Result<()> {
+            *p = folder.resolve(what, &p.to_string_lossy())?;
+            Ok(())
+        };
+        if !s.model.to_string_lossy().starts_with("builtin:") {
+            resolve("scene's model", &mut s.model)?;
+        }
+        if let Some(p) = &mut s.texture {
+            resolve("scene's texture", p)?;
+        }
+        if let Some(p) = &mut s.reference {
+            resolve("scene's reference", p)?;
+        }
+        if let Some(p) = &mut s.lights.env {
+            resolve("scene's environment map", p)?;
+        }
+        if let Some(p) = &mut s.output {
+            *p = folder.output("scene's output", &p.to_string_lossy())?;
+        }
+        Ok(s)
     }
 }
 

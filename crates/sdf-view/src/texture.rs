@@ -113,9 +113,13 @@ impl Image {
         }
     }
 
-    /// Load a texture file (PNG, JPEG, HDR).
+    /// Load a texture file (PNG, JPEG, HDR), within [`sdf_io::decode_image`]'s limits.
     pub fn load(path: &Path, space: ColourSpace) -> Result<Self> {
-        let img = image::open(path).map_err(|e| ViewError::image(path, e))?;
+        let bytes = sdf_io::read_file("image", path, sdf_io::limits::IMAGE)?;
+        let img = sdf_io::decode_image(&bytes, None).map_err(|reason| ViewError::Image {
+            path: path.into(),
+            reason,
+        })?;
         let out = Image::from_dynamic(&img, space);
         if out.width == 0 || out.height == 0 {
             return Err(ViewError::Invalid(format!(
