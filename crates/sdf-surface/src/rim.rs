@@ -161,6 +161,13 @@ fn chord_walk(segments: &[(Vec3, Vec3)], step: impl Fn(Vec3) -> f32) -> Vec<(usi
         );
         let u = (-qb + (qb * qb - qc).max(0.0).sqrt()).clamp(t, 1.0);
         let q = a + ab * u;
+        if u <= t || q == from {
+            // No progress (a step below the precision of coordinates far from the origin):
+            // on to the next segment, so that the walk always ends.
+            seg += 1;
+            t = 0.0;
+            continue;
+        }
         stops.push((seg, u, q));
         (t, from) = (u, q);
         radius = step(from);
