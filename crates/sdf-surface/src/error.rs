@@ -61,6 +61,19 @@ pub enum Error {
     /// A texture-state file is unreadable, damaged or inconsistent (the message says how).
     #[error("{0}")]
     State(String),
+    /// The surface graph's refinement would pass its budget (refined triangles per point and
+    /// input triangle) even at the input's own edge lengths: points piled up in one place.
+    #[error(
+        "the surface graph of {points} points on {triangles} triangles needs more than {budget} refined triangles (are many points piled up in one place?)"
+    )]
+    RefinementTooLarge {
+        /// Number of points.
+        points: usize,
+        /// Number of input triangles.
+        triangles: usize,
+        /// Most refined triangles allowed.
+        budget: usize,
+    },
     /// Quality figures need at least two points.
     #[error("quality needs at least two points, got {0}")]
     TooFewPoints(usize),

@@ -62,6 +62,16 @@ use crate::relax::SurfacePoint;
 /// (roughly 7–20 refined vertices per point, depending on how coarse the input is), enough for the discrete Voronoi cells to
 /// have the right adjacency in almost all places (the repair handles the rest).
 pub const REFINE_EDGE: f32 = 0.6;
+/// Refined triangles allowed per point and per input triangle (the models in
+/// `../shared/models` take 5–13). Where the target edge would take more (long slivers
+/// multiply under bisection, so one vertex far from the rest of a model asks for billions),
+/// the target is doubled until it fits; where even the input's own edges do not fit
+/// (points piled up by a hostile texture state), [`SurfaceGraph::new`] fails with
+/// [`Error::RefinementTooLarge`]. Either way work and memory stay proportional to points and
+/// triangles.
+pub const REFINE_BUDGET: usize = 64;
+/// Most (points without a face × faces) the insertion of left-out points may scan.
+const MAX_INSERT_WORK: u64 = 2_000_000_000;
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
 /// Restarts of the repair with wider clearing when it changed the topology.
@@ -1053,6 +1063,39 @@ fn project(p: Vec3, [a, b, c]: [Vec3; 3]) -> Option<([f32; 3], f32)> {
     Some(([1.0 - v - w, v, w], h))
 }
 
+/// The refinement for points `spacing` apart, with a coarser target edge where the
+/// budget ([`REFINE_BUDGET`]) needs it.
+fn refine_within_budget(
+    mesh: &TriMesh,
+    spacing: f32,
+    points: &[(u32, [f32; 3])],
+) -> Result<Refinement> {
+    let max_triangles = REFINE_BUDGET.saturating_mul(points.len() + mesh.triangle_count());
+    let longest = mesh
+        .triangles()
+        .iter()
+        .flat_map(|t| {
+            let [a, b, c] = t.map(|v| mesh.positions()[v as usize]);
+            [a.distance(b), b.distance(c), c.distance(a)]
+        })
+        .fold(0.0f32, f32::max);
+    let mut edge = REFINE_EDGE * spacing;
+    loop {
+        if let Some(r) = refine(mesh, edge, points, max_triangles) {
+            return Ok(r);
+        }
+        // Past the longest input edge a longer target changes nothing.
+        if edge >= longest || !edge.is_finite() {
+            return Err(Error::RefinementTooLarge {
+                points: points.len(),
+                triangles: mesh.triangle_count(),
+                budget: max_triangles,
+            });
+        }
+        edge *= 2.0;
+    }
+}
+
 impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
@@ -1084,8 +1127,9 @@ impl SurfaceGraph {
         // The input's Euler characteristics on the other core while the refinement runs.
         let (input, r) = rayon::join(
             || input_euler(mesh),
-            || refine(mesh, REFINE_EDGE * spacing, &on_input),
+            || refine_within_budget(mesh, spacing, &on_input),
         );
+        let r = r?;
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -1147,6 +1191,14 @@ impl SurfaceGraph {
                 for &v in t {
                     in_face[v as usize] = true;
                 }
+            }
+            // Each insertion scans the faces: far too many points without one (a hostile
+            // state piling points up) would take hours.
+            let missing = in_face.iter().filter(|&&x| !x).count();
+            if missing as u64 * faces.len() as u64 > MAX_INSERT_WORK {
+                return Err(Error::GraphMesh(format!(
+                    "{missing} of {np} points have no face (are many points piled up in one place?)"
+                )));
             }
             let mut inserted = false;
             for i in 0..np {
@@ -1521,7 +1573,7 @@ mod tests {
                 (t, [1.0 - a - b, a, b])
             })
             .collect();
-        let r = refine(&mesh, 0.05, &points);
+        let r = refine(&mesh, 0.05, &points, usize::MAX).unwrap();
         let seeds: Vec<(u32, Vec3)> = points
             .iter()
             .map(|&(t, w)| {

@@ -28,6 +28,9 @@ const LEAF: u32 = 1 << 31;
 const RELATIVE: f32 = 0.5;
 /// Leaves holding several points are bisected at most this deep.
 const MAX_DEPTH: u8 = 48;
+/// Most nodes any refinement may have: inner entries of the tree hold `first_child << 2`
+/// below the [`LEAF`] bit.
+const MAX_NODES: usize = (1 << 29) - 8;
 
 /// The refined mesh and the bisection trees over the input triangles.
 pub(crate) struct Refinement {
@@ -59,6 +62,8 @@ struct Bisection {
     pos: Vec<Vec3>,
     border: Vec<bool>,
     node: Vec<Node>,
+    /// Most nodes allowed; a bisection that would pass it is not made.
+    max_nodes: usize,
 }
 
 /// One node of the bisection trees. One record per node, so that a bisection, which reads
@@ -166,11 +171,16 @@ impl Bisection {
     }
 
     /// Bisects leaf `t` across its longest edge, first bisecting whatever the longest-edge
-    /// propagation path requires.
-    fn lepp(&mut self, t: u32, stack: &mut Vec<u32>) {
+    /// propagation path requires. Returns `false`, leaving the mesh conforming but `t`
+    /// perhaps unsplit, if that would pass the node budget.
+    fn lepp(&mut self, t: u32, stack: &mut Vec<u32>) -> bool {
         stack.clear();
         stack.push(t);
         while let Some(&x) = stack.last() {
+            // A step adds at most four nodes.
+            if self.node.len() + 4 > self.max_nodes {
+                return false;
+            }
             if self.node[x as usize].child != NONE {
                 stack.pop();
                 continue;
@@ -206,6 +216,7 @@ impl Bisection {
             self.node[uc as usize].adj[ku] = xc;
             stack.pop();
         }
+        true
     }
 
     fn midpoint(&mut self, a: u32, b: u32, border: bool) -> u32 {
@@ -397,8 +408,16 @@ pub(crate) fn clamp_bary(b: [f32; 3]) -> [f32; 3] {
 
 /// Refines `mesh` until no triangle has an edge longer than `max_edge` and no refined
 /// triangle holds more than one of `points` (given on the input mesh; bisected at most
-/// [`MAX_DEPTH`] levels deep for that).
-pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) -> Refinement {
+/// [`MAX_DEPTH`] levels deep for that). `None` if that takes more than `max_triangles`
+/// refined triangles: the work and memory never exceed what that many take (long slivers
+/// multiply under bisection, about `(length / max_edge)^1.6` triangles each, so a single
+/// vertex far from the rest of a model would otherwise ask for billions).
+pub(crate) fn refine(
+    mesh: &TriMesh,
+    max_edge: f32,
+    points: &[(u32, [f32; 3])],
+    max_triangles: usize,
+) -> Option<Refinement> {
     let nt = mesh.triangle_count();
     let tri = mesh.triangles().to_vec();
     // Only reciprocal neighbours count (anything else is treated as a border).
@@ -423,12 +442,23 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
             }
         }
     }
+    // Every bisection adds two nodes and one leaf: `nt` roots and `l` leaves are
+    // `2 l - nt` nodes.
+    let max_nodes = max_triangles
+        .saturating_mul(2)
+        .saturating_sub(nt)
+        .min(MAX_NODES);
+    if nt > max_nodes {
+        return None;
+    }
     // A rough size guess (about 2.3 leaves per max_edge² of area) avoids regrowing.
-    let guess = (mesh.total_area() / (max_edge as f64).powi(2) * 5.0).min(5e7) as usize + 2 * nt;
+    let guess = ((mesh.total_area() / (max_edge as f64).powi(2) * 5.0).min(5e7) as usize + 2 * nt)
+        .min(max_nodes);
     let mut b = Bisection {
         pos: Vec::with_capacity(guess / 2 + mesh.positions().len()),
         border: Vec::with_capacity(guess / 2 + mesh.positions().len()),
         node: Vec::with_capacity(guess),
+        max_nodes,
     };
     b.pos.extend_from_slice(mesh.positions());
     b.border.extend_from_slice(&border);
@@ -450,8 +480,11 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
     let mut stack = Vec::new();
     let mut i = 0;
     while i < b.node.len() {
-        if b.node[i].child == NONE && b.node[i].long_len > b.node[i].limit {
-            b.lepp(i as u32, &mut stack);
+        if b.node[i].child == NONE
+            && b.node[i].long_len > b.node[i].limit
+            && !b.lepp(i as u32, &mut stack)
+        {
+            return None;
         }
         i += 1;
     }
@@ -474,8 +507,8 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
             break;
         }
         for t in crowded {
-            if b.node[t as usize].child == NONE && b.longest(t).1 > 0.0 {
-                b.lepp(t, &mut stack);
+            if b.node[t as usize].child == NONE && b.longest(t).1 > 0.0 && !b.lepp(t, &mut stack) {
+                return None;
             }
         }
     }
@@ -497,14 +530,14 @@ pub(crate) fn refine(mesh: &TriMesh, max_edge: f32, points: &[(u32, [f32; 3])]) 
             }
         })
         .collect();
-    Refinement {
+    Some(Refinement {
         positions: b.pos,
         triangles,
         border: b.border,
         depth,
         tree: subtrees_together(&tree, nt),
         roots: nt,
-    }
+    })
 }
 
 /// The same trees with every input triangle's subtree stored in one run, depth first (nodes
@@ -559,7 +592,7 @@ mod tests {
         };
         // Points clustered in a few places force deep trees there.
         let points: Vec<(u32, [f32; 3])> = (0..300).map(|_| random_point()).collect();
-        let r = refine(&mesh, 0.05, &points);
+        let r = refine(&mesh, 0.05, &points, usize::MAX).unwrap();
         assert!(r.depth > 8, "depth {}", r.depth);
         let queries: Vec<(u32, [f32; 3])> = (0..1001).map(|_| random_point()).collect();
         let mut batched = vec![(0, [0.0; 3]); queries.len()];

@@ -15,6 +15,17 @@ const MAGIC: &[u8; 8] = b"SDFSTATE";
 /// Format version; bumped whenever the fields or their meaning change.
 pub const STATE_VERSION: u32 = 1;
 
+/// Most points a texture state may hold (what `sdf-bake --points` allows).
+pub const MAX_POINTS: usize = 1_000_000;
+/// Most triangles a texture state may hold (what the model loaders allow).
+pub const MAX_TRIANGLES: usize = 10_000_000;
+/// Most vertex positions a texture state may hold (a welded mesh has about half as many
+/// vertices as triangles; every triangle with its own three is the most that makes sense).
+pub const MAX_POSITIONS: usize = 3 * MAX_TRIANGLES;
+/// How far a stored barycentric coordinate may lie below zero, and their sum from one
+/// (relaxed points are clamped and normalised, so only rounding is expected).
+const BARY_TOLERANCE: f32 = 1e-3;
+
 /// The contents of a texture-state file.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 pub struct TextureState {
@@ -54,6 +65,9 @@ impl TextureState {
                 "texture-state format version {version}, but this build reads version {STATE_VERSION}"
             )));
         }
+        // The element counts are read first, so that a count no file of this length could
+        // hold (or no texture state should) is refused before anything is allocated.
+        check_counts(&bytes[12..]).map_err(|e| bad(format!("corrupt texture state: {e}")))?;
         let (state, rest): (TextureState, &[u8]) = postcard::take_from_bytes(&bytes[12..])
             .map_err(|e| bad(format!("truncated or corrupt texture state ({e})")))?;
         if !rest.is_empty() {
@@ -65,13 +79,110 @@ impl TextureState {
         Ok(state)
     }
 
+    /// Checks what decoding cannot: counts within the limits, points on existing triangles
+    /// with finite, non-negative barycentrics summing to one (up to rounding). Vertex
+    /// indices and positions are checked when the mesh is built.
+    pub fn check(&self) -> Result<()> {
+        let bad = |reason: String| Err(Error::State(format!("texture state: {reason}")));
+        for (what, n, max) in [
+            ("points", self.points.len(), MAX_POINTS),
+            ("triangles", self.triangles.len(), MAX_TRIANGLES),
+            ("vertex positions", self.positions.len(), MAX_POSITIONS),
+        ] {
+            if n > max {
+                return bad(format!("{n} {what}, more than the {max} allowed"));
+            }
+        }
+        let nt = self.triangles.len();
+        for (i, &(t, b)) in self.points.iter().enumerate() {
+            if t as usize >= nt {
+                return Err(Error::PointOutOfRange {
+                    point: i,
+                    triangle: t,
+                    triangle_count: nt,
+                });
+            }
+            let sum = b.iter().map(|&x| x as f64).sum::<f64>();
+            if !b.iter().all(|x| x.is_finite() && *x >= -BARY_TOLERANCE)
+                || (sum - 1.0).abs() > BARY_TOLERANCE as f64
+            {
+                return bad(format!(
+                    "point {i} has barycentric coordinates {b:?} (they must be non-negative and sum to 1)"
+                ));
+            }
+        }
+        Ok(())
+    }
+
     /// Reads a texture-state file.
     pub fn read(path: &Path) -> Result<TextureState> {
+        // A file far larger than the largest state is refused before it is read.
+        let max_len = 12
+            + 2 * (1 << 20)
+            + 12 * MAX_POSITIONS as u64
+            + 15 * MAX_TRIANGLES as u64
+            + 17 * MAX_POINTS as u64;
+        let len = std::fs::metadata(path).map_or(0, |m| m.len());
+        if len > max_len + (64 << 20) {
+            return Err(Error::State(format!(
+                "{}: {len} bytes, more than any texture state holds",
+                path.display()
+            )));
+        }
         let bytes = std::fs::read(path)
             .map_err(|e| Error::State(format!("cannot read {}: {e}", path.display())))?;
         TextureState::from_bytes(&bytes)
             .map_err(|e| Error::State(format!("{}: {e}", path.display())))
     }
+}
+
+/// Reads postcard's varint encoding of an unsigned integer.
+fn varint(bytes: &mut &[u8]) -> Result<u64, String> {
+    let mut value = 0u64;
+    for i in 0..10 {
+        let (&b, rest) = bytes.split_first().ok_or("truncated")?;
+        *bytes = rest;
+        value |= ((b & 0x7f) as u64) << (7 * i);
+        if b & 0x80 == 0 {
+            return Ok(value);
+        }
+    }
+    Err("overlong varint".into())
+}
+
+/// Walks the postcard encoding of a [`TextureState`] reading only the lengths, and checks
+/// each against the limits and against the bytes left (every position takes 12 bytes, every
+/// triangle at least 3, every point at least 13): decoding then allocates no more than the
+/// file's own size warrants.
+fn check_counts(body: &[u8]) -> Result<(), String> {
+    let mut at = body;
+    let count = |at: &mut &[u8], what: &str, max: usize, min_bytes: usize| {
+        let n = varint(at)?;
+        if n > max as u64 {
+            return Err(format!("{n} {what}, more than the {max} allowed"));
+        }
+        let n = n as usize;
+        if n * min_bytes > at.len() {
+            return Err(format!(
+                "{n} {what} claimed, but only {} bytes follow",
+                at.len()
+            ));
+        }
+        Ok(n)
+    };
+    for what in ["preset name", "preset text"] {
+        let n = count(&mut at, &format!("bytes of {what}"), usize::MAX >> 8, 1)?;
+        at = &at[n..];
+    }
+    varint(&mut at)?;
+    let n = count(&mut at, "vertex positions", MAX_POSITIONS, 12)?;
+    at = &at[12 * n..];
+    let n = count(&mut at, "triangles", MAX_TRIANGLES, 3)?;
+    for _ in 0..3 * n {
+        varint(&mut at)?;
+    }
+    count(&mut at, "points", MAX_POINTS, 13)?;
+    Ok(())
 }
 
 #[cfg(test)]

@@ -166,6 +166,7 @@ impl SurfaceTexture {
 
     /// Rebuilds the texture a state describes, exactly as it was baked.
     pub fn from_state(state: &TextureState) -> Result<SurfaceTexture> {
+        state.check()?;
         let preset = Preset::parse(&state.preset_name, &state.preset_toml, None)
             .and_then(|p| p.spec())
             .map_err(|e| Error::State(format!("texture state: {e}")))?;
