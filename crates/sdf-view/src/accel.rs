@@ -7,11 +7,17 @@ use std::time::{Duration, Instant};
 
 use glam::{Vec2, Vec3};
 use obvhs::BvhBuildParams;
+use obvhs::aabb::Aabb;
+use obvhs::bvh2::node::Bvh2Node;
+use obvhs::bvh2::reinsertion::ReinsertionOptimizer;
 use obvhs::cwbvh::CwBvh;
 use obvhs::cwbvh::builder::build_cwbvh_from_tris;
+use obvhs::cwbvh::bvh2_to_cwbvh::bvh2_to_cwbvh;
+use obvhs::ploc::PlocBuilder;
 use obvhs::ray::{Ray as BvhRay, RayHit};
 use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle as BvhTriangle;
+use rayon::slice::ParallelSliceMut;
 
 use crate::load::{Bounds, Model, Triangle};
 
@@ -105,6 +111,9 @@ pub struct Scene {
     avx2: bool,
     /// Core obvhs build time.
     pub build_time: Duration,
+    /// Exact duplicate triangles (same corners in any rotation, same material) dropped
+    /// before the build: they cannot be told apart in a render.
+    pub duplicates_dropped: usize,
 }
 
 impl Scene {
@@ -115,24 +124,40 @@ impl Scene {
     }
 
     /// Build with explicit obvhs parameters (benchmarks compare presets).
+    ///
+    /// Exact duplicate triangles are dropped first (see [`Scene::duplicates_dropped`]). A
+    /// model with no larger set of triangles sharing one bounding box than
+    /// [`SMALL_GROUP`] goes to obvhs as it is; otherwise each such set becomes one PLOC
+    /// primitive and is expanded into a balanced subtree afterwards ([`build_grouped`]),
+    /// since PLOC merges only one pair of equal boxes per pass.
     pub fn with_params(mut model: Model, params: BvhBuildParams) -> Scene {
         let start = Instant::now();
-        let tris: Vec<BvhTriangle> = model
-            .triangles
-            .iter()
-            .map(|t| BvhTriangle {
-                v0: v3a(t.p[0]),
-                v1: v3a(t.p[1]),
-                v2: v3a(t.p[2]),
-            })
-            .collect();
-        let mut core = Duration::ZERO;
-        let bvh = build_cwbvh_from_tris(&tris, params, &mut core);
+        let mut tris = bvh_triangles(&model.triangles);
+        let mut groups = Groups::of(&tris);
+        let mut duplicates_dropped = 0;
+        if groups.max_len > 1 {
+            let keep = groups.distinct(&model.triangles);
+            duplicates_dropped = keep.iter().filter(|&&k| !k).count();
+            if duplicates_dropped > 0 {
+                let mut k = keep.iter();
+                model.triangles.retain(|_| *k.next().unwrap());
+                tris = bvh_triangles(&model.triangles);
+                groups = Groups::of(&tris);
+            }
+        }
+        let bvh = if groups.max_len <= SMALL_GROUP {
+            let mut core = Duration::ZERO;
+            build_cwbvh_from_tris(&tris, params, &mut core)
+        } else {
+            build_grouped(&tris, &groups, params)
+        };
+        drop(groups);
         let bvh_tris: Vec<RtTriangle> = bvh
             .primitive_indices
             .iter()
             .map(|&i| RtTriangle::from(&tris[i as usize]))
             .collect();
+        drop(tris);
         let packed_tris = bvh_tris.iter().map(Into::into).collect();
         model.triangles = bvh
             .primitive_indices
@@ -148,6 +173,7 @@ impl Scene {
             bounds,
             avx2: crate::traverse::avx2_available(),
             build_time: start.elapsed(),
+            duplicates_dropped,
         }
     }
 
@@ -241,6 +267,176 @@ impl Scene {
         let n = if dir.dot(si.ng) >= 0.0 { si.ng } else { -si.ng };
         Ray::new(offset_ray_origin(si.p, n), dir)
     }
+}
+
+fn bvh_triangles(triangles: &[Triangle]) -> Vec<BvhTriangle> {
+    triangles
+        .iter()
+        .map(|t| BvhTriangle {
+            v0: v3a(t.p[0]),
+            v1: v3a(t.p[1]),
+            v2: v3a(t.p[2]),
+        })
+        .collect()
+}
+
+/// The largest set of triangles with one bounding box that goes to PLOC unchanged (the two
+/// halves of a quad share one; PLOC pays one pass per member of such a set).
+pub const SMALL_GROUP: usize = 4;
+
+#[inline]
+fn box_bits(b: &Aabb) -> [u32; 6] {
+    [
+        b.min.x.to_bits(),
+        b.min.y.to_bits(),
+        b.min.z.to_bits(),
+        b.max.x.to_bits(),
+        b.max.y.to_bits(),
+        b.max.z.to_bits(),
+    ]
+}
+
+/// Triangles sorted into sets of bit-identical bounding boxes.
+struct Groups {
+    /// Triangle indices, each set contiguous.
+    members: Vec<u32>,
+    /// Set `g` is `members[starts[g]..starts[g + 1]]`.
+    starts: Vec<u32>,
+    max_len: usize,
+}
+
+impl Groups {
+    fn of(tris: &[BvhTriangle]) -> Groups {
+        // Sorted by a hash of the box bits (cheap to sort); runs of one hash are then split
+        // by the exact bits, so a collision only costs a second sort of that run.
+        let hash = |b: [u32; 6]| {
+            b.iter().fold(0x9e37_79b9_7f4a_7c15u64, |h, &w| {
+                let h = (h ^ w as u64).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+                h ^ (h >> 29)
+            })
+        };
+        let mut keys: Vec<(u64, u32)> = tris
+            .iter()
+            .enumerate()
+            .map(|(i, t)| (hash(box_bits(&t.aabb())), i as u32))
+            .collect();
+        keys.par_sort_unstable();
+        let mut members: Vec<u32> = keys.iter().map(|k| k.1).collect();
+        let mut starts = Vec::with_capacity(keys.len() + 1);
+        let mut max_len = 0;
+        let mut run = 0;
+        while run < keys.len() {
+            let end = run + keys[run..].partition_point(|k| k.0 == keys[run].0);
+            let slice = &mut members[run..end];
+            if slice.len() > 1 {
+                slice.sort_unstable_by_key(|&i| (box_bits(&tris[i as usize].aabb()), i));
+            }
+            let mut s = 0;
+            while s < slice.len() {
+                let bits = box_bits(&tris[slice[s] as usize].aabb());
+                let len =
+                    slice[s..].partition_point(|&i| box_bits(&tris[i as usize].aabb()) == bits);
+                starts.push((run + s) as u32);
+                max_len = max_len.max(len);
+                s += len;
+            }
+            run = end;
+        }
+        starts.push(members.len() as u32);
+        Groups {
+            members,
+            starts,
+            max_len,
+        }
+    }
+
+    fn len(&self) -> usize {
+        self.starts.len() - 1
+    }
+
+    fn range(&self, g: usize) -> std::ops::Range<usize> {
+        self.starts[g] as usize..self.starts[g + 1] as usize
+    }
+
+    /// `keep[i]` is false for a triangle with the same three corners (in any rotation of
+    /// its winding) and material as one of lower index. Duplicates share their box, so
+    /// only sets of more than one are looked into.
+    fn distinct(&self, triangles: &[Triangle]) -> Vec<bool> {
+        let mut keep = vec![true; triangles.len()];
+        let key = |i: u32| {
+            let t = &triangles[i as usize];
+            let c = t.p.map(|v| v.to_array().map(f32::to_bits));
+            let first = (0..3).min_by_key(|&r| c[r]).unwrap_or(0);
+            let rot = [c[first], c[(first + 1) % 3], c[(first + 2) % 3]];
+            (rot, t.material)
+        };
+        let mut set = Vec::new();
+        for g in 0..self.len() {
+            let r = self.range(g);
+            if r.len() < 2 {
+                continue;
+            }
+            set.clear();
+            set.extend(self.members[r].iter().map(|&i| (key(i), i)));
+            set.sort_unstable();
+            for w in set.windows(2) {
+                if w[0].0 == w[1].0 {
+                    keep[w[1].1 as usize] = false;
+                }
+            }
+        }
+        keep
+    }
+}
+
+/// The obvhs pipeline of `build_cwbvh_from_tris` (PLOC, reinsertion, CWBVH conversion), with
+/// each set of identical boxes as one PLOC primitive whose leaf then becomes a balanced
+/// subtree over the set, built without recursion. `pre_split` is not applied.
+fn build_grouped(tris: &[BvhTriangle], groups: &Groups, params: BvhBuildParams) -> CwBvh {
+    let boxes: Vec<Aabb> = (0..groups.len())
+        .map(|g| tris[groups.members[groups.starts[g] as usize] as usize].aabb())
+        .collect();
+    let mut bvh2 = PlocBuilder::with_capacity(boxes.len()).build(
+        params.ploc_search_distance,
+        &boxes,
+        (0..boxes.len() as u32).collect(),
+        params.sort_precision,
+        params.search_depth_threshold,
+    );
+    let ploc_nodes = bvh2.nodes.len();
+    bvh2.nodes.reserve(2 * (tris.len() - boxes.len()));
+    let mut work = Vec::new();
+    for n in 0..ploc_nodes {
+        let node = bvh2.nodes[n];
+        if !node.is_leaf() {
+            continue;
+        }
+        let r = groups.range(node.first_index as usize);
+        let aabb = *node.aabb();
+        if r.len() == 1 {
+            bvh2.nodes[n] = Bvh2Node::new(aabb, 1, r.start as u32);
+            continue;
+        }
+        work.push((n, r));
+        while let Some((parent, r)) = work.pop() {
+            let first = bvh2.nodes.len();
+            bvh2.nodes[parent] = Bvh2Node::new(aabb, 0, first as u32);
+            let mid = r.start + r.len() / 2;
+            for (k, half) in [(0, r.start..mid), (1, mid..r.end)] {
+                bvh2.nodes.push(Bvh2Node::new(aabb, 1, half.start as u32));
+                if half.len() > 1 {
+                    work.push((first + k, half));
+                }
+            }
+        }
+    }
+    // Leaves index `primitive_indices`, which now maps set positions to triangles.
+    bvh2.primitive_indices = groups.members.clone();
+    bvh2.max_depth += (usize::BITS - groups.max_len.leading_zeros()) as usize + 1;
+    bvh2.parents.clear();
+    bvh2.primitives_to_nodes.clear();
+    ReinsertionOptimizer::default().run(&mut bvh2, params.reinsertion_batch_ratio, None);
+    bvh2_to_cwbvh(&bvh2, params.max_prims_per_leaf.clamp(1, 3), true, false)
 }
 
 /// Möller–Trumbore barycentrics of the ray's hit on `tri`, clamped to the triangle.

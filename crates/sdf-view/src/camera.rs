@@ -16,6 +16,10 @@ pub fn direction_from_angles(azimuth_deg: f32, elevation_deg: f32) -> Vec3 {
     Vec3::new(el.cos() * az.sin(), el.sin(), el.cos() * az.cos())
 }
 
+/// The largest camera coordinate (look-from, look-at) accepted: differences and their
+/// squares stay finite in `f32` well beyond it.
+pub const MAX_COORDINATE: f32 = 1e18;
+
 #[derive(Clone, Debug)]
 pub struct Camera {
     pub look_from: Vec3,
@@ -50,11 +54,26 @@ impl Camera {
                 "fov must be in (0, 180) degrees, got {fov_deg}"
             )));
         }
+        for (name, v) in [("look-from", look_from), ("look-at", look_at)] {
+            if !(v.is_finite() && v.abs().max_element() <= MAX_COORDINATE) {
+                return Err(ViewError::Invalid(format!(
+                    "camera {name} ({}, {}, {}) is too far out: camera coordinates must be within ±{MAX_COORDINATE:e} (squared distances beyond overflow 32-bit floats)",
+                    v.x, v.y, v.z
+                )));
+            }
+        }
         let forward = (look_at - look_from).normalize_or_zero();
-        if forward == Vec3::ZERO || !forward.is_finite() {
+        if forward == Vec3::ZERO {
             return Err(ViewError::Invalid("look-from and look-at coincide".into()));
         }
-        let mut right = forward.cross(up).normalize_or_zero();
+        // `up` only gives a direction: scaled to its largest component first, a huge one
+        // does not overflow in the cross product's length.
+        let up_dir = if up.is_finite() && up != Vec3::ZERO {
+            up / up.abs().max_element()
+        } else {
+            up
+        };
+        let mut right = forward.cross(up_dir).normalize_or_zero();
         if right == Vec3::ZERO {
             // Looking along `up`: any perpendicular will do.
             right = forward.any_orthonormal_vector();
@@ -152,6 +171,14 @@ mod tests {
         assert!((d - 3f32.sqrt() / 20f32.to_radians().sin()).abs() < 1e-4);
         assert!(cam.look_from.y > 0.0 && cam.look_from.x > 0.0 && cam.look_from.z > 0.0);
         assert!(Camera::look_at(Vec3::ONE, Vec3::ONE, Vec3::Y, 40.0, 8, 8).is_err());
+        // Coordinates whose difference overflows say so, not that the points coincide.
+        let far = Camera::look_at(Vec3::new(1e38, 0.0, 0.0), Vec3::ZERO, Vec3::Y, 40.0, 8, 8)
+            .unwrap_err()
+            .to_string();
+        assert!(far.contains("too far out"), "{far}");
+        // A huge but finite `up` is only a direction.
+        let cam = Camera::look_at(Vec3::Z, Vec3::ZERO, Vec3::Y * 1e38, 40.0, 8, 8).unwrap();
+        assert!((cam.generate_ray(4.0, 0.0).dir.y) > 0.0);
         // Straight down still gives a valid basis.
         assert!(Camera::framed(&b, 0.0, 90.0, 40.0, 8, 8).is_ok());
     }

@@ -36,6 +36,22 @@ pub enum ViewError {
     Reference(String),
 }
 
+/// A TOML error as `line N: <problem>` on one line: toml's own `Display` puts only
+/// "TOML parse error at line N, column M" on its first line and the problem after a
+/// source excerpt.
+pub(crate) fn toml_message(text: &str, e: &toml::de::Error) -> String {
+    let problem = e.message().trim().replace('\n', "; ");
+    match e.span() {
+        Some(span) => {
+            let before = text.get(..span.start).unwrap_or(text);
+            let line = before.matches('\n').count() + 1;
+            let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+            format!("line {line}, column {column}: {problem}")
+        }
+        None => problem,
+    }
+}
+
 impl ViewError {
     pub(crate) fn io(path: impl Into<PathBuf>, source: std::io::Error) -> Self {
         let path = path.into();

@@ -341,6 +341,13 @@ fn render(args: RenderArgs) -> Result<()> {
         }
     }
     let scene = pool.install(|| Scene::new(model));
+    if scene.duplicates_dropped > 0 && !args.quiet {
+        eprintln!(
+            "sdf-view: warning: {}: {} duplicate triangles (same corners and material as another) dropped",
+            model_path.display(),
+            scene.duplicates_dropped
+        );
+    }
     let load_time = t0.elapsed();
 
     let reference_path = args.reference.clone().or(f.reference.clone());

@@ -123,7 +123,7 @@ impl SceneFile {
     pub fn parse(text: &str, base_dir: &Path, origin: &Path) -> Result<SceneFile> {
         let mut s: SceneFile = toml::from_str(text).map_err(|e| ViewError::Scene {
             path: origin.to_path_buf(),
-            message: e.to_string(),
+            message: crate::error::toml_message(text, &e),
         })?;
         let fix = |p: &mut PathBuf| {
             if p.is_relative() {
