@@ -578,6 +578,54 @@ mod brute {
         }
     }
 
+    #[test]
+    fn sets_of_one_bounding_box_agree_with_brute_force() {
+        // 300 distinct triangles spanning one box (the grouped build), duplicates of some
+        // (dropped), and a floor beside them (PLOC as usual).
+        let mut model = Model::default();
+        let tri = |p: [Vec3; 3]| Triangle {
+            p,
+            n: [Vec3::Y; 3],
+            uv: [[Vec2::ZERO; 3]; 2],
+            material: 0,
+        };
+        for i in 0..300 {
+            let t = i as f32 / 300.0;
+            let (a, b) = (Vec3::new(-2.0, 0.2, -2.0), Vec3::new(2.0, 1.8, 2.0));
+            model
+                .triangles
+                .push(tri([a, b, Vec3::new(-2.0 + 4.0 * t, 0.2, 2.0)]));
+        }
+        for i in 0..100 {
+            let t = model.triangles[i * 3];
+            // The same corners, rotated.
+            model.triangles.push(tri([t.p[1], t.p[2], t.p[0]]));
+        }
+        for i in 0..10 {
+            let x = i as f32 * 0.5 - 3.0;
+            model.triangles.push(tri([
+                Vec3::new(x, 0.0, -3.0),
+                Vec3::new(x + 0.5, 0.0, -3.0),
+                Vec3::new(x, 0.0, 3.0),
+            ]));
+        }
+        let scene = Scene::new(model.clone());
+        assert_eq!(scene.duplicates_dropped, 100);
+        assert_eq!(scene.model.triangles.len(), 310);
+        let mut kept = model.clone();
+        kept.triangles.truncate(300);
+        kept.triangles.extend_from_slice(&model.triangles[400..]);
+        let mut portable = Scene::new(model.clone());
+        portable.force_portable_traversal();
+        for scene in [&scene, &portable] {
+            agrees_with_brute_force(&kept, scene);
+        }
+        // Every triangle is in the BVH once.
+        let mut ids: Vec<u32> = scene.bvh.primitive_indices.clone();
+        ids.sort_unstable();
+        assert_eq!(ids, (0..310).collect::<Vec<u32>>());
+    }
+
     fn agrees_with_brute_force(model: &Model, scene: &Scene) {
         let mut s = Sampler::new(1);
         let mut disagree = 0;

@@ -56,9 +56,18 @@ impl Camera {
         }
         for (name, v) in [("look-from", look_from), ("look-at", look_at)] {
             if !(v.is_finite() && v.abs().max_element() <= MAX_COORDINATE) {
+                let c = |c: f32| {
+                    if c.abs() >= 1e6 {
+                        format!("{c:e}")
+                    } else {
+                        format!("{c}")
+                    }
+                };
                 return Err(ViewError::Invalid(format!(
                     "camera {name} ({}, {}, {}) is too far out: camera coordinates must be within ±{MAX_COORDINATE:e} (squared distances beyond overflow 32-bit floats)",
-                    v.x, v.y, v.z
+                    c(v.x),
+                    c(v.y),
+                    c(v.z)
                 )));
             }
         }
