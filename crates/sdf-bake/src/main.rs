@@ -1,14 +1,7 @@
 //! `sdf-bake`: the command-line front end. Parses arguments, builds textures through
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
-mod bake;
-mod builtin;
-mod document;
-mod export;
-mod load;
-mod output;
-mod preview;
-mod raster;
+use sdf_bake::{bake, export, load, output, preview, raster};
 
 use anyhow::{Context, Result, bail};
 use clap::Parser;
