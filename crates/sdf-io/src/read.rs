@@ -33,7 +33,7 @@ pub enum Access {
 
 /// The folder of a file that names other files (a glTF, an OBJ, a preset, a scene); every
 /// name in it resolves here.
-#[derive(Clone, Debug)]
+#[derive(Clone, Debug, PartialEq, Eq)]
 pub struct Folder {
     root: PathBuf,
     access: Access,

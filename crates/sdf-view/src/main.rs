@@ -259,7 +259,9 @@ fn render(args: RenderArgs) -> Result<()> {
     let model_path = args
         .model
         .clone()
-        .or_else(|| file.as_ref().map(|f| f.model.clone()))
+        .map(Ok)
+        .or_else(|| file.as_ref().map(|f| f.input("model", &f.model)))
+        .transpose()?
         .context("no model given (pass MODEL or --scene)")?;
     if let Some(name) = model_path.to_str().and_then(|p| p.strip_prefix("builtin:")) {
         bail!(
@@ -269,16 +271,27 @@ fn render(args: RenderArgs) -> Result<()> {
     let output = args
         .output
         .clone()
-        .or(f.output.clone())
+        .map(Ok)
+        .or(f.output.as_ref().map(|p| f.output_path(p)))
+        .transpose()?
         .unwrap_or_else(|| PathBuf::from("render.png"));
+    // The command line's paths as given; the scene file's resolved in its folder.
+    let input = |what: &str, arg: &Option<PathBuf>, scene: &Option<PathBuf>| match (arg, scene) {
+        (Some(a), _) => Ok(Some(a.clone())),
+        (None, Some(s)) => f.input(what, s).map(Some),
+        (None, None) => Ok(None),
+    };
+    let texture = input("texture", &args.texture, &f.texture)?;
+    let reference_path = input("reference", &args.reference, &f.reference)?;
+    let env = input("environment map", &args.env, &f.lights.env)?;
     check_output(
         &output,
         &[
             Some(&model_path),
             args.scene.as_ref(),
-            args.texture.as_ref().or(f.texture.as_ref()),
-            args.reference.as_ref().or(f.reference.as_ref()),
-            args.env.as_ref().or(f.lights.env.as_ref()),
+            texture.as_ref(),
+            reference_path.as_ref(),
+            env.as_ref(),
         ],
     )?;
 
@@ -347,7 +360,6 @@ fn render(args: RenderArgs) -> Result<()> {
         .context("thread pool")?;
 
     let t0 = Instant::now();
-    let texture = args.texture.clone().or(f.texture.clone());
     let model = Model::load(&model_path, &LoadOptions { texture, access })?;
     if !args.quiet {
         for w in &model.warnings {
@@ -364,7 +376,6 @@ fn render(args: RenderArgs) -> Result<()> {
     }
     let load_time = t0.elapsed();
 
-    let reference_path = args.reference.clone().or(f.reference.clone());
     let reference = match &reference_path {
         Some(p) => {
             let reference = ReferenceAlbedo::load(p)?;
@@ -413,7 +424,6 @@ fn render(args: RenderArgs) -> Result<()> {
     if !(sky_scale >= 0.0 && sky_scale.is_finite()) {
         bail!("--sky must be a finite value >= 0");
     }
-    let env = args.env.clone().or(f.lights.env.clone());
     let sky = if let Some(env) = &env {
         Sky::environment(env, sky_scale)?
     } else if args.sky_gradient || f.lights.sky_gradient == Some(true) {

@@ -116,6 +116,9 @@ pub struct SceneFile {
     /// Keys this crate does not know (kept so the bake step can add its own).
     #[serde(flatten)]
     pub extra: toml::Table,
+    /// The scene file's folder, where its paths resolve (set by [`SceneFile::load`]).
+    #[serde(skip)]
+    pub folder: Option<sdf_io::Folder>,
 }
 
 impl SceneFile {
@@ -148,36 +151,35 @@ impl SceneFile {
         Ok(s)
     }
 
-    /// Reads a scene file. The files it names must lie in its folder (its output too) unless
-    /// `access` allows any.
+    /// Reads a scene file. The files it names are resolved when used ([`SceneFile::input`],
+    /// [`SceneFile::output_path`]) and must lie in its folder unless `access` allows any.
     pub fn load(path: &Path, access: sdf_io::Access) -> Result<SceneFile> {
         let bytes = sdf_io::read_file("scene file", path, sdf_io::limits::TEXT)?;
         let text = String::from_utf8(bytes).map_err(|_| ViewError::Scene {
             path: path.to_path_buf(),
             message: "the file is not UTF-8 text".into(),
         })?;
-        let folder = sdf_io::Folder::of(path, access)?;
         let mut s = SceneFile::parse(&text, Path::new(""), path)?;
-        let resolve = |what: &str, p: &mut PathBuf| -> Result<()> {
-            *p = folder.resolve(what, &p.to_string_lossy())?;
-            Ok(())
-        };
-        if !s.model.to_string_lossy().starts_with("builtin:") {
-            resolve("scene's model", &mut s.model)?;
-        }
-        if let Some(p) = &mut s.texture {
-            resolve("scene's texture", p)?;
-        }
-        if let Some(p) = &mut s.reference {
-            resolve("scene's reference", p)?;
-        }
-        if let Some(p) = &mut s.lights.env {
-            resolve("scene's environment map", p)?;
-        }
-        if let Some(p) = &mut s.output {
-            *p = folder.output("scene's output", &p.to_string_lossy())?;
-        }
+        s.folder = Some(sdf_io::Folder::of(path, access)?);
         Ok(s)
+    }
+
+    /// An input the scene names (`what`: "model", "texture", ...), resolved in its folder.
+    pub fn input(&self, what: &str, p: &Path) -> Result<PathBuf> {
+        match &self.folder {
+            Some(folder) if !p.to_string_lossy().starts_with("builtin:") => {
+                Ok(folder.resolve(&format!("scene's {what}"), &p.to_string_lossy())?)
+            }
+            _ => Ok(p.to_path_buf()),
+        }
+    }
+
+    /// The scene's output, inside its folder.
+    pub fn output_path(&self, p: &Path) -> Result<PathBuf> {
+        match &self.folder {
+            Some(folder) => Ok(folder.output("scene's output", &p.to_string_lossy())?),
+            None => Ok(p.to_path_buf()),
+        }
     }
 }
 
