@@ -367,3 +367,69 @@ fn far_away_vertices_neither_abort_nor_run_away() {
         "{err}"
     );
 }
+
+#[cfg(unix)]
+#[test]
+fn an_interrupted_run_leaves_the_old_set_or_the_new_one_never_a_mix() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let args = |seed: &str, out: &str| -> Vec<String> {
+        [
+            "builtin:sphere",
+            "-o",
+            out,
+            "--points",
+            "2000",
+            "--size",
+            "1024",
+            "--seed",
+            seed,
+            "-q",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let run = |a: &[String]| {
+        let o = Command::new(env!("CARGO_BIN_EXE_sdf-bake"))
+            .current_dir(d)
+            .args(a)
+            .output();
+        assert!(o.unwrap().status.success());
+    };
+    run(&args("1", "old.glb"));
+    run(&args("2", "new.glb"));
+    let read = |f: &str| std::fs::read(d.join(f)).unwrap();
+    let old = (read("old.glb"), read("old.sdfstate"));
+    let new = (read("new.glb"), read("new.sdfstate"));
+    assert_ne!(old.0, new.0);
+    // The invariant holds whenever the signal lands, so the delays need not be exact.
+    for delay_ms in [30, 150, 300, 400, 450, 500, 550, 600, 700, 1000] {
+        std::fs::write(d.join("out.glb"), &old.0).unwrap();
+        std::fs::write(d.join("out.sdfstate"), &old.1).unwrap();
+        let mut child = Command::new(env!("CARGO_BIN_EXE_sdf-bake"))
+            .current_dir(d)
+            .args(args("2", "out.glb"))
+            .spawn()
+            .unwrap();
+        std::thread::sleep(std::time::Duration::from_millis(delay_ms));
+        let _ = Command::new("kill")
+            .arg("-INT")
+            .arg(child.id().to_string())
+            .status();
+        let status = child.wait().unwrap();
+        let now = (read("out.glb"), read("out.sdfstate"));
+        assert!(
+            now == old || now == new,
+            "after {delay_ms} ms ({status}): a mix of old and new outputs"
+        );
+        eprintln!(
+            "{delay_ms} ms: {status}, {} set",
+            if now == old { "old" } else { "new" }
+        );
+        let hidden: Vec<String> = names(d)
+            .into_iter()
+            .filter(|n| n.starts_with('.'))
+            .collect();
+        assert!(hidden.is_empty(), "after {delay_ms} ms: left {hidden:?}");
+    }
+}

@@ -277,6 +277,27 @@ fn planned_model_outputs(args: &Args, output: &Path) -> Vec<Planned<'static>> {
     planned
 }
 
+/// Measured cost of relaxation plus graph per point, and of a generated atlas per triangle
+/// (docs/PERF.md, two cores), for the estimate shown on long bakes.
+const SECONDS_PER_POINT: f64 = 1.2e-4;
+const SECONDS_PER_ATLAS_TRIANGLE: f64 = 2e-5;
+
+/// ` (N points: about T s)` when the surface stage will take more than a few seconds, so a
+/// long run at the accepted limits says so instead of looking stuck.
+fn slow_warning(args: &Args, preset_spacing: f32, atlas_triangles: usize) -> String {
+    // Hexagonal packing over an area of 1 (lengths are in units of √area).
+    let points = args.points.unwrap_or_else(|| {
+        let s = args.spacing.unwrap_or(preset_spacing) as f64;
+        (1.0 / (0.75f64.sqrt() * s * s)).round() as usize
+    });
+    let seconds =
+        points as f64 * SECONDS_PER_POINT + atlas_triangles as f64 * SECONDS_PER_ATLAS_TRIANGLE;
+    if seconds < 5.0 {
+        return String::new();
+    }
+    format!(" ({points} points: about {seconds:.0} s)")
+}
+
 /// What model and preset files may name.
 fn access(args: &Args) -> Access {
     if args.allow_outside_paths {
@@ -374,13 +395,18 @@ fn run_model(args: &Args) -> Result<()> {
     // The surface pattern and the atlas need only the model: the atlas is built while the
     // surface graph leaves a core idle.
     let spinner = progress.spinner(format!(
-        "putting {} on the surface{}",
+        "putting {} on the surface{}{}",
         preset.name(),
         if generate {
             " and generating a UV atlas"
         } else {
             ""
-        }
+        },
+        slow_warning(
+            args,
+            spec.spacing(),
+            if generate { mesh.triangles().len() } else { 0 }
+        )
     ));
     let built = sdf_surface::SurfaceTexture::build_alongside(
         &mesh,
