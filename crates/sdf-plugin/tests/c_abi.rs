@@ -110,3 +110,78 @@ fn the_c_example_matches_the_rust_api() {
     }
     assert!(String::from_utf8_lossy(&o.stderr).contains("no/such/file"));
 }
+
+/// Loads `bytes` as a state file through the C ABI: NULL and the message, or a texture.
+fn load_through_abi(dir: &Path, bytes: &[u8]) -> Result<(), String> {
+    let path = dir.join("hostile.sdfstate");
+    std::fs::write(&path, bytes).unwrap();
+    let c = std::ffi::CString::new(path.to_str().unwrap()).unwrap();
+    // SAFETY: a NUL-terminated path; the texture is freed at once.
+    unsafe {
+        let t = sdf_plugin::sdf_texture_load(c.as_ptr());
+        if t.is_null() {
+            let e = std::ffi::CStr::from_ptr(sdf_plugin::sdf_last_error());
+            return Err(e.to_string_lossy().into_owned());
+        }
+        sdf_plugin::sdf_texture_free(t);
+    }
+    Ok(())
+}
+
+#[test]
+fn hostile_states_are_refused_without_hurting_the_host() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = sdf_core::Preset::builtin("leopard").unwrap();
+    let tri = sdf_surface::TextureState {
+        preset_name: "leopard".into(),
+        preset_toml: preset.to_toml(),
+        seed: 1,
+        positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
+        triangles: vec![[0, 1, 2]],
+        points: vec![],
+    };
+    // 100 000 points on one triangle ran for minutes; now it loads or is refused, in seconds.
+    let crowded = sdf_surface::TextureState {
+        points: (0..100_000u32)
+            .map(|i| {
+                let u = (i % 300) as f32 / 301.0 * 0.5;
+                let v = (i / 300) as f32 / 334.0 * 0.5;
+                (0, [1.0 - u - v, u, v])
+            })
+            .collect(),
+        ..tri.clone()
+    };
+    let _ = load_through_abi(dir.path(), &crowded.to_bytes());
+    // A point on a triangle that does not exist, and one off its triangle.
+    for point in [
+        (5, [0.3, 0.3, 0.4]),
+        (0, [2.0, -0.5, -0.5]),
+        (0, [f32::NAN, 0.5, 0.5]),
+    ] {
+        let bad = sdf_surface::TextureState {
+            points: vec![point],
+            ..tri.clone()
+        };
+        eprintln!("case {point:?}");
+        assert!(
+            load_through_abi(dir.path(), &bad.to_bytes()).is_err(),
+            "{point:?}"
+        );
+    }
+    // A length field claiming 2^40 positions in a file of a few bytes.
+    let mut claim = b"SDFSTATE".to_vec();
+    claim.extend_from_slice(&1u32.to_le_bytes());
+    claim.extend_from_slice(&[1, b'x', 0, 1]); // name "x", empty TOML, seed 1
+    claim.extend_from_slice(&[0x80, 0x80, 0x80, 0x80, 0x80, 0x20]); // varint 2^40
+    eprintln!("claim");
+    let e = load_through_abi(dir.path(), &claim).unwrap_err();
+    assert!(!e.is_empty());
+    // Not a regular file.
+    #[cfg(unix)]
+    {
+        let c = std::ffi::CString::new("/dev/zero").unwrap();
+        // SAFETY: a NUL-terminated path.
+        let t = unsafe { sdf_plugin::sdf_texture_load(c.as_ptr()) };
+        assert!(t.is_null());
+    }
+}

@@ -122,15 +122,9 @@ impl TextureState {
             + 12 * MAX_POSITIONS as u64
             + 15 * MAX_TRIANGLES as u64
             + 17 * MAX_POINTS as u64;
-        let len = std::fs::metadata(path).map_or(0, |m| m.len());
-        if len > max_len + (64 << 20) {
-            return Err(Error::State(format!(
-                "{}: {len} bytes, more than any texture state holds",
-                path.display()
-            )));
-        }
-        let bytes = std::fs::read(path)
-            .map_err(|e| Error::State(format!("cannot read {}: {e}", path.display())))?;
+        // Only a regular file, its size checked on the open file (`/dev/zero` reports 0).
+        let bytes = sdf_io::read_file("texture state", path, max_len + (64 << 20))
+            .map_err(|e| Error::State(e.to_string()))?;
         TextureState::from_bytes(&bytes)
             .map_err(|e| Error::State(format!("{}: {e}", path.display())))
     }

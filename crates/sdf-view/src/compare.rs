@@ -77,8 +77,11 @@ pub fn load_linear(path: &Path) -> Result<Film> {
             message: e.to_string(),
         },
     };
+    // Only a regular file of bounded size (a FIFO would block, `/dev/zero` never end).
+    let bytes = sdf_io::read_file("image", path, sdf_io::limits::IMAGE)?;
     // The header alone can claim 60000² pixels: check the size before the film is allocated.
-    let meta = exr::meta::MetaData::read_from_file(path, false).map_err(err)?;
+    let meta = exr::meta::MetaData::read_from_buffered(std::io::Cursor::new(&bytes), false)
+        .map_err(err)?;
     for header in &meta.headers {
         let size = header.layer_size;
         if size.area() as u64 > crate::film::MAX_PIXELS {
@@ -93,15 +96,20 @@ pub fn load_linear(path: &Path) -> Result<Film> {
             });
         }
     }
-    let img = read_first_rgba_layer_from_file(
-        path,
-        |res, _| Film::new(res.width() as u32, res.height() as u32),
-        |film: &mut Film, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
-            let w = film.width as usize;
-            film.pixels[pos.y() * w + pos.x()] = Vec3::new(r, g, b);
-        },
-    )
-    .map_err(err)?;
+    let img = read()
+        .no_deep_data()
+        .largest_resolution_level()
+        .rgba_channels(
+            |res, _| Film::new(res.width() as u32, res.height() as u32),
+            |film: &mut Film, pos, (r, g, b, _a): (f32, f32, f32, f32)| {
+                let w = film.width as usize;
+                film.pixels[pos.y() * w + pos.x()] = Vec3::new(r, g, b);
+            },
+        )
+        .first_valid_layer()
+        .all_attributes()
+        .from_buffered(std::io::Cursor::new(bytes))
+        .map_err(err)?;
     Ok(img.layer_data.channel_data.pixels)
 }
 
