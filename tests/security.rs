@@ -409,6 +409,7 @@ fn an_interrupted_run_leaves_the_old_set_or_the_new_one_never_a_mix() {
         let mut child = Command::new(env!("CARGO_BIN_EXE_sdf-bake"))
             .current_dir(d)
             .args(args("2", "out.glb"))
+            .stderr(std::process::Stdio::null())
             .spawn()
             .unwrap();
         std::thread::sleep(std::time::Duration::from_millis(delay_ms));
