@@ -732,6 +732,8 @@ fn options_of_the_other_mode_are_refused() {
         assert!(err.contains("--"), "{args:?}: names the options: {err}");
         assert!(files_in(dir.path()).is_empty(), "{args:?} left files");
     }
+    let o = run(dir.path(), &["builtin:sphere", "--tileable"]);
+    assert!(stderr(&o).contains("it needs --flat"), "{}", stderr(&o));
 }
 
 #[test]

@@ -79,15 +79,17 @@ struct Args {
     /// Random seed.
     #[arg(long, default_value_t = 1)]
     seed: u64,
-    /// Make the texture tile seamlessly.
-    #[arg(long, requires = "flat")]
+    /// Make the flat texture tile seamlessly (with --flat).
+    #[arg(long)]
     tileable: bool,
-    /// Override a preset parameter, e.g. `--set labels.p=0.3` (repeatable).
+    /// Override a preset parameter by its TOML path, e.g. `--set labels.site-spacing=0.2`
+    /// (repeatable).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
-    /// Field evaluator: fast (windowed, local) or naive (reference: every segment).
-    #[arg(long, value_enum, default_value_t = EvaluatorArg::Fast, requires = "flat")]
-    evaluator: EvaluatorArg,
+    /// Field evaluator for --flat: fast (windowed, local) or naive (reference: every segment)
+    /// [default: fast].
+    #[arg(long, value_enum)]
+    evaluator: Option<EvaluatorArg>,
     /// List the built-in presets, one per line, name first.
     #[arg(long)]
     list_presets: bool,
@@ -118,6 +120,7 @@ enum EvaluatorArg {
 
 fn main() {
     let args = Args::parse();
+    flat_only(&args);
     sdf_io::clean_up_on_interrupt("sdf-bake");
     if let Err(e) = run(args) {
         eprintln!(
@@ -126,6 +129,25 @@ fn main() {
         );
         std::process::exit(1);
     }
+}
+
+/// Options that only make sense for flat textures, refused on a model with a usage error
+/// that says why (clap's own `requires` would only say "--flat was not provided").
+fn flat_only(args: &Args) {
+    if args.flat {
+        return;
+    }
+    let why = if args.tileable {
+        "--tileable makes a flat texture tile: it needs --flat (a texture baked onto a model follows its surface, which has no borders)"
+    } else if args.evaluator.is_some() {
+        "--evaluator chooses the evaluator of flat textures: it needs --flat"
+    } else {
+        return;
+    };
+    use clap::CommandFactory;
+    Args::command()
+        .error(clap::error::ErrorKind::ArgumentConflict, why)
+        .exit();
 }
 
 fn run(args: Args) -> Result<()> {
@@ -168,7 +190,7 @@ fn run(args: Args) -> Result<()> {
         .into_iter()
         .collect();
     OutputSet::check(&planned, &inputs)?;
-    let evaluator = match args.evaluator {
+    let evaluator = match args.evaluator.unwrap_or(EvaluatorArg::Fast) {
         EvaluatorArg::Fast => Evaluator::Fast,
         EvaluatorArg::Naive => Evaluator::Naive,
     };
@@ -277,21 +299,20 @@ fn planned_model_outputs(args: &Args, output: &Path) -> Vec<Planned<'static>> {
     planned
 }
 
-/// Measured cost of relaxation plus graph per point, and of a generated atlas per triangle
-/// (docs/PERF.md, two cores), for the estimate shown on long bakes.
+/// Measured cost of relaxation plus graph per point (docs/PERF.md, two cores), for the
+/// estimate shown on long bakes. (A generated atlas can add more: its time depends on the
+/// mesh's shape, not only its size, so it is not estimated.)
 const SECONDS_PER_POINT: f64 = 1.2e-4;
-const SECONDS_PER_ATLAS_TRIANGLE: f64 = 2e-5;
 
 /// ` (N points: about T s)` when the surface stage will take more than a few seconds, so a
 /// long run at the accepted limits says so instead of looking stuck.
-fn slow_warning(args: &Args, preset_spacing: f32, atlas_triangles: usize) -> String {
+fn slow_warning(args: &Args, preset_spacing: f32) -> String {
     // Hexagonal packing over an area of 1 (lengths are in units of √area).
     let points = args.points.unwrap_or_else(|| {
         let s = args.spacing.unwrap_or(preset_spacing) as f64;
         (1.0 / (0.75f64.sqrt() * s * s)).round() as usize
     });
-    let seconds =
-        points as f64 * SECONDS_PER_POINT + atlas_triangles as f64 * SECONDS_PER_ATLAS_TRIANGLE;
+    let seconds = points as f64 * SECONDS_PER_POINT;
     if seconds < 5.0 {
         return String::new();
     }
@@ -402,11 +423,7 @@ fn run_model(args: &Args) -> Result<()> {
         } else {
             ""
         },
-        slow_warning(
-            args,
-            spec.spacing(),
-            if generate { mesh.triangles().len() } else { 0 }
-        )
+        slow_warning(args, spec.spacing())
     ));
     let built = sdf_surface::SurfaceTexture::build_alongside(
         &mesh,

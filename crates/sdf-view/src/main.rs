@@ -56,7 +56,8 @@ struct RenderArgs {
     /// Scene file (TOML); command-line options override it.
     #[arg(long)]
     scene: Option<PathBuf>,
-    /// Output image, .png (sRGB, tone-mapped) or .exr (linear).
+    /// Output image, .png (sRGB, tone-mapped) or .exr (linear) [default: the scene's
+    /// output, else render.png].
     #[arg(short, long)]
     output: Option<PathBuf>,
     /// Base colour texture replacing every material's (OBJ: instead of map_Kd).
@@ -65,43 +66,47 @@ struct RenderArgs {
     /// Texture-state file: evaluate the procedural pattern at each hit instead of the texture.
     #[arg(long)]
     reference: Option<PathBuf>,
+    /// Image width in pixels [default: 512].
     #[arg(long)]
     width: Option<u32>,
+    /// Image height in pixels [default: 512].
     #[arg(long)]
     height: Option<u32>,
-    /// Samples per pixel.
+    /// Samples per pixel [default: 64].
     #[arg(long)]
     spp: Option<u32>,
-    /// Maximum number of bounces.
+    /// Maximum number of bounces [default: 8].
     #[arg(long)]
     max_depth: Option<u32>,
     /// Render seed (bit-identical output for a seed, whatever the thread count).
     #[arg(long)]
     seed: Option<u64>,
-    /// Orbit camera azimuth, degrees (0 = from +Z, positive towards +X).
+    /// Orbit camera azimuth, degrees (0 = from +Z, positive towards +X) [default: 35].
     #[arg(long, allow_hyphen_values = true)]
     azimuth: Option<f32>,
-    /// Orbit camera elevation, degrees.
+    /// Orbit camera elevation, degrees [default: 20].
     #[arg(long, allow_hyphen_values = true)]
     elevation: Option<f32>,
-    /// Vertical field of view, degrees.
+    /// Vertical field of view, degrees [default: 40].
     #[arg(long)]
     fov: Option<f32>,
     /// Explicit camera position X,Y,Z (with --look-at).
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     look_from: Option<Vec3>,
+    /// Point the camera looks at, X,Y,Z (with --look-from) [default: the model's centre].
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     look_at: Option<Vec3>,
+    /// Camera up direction, X,Y,Z (with --look-from) [default: 0,1,0].
     #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
     up: Option<Vec3>,
-    /// Constant sky radiance (also scales --sky-gradient and --env).
+    /// Constant sky radiance (also scales --sky-gradient and --env) [default: 1].
     #[arg(long)]
     sky: Option<f32>,
     /// Gradient sky instead of a constant one.
     #[arg(long)]
     sky_gradient: bool,
-    /// Sun: AZIMUTH,ELEVATION,INTENSITY (degrees, degrees, irradiance).
-    #[arg(long, value_parser = parse_vec3, allow_hyphen_values = true)]
+    /// Sun: AZIMUTH,ELEVATION,INTENSITY (degrees, degrees, irradiance) [default: none].
+    #[arg(long, value_parser = parse_sun, allow_hyphen_values = true)]
     sun: Option<Vec3>,
     /// Equirectangular environment map (.hdr).
     #[arg(long)]
@@ -112,9 +117,10 @@ struct RenderArgs {
     /// Lambertian only, whatever the materials say.
     #[arg(long)]
     lambert: bool,
+    /// Tone map for PNG output: clamp or aces [default: clamp].
     #[arg(long, value_parser = parse_tonemap)]
     tonemap: Option<Tonemap>,
-    /// Exposure multiplier before the tone map.
+    /// Exposure multiplier before the tone map [default: 1].
     #[arg(long)]
     exposure: Option<f32>,
     /// Write an AOV instead of radiance.
@@ -148,6 +154,12 @@ struct CompareArgs {
     /// Difference mapped to the top of the colour ramp (default: the largest difference).
     #[arg(long)]
     diff_max: Option<f32>,
+    /// Exit with status 1 when the PSNR is below this many dB.
+    #[arg(long)]
+    min_psnr: Option<f64>,
+    /// Exit with status 1 when the SSIM is below this.
+    #[arg(long)]
+    min_ssim: Option<f64>,
 }
 
 fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {
@@ -160,6 +172,13 @@ fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {
         [x, y, z] if v.iter().all(|c| c.is_finite()) => Ok(Vec3::new(*x, *y, *z)),
         _ => Err("expected three finite numbers X,Y,Z".into()),
     }
+}
+
+fn parse_sun(s: &str) -> std::result::Result<Vec3, String> {
+    parse_vec3(s).map_err(|_| {
+        "expected AZIMUTH,ELEVATION,INTENSITY: three finite numbers (degrees, degrees, irradiance)"
+            .into()
+    })
 }
 
 fn parse_tonemap(s: &str) -> std::result::Result<Tonemap, String> {
@@ -219,6 +238,16 @@ fn compare_cmd(args: CompareArgs) -> Result<()> {
             out.display(),
             scale
         );
+    }
+    if let Some(min) = args.min_psnr
+        && (m.psnr.is_nan() || m.psnr < min)
+    {
+        bail!("PSNR {:.3} dB is below --min-psnr {min}", m.psnr);
+    }
+    if let Some(min) = args.min_ssim
+        && (m.ssim.is_nan() || m.ssim < min)
+    {
+        bail!("SSIM {:.5} is below --min-ssim {min}", m.ssim);
     }
     Ok(())
 }

@@ -458,3 +458,35 @@ fn percent_escaped_buffer_uri_loads() {
         1
     );
 }
+
+#[test]
+fn compare_thresholds_set_the_exit_status() {
+    let dir = tempfile::tempdir().unwrap();
+    let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
+    image::RgbImage::from_pixel(8, 8, image::Rgb([100, 100, 100]))
+        .save(&a)
+        .unwrap();
+    image::RgbImage::from_pixel(8, 8, image::Rgb([110, 100, 100]))
+        .save(&b)
+        .unwrap();
+    let status = |extra: &[&str]| {
+        let o = bin()
+            .arg("compare")
+            .arg(&a)
+            .arg(&b)
+            .args(extra)
+            .output()
+            .unwrap();
+        (
+            o.status.code(),
+            String::from_utf8_lossy(&o.stderr).into_owned(),
+        )
+    };
+    // |Δ| = 10/255 on a third of the channels: PSNR ≈ 32.9 dB.
+    assert_eq!(status(&[]).0, Some(0));
+    assert_eq!(status(&["--min-psnr", "30"]).0, Some(0));
+    let (code, err) = status(&["--min-psnr", "40"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(err.contains("below --min-psnr 40"), "{err}");
+    assert_eq!(status(&["--min-ssim", "1.01"]).0, Some(1));
+}

@@ -131,7 +131,10 @@ fn special_files_empty_models_and_outputs() {
         &render(d, "t.obj", "tex.png", &["--texture", "tex.png"]),
         "is the input",
     );
-    refused(&view(d, &["compare", "/dev/zero", "t.png"]), "not a regular file");
+    refused(
+        &view(d, &["compare", "/dev/zero", "t.png"]),
+        "not a regular file",
+    );
     let o = view(d, &["compare", "t.png", "t.png", "--diff", "d.png"]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     #[cfg(unix)]
