@@ -88,6 +88,13 @@ fn setup() -> (tempfile::TempDir, PathBuf) {
 
 const SMALL: &[&str] = &["--points", "200", "--size", "64", "-q"];
 
+/// A small bake of the built-in sphere into `out`.
+fn bake_sphere(dir: &Path, out: &str) -> Output {
+    let mut args = vec!["builtin:sphere", "-o", out];
+    args.extend_from_slice(SMALL);
+    bake(dir, &args)
+}
+
 fn bake_model(dir: &Path, model: &Path, extra: &[&str]) -> Output {
     let mut args = vec![model.to_str().unwrap(), "-o", "out.glb"];
     args.extend_from_slice(SMALL);
@@ -255,19 +262,7 @@ fn outputs_never_replace_an_input_or_each_other() {
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     std::fs::create_dir(d.join("sub")).unwrap();
-    let o = bake(
-        d,
-        &[
-            "builtin:sphere",
-            "-o",
-            "a.gltf",
-            "--points",
-            "200",
-            "--size",
-            "64",
-            "-q",
-        ],
-    );
+    let o = bake_sphere(d, "a.gltf");
     assert!(o.status.success(), "{}", stderr(&o));
     let before = std::fs::read(d.join("a.gltf")).unwrap();
     // The input itself, and the input's own buffer (a.bin) as another output's .bin.
@@ -315,19 +310,7 @@ fn temporaries_left_by_killed_runs_are_removed_and_outputs_have_normal_permissio
     // No process has this id (Linux caps ids at 2^22).
     let stale = d.join(".sdf-bake-999999999-Ab12Cd.tmp");
     std::fs::write(&stale, "left by a killed run").unwrap();
-    let o = bake(
-        d,
-        &[
-            "builtin:sphere",
-            "-o",
-            "s.glb",
-            "--points",
-            "200",
-            "--size",
-            "64",
-            "-q",
-        ],
-    );
+    let o = bake_sphere(d, "s.glb");
     assert!(o.status.success(), "{}", stderr(&o));
     assert!(!stale.exists());
     assert_eq!(names(d), ["s.glb", "s.sdfstate"]);

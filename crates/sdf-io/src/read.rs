@@ -76,20 +76,10 @@ impl Folder {
             });
         }
         let joined = self.root.join(path);
-        let canonical = joined.canonicalize().map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => Error::Missing {
-                what: what.into(),
-                path: joined.clone(),
-            },
-            _ => Error::io("read", &joined, e),
-        })?;
-        if self.access == Access::Confined && !canonical.starts_with(&self.root) {
-            return Err(Error::Outside {
-                what: what.into(),
-                reference: reference.into(),
-                folder: self.root.clone(),
-            });
-        }
+        let canonical = joined
+            .canonicalize()
+            .map_err(|e| not_found(e, what.into(), &joined, "read"))?;
+        self.inside(what, reference, &canonical)?;
         regular(what, &canonical)?;
         Ok(canonical)
     }
@@ -111,21 +101,23 @@ impl Folder {
                 "the {what} `{reference}` names no file"
             )));
         };
-        let dir = dir.canonicalize().map_err(|e| match e.kind() {
-            std::io::ErrorKind::NotFound => Error::Missing {
-                what: format!("folder of the {what}"),
-                path: dir.into(),
-            },
-            _ => Error::io("write", dir, e),
-        })?;
-        if self.access == Access::Confined && !dir.starts_with(&self.root) {
+        let dir = dir
+            .canonicalize()
+            .map_err(|e| not_found(e, format!("folder of the {what}"), dir, "write"))?;
+        self.inside(what, reference, &dir)?;
+        Ok(dir.join(name))
+    }
+
+    /// Refuses a canonical path outside the folder (unless any is allowed).
+    fn inside(&self, what: &str, reference: &str, canonical: &Path) -> Result<()> {
+        if self.access == Access::Confined && !canonical.starts_with(&self.root) {
             return Err(Error::Outside {
                 what: what.into(),
                 reference: reference.into(),
                 folder: self.root.clone(),
             });
         }
-        Ok(dir.join(name))
+        Ok(())
     }
 
     /// The bytes of the file `reference` names, at most `limit` of them.
@@ -134,15 +126,20 @@ impl Folder {
     }
 }
 
-/// Whether `path` is a regular file (not a folder, FIFO, device or socket).
-fn regular(what: &str, path: &Path) -> Result<std::fs::Metadata> {
-    let meta = std::fs::metadata(path).map_err(|e| match e.kind() {
+/// [`Error::Missing`] for a missing file, else the I/O error.
+fn not_found(e: std::io::Error, what: String, path: &Path, action: &'static str) -> Error {
+    match e.kind() {
         std::io::ErrorKind::NotFound => Error::Missing {
-            what: what.into(),
+            what,
             path: path.into(),
         },
-        _ => Error::io("read", path, e),
-    })?;
+        _ => Error::io(action, path, e),
+    }
+}
+
+/// Whether `path` is a regular file (not a folder, FIFO, device or socket).
+fn regular(what: &str, path: &Path) -> Result<std::fs::Metadata> {
+    let meta = std::fs::metadata(path).map_err(|e| not_found(e, what.into(), path, "read"))?;
     if !meta.is_file() {
         return Err(Error::NotRegular {
             what: what.into(),
