@@ -140,13 +140,23 @@ fn not_found(e: std::io::Error, what: String, path: &Path, action: &'static str)
 /// Whether `path` is a regular file (not a folder, FIFO, device or socket).
 fn regular(what: &str, path: &Path) -> Result<std::fs::Metadata> {
     let meta = std::fs::metadata(path).map_err(|e| not_found(e, what.into(), path, "read"))?;
-    if !meta.is_file() {
+    if !meta.is_file() || pseudo(path) {
         return Err(Error::NotRegular {
             what: what.into(),
             path: path.into(),
         });
     }
     Ok(meta)
+}
+
+/// Whether `path` lies on a kernel's pseudo file system (`/proc`, `/sys`, `/dev`), whose
+/// "regular" files are process state, not data.
+fn pseudo(path: &Path) -> bool {
+    let canonical = path.canonicalize().unwrap_or_else(|_| path.to_path_buf());
+    cfg!(target_os = "linux")
+        && ["/proc", "/sys", "/dev"]
+            .iter()
+            .any(|root| canonical.starts_with(root))
 }
 
 /// The bytes of the regular file at `path`, refused before reading when it holds more than

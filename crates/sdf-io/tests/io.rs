@@ -102,10 +102,16 @@ fn sizes_are_checked_before_reading() {
         "{e}"
     );
     assert_eq!(read_file("buffer", &big, 1000).unwrap().len(), 1000);
-    // A /proc file reports size 0 but holds more.
-    if Path::new("/proc/self/status").exists() {
-        let e = read_file("buffer", Path::new("/proc/self/status"), 8).unwrap_err();
-        assert!(matches!(e, Error::TooLarge { .. }), "{e}");
+    // A /proc file reports size 0 but holds process state: refused even where any file is
+    // allowed.
+    if Path::new("/proc/self/environ").exists() {
+        let e = read_file("buffer", Path::new("/proc/self/environ"), 1 << 20).unwrap_err();
+        assert!(matches!(e, Error::NotRegular { .. }), "{e}");
+        let anywhere = Folder::of(Path::new("/tmp/x.gltf"), Access::Anywhere).unwrap();
+        let e = anywhere
+            .read("buffer URI", "/proc/self/environ", 1 << 20)
+            .unwrap_err();
+        assert!(matches!(e, Error::NotRegular { .. }), "{e}");
     }
 }
 
