@@ -18,7 +18,9 @@ use crate::texture::{ColourSpace, Filter, Image, Texture, WrapMode};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextureRef {
     pub texture: usize,
-    /// glTF `TEXCOORD_n` set (0 or 1 are kept; others fall back to 0).
+    /// Which of the triangle's two UV slots ([`Triangle::uv`]) the texture reads. For glTF
+    /// the base colour reads slot 0 and the metallic-roughness texture slot 1, each holding
+    /// the `TEXCOORD_n` its material names ([`Material::uv_sets`]); OBJ has one set.
     pub texcoord: u32,
     /// `KHR_texture_transform`, applied to the UVs before the lookup.
     pub transform: Option<UvTransform>,
@@ -63,6 +65,8 @@ pub struct Material {
     pub roughness: f32,
     /// glTF: roughness in G, metallic in B (linear).
     pub metallic_roughness_texture: Option<TextureRef>,
+    /// The `TEXCOORD_n` sets loaded into a triangle's UV slots 0 and 1 (glTF).
+    pub uv_sets: [u32; 2],
 }
 
 impl Default for Material {
@@ -74,6 +78,7 @@ impl Default for Material {
             metallic: 0.0,
             roughness: 1.0,
             metallic_roughness_texture: None,
+            uv_sets: [0, 1],
         }
     }
 }
@@ -91,7 +96,7 @@ pub struct Triangle {
     pub p: [Vec3; 3],
     /// Unit shading normals (from the file, or area-weighted over welded positions).
     pub n: [Vec3; 3],
-    /// UV sets 0 and 1, glTF orientation (v down).
+    /// Two UV slots (see [`TextureRef::texcoord`]), glTF orientation (v down).
     pub uv: [[Vec2; 3]; 2],
     pub material: u32,
 }
@@ -305,14 +310,6 @@ impl GltfTextures<'_> {
                 _ => Filter::Linear,
             },
         };
-        let texcoord = if texcoord > 1 {
-            self.warnings.push(format!(
-                "TEXCOORD_{texcoord} is not supported, using TEXCOORD_0"
-            ));
-            0
-        } else {
-            texcoord
-        };
         self.textures.push(texture);
         Some(TextureRef {
             texture: self.textures.len() - 1,
@@ -353,6 +350,20 @@ fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
         let metallic_roughness_texture = pbr
             .metallic_roughness_texture()
             .and_then(|i| tex.get(&i, ColourSpace::Linear));
+        // Each texture reads its own slot, holding the set its material names: any
+        // `TEXCOORD_n` (a bake's atlas may be set 2) costs no more memory than two sets.
+        let mut uv_sets = [0, 1];
+        let mut slot = |t: Option<TextureRef>, k: usize| {
+            t.map(|t| {
+                uv_sets[k] = t.texcoord;
+                TextureRef {
+                    texcoord: k as u32,
+                    ..t
+                }
+            })
+        };
+        let base_colour_texture = slot(base_colour_texture, 0);
+        let metallic_roughness_texture = slot(metallic_roughness_texture, 1);
         materials.push(Material {
             name: m.name().unwrap_or("").to_string(),
             base_colour: Vec4::from_array(pbr.base_color_factor()),
@@ -360,6 +371,7 @@ fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
             metallic: pbr.metallic_factor(),
             roughness: pbr.roughness_factor(),
             metallic_roughness_texture,
+            uv_sets,
         });
     }
     let default_material = materials.len() as u32;
@@ -405,8 +417,27 @@ fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
                     .read_tex_coords(set)
                     .map(|t| t.into_f32().map(Vec2::from_array).collect())
             };
-            let uv0 = uv(0);
-            let uv1 = uv(1);
+            let material = prim
+                .material()
+                .index()
+                .map_or(default_material, |i| i as u32);
+            let m = &materials[material as usize];
+            let sets = m.uv_sets;
+            let uv0 = uv(sets[0]);
+            let uv1 = uv(sets[1]);
+            let used = [
+                m.base_colour_texture.is_some(),
+                m.metallic_roughness_texture.is_some(),
+            ];
+            for k in 0..2 {
+                if used[k] && [&uv0, &uv1][k].is_none() {
+                    warnings.push(format!(
+                        "mesh {}: the material reads TEXCOORD_{}, which the primitive lacks",
+                        mesh.index(),
+                        sets[k]
+                    ));
+                }
+            }
             let indices: Vec<u32> = match reader.read_indices() {
                 Some(i) => i.into_u32().collect(),
                 None => (0..positions.len() as u32).collect(),
@@ -437,10 +468,6 @@ fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
                     continue;
                 }
             };
-            let material = prim
-                .material()
-                .index()
-                .map_or(default_material, |i| i as u32);
             let mut part = Vec::with_capacity(faces.len());
             let n_verts = positions.len() as u32;
             let mut bad = 0usize;

@@ -172,7 +172,9 @@ fn gltf_node_transform_material_and_sampler() {
     assert_eq!((m.metallic, m.roughness), (0.0, 0.7));
     assert!(m.wants_ggx());
     let slot = m.base_colour_texture.unwrap();
-    assert_eq!(slot.texcoord, 1);
+    // The material reads TEXCOORD_1: slot 0 holds that set.
+    assert_eq!((slot.texcoord, m.uv_sets[0]), (0, 1));
+    assert_eq!(t.uv[0][1], glam::Vec2::new(2.0, 0.0));
     // KHR_texture_transform: scale (2, 3), rotate 90°, offset (0.25, 0.5).
     let t = slot.transform.expect("texture transform");
     let uv = t.apply(glam::Vec2::new(1.0, 0.0));
@@ -353,7 +355,7 @@ fn cli_errors_are_one_line_and_non_zero() {
         &["render", bad.to_str().unwrap(), "-o", "/tmp/x.bmp"],
         ".png or .exr",
     );
-    check(&["render", bad.to_str().unwrap(), "--sun", "1,2"], "X,Y,Z");
+    check(&["render", bad.to_str().unwrap(), "--sun", "1,2"], "AZIMUTH,ELEVATION,INTENSITY");
     let p1 = dir.path().join("p1.png");
     let p2 = dir.path().join("p2.png");
     image::RgbImage::new(4, 4).save(&p1).unwrap();
@@ -489,4 +491,64 @@ fn compare_thresholds_set_the_exit_status() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("below --min-psnr 40"), "{err}");
     assert_eq!(status(&["--min-ssim", "1.01"]).0, Some(1));
+}
+
+/// The quad of `write_obj_quad` as glTF with three UV sets: only TEXCOORD_2 maps the texture
+/// upright; sets 0 and 1 are wrong on purpose. The material reads `texCoord: 2`, as a bake
+/// that leaves the model's own sets alone writes it.
+#[test]
+fn gltf_textures_read_the_uv_set_their_material_names() {
+    let dir = tempfile::tempdir().unwrap();
+    let img = write_obj_quad(dir.path());
+    let pos: [[f32; 3]; 4] = [[-2., -1., 0.], [2., -1., 0.], [2., 1., 0.], [-2., 1., 0.]];
+    // glTF's v points down: the bottom-left corner is (0, 1).
+    let right: [[f32; 2]; 4] = [[0., 1.], [1., 1.], [1., 0.], [0., 0.]];
+    let wrong: [[f32; 2]; 4] = [[0.5, 0.5]; 4];
+    let idx: [u16; 6] = [0, 1, 2, 0, 2, 3];
+    let mut bin: Vec<u8> = pos.iter().flatten().flat_map(|v| v.to_le_bytes()).collect();
+    for set in [wrong, wrong, right] {
+        bin.extend(set.iter().flatten().flat_map(|v| v.to_le_bytes()));
+    }
+    bin.extend(idx.iter().flat_map(|i| i.to_le_bytes()));
+    std::fs::write(dir.path().join("quad.bin"), &bin).unwrap();
+    let view = |offset: usize, length: usize| {
+        format!("{{\"buffer\":0,\"byteOffset\":{offset},\"byteLength\":{length}}}")
+    };
+    let uv_accessor = |v: usize| {
+        format!("{{\"bufferView\":{v},\"componentType\":5126,\"count\":4,\"type\":\"VEC2\"}}")
+    };
+    let json = format!(
+        r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],"nodes":[{{"mesh":0}}],
+        "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1,"TEXCOORD_1":2,"TEXCOORD_2":3}},"indices":4,"material":0}}]}}],
+        "materials":[{{"pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"texCoord":2}},"metallicFactor":0}}}}],
+        "textures":[{{"source":0,"sampler":0}}],"samplers":[{{"magFilter":9728}}],"images":[{{"uri":"quad.png"}}],
+        "accessors":[{{"bufferView":0,"componentType":5126,"count":4,"type":"VEC3","min":[-2,-1,0],"max":[2,1,0]}},{},{},{},
+            {{"bufferView":4,"componentType":5123,"count":6,"type":"SCALAR"}}],
+        "bufferViews":[{},{},{},{},{}],
+        "buffers":[{{"byteLength":{},"uri":"quad.bin"}}]}}"#,
+        uv_accessor(1),
+        uv_accessor(2),
+        uv_accessor(3),
+        view(0, 48),
+        view(48, 32),
+        view(80, 32),
+        view(112, 32),
+        view(144, 12),
+        bin.len()
+    );
+    let path = dir.path().join("quad.gltf");
+    std::fs::write(&path, json).unwrap();
+    let model = Model::load(&path, &LoadOptions::default()).unwrap();
+    assert!(model.warnings.is_empty(), "{:?}", model.warnings);
+    let scene = Scene::new(model);
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, 4, 2).unwrap();
+    let film = render_albedo(&scene, &cam, &BakedAlbedo, None);
+    for (x, y, p) in img.enumerate_pixels() {
+        let expect = Vec3::from_array([0, 1, 2].map(|c| srgb_to_linear(p.0[c] as f32 / 255.0)));
+        let got = film.get(x, y);
+        assert!(
+            (got - expect).abs().max_element() < 1e-4,
+            "({x},{y}) {got} vs {expect}: read through TEXCOORD_2"
+        );
+    }
 }
