@@ -949,3 +949,38 @@ fn duplicated_faces_are_dropped_from_the_surface_and_keep_their_twins_texture() 
     assert!(utilisation >= 50.0, "{err}");
     validate_gltf(&dir.path().join("ball_spots.glb"));
 }
+
+#[test]
+fn a_printed_preset_renders_as_the_preset_it_came_from() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let set = ["--set", "field.blend=0.002"];
+    let o = run(
+        d,
+        &[&["--print-preset", "--preset", "leopard"][..], &set].concat(),
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    std::fs::write(d.join("mine.toml"), &o.stdout).unwrap();
+    let flat = ["--flat", "--size", "96"];
+    let a = run(
+        d,
+        &[&flat[..], &["--preset", "leopard", "-o", "a.png"], &set].concat(),
+    );
+    let b = run(
+        d,
+        &[&flat[..], &["--preset", "mine.toml", "-o", "b.png"]].concat(),
+    );
+    assert!(a.status.success() && b.status.success(), "{}", stderr(&b));
+    assert_eq!(
+        std::fs::read(d.join("a.png")).unwrap(),
+        std::fs::read(d.join("b.png")).unwrap()
+    );
+    // A preset file's syntax error names its line.
+    std::fs::write(
+        d.join("bad.toml"),
+        "[points]\nkind = \"poisson\"\nspacing = = 3\n",
+    )
+    .unwrap();
+    let o = run(d, &["--flat", "--preset", "bad.toml", "-o", "c.png"]);
+    assert!(stderr(&o).contains("line 3"), "{}", stderr(&o));
+}

@@ -6,8 +6,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 runs="${1:-3}"
-cargo build --release -q -p sdf-bake
-bake=target/release/sdf-bake
+# SDF_BAKE, SDF_VIEW and CONTACT_SHEET may name prebuilt binaries; otherwise they are built.
+[ -n "${SDF_BAKE:-}" ] || cargo build --release -q -p sdf-bake --bins
+bake=${SDF_BAKE:-target/release/sdf-bake}
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
 echo "machine: $(nproc) cores, load $(cut -d' ' -f1-3 /proc/loadavg), $(date -u +%F)"

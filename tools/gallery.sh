@@ -5,8 +5,9 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 size="${1:-384}"
-cargo build --release -q -p sdf-bake
-bake=target/release/sdf-bake
+# SDF_BAKE, SDF_VIEW and CONTACT_SHEET may name prebuilt binaries; otherwise they are built.
+[ -n "${SDF_BAKE:-}" ] || cargo build --release -q -p sdf-bake --bins
+bake=${SDF_BAKE:-target/release/sdf-bake}
 out=docs/gallery
 mkdir -p "$out"
 rm -f "$out"/*.png
@@ -65,5 +66,5 @@ fig cluster-size "5.15 cluster size from an image" --preset cluster-size-map
 fig ring-1 "5.16 boundary constraint, one ring" --preset ring-boundary --set points.rings.count=1
 fig ring-2 "5.17 boundary constraint, two rings" --preset ring-boundary
 fig giraffe-tile "tileable giraffe (2×2 tiles show no seam)" --preset giraffe --tileable --set points.spacing=0.012
-target/release/contact-sheet docs/gallery.png 7 "${images[@]}"
+"${CONTACT_SHEET:-target/release/contact-sheet}" docs/gallery.png 7 "${images[@]}"
 echo "wrote ${#images[@]} figures to $out/, docs/gallery.png and $md"

@@ -5,9 +5,10 @@
 # Usage: tools/presets.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
-cargo build --release -q -p sdf-bake -p sdf-view
-bake=target/release/sdf-bake
-view=target/release/sdf-view
+# SDF_BAKE, SDF_VIEW and CONTACT_SHEET may name prebuilt binaries; otherwise they are built.
+[ -n "${SDF_BAKE:-}" ] || cargo build --release -q -p sdf-bake -p sdf-view --bins
+bake=${SDF_BAKE:-target/release/sdf-bake}
+view=${SDF_VIEW:-target/release/sdf-view}
 presets="giraffe leopard cheetah zebra holstein spotted-frog poison-dart-frog pufferfish clown-triggerfish angelfish tortoise-shell coral-maze dragonfly-wing"
 tmp=$(mktemp -d)
 trap 'rm -rf "$tmp"' EXIT
@@ -33,7 +34,7 @@ for p in $presets; do
     shaded+=("$tmp/$p-$i.png")
   done
 done
-target/release/contact-sheet docs/presets.png 7 "${flat[@]}"
-target/release/contact-sheet docs/presets-on-models.png 3 "${shaded[@]}"
+"${CONTACT_SHEET:-target/release/contact-sheet}" docs/presets.png 7 "${flat[@]}"
+"${CONTACT_SHEET:-target/release/contact-sheet}" docs/presets-on-models.png 3 "${shaded[@]}"
 echo "rows: $presets"
 echo "wrote docs/presets.png and docs/presets-on-models.png"

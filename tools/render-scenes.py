@@ -4,9 +4,14 @@ at each ray hit), compares the pairs, and writes docs/scenes.png (a contact shee
 reference, difference per scene) and docs/scenes.md (PSNR and SSIM per scene, shaded and
 albedo AOV).
 
-Usage: tools/render-scenes.py [SCENE.toml ...]   (default: every scene; scenes whose model
-is missing, e.g. without ../shared/models, are skipped with a message)
+Usage: tools/render-scenes.py [--update-docs] [--spp N] [--size N] [SCENE.toml ...]
+(default: every scene; scenes whose model is missing, e.g. without ../shared/models, are
+skipped with a message). Renders go to target/scenes; docs/scenes.md and docs/scenes.png are
+rewritten only with --update-docs, and only from a run of every scene at the scenes' own
+settings. SDF_BAKE, SDF_VIEW and CONTACT_SHEET may name prebuilt binaries.
 """
+import argparse
+import os
 import re
 import subprocess
 import sys
@@ -15,18 +20,26 @@ import tomllib
 from pathlib import Path
 
 root = Path(__file__).resolve().parent.parent
+parser = argparse.ArgumentParser(description="Bake and render every scene, baked and reference.")
+parser.add_argument("scenes", nargs="*", type=Path, help="scene files (default: scenes/*.toml)")
+parser.add_argument("--update-docs", action="store_true", help="rewrite docs/scenes.{md,png}")
+parser.add_argument("--spp", type=int, help="samples per pixel instead of each scene's")
+parser.add_argument("--size", type=int, help="texture size instead of each scene's")
+opts = parser.parse_args()
 out = root / "target" / "scenes"
 out.mkdir(parents=True, exist_ok=True)
-subprocess.run(
-    ["cargo", "build", "--release", "-q", "-p", "sdf-bake", "-p", "sdf-view"],
-    cwd=root,
-    check=True,
-)
-bake = root / "target/release/sdf-bake"
-view = root / "target/release/sdf-view"
-sheet = root / "target/release/contact-sheet"
+if not os.environ.get("SDF_BAKE"):
+    subprocess.run(
+        ["cargo", "build", "--release", "-q", "-p", "sdf-bake", "-p", "sdf-view", "--bins"],
+        cwd=root,
+        check=True,
+    )
+bake = Path(os.environ.get("SDF_BAKE", root / "target/release/sdf-bake"))
+view = Path(os.environ.get("SDF_VIEW", root / "target/release/sdf-view"))
+sheet = Path(os.environ.get("CONTACT_SHEET", root / "target/release/contact-sheet"))
 
-scenes = [Path(a).resolve() for a in sys.argv[1:]] or sorted((root / "scenes").glob("*.toml"))
+scenes = [a.resolve() for a in opts.scenes] or sorted((root / "scenes").glob("*.toml"))
+full_run = not opts.scenes and opts.spp is None and opts.size is None
 
 
 def run(cmd):
@@ -57,10 +70,10 @@ for scene in scenes:
     glb = out / f"{name}.glb"
     t0 = time.time()
     run([bake, model, "--preset", spec["preset"], "--seed", spec.get("seed", 1),
-         "--size", spec.get("size", 2048), "-o", glb, "-q"])
+         "--size", opts.size or spec.get("size", 2048), "-o", glb, "-q"])
     t_bake = time.time() - t0
     state = glb.with_suffix(".sdfstate")
-    common = ["render", "--scene", scene, glb]
+    common = ["render", "--scene", scene, glb] + (["--spp", opts.spp] if opts.spp else [])
     shots = {}
     for kind, extra in [("baked", []), ("reference", ["--reference", state])]:
         shots[kind] = out / f"{name}_{kind}.png"
@@ -76,6 +89,12 @@ for scene in scenes:
 
 if not rows:
     sys.exit("no scene could be rendered")
+if not opts.update_docs:
+    run([sheet, out / "scenes.png", 3, *images])
+    print(f"renders in {out}; docs unchanged (pass --update-docs to rewrite them)")
+    sys.exit(0)
+if not full_run or len(rows) != len(scenes):
+    sys.exit("--update-docs needs a run of every scene at its own settings; docs unchanged")
 run([sheet, root / "docs/scenes.png", 3, *images])
 lines = [
     "# Scenes: baked against reference",
@@ -83,7 +102,7 @@ lines = [
     "Each scene of `scenes/` is baked by `sdf-bake` and rendered by `sdf-view` twice with the same",
     "seed: once with the baked texture, once in reference mode (the pattern evaluated at every ray",
     "hit from the texture-state file). Columns of `scenes.png`: baked, reference, difference",
-    "(viridis). Regenerate with `tools/render-scenes.py` (the shared models come from",
+    "(viridis). Regenerate with `tools/render-scenes.py --update-docs` (the shared models come from",
     "`../shared/models`; scenes whose model is absent are skipped).",
     "",
     "Targets: albedo AOV PSNR ≥ 45 dB, shaded PSNR ≥ 40 dB. The albedo AOV averages the scene's",

@@ -93,6 +93,9 @@ struct Args {
     /// List the built-in presets, one per line, name first.
     #[arg(long)]
     list_presets: bool,
+    /// Print the preset (--preset, with every --set applied) as TOML, to start your own.
+    #[arg(long)]
+    print_preset: bool,
     /// Print more figures: mesh, point quality, graph.
     #[arg(long)]
     stats: bool,
@@ -156,6 +159,10 @@ fn run(args: Args) -> Result<()> {
             let p = Preset::builtin(name)?;
             println!("{name}\t{}", p.description());
         }
+        return Ok(());
+    }
+    if args.print_preset {
+        print!("{}", load_preset(&args)?.to_toml());
         return Ok(());
     }
     if !args.flat {

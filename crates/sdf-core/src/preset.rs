@@ -164,9 +164,18 @@ impl Preset {
     /// Parses preset TOML; relative image paths resolve in `base` (without one, from the
     /// working folder).
     pub fn parse(name: &str, text: &str, base: Option<Folder>) -> Result<Preset> {
-        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| Error::Preset {
-            name: name.into(),
-            reason: e.message().to_string(),
+        let table: toml::Table = text.parse().map_err(|e: toml::de::Error| {
+            // toml's own Display puts only "TOML parse error at line N" on its first line.
+            let at = e.span().map(|span| {
+                let before = &text[..span.start.min(text.len())];
+                let line = before.matches('\n').count() + 1;
+                let column = before.rsplit('\n').next().map_or(0, |l| l.chars().count()) + 1;
+                format!("line {line}, column {column}: ")
+            });
+            Error::Preset {
+                name: name.into(),
+                reason: format!("{}{}", at.unwrap_or_default(), e.message()),
+            }
         })?;
         let preset = Preset {
             name: name.into(),

@@ -355,7 +355,10 @@ fn cli_errors_are_one_line_and_non_zero() {
         &["render", bad.to_str().unwrap(), "-o", "/tmp/x.bmp"],
         ".png or .exr",
     );
-    check(&["render", bad.to_str().unwrap(), "--sun", "1,2"], "AZIMUTH,ELEVATION,INTENSITY");
+    check(
+        &["render", bad.to_str().unwrap(), "--sun", "1,2"],
+        "AZIMUTH,ELEVATION,INTENSITY",
+    );
     let p1 = dir.path().join("p1.png");
     let p2 = dir.path().join("p2.png");
     image::RgbImage::new(4, 4).save(&p1).unwrap();

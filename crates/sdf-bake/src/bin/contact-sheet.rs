@@ -1,27 +1,42 @@
 //! `contact-sheet OUT.png COLUMNS IMAGE...`: lays images out in a grid (for the gallery and
 //! the scene reports), each scaled to the first image's size.
 
-use anyhow::{Context, Result, bail};
+use anyhow::{Context, Result};
+use clap::Parser;
 use image::{RgbImage, imageops};
+use std::path::PathBuf;
+
+/// Lays images out in a grid, each scaled to the first image's size.
+#[derive(Parser)]
+#[command(name = "contact-sheet", version)]
+struct Args {
+    /// The sheet to write (.png).
+    out: PathBuf,
+    /// Images per row.
+    #[arg(value_parser = clap::value_parser!(u32).range(1..))]
+    columns: u32,
+    /// The images, row by row.
+    #[arg(required = true)]
+    images: Vec<PathBuf>,
+}
 
 fn main() {
-    if let Err(e) = run() {
+    if let Err(e) = run(Args::parse()) {
         eprintln!("contact-sheet: error: {e:#}");
         std::process::exit(1);
     }
 }
 
-fn run() -> Result<()> {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.len() < 3 {
-        bail!("usage: contact-sheet OUT.png COLUMNS IMAGE...");
-    }
-    let cols: u32 = args[1].parse().context("COLUMNS must be a number")?;
-    let images: Vec<RgbImage> = args[2..]
+fn run(args: Args) -> Result<()> {
+    let cols = args.columns;
+    let images: Vec<RgbImage> = args
+        .images
         .iter()
         .map(|p| {
-            Ok(image::open(p)
-                .with_context(|| format!("cannot read {p}"))?
+            let bytes = sdf_io::read_file("image", p, sdf_io::limits::IMAGE)?;
+            Ok(sdf_io::decode_image(&bytes, None)
+                .map_err(anyhow::Error::msg)
+                .with_context(|| format!("cannot read {}", p.display()))?
                 .to_rgb8())
         })
         .collect::<Result<_>>()?;
@@ -47,8 +62,8 @@ fn run() -> Result<()> {
             (gap + r * (h + gap)) as i64,
         );
     }
-    sheet
-        .save(&args[0])
-        .with_context(|| format!("cannot write {}", args[0]))?;
+    let mut set = sdf_io::OutputSet::new("contact-sheet");
+    set.write(&args.out, |w| sheet.write_to(w, image::ImageFormat::Png))?;
+    set.commit()?;
     Ok(())
 }
