@@ -984,3 +984,28 @@ fn a_printed_preset_renders_as_the_preset_it_came_from() {
     let o = run(d, &["--flat", "--preset", "bad.toml", "-o", "c.png"]);
     assert!(stderr(&o).contains("line 3"), "{}", stderr(&o));
 }
+
+#[test]
+fn flat_only_preset_features_are_named_on_a_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let bake = |preset: &str| {
+        let o = run(
+            dir.path(),
+            &[
+                "builtin:sphere",
+                "--preset",
+                preset,
+                "--points",
+                "400",
+                "--size",
+                "64",
+                "-q",
+            ],
+        );
+        assert!(o.status.success(), "{}", stderr(&o));
+        stderr(&o)
+    };
+    assert!(bake("density-spots").contains("points.density"));
+    assert!(bake("ring-boundary").contains("points.rings"));
+    assert!(!bake("leopard").contains("no effect"));
+}

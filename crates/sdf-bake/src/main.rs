@@ -416,6 +416,15 @@ fn run_model(args: &Args) -> Result<()> {
     }
     stages.push(("load", t.elapsed()));
 
+    let ignored = spec.surface_ignores();
+    if !ignored.is_empty() {
+        progress.warn(&format!(
+            "preset `{}`: on a surface its points are spread evenly, so {} {} no effect",
+            preset.name(),
+            ignored.join(" and "),
+            if ignored.len() == 1 { "has" } else { "have" }
+        ));
+    }
     let t = Instant::now();
     let generate = needs_atlas(args.uv, &model, &mesh, &progress)?;
     stages.push(("UV check", t.elapsed()));

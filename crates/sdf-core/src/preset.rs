@@ -914,6 +914,27 @@ impl PresetSpec {
         matches!(self.mesh, MeshSpec::VoronoiCells { .. }) || matches!(self.labels, LabelSpec::Rows)
     }
 
+    /// What of this preset a surface does not use, one phrase each: a surface spreads its
+    /// points evenly by relaxation at the preset's spacing, so density maps, boundary rings
+    /// and other point layouts of the flat square have no effect there.
+    pub fn surface_ignores(&self) -> Vec<&'static str> {
+        let mut ignored = Vec::new();
+        match &self.points {
+            PointsSpec::Poisson { density, rings, .. } => {
+                if density.is_some() {
+                    ignored.push("points.density (a map of the flat square)");
+                }
+                if rings.is_some() {
+                    ignored.push("points.rings (circles in the flat square)");
+                }
+            }
+            PointsSpec::Uniform { .. } => ignored.push("points.kind = \"uniform\""),
+            PointsSpec::Grid { .. } => ignored.push("points.kind = \"grid\""),
+            PointsSpec::SineRows { .. } => ignored.push("points.kind = \"sine-rows\""),
+        }
+        ignored
+    }
+
     /// The texture parameters.
     pub fn texture_params(&self) -> TextureParams {
         TextureParams {
