@@ -383,8 +383,12 @@ fn render(args: RenderArgs) -> Result<()> {
         bail!("exposure must be a finite number > 0, not {exposure}");
     }
 
+    // obvhs's CWBVH conversion recurses once per tree level, and PLOC can make chains as deep
+    // as a run of nested boxes (30 000 nested triangles overflowed 2 MiB): a deep stack
+    // costs address space only, pages are touched as used.
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(args.threads.unwrap_or(0))
+        .stack_size(512 << 20)
         .build()
         .context("thread pool")?;
 
