@@ -33,6 +33,7 @@ pub fn open(path: &Path, access: Access) -> Result<Opened> {
     if bytes.is_empty() {
         return Err(Error::Malformed("the file is empty".into()));
     }
+    check_glb_header(&bytes)?;
     let folder = Folder::of(path, access)?;
     let mut files = vec![path.canonicalize().unwrap_or_else(|_| path.to_path_buf())];
     let gltf::Gltf { document, blob } =
@@ -222,6 +223,28 @@ fn precheck(json: &gltf::json::Root) -> Result<()> {
 }
 
 /// A `gltf` crate error as one line.
+/// A GLB's header must give a total length of at least the header's 12 bytes: the `gltf`
+/// crate subtracts 12 from it unchecked (a panic with overflow checks on, a wrapped length
+/// otherwise).
+fn check_glb_header(bytes: &[u8]) -> Result<()> {
+    if !bytes.starts_with(b"glTF") {
+        return Ok(());
+    }
+    let Some(length) = bytes.get(8..12) else {
+        return Err(Error::Malformed(format!(
+            "the GLB header is truncated ({} of its 12 bytes)",
+            bytes.len()
+        )));
+    };
+    let length = u32::from_le_bytes(length.try_into().expect("4 bytes"));
+    if length < 12 {
+        return Err(Error::Malformed(format!(
+            "the GLB header gives a total length of {length} bytes, less than the header itself"
+        )));
+    }
+    Ok(())
+}
+
 fn describe(e: gltf::Error) -> Error {
     Error::Malformed(match e {
         gltf::Error::Io(e) => format!("cannot read a file the model needs: {e}"),
@@ -262,4 +285,27 @@ fn percent_decode(s: &str) -> Result<String, std::string::FromUtf8Error> {
         }
     }
     String::from_utf8(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Found by fuzzing (`corpus/regressions/gltf-glb-length-below-header` in sdf-fuzz): a
+    /// GLB header with a total length under 12 bytes.
+    #[test]
+    fn glb_length_below_header_is_an_error() {
+        let dir = tempfile::tempdir().unwrap();
+        let path = dir.path().join("short.glb");
+        let mut bytes = b"glTF".to_vec();
+        bytes.extend_from_slice(&2u32.to_le_bytes());
+        bytes.extend_from_slice(&0u32.to_le_bytes());
+        bytes.extend_from_slice(&[0; 20]);
+        std::fs::write(&path, &bytes).unwrap();
+        let e = open(&path, Access::Confined).err().expect("an error");
+        assert!(e.to_string().contains("less than the header"), "{e}");
+        std::fs::write(&path, b"glTF\x02\x00").unwrap();
+        let e = open(&path, Access::Confined).err().expect("an error");
+        assert!(e.to_string().contains("truncated"), "{e}");
+    }
 }
