@@ -105,6 +105,7 @@ fn load_obj(path: &Path) -> Result<Model> {
         ignore_lines: true,
     };
     let bytes = sdf_io::read_file("model", path, sdf_io::limits::MODEL)?;
+    sdf_io::check_obj_indices(&bytes).map_err(|e| anyhow::anyhow!("malformed OBJ: {e}"))?;
     // Materials are not used: the material library is not even opened.
     let (models, _materials) = tobj::load_obj_buf(&mut &bytes[..], &options, |_| {
         Err(tobj::LoadError::OpenFileFailed)

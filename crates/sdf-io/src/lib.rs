@@ -17,9 +17,11 @@
 #![warn(missing_docs)]
 
 mod error;
+mod obj;
 mod read;
 mod write;
 
 pub use error::{Error, Result};
+pub use obj::check_obj_indices;
 pub use read::{Access, Folder, MAX_IMAGE_SIDE, decode_image, limits, read_file};
 pub use write::{OutputSet, Planned, clean_up_on_interrupt, same_file};

@@ -537,6 +537,7 @@ fn load_obj(path: &Path, access: sdf_io::Access) -> Result<Model> {
         ignore_lines: true,
     };
     let bytes = sdf_io::read_file("model", path, sdf_io::limits::MODEL)?;
+    sdf_io::check_obj_indices(&bytes).map_err(|e| ViewError::model(path, format!("OBJ: {e}")))?;
     let folder = sdf_io::Folder::of(path, access)?;
     // tobj reports only "cannot open" for a material library; the real reason is kept here.
     let refused: std::cell::RefCell<Option<sdf_io::Error>> = Default::default();
