@@ -10,11 +10,11 @@ use std::path::{Path, PathBuf};
 /// mesh): the fuzzer's inputs are small, and the limits of big models are tested elsewhere.
 pub const MAX_BUILD_TRIANGLES: usize = 10_000;
 
-/// Presets whose point spacing is below this are parsed and validated but not built: a
-/// spacing of 0.01 is about 10 000 points, a build of a few milliseconds. Smaller spacings
-/// are legitimate (up to the 4 000 000-point limit) but take seconds, which would stall the
-/// fuzzer on inputs that are merely big.
-pub const MIN_BUILD_SPACING: f32 = 0.01;
+/// Presets whose point spacing is below this are parsed and validated but not built: 0.02 is
+/// about 2 500 points. At 0.01 (about 10 000 points) the two builds took 15 s under the address
+/// sanitizer, which libFuzzer reports as a hang. Smaller spacings are legitimate (up to the
+/// 4 000 000-point limit) but merely big, and would stall the fuzzer.
+pub const MIN_BUILD_SPACING: f32 = 0.02;
 
 /// The sibling files every case folder holds, so that relative names in a model resolve:
 /// `a.bin` (see [`sibling_bin`]), `a.png` (2 × 2 RGBA) and `a.mtl` (one material with
