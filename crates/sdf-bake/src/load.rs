@@ -218,13 +218,15 @@ fn wound_against_neighbours(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<b
 }
 
 fn load_gltf(path: &Path, access: Access) -> Result<Model> {
-    let mut opened = sdf_gltf::open(path, access)?;
+    let opened = sdf_gltf::open(path, access)?;
     let json: serde_json::Value = serde_json::from_slice(&opened.json)?;
-    let doc = opened.document.clone();
+    let doc = &opened.document;
     // Each image is decoded once, so that a corrupt one is named now rather than in a viewer.
     let mut image_files = Vec::new();
+    let mut image_paths = Vec::new();
     for image in doc.images() {
         let data = opened.image(&image)?;
+        image_paths.extend(data.file);
         // Images in buffers travel with the buffers; the others are embedded from these bytes.
         image_files.push(match image.source() {
             gltf::image::Source::Uri { .. } => Some((data.bytes, data.mime)),
@@ -306,7 +308,8 @@ fn load_gltf(path: &Path, access: Access) -> Result<Model> {
         }
     }
     out.uvs = (all_uvs && uvs.len() == out.positions.len() && !uvs.is_empty()).then_some(uvs);
-    out.files = std::mem::take(&mut opened.files);
+    out.files = opened.files;
+    out.files.extend(image_paths);
     out.document = Document {
         json,
         buffers: opened.buffers,

@@ -314,10 +314,9 @@ const SECONDS_PER_POINT: f64 = 1.2e-4;
 /// ` (N points: about T s)` when the surface stage will take more than a few seconds, so a
 /// long run at the accepted limits says so instead of looking stuck.
 fn slow_warning(args: &Args, preset_spacing: f32) -> String {
-    // Hexagonal packing over an area of 1 (lengths are in units of √area).
+    // Lengths are in units of √area: the area is 1.
     let points = args.points.unwrap_or_else(|| {
-        let s = args.spacing.unwrap_or(preset_spacing) as f64;
-        (1.0 / (0.75f64.sqrt() * s * s)).round() as usize
+        sdf_surface::hexagonal_count(1.0, args.spacing.unwrap_or(preset_spacing) as f64)
     });
     let seconds = points as f64 * SECONDS_PER_POINT;
     if seconds < 5.0 {
@@ -407,7 +406,7 @@ fn run_model(args: &Args) -> Result<()> {
     let model = load::load(path, access(args))?;
     // The files the model named are known only now (a .gltf's buffers and images).
     let read: Vec<&Path> = model.files.iter().map(PathBuf::as_path).collect();
-    OutputSet::check(&planned, &read)?;
+    OutputSet::refuse_inputs(&planned, &read)?;
     let mesh = sdf_surface::TriMesh::new(&model.positions, &model.triangles)
         .with_context(|| format!("{}: unusable mesh", path.display()))?;
     spinner.finish_and_clear();

@@ -21,7 +21,7 @@ pub struct Opened {
     pub buffers: Vec<Vec<u8>>,
     /// The folder references resolve in.
     pub folder: Folder,
-    /// Every file read so far, canonical, the model first.
+    /// Every file read, canonical, the model first (images add theirs: [`Image::file`]).
     pub files: Vec<PathBuf>,
 }
 
@@ -96,14 +96,15 @@ pub fn open(path: &Path, access: Access) -> Result<Opened> {
 }
 
 impl Opened {
-    /// The encoded bytes of an image and its MIME type (given, or guessed from the file name).
-    pub fn image_bytes(&mut self, image: &gltf::Image) -> Result<(Vec<u8>, String)> {
+    /// The encoded bytes of an image, its MIME type (given, or guessed from the file name) and
+    /// the file it was read from, if any.
+    fn image_bytes(&self, image: &gltf::Image) -> Result<(Vec<u8>, String, Option<PathBuf>)> {
         match image.source() {
             gltf::image::Source::View { view, mime_type } => {
                 let data = &self.buffers[view.buffer().index()];
                 // `check_views` keeps every view inside its buffer.
                 let bytes = data[view.offset()..view.offset() + view.length()].to_vec();
-                Ok((bytes, mime_type.to_string()))
+                Ok((bytes, mime_type.to_string(), None))
             }
             gltf::image::Source::Uri { uri, mime_type } => {
                 let what = format!("image {} URI", image.index());
@@ -118,16 +119,15 @@ impl Opened {
                     Some(rest) => rest.split([';', ',']).next().filter(|m| !m.is_empty()),
                     None => mime_type,
                 };
-                self.files.extend(file);
-                Ok((bytes, mime.unwrap_or(guessed).to_string()))
+                Ok((bytes, mime.unwrap_or(guessed).to_string(), file))
             }
         }
     }
 
     /// An image: its encoded bytes and MIME type, and its pixels decoded within
     /// [`sdf_io::decode_image`]'s limits (a corrupt image is named here, not later).
-    pub fn image(&mut self, image: &gltf::Image) -> Result<Image> {
-        let (bytes, mime) = self.image_bytes(image)?;
+    pub fn image(&self, image: &gltf::Image) -> Result<Image> {
+        let (bytes, mime, file) = self.image_bytes(image)?;
         let pixels = sdf_io::decode_image(&bytes, Some(&mime)).map_err(|reason| Error::Image {
             index: image.index(),
             name: image
@@ -140,6 +140,7 @@ impl Opened {
             pixels,
             bytes,
             mime,
+            file,
         })
     }
 }
@@ -152,6 +153,8 @@ pub struct Image {
     pub bytes: Vec<u8>,
     /// Its MIME type.
     pub mime: String,
+    /// The file it was read from (canonical), if it was not in a buffer or a data URI.
+    pub file: Option<PathBuf>,
 }
 
 /// The bytes a buffer or image URI names: a `data:` URI decoded, or a file read through

@@ -99,12 +99,6 @@ impl OutputSet {
             {
                 return fail(format!("cannot write there ({e})"));
             }
-            if let Some(input) = inputs.iter().find(|i| same_file(path, i)) {
-                return fail(format!(
-                    "is the input {}; write the result to another file",
-                    input.display()
-                ));
-            }
             if let Some((_, other)) = seen.iter().find(|(q, _)| same_file(path, q)) {
                 return Err(Error::Output(format!(
                     "{other} and {} would both write {}",
@@ -113,6 +107,22 @@ impl OutputSet {
                 )));
             }
             seen.push((path, p.option));
+        }
+        OutputSet::refuse_inputs(planned, inputs)
+    }
+
+    /// Refuses a planned output that is one of `inputs` (part of [`OutputSet::check`], and on
+    /// its own for the inputs a load turns out to read: a `.gltf`'s buffers and images).
+    pub fn refuse_inputs(planned: &[Planned], inputs: &[&Path]) -> Result<()> {
+        for p in planned {
+            if let Some(input) = inputs.iter().find(|i| same_file(&p.path, i)) {
+                return Err(Error::Output(format!(
+                    "{} {}: is the input {}; write the result to another file",
+                    p.option,
+                    p.path.display(),
+                    input.display()
+                )));
+            }
         }
         Ok(())
     }

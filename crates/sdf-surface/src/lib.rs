@@ -46,7 +46,10 @@ pub use graph::{ComponentEuler, GraphLocation, GraphStats, SurfaceGraph};
 pub use locate::TriangleLocator;
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
 pub use quality::{Quality, quality};
-pub use relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points, scatter_points};
+pub use relax::{
+    PointTarget, RelaxParams, Relaxation, SurfacePoint, hexagonal_count, relax_points,
+    scatter_points,
+};
 pub use sdf_core::Sample;
 pub use state::TextureState;
 pub use texture::{MIN_SPACING, SurfaceOptions, SurfaceTexture};

@@ -886,7 +886,7 @@ fn scatter(
                     "spacing must be positive and finite",
                 ));
             }
-            (total / (0.75f64.sqrt() * (s as f64).powi(2))).round() as usize
+            hexagonal_count(total, s as f64)
         }
     };
     if n == 0 {
@@ -1642,6 +1642,12 @@ pub(crate) fn walk(mesh: &TriMesh, mut t: u32, bary: [f32; 3], mut disp: Vec3) -
         lambda = nl;
     }
     (t, lambda)
+}
+
+/// How many points of spacing `spacing` cover `area` in hexagonal packing (each takes
+/// √0.75 · spacing²): the count a spacing target asks for.
+pub fn hexagonal_count(area: f64, spacing: f64) -> usize {
+    (area / (0.75f64.sqrt() * spacing.powi(2))).round() as usize
 }
 
 #[cfg(test)]

@@ -321,8 +321,8 @@ impl GltfTextures<'_> {
 
 fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
     let fail = |message: String| ViewError::model(path, message);
-    let mut opened = sdf_gltf::open(path, access).map_err(|e| fail(e.to_string()))?;
-    let doc = opened.document.clone();
+    let opened = sdf_gltf::open(path, access).map_err(|e| fail(e.to_string()))?;
+    let doc = &opened.document;
     let images = doc
         .images()
         .map(|image| {

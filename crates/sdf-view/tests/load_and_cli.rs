@@ -60,6 +60,21 @@ fn write_obj_quad(dir: &Path) -> image::RgbaImage {
     img
 }
 
+/// The albedo of `write_obj_quad`'s quad, seen head-on at the image's resolution, is the
+/// image itself (sRGB decoded), texel for texel.
+fn assert_shows_image(scene: &Scene, img: &image::RgbaImage) {
+    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, 4, 2).unwrap();
+    let film = render_albedo(scene, &cam, &BakedAlbedo, None);
+    for (x, y, p) in img.enumerate_pixels() {
+        let expect = Vec3::from_array([0, 1, 2].map(|c| srgb_to_linear(p.0[c] as f32 / 255.0)));
+        let got = film.get(x, y);
+        assert!(
+            (got - expect).abs().max_element() < 1e-4,
+            "({x},{y}) {got} vs {expect}"
+        );
+    }
+}
+
 #[test]
 fn obj_with_mtl_texture_is_upright() {
     let dir = tempfile::tempdir().unwrap();
@@ -74,16 +89,7 @@ fn obj_with_mtl_texture_is_upright() {
             .all(|t| t.n.iter().all(|n| (*n - Vec3::Z).length() < 1e-6))
     );
     let scene = Scene::new(model);
-    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, 4, 2).unwrap();
-    let film = render_albedo(&scene, &cam, &BakedAlbedo, None);
-    for (x, y, p) in img.enumerate_pixels() {
-        let expect = Vec3::from_array([0, 1, 2].map(|c| srgb_to_linear(p.0[c] as f32 / 255.0)));
-        let got = film.get(x, y);
-        assert!(
-            (got - expect).abs().max_element() < 1e-4,
-            "({x},{y}) {got} vs {expect}"
-        );
-    }
+    assert_shows_image(&scene, &img);
 }
 
 #[test]
@@ -544,14 +550,5 @@ fn gltf_textures_read_the_uv_set_their_material_names() {
     let model = Model::load(&path, &LoadOptions::default()).unwrap();
     assert!(model.warnings.is_empty(), "{:?}", model.warnings);
     let scene = Scene::new(model);
-    let cam = Camera::look_at(Vec3::new(0.0, 0.0, 1.0), Vec3::ZERO, Vec3::Y, 90.0, 4, 2).unwrap();
-    let film = render_albedo(&scene, &cam, &BakedAlbedo, None);
-    for (x, y, p) in img.enumerate_pixels() {
-        let expect = Vec3::from_array([0, 1, 2].map(|c| srgb_to_linear(p.0[c] as f32 / 255.0)));
-        let got = film.get(x, y);
-        assert!(
-            (got - expect).abs().max_element() < 1e-4,
-            "({x},{y}) {got} vs {expect}: read through TEXCOORD_2"
-        );
-    }
+    assert_shows_image(&scene, &img);
 }
