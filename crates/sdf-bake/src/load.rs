@@ -87,7 +87,7 @@ fn check_coordinates(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<()> {
         return Ok(());
     }
     let largest = lo.abs().max(hi.abs()).max_element();
-    sdf_gltf::check_coordinate_extent(largest)?;
+    sdf_model::check_coordinate_extent(largest)?;
     let extent = (hi - lo).length();
     if extent < MIN_EXTENT {
         bail!(
@@ -218,7 +218,7 @@ fn wound_against_neighbours(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<b
 }
 
 fn load_gltf(path: &Path, access: Access) -> Result<Model> {
-    let opened = sdf_gltf::open(path, access)?;
+    let opened = sdf_model::open(path, access)?;
     let json: serde_json::Value = serde_json::from_slice(&opened.json)?;
     let doc = &opened.document;
     // Each image is decoded once, so that a corrupt one is named now rather than in a viewer.
@@ -242,7 +242,7 @@ fn load_gltf(path: &Path, access: Access) -> Result<Model> {
         .default_scene()
         .or_else(|| doc.scenes().next())
         .context("the glTF file has no scene")?;
-    for (node, world) in sdf_gltf::scene_nodes(&scene, doc.nodes().len())? {
+    for (node, world) in sdf_model::scene_nodes(&scene, doc.nodes().len())? {
         if let Some(mesh) = node.mesh() {
             // A skinned mesh ignores its node's transform; in the bind pose every joint
             // matrix times its inverse bind matrix is the identity, so its vertices are
@@ -261,7 +261,7 @@ fn load_gltf(path: &Path, access: Access) -> Result<Model> {
                     ));
                     continue;
                 }
-                sdf_gltf::check_primitive(&mesh, &prim)?;
+                sdf_model::check_primitive(&mesh, &prim)?;
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
                 let Some(positions) = reader.read_positions() else {
                     out.warnings

@@ -126,7 +126,7 @@ impl Bounds {
     }
 }
 
-pub use sdf_gltf::COORDINATE_LIMIT;
+pub use sdf_model::COORDINATE_LIMIT;
 
 /// Options for [`Model::load`].
 #[derive(Clone, Debug, Default)]
@@ -193,7 +193,7 @@ impl Model {
         // Far-out coordinates overflow the BVH builder (obvhs panics) and the camera fit.
         let b = model.bounds();
         let largest = b.min.abs().max(b.max.abs()).max_element();
-        sdf_gltf::check_coordinate_extent(largest)
+        sdf_model::check_coordinate_extent(largest)
             .map_err(|e| ViewError::model(path, e.to_string()))?;
         if let Some(tex) = &options.texture {
             model.override_texture(tex)?;
@@ -321,7 +321,7 @@ impl GltfTextures<'_> {
 
 fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
     let fail = |message: String| ViewError::model(path, message);
-    let opened = sdf_gltf::open(path, access).map_err(|e| fail(e.to_string()))?;
+    let opened = sdf_model::open(path, access).map_err(|e| fail(e.to_string()))?;
     let doc = &opened.document;
     let images = doc
         .images()
@@ -391,12 +391,12 @@ fn load_gltf(path: &Path, access: sdf_io::Access) -> Result<Model> {
     let mut triangles = Vec::new();
     let mut warnings = Vec::new();
     for (node, world) in
-        sdf_gltf::scene_nodes(&scene, doc.nodes().len()).map_err(|e| fail(e.to_string()))?
+        sdf_model::scene_nodes(&scene, doc.nodes().len()).map_err(|e| fail(e.to_string()))?
     {
         let Some(mesh) = node.mesh() else { continue };
         let normal_matrix = Mat3::from_mat4(world).inverse().transpose();
         for prim in mesh.primitives() {
-            sdf_gltf::check_primitive(&mesh, &prim).map_err(|e| fail(e.to_string()))?;
+            sdf_model::check_primitive(&mesh, &prim).map_err(|e| fail(e.to_string()))?;
             let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d[..]));
             let Some(positions) = reader.read_positions() else {
                 warnings.push(format!(

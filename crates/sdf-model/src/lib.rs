@@ -1,4 +1,4 @@
-//! # sdf-gltf
+//! # sdf-model
 //!
 //! Reading a glTF file from a stranger, for both model loaders (sdf-bake's and sdf-view's).
 //! [`open`] reads the file within size limits, refuses extensions that change how geometry
