@@ -175,19 +175,27 @@ fn special_files_never_block_or_fill_memory() {
 }
 
 #[test]
-fn obj_material_libraries_are_not_read() {
-    // sdf-bake uses no OBJ materials, so it does not open the library at all: `/dev/zero`
-    // used to be read until memory ran out.
+fn obj_material_libraries_outside_the_folder_are_refused_unread() {
+    // The bake reads OBJ files with the viewer's reader, material library included; one
+    // outside the folder is refused before anything is read (`/dev/zero` was once read until
+    // memory ran out), even with --allow-outside-paths, which still never reads devices.
     let (_top, dir) = setup();
     let obj = "mtllib /dev/zero\nv 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n";
     std::fs::write(dir.join("t.obj"), obj).unwrap();
-    let o = bake(
-        &dir,
-        &[
-            "t.obj", "-o", "t.glb", "--points", "200", "--size", "64", "-q",
-        ],
+    let args = [
+        "t.obj", "-o", "t.glb", "--points", "200", "--size", "64", "-q",
+    ];
+    let o = bake(&dir, &args);
+    assert!(!o.status.success());
+    assert!(
+        stderr(&o).contains("material library `/dev/zero`"),
+        "{}",
+        stderr(&o)
     );
-    assert!(o.status.success(), "{}", stderr(&o));
+    let o = bake(&dir, &[&args[..], &["--allow-outside-paths"]].concat());
+    assert!(!o.status.success());
+    assert!(stderr(&o).contains("/dev/zero"), "{}", stderr(&o));
+    assert!(!dir.join("t.glb").exists());
 }
 
 #[test]

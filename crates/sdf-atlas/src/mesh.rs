@@ -34,12 +34,6 @@ pub(crate) struct Mesh {
     pub adj_edge: Vec<[u8; 3]>,
 }
 
-fn weld_key(p: Vec3) -> [u32; 3] {
-    // -0.0 and 0.0 are the same place.
-    let k = |x: f32| if x == 0.0 { 0u32 } else { x.to_bits() };
-    [k(p.x), k(p.y), k(p.z)]
-}
-
 impl Mesh {
     pub fn build(positions: &[Vec3], triangles: &[[u32; 3]]) -> Result<Mesh, Error> {
         if triangles.is_empty() || positions.is_empty() {
@@ -60,19 +54,13 @@ impl Mesh {
             }
         }
 
-        // Weld by exact position; ids are handed out in input order, so the result does not
-        // depend on the hash map's iteration order.
-        let mut map: HashMap<[u32; 3], u32> = HashMap::with_capacity(positions.len());
-        let mut pos = Vec::new();
-        let weld: Vec<u32> = positions
+        let welded = sdf_core::weld::weld(positions);
+        let pos: Vec<_> = welded
+            .first
             .iter()
-            .map(|p| {
-                *map.entry(weld_key(*p)).or_insert_with(|| {
-                    pos.push(p.as_dvec3());
-                    (pos.len() - 1) as u32
-                })
-            })
+            .map(|&i| positions[i as usize].as_dvec3())
             .collect();
+        let weld = welded.map;
         let tris: Vec<[u32; 3]> = triangles
             .iter()
             .map(|t| {

@@ -235,6 +235,10 @@ fn reindex(
             prim["targets"] = Value::Array(new_targets);
         }
         prim["indices"] = json!(blob.index_accessor(root, &tris));
+        // The reader triangulated strips and fans; the new indices list triangles.
+        if let Some(p) = prim.as_object_mut() {
+            p.remove("mode");
+        }
         root["meshes"][out_mesh]["primitives"][part.primitive] = prim;
         rebuilt.push((out_mesh, part.primitive));
         // Clear this part's marks (its own vertices only, so the loop stays linear).

@@ -685,6 +685,10 @@ fn outside_count(uvs: &[Vec2], lo: f32, hi: f32) -> usize {
         .count()
 }
 
+/// Largest fraction of a layout's texels that may overlap, or of the surface that may be
+/// starved of texels, for the layout to be kept.
+const MAX_UV_FLAW: f32 = 0.005;
+
 /// Why a UV layout cannot hold a unique surface texture, if it cannot.
 fn uv_problem(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) -> Option<String> {
     // Tiling layouts reach well past the square, or put many vertices outside it; a few
@@ -697,17 +701,19 @@ fn uv_problem(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) ->
             out.max(far)
         ));
     }
+    // Each texel shared by two places shows one of them wrong: more than half a percent and
+    // the baked texture no longer matches the pattern where a viewer looks (tests/end_to_end).
     let layout = raster::check_layout(uvs, triangles);
-    if layout.overlap > 0.02 {
+    if layout.overlap > MAX_UV_FLAW {
         return Some(format!(
-            "the UV layout overlaps itself ({:.0} % of its texels are shared by several triangles)",
+            "the UV layout overlaps itself ({:.1} % of its texels are shared by several triangles)",
             100.0 * layout.overlap
         ));
     }
     let starved = raster::starved_area(positions, uvs, triangles);
-    if starved > 0.02 {
+    if starved > MAX_UV_FLAW {
         return Some(format!(
-            "{:.0} % of the surface has almost no room in the UV layout (it would come out smeared)",
+            "{:.1} % of the surface has almost no room in the UV layout (it would come out smeared)",
             100.0 * starved
         ));
     }

@@ -44,6 +44,7 @@ pub mod region;
 pub mod report;
 pub mod style;
 pub mod texture;
+pub mod weld;
 
 pub use error::{Error, Result};
 pub use field::{FieldParams, Segment, Trim, blend_weight, contour_distance, region_field};

@@ -99,8 +99,8 @@ pub fn scene_nodes<'a>(
 }
 
 /// Checks the accessors a primitive's triangles are read from: their types (indices
-/// scalar u8/u16/u32, POSITION and NORMAL vec3 f32, every TEXCOORD_n vec2 f32, u8 or u16)
-/// and that each lies within its buffer view.
+/// scalar u8/u16/u32; POSITION, NORMAL, TEXCOORD_n, JOINTS_0 and WEIGHTS_0 as glTF and
+/// `KHR_mesh_quantization` allow) and that each lies within its buffer view.
 pub fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> {
     use gltf::accessor::{DataType as D, Dimensions};
     let mesh_name = || match mesh.name() {
@@ -129,15 +129,33 @@ pub fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> 
                 vertex_count.unwrap_or(0)
             )));
         }
+        // KHR_mesh_quantization allows 8- and 16-bit integers, normalised or not (normals
+        // normalised only); the reader dequantises them.
         match semantic {
-            gltf::Semantic::Positions => check("POSITION", a, &[D::F32], Dimensions::Vec3)?,
-            gltf::Semantic::Normals => check("NORMAL", a, &[D::F32], Dimensions::Vec3)?,
+            gltf::Semantic::Positions => check(
+                "POSITION",
+                a,
+                &[D::F32, D::I8, D::U8, D::I16, D::U16],
+                Dimensions::Vec3,
+            )?,
+            gltf::Semantic::Normals => {
+                let types: &[D] = if a.normalized() {
+                    &[D::F32, D::I8, D::I16]
+                } else {
+                    &[D::F32]
+                };
+                check("NORMAL", a, types, Dimensions::Vec3)?
+            }
             gltf::Semantic::TexCoords(set) => check(
                 &format!("TEXCOORD_{set}"),
                 a,
-                &[D::F32, D::U8, D::U16],
+                &[D::F32, D::I8, D::U8, D::I16, D::U16],
                 Dimensions::Vec2,
             )?,
+            gltf::Semantic::Joints(0) => check("JOINTS_0", a, &[D::U8, D::U16], Dimensions::Vec4)?,
+            gltf::Semantic::Weights(0) => {
+                check("WEIGHTS_0", a, &[D::F32, D::U8, D::U16], Dimensions::Vec4)?
+            }
             _ => {}
         }
     }
@@ -145,6 +163,22 @@ pub fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> 
         check("index", a, &[D::U8, D::U16, D::U32], Dimensions::Scalar)?;
     }
     Ok(())
+}
+
+/// Checks a skin's inverse bind matrices: `MAT4` of `f32`, at least one per joint, inside
+/// their buffer view.
+pub(crate) fn check_matrices(a: &gltf::Accessor, joints: usize) -> Result<()> {
+    use gltf::accessor::{DataType as D, Dimensions};
+    let name = format!("malformed glTF: inverse bind matrix accessor {}", a.index());
+    if a.data_type() != D::F32 || a.dimensions() != Dimensions::Mat4 || a.count() < joints {
+        return Err(Error::Malformed(format!(
+            "{name} must hold {joints} MAT4 of f32 (it holds {} {:?} of {:?})",
+            a.count(),
+            a.dimensions(),
+            a.data_type()
+        )));
+    }
+    check_accessor(a).map_err(|e| Error::Malformed(format!("{name}: {e}")))
 }
 
 /// Every buffer view must lie inside its buffer (the importer slices images out of them

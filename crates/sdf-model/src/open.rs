@@ -9,6 +9,7 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_unlit",
     "KHR_texture_transform",
     "KHR_materials_emissive_strength",
+    "KHR_mesh_quantization",
 ];
 
 /// A glTF file, parsed and checked, with its buffers.
@@ -46,7 +47,11 @@ pub fn open(path: &Path, access: Access) -> Result<Opened> {
     {
         return Err(Error::Extension(ext.into()));
     }
-    let json = document.into_json();
+    let mut json = document.into_json();
+    // The `gltf` crate's validation refuses required extensions it does not know itself
+    // (KHR_mesh_quantization, say); these are handled here, so it need not see them.
+    json.extensions_required
+        .retain(|e| !SUPPORTED_EXTENSIONS.contains(&e.as_str()));
     precheck(&json)?;
     let document = gltf::Document::from_json(json).map_err(describe)?;
     crate::check_views(&document)?;

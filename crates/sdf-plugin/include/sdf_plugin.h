@@ -47,6 +47,11 @@ int sdf_texture_evaluate(const SdfTexture *texture, const float point[3], SdfSam
 int64_t sdf_texture_evaluate_many(const SdfTexture *texture, size_t count, const float *points,
                                   SdfSample *out, uint8_t *hits);
 
+/* Checks that `model` (.obj, .gltf or .glb, read by the tools' own model reader; files it
+ * names must lie in its folder) is the model the texture was baked for. Returns 1 if it is,
+ * 0 if not (sdf_last_error() says how far off it lies), -1 if it cannot be read. */
+int sdf_texture_check_model(const SdfTexture *texture, const char *model);
+
 /* The last error on this thread, or NULL. Valid until the next call on this thread. */
 const char *sdf_last_error(void);
 

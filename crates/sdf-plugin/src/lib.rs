@@ -180,6 +180,60 @@ pub unsafe extern "C" fn sdf_texture_evaluate_many(
     hit_count
 }
 
+/// Checks that `model` (an `.obj`, `.gltf` or `.glb` file, read by the tools' own model
+/// reader, confined to its folder) is the model the texture was baked for: 1 if it is, 0 if
+/// not (see [`sdf_last_error`] for how far off it lies), -1 if it cannot be read.
+///
+/// # Safety
+/// `texture` must come from `sdf_texture_load`; `model` must be NULL or a NUL-terminated
+/// string.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sdf_texture_check_model(
+    texture: *const SurfaceTexture,
+    model: *const c_char,
+) -> i32 {
+    if texture.is_null() || model.is_null() {
+        set_error("sdf_texture_check_model: NULL argument".into());
+        return -1;
+    }
+    // SAFETY: checked non-NULL; the caller guarantees a NUL-terminated string and a live
+    // texture.
+    let (texture, model) = unsafe { (&*texture, CStr::from_ptr(model)) };
+    let Ok(model) = model.to_str() else {
+        set_error("sdf_texture_check_model: the path is not UTF-8".into());
+        return -1;
+    };
+    let read = match sdf_model::read(Path::new(model), sdf_io::Access::Confined) {
+        Ok(m) => m,
+        Err(e) => {
+            set_error(format!("{model}: {e}"));
+            return -1;
+        }
+    };
+    let corners: Vec<[Vec3; 3]> = read
+        .primitives
+        .iter()
+        .flat_map(|p| {
+            p.triangles
+                .iter()
+                .map(|t| t.map(|i| p.positions[i as usize]))
+        })
+        .collect();
+    match texture.fit(&corners) {
+        Some(fit) if fit.fits() => 1,
+        Some(fit) => {
+            set_error(format!(
+                "{model}: not the model the texture was made for ({fit})"
+            ));
+            0
+        }
+        None => {
+            set_error(format!("{model}: no triangles to compare"));
+            0
+        }
+    }
+}
+
 /// The last error on this thread, or NULL.
 #[unsafe(no_mangle)]
 pub extern "C" fn sdf_last_error() -> *const c_char {

@@ -185,3 +185,57 @@ fn hostile_states_are_refused_without_hurting_the_host() {
         assert!(t.is_null());
     }
 }
+
+/// `sdf_texture_check_model` reads the model with the tools' reader: the model a state was
+/// made from fits, a moved copy does not, and an unreadable file is an error.
+#[test]
+fn the_model_check_tells_the_right_model() {
+    let dir = tempfile::tempdir().unwrap();
+    let raw = test_shapes::icosphere(1.0, 2);
+    let obj = |offset: f32| {
+        let mut s = String::new();
+        for p in &raw.positions {
+            s += &format!("v {} {} {}\n", p.x + offset, p.y, p.z);
+        }
+        for t in &raw.triangles {
+            s += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+        }
+        s
+    };
+    let preset = sdf_core::Preset::builtin("leopard").unwrap();
+    let options = SurfaceOptions {
+        seed: 1,
+        points: Some(300),
+        spacing: None,
+    };
+    let texture =
+        SurfaceTexture::build(&raw.weld().unwrap(), &preset.spec().unwrap(), &options).unwrap();
+    let state = dir.path().join("ball.sdfstate");
+    std::fs::write(&state, texture.state(&preset).to_bytes()).unwrap();
+    std::fs::write(dir.path().join("ball.obj"), obj(0.0)).unwrap();
+    std::fs::write(dir.path().join("moved.obj"), obj(0.5)).unwrap();
+    let c = |p: &Path| std::ffi::CString::new(p.to_str().unwrap()).unwrap();
+    let (state, good, moved) = (
+        c(&state),
+        c(&dir.path().join("ball.obj")),
+        c(&dir.path().join("moved.obj")),
+    );
+    let missing = c(&dir.path().join("none.obj"));
+    // SAFETY: NUL-terminated paths and a texture from sdf_texture_load, freed at the end.
+    unsafe {
+        let t = sdf_plugin::sdf_texture_load(state.as_ptr());
+        assert!(!t.is_null());
+        let error = || {
+            std::ffi::CStr::from_ptr(sdf_plugin::sdf_last_error())
+                .to_string_lossy()
+                .into_owned()
+        };
+        assert_eq!(sdf_plugin::sdf_texture_check_model(t, good.as_ptr()), 1);
+        assert_eq!(sdf_plugin::sdf_texture_check_model(t, moved.as_ptr()), 0);
+        assert!(error().contains("not the model"), "{}", error());
+        assert_eq!(sdf_plugin::sdf_texture_check_model(t, missing.as_ptr()), -1);
+        assert!(error().contains("none.obj"), "{}", error());
+        assert_eq!(sdf_plugin::sdf_texture_check_model(t, std::ptr::null()), -1);
+        sdf_plugin::sdf_texture_free(t);
+    }
+}

@@ -30,6 +30,7 @@
 //! ```
 
 pub mod error;
+mod fit;
 pub mod graph;
 mod grid;
 pub mod locate;
@@ -42,6 +43,7 @@ pub mod state;
 pub mod texture;
 
 pub use error::{Error, Result};
+pub use fit::Fit;
 pub use graph::{ComponentEuler, GraphLocation, GraphStats, SurfaceGraph};
 pub use locate::TriangleLocator;
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};

@@ -106,11 +106,6 @@ impl fmt::Display for MeshReport {
     }
 }
 
-/// Bit pattern of a coordinate for exact welding; `-0.0` and `0.0` must weld together.
-fn weld_bits(x: f32) -> u32 {
-    if x == 0.0 { 0 } else { x.to_bits() }
-}
-
 /// Orients every patch of triangles connected across manifold edges consistently, so that
 /// each such edge is traversed once in each direction; a patch keeps the winding of the larger
 /// part of its area. Swaps corners 1 and 2 (and the matching adjacency entries) of the
@@ -216,20 +211,9 @@ impl TriMesh {
             }
         }
 
-        // Weld: new indices are assigned in order of first appearance, so the result is
-        // deterministic.
-        let mut lookup: HashMap<[u32; 3], u32> = HashMap::with_capacity(positions.len());
-        let mut welded: Vec<Vec3> = Vec::new();
-        let original_to_welded: Vec<u32> = positions
-            .iter()
-            .map(|p| {
-                let key = [weld_bits(p.x), weld_bits(p.y), weld_bits(p.z)];
-                *lookup.entry(key).or_insert_with(|| {
-                    welded.push(*p);
-                    (welded.len() - 1) as u32
-                })
-            })
-            .collect();
+        let weld = sdf_core::weld::weld(positions);
+        let welded: Vec<Vec3> = weld.first.iter().map(|&i| positions[i as usize]).collect();
+        let original_to_welded = weld.map;
 
         let (bbox_min, bbox_max) = welded.iter().fold(
             (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),

@@ -33,37 +33,17 @@ impl ReferenceAlbedo {
         Ok(ReferenceAlbedo { texture })
     }
 
-    /// Checks that the state was made for this scene's model: the pattern is evaluated at the
-    /// closest point of the state's own surface, so for another model every hit would get
-    /// some colour, silently wrong. The median distance of up to 101 triangle centroids from
-    /// that surface must be a small fraction of the scene's size.
+    /// Checks that the state was made for this scene's model ([`SurfaceTexture::fit`], the
+    /// plugin's check too).
     pub fn check_fits(&self, scene: &Scene, path: &Path) -> Result<()> {
-        let triangles = &scene.model.triangles;
-        if triangles.is_empty() {
-            return Ok(());
-        }
-        let step = triangles.len().div_ceil(101);
-        let mut distances: Vec<f32> = triangles
-            .iter()
-            .step_by(step)
-            .filter_map(|t| {
-                self.texture
-                    .distance_to_surface((t.p[0] + t.p[1] + t.p[2]) / 3.0)
-            })
-            .collect();
-        if distances.is_empty() {
-            return Ok(());
-        }
-        distances.sort_unstable_by(f32::total_cmp);
-        let median = distances[distances.len() / 2];
-        let size = 2.0 * scene.bounds.radius();
-        if median > 1e-3 * size {
-            return Err(ViewError::Reference(format!(
-                "{}: made for another model (this model's triangles lie {median:.3e} from its surface, typically; the model is {size:.3e} across)",
+        let corners: Vec<[glam::Vec3; 3]> = scene.model.triangles.iter().map(|t| t.p).collect();
+        match self.texture.fit(&corners) {
+            Some(fit) if !fit.fits() => Err(ViewError::Reference(format!(
+                "{}: made for another model ({fit})",
                 path.display()
-            )));
+            ))),
+            _ => Ok(()),
         }
-        Ok(())
     }
 }
 

@@ -457,10 +457,10 @@ fn bad_models_fail_with_one_clear_line() {
 fn percent_escaped_buffer_uri_loads() {
     let model = Model::load(&bad_model("percent-escape.gltf"), &LoadOptions::default()).unwrap();
     assert_eq!(model.triangles.len(), 4);
-    // Tiny models are fine: the coordinate limit only bounds the large end.
+    // Small models are fine down to sdf_model::MIN_EXTENT, the bake's limit too.
     let dir = tempfile::tempdir().unwrap();
     let tiny = dir.path().join("tiny.obj");
-    std::fs::write(&tiny, "v 0 0 0\nv 1e-20 0 0\nv 0 1e-20 0\nf 1 2 3\n").unwrap();
+    std::fs::write(&tiny, "v 0 0 0\nv 1e-6 0 0\nv 0 1e-6 0\nf 1 2 3\n").unwrap();
     assert_eq!(
         Model::load(&tiny, &LoadOptions::default())
             .unwrap()
@@ -468,6 +468,9 @@ fn percent_escaped_buffer_uri_loads() {
             .len(),
         1
     );
+    std::fs::write(&tiny, "v 0 0 0\nv 1e-20 0 0\nv 0 1e-20 0\nf 1 2 3\n").unwrap();
+    let e = Model::load(&tiny, &LoadOptions::default()).unwrap_err();
+    assert!(e.to_string().contains("scale it up"), "{e}");
 }
 
 #[test]
