@@ -6,7 +6,7 @@
 //! | step | module | main items |
 //! |---|---|---|
 //! | welded mesh and topology | [`mesh`] | [`TriMesh`], [`MeshReport`], [`test_shapes`] |
-//! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`], [`relax_points`] |
+//! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`] (tuned by [`RepulsionParams`], [`PolishParams`]), [`relax_points`], [`hexagonal_count`] / [`hexagonal_spacing`] |
 //! | quality of the points | [`quality`](mod@quality) | [`Quality`], [`quality()`] |
 //! | surface graph and point location | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
 //! | the pattern on the surface | [`texture`] | [`SurfaceTexture`] |
@@ -29,6 +29,8 @@
 //! # Ok::<(), sdf_surface::Error>(())
 //! ```
 
+#![warn(missing_docs)]
+
 pub mod error;
 pub mod graph;
 mod grid;
@@ -38,7 +40,9 @@ pub mod quality;
 mod refine;
 pub mod relax;
 mod rim;
+mod sample;
 pub mod state;
+mod surface;
 pub mod texture;
 
 pub use error::{Error, Result};
@@ -47,8 +51,8 @@ pub use locate::TriangleLocator;
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
 pub use quality::{Quality, quality};
 pub use relax::{
-    PointTarget, RelaxParams, Relaxation, SurfacePoint, hexagonal_count, relax_points,
-    scatter_points,
+    PointTarget, PolishParams, RelaxParams, Relaxation, RepulsionParams, SurfacePoint,
+    hexagonal_count, hexagonal_spacing, relax_points, scatter_points,
 };
 pub use sdf_core::Sample;
 pub use state::TextureState;

@@ -10,9 +10,8 @@ use rayon::prelude::*;
 use crate::error::{Error, Result};
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
-use crate::relax::{
-    AreaSampler, FACING_CUTOFF, SurfacePoint, position, smooth_normal, vertex_corners,
-};
+use crate::sample::{AreaSampler, hexagonal_spacing, vertex_corners};
+use crate::surface::{FACING_CUTOFF, SurfacePoint, position, smooth_normal};
 
 /// Lower bound on [`Quality::relative_radius`] that a good distribution meets.
 pub const TARGET_RELATIVE_RADIUS: f32 = 0.75;
@@ -107,8 +106,9 @@ pub fn quality(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<Quality> {
         });
     }
     let area = mesh.total_area();
-    let r_max = (area / (2.0 * 3f64.sqrt() * n as f64)).sqrt() as f32;
-    let d_hex = 2.0 * r_max;
+    // r_max = √(A / (2√3 N)) is exactly half the spacing (scaling by 2 and 4 is exact).
+    let d_hex = hexagonal_spacing(area, n);
+    let r_max = 0.5 * d_hex;
 
     let components = mesh.components();
     let pos: Vec<Vec3> = points

@@ -10,7 +10,7 @@ use glam::Vec3;
 
 use crate::grid::PointGrid;
 use crate::mesh::{NONE, TriMesh};
-use crate::relax::SurfacePoint;
+use crate::surface::{SurfacePoint, position};
 
 /// One boundary edge.
 struct Wall {
@@ -318,7 +318,7 @@ fn without_doubles(
 ) -> Vec<SurfacePoint> {
     let pos: Vec<Vec3> = points
         .iter()
-        .map(|p| crate::relax::position(mesh, p.triangle, p.bary))
+        .map(|p| position(mesh, p.triangle, p.bary))
         .collect();
     let reach: Vec<f32> = pos.iter().map(|&p| 0.5 * RIM_STEP * local(p)).collect();
     let Some(cell) = reach.iter().copied().reduce(f32::max).filter(|&c| c > 0.0) else {

@@ -1,0 +1,348 @@
+//! The polish that ends the relaxation: its forces settle the bulk of the points, but the
+//! smallest distance and the largest hole are each set by a handful of places, which the
+//! polish repairs by moving points into holes and pushing close pairs apart.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::grid::PointGrid;
+use crate::mesh::TriMesh;
+use crate::surface::{FACING_CUTOFF, SurfacePoint, positions_normals, walk};
+
+use super::PolishParams;
+use super::probe::{Probe, probes, probes_around};
+
+/// Repairs the worst spots the relaxation leaves: its forces settle the bulk of the points,
+/// but the smallest distance and the largest hole are each set by a handful of places
+/// (defects of the packing, creases) where forces nearly balance. Alternates pulling points
+/// into holes larger than `fill_above · spacing` and pushing apart pairs closer than
+/// `separate_below · spacing` (see [`PolishParams`]), with the neighbour rules of
+/// [`quality`](crate::quality()).
+/// Moves are small (a fraction of the shortfall) and computed from the same positions in
+/// each pass, so the result does not depend on threads.
+pub(super) fn polish(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    seed: u64,
+    tuning: &PolishParams,
+) {
+    let per_area = (tuning.probes_per_point * points.len()) as f64 / mesh.total_area();
+    let mut previous: Option<(f32, usize)> = None;
+    for epoch in 0..tuning.epochs {
+        let (worst_hole, pairs) = polish_epoch(
+            mesh,
+            points,
+            fixed,
+            spacing,
+            seed ^ (epoch * tuning.rounds) as u64,
+            per_area,
+            tuning,
+        );
+        let good = worst_hole <= tuning.good_hole * spacing && pairs == 0;
+        // Close pairs by the thousand are not a few defects but a model's folds, which
+        // more epochs would not mend.
+        let hopeless = pairs * tuning.hopeless_pairs > points.len();
+        if good || hopeless || previous.is_some_and(|before| !progress((worst_hole, pairs), before))
+        {
+            break;
+        }
+        previous = Some((worst_hole, pairs));
+    }
+    // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
+    // with separation alone.
+    for _ in 0..tuning.final_separations {
+        if separate_close_pairs(mesh, points, fixed, spacing, tuning).is_empty() {
+            break;
+        }
+    }
+}
+
+/// Whether a polish round's largest hole and number of close pairs improve on `best`: the
+/// hole 2 % smaller, or a tenth fewer pairs.
+fn progress((hole, pairs): (f32, usize), (best_hole, best_pairs): (f32, usize)) -> bool {
+    hole < 0.98 * best_hole || 10 * pairs < best_pairs.saturating_mul(9)
+}
+
+/// One epoch of [`polish`]: a round over the whole surface, then rounds around the points
+/// that moved (where holes and pairs are left, or were just made) until they stop making
+/// progress. Returns the largest hole and the number of close pairs the first round found.
+fn polish_epoch(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    seed: u64,
+    per_area: f64,
+    tuning: &PolishParams,
+) -> (f32, usize) {
+    let mut global = (0.0, 0);
+    let mut moved: Vec<SurfacePoint> = Vec::new();
+    // Where moves cannot help (e.g. pairs straddling a fold, whose separation lies out of
+    // both tangent planes) the rounds would go on in vain: stop after a few without progress.
+    let mut best = (f32::INFINITY, usize::MAX);
+    let mut stalled = 0;
+    for round in 0..tuning.rounds {
+        // Fresh probes every round: a small hole that one set misses, the next may catch.
+        let seed = seed ^ round as u64;
+        let probes = if round == 0 {
+            probes(mesh, per_area, seed)
+        } else {
+            // Where a great many points keep moving (a model whose folds the polish cannot
+            // mend), no more than a few probes per point.
+            let budget = tuning.local_probes_per_point * points.len();
+            let per_centre =
+                (budget / moved.len().max(1)).clamp(tuning.min_probes_around, tuning.probes_around);
+            let radius = tuning.probe_radius * spacing;
+            probes_around(mesh, &moved, per_centre, radius, seed)
+        };
+        let (worst_hole, worst_at, mut filled) =
+            fill_holes(mesh, points, fixed, spacing, &probes, tuning);
+        let separated = separate_close_pairs(mesh, points, fixed, spacing, tuning);
+        if round == 0 {
+            global = (worst_hole, separated.len());
+        } else if global.1 * tuning.hopeless_pairs > points.len() && round >= tuning.hopeless_rounds
+        {
+            break;
+        }
+        if worst_hole <= tuning.good_hole * spacing && separated.is_empty() {
+            break;
+        }
+        // A hole too large to close by drawing its neighbours in (typically at the tip of a
+        // part thinner than the spacing, whose ring of points crowds as they are drawn in):
+        // move the most crowded point there instead.
+        let mut teleported = false;
+        if let Some(hole) = worst_at.filter(|_| worst_hole > tuning.teleport_above * spacing)
+            && let Some(j) = most_crowded(mesh, points, fixed, spacing, hole)
+        {
+            points[j] = hole;
+            filled.push(hole);
+            teleported = true;
+        }
+        if teleported || progress((worst_hole, separated.len()), best) {
+            best = (best.0.min(worst_hole), best.1.min(separated.len()));
+            stalled = 0;
+        } else {
+            stalled += 1;
+            if stalled == tuning.patience {
+                break;
+            }
+        }
+        moved = filled;
+        moved.extend(separated);
+    }
+    global
+}
+
+/// The free point of `hole`'s component closest to its nearest neighbour (same component,
+/// facing alike), lowest index on ties; `None` if no free point there has a neighbour.
+fn most_crowded(
+    mesh: &TriMesh,
+    points: &[SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    hole: SurfacePoint,
+) -> Option<usize> {
+    let components = mesh.components();
+    let c = components[hole.triangle as usize];
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let grid = PointGrid::new(&pos, spacing);
+    (fixed..points.len())
+        .into_par_iter()
+        .filter(|&i| components[points[i].triangle as usize] == c)
+        .filter_map(|i| {
+            let [p, ni] = pn[i];
+            grid.nearest(p, &pos, |j| {
+                let j = j as usize;
+                j != i
+                    && components[points[j].triangle as usize] == c
+                    && pn[j][1].dot(ni) > FACING_CUTOFF
+            })
+            .map(|(_, d)| (d, i))
+        })
+        .min_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)))
+        .map(|(_, i)| i)
+}
+
+/// Moves every free point along the surface by `moves[i]` (projected into its triangle's
+/// plane, at most `max_move` spacings). Returns where the moved points went.
+fn apply_moves(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    moves: Vec<Option<Vec3>>,
+    max_move: f32,
+) -> Vec<SurfacePoint> {
+    let mut moved = Vec::new();
+    for (point, mv) in points.iter_mut().zip(moves) {
+        let Some(mv) = mv else { continue };
+        let n = mesh.normals()[point.triangle as usize];
+        let tangent = mv - n * mv.dot(n);
+        // Never more than a fraction of the spacing, so that one pass cannot open a hole.
+        let len = tangent.length();
+        let tangent = if len > max_move {
+            tangent * (max_move / len)
+        } else {
+            tangent
+        };
+        (point.triangle, point.bary) = walk(mesh, point.triangle, point.bary, tangent);
+        moved.push(*point);
+    }
+    moved
+}
+
+/// One pass drawing the points around each hole (a probe farther than
+/// `fill_above · spacing` from every point) towards it by the excess. A point next to
+/// several holes goes towards the largest. Returns the largest distance from a probe to its
+/// nearest point (0 when all are within the limit) before the moves, and where the moved
+/// points went.
+fn fill_holes(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    probes: &[Probe],
+    tuning: &PolishParams,
+) -> (f32, Option<SurfacePoint>, Vec<SurfacePoint>) {
+    let components = mesh.components();
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let comp: Vec<u32> = points
+        .iter()
+        .map(|p| components[p.triangle as usize])
+        .collect();
+    let grid = PointGrid::new(&pos, spacing);
+    let limit = tuning.fill_above * spacing;
+    let holes: Vec<(usize, f32)> = probes
+        .par_iter()
+        .enumerate()
+        .filter_map(|(k, &(x, c, n, _))| {
+            // Nearly every probe has a point well within the limit: look for one first.
+            let covered = grid.any_candidate_at(x, limit, |j, pj| {
+                let j = j as usize;
+                pj.distance_squared(x) <= limit * limit
+                    && comp[j] == c
+                    && pn[j][1].dot(n) > FACING_CUTOFF
+            });
+            if covered {
+                return None;
+            }
+            // The hole's radius, up to a cap: an unbounded nearest-point search with the
+            // facing test can roam far on thin parts, and beyond the cap the size of a hole
+            // no longer matters. As in `quality`, where no point faces alike, the nearest
+            // point of the component counts.
+            let cap = tuning.hole_search * spacing;
+            let (mut facing, mut any) = (cap * cap, cap * cap);
+            grid.for_each_candidate(x, cap, |j| {
+                let j = j as usize;
+                if comp[j] == c {
+                    let d2 = pos[j].distance_squared(x);
+                    any = any.min(d2);
+                    if pn[j][1].dot(n) > FACING_CUTOFF {
+                        facing = facing.min(d2);
+                    }
+                }
+            });
+            let radius = if facing < cap * cap { facing } else { any }.sqrt();
+            (radius > limit).then_some((k, radius))
+        })
+        .collect();
+    // The largest hole (lowest probe index on ties) and where it is.
+    let (worst, worst_at) = holes.iter().fold((0.0, None), |(w, at), &(k, r)| {
+        if r > w {
+            (r, Some(probes[k].3))
+        } else {
+            (w, at)
+        }
+    });
+    if holes.is_empty() {
+        return (worst, worst_at, Vec::new());
+    }
+    // For every point on the rim of a hole: the largest hole (lowest probe index on ties).
+    let mut best: Vec<Option<(f32, usize)>> = vec![None; points.len()];
+    for &(k, radius) in &holes {
+        let (x, c, _, _) = probes[k];
+        let reach = radius + 0.05 * spacing;
+        grid.for_each_candidate(x, reach, |j| {
+            let j = j as usize;
+            if j >= fixed && comp[j] == c && pos[j].distance(x) < reach {
+                let excess = radius - limit;
+                if best[j].is_none_or(|(e, kk)| excess > e || (excess == e && k < kk)) {
+                    best[j] = Some((excess, k));
+                }
+            }
+        });
+    }
+    let moves: Vec<Option<Vec3>> = best
+        .iter()
+        .enumerate()
+        .map(|(j, b)| b.map(|(excess, k)| (probes[k].0 - pos[j]).normalize_or_zero() * excess))
+        .collect();
+    (
+        worst,
+        worst_at,
+        apply_moves(mesh, points, moves, tuning.max_move * spacing),
+    )
+}
+
+/// One pass pushing apart the pairs closer than `separate_below · spacing`: both points by
+/// half the shortfall (the free one by all of it when the other is fixed). Returns where the
+/// moved points went.
+fn separate_close_pairs(
+    mesh: &TriMesh,
+    points: &mut [SurfacePoint],
+    fixed: usize,
+    spacing: f32,
+    tuning: &PolishParams,
+) -> Vec<SurfacePoint> {
+    let components = mesh.components();
+    let limit = tuning.separate_below * spacing;
+    let pn = positions_normals(mesh, points);
+    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
+    let grid = PointGrid::new(&pos, limit);
+    let moves: Vec<Option<Vec3>> = (0..points.len())
+        .into_par_iter()
+        .map(|i| {
+            if i < fixed {
+                return None;
+            }
+            let [p, ni] = pn[i];
+            let c = components[points[i].triangle as usize];
+            let face_n = mesh.normals()[points[i].triangle as usize];
+            let mut push = Vec3::ZERO;
+            let mut any = false;
+            grid.for_each_candidate_at(p, limit, |j, q| {
+                let d = p.distance(q);
+                if d >= limit {
+                    return;
+                }
+                let j = j as usize;
+                let nj = pn[j][1];
+                if j == i
+                    || components[points[j].triangle as usize] != c
+                    || ni.dot(nj) <= FACING_CUTOFF
+                {
+                    return;
+                }
+                let share = if j < fixed { 1.0 } else { 0.5 };
+                // Apart within the tangent plane at full strength: across a tight curve
+                // (a tail, a rim) most of the separation lies out of the plane.
+                let away = p - q;
+                let tangent = away - face_n * away.dot(face_n);
+                let dir = if d > 1e-7 * spacing && tangent.length() > 1e-3 * d {
+                    tangent.normalize()
+                } else {
+                    // Coincident: apart along a fixed edge, opposite ways.
+                    let [a, b, _] = mesh.corners(points[i].triangle);
+                    let e = (b - a).normalize_or_zero();
+                    if i < j { e } else { -e }
+                };
+                push += dir * (share * (limit - d));
+                any = true;
+            });
+            any.then_some(push)
+        })
+        .collect();
+    apply_moves(mesh, points, moves, tuning.max_move * spacing)
+}

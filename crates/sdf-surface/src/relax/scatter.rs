@@ -1,0 +1,328 @@
+//! The start of the relaxation: points scattered by (density-weighted) area, every component
+//! getting its share, a row along the rims first, thinned to blue noise by sample elimination.
+
+use std::collections::BinaryHeap;
+
+use glam::Vec3;
+use rand::SeedableRng;
+use rand_pcg::Pcg64Mcg;
+use rayon::prelude::*;
+
+use crate::error::{Error, Result};
+use crate::grid::{PointGrid, spatial_order};
+use crate::mesh::TriMesh;
+use crate::rim::rim_points;
+use crate::sample::{AreaSampler, hexagonal_count, hexagonal_spacing};
+use crate::surface::{FACING_CUTOFF, SurfacePoint, position, positions_normals};
+
+use super::{PointTarget, RelaxParams};
+
+/// Per-triangle weighted areas (area × clamped density at the centroid) and the density
+/// floor that keeps radii bounded.
+pub(super) fn weighted_areas(
+    mesh: &TriMesh,
+    params: &RelaxParams,
+) -> Result<(Vec<f64>, Option<f32>)> {
+    let Some(density) = params.density else {
+        return Ok((mesh.areas().iter().map(|&a| a as f64).collect(), None));
+    };
+    let raw: Vec<f64> = (0..mesh.triangle_count() as u32)
+        .into_par_iter()
+        .map(|t| {
+            let [a, b, c] = mesh.corners(t);
+            sanitize(density((a + b + c) / 3.0)) as f64
+        })
+        .collect();
+    let total: f64 = raw
+        .iter()
+        .zip(mesh.areas())
+        .map(|(&d, &a)| d * a as f64)
+        .sum();
+    if total.is_nan() || total <= 0.0 || !total.is_finite() {
+        return Err(Error::ZeroDensity);
+    }
+    let floor = (0.01 * total / mesh.total_area()) as f32;
+    Ok((
+        raw.iter()
+            .zip(mesh.areas())
+            .map(|(&d, &a)| d * a as f64)
+            .collect(),
+        Some(floor),
+    ))
+}
+
+/// Negative and non-finite densities count as zero.
+fn sanitize(d: f32) -> f32 {
+    if d.is_finite() && d > 0.0 { d } else { 0.0 }
+}
+
+/// The local spacing `spacing / √ρ(x)`, with the density `ρ` clamped below at its floor so
+/// that radii stay bounded; `spacing` everywhere without a density.
+#[derive(Clone, Copy)]
+pub(super) struct LocalSpacing<'a> {
+    spacing: f32,
+    density: Option<(&'a (dyn Fn(Vec3) -> f32 + Sync), f32)>,
+}
+
+impl<'a> LocalSpacing<'a> {
+    fn new(params: &RelaxParams<'a>, floor: Option<f32>, spacing: f32) -> Self {
+        let density = match (params.density, floor) {
+            (Some(density), Some(floor)) => Some((density, floor)),
+            _ => None,
+        };
+        Self { spacing, density }
+    }
+
+    /// Whether the spacing is the same everywhere (no density).
+    pub(super) fn is_uniform(&self) -> bool {
+        self.density.is_none()
+    }
+
+    /// The local spacing at `x`.
+    #[inline]
+    pub(super) fn at(&self, x: Vec3) -> f32 {
+        match self.density {
+            Some((density, floor)) => self.spacing / sanitize(density(x)).max(floor).sqrt(),
+            None => self.spacing,
+        }
+    }
+
+    /// The local spacing at every one of `points`.
+    pub(super) fn at_all(&self, points: &[Vec3]) -> Vec<f32> {
+        if self.is_uniform() {
+            vec![self.spacing; points.len()]
+        } else {
+            points.par_iter().map(|&p| self.at(p)).collect()
+        }
+    }
+}
+
+/// Scattered points, rim rows first.
+pub(super) struct Scattered<'a> {
+    pub(super) points: Vec<SurfacePoint>,
+    /// Hexagonal spacing of the points over the density-weighted area.
+    pub(super) spacing: f32,
+    /// How many of the points lie on rims (the first ones; they stay fixed).
+    pub(super) on_rims: usize,
+    pub(super) local: LocalSpacing<'a>,
+}
+
+/// Splits `n` points among components in proportion to `weights` by the largest-remainder
+/// method (ties to the lower index), so that the counts always add up to `n` and a component
+/// whose share rounds to nothing gets no point.
+fn allocate(n: usize, weights: &[f64]) -> Vec<usize> {
+    let total: f64 = weights.iter().sum();
+    let quotas: Vec<f64> = weights.iter().map(|&w| n as f64 * w / total).collect();
+    let mut counts: Vec<usize> = quotas.iter().map(|&q| q.floor() as usize).collect();
+    let assigned: usize = counts.iter().sum();
+    let mut order: Vec<usize> = (0..weights.len()).collect();
+    order.sort_by(|&a, &b| {
+        let (fa, fb) = (quotas[a] - quotas[a].floor(), quotas[b] - quotas[b].floor());
+        fb.total_cmp(&fa).then(a.cmp(&b))
+    });
+    for &k in order.iter().take(n.saturating_sub(assigned)) {
+        counts[k] += 1;
+    }
+    counts
+}
+
+/// Scatters points at random over the surface, each component getting points in proportion
+/// to its (density-weighted) area. Returns the points and their hexagonal spacing.
+pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<SurfacePoint>, f32)> {
+    params.repulsion.validate()?;
+    scatter(mesh, params, false).map(|s| (s.points, s.spacing))
+}
+
+/// [`scatter_points`], optionally with a row of points along the rims first (see
+/// [`rim_points`]).
+pub(super) fn scatter<'a>(
+    mesh: &TriMesh,
+    params: &RelaxParams<'a>,
+    with_rims: bool,
+) -> Result<Scattered<'a>> {
+    let (weights, floor) = weighted_areas(mesh, params)?;
+    let total: f64 = weights.iter().sum();
+    let n = match params.target {
+        PointTarget::Count(n) => n,
+        PointTarget::Spacing(s) => {
+            if s.is_nan() || s <= 0.0 || !s.is_finite() {
+                return Err(Error::InvalidParameter(
+                    "spacing must be positive and finite",
+                ));
+            }
+            hexagonal_count(total, s as f64)
+        }
+    };
+    if n == 0 {
+        return Err(Error::InvalidParameter(
+            "the point count must be at least 1",
+        ));
+    }
+    if n > u32::MAX as usize {
+        return Err(Error::TooLarge(n));
+    }
+    let spacing = hexagonal_spacing(total, n);
+    let local = LocalSpacing::new(params, floor, spacing);
+
+    // Triangles grouped by component, with a cumulative weight table per group.
+    let ncomp = mesh.component_areas().len();
+    let mut comp_weight = vec![0.0f64; ncomp];
+    let mut by_comp: Vec<Vec<u32>> = vec![Vec::new(); ncomp];
+    for (t, &c) in mesh.components().iter().enumerate() {
+        comp_weight[c as usize] += weights[t];
+        by_comp[c as usize].push(t as u32);
+    }
+    let mut counts = allocate(n, &comp_weight);
+
+    // Rim rows, where a component's rims would take at most half of its points (a narrow
+    // strip is better left to relaxation).
+    let mut rim = Vec::new();
+    if with_rims {
+        let all = rim_points(mesh, |x| local.at(x), |c| counts[c as usize] > 0);
+        let mut per_comp = vec![0usize; ncomp];
+        for p in &all {
+            per_comp[mesh.components()[p.triangle as usize] as usize] += 1;
+        }
+        rim = all
+            .into_iter()
+            .filter(|p| {
+                let c = mesh.components()[p.triangle as usize] as usize;
+                2 * per_comp[c] <= counts[c]
+            })
+            .collect();
+        for (c, count) in counts.iter_mut().enumerate() {
+            if 2 * per_comp[c] <= *count {
+                *count -= per_comp[c];
+            }
+        }
+    }
+
+    // Candidates component by component from one seeded stream.
+    let per_point = params.repulsion.candidates_per_point;
+    let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
+    let mut candidates = Vec::with_capacity(per_point * n);
+    for (tris, &count) in by_comp.into_iter().zip(&counts) {
+        if count == 0 {
+            continue;
+        }
+        let sampler = AreaSampler::weighted(tris, |t| weights[t as usize]);
+        candidates.extend((0..per_point * count).map(|_| sampler.sample(&mut rng)));
+    }
+    let free = eliminate(mesh, candidates, &counts, spacing, &local);
+    // In space order (in cells of a few spacings, so that few points sit near a cell border
+    // where rounding could order them differently on a scaled copy of the model): the
+    // relaxation's neighbour queries then run through memory nearly in order.
+    let at: Vec<Vec3> = free
+        .iter()
+        .map(|p| position(mesh, p.triangle, p.bary))
+        .collect();
+    let free: Vec<SurfacePoint> = spatial_order(&at, 4.0 * spacing)
+        .into_iter()
+        .map(|i| free[i as usize])
+        .collect();
+    let on_rims = rim.len();
+    rim.extend(free);
+    Ok(Scattered {
+        points: rim,
+        spacing,
+        on_rims,
+        local,
+    })
+}
+
+/// Weighted sample elimination (Yuksel 2015, "Sample elimination for generating Poisson disk
+/// sample sets"): repeatedly removes the candidate most crowded by its neighbours until every
+/// component holds its share. This gives a blue-noise start without the clumps and holes of
+/// plain random scattering, so the relaxation needs far fewer iterations.
+fn eliminate(
+    mesh: &TriMesh,
+    candidates: Vec<SurfacePoint>,
+    counts: &[usize],
+    spacing: f32,
+    local: &LocalSpacing,
+) -> Vec<SurfacePoint> {
+    let m = candidates.len();
+    let (pos, nrm): (Vec<Vec3>, Vec<Vec3>) = positions_normals(mesh, &candidates)
+        .into_iter()
+        .map(|[p, n]| (p, n))
+        .unzip();
+    let comp: Vec<u32> = candidates
+        .iter()
+        .map(|p| mesh.components()[p.triangle as usize])
+        .collect();
+    // Elimination radius: the local spacing (the hexagonal neighbour distance).
+    let radius: Vec<f32> = local.at_all(&pos);
+    let r_max = radius.iter().copied().fold(0.0, f32::max);
+    let grid = PointGrid::new(&pos, spacing);
+    // Neighbour lists once (symmetric radius), reused for the weight updates. Queried in
+    // space order (candidates come in random order, and each query reads its neighbours'
+    // data), then put back in index order: each list is the same either way.
+    let order = spatial_order(&pos, spacing);
+    let in_order: Vec<Vec<(u32, f32)>> = order
+        .par_iter()
+        .map(|&i| {
+            let i = i as usize;
+            let mut list = Vec::new();
+            let reach = 0.5 * (radius[i] + r_max);
+            grid.for_each_candidate_at(pos[i], reach, |j, pj| {
+                let j = j as usize;
+                // The distance first: it rejects most candidates from the grid's own data.
+                let d = pos[i].distance(pj);
+                if d >= reach || j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF
+                {
+                    return;
+                }
+                let r = 0.5 * (radius[i] + radius[j]);
+                if d < r {
+                    // Yuksel's weight (1 − d/r)^8: steep, so the closest pairs dominate.
+                    list.push((j as u32, (1.0 - d / r).powi(8)));
+                }
+            });
+            list
+        })
+        .collect();
+    let mut neighbours: Vec<Vec<(u32, f32)>> = vec![Vec::new(); m];
+    for (&i, list) in order.iter().zip(in_order) {
+        neighbours[i as usize] = list;
+    }
+    let mut weight: Vec<f32> = neighbours
+        .iter()
+        .map(|l| l.iter().map(|&(_, w)| w).sum())
+        .collect();
+    let mut remaining: Vec<usize> = vec![0; counts.len()];
+    for &c in &comp {
+        remaining[c as usize] += 1;
+    }
+    let mut removed = vec![false; m];
+    // Most crowded first (lower index on ties), from a max-heap of packed keys. Weights only
+    // fall, so an entry is updated lazily: one whose weight fell since it went in comes back
+    // with its new key when it reaches the top. The top entry that is up to date is then the
+    // most crowded candidate, as with an exact decrease-key heap, at a fraction of the cost.
+    let key = |w: f32, i: usize| ((w + 0.0).to_bits() as u64) << 32 | (u32::MAX - i as u32) as u64;
+    let mut heap: BinaryHeap<u64> = weight.iter().enumerate().map(|(i, &w)| key(w, i)).collect();
+    while let Some(k) = heap.pop() {
+        let i = (u32::MAX - k as u32) as usize;
+        if k >> 32 != (weight[i] + 0.0).to_bits() as u64 {
+            heap.push(key(weight[i], i));
+            continue;
+        }
+        let c = comp[i] as usize;
+        if remaining[c] <= counts[c] {
+            // This component is done; the candidate stays.
+            continue;
+        }
+        removed[i] = true;
+        remaining[c] -= 1;
+        for &(j, wj) in &neighbours[i] {
+            let j = j as usize;
+            if !removed[j] {
+                weight[j] = (weight[j] - wj).max(0.0);
+            }
+        }
+    }
+    candidates
+        .into_iter()
+        .zip(removed)
+        .filter_map(|(p, r)| (!r).then_some(p))
+        .collect()
+}

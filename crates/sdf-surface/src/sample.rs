@@ -1,0 +1,183 @@
+//! Random points on a surface by area, and how many points a hexagonal packing puts on an
+//! area: the one sampler and the one spacing–count relation of the crate.
+
+use rand::Rng;
+
+use crate::mesh::TriMesh;
+use crate::surface::SurfacePoint;
+
+/// Draws points uniformly by (weighted) area over a set of triangles: a triangle by its share
+/// of the weight, then a uniform place within it.
+pub(crate) struct AreaSampler {
+    /// The triangles drawn from, or `None` for all of the mesh's, in index order.
+    triangles: Option<Vec<u32>>,
+    /// Cumulative weight over `triangles` (zero-weight ones add nothing and are never drawn).
+    cdf: Vec<f64>,
+}
+
+impl AreaSampler {
+    /// By area over the triangles of the components `include` accepts.
+    pub(crate) fn new(mesh: &TriMesh, include: impl Fn(u32) -> bool) -> Self {
+        let components = mesh.components();
+        let mut acc = 0.0f64;
+        let cdf = mesh
+            .areas()
+            .iter()
+            .enumerate()
+            .map(|(t, &a)| {
+                if include(components[t]) {
+                    acc += a as f64;
+                }
+                acc
+            })
+            .collect();
+        Self {
+            triangles: None,
+            cdf,
+        }
+    }
+
+    /// By `weight` (non-negative) over `triangles`.
+    pub(crate) fn weighted(triangles: Vec<u32>, weight: impl Fn(u32) -> f64) -> Self {
+        let mut acc = 0.0f64;
+        let cdf = triangles
+            .iter()
+            .map(|&t| {
+                acc += weight(t);
+                acc
+            })
+            .collect();
+        Self {
+            triangles: Some(triangles),
+            cdf,
+        }
+    }
+
+    /// Total weight (the area of the accepted triangles for [`AreaSampler::new`]).
+    pub(crate) fn area(&self) -> f64 {
+        self.cdf.last().copied().unwrap_or(0.0)
+    }
+
+    /// Draws from the generator per [`AreaSampler::sample`] (one `f64`, two `f32`, each one
+    /// step of a 64-bit generator), so that parallel runs can jump ahead to their start.
+    pub(crate) const DRAWS: usize = 3;
+
+    /// One point. The place in the triangle takes `√r₁` as the distance from the first
+    /// corner (uniform over the area, with no rejection and a fixed number of draws).
+    pub(crate) fn sample(&self, rng: &mut impl Rng) -> SurfacePoint {
+        let x = rng.random::<f64>() * self.area();
+        // First triangle whose cumulative weight exceeds x (zero-weight ones never are).
+        let k = self
+            .cdf
+            .partition_point(|&c| c <= x)
+            .min(self.cdf.len().saturating_sub(1));
+        let (r1, r2) = (rng.random::<f32>(), rng.random::<f32>());
+        let s = r1.sqrt();
+        SurfacePoint {
+            triangle: self.triangles.as_ref().map_or(k as u32, |t| t[k]),
+            bary: [1.0 - s, s * (1.0 - r2), s * r2],
+        }
+    }
+}
+
+/// Every vertex of the components `include` accepts, once: `(vertex, triangle, corner)` with
+/// the first triangle that uses it and the vertex's corner index there.
+pub(crate) fn vertex_corners(
+    mesh: &TriMesh,
+    include: impl Fn(u32) -> bool,
+) -> Vec<(u32, u32, usize)> {
+    let components = mesh.components();
+    let mut seen = vec![false; mesh.positions().len()];
+    let mut corners = Vec::new();
+    for (t, tri) in mesh.triangles().iter().enumerate() {
+        if !include(components[t]) {
+            continue;
+        }
+        for (k, &v) in tri.iter().enumerate() {
+            if !std::mem::replace(&mut seen[v as usize], true) {
+                corners.push((v, t as u32, k));
+            }
+        }
+    }
+    corners
+}
+
+/// Area of one point's cell in a hexagonal packing of spacing 1: `√3/2 = √0.75`.
+fn hexagonal_cell() -> f64 {
+    0.75f64.sqrt()
+}
+
+/// How many points of spacing `spacing` cover `area` in hexagonal packing (each takes
+/// √0.75 · spacing²): the count a spacing target asks for. The inverse of
+/// [`hexagonal_spacing`].
+pub fn hexagonal_count(area: f64, spacing: f64) -> usize {
+    (area / (hexagonal_cell() * spacing.powi(2))).round() as usize
+}
+
+/// The spacing of `count` points in hexagonal packing on `area`, `√(2A / (√3 N))`: the
+/// nearest-neighbour distance of a perfect packing. The inverse of [`hexagonal_count`].
+pub fn hexagonal_spacing(area: f64, count: usize) -> f32 {
+    (area / (hexagonal_cell() * count as f64)).sqrt() as f32
+}
+
+#[cfg(test)]
+mod tests {
+    use rand::SeedableRng;
+    use rand_pcg::Pcg64Mcg;
+
+    use super::*;
+
+    /// The polish draws its probes in runs from jumped-ahead generators: that is the one
+    /// sequence only if a sample takes exactly [`AreaSampler::DRAWS`] steps.
+    #[test]
+    fn samples_take_a_fixed_number_of_draws() {
+        let mesh = crate::test_shapes::torus(1.0, 0.35, 24, 12).weld().unwrap();
+        let sampler = AreaSampler::new(&mesh, |_| true);
+        let mut one_by_one = Pcg64Mcg::seed_from_u64(5);
+        let all: Vec<SurfacePoint> = (0..100).map(|_| sampler.sample(&mut one_by_one)).collect();
+        for k in [0, 1, 37, 99] {
+            let mut jumped = Pcg64Mcg::seed_from_u64(5);
+            jumped.advance((AreaSampler::DRAWS * k) as u128);
+            let p = sampler.sample(&mut jumped);
+            assert_eq!((p.triangle, p.bary), (all[k].triangle, all[k].bary));
+        }
+    }
+
+    /// A subset given by its triangles draws the same places as a filter over the whole mesh.
+    #[test]
+    fn a_weighted_subset_samples_like_a_filter() {
+        let mut raw = crate::test_shapes::icosphere(1.0, 2);
+        raw.append(&crate::test_shapes::torus(1.0, 0.3, 16, 8));
+        let mesh = raw.weld().unwrap();
+        let second: Vec<u32> = (0..mesh.triangle_count() as u32)
+            .filter(|&t| mesh.components()[t as usize] == 1)
+            .collect();
+        let filtered = AreaSampler::new(&mesh, |c| c == 1);
+        let listed = AreaSampler::weighted(second, |t| mesh.areas()[t as usize] as f64);
+        assert_eq!(filtered.area(), listed.area());
+        let (mut a, mut b) = (Pcg64Mcg::seed_from_u64(9), Pcg64Mcg::seed_from_u64(9));
+        for _ in 0..1000 {
+            assert_eq!(filtered.sample(&mut a), listed.sample(&mut b));
+        }
+    }
+
+    /// Count and spacing are inverses, and the spacing is `√(2A / (√3 N))` bit for bit (the
+    /// form the relaxation used before the two shared one function).
+    #[test]
+    fn hexagonal_count_and_spacing_are_inverse() {
+        for (area, n) in [
+            (1.0, 1000usize),
+            (12.566, 2000),
+            (3.7e-3, 17),
+            (5e4, 123_457),
+        ] {
+            let s = hexagonal_spacing(area, n);
+            assert_eq!(s, (2.0 * area / (3f64.sqrt() * n as f64)).sqrt() as f32);
+            assert_eq!(
+                hexagonal_count(area, s as f64).abs_diff(n) * 1000,
+                0,
+                "{area} {n}"
+            );
+        }
+    }
+}
