@@ -2,13 +2,14 @@
 //! neighbours along the surface, with a few relocations of crowded points on the way.
 
 use glam::Vec3;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_pcg::Pcg64Mcg;
 use rayon::prelude::*;
 
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
 use crate::rim::{WallHit, Walls};
+use crate::sample::AreaSampler;
 use crate::surface::{SurfacePoint, facing_weight, position, smooth_normal, walk};
 
 use super::neighbours::NeighbourLists;
@@ -296,37 +297,13 @@ fn relocate_crowded(
     // Area-weighted random candidates within the point's own component, so that every
     // component keeps its share of points. Drawn up front from one seeded stream, so that
     // their distances to the points can be found in parallel.
-    let n_comp = components
-        .iter()
-        .map(|&c| c as usize + 1)
-        .max()
-        .unwrap_or(0);
-    let mut tris: Vec<Vec<(u32, f64)>> = vec![Vec::new(); n_comp];
-    for (t, &a) in mesh.areas().iter().enumerate() {
-        let list = &mut tris[components[t] as usize];
-        let acc = list.last().map_or(0.0, |l| l.1) + a as f64;
-        list.push((t as u32, acc));
-    }
+    let samplers = AreaSampler::per_component(mesh, |t| mesh.areas()[t as usize] as f64);
     let candidates_per = tuning.relocate_candidates;
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x7265_6c6f_6361_7465);
     let mut candidates = Vec::with_capacity(crowded.len() * candidates_per);
     for &i in &crowded {
-        let list = &tris[components[points[i].triangle as usize] as usize];
-        let total = list.last().map_or(0.0, |l| l.1);
-        for _ in 0..candidates_per {
-            let x = rng.random::<f64>() * total;
-            let t = list[list.partition_point(|&(_, c)| c < x).min(list.len() - 1)].0;
-            let (u, v): (f32, f32) = (rng.random(), rng.random());
-            let (u, v) = if u + v > 1.0 {
-                (1.0 - u, 1.0 - v)
-            } else {
-                (u, v)
-            };
-            candidates.push(SurfacePoint {
-                triangle: t,
-                bary: [1.0 - u - v, u, v],
-            });
-        }
+        let sampler = &samplers[components[points[i].triangle as usize] as usize];
+        candidates.extend((0..candidates_per).map(|_| sampler.sample_folded(&mut rng)));
     }
     // Every candidate's distance to the nearest point other than the one that would move.
     let clearance: Vec<(Vec3, f32)> = candidates

@@ -164,14 +164,10 @@ pub(super) fn scatter<'a>(
     let spacing = hexagonal_spacing(total, n);
     let local = LocalSpacing::new(params, floor, spacing);
 
-    // Triangles grouped by component, with a cumulative weight table per group.
-    let ncomp = mesh.component_areas().len();
-    let mut comp_weight = vec![0.0f64; ncomp];
-    let mut by_comp: Vec<Vec<u32>> = vec![Vec::new(); ncomp];
-    for (t, &c) in mesh.components().iter().enumerate() {
-        comp_weight[c as usize] += weights[t];
-        by_comp[c as usize].push(t as u32);
-    }
+    // A sampler per component, whose total weight is the component's share.
+    let samplers = AreaSampler::per_component(mesh, |t| weights[t as usize]);
+    let ncomp = samplers.len();
+    let comp_weight: Vec<f64> = samplers.iter().map(AreaSampler::area).collect();
     let mut counts = allocate(n, &comp_weight);
 
     // Rim rows, where a component's rims would take at most half of its points (a narrow
@@ -201,11 +197,7 @@ pub(super) fn scatter<'a>(
     let per_point = params.repulsion.candidates_per_point;
     let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
     let mut candidates = Vec::with_capacity(per_point * n);
-    for (tris, &count) in by_comp.into_iter().zip(&counts) {
-        if count == 0 {
-            continue;
-        }
-        let sampler = AreaSampler::weighted(tris, |t| weights[t as usize]);
+    for (sampler, &count) in samplers.iter().zip(&counts) {
         candidates.extend((0..per_point * count).map(|_| sampler.sample(&mut rng)));
     }
     let free = eliminate(mesh, candidates, &counts, spacing, &local);
