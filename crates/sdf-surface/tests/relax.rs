@@ -2,7 +2,10 @@
 
 use glam::Vec3;
 use sdf_surface::quality::quality;
-use sdf_surface::{Error, RawMesh, RelaxParams, SurfacePoint, TriMesh, relax_points, test_shapes};
+use sdf_surface::{
+    Error, RawMesh, RelaxParams, SurfacePoint, TriMesh, hexagonal_spacing, relax_points,
+    test_shapes,
+};
 
 fn positions(mesh: &TriMesh, points: &[SurfacePoint]) -> Vec<Vec3> {
     points.iter().map(|p| p.position(mesh).unwrap()).collect()
@@ -84,7 +87,7 @@ fn flat_grid_gives_near_hexagonal_spacing() {
     let n = 2000;
     let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
     let pos = positions(&mesh, &r.points);
-    let d_hex = (2.0 / (3f32.sqrt() * n as f32)).sqrt();
+    let d_hex = hexagonal_spacing(1.0, n);
     // Interior points only: the boundary stops walks, so the rim is denser.
     let nn: Vec<f32> = pos
         .iter()
@@ -167,8 +170,7 @@ fn thin_slab_faces_do_not_interact() {
     let n = 2000;
     let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
     let pos = positions(&mesh, &r.points);
-    let area = mesh.total_area() as f32;
-    let d_hex = (2.0 * area / (3f32.sqrt() * n as f32)).sqrt();
+    let d_hex = hexagonal_spacing(mesh.total_area(), n);
     let top: Vec<Vec3> = pos.iter().copied().filter(|p| p.z > 0.004).collect();
     let bottom: Vec<Vec3> = pos.iter().copied().filter(|p| p.z < -0.004).collect();
     // Each face holds about its share (49 %) of the points; a few more than the 2 % area

@@ -96,7 +96,7 @@ impl RelaxParams<'_> {
     }
 }
 
-/// Result of [`relax_points`].
+/// Result of [`relax_points`](super::relax_points).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Relaxation {
     /// The relaxed points.
