@@ -357,3 +357,40 @@ fn three_uv_sets_mirrored_and_instanced_nodes() {
     assert_eq!(material.normal_texture().unwrap().tex_coord(), 0);
     assert_eq!(doc.nodes().count(), 2);
 }
+
+/// The bake and the viewer see the same triangles (one reader): the same corners in the
+/// same winding, whatever the file does (instances, a mirror, several UV sets, OBJ objects).
+#[test]
+fn bake_and_viewer_read_the_same_triangles() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut models = vec![three_uv_sets_mirrored_and_instanced(dir.path())];
+    models.extend(
+        ["Duck.glb", "suzanne.obj", "beast.obj"]
+            .iter()
+            .filter_map(|m| shared(m)),
+    );
+    for path in models {
+        let bake = sdf_bake::load::load(&path, sdf_io::Access::Confined).unwrap();
+        let view = sdf_view::Model::load(&path, &sdf_view::LoadOptions::default()).unwrap();
+        // A triangle as its corners' bits, rotated to start at the smallest (winding kept).
+        let key = |p: [Vec3; 3]| {
+            let b = p.map(|v| v.to_array().map(f32::to_bits));
+            let k = (0..3).min_by_key(|&k| b[k]).unwrap();
+            [b[k], b[(k + 1) % 3], b[(k + 2) % 3]]
+        };
+        let mut a: Vec<_> = bake
+            .triangles
+            .iter()
+            .map(|t| key(t.map(|i| bake.positions[i as usize])))
+            .collect();
+        let mut b: Vec<_> = view.triangles.iter().map(|t| key(t.p)).collect();
+        a.sort_unstable();
+        b.sort_unstable();
+        assert_eq!(a.len(), b.len(), "{}", path.display());
+        assert!(
+            a == b,
+            "{}: the two tools read different triangles",
+            path.display()
+        );
+    }
+}

@@ -77,12 +77,10 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
         .iter()
         .map(|p| p.triangles.clone())
         .collect();
-    // OBJ files often have triangles wound against their neighbours. The output is written
-    // from these triangles, so they are turned round here: otherwise their normals would
-    // cancel their neighbours' in the smooth normals (dark seams), and engines that cull back
-    // faces would drop them. (glTF input keeps its own index buffers; the surface is
-    // oriented internally either way.)
-    let turned = wound_against_neighbours(&out.positions, &out.triangles);
+    // Triangles wound against their neighbours are turned round in the output, as the viewer
+    // shows them (glTF input keeps its own index buffers; the surface is oriented internally
+    // either way).
+    let turned = sdf_surface::winding::against_neighbours(&out.positions, &out.triangles);
     if turned.iter().any(|&t| t) {
         let per_object = objects.iter_mut().flatten();
         for ((tri, all), _) in per_object
@@ -114,18 +112,6 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
         .collect();
     out.document = document::from_obj(&views, &name)?;
     Ok(out)
-}
-
-/// For every triangle, whether sdf-surface's consistent orientation turns it round (none
-/// where the mesh is unusable: the bake reports that itself).
-fn wound_against_neighbours(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<bool> {
-    let mut turned = vec![false; triangles.len()];
-    if let Ok(mesh) = sdf_surface::TriMesh::new(positions, triangles) {
-        for (w, &o) in mesh.triangle_to_original().iter().enumerate() {
-            turned[o as usize] = mesh.is_flipped(w as u32);
-        }
-    }
-    turned
 }
 
 fn from_gltf(read: sdf_model::Model) -> Result<Model> {

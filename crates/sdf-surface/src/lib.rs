@@ -45,6 +45,7 @@ mod sample;
 pub mod state;
 mod surface;
 pub mod texture;
+pub mod winding;
 
 pub use error::{Error, Result};
 pub use fit::Fit;

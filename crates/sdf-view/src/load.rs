@@ -318,6 +318,15 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
     });
     let mut triangles = Vec::with_capacity(read.triangle_count());
     let mut warnings = read.warnings.clone();
+    // OBJ triangles wound against their neighbours are turned round, as the bake writes them.
+    let mut turned = match read.source {
+        sdf_model::Source::Obj => {
+            let (positions, tris) = read.soup();
+            sdf_surface::winding::against_neighbours(&positions, &tris)
+        }
+        sdf_model::Source::Gltf(_) => Vec::new(),
+    }
+    .into_iter();
     for prim in &read.primitives {
         let material = prim.material.map_or(default_material, |m| m as u32);
         let m = &materials[material as usize];
@@ -338,6 +347,10 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
         let mut part: Vec<Triangle> = prim
             .triangles
             .iter()
+            .map(|&f| match turned.next() {
+                Some(true) => [f[0], f[2], f[1]],
+                _ => f,
+            })
             .map(|f| Triangle {
                 p: f.map(|i| prim.positions[i as usize]),
                 n: match &prim.normals {
