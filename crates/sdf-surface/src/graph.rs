@@ -55,6 +55,7 @@ use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 use crate::mesh::{NONE, TriMesh};
+use crate::patch::Patches;
 use crate::refine::{Refinement, clamp_bary, descend, descend_many, refine};
 use crate::relax::SurfacePoint;
 
@@ -95,12 +96,15 @@ pub struct GraphLocation {
     pub position: Vec3,
 }
 
-/// Euler characteristic of one input component and of the graph over its points.
+/// Euler characteristic of one manifold patch of the input and of the graph over its
+/// points. Patches are the components of the input cut at its non-manifold edges and
+/// vertices (see the module documentation); on a manifold input they are its components
+/// ([`TriMesh::components`]), numbered alike.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct ComponentEuler {
-    /// Component id in [`TriMesh::components`].
+    /// Patch number (the components' numbering on a manifold input).
     pub component: u32,
-    /// `V − E + F` of the input component.
+    /// `V − E + F` of the input patch.
     pub input: i64,
     /// `V − E + F` of the graph over the points of that component (points in no face are
     /// not counted; see [`GraphStats::isolated_points`]).
@@ -539,6 +543,65 @@ fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     }
     rows.settle(&mut label, &starts, |_| true);
     label.owner
+}
+
+/// Gives every refined vertex that no search reached (a patch without points: a part
+/// smaller than the spacing, a fin, a crumb) the point nearest to it in space, so that the
+/// pattern there is the one of the surface around it rather than nothing. Ties go to the
+/// lower point.
+fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec3], spacing: f32) {
+    if !owner.contains(&NONE) || points.is_empty() {
+        return;
+    }
+    let cell = spacing.max(f32::MIN_POSITIVE);
+    let key = |p: Vec3| (p / cell).floor().as_ivec3();
+    let mut grid: std::collections::HashMap<glam::IVec3, Vec<u32>> =
+        std::collections::HashMap::new();
+    let (mut lo, mut hi) = (glam::IVec3::MAX, glam::IVec3::MIN);
+    for (i, &p) in points.iter().enumerate() {
+        let k = key(p);
+        lo = lo.min(k);
+        hi = hi.max(k);
+        grid.entry(k).or_default().push(i as u32);
+    }
+    let unreached: Vec<usize> = (0..owner.len()).filter(|&v| owner[v] == NONE).collect();
+    let found: Vec<u32> = unreached
+        .par_iter()
+        .map(|&v| {
+            let p = refined[v];
+            let home = key(p);
+            // Rings of cells around home until the best so far is nearer than any cell left.
+            let reach = (hi - home).max(home - lo).max_element().max(0) + 1;
+            let mut best = (f32::INFINITY, NONE);
+            for r in 0..=reach {
+                if best.0 <= (r - 1).max(0) as f32 * cell {
+                    break;
+                }
+                for x in -r..=r {
+                    for y in -r..=r {
+                        for z in -r..=r {
+                            if x.abs().max(y.abs()).max(z.abs()) != r {
+                                continue;
+                            }
+                            let Some(list) = grid.get(&(home + glam::IVec3::new(x, y, z))) else {
+                                continue;
+                            };
+                            for &i in list {
+                                let d = p.distance(points[i as usize]);
+                                if d < best.0 || (d == best.0 && i < best.1) {
+                                    best = (d, i);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            best.1
+        })
+        .collect();
+    for (&v, o) in unreached.iter().zip(found) {
+        owner[v] = o;
+    }
 }
 
 /// Distances and owners of the Voronoi search.
@@ -1066,16 +1129,16 @@ fn project(p: Vec3, [a, b, c]: [Vec3; 3]) -> Option<([f32; 3], f32)> {
 /// The refinement for points `spacing` apart, with a coarser target edge where the
 /// budget ([`REFINE_BUDGET`]) needs it.
 fn refine_within_budget(
-    mesh: &TriMesh,
+    mesh: &Patches,
     spacing: f32,
     points: &[(u32, [f32; 3])],
 ) -> Result<Refinement> {
     let max_triangles = REFINE_BUDGET.saturating_mul(points.len() + mesh.triangle_count());
     let longest = mesh
-        .triangles()
+        .triangles
         .iter()
         .flat_map(|t| {
-            let [a, b, c] = t.map(|v| mesh.positions()[v as usize]);
+            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
             [a.distance(b), b.distance(c), c.distance(a)]
         })
         .fold(0.0f32, f32::max);
@@ -1125,9 +1188,10 @@ impl SurfaceGraph {
         let spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * np as f64)).sqrt() as f32;
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
         // The input's Euler characteristics on the other core while the refinement runs.
+        let patches = Patches::new(mesh);
         let (input, r) = rayon::join(
-            || input_euler(mesh),
-            || refine_within_budget(mesh, spacing, &on_input),
+            || patches.euler(),
+            || refine_within_budget(&patches, spacing, &on_input),
         );
         let r = r?;
         let pos: Vec<Vec3> = points
@@ -1143,11 +1207,15 @@ impl SurfaceGraph {
             .zip(&pos)
             .map(|(p, &x)| (descend(&r.tree, p.triangle, p.bary).0, x))
             .collect();
-        let owner = voronoi(&r, &seeds);
+        // Dual faces come from the search's owners only; `owner` (what `locate` reads)
+        // also covers what the search did not reach.
+        let reached = voronoi(&r, &seeds);
+        let mut owner = reached.clone();
+        adopt_unreached(&mut owner, &r.positions, &pos, spacing);
 
         let mut owned = vec![false; np];
         let mut border_point = vec![false; np];
-        for (v, &o) in owner.iter().enumerate() {
+        for (v, &o) in reached.iter().enumerate() {
             if o != NONE {
                 owned[o as usize] = true;
                 border_point[o as usize] |= r.border[v];
@@ -1159,11 +1227,12 @@ impl SurfaceGraph {
             .triangles
             .par_iter()
             .filter_map(|t| {
-                let o = t.map(|v| owner[v as usize]);
+                let o = t.map(|v| reached[v as usize]);
                 (o[0] != o[1] && o[1] != o[2] && o[0] != o[2] && !o.contains(&NONE))
                     .then(|| canonical(o))
             })
             .collect();
+        drop(reached);
         faces.par_sort_unstable();
         faces.dedup();
         let dual_faces = faces.len();
@@ -1205,13 +1274,11 @@ impl SurfaceGraph {
                 if in_face[i] {
                     continue;
                 }
-                let comp = mesh.components()[points[i].triangle as usize];
+                let comp = patches.patch[points[i].triangle as usize];
                 let best = faces
                     .iter()
                     .enumerate()
-                    .filter(|(_, t)| {
-                        mesh.components()[points[t[0] as usize].triangle as usize] == comp
-                    })
+                    .filter(|(_, t)| patches.patch[points[t[0] as usize].triangle as usize] == comp)
                     .filter_map(|(f, t)| {
                         // Nearest face by true distance to its clamped projection (a plane far
                         // away may pass close to the point).
@@ -1245,7 +1312,7 @@ impl SurfaceGraph {
                         in_face[v as usize] = true;
                     }
                 }
-                component_euler(mesh, &input, points, &faces, &in_face)
+                component_euler(&patches.patch, &input, points, &faces, &in_face)
                     .iter()
                     .map(|c| (c.input - c.graph).abs())
                     .sum()
@@ -1284,7 +1351,10 @@ impl SurfaceGraph {
         let ((c, components), graph) = rayon::join(
             || {
                 let c = census(&faces, None);
-                (c, component_euler(mesh, &input, points, &faces, &in_face))
+                (
+                    c,
+                    component_euler(&patches.patch, &input, points, &faces, &in_face),
+                )
             },
             || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
         );
@@ -1467,48 +1537,16 @@ impl SurfaceGraph {
     }
 }
 
-/// Euler characteristic `V − E + F` of every input component (used vertices only).
-fn input_euler(mesh: &TriMesh) -> Vec<i64> {
-    let nc = mesh.component_areas().len();
-    let comp = mesh.components();
-    let mut input = vec![0i64; nc];
-    let mut vcomp = vec![NONE; mesh.positions().len()];
-    for (t, tri) in mesh.triangles().iter().enumerate() {
-        input[comp[t] as usize] += 1;
-        for &v in tri {
-            vcomp[v as usize] = comp[t];
-        }
-    }
-    for &c in &vcomp {
-        if c != NONE {
-            input[c as usize] += 1;
-        }
-    }
-    let mut edges: Vec<(u64, u32)> = mesh
-        .triangles()
-        .iter()
-        .enumerate()
-        .flat_map(|(t, tri)| (0..3).map(move |k| (edge_key(tri[k], tri[(k + 1) % 3]), comp[t])))
-        .collect();
-    edges.sort_unstable();
-    edges.dedup_by_key(|e| e.0);
-    for &(_, c) in &edges {
-        input[c as usize] -= 1;
-    }
-    input
-}
-
-/// Euler characteristic of every input component holding points, for the input (`input`,
-/// from [`input_euler`]) and for the graph over its points.
+/// Euler characteristic of every patch (`comp`: patch of every triangle) holding points,
+/// for the input (`input`, from [`Patches::euler`]) and for the graph over its points.
 fn component_euler(
-    mesh: &TriMesh,
+    comp: &[u32],
     input: &[i64],
     points: &[SurfacePoint],
     faces: &[[u32; 3]],
     in_face: &[bool],
 ) -> Vec<ComponentEuler> {
     let nc = input.len();
-    let comp = mesh.components();
     // Graph.
     let pc = |v: u32| comp[points[v as usize].triangle as usize];
     let mut graph = vec![0i64; nc];
@@ -1573,7 +1611,7 @@ mod tests {
                 (t, [1.0 - a - b, a, b])
             })
             .collect();
-        let r = refine(&mesh, 0.05, &points, usize::MAX).unwrap();
+        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX).unwrap();
         let seeds: Vec<(u32, Vec3)> = points
             .iter()
             .map(|&(t, w)| {
@@ -1581,7 +1619,11 @@ mod tests {
                 (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
             })
             .collect();
-        let owner = voronoi(&r, &seeds);
+        // Dual faces come from the search's owners only; `owner` (what `locate` reads)
+        // also covers what the search did not reach.
+        let reached = voronoi(&r, &seeds);
+        let mut owner = reached.clone();
+        adopt_unreached(&mut owner, &r.positions, &pos, spacing);
 
         let n = r.positions.len();
         let mut nbrs = vec![Vec::new(); n];

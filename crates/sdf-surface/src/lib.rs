@@ -34,6 +34,7 @@ pub mod graph;
 mod grid;
 pub mod locate;
 pub mod mesh;
+mod patch;
 pub mod quality;
 mod refine;
 pub mod relax;

@@ -17,7 +17,8 @@
 
 use glam::Vec3;
 
-use crate::mesh::{NONE, TriMesh};
+use crate::mesh::NONE;
+use crate::patch::Patches;
 
 /// Tree entries with this bit set are leaves: the low bits are the refined triangle.
 const LEAF: u32 = 1 << 31;
@@ -413,27 +414,16 @@ pub(crate) fn clamp_bary(b: [f32; 3]) -> [f32; 3] {
 /// multiply under bisection, about `(length / max_edge)^1.6` triangles each, so a single
 /// vertex far from the rest of a model would otherwise ask for billions).
 pub(crate) fn refine(
-    mesh: &TriMesh,
+    mesh: &Patches,
     max_edge: f32,
     points: &[(u32, [f32; 3])],
     max_triangles: usize,
 ) -> Option<Refinement> {
     let nt = mesh.triangle_count();
-    let tri = mesh.triangles().to_vec();
-    // Only reciprocal neighbours count (anything else is treated as a border).
-    let raw = mesh.adjacency();
-    let adj: Vec<[u32; 3]> = (0..nt)
-        .map(|t| {
-            raw[t].map(|u| {
-                if u != NONE && (u as usize) < nt && raw[u as usize].contains(&(t as u32)) {
-                    u
-                } else {
-                    NONE
-                }
-            })
-        })
-        .collect();
-    let mut border = vec![false; mesh.positions().len()];
+    let tri = mesh.triangles.clone();
+    // Patches' adjacency is reciprocal; cuts and borders are NONE.
+    let adj = mesh.adjacency.clone();
+    let mut border = vec![false; mesh.positions.len()];
     for (v, a) in tri.iter().zip(&adj) {
         for k in 0..3 {
             if a[k] == NONE {
@@ -452,15 +442,15 @@ pub(crate) fn refine(
         return None;
     }
     // A rough size guess (about 2.3 leaves per max_edge² of area) avoids regrowing.
-    let guess = ((mesh.total_area() / (max_edge as f64).powi(2) * 5.0).min(5e7) as usize + 2 * nt)
+    let guess = ((mesh.total_area / (max_edge as f64).powi(2) * 5.0).min(5e7) as usize + 2 * nt)
         .min(max_nodes);
     let mut b = Bisection {
-        pos: Vec::with_capacity(guess / 2 + mesh.positions().len()),
-        border: Vec::with_capacity(guess / 2 + mesh.positions().len()),
+        pos: Vec::with_capacity(guess / 2 + mesh.positions.len()),
+        border: Vec::with_capacity(guess / 2 + mesh.positions.len()),
         node: Vec::with_capacity(guess),
         max_nodes,
     };
-    b.pos.extend_from_slice(mesh.positions());
+    b.pos.extend_from_slice(&mesh.positions);
     b.border.extend_from_slice(&border);
     let limit = max_edge * max_edge;
     for (&v, &a) in tri.iter().zip(&adj) {
@@ -592,7 +582,7 @@ mod tests {
         };
         // Points clustered in a few places force deep trees there.
         let points: Vec<(u32, [f32; 3])> = (0..300).map(|_| random_point()).collect();
-        let r = refine(&mesh, 0.05, &points, usize::MAX).unwrap();
+        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX).unwrap();
         assert!(r.depth > 8, "depth {}", r.depth);
         let queries: Vec<(u32, [f32; 3])> = (0..1001).map(|_| random_point()).collect();
         let mut batched = vec![(0, [0.0; 3]); queries.len()];

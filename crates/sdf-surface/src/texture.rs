@@ -103,7 +103,8 @@ impl SurfaceTexture {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
-        let graph = SurfaceGraph::new(mesh, &relaxation.points)?;
+        let mut relaxation = relaxation;
+        let graph = graph_on_meshable_points(mesh, &mut relaxation.points)?;
         let graphed = start.elapsed();
         let start = Instant::now();
         let scaled: Vec<Vec3> = graph.mesh().positions().iter().map(|&p| p / unit).collect();
@@ -328,6 +329,53 @@ impl SurfaceTexture {
     pub fn relaxation(&self) -> &Relaxation {
         &self.relaxation
     }
+}
+
+/// Fewest points a manifold patch must hold to keep them: below that no graph face can
+/// be made there (a closed surface needs four vertices, a disk three).
+const MIN_PATCH_POINTS: usize = 4;
+
+/// The surface graph over the points that can be vertices of a graph face. Points on a
+/// manifold patch holding fewer than [`MIN_PATCH_POINTS`] (a crumb, a fin smaller than the
+/// spacing) are dropped first; any point the graph still leaves without a face is dropped
+/// and the graph built once more. The parts without points take the pattern of the nearest
+/// point in space (see `SurfaceGraph::new`). `points` is left holding the points kept, so
+/// that a texture state rebuilds the same graph (the selection keeps all of its own points).
+fn graph_on_meshable_points(
+    mesh: &TriMesh,
+    points: &mut Vec<SurfacePoint>,
+) -> Result<SurfaceGraph> {
+    let patch = crate::patch::Patches::new(mesh).patch;
+    let mut held = vec![0usize; patch.iter().map(|&p| p as usize + 1).max().unwrap_or(0)];
+    for p in points.iter() {
+        if let Some(&k) = patch.get(p.triangle as usize) {
+            held[k as usize] += 1;
+        }
+    }
+    let keep = |p: &SurfacePoint| {
+        patch
+            .get(p.triangle as usize)
+            .is_none_or(|&k| held[k as usize] >= MIN_PATCH_POINTS)
+    };
+    if points.iter().any(|p| !keep(p)) && points.iter().any(keep) {
+        points.retain(keep);
+    }
+    let graph = SurfaceGraph::new(mesh, points)?;
+    if graph.stats().isolated_points == 0 {
+        return Ok(graph);
+    }
+    let mut in_face = vec![false; points.len()];
+    for f in graph.mesh().faces() {
+        for &v in f {
+            in_face[v as usize] = true;
+        }
+    }
+    let mut i = 0;
+    points.retain(|_| {
+        i += 1;
+        in_face[i - 1]
+    });
+    SurfaceGraph::new(mesh, points)
 }
 
 /// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
