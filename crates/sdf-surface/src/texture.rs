@@ -85,7 +85,7 @@ impl SurfaceTexture {
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
         let (texture, beside) = rayon::join(
-            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation),
+            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, true),
             side,
         );
         let mut texture = texture?;
@@ -93,18 +93,26 @@ impl SurfaceTexture {
         Ok((texture, beside))
     }
 
-    /// Builds `preset`'s pattern on `mesh` over points already relaxed.
+    /// Builds `preset`'s pattern on `mesh` over points already relaxed. With `adapt`, the
+    /// points are first fitted to the surface (see [`graph_on_meshable_points`]); without
+    /// (a texture state, whose points were fitted when it was baked) they are taken as given.
     fn with_points(
         mesh: &TriMesh,
         preset: &PresetSpec,
         seed: u64,
         relaxation: Relaxation,
+        adapt: bool,
     ) -> Result<SurfaceTexture> {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
         let mut relaxation = relaxation;
-        let graph = graph_on_meshable_points(mesh, &mut relaxation.points)?;
+        let locator = TriangleLocator::new(mesh);
+        let graph = if adapt {
+            graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?
+        } else {
+            SurfaceGraph::new(mesh, &relaxation.points)?
+        };
         let graphed = start.elapsed();
         let start = Instant::now();
         let scaled: Vec<Vec3> = graph.mesh().positions().iter().map(|&p| p / unit).collect();
@@ -132,7 +140,6 @@ impl SurfaceTexture {
             seed,
         )
         .map_err(|e| Error::Texture(e.to_string()))?;
-        let locator = TriangleLocator::new(mesh);
         Ok(SurfaceTexture {
             mesh: mesh.clone(),
             locator,
@@ -193,7 +200,7 @@ impl SurfaceTexture {
             last_movement: 0.0,
             converged: true,
         };
-        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation)
+        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, false)
     }
 
     /// Reads a texture-state file and rebuilds its texture.
@@ -335,16 +342,127 @@ impl SurfaceTexture {
 /// be made there (a closed surface needs four vertices, a disk three).
 const MIN_PATCH_POINTS: usize = 4;
 
-/// The surface graph over the points that can be vertices of a graph face. Points on a
-/// manifold patch holding fewer than [`MIN_PATCH_POINTS`] (a crumb, a fin smaller than the
-/// spacing) are dropped first; any point the graph still leaves without a face is dropped
-/// and the graph built once more. The parts without points take the pattern of the nearest
-/// point in space (see `SurfaceGraph::new`). `points` is left holding the points kept, so
-/// that a texture state rebuilds the same graph (the selection keeps all of its own points).
+/// Rounds of point insertion on graph edges that are too long or leave the surface.
+const INSERT_ROUNDS: usize = 6;
+/// An edge longer than this many median edges gets a point at its middle.
+const LONG_EDGE: f32 = 3.0;
+/// An edge whose chord passes farther than this many median edges from the surface gets a
+/// point on the surface nearest its middle.
+const CHORD_OFF: f32 = 0.5;
+
+/// The surface graph over points fitted to the surface, in two steps.
+///
+/// 1. **Fewer points where a part cannot hold a graph.** Points on a manifold patch holding
+///    fewer than [`MIN_PATCH_POINTS`] (a crumb, a fin smaller than the spacing) are
+///    dropped; any point the graph still leaves without a face is dropped and the graph
+///    built again. Parts without points take the pattern of the nearest point in space
+///    (see `SurfaceGraph::new`).
+/// 2. **More points where a part is thinner than the spacing.** Where the points are too
+///    sparse for the part they lie on (a tail thinner than the spacing, whose cells are
+///    rings without Voronoi vertices), the graph has edges far longer than the rest or
+///    chords through the air. Each such edge gets a new point, on the surface nearest its
+///    middle (unless a point is already within a sixth of a median edge), and the graph is
+///    built again, a few rounds at most: Delaunay refinement, with the geodesic Voronoi
+///    dual as the triangulation.
+///
+/// `points` is left holding the points used, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
     mesh: &TriMesh,
+    locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
+    let mut graph = graph_with_faces(mesh, points)?;
+    for _ in 0..INSERT_ROUNDS {
+        let extra = points_for_bad_edges(mesh, locator, &graph);
+        if extra.is_empty() {
+            break;
+        }
+        points.extend(extra);
+        graph = graph_with_faces(mesh, points)?;
+    }
+    Ok(graph)
+}
+
+/// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
+/// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
+/// a chord is never farther from the surface than half its length).
+fn points_for_bad_edges(
+    mesh: &TriMesh,
+    locator: &TriangleLocator,
+    graph: &SurfaceGraph,
+) -> Vec<SurfacePoint> {
+    use rayon::prelude::*;
+    let pos = graph.mesh().positions();
+    let mut edges: Vec<(u32, u32)> = graph
+        .mesh()
+        .faces()
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+        .collect();
+    edges.sort_unstable();
+    edges.dedup();
+    if edges.is_empty() {
+        return Vec::new();
+    }
+    let length = |&(a, b): &(u32, u32)| pos[a as usize].distance(pos[b as usize]);
+    let mut lengths: Vec<f32> = edges.iter().map(length).collect();
+    let mid = lengths.len() / 2;
+    let median = *lengths.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
+    let surface_point = |p: Vec3| {
+        let (t, b) = locator.closest(mesh, p)?;
+        let [x, y, z] = mesh.corners(t);
+        Some((t, b, x * b[0] + y * b[1] + z * b[2]))
+    };
+    // (edge, surface point for it), in edge order.
+    let wanted: Vec<(u32, [f32; 3], Vec3)> = edges
+        .par_iter()
+        .filter_map(|e| {
+            let l = length(e);
+            if l <= median {
+                return None;
+            }
+            let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
+            let off = [0.25f32, 0.5, 0.75]
+                .iter()
+                .filter_map(|&s| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s))))
+                .fold(0.0f32, f32::max);
+            if l > LONG_EDGE * median || off > CHORD_OFF * median {
+                surface_point(p.lerp(q, 0.5))
+            } else {
+                None
+            }
+        })
+        .collect();
+    // Not within a sixth of a median of a point, old or new (a hashed grid of them).
+    let near = median / 6.0;
+    let cell = |p: Vec3| (p / near).floor().as_ivec3();
+    let mut grid: std::collections::HashMap<glam::IVec3, Vec<Vec3>> =
+        std::collections::HashMap::new();
+    for &p in pos {
+        grid.entry(cell(p)).or_default().push(p);
+    }
+    let mut out = Vec::new();
+    for (triangle, bary, p) in wanted {
+        let c = cell(p);
+        let crowded = (-1..=1).any(|x| {
+            (-1..=1).any(|y| {
+                (-1..=1).any(|z| {
+                    grid.get(&(c + glam::IVec3::new(x, y, z)))
+                        .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
+                })
+            })
+        });
+        if !crowded {
+            grid.entry(c).or_default().push(p);
+            out.push(SurfacePoint { triangle, bary });
+        }
+    }
+    out
+}
+
+/// The surface graph over `points` without the points that can hold no face (step 1 of
+/// [`graph_on_meshable_points`]).
+fn graph_with_faces(mesh: &TriMesh, points: &mut Vec<SurfacePoint>) -> Result<SurfaceGraph> {
     let patch = crate::patch::Patches::new(mesh).patch;
     let mut held = vec![0usize; patch.iter().map(|&p| p as usize + 1).max().unwrap_or(0)];
     for p in points.iter() {

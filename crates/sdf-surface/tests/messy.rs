@@ -13,7 +13,9 @@ use corpus::{Case, HEADER, generated, measure, shared};
 fn check(cases: &[Case], samples: usize) {
     let mut failures = Vec::new();
     eprintln!("{HEADER}");
-    for case in cases {
+    // `SDF_MESSY_ONLY=name` measures only the cases whose name contains it.
+    let only = std::env::var("SDF_MESSY_ONLY").unwrap_or_default();
+    for case in cases.iter().filter(|c| c.name.contains(&only)) {
         let f = match measure(case, samples) {
             Ok(f) => f,
             Err(e) => {
