@@ -1619,11 +1619,7 @@ mod tests {
                 (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
             })
             .collect();
-        // Dual faces come from the search's owners only; `owner` (what `locate` reads)
-        // also covers what the search did not reach.
-        let reached = voronoi(&r, &seeds);
-        let mut owner = reached.clone();
-        adopt_unreached(&mut owner, &r.positions, &pos, spacing);
+        let owner = voronoi(&r, &seeds);
 
         let n = r.positions.len();
         let mut nbrs = vec![Vec::new(); n];
