@@ -452,10 +452,8 @@ mod tests {
     #[test]
     fn closest_point_and_distance() {
         let tri = [Vec3::ZERO, Vec3::X, Vec3::Y];
-        assert_eq!(
-            closest_on_triangle(Vec3::new(0.2, 0.2, 1.0), tri),
-            Vec3::new(0.2, 0.2, 0.0)
-        );
+        let q = closest_on_triangle(Vec3::new(0.2, 0.2, 1.0), tri);
+        assert!(q.distance(Vec3::new(0.2, 0.2, 0.0)) < 1e-6, "{q}");
         assert_eq!(
             closest_on_triangle(Vec3::new(-1.0, -1.0, 0.0), tri),
             Vec3::ZERO
@@ -468,14 +466,14 @@ mod tests {
 
     #[test]
     fn samples_are_spread_by_area() {
-        // Two triangles, one three times the other's area.
+        // Two triangles, one twice the other's area.
         let s = Soup {
             positions: vec![Vec3::ZERO, Vec3::X, Vec3::Y, Vec3::new(3.0, 0.0, 0.0)],
             triangles: vec![[0, 1, 2], [1, 3, 2]],
         };
         let samples = area_uniform_samples(&s, 40_000, 1);
         let first = samples.iter().filter(|s| s.0 == 0).count() as f64 / 40_000.0;
-        assert!((first - 0.25).abs() < 0.01, "{first}");
+        assert!((first - 1.0 / 3.0).abs() < 0.01, "{first}");
     }
 
     #[test]
