@@ -577,6 +577,17 @@ fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec3], spacing
                 if best.0 <= (r - 1).max(0) as f32 * cell {
                     break;
                 }
+                // Far from every point (a vertex a million spacings out): once a ring has
+                // visited more cells than there are points, one pass over the points is cheaper.
+                if (2 * r as i64 + 1).pow(3) > 8 * points.len() as i64 {
+                    for (i, q) in points.iter().enumerate() {
+                        let d = p.distance(*q);
+                        if d < best.0 || (d == best.0 && (i as u32) < best.1) {
+                            best = (d, i as u32);
+                        }
+                    }
+                    break;
+                }
                 for x in -r..=r {
                     for y in -r..=r {
                         for z in -r..=r {
