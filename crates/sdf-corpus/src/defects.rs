@@ -158,8 +158,8 @@ fn cracks(mut s: Soup, rng: &mut Pcg64Mcg) -> Soup {
             }
         }
         let mut copy: HashMap<u32, u32> = HashMap::new();
-        for t in 0..s.triangles.len() {
-            if !pos_side[t] {
+        for (t, &positive) in pos_side.iter().enumerate() {
+            if !positive {
                 continue;
             }
             for k in 0..3 {

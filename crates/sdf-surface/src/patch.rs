@@ -108,9 +108,7 @@ impl Patches {
                     let a = area[find(&mut parent, g[i].1) as usize]
                         .min(area[find(&mut parent, g[j].1) as usize]);
                     let score = (opposite, a);
-                    if best
-                        .is_none_or(|(s, _, _)| score.0 > s.0 || (score.0 == s.0 && score.1 > s.1))
-                    {
+                    if best.is_none_or(|(s, _, _)| score > s) {
                         best = Some((score, i, j));
                     }
                 }
@@ -139,10 +137,11 @@ impl Patches {
                 for k in 0..3 {
                     let u = adjacency[t as usize][k];
                     // The edge opposite corner k passes through v unless v is that corner.
-                    if u != NONE && tri[k] != v {
-                        if let Some(j) = star.iter().position(|&s| s == u) {
-                            union(&mut local, i as u32, j as u32);
-                        }
+                    if u != NONE
+                        && tri[k] != v
+                        && let Some(j) = star.iter().position(|&s| s == u)
+                    {
+                        union(&mut local, i as u32, j as u32);
                     }
                 }
             }
