@@ -37,6 +37,7 @@ pub mod graph;
 mod grid;
 pub mod locate;
 pub mod mesh;
+mod patch;
 pub mod quality;
 mod refine;
 pub mod relax;
