@@ -394,3 +394,40 @@ fn bake_and_viewer_read_the_same_triangles() {
         );
     }
 }
+
+/// Writes `soup` as an OBJ file (positions and faces only, so the bake makes an atlas).
+fn write_obj(path: &Path, soup: &sdf_corpus::Soup) {
+    use std::fmt::Write;
+    let mut s = String::new();
+    for p in &soup.positions {
+        writeln!(s, "v {} {} {}", p.x, p.y, p.z).unwrap();
+    }
+    for t in &soup.triangles {
+        writeln!(s, "f {} {} {}", t[0] + 1, t[1] + 1, t[2] + 1).unwrap();
+    }
+    std::fs::write(path, s).unwrap();
+}
+
+/// Every defect of the messy-mesh corpus on a sphere, and all of them at once: the bake's
+/// output still shows the pattern a viewer should see.
+#[test]
+fn messy_corpus_bakes_agree_with_the_pattern() {
+    use sdf_corpus::{Defect, defects, messy, soup};
+    let dir = tempfile::tempdir().unwrap();
+    let clean = soup::icosphere(1.0, 4);
+    // The spacing of 3000 points on the sphere, which sizes the defects.
+    let spacing = (2.0 * clean.area() as f32 / (3f32.sqrt() * 3000.0)).sqrt();
+    let mut cases: Vec<(String, sdf_corpus::Soup)> = Defect::ALL
+        .iter()
+        .map(|&d| (d.name().to_string(), messy(&clean, d, 11, spacing)))
+        .collect();
+    cases.push((
+        "everything".into(),
+        defects::everything(&clean, 11, spacing),
+    ));
+    for (name, soup) in cases {
+        let path = dir.path().join(format!("{}.obj", name.replace(' ', "-")));
+        write_obj(&path, &soup);
+        check(&name, &path, ARGS, 45.0);
+    }
+}
