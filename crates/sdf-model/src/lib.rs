@@ -10,6 +10,7 @@
 #![warn(missing_docs)]
 
 mod check;
+mod decompress;
 mod error;
 mod open;
 
@@ -18,4 +19,4 @@ pub use check::{
     check_primitive, check_views, scene_nodes,
 };
 pub use error::{Error, Result};
-pub use open::{Image, Opened, SUPPORTED_EXTENSIONS, open};
+pub use open::{DECODED_EXTENSIONS, Image, Opened, SUPPORTED_EXTENSIONS, open};

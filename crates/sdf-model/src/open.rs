@@ -11,11 +11,16 @@ pub const SUPPORTED_EXTENSIONS: &[&str] = &[
     "KHR_materials_emissive_strength",
 ];
 
+/// Required extensions that change how geometry is stored and that [`open`] decodes into
+/// plain buffers (the [`Opened`] file no longer uses them).
+pub const DECODED_EXTENSIONS: &[&str] = &[crate::decompress::DRACO, crate::decompress::MESHOPT];
+
 /// A glTF file, parsed and checked, with its buffers.
 pub struct Opened {
     /// The document (validated, views checked).
     pub document: gltf::Document,
-    /// The JSON text (a `.gltf` file, or a GLB's JSON chunk).
+    /// The JSON text (a `.gltf` file, or a GLB's JSON chunk), rewritten where compressed
+    /// geometry was decoded.
     pub json: Vec<u8>,
     /// Each buffer's bytes, padded to a multiple of 4 as the `gltf` reader expects.
     pub buffers: Vec<Vec<u8>>,
@@ -27,6 +32,9 @@ pub struct Opened {
 
 /// Reads and checks a `.gltf` or `.glb` file and the buffers it names. A file named by URI
 /// must be a regular file inside `path`'s folder unless `access` is [`Access::Anywhere`].
+/// Draco-compressed primitives and meshopt-compressed buffer views are decoded: the
+/// [`Opened`] document, JSON and buffers describe the equivalent uncompressed file, its
+/// decoded data in a buffer after the file's own (meshopt fallback buffers removed).
 pub fn open(path: &Path, access: Access) -> Result<Opened> {
     let bytes = sdf_io::read_file("model", path, limits::MODEL)?;
     // The JSON parser's "EOF while parsing" would hide the plain cause.
@@ -38,19 +46,17 @@ pub fn open(path: &Path, access: Access) -> Result<Opened> {
     let mut files = vec![path.canonicalize().unwrap_or_else(|_| path.to_path_buf())];
     let gltf::Gltf { document, blob } =
         gltf::Gltf::from_slice_without_validation(&bytes).map_err(describe)?;
-    // Required extensions we cannot decode (Draco, meshopt, …) would otherwise surface as
-    // puzzling validation errors about missing accessor data: look before validating.
+    // Required extensions we cannot decode would otherwise surface as puzzling validation
+    // errors about missing accessor data: look before validating.
     if let Some(ext) = document
         .extensions_required()
-        .find(|e| !SUPPORTED_EXTENSIONS.contains(e))
+        .find(|e| !SUPPORTED_EXTENSIONS.contains(e) && !DECODED_EXTENSIONS.contains(e))
     {
         return Err(Error::Extension(ext.into()));
     }
     let json = document.into_json();
     precheck(&json)?;
-    let document = gltf::Document::from_json(json).map_err(describe)?;
-    crate::check_views(&document)?;
-    let json = if bytes.starts_with(b"glTF") {
+    let mut json_text = if bytes.starts_with(b"glTF") {
         gltf::binary::Glb::from_slice(&bytes)
             .map_err(describe)?
             .json
@@ -59,33 +65,82 @@ pub fn open(path: &Path, access: Access) -> Result<Opened> {
         bytes
     };
     let mut blob = blob;
-    let mut buffers = Vec::with_capacity(document.buffers().len());
-    for buffer in document.buffers() {
-        let declared = buffer.length();
-        let mut data = match buffer.source() {
-            gltf::buffer::Source::Bin => blob
-                .take()
-                .ok_or_else(|| Error::Malformed("the GLB has no binary chunk".into()))?,
-            gltf::buffer::Source::Uri(uri) => {
-                let limit = (declared as u64 + limits::BUFFER_SLACK).min(limits::MODEL);
-                let what = format!("buffer {} URI", buffer.index());
-                let (data, file) = read_uri(&folder, &what, uri, limit)?;
-                files.extend(file);
-                data
+    // Compressed geometry is decoded into plain buffers first, so validation, the checks
+    // and every reader after see an uncompressed file (the JSON is rewritten to match).
+    let mut decoded = None;
+    let mut value: Option<serde_json::Value> = None;
+    if json
+        .extensions_used
+        .iter()
+        .any(|e| DECODED_EXTENSIONS.contains(&e.as_str()))
+        || json
+            .extensions_required
+            .iter()
+            .any(|e| DECODED_EXTENSIONS.contains(&e.as_str()))
+    {
+        let mut v: serde_json::Value = serde_json::from_slice(&json_text)
+            .map_err(|e| Error::Malformed(format!("malformed glTF JSON: {e}")))?;
+        let mut buffers = Vec::with_capacity(json.buffers.len());
+        for (index, buffer) in json.buffers.iter().enumerate() {
+            let fallback = v["buffers"]
+                .get(index)
+                .is_some_and(crate::decompress::is_fallback);
+            if fallback {
+                // A meshopt fallback buffer holds no data the decoded file needs.
+                buffers.push(Vec::new());
+                continue;
             }
-        };
-        if data.len() < declared {
-            return Err(Error::Malformed(format!(
-                "buffer {} holds {} bytes, less than its byteLength {declared} (truncated file?)",
-                buffer.index(),
-                data.len()
-            )));
+            let (data, file) = read_buffer(
+                &folder,
+                index,
+                buffer.uri.as_deref(),
+                buffer.byte_length.0,
+                &mut blob,
+            )?;
+            files.extend(file);
+            buffers.push(data);
         }
-        while data.len() % 4 != 0 {
-            data.push(0);
-        }
-        buffers.push(data);
+        crate::decompress::decode(&mut v, &mut buffers)?;
+        decoded = Some(buffers);
+        value = Some(v);
     }
+    let document = match value {
+        Some(v) => {
+            json_text = serde_json::to_vec(&v).map_err(|e| {
+                Error::Malformed(format!("cannot write the decoded glTF JSON: {e}"))
+            })?;
+            let root = gltf::json::Root::from_slice(&json_text).map_err(|e| {
+                Error::Malformed(format!("the decoded glTF JSON does not parse: {e}"))
+            })?;
+            precheck(&root)?;
+            gltf::Document::from_json(root).map_err(describe)?
+        }
+        None => gltf::Document::from_json(json).map_err(describe)?,
+    };
+    crate::check_views(&document)?;
+    let json = json_text;
+    let buffers = match decoded {
+        Some(buffers) => buffers,
+        None => {
+            let mut buffers = Vec::with_capacity(document.buffers().len());
+            for buffer in document.buffers() {
+                let uri = match buffer.source() {
+                    gltf::buffer::Source::Bin => None,
+                    gltf::buffer::Source::Uri(uri) => Some(uri),
+                };
+                let (data, file) = read_buffer(
+                    &folder,
+                    buffer.index(),
+                    uri,
+                    buffer.length() as u64,
+                    &mut blob,
+                )?;
+                files.extend(file);
+                buffers.push(data);
+            }
+            buffers
+        }
+    };
     Ok(Opened {
         document,
         json,
@@ -155,6 +210,40 @@ pub struct Image {
     pub mime: String,
     /// The file it was read from (canonical), if it was not in a buffer or a data URI.
     pub file: Option<PathBuf>,
+}
+
+/// Buffer `index`'s bytes (from the GLB's binary chunk when it has no URI), at least its
+/// declared length and padded to a multiple of 4, with the file read, if any.
+fn read_buffer(
+    folder: &Folder,
+    index: usize,
+    uri: Option<&str>,
+    declared: u64,
+    blob: &mut Option<Vec<u8>>,
+) -> Result<(Vec<u8>, Option<PathBuf>)> {
+    let (mut data, file) = match uri {
+        None => (
+            blob.take()
+                .ok_or_else(|| Error::Malformed("the GLB has no binary chunk".into()))?,
+            None,
+        ),
+        Some(uri) => {
+            let limit = declared
+                .saturating_add(limits::BUFFER_SLACK)
+                .min(limits::MODEL);
+            read_uri(folder, &format!("buffer {index} URI"), uri, limit)?
+        }
+    };
+    if (data.len() as u64) < declared {
+        return Err(Error::Malformed(format!(
+            "buffer {index} holds {} bytes, less than its byteLength {declared} (truncated file?)",
+            data.len()
+        )));
+    }
+    while data.len() % 4 != 0 {
+        data.push(0);
+    }
+    Ok((data, file))
 }
 
 /// The bytes a buffer or image URI names: a `data:` URI decoded, or a file read through
