@@ -565,8 +565,8 @@ fn draco_primitive(
         )));
     }
 
-    let mesh =
-        draco_oxide_decoder::decode_mesh(stream).map_err(|e| draco_error(what, e.to_string()))?;
+    let mesh = contain(|| draco_oxide_decoder::decode_mesh(stream).map_err(|e| e.to_string()))
+        .map_err(|e| draco_error(what, e))?;
     let points = mesh.get_attributes().first().map_or(0, |a| a.len());
 
     let mut rewrites = Vec::new();
@@ -714,6 +714,17 @@ fn draco_attribute(
     Ok((bytes, (stride != element).then_some(stride)))
 }
 
+/// Runs the Draco decoder, turning a panic into an error. draco-oxide (alpha) still panics
+/// on some corrupt streams (an index out of bounds in its edgebreaker traversal, found by
+/// `corrupt_draco_streams_are_errors`): a checked Rust panic that unwinds, not undefined
+/// behaviour or an abort, so it is contained here and the file refused. (Built with
+/// `panic = "abort"` it would end the process; the fuzz targets report it as a crash.)
+fn contain<T>(decode: impl FnOnce() -> Result<T, String>) -> Result<T, String> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(decode)).unwrap_or_else(|_| {
+        Err("the stream is corrupt (the decoder stopped on an internal check)".into())
+    })
+}
+
 fn draco_error(what: &str, reason: String) -> Error {
     Error::Malformed(format!("{what}: cannot decode the Draco stream: {reason}"))
 }
@@ -842,8 +853,11 @@ fn draco_counts(stream: &[u8], expected_faces: u64) -> Result<DracoCounts, Strin
     } else {
         draco_oxide_core::codec::header::EncoderMethod::Edgebreaker
     };
-    draco_oxide_decoder::connectivity::decode_connectivity(&mut reader, encoder)
-        .map_err(|e| e.to_string())?;
+    contain(|| {
+        draco_oxide_decoder::connectivity::decode_connectivity(&mut reader, encoder)
+            .map(drop)
+            .map_err(|e| e.to_string())
+    })?;
     let rest = reader.remaining();
     let mut c = Cursor(&stream[stream.len() - rest..]);
     let decoders = c.u8()?;
