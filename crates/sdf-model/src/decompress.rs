@@ -12,7 +12,7 @@
 use crate::check::{MAX_TRIANGLES, MAX_VERTICES};
 use crate::error::{Error, Result};
 use serde_json::{Map, Value, json};
-use std::collections::HashMap;
+use std::collections::HashSet;
 
 /// The Draco mesh compression extension.
 pub const DRACO: &str = "KHR_draco_mesh_compression";
@@ -457,7 +457,7 @@ fn remove_fallback_buffers(json: &mut Value, buffers: &mut Vec<Vec<u8>>) -> Resu
 fn decode_draco_primitives(json: &mut Value, buffers: &[Vec<u8>], out: &mut Output) -> Result<()> {
     let mut faces_total = 0u64;
     // Primitives sharing one compressed view (and so one set of accessors) decode once.
-    let mut decoded: HashMap<usize, ()> = HashMap::new();
+    let mut decoded = HashSet::new();
     let meshes = array(json, "meshes").len();
     for m in 0..meshes {
         let prims = array(&json["meshes"][m], "primitives").len();
@@ -468,7 +468,7 @@ fn decode_draco_primitives(json: &mut Value, buffers: &[Vec<u8>], out: &mut Outp
             };
             let what = format!("mesh {m} primitive {p} ({DRACO})");
             let view = required(ext, "bufferView", &what)?;
-            if decoded.insert(view, ()).is_none() {
+            if decoded.insert(view) {
                 let stream = view_bytes(json, buffers, view, &what)?;
                 let rewrites =
                     draco_primitive(json, prim, ext, stream, &what, &mut faces_total, out)?;
@@ -502,6 +502,9 @@ struct DracoCounts {
     components: u64,
 }
 
+/// An accessor's index and the fields to set on it.
+type Rewrite = (usize, Vec<(&'static str, Value)>);
+
 /// Decodes one Draco primitive and returns, for each of its accessors, the fields to set.
 fn draco_primitive(
     json: &Value,
@@ -511,7 +514,7 @@ fn draco_primitive(
     what: &str,
     faces_total: &mut u64,
     out: &mut Output,
-) -> Result<Vec<(usize, Vec<(&'static str, Value)>)>> {
+) -> Result<Vec<Rewrite>> {
     let accessors = array(json, "accessors");
     let accessor = |i: usize, name: &str| {
         accessors

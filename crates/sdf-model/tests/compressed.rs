@@ -183,10 +183,7 @@ fn sphere(rings: u32, segments: u32) -> Triangles {
     t
 }
 
-fn bytes_of<T: Copy, const N: usize>(values: impl IntoIterator<Item = [T; N]>) -> Vec<u8>
-where
-    T: ToLe,
-{
+fn bytes_of<T: Copy + ToLe, const N: usize>(values: impl IntoIterator<Item = [T; N]>) -> Vec<u8> {
     values
         .into_iter()
         .flat_map(|v| v.into_iter().flat_map(ToLe::to_le))
