@@ -108,11 +108,9 @@ fn gltf_samples_load() {
     let Some(bt) = shared_model("BoxTextured.glb") else {
         return;
     };
-    // This copy is Draco-compressed, which the gltf crate does not decode: a clear error.
-    match Model::load(&bt, &LoadOptions::default()) {
-        Ok(model) => assert_eq!(model.triangles.len(), 12),
-        Err(e) => assert!(e.to_string().contains("KHR_draco_mesh_compression"), "{e}"),
-    }
+    // This copy is Draco-compressed: `sdf_model::open` decodes it.
+    let model = Model::load(&bt, &LoadOptions::default()).unwrap();
+    assert_eq!(model.triangles.len(), 12);
 }
 
 #[test]
