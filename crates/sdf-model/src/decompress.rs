@@ -628,20 +628,31 @@ fn draco_primitive(
             .ok_or_else(|| {
                 draco_error(&name, format!("the stream has no attribute with id {uid}"))
             })?;
-        let (bytes, stride) = draco_attribute(decoded, acc, &name)?;
+        let (bytes, stride, bounds) = draco_attribute(decoded, acc, &name)?;
         let view = out.push_view(&bytes, stride);
-        rewrites.push((a, vec![("bufferView", json!(view))]));
+        let mut fields = vec![("bufferView", json!(view))];
+        // Quantisation moves values (a UV of 1 decodes as 1.0007): declared bounds must be
+        // the decoded data's (glTF requires them exact, and on every POSITION).
+        if semantic == "POSITION" || acc.get("min").is_some() || acc.get("max").is_some() {
+            fields.push(("min", json!(bounds.0)));
+            fields.push(("max", json!(bounds.1)));
+        }
+        rewrites.push((a, fields));
     }
     Ok(rewrites)
 }
 
+/// Per-component minimum and maximum of an attribute's values.
+type Bounds = (Vec<f64>, Vec<f64>);
+
 /// One decoded attribute's values in the accessor's layout (its component type and
-/// count), with the byte stride when elements are not a multiple of 4 bytes.
+/// count), with the byte stride when elements are not a multiple of 4 bytes, and the
+/// values' bounds.
 fn draco_attribute(
     att: &draco_oxide_core::attribute::Attribute,
     acc: &Value,
     name: &str,
-) -> Result<(Vec<u8>, Option<usize>)> {
+) -> Result<(Vec<u8>, Option<usize>, Bounds)> {
     use draco_oxide_core::attribute::ComponentDataType as C;
     let count = required(acc, "count", name)?;
     if att.len() != count {
@@ -703,6 +714,7 @@ fn draco_attribute(
     }
     let map = att.point_map_as_slice();
     let mut bytes = Vec::with_capacity(count * stride);
+    let (mut min, mut max) = (vec![f64::MAX; components], vec![f64::MIN; components]);
     for p in 0..count {
         let v = match map {
             Some(m) => usize::from(m[p]),
@@ -713,8 +725,26 @@ fn draco_attribute(
             .ok_or_else(|| draco_error(name, format!("point {p} names value {v} of {values}")))?;
         bytes.extend_from_slice(value);
         bytes.resize(bytes.len() + stride - element, 0);
+        for (k, c) in value.chunks(size).enumerate() {
+            let x = match ty {
+                5126 => f64::from(f32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+                5120 => f64::from(c[0] as i8),
+                5121 => f64::from(c[0]),
+                5122 => f64::from(i16::from_le_bytes([c[0], c[1]])),
+                5123 => f64::from(u16::from_le_bytes([c[0], c[1]])),
+                _ => f64::from(u32::from_le_bytes([c[0], c[1], c[2], c[3]])),
+            };
+            if !x.is_finite() {
+                return Err(draco_error(name, format!("point {p} has a value {x}")));
+            }
+            min[k] = min[k].min(x);
+            max[k] = max[k].max(x);
+        }
     }
-    Ok((bytes, (stride != element).then_some(stride)))
+    if count == 0 {
+        (min, max) = (vec![0.0; components], vec![0.0; components]);
+    }
+    Ok((bytes, (stride != element).then_some(stride), (min, max)))
 }
 
 /// Runs the Draco decoder, turning a panic into an error. draco-oxide (alpha) still panics

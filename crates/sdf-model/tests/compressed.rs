@@ -124,7 +124,30 @@ fn khronos_draco_boxes_decode_to_a_unit_box() {
             "{name}: two triangles on each of 6 sides"
         );
         assert!(faces_by_axis.values().all(|&n| n == 2), "{name}");
+        // The declared bounds are the decoded data's (the validator checks them exactly).
+        let acc = |semantic: &str| {
+            let v: Value = serde_json::from_slice(&o.json).unwrap();
+            let i = v["meshes"][0]["primitives"][0]["attributes"][semantic]
+                .as_u64()
+                .unwrap() as usize;
+            v["accessors"][i].clone()
+        };
+        let bounds = |a: &Value, k: &str| -> Vec<f32> {
+            a[k].as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap() as f32)
+                .collect()
+        };
+        assert_eq!(bounds(&acc("POSITION"), "max"), max.to_array(), "{name}");
+        assert_eq!(bounds(&acc("POSITION"), "min"), min.to_array(), "{name}");
         if textured {
+            let uv_max = t.uvs.iter().fold(Vec2::splat(f32::MIN), |a, &u| a.max(u));
+            assert_eq!(
+                bounds(&acc("TEXCOORD_0"), "max"),
+                uv_max.to_array(),
+                "{name}"
+            );
             assert_eq!(t.uvs.len(), 24, "{name}");
             assert!(t.uvs.iter().all(|uv| uv.is_finite()), "{name}: UVs finite");
             // The accessor's declared bounds (min 0,0, max 6,1) hold for the decoded UVs.
