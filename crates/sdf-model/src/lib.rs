@@ -12,8 +12,9 @@
 //! - OBJ (tobj): one primitive per object and material, the material library and its
 //!   `map_Kd` images read from the model's folder.
 //!
-//! Underneath, [`open`] reads a glTF file within size limits, refuses extensions that change
-//! how geometry is stored unless they are decoded, checks what the `gltf` crate would panic
+//! Underneath, [`open`] reads a glTF file within size limits, decodes Draco- and
+//! meshopt-compressed geometry into plain buffers ([`DECODED_EXTENSIONS`]), refuses other
+//! extensions that change how geometry is stored, checks what the `gltf` crate would panic
 //! on, and reads the buffers and images the file names from inside its own folder only
 //! ([`sdf_io::Folder`]). [`check_primitive`] and [`scene_nodes`] guard each read: accessor
 //! types, strides and bounds, node cycles, and limits on what a scene may place.
@@ -22,6 +23,7 @@
 
 mod accessor;
 mod check;
+mod decompress;
 mod error;
 mod gltf_read;
 mod model;
@@ -38,5 +40,5 @@ pub use gltf_read::MAX_UV_SETS;
 pub use model::{
     ImageSource, Material, Model, Origin, Primitive, Source, TextureSlot, UvTransform, Wrap,
 };
-pub use open::{Image, Opened, SUPPORTED_EXTENSIONS, open};
+pub use open::{DECODED_EXTENSIONS, Image, Opened, SUPPORTED_EXTENSIONS, open};
 pub use read::{MIN_EXTENT, read};
