@@ -353,8 +353,7 @@ fn compress(mode: &str, input: &Path, output: &Path) -> bool {
 
 /// The sphere through Google's Draco encoder (edgebreaker, quantised, and sequential,
 /// through glTF Transform) decodes to the original triangles. (glTF Transform's meshopt
-/// output also quantises, to `KHR_mesh_quantization`, which the reader does not take yet;
-/// meshopt is covered by meshoptimizer's own encoder below.)
+/// output: [`gltf_transform_meshopt_reads_to_the_original`].)
 #[test]
 fn encoded_sphere_round_trips() {
     let dir = tempfile::tempdir().unwrap();
@@ -391,6 +390,54 @@ fn encoded_sphere_round_trips() {
         assert_plain(&o);
         let decoded = read_first_primitive(&o);
         assert_same_triangles(&expected, &decoded, tol);
+    }
+}
+
+/// glTF Transform's meshopt output (its filter method) reads through `sdf_model::read` to
+/// the original world-space triangles, within 16-bit quantisation.
+#[test]
+fn gltf_transform_meshopt_reads_to_the_original() {
+    let dir = tempfile::tempdir().unwrap();
+    let plain = dir.path().join("sphere.glb");
+    write_plain_sphere(&plain, &sphere(12, 20));
+    let packed = dir.path().join("sphere-meshopt.glb");
+    if !compress("meshopt", &plain, &packed) {
+        return;
+    }
+    let raw = std::fs::read(&packed).unwrap();
+    let ext = "EXT_meshopt_compression";
+    assert!(raw.windows(ext.len()).any(|w| w == ext.as_bytes()), "{ext}");
+    let corners = |path: &Path| {
+        let m = sdf_model::read(path, Access::Confined).unwrap();
+        let mut t: Vec<[Vec3; 3]> = m
+            .primitives
+            .iter()
+            .flat_map(|p| {
+                p.triangles
+                    .iter()
+                    .map(|t| t.map(|i| p.positions[i as usize]))
+            })
+            .collect();
+        // Rotate each to start at its lowest corner (winding kept), then sort.
+        let key = |p: &Vec3| (p.x, p.y, p.z);
+        for c in &mut t {
+            let k = (0..3)
+                .min_by(|&a, &b| key(&c[a]).partial_cmp(&key(&c[b])).unwrap())
+                .unwrap();
+            c.rotate_left(k);
+        }
+        t
+    };
+    let (a, b) = (corners(&plain), corners(&packed));
+    assert_eq!(a.len(), b.len());
+    // Every original triangle has a decoded one at the same corners (1.5 wide, 16 bits).
+    let tol = 1.5 / 20_000.0;
+    for t in &a {
+        assert!(
+            b.iter()
+                .any(|u| (0..3).all(|k| (t[k] - u[k]).abs().max_element() < tol)),
+            "no decoded triangle at {t:?}"
+        );
     }
 }
 
