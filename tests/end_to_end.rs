@@ -253,8 +253,15 @@ fn duck_glb_keeps_its_uv_sets() {
 }
 
 #[test]
-fn spot_and_giraffe_obj() {
-    for name in ["spot.obj", "giraffe_uv.obj", "fandisk.obj"] {
+fn public_models_obj_and_draco() {
+    let names = [
+        "spot.obj",
+        "giraffe_uv.obj",
+        "fandisk.obj",
+        "Box.glb",
+        "BoxTextured.glb",
+    ];
+    for name in names {
         if let Some(m) = shared(name) {
             check(name, &m, ARGS, 45.0);
         }
@@ -429,5 +436,19 @@ fn messy_corpus_bakes_agree_with_the_pattern() {
         let path = dir.path().join(format!("{}.obj", name.replace(' ', "-")));
         write_obj(&path, &soup);
         check(&name, &path, ARGS, 45.0);
+    }
+}
+
+/// The large public models (a few minutes on 2 cores; `-- --ignored` runs them): ogre's 44
+/// interpenetrating parts, beast's 20 open ones, the bunny scan, the rocker arm.
+#[test]
+#[ignore]
+fn large_public_models() {
+    for name in ["ogre.obj", "beast.obj", "bunny.obj", "rocker-arm.obj"] {
+        if let Some(m) = shared(name) {
+            let start = std::time::Instant::now();
+            check(name, &m, ARGS, 45.0);
+            eprintln!("{name}: {:.1} s", start.elapsed().as_secs_f64());
+        }
     }
 }
