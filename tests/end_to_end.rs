@@ -439,16 +439,24 @@ fn messy_corpus_bakes_agree_with_the_pattern() {
     }
 }
 
-/// The large public models (a few minutes on 2 cores; `-- --ignored` runs them): ogre's 44
-/// interpenetrating parts, beast's 20 open ones, the bunny scan, the rocker arm.
+/// The messiest public models: ogre's 44 interpenetrating parts, beast's 20 open ones
+/// (about 20 s each on 2 cores).
+#[test]
+fn ogre_and_beast() {
+    for name in ["ogre.obj", "beast.obj"] {
+        if let Some(m) = shared(name) {
+            check(name, &m, ARGS, 45.0);
+        }
+    }
+}
+
+/// The other large public models (`-- --ignored` runs them): the bunny scan, the rocker arm.
 #[test]
 #[ignore]
 fn large_public_models() {
-    for name in ["ogre.obj", "beast.obj", "bunny.obj", "rocker-arm.obj"] {
+    for name in ["bunny.obj", "rocker-arm.obj"] {
         if let Some(m) = shared(name) {
-            let start = std::time::Instant::now();
             check(name, &m, ARGS, 45.0);
-            eprintln!("{name}: {:.1} s", start.elapsed().as_secs_f64());
         }
     }
 }
