@@ -77,10 +77,11 @@ impl Walls {
                 });
             }
         }
+        let step = spacing.max(f32::MIN_POSITIVE);
+        let walls = without_slits(walls, step);
         if walls.is_empty() {
             return None;
         }
-        let step = spacing.max(f32::MIN_POSITIVE);
         let (mut samples, mut sample_wall) = (Vec::new(), Vec::new());
         let mut slack = 0.0f32;
         for (w, wall) in walls.iter().enumerate() {
@@ -134,6 +135,65 @@ impl Walls {
             }
         })
     }
+}
+
+/// Boundary edges closer than this fraction of the spacing to an opposite one form a slit.
+const SLIT: f32 = 1e-3;
+
+/// `walls` without the slits: boundary edges lying on other boundary edges whose outward
+/// directions oppose theirs (a T-junction, whose long edge runs along the two halves of the
+/// split one, or an unwelded seam). The surface goes on across a slit, so nothing should
+/// push points off it; and every point beside one would otherwise be pushed back and forth
+/// by the walls on both sides, the relaxation never settling. An edge counts as a slit where
+/// its ends and middle all lie on such edges. Meshes without slits keep all their walls.
+fn without_slits(walls: Vec<Wall>, spacing: f32) -> Vec<Wall> {
+    if walls.is_empty() {
+        return walls;
+    }
+    let eps = SLIT * spacing;
+    // Edges by the cells their bounding boxes touch (cells of a spacing, or larger for the
+    // long edges of a coarse mesh).
+    let longest = walls.iter().map(|w| w.a.distance(w.b)).fold(0.0f32, f32::max);
+    let cell = spacing.max(longest).max(f32::MIN_POSITIVE);
+    let key = |p: Vec3| (p / cell).floor().as_ivec3();
+    let mut grid: std::collections::HashMap<glam::IVec3, Vec<u32>> =
+        std::collections::HashMap::new();
+    for (w, wall) in walls.iter().enumerate() {
+        let (lo, hi) = (key(wall.a.min(wall.b) - eps), key(wall.a.max(wall.b) + eps));
+        for x in lo.x..=hi.x {
+            for y in lo.y..=hi.y {
+                for z in lo.z..=hi.z {
+                    grid.entry(glam::IVec3::new(x, y, z)).or_default().push(w as u32);
+                }
+            }
+        }
+    }
+    let on_opposite = |w: usize, p: Vec3| {
+        grid.get(&key(p)).is_some_and(|list| {
+            list.iter().any(|&o| {
+                let other = &walls[o as usize];
+                o as usize != w
+                    && other.out.dot(walls[w].out) < -0.9
+                    && closest_on_segment(p, other.a, other.b).distance(p) <= eps
+            })
+        })
+    };
+    let slit: Vec<bool> = (0..walls.len())
+        .map(|w| {
+            let wall = &walls[w];
+            [wall.a, wall.a.lerp(wall.b, 0.5), wall.b]
+                .into_iter()
+                .all(|p| on_opposite(w, p))
+        })
+        .collect();
+    if !slit.contains(&true) {
+        return walls;
+    }
+    walls
+        .into_iter()
+        .zip(slit)
+        .filter_map(|(w, s)| (!s).then_some(w))
+        .collect()
 }
 
 /// Stops along the polyline `segments` (consecutive, `end == next start`), each `step(x)` in a

@@ -84,6 +84,7 @@ impl SurfaceTexture {
         let start = Instant::now();
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
+        if std::env::var("SDF_FIT_TRACE").is_ok() { eprintln!("TRACE relax {relaxed:?}"); }
         let (texture, beside) = rayon::join(
             || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, true),
             side,
@@ -371,25 +372,38 @@ fn graph_on_meshable_points(
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
+    let trace = std::env::var("SDF_FIT_TRACE").is_ok();
+    let t0 = Instant::now();
     let mut graph = graph_with_faces(mesh, points)?;
+    if trace { eprintln!("TRACE round0 graph {:?} n={}", t0.elapsed(), points.len()); }
+    // Every point inserted so far: one that the graph then dropped (it got no face) is not
+    // tried again at the same place.
+    let mut tried: Vec<Vec3> = Vec::new();
     for _ in 0..INSERT_ROUNDS {
-        let extra = points_for_bad_edges(mesh, locator, &graph);
+        let t0 = Instant::now();
+        let extra = points_for_bad_edges(mesh, locator, &graph, &tried);
+        if trace { eprintln!("TRACE bad edges {:?} extra={}", t0.elapsed(), extra.len()); }
         if extra.is_empty() {
             break;
         }
+        tried.extend(extra.iter().filter_map(|p| p.position(mesh)));
         points.extend(extra);
+        let t0 = Instant::now();
         graph = graph_with_faces(mesh, points)?;
+        if trace { eprintln!("TRACE round graph {:?} n={}", t0.elapsed(), points.len()); }
     }
     Ok(graph)
 }
 
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
 /// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
-/// a chord is never farther from the surface than half its length).
+/// a chord is never farther from the surface than half its length). None comes within a
+/// sixth of a median of a graph point or of a point `tried` before.
 fn points_for_bad_edges(
     mesh: &TriMesh,
     locator: &TriangleLocator,
     graph: &SurfaceGraph,
+    tried: &[Vec3],
 ) -> Vec<SurfacePoint> {
     use rayon::prelude::*;
     let pos = graph.mesh().positions();
@@ -422,15 +436,26 @@ fn points_for_bad_edges(
                 return None;
             }
             let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
-            let off = [0.25f32, 0.5, 0.75]
-                .iter()
-                .filter_map(|&s| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s))))
-                .fold(0.0f32, f32::max);
-            if l > LONG_EDGE * median || off > CHORD_OFF * median {
-                surface_point(p.lerp(q, 0.5))
-            } else {
-                None
+            let middle = surface_point(p.lerp(q, 0.5));
+            if l > LONG_EDGE * median {
+                return middle;
             }
+            let off = |s: f32| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s)));
+            let off_middle = middle.map(|x| x.2.distance(p.lerp(q, 0.5)));
+            // The distance to the surface changes no faster than the point moves, so the
+            // quarter points can only be farther off than the middle by a quarter edge: where
+            // even that stays below the limit, they need no query (most edges).
+            let limit = CHORD_OFF * median;
+            let quarters_bound = off_middle.map_or(0.0, |d| d) + 0.2501 * l;
+            let off = if quarters_bound <= limit {
+                off_middle.unwrap_or(0.0)
+            } else {
+                [off(0.25), off_middle, off(0.75)]
+                    .into_iter()
+                    .flatten()
+                    .fold(0.0f32, f32::max)
+            };
+            if off > limit { middle } else { None }
         })
         .collect();
     // Not within a sixth of a median of a point, old or new (a hashed grid of them).
@@ -438,7 +463,7 @@ fn points_for_bad_edges(
     let cell = |p: Vec3| (p / near).floor().as_ivec3();
     let mut grid: std::collections::HashMap<glam::IVec3, Vec<Vec3>> =
         std::collections::HashMap::new();
-    for &p in pos {
+    for &p in pos.iter().chain(tried) {
         grid.entry(cell(p)).or_default().push(p);
     }
     let mut out = Vec::new();
