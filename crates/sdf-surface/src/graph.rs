@@ -1260,9 +1260,18 @@ impl SurfaceGraph {
         // together on a thin part; then it starts over from the dual faces, clearing a wider
         // neighbourhood of every broken face.
         let dual = faces;
+        // Only closed patches count: on an open one, holes smaller than the spacing (a
+        // slit, a missing face) cannot appear in the graph, so its Euler characteristic is
+        // out of reach and widening the repair would only clear more.
+        let mut closed = vec![true; patches.count];
+        for (t, adj) in patches.adjacency.iter().enumerate() {
+            if adj.contains(&NONE) {
+                closed[patches.patch[t] as usize] = false;
+            }
+        }
         if trace { eprintln!("TRACE   dual {:?}", tt.elapsed()); }
         let mut widen = 0;
-        // The attempt whose Euler characteristics are closest to the input's, first found
+        // The attempt whose closed patches' Euler characteristics are closest to the input's, first found
         // first: an input whose own characteristic no graph can have (two sheets pinched at
         // one vertex, say) must not be repaired ever wider until little is left.
         let mut best: Option<(i64, Attempt)> = None;
@@ -1330,6 +1339,7 @@ impl SurfaceGraph {
                 }
                 component_euler(&patches.patch, &input, points, &faces, &in_face)
                     .iter()
+                    .filter(|c| closed[c.component as usize])
                     .map(|c| (c.input - c.graph).abs())
                     .sum()
             };

@@ -366,6 +366,9 @@ const CHORD_OFF: f32 = 0.5;
 ///    built again, a few rounds at most: Delaunay refinement, with the geodesic Voronoi
 ///    dual as the triangulation.
 ///
+/// Both steps share the rebuilds: each round drops the points without a face and adds the
+/// points for the bad edges of the same graph, then builds once.
+///
 /// `points` is left holding the points used, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
     mesh: &TriMesh,
@@ -373,23 +376,44 @@ fn graph_on_meshable_points(
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
     let trace = std::env::var("SDF_FIT_TRACE").is_ok();
+    let patch = crate::patch::Patches::new(mesh).patch;
     let t0 = Instant::now();
-    let mut graph = graph_with_faces(mesh, points)?;
+    without_small_patches(&patch, points);
+    let mut graph = SurfaceGraph::new(mesh, points)?;
     if trace { eprintln!("TRACE round0 graph {:?} n={}", t0.elapsed(), points.len()); }
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<Vec3> = Vec::new();
-    for _ in 0..INSERT_ROUNDS {
+    for round in 0..=INSERT_ROUNDS {
         let t0 = Instant::now();
-        let extra = points_for_bad_edges(mesh, locator, &graph, &tried);
+        let extra = if round < INSERT_ROUNDS {
+            points_for_bad_edges(mesh, locator, &graph, &tried)
+        } else {
+            Vec::new()
+        };
         if trace { eprintln!("TRACE bad edges {:?} extra={}", t0.elapsed(), extra.len()); }
-        if extra.is_empty() {
+        let isolated = graph.stats().isolated_points > 0;
+        if extra.is_empty() && !isolated {
             break;
+        }
+        if isolated {
+            let mut in_face = vec![false; points.len()];
+            for f in graph.mesh().faces() {
+                for &v in f {
+                    in_face[v as usize] = true;
+                }
+            }
+            let mut i = 0;
+            points.retain(|_| {
+                i += 1;
+                in_face[i - 1]
+            });
         }
         tried.extend(extra.iter().filter_map(|p| p.position(mesh)));
         points.extend(extra);
+        without_small_patches(&patch, points);
         let t0 = Instant::now();
-        graph = graph_with_faces(mesh, points)?;
+        graph = SurfaceGraph::new(mesh, points)?;
         if trace { eprintln!("TRACE round graph {:?} n={}", t0.elapsed(), points.len()); }
     }
     Ok(graph)
@@ -485,10 +509,10 @@ fn points_for_bad_edges(
     out
 }
 
-/// The surface graph over `points` without the points that can hold no face (step 1 of
+/// Drops the points on manifold patches (`patch` of every triangle) holding fewer than
+/// [`MIN_PATCH_POINTS`], unless that would leave none (step 1 of
 /// [`graph_on_meshable_points`]).
-fn graph_with_faces(mesh: &TriMesh, points: &mut Vec<SurfacePoint>) -> Result<SurfaceGraph> {
-    let patch = crate::patch::Patches::new(mesh).patch;
+fn without_small_patches(patch: &[u32], points: &mut Vec<SurfacePoint>) {
     let mut held = vec![0usize; patch.iter().map(|&p| p as usize + 1).max().unwrap_or(0)];
     for p in points.iter() {
         if let Some(&k) = patch.get(p.triangle as usize) {
@@ -503,22 +527,6 @@ fn graph_with_faces(mesh: &TriMesh, points: &mut Vec<SurfacePoint>) -> Result<Su
     if points.iter().any(|p| !keep(p)) && points.iter().any(keep) {
         points.retain(keep);
     }
-    let graph = SurfaceGraph::new(mesh, points)?;
-    if graph.stats().isolated_points == 0 {
-        return Ok(graph);
-    }
-    let mut in_face = vec![false; points.len()];
-    for f in graph.mesh().faces() {
-        for &v in f {
-            in_face[v as usize] = true;
-        }
-    }
-    let mut i = 0;
-    points.retain(|_| {
-        i += 1;
-        in_face[i - 1]
-    });
-    SurfaceGraph::new(mesh, points)
 }
 
 /// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
