@@ -1196,9 +1196,7 @@ impl SurfaceGraph {
             }
         }
         let np = points.len();
-        let trace = std::env::var("SDF_FIT_TRACE").is_ok();
-        let tt = std::time::Instant::now();
-        let spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * np as f64)).sqrt() as f32;
+        let spacing = crate::hexagonal_spacing(mesh.total_area(), np);
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
         // The input's Euler characteristics on the other core while the refinement runs.
         let patches = Patches::new(mesh);
@@ -1207,7 +1205,6 @@ impl SurfaceGraph {
             || refine_within_budget(&patches, spacing, &on_input),
         );
         let r = r?;
-        if trace { eprintln!("TRACE   refine {:?} tris {}", tt.elapsed(), r.triangles.len()); }
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -1224,7 +1221,6 @@ impl SurfaceGraph {
         // Dual faces come from the search's owners only; `owner` (what `locate` reads)
         // also covers what the search did not reach.
         let reached = voronoi(&r, &seeds);
-        if trace { eprintln!("TRACE   voronoi {:?}", tt.elapsed()); }
         let mut owner = reached.clone();
         adopt_unreached(&mut owner, &r.positions, &pos, spacing);
 
@@ -1269,10 +1265,9 @@ impl SurfaceGraph {
                 closed[patches.patch[t] as usize] = false;
             }
         }
-        if trace { eprintln!("TRACE   dual {:?}", tt.elapsed()); }
         let mut widen = 0;
-        // The attempt whose closed patches' Euler characteristics are closest to the input's, first found
-        // first: an input whose own characteristic no graph can have (two sheets pinched at
+        // The attempt whose closed patches' Euler characteristics are closest to the
+        // input's, first found first: an input whose own characteristic no graph can have (two sheets pinched at
         // one vertex, say) must not be repaired ever wider until little is left.
         let mut best: Option<(i64, Attempt)> = None;
         let (faces, removed, added, rounds) = loop {
@@ -1352,7 +1347,6 @@ impl SurfaceGraph {
             }
             widen += 1;
         };
-        if trace { eprintln!("TRACE   repair {:?} widen {widen}", tt.elapsed()); }
         let mut faces = faces;
         // A stable order makes the face numbering independent of how the repair went.
         for f in &mut faces {
@@ -1426,7 +1420,6 @@ impl SurfaceGraph {
             }
             fan_start.push(fan_blocks.len() as u32);
         }
-        if trace { eprintln!("TRACE   done {:?}", tt.elapsed()); }
         Ok(SurfaceGraph {
             planes,
             fan_start,

@@ -153,7 +153,10 @@ fn without_slits(walls: Vec<Wall>, spacing: f32) -> Vec<Wall> {
     let eps = SLIT * spacing;
     // Edges by the cells their bounding boxes touch (cells of a spacing, or larger for the
     // long edges of a coarse mesh).
-    let longest = walls.iter().map(|w| w.a.distance(w.b)).fold(0.0f32, f32::max);
+    let longest = walls
+        .iter()
+        .map(|w| w.a.distance(w.b))
+        .fold(0.0f32, f32::max);
     let cell = spacing.max(longest).max(f32::MIN_POSITIVE);
     let key = |p: Vec3| (p / cell).floor().as_ivec3();
     let mut grid: std::collections::HashMap<glam::IVec3, Vec<u32>> =
@@ -163,7 +166,9 @@ fn without_slits(walls: Vec<Wall>, spacing: f32) -> Vec<Wall> {
         for x in lo.x..=hi.x {
             for y in lo.y..=hi.y {
                 for z in lo.z..=hi.z {
-                    grid.entry(glam::IVec3::new(x, y, z)).or_default().push(w as u32);
+                    grid.entry(glam::IVec3::new(x, y, z))
+                        .or_default()
+                        .push(w as u32);
                 }
             }
         }

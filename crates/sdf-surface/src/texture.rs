@@ -84,7 +84,6 @@ impl SurfaceTexture {
         let start = Instant::now();
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
-        if std::env::var("SDF_FIT_TRACE").is_ok() { eprintln!("TRACE relax {relaxed:?}"); }
         let (texture, beside) = rayon::join(
             || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, true),
             side,
@@ -375,23 +374,18 @@ fn graph_on_meshable_points(
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
-    let trace = std::env::var("SDF_FIT_TRACE").is_ok();
     let patch = crate::patch::Patches::new(mesh).patch;
-    let t0 = Instant::now();
     without_small_patches(&patch, points);
     let mut graph = SurfaceGraph::new(mesh, points)?;
-    if trace { eprintln!("TRACE round0 graph {:?} n={}", t0.elapsed(), points.len()); }
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<Vec3> = Vec::new();
     for round in 0..=INSERT_ROUNDS {
-        let t0 = Instant::now();
         let extra = if round < INSERT_ROUNDS {
             points_for_bad_edges(mesh, locator, &graph, &tried)
         } else {
             Vec::new()
         };
-        if trace { eprintln!("TRACE bad edges {:?} extra={}", t0.elapsed(), extra.len()); }
         let isolated = graph.stats().isolated_points > 0;
         if extra.is_empty() && !isolated {
             break;
@@ -412,9 +406,7 @@ fn graph_on_meshable_points(
         tried.extend(extra.iter().filter_map(|p| p.position(mesh)));
         points.extend(extra);
         without_small_patches(&patch, points);
-        let t0 = Instant::now();
         graph = SurfaceGraph::new(mesh, points)?;
-        if trace { eprintln!("TRACE round graph {:?} n={}", t0.elapsed(), points.len()); }
     }
     Ok(graph)
 }

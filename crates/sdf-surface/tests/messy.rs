@@ -14,13 +14,13 @@ use corpus::{Case, HEADER, generated, measure, shared};
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
         "icosphere, everything",
-        "all nine defects stacked: ~60 edges over 3× median, chords up to 1.9 medians off",
+        "all nine defects stacked: ~20 edges over 3× median (longest 4.3×); 2.7–3.7× the clean time",
     ),
     (
         "torus, everything",
-        "all nine defects stacked: ~6 edges over 3× median, chords up to 1.9 medians off",
+        "all nine defects stacked: ~25 edges over 3× median (4.2×), ~25 chords up to 1.5 medians off",
     ),
-    ("beast", "2 chords 0.53 median off the surface (target 0.5)"),
+    ("beast", "2 chords 0.54 median off the surface (target 0.5)"),
 ];
 
 /// Whether a miss counts: build times are asserted only with `SDF_MESSY_TIME=1`, since on

@@ -42,14 +42,11 @@ use crate::sample::hexagonal_spacing as spacing_of;
 /// pairs the forces leave (see [`quality`](crate::quality())'s figures, which it targets).
 pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> {
     params.validate()?;
-    let trace = std::env::var("SDF_FIT_TRACE").is_ok();
-    let tt = std::time::Instant::now();
     // Rim points come first and stay where they are.
     let scattered = scatter::scatter(mesh, params, true)?;
     let (mut points, spacing, fixed) = (scattered.points, scattered.spacing, scattered.on_rims);
     // Unweighted spacing: the grid cell size, and the bound on density-driven radii.
     let plain_spacing = spacing_of(mesh.total_area(), points.len());
-    if trace { eprintln!("TRACE  scatter {:?} fixed {}", tt.elapsed(), fixed); }
     let run = repulse::repulse(
         mesh,
         params,
@@ -59,7 +56,6 @@ pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> 
         plain_spacing,
         &scattered.local,
     );
-    if trace { eprintln!("TRACE  repulse {:?} it {}", tt.elapsed(), run.iterations); }
     if params.density.is_none() {
         polish::polish(
             mesh,
