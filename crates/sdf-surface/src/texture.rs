@@ -365,31 +365,61 @@ const CHORD_OFF: f32 = 0.5;
 ///    built again, a few rounds at most: Delaunay refinement, with the geodesic Voronoi
 ///    dual as the triangulation.
 ///
+/// Both steps share the rebuilds: each round drops the points without a face and adds the
+/// points for the bad edges of the same graph, then builds once.
+///
 /// `points` is left holding the points used, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
     mesh: &TriMesh,
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
-    let mut graph = graph_with_faces(mesh, points)?;
-    for _ in 0..INSERT_ROUNDS {
-        let extra = points_for_bad_edges(mesh, locator, &graph);
-        if extra.is_empty() {
+    let patch = crate::patch::Patches::new(mesh).patch;
+    without_small_patches(&patch, points);
+    let mut graph = SurfaceGraph::new(mesh, points)?;
+    // Every point inserted so far: one that the graph then dropped (it got no face) is not
+    // tried again at the same place.
+    let mut tried: Vec<Vec3> = Vec::new();
+    for round in 0..=INSERT_ROUNDS {
+        let extra = if round < INSERT_ROUNDS {
+            points_for_bad_edges(mesh, locator, &graph, &tried)
+        } else {
+            Vec::new()
+        };
+        let isolated = graph.stats().isolated_points > 0;
+        if extra.is_empty() && !isolated {
             break;
         }
+        if isolated {
+            let mut in_face = vec![false; points.len()];
+            for f in graph.mesh().faces() {
+                for &v in f {
+                    in_face[v as usize] = true;
+                }
+            }
+            let mut i = 0;
+            points.retain(|_| {
+                i += 1;
+                in_face[i - 1]
+            });
+        }
+        tried.extend(extra.iter().filter_map(|p| p.position(mesh)));
         points.extend(extra);
-        graph = graph_with_faces(mesh, points)?;
+        without_small_patches(&patch, points);
+        graph = SurfaceGraph::new(mesh, points)?;
     }
     Ok(graph)
 }
 
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
 /// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
-/// a chord is never farther from the surface than half its length).
+/// a chord is never farther from the surface than half its length). None comes within a
+/// sixth of a median of a graph point or of a point `tried` before.
 fn points_for_bad_edges(
     mesh: &TriMesh,
     locator: &TriangleLocator,
     graph: &SurfaceGraph,
+    tried: &[Vec3],
 ) -> Vec<SurfacePoint> {
     use rayon::prelude::*;
     let pos = graph.mesh().positions();
@@ -422,15 +452,26 @@ fn points_for_bad_edges(
                 return None;
             }
             let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
-            let off = [0.25f32, 0.5, 0.75]
-                .iter()
-                .filter_map(|&s| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s))))
-                .fold(0.0f32, f32::max);
-            if l > LONG_EDGE * median || off > CHORD_OFF * median {
-                surface_point(p.lerp(q, 0.5))
-            } else {
-                None
+            let middle = surface_point(p.lerp(q, 0.5));
+            if l > LONG_EDGE * median {
+                return middle;
             }
+            let off = |s: f32| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s)));
+            let off_middle = middle.map(|x| x.2.distance(p.lerp(q, 0.5)));
+            // The distance to the surface changes no faster than the point moves, so the
+            // quarter points can only be farther off than the middle by a quarter edge: where
+            // even that stays below the limit, they need no query (most edges).
+            let limit = CHORD_OFF * median;
+            let quarters_bound = off_middle.map_or(0.0, |d| d) + 0.2501 * l;
+            let off = if quarters_bound <= limit {
+                off_middle.unwrap_or(0.0)
+            } else {
+                [off(0.25), off_middle, off(0.75)]
+                    .into_iter()
+                    .flatten()
+                    .fold(0.0f32, f32::max)
+            };
+            if off > limit { middle } else { None }
         })
         .collect();
     // Not within a sixth of a median of a point, old or new (a hashed grid of them).
@@ -438,7 +479,7 @@ fn points_for_bad_edges(
     let cell = |p: Vec3| (p / near).floor().as_ivec3();
     let mut grid: std::collections::HashMap<glam::IVec3, Vec<Vec3>> =
         std::collections::HashMap::new();
-    for &p in pos {
+    for &p in pos.iter().chain(tried) {
         grid.entry(cell(p)).or_default().push(p);
     }
     let mut out = Vec::new();
@@ -460,10 +501,10 @@ fn points_for_bad_edges(
     out
 }
 
-/// The surface graph over `points` without the points that can hold no face (step 1 of
+/// Drops the points on manifold patches (`patch` of every triangle) holding fewer than
+/// [`MIN_PATCH_POINTS`], unless that would leave none (step 1 of
 /// [`graph_on_meshable_points`]).
-fn graph_with_faces(mesh: &TriMesh, points: &mut Vec<SurfacePoint>) -> Result<SurfaceGraph> {
-    let patch = crate::patch::Patches::new(mesh).patch;
+fn without_small_patches(patch: &[u32], points: &mut Vec<SurfacePoint>) {
     let mut held = vec![0usize; patch.iter().map(|&p| p as usize + 1).max().unwrap_or(0)];
     for p in points.iter() {
         if let Some(&k) = patch.get(p.triangle as usize) {
@@ -478,22 +519,6 @@ fn graph_with_faces(mesh: &TriMesh, points: &mut Vec<SurfacePoint>) -> Result<Su
     if points.iter().any(|p| !keep(p)) && points.iter().any(keep) {
         points.retain(keep);
     }
-    let graph = SurfaceGraph::new(mesh, points)?;
-    if graph.stats().isolated_points == 0 {
-        return Ok(graph);
-    }
-    let mut in_face = vec![false; points.len()];
-    for f in graph.mesh().faces() {
-        for &v in f {
-            in_face[v as usize] = true;
-        }
-    }
-    let mut i = 0;
-    points.retain(|_| {
-        i += 1;
-        in_face[i - 1]
-    });
-    SurfaceGraph::new(mesh, points)
 }
 
 /// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
