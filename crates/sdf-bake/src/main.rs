@@ -3,6 +3,8 @@
 
 use sdf_bake::{bake, export, load, output, preview, raster};
 
+mod batch;
+
 use anyhow::{Context, Result, bail};
 use clap::Parser;
 use glam::Vec2;
@@ -106,6 +108,10 @@ struct Args {
     /// No progress bars or summary (warnings and errors still go to stderr).
     #[arg(long, short = 'q')]
     quiet: bool,
+    /// Print the summary as one JSON object on stdout (inputs, outputs, figures, stage
+    /// times), as `sdf-bake batch` records it.
+    #[arg(long)]
+    json: bool,
 }
 
 #[derive(clap::ValueEnum, Clone, Copy, Debug, PartialEq)]
@@ -122,6 +128,21 @@ enum EvaluatorArg {
 }
 
 fn main() {
+    // `sdf-bake batch MANIFEST.toml`: many bakes (see batch.rs).
+    let argv: Vec<String> = std::env::args().collect();
+    if argv.get(1).map(String::as_str) == Some("batch") {
+        sdf_io::clean_up_on_interrupt("sdf-bake");
+        match batch::main(&argv[2..]) {
+            Ok(code) => std::process::exit(code),
+            Err(e) => {
+                eprintln!(
+                    "sdf-bake: error: {}",
+                    sdf_core::report::one_line(e.as_ref())
+                );
+                std::process::exit(2);
+            }
+        }
+    }
     let args = Args::parse();
     flat_only(&args);
     sdf_io::clean_up_on_interrupt("sdf-bake");
@@ -583,6 +604,35 @@ fn run_model(args: &Args) -> Result<()> {
             .map(|(name, d)| format!("{name} {:.2} s", d.as_secs_f64()))
             .collect();
         eprintln!("  {}; total {total:.2} s", times.join(", "));
+    }
+    if args.json {
+        let relax = surface.relaxation();
+        let written: Vec<&Path> = [Some(output.as_path()), Some(state_path.as_path())]
+            .into_iter()
+            .chain(
+                [&args.texture, &args.exr, &args.preview, &args.dump_graph].map(|o| o.as_deref()),
+            )
+            .flatten()
+            .collect();
+        let summary = serde_json::json!({
+            "model": path,
+            "preset": preset.name(),
+            "seed": args.seed,
+            "inputs": model.files,
+            "outputs": written.iter().map(|p| std::path::absolute(p).unwrap_or_else(|_| p.to_path_buf())).collect::<Vec<_>>(),
+            "points": relax.points.len(),
+            "regions": surface.texture().regions().regions().len(),
+            "triangles": model.triangles.len(),
+            "size": size,
+            "samples": args.samples,
+            "coverage": baked.coverage.iter().filter(|&&c| c).count() as f64 / (size * size) as f64,
+            "atlas": layout.generated.as_ref().map(|a| serde_json::json!({
+                "charts": a.charts, "utilisation": a.utilisation, "stretch": a.stretch,
+            })),
+            "stages": stages.iter().map(|(n, d)| (n.to_string(), serde_json::json!(d.as_secs_f64()))).collect::<serde_json::Map<_, _>>(),
+            "seconds": started.elapsed().as_secs_f64(),
+        });
+        println!("{summary}");
     }
     if args.stats {
         let quality = sdf_surface::quality(&mesh, &surface.relaxation().points)?;
