@@ -168,3 +168,43 @@ fn bad_manifests_give_one_line_and_no_report() {
     let o = bake(d, &["batch", "jobs.toml", "--job", "0"]);
     assert!(String::from_utf8_lossy(&o.stderr).contains("counts from 1"));
 }
+
+/// `tools/ray-batch.py` fans the jobs out over a local Ray instance, one task per job.
+/// Skipped (said on stderr) where Python's `ray` is not installed (`pip install ray`).
+#[test]
+fn ray_recipe_bakes_every_job() {
+    let has_ray = Command::new("python3")
+        .args(["-c", "import ray"])
+        .output()
+        .is_ok_and(|o| o.status.success());
+    if !has_ray {
+        eprintln!("SKIPPED: Python's ray is not installed (pip install ray)");
+        return;
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(
+        d.join("jobs.toml"),
+        "[defaults]\nsize = 64\noptions = [\"--points\", \"300\"]\n\
+         [[job]]\nmodel = \"builtin:pebble\"\n[[job]]\nmodel = \"builtin:torus\"\n",
+    )
+    .unwrap();
+    let script = Path::new(env!("CARGO_MANIFEST_DIR")).join("../../tools/ray-batch.py");
+    let o = Command::new("python3")
+        .arg(script)
+        .arg(d.join("jobs.toml"))
+        .env("SDF_BAKE", env!("CARGO_BIN_EXE_sdf-bake"))
+        .env("RAY_ADDRESS", "local")
+        .current_dir(d)
+        .output()
+        .unwrap();
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{out} {}", String::from_utf8_lossy(&o.stderr));
+    let lines: Vec<Value> = out
+        .lines()
+        .filter_map(|l| serde_json::from_str(l).ok())
+        .collect();
+    assert_eq!(lines.len(), 2, "{out}");
+    assert!(lines.iter().all(|l| l["status"] == "ok"), "{out}");
+    assert!(d.join("pebble_giraffe.glb").exists() && d.join("torus_giraffe.glb").exists());
+}
