@@ -199,7 +199,11 @@ fn ray_recipe_bakes_every_job() {
         .output()
         .unwrap();
     let out = String::from_utf8_lossy(&o.stdout);
-    assert!(o.status.success(), "{out} {}", String::from_utf8_lossy(&o.stderr));
+    assert!(
+        o.status.success(),
+        "{out} {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
     let lines: Vec<Value> = out
         .lines()
         .filter_map(|l| serde_json::from_str(l).ok())

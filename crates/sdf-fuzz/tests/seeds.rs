@@ -28,15 +28,15 @@ fn seeds_are_valid_inputs() {
                 if name.contains("textured") || name.starts_with("sibling-bin.") {
                     assert!(!viewed.textures.is_empty(), "{target}/{name}: no texture");
                 }
-                // The baker reads triangle lists only (strips and fans are skipped).
-                let baked = sdf_bake::load::load(&path, sdf_io::Access::Confined);
-                if name.starts_with("strip") || name.starts_with("fan") {
-                    assert!(baked.is_err(), "{target}/{name}");
-                } else {
-                    let baked =
-                        baked.unwrap_or_else(|e| panic!("{target}/{name}: sdf-bake: {e:#}"));
-                    assert!(!baked.triangles.is_empty(), "{target}/{name}");
-                }
+                // Both tools read through sdf_model::read: the same triangles, strips and
+                // fans included.
+                let baked = sdf_bake::load::load(&path, sdf_io::Access::Confined)
+                    .unwrap_or_else(|e| panic!("{target}/{name}: sdf-bake: {e:#}"));
+                assert_eq!(
+                    baked.triangles.len(),
+                    viewed.triangles.len(),
+                    "{target}/{name}"
+                );
             }
             "preset" => {
                 let text = std::str::from_utf8(&bytes).unwrap();

@@ -335,8 +335,11 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
             m.base_colour_texture.is_some(),
             m.metallic_roughness_texture.is_some(),
         ];
+        // OBJ maps often come without `vt` (the texture then shows its corner texel):
+        // only a glTF material that names a set the primitive lacks is worth a warning.
+        let gltf = matches!(read.source, sdf_model::Source::Gltf(_));
         for k in 0..2 {
-            if used[k] && sets[k].is_none() {
+            if gltf && used[k] && sets[k].is_none() {
                 warnings.push(format!(
                     "mesh {}: the material reads TEXCOORD_{}, which the primitive lacks",
                     prim.origin.mesh, m.uv_sets[k]
