@@ -141,6 +141,95 @@ impl<P: Position> Segment<P> {
         window_of(self.window_arg(pa.length_squared(), pa.dot(self.dir)))
     }
 
+    /// The windowed term `w·h⁻ᵐ` at `p` (coordinates, `P::DIM` of them used) and its
+    /// gradient, in f64 (no overflow close to the segment): the derivative of what
+    /// [`for_each_term`] sums, for analytic gradients of the field. `None` on the primitive
+    /// itself (`h = 0`), where the term is infinite.
+    pub fn term_gradient(&self, p: [f64; 3], trim: Trim, m: f64) -> Option<(f64, [f64; 3])> {
+        let dim = P::DIM;
+        let mut pa = [0.0f64; 3];
+        let mut dir = [0.0f64; 3];
+        for k in 0..dim {
+            pa[k] = p[k] - self.a.coord(k) as f64;
+            dir[k] = self.dir.coord(k) as f64;
+        }
+        let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+        let pa2 = dot(&pa, &pa);
+        let along = dot(&pa, &dir);
+        // Window: w(v), v = k0|pa|² + k1·along + k2; ∇v = 2k0·pa + k1·dir.
+        let [k0, k1, k2] = self.k.map(f64::from);
+        let v = k0 * pa2 + k1 * along + k2;
+        let x = v.clamp(0.0, 1.0);
+        let w = 1.0 - x * x * x * (x * (x * 6.0 - 15.0) + 10.0);
+        if w <= 0.0 {
+            return Some((0.0, [0.0; 3]));
+        }
+        let dw_dv = if v > 0.0 && v < 1.0 {
+            let y = x * (1.0 - x);
+            -30.0 * y * y
+        } else {
+            0.0
+        };
+        // h² and its gradient.
+        let (h2, gh2) = if self.inv_len == 0.0 {
+            (pa2, pa.map(|c| 2.0 * c))
+        } else {
+            let inv_len = self.inv_len as f64;
+            let f2 = (pa2 - along * along).max(0.0);
+            let t = along - pa2 * inv_len;
+            let mut gf2 = [0.0; 3];
+            let mut gt = [0.0; 3];
+            for k in 0..dim {
+                gf2[k] = 2.0 * pa[k] - 2.0 * along * dir[k];
+                gt[k] = dir[k] - 2.0 * pa[k] * inv_len;
+            }
+            match trim {
+                Trim::Smooth => {
+                    let phi = (t * t + f2 * f2).sqrt();
+                    let pmt = if t > 0.0 {
+                        f2 * f2 / (phi + t)
+                    } else {
+                        phi - t
+                    };
+                    let mut g = [0.0; 3];
+                    for k in 0..dim {
+                        let gphi = if phi > 0.0 {
+                            (t * gt[k] + f2 * gf2[k]) / phi
+                        } else {
+                            0.0
+                        };
+                        g[k] = gf2[k] + 0.5 * pmt * (gphi - gt[k]);
+                    }
+                    (f2 + 0.25 * pmt * pmt, g)
+                }
+                Trim::Thesis => {
+                    if t > 0.0 {
+                        (f2, gf2)
+                    } else {
+                        // ((φ − t)/2)² = t², gradient 2t∇t.
+                        let mut g = [0.0; 3];
+                        for k in 0..dim {
+                            g[k] = gf2[k] + 2.0 * t * gt[k];
+                        }
+                        (f2 + t * t, g)
+                    }
+                }
+            }
+        };
+        if h2 <= 0.0 {
+            return None;
+        }
+        // term = w · h2^(−m/2).
+        let hm = h2.powf(-0.5 * m);
+        let dhm = -0.5 * m * hm / h2;
+        let mut g = [0.0; 3];
+        for k in 0..dim {
+            let gv = 2.0 * k0 * pa[k] + k1 * dir[k];
+            g[k] = dw_dv * gv * hm + w * dhm * gh2[k];
+        }
+        Some((w * hm, g))
+    }
+
     /// The window's argument from `|p − a|²` and `(p − a)·dir`.
     #[inline(always)]
     fn window_arg(&self, pa2: f32, along: f32) -> f32 {

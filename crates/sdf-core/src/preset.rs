@@ -9,6 +9,7 @@ use crate::flat::FlatTexture;
 use crate::geom::Position;
 use crate::label::{self, LabelGraph};
 use crate::maps::{MapSpec, ScalarMap};
+use crate::material::{MapParams, Material, MaterialBand};
 use crate::mesh::{FaceLocator, Mesh, delaunay};
 use crate::points::{self, Domain, PointSet};
 use crate::region::Labels;
@@ -394,7 +395,19 @@ fn user_words(message: &str) -> String {
         ),
         (
             "struct StyleSpec",
-            "each style must be a table (fill, variation, offset, bands)",
+            "each style must be a table (fill, variation, offset, bands, material)",
+        ),
+        (
+            "struct StyleMaterialSpec",
+            "a style's material must be a table (height, roughness, metallic, roughness-variation, bands)",
+        ),
+        (
+            "struct MaterialBandSpec",
+            "each material band must be a table (at, soft, height, roughness, metallic)",
+        ),
+        (
+            "struct MaterialSpec",
+            "material must be a table (depth, blend)",
         ),
         (
             "struct BandSpec",
@@ -500,6 +513,76 @@ pub struct PresetSpec {
     /// One style per style index.
     #[serde(default)]
     pub style: Vec<StyleSpec>,
+    /// Texture-wide settings of the material maps.
+    #[serde(default)]
+    pub material: MaterialSpec,
+}
+
+/// `[material]`: texture-wide settings of the material maps (each style's own values are in
+/// `[style.material]`).
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct MaterialSpec {
+    /// Relief of a height of 1, in texture lengths (default 0.002).
+    pub depth: f32,
+    /// Blend radius of the maps; they blend over `max(field.blend, blend)` (default 0).
+    pub blend: f32,
+}
+
+impl Default for MaterialSpec {
+    fn default() -> Self {
+        let m = MapParams::default();
+        MaterialSpec {
+            depth: m.depth,
+            blend: m.blend,
+        }
+    }
+}
+
+/// `[style.material]`: one style's height, roughness and metallic, deep inside its regions
+/// and in bands toward the edge. Every value is in `[0, 1]`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields, rename_all = "kebab-case", default)]
+pub struct StyleMaterialSpec {
+    /// Height deep inside (default 0).
+    pub height: f32,
+    /// Roughness deep inside (default 0.8).
+    pub roughness: f32,
+    /// Metallic deep inside (default 0).
+    pub metallic: f32,
+    /// Random roughness change per label, ± this (default 0).
+    pub roughness_variation: f32,
+    /// Changes toward the edge.
+    pub bands: Vec<MaterialBandSpec>,
+}
+
+impl Default for StyleMaterialSpec {
+    fn default() -> Self {
+        let m = Material::default();
+        StyleMaterialSpec {
+            height: m.height,
+            roughness: m.roughness,
+            metallic: m.metallic,
+            roughness_variation: m.roughness_variation,
+            bands: Vec::new(),
+        }
+    }
+}
+
+/// A material band: from `at` outward the given values are approached over width `soft`.
+#[derive(Clone, Debug, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialBandSpec {
+    /// Where along `dN` the change is centred.
+    pub at: f32,
+    /// Transition width (> 0).
+    pub soft: f32,
+    /// Height beyond `at`.
+    pub height: Option<f32>,
+    /// Roughness beyond `at`.
+    pub roughness: Option<f32>,
+    /// Metallic beyond `at`.
+    pub metallic: Option<f32>,
 }
 
 /// Point distributions.
@@ -681,6 +764,9 @@ pub struct StyleSpec {
     /// Colour bands along the field.
     #[serde(default)]
     pub bands: Vec<BandSpec>,
+    /// Height, roughness and metallic (default: flat, roughness 0.8, not metallic).
+    #[serde(default)]
+    pub material: StyleMaterialSpec,
 }
 
 /// A colour band.
@@ -880,6 +966,47 @@ impl PresetSpec {
                 finite(&format!("{key}.at"), b.at)?;
                 finite(&format!("{key}.soft"), b.soft)?;
             }
+            let m = &st.material;
+            let key = format!("{key}.material");
+            for (name, v) in [
+                ("height", m.height),
+                ("roughness", m.roughness),
+                ("metallic", m.metallic),
+            ] {
+                in_range(&format!("{key}.{name}"), v, 0.0, 1.0)?;
+            }
+            in_range(
+                &format!("{key}.roughness-variation"),
+                m.roughness_variation,
+                0.0,
+                1.0,
+            )?;
+            for (j, b) in m.bands.iter().enumerate() {
+                let key = format!("{key}.bands.{j}");
+                finite(&format!("{key}.at"), b.at)?;
+                if finite(&format!("{key}.soft"), b.soft)? <= 0.0 {
+                    return Err(Error::param(
+                        &format!("{key}.soft"),
+                        "must be > 0 (a hard step would crease the relief)",
+                    ));
+                }
+                for (name, v) in [
+                    ("height", b.height),
+                    ("roughness", b.roughness),
+                    ("metallic", b.metallic),
+                ] {
+                    if let Some(v) = v {
+                        in_range(&format!("{key}.{name}"), v, 0.0, 1.0)?;
+                    }
+                }
+            }
+        }
+        let mat = &self.material;
+        if finite("material.depth", mat.depth)? < 0.0 {
+            return Err(Error::param("material.depth", "must be >= 0"));
+        }
+        if finite("material.blend", mat.blend)? < 0.0 {
+            return Err(Error::param("material.blend", "must be >= 0"));
         }
         Ok(())
     }
@@ -945,6 +1072,10 @@ impl PresetSpec {
             },
             blend: self.field.blend,
             offset: self.field.offset,
+            maps: MapParams {
+                depth: self.material.depth,
+                blend: self.material.blend,
+            },
         }
     }
 
@@ -969,6 +1100,24 @@ impl PresetSpec {
                             })
                         })
                         .collect::<Result<_>>()?,
+                    material: Material {
+                        height: s.material.height,
+                        roughness: s.material.roughness,
+                        metallic: s.material.metallic,
+                        roughness_variation: s.material.roughness_variation,
+                        bands: s
+                            .material
+                            .bands
+                            .iter()
+                            .map(|b| MaterialBand {
+                                at: b.at,
+                                soft: b.soft,
+                                height: b.height,
+                                roughness: b.roughness,
+                                metallic: b.metallic,
+                            })
+                            .collect(),
+                    },
                 })
             })
             .collect::<Result<Vec<_>>>()?;

@@ -2,6 +2,7 @@
 
 use crate::error::{Error, Result};
 use crate::geom::smoothstep;
+use crate::material::Material;
 
 /// Linear-light RGB.
 pub type Rgb = [f32; 3];
@@ -137,6 +138,8 @@ pub struct Style {
     pub variation: f32,
     /// Extra offset `K` for this style's regions, added to the texture's offset.
     pub offset: f32,
+    /// Height, roughness and metallic of the style's regions (default: flat, matte).
+    pub material: Material,
 }
 
 impl Style {
@@ -147,6 +150,7 @@ impl Style {
             bands: Vec::new(),
             variation: 0.0,
             offset: 0.0,
+            material: Material::default(),
         }
     }
 

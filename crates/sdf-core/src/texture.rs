@@ -7,6 +7,7 @@ use crate::field::{
     distances_from_sums, distances_m, for_each_term, for_each_term_many, region_field,
 };
 use crate::geom::Position;
+use crate::material::{MapParams, blend_values, smoothstep_d};
 use crate::mesh::Mesh;
 use crate::region::{Labels, Regions};
 use crate::style::{Rgb, Style};
@@ -20,6 +21,8 @@ pub struct TextureParams {
     pub blend: f32,
     /// Offset `K` (eq. 4.11): regions are `{dN < K}`; positive grows them.
     pub offset: f32,
+    /// Material maps: relief depth and blend radius.
+    pub maps: MapParams,
 }
 
 impl Default for TextureParams {
@@ -28,6 +31,7 @@ impl Default for TextureParams {
             field: FieldParams::default(),
             blend: 0.0,
             offset: 0.0,
+            maps: MapParams::default(),
         }
     }
 }
@@ -37,7 +41,11 @@ impl Default for TextureParams {
 pub struct Sample {
     /// Linear RGB colour.
     pub colour: Rgb,
-    /// `dN − K` of the dominant region (negative inside it, 0 on its boundary); [`FAR`] if none.
+    /// `dN − K` of the dominant region (negative inside it, 0 on its boundary; of the
+    /// region nearest by field where none claims the point), saturated smoothly to stay
+    /// within `[−L, L]`, `L` = [`Texture::field_limit`]: it equals `dN − K` for
+    /// `|dN − K| ≤ L/2` and tends to `±L` far from every edge (deep inside a region the
+    /// contour windows do not reach and `dN` itself is no distance). Finite, C1 in `dN`.
     pub field: f32,
     /// Dominant region (largest weight), `u32::MAX` if none claims the point.
     pub region: u32,
@@ -45,6 +53,13 @@ pub struct Sample {
     pub label: u32,
     /// Sum of blend weights `Σ w_i` (≈ 1 where regions tile the domain).
     pub weight: f32,
+    /// Height in `[0, 1]` (relief of [`MapParams::depth`] texture lengths), blended like the
+    /// colour but C1 ([`Material`](crate::Material)).
+    pub height: f32,
+    /// Roughness in `[0, 1]`.
+    pub roughness: f32,
+    /// Metallic in `[0, 1]`.
+    pub metallic: f32,
 }
 
 /// Which evaluator computes the field.
@@ -69,6 +84,10 @@ pub struct Texture<P> {
     seed: u64,
     /// Per region: what the fast evaluator's finishing needs of its style (see [`Look`]).
     looks: Vec<Look>,
+    /// Material values where no region claims a point: the first style's plateau.
+    background_material: [f32; 3],
+    /// Bound of [`Sample::field`]: the widest primitive window.
+    field_limit: f32,
 }
 
 impl<P: Position> Texture<P> {
@@ -115,6 +134,21 @@ impl<P: Position> Texture<P> {
         if !p.offset.is_finite() || styles.iter().any(|s| !s.offset.is_finite()) {
             return Err(Error::param("offset", "must be finite"));
         }
+        if !(p.maps.depth.is_finite() && p.maps.depth >= 0.0) {
+            return Err(Error::param(
+                "material.depth",
+                "must be a finite value >= 0",
+            ));
+        }
+        if !(p.maps.blend.is_finite() && p.maps.blend >= 0.0) {
+            return Err(Error::param(
+                "material.blend",
+                "must be a finite value >= 0",
+            ));
+        }
+        for s in &styles {
+            check_material(&s.material)?;
+        }
         let (regions, beside) = rayon::join(
             || {
                 let extra_rings = support_rings(&mesh, &params, &styles);
@@ -133,9 +167,20 @@ impl<P: Position> Texture<P> {
                     tint: styles[style].tint(region.label, seed),
                     style,
                     bands: !styles[style].bands.is_empty(),
+                    mat: styles[style].material.base(region.label, seed),
+                    mat_bands: styles[style].material.has_bands(),
                 }
             })
             .collect();
+        let m0 = &styles[0].material;
+        let background_material = [m0.height, m0.roughness, m0.metallic];
+        let field_limit = (0..regions.regions().len() as u32)
+            .flat_map(|r| {
+                let (int, ext) = regions.contours(r);
+                int.chain(ext).map(|s| s.window_radius())
+            })
+            .fold(0.0f32, f32::max)
+            .max(1.0e-6);
         let texture = Texture {
             mesh,
             labels,
@@ -145,6 +190,8 @@ impl<P: Position> Texture<P> {
             params,
             seed,
             looks,
+            background_material,
+            field_limit,
         };
         Ok((texture, beside))
     }
@@ -168,6 +215,19 @@ impl<P: Position> Texture<P> {
     /// Background colour.
     pub fn background(&self) -> Rgb {
         self.background
+    }
+    /// The bound of [`Sample::field`]: `|field| ≤ L`, `L` the widest contour window (a
+    /// little over the longest mesh edge), beyond which `dN` is no distance.
+    pub fn field_limit(&self) -> f32 {
+        self.field_limit
+    }
+    /// The blend radius of the material maps, `max(blend, maps.blend)`.
+    pub fn map_radius(&self) -> f32 {
+        self.params.blend.max(self.params.maps.blend)
+    }
+    /// The styles.
+    pub fn styles(&self) -> &[Style] {
+        &self.styles
     }
 
     fn style(&self, s: u16) -> &Style {
@@ -214,10 +274,10 @@ impl<P: Position> Texture<P> {
         }
         for (c, pts) in points.chunks(LANES).enumerate() {
             let batch = Batch::new(pts);
-            let mut acc = [Accumulator::new(self.background); LANES];
+            let mut acc = [Accumulator::new(); LANES];
             self.naive_batch(&batch, face, &mut acc);
             for (l, a) in acc.into_iter().take(pts.len()).enumerate() {
-                sink(c * LANES + l, &a.finish());
+                sink(c * LANES + l, &a.finish(&self.finishing()));
             }
         }
     }
@@ -240,10 +300,10 @@ impl<P: Position> Texture<P> {
             return;
         }
         for (b, batch) in batches.iter().enumerate() {
-            let mut acc = [Accumulator::new(self.background); LANES];
+            let mut acc = [Accumulator::new(); LANES];
             self.naive_batch(batch, face, &mut acc);
             for (l, a) in acc.into_iter().take(batch.len()).enumerate() {
-                sink(b, l, &a.finish());
+                sink(b, l, &a.finish(&self.finishing()));
             }
         }
     }
@@ -349,6 +409,8 @@ impl<P: Position> Texture<P> {
                 tint: look.tint,
                 style: look.style,
                 bands: look.bands,
+                mat: look.mat,
+                mat_bands: look.mat_bands,
                 in_interior: fr.in_interior,
                 in_exterior: fr.in_exterior,
             }
@@ -380,6 +442,7 @@ impl<P: Position> Texture<P> {
     ) {
         let stride = 2 * entries.len() + 1;
         let blend = self.params.blend;
+        let map_radius = self.map_radius();
         for ((b, batch), sums) in batches.iter().enumerate().zip(sums.chunks_exact(stride)) {
             let mut acc = Lanes::new();
             for (pair, en) in sums.chunks_exact(2).zip(entries) {
@@ -395,19 +458,45 @@ impl<P: Position> Texture<P> {
                 for l in 0..LANES {
                     w[l] = blend_weight(dn[l], blend);
                 }
+                let wm = if map_radius == blend {
+                    w
+                } else {
+                    let mut wm = [0.0f32; LANES];
+                    for l in 0..LANES {
+                        wm[l] = blend_weight(dn[l], map_radius);
+                    }
+                    wm
+                };
                 let colour = if en.bands {
                     self.styles[en.style].band_lanes(en.tint, &dn)
                 } else {
                     en.tint.map(|c| [c; LANES])
                 };
+                let mat = if en.mat_bands {
+                    let material = &self.styles[en.style].material;
+                    let mut out = [[0.0f32; LANES]; 3];
+                    for l in 0..LANES {
+                        let v = material.values(en.mat, dn[l]);
+                        for i in 0..3 {
+                            out[i][l] = v[i];
+                        }
+                    }
+                    out
+                } else {
+                    en.mat.map(|c| [c; LANES])
+                };
                 acc.add(en.region, &dn, &w, &colour);
+                acc.add_material(&wm, &mat);
             }
             let sink = &mut sink;
             let regions = self.regions.regions();
             let label = move |r: u32| regions.get(r as usize).map_or(u32::MAX, |g| g.label);
-            acc.finish(self.background, batch.len(), label, move |l, s| {
-                sink(b, l, s)
-            });
+            let finishing = Finishing {
+                background: self.background,
+                material: self.background_material,
+                field_limit: self.field_limit,
+            };
+            acc.finish(&finishing, batch.len(), label, move |l, s| sink(b, l, s));
         }
     }
 
@@ -485,6 +574,142 @@ impl<P: Position> Texture<P> {
         ])
     }
 
+    /// The height ([`Sample::height`]) at `p` in `face` and its gradient per texture length,
+    /// analytically: the chain rule through the maps' blend, each region's profile, `dN`
+    /// (eqs. 4.3–4.5), the R-equivalence and every windowed primitive term (in f64, over the
+    /// primitives the fast evaluator uses). Coordinates `0..P::DIM` of the gradient are
+    /// used; on a surface it lies in the plane of the face. Where the point is exactly on a
+    /// contour primitive that primitive's (undefined) gradient counts as zero.
+    pub fn height_gradient(&self, p: P, face: u32) -> (f32, [f32; 3]) {
+        let entries = self.regions.face_regions(face);
+        let fp = &self.params.field;
+        let m = fp.m as f64;
+        let mut pc = [0.0f64; 3];
+        for (k, c) in pc.iter_mut().enumerate().take(P::DIM) {
+            *c = p.coord(k) as f64;
+        }
+        // Per sum code: Σ terms, Σ gradients, and whether the point is on a primitive.
+        let mut sums = vec![(0.0f64, [0.0f64; 3], false); 2 * entries.len() + 1];
+        for (seg, codes) in self.regions.face_primitives(face) {
+            let tg = seg.term_gradient(pc, fp.trim, m);
+            for code in codes {
+                let slot = &mut sums[code as usize];
+                match tg {
+                    Some((t, g)) => {
+                        slot.0 += t;
+                        for (acc, x) in slot.1.iter_mut().zip(g) {
+                            *acc += x;
+                        }
+                    }
+                    None => slot.2 = true,
+                }
+            }
+        }
+        // d = S^(−1/m), ∇d = −d/(m S)·∇S; FAR (and flat) where nothing reaches.
+        let distance = |(s, g, on): (f64, [f64; 3], bool)| -> (f64, [f64; 3]) {
+            if on {
+                (0.0, [0.0; 3])
+            } else if s <= 1.0e-36 {
+                (FAR as f64, [0.0; 3])
+            } else {
+                let d = s.powf(-1.0 / m);
+                let k = -d / (m * s);
+                (d, g.map(|x| k * x))
+            }
+        };
+        let smooth = |x: f64| smoothstep_d(x as f32).0 as f64;
+        let smooth_d = |x: f64| {
+            let x = x.clamp(0.0, 1.0);
+            let y = x * (1.0 - x);
+            30.0 * y * y
+        };
+        let radius = self.map_radius();
+        let (mut w_sum, mut wh_sum) = (0.0f64, 0.0f64);
+        let mut grad_w = [0.0f64; 3];
+        // Per entry: dw/ddN, h, the profile's term w·h' and ∇dN.
+        let mut parts: Vec<(f64, f64, f64, [f64; 3])> = Vec::with_capacity(entries.len());
+        for (e, fr) in entries.iter().enumerate() {
+            let (d_int, g_int) = distance(sums[2 * e]);
+            let (d_ext, g_ext) = distance(sums[2 * e + 1]);
+            let (si, se) = (
+                if fr.in_interior { -1.0 } else { 1.0 },
+                if fr.in_exterior { 1.0 } else { -1.0 },
+            );
+            let (di, de) = (si * d_int, se * d_ext);
+            let (ai, ae) = (di.abs(), de.abs());
+            let den = ai + ae;
+            let x = if den > 0.0 { ai / den } else { 0.5 };
+            let mut gdn = [0.0f64; 3];
+            for k in 0..3 {
+                let (gdi, gde) = (si * g_int[k], se * g_ext[k]);
+                let (gai, gae) = (di.signum() * gdi, de.signum() * gde);
+                let gx = if den > 0.0 {
+                    (ae * gai - ai * gae) / (den * den)
+                } else {
+                    0.0
+                };
+                gdn[k] = -smooth_d(1.0 - x) * gx * (-0.5 * de)
+                    + smooth(1.0 - x) * (-0.5 * gde)
+                    + smooth_d(x) * gx * (0.5 * di)
+                    + smooth(x) * (0.5 * gdi);
+            }
+            let dn_full = smooth(1.0 - x) * (-0.5 * de) + smooth(x) * (0.5 * di);
+            let look = self.looks[fr.region as usize];
+            let dn = (dn_full - look.k as f64) as f32;
+            let material = &self.styles[look.style].material;
+            let (v, dh) = material.values_d(look.mat, dn);
+            let (w, dw) = if radius <= 0.0 {
+                (if dn < 0.0 { 1.0 } else { 0.0 }, 0.0)
+            } else {
+                let arg = 0.5 * (1.0 - dn as f64 / radius as f64);
+                (smooth(arg), smooth_d(arg) * (-0.5 / radius as f64))
+            };
+            if w == 0.0 && dw == 0.0 {
+                continue;
+            }
+            w_sum += w;
+            wh_sum += w * v[0] as f64;
+            for k in 0..3 {
+                grad_w[k] += dw * gdn[k];
+            }
+            parts.push((dw, v[0] as f64, w * dh as f64, gdn));
+        }
+        let h_bg = self.background_material[0] as f64;
+        let b0 = (1.0 - w_sum).max(0.0);
+        let denom = w_sum + b0 * b0;
+        let h = (wh_sum + b0 * b0 * h_bg) / denom;
+        let db = -2.0 * b0;
+        let mut grad = [0.0f64; 3];
+        for &(dw, v, wdh, gdn) in &parts {
+            let c = dw * (v - h) + wdh;
+            for k in 0..3 {
+                grad[k] += c * gdn[k];
+            }
+        }
+        for k in 0..3 {
+            grad[k] = (grad[k] + db * (h_bg - h) * grad_w[k]) / denom;
+        }
+        if P::DIM == 3 {
+            // Into the plane of the face: the field lives on the piecewise flat graph.
+            let [a, b, c] = self.mesh.faces()[face as usize].map(|v| self.mesh.position(v));
+            let e1: [f64; 3] = std::array::from_fn(|k| (b.coord(k) - a.coord(k)) as f64);
+            let e2: [f64; 3] = std::array::from_fn(|k| (c.coord(k) - a.coord(k)) as f64);
+            let n = [
+                e1[1] * e2[2] - e1[2] * e2[1],
+                e1[2] * e2[0] - e1[0] * e2[2],
+                e1[0] * e2[1] - e1[1] * e2[0],
+            ];
+            let nn = n[0] * n[0] + n[1] * n[1] + n[2] * n[2];
+            if nn > 0.0 {
+                let along = (grad[0] * n[0] + grad[1] * n[1] + grad[2] * n[2]) / nn;
+                for k in 0..3 {
+                    grad[k] -= along * n[k];
+                }
+            }
+        }
+        (h.clamp(0.0, 1.0) as f32, grad.map(|g| g as f32))
+    }
+
     #[inline]
     fn contribute(&self, acc: &mut Accumulator, r: u32, dn: f32) {
         let region = &self.regions.regions()[r as usize];
@@ -494,19 +719,78 @@ impl<P: Position> Texture<P> {
         acc.add(r, region.label, dn, w, || {
             style.colour(dn, region.label, self.seed)
         });
+        let wm = blend_weight(dn, self.map_radius());
+        if wm > 0.0 {
+            let m = &style.material;
+            let v = m.values(m.base(region.label, self.seed), dn);
+            for (a, x) in acc.mat.iter_mut().zip(v) {
+                *a += wm * x;
+            }
+            acc.mweight += wm;
+        }
+    }
+
+    /// What finishing a sample needs besides the sums.
+    fn finishing(&self) -> Finishing {
+        Finishing {
+            background: self.background,
+            material: self.background_material,
+            field_limit: self.field_limit,
+        }
     }
 
     /// The sample given to points outside the mesh.
     pub fn background_sample(&self) -> Sample {
-        Accumulator::new(self.background).finish()
+        Accumulator::new().finish(&self.finishing())
     }
+}
+
+/// Checks a style's material: values in `[0, 1]`, finite band positions, soft bands.
+fn check_material(m: &crate::Material) -> Result<()> {
+    let unit = |name: &str, v: f32| {
+        if (0.0..=1.0).contains(&v) {
+            Ok(())
+        } else {
+            Err(Error::param(name, "must be between 0 and 1"))
+        }
+    };
+    unit("material.height", m.height)?;
+    unit("material.roughness", m.roughness)?;
+    unit("material.metallic", m.metallic)?;
+    if !(m.roughness_variation.is_finite() && m.roughness_variation >= 0.0) {
+        return Err(Error::param(
+            "material.roughness-variation",
+            "must be a finite value >= 0",
+        ));
+    }
+    for b in &m.bands {
+        if !b.at.is_finite() {
+            return Err(Error::param("material.bands.at", "must be finite"));
+        }
+        if !(b.soft.is_finite() && b.soft > 0.0) {
+            return Err(Error::param(
+                "material.bands.soft",
+                "must be > 0 (a hard step would crease the relief)",
+            ));
+        }
+        for (name, v) in [
+            ("material.bands.height", b.height),
+            ("material.bands.roughness", b.roughness),
+            ("material.bands.metallic", b.metallic),
+        ] {
+            if let Some(v) = v {
+                unit(name, v)?;
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Extra rings of faces beyond `ΩE` a region must reach so that its weight is zero at the
 /// border of its support: `ΩE` suffices while `K + r` stays below a third of a short edge.
 fn support_rings<P: Position>(mesh: &Mesh<P>, params: &TextureParams, styles: &[Style]) -> u32 {
     let max_offset = styles.iter().map(|s| s.offset).fold(f32::MIN, f32::max) + params.offset;
-    let reach = max_offset + params.blend;
+    let reach = max_offset + params.blend.max(params.maps.blend);
     let mut lengths: Vec<f32> = mesh
         .edges()
         .map(|(a, b)| (mesh.position(a) - mesh.position(b)).length())
@@ -533,6 +817,28 @@ struct Lanes {
     best_region: [u32; LANES],
     best_dn: [f32; LANES],
     nearest: [f32; LANES],
+    mat: [[f32; LANES]; 3],
+    mweight: [f32; LANES],
+}
+
+/// What finishing a sample needs besides its sums: the background's colour and material,
+/// and the bound of the reported field.
+struct Finishing {
+    background: Rgb,
+    material: [f32; 3],
+    field_limit: f32,
+}
+
+/// The reported field: `x` for `|x| ≤ L/2`, then `±L(1 − L/(4|x|))`, which joins it C1 and
+/// stays within `[−L, L]` (a sentinel-free "far": see [`Sample::field`]).
+#[inline(always)]
+fn saturate_field(x: f32, limit: f32) -> f32 {
+    let a = x.abs();
+    if a <= 0.5 * limit {
+        x
+    } else {
+        (limit - limit * limit / (4.0 * a)).copysign(x)
+    }
 }
 
 impl Lanes {
@@ -545,6 +851,20 @@ impl Lanes {
             best_region: [u32::MAX; LANES],
             best_dn: [FAR; LANES],
             nearest: [FAR; LANES],
+            mat: [[0.0; LANES]; 3],
+            mweight: [0.0; LANES],
+        }
+    }
+
+    /// Adds one region's material values at weights `wm`.
+    #[inline(always)]
+    #[allow(clippy::needless_range_loop)] // lane loops become SIMD
+    fn add_material(&mut self, wm: &[f32; LANES], mat: &[[f32; LANES]; 3]) {
+        for l in 0..LANES {
+            for i in 0..3 {
+                self.mat[i][l] += wm[l] * mat[i][l];
+            }
+            self.mweight[l] += wm[l];
         }
     }
 
@@ -591,13 +911,20 @@ impl Lanes {
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
     fn finish(
         self,
-        background: Rgb,
+        fin: &Finishing,
         n: usize,
         label: impl Fn(u32) -> u32,
         mut sink: impl FnMut(usize, &Sample),
     ) {
+        let background = fin.background;
         let mut colour = [[0.0f32; LANES]; 3];
         let mut field = [0.0f32; LANES];
+        let mut mat = [[0.0f32; LANES]; 3];
+        for l in 0..LANES {
+            for i in 0..3 {
+                mat[i][l] = blend_values(self.mat[i][l], self.mweight[l], fin.material[i]);
+            }
+        }
         for l in 0..LANES {
             let fill = (1.0 - self.weight[l]).max(0.0);
             let norm = 1.0 / self.weight[l].max(1.0);
@@ -613,10 +940,13 @@ impl Lanes {
         for l in 0..n.min(LANES) {
             let sample = Sample {
                 colour: [colour[0][l], colour[1][l], colour[2][l]],
-                field: field[l],
+                field: saturate_field(field[l], fin.field_limit),
                 region: self.best_region[l],
                 label: label(self.best_region[l]),
                 weight: self.weight[l],
+                height: mat[0][l],
+                roughness: mat[1][l],
+                metallic: mat[2][l],
             };
             sink(l, &sample);
         }
@@ -647,6 +977,10 @@ struct Look {
     tint: Rgb,
     style: usize,
     bands: bool,
+    /// The style's material plateau `[height, roughness, metallic]` for the region's label.
+    mat: [f32; 3],
+    /// Whether the material has bands (else the values are `mat`).
+    mat_bands: bool,
 }
 
 /// One face entry's region, offset `K` and colouring, looked up once per call.
@@ -659,6 +993,8 @@ struct Entry {
     style: usize,
     /// Whether the style has bands (else the colour is `tint`).
     bands: bool,
+    mat: [f32; 3],
+    mat_bands: bool,
     in_interior: bool,
     in_exterior: bool,
 }
@@ -667,21 +1003,23 @@ struct Entry {
 /// where the weights do not reach 1).
 #[derive(Copy, Clone)]
 struct Accumulator {
-    background: Rgb,
     colour: Rgb,
     weight: f32,
     best: (f32, u32, u32, f32),
     nearest: f32,
+    mat: [f32; 3],
+    mweight: f32,
 }
 
 impl Accumulator {
-    fn new(background: Rgb) -> Self {
+    fn new() -> Self {
         Accumulator {
-            background,
             colour: [0.0; 3],
             weight: 0.0,
             best: (0.0, u32::MAX, u32::MAX, FAR),
             nearest: FAR,
+            mat: [0.0; 3],
+            mweight: 0.0,
         }
     }
 
@@ -701,21 +1039,26 @@ impl Accumulator {
         }
     }
 
-    fn finish(self) -> Sample {
+    fn finish(self, fin: &Finishing) -> Sample {
         let fill = (1.0 - self.weight).max(0.0);
         let norm = 1.0 / self.weight.max(1.0);
-        let colour = std::array::from_fn(|i| (self.colour[i] + fill * self.background[i]) * norm);
+        let colour = std::array::from_fn(|i| (self.colour[i] + fill * fin.background[i]) * norm);
         let field = if self.best.1 == u32::MAX {
             self.nearest
         } else {
             self.best.3
         };
+        let mat: [f32; 3] =
+            std::array::from_fn(|i| blend_values(self.mat[i], self.mweight, fin.material[i]));
         Sample {
             colour,
-            field,
+            field: saturate_field(field, fin.field_limit),
             region: self.best.1,
             label: self.best.2,
             weight: self.weight,
+            height: mat[0],
+            roughness: mat[1],
+            metallic: mat[2],
         }
     }
 }
