@@ -12,12 +12,21 @@ use sdf_core::Sample;
 pub struct Texel {
     /// Linear colour, averaged over the texel's samples.
     pub colour: [f32; 3],
-    /// Signed field `dN − K` of the dominant region at the first sample.
+    /// Signed field `dN − K` of the dominant region at the first sample (bounded:
+    /// [`sdf_core::Sample::field`]).
     pub field: f32,
     /// Region id, `-1` for none.
     pub region: f32,
     /// Label id, `-1` for none.
     pub label: f32,
+    /// Height in `[0, 1]`, averaged over the texel's samples.
+    pub height: f32,
+    /// Roughness, averaged.
+    pub roughness: f32,
+    /// Metallic, averaged.
+    pub metallic: f32,
+    /// Unit tangent-space normal at the first sample (`[0, 0, 1]` without a normal map).
+    pub normal: [f32; 3],
 }
 
 /// A baked atlas.
@@ -45,6 +54,10 @@ pub fn sample_offsets(samples: usize) -> Vec<Vec2> {
 /// covered by the pattern).
 pub type Evaluate<'a> = dyn Fn(&[(u32, [f32; 3])], &mut [Option<Sample>]) + Sync + 'a;
 
+/// Tangent-space normals at surface points given as (layout triangle, barycentric), for the
+/// first sample of each texel.
+pub type Normals<'a> = dyn Fn(&[(u32, [f32; 3])], &mut [[f32; 3]]) + Sync + 'a;
+
 /// Texels per evaluation batch: several rows, so neighbouring texels (which mostly share a
 /// graph face) are evaluated together and fill the evaluator's 8 lanes (16 rows rather than
 /// 4: 6 % fewer bake instructions at 512²); still four batches per band to share out.
@@ -58,6 +71,7 @@ pub fn bake(
     size: usize,
     samples: usize,
     evaluate: &Evaluate,
+    normals: Option<&Normals>,
     tick: &(dyn Fn(usize) + Sync),
 ) -> Result<Baked> {
     let offsets = sample_offsets(samples);
@@ -88,6 +102,7 @@ pub fn bake(
                 (y0, rows),
                 &offsets,
                 evaluate,
+                normals,
                 texels,
                 coverage,
             );
@@ -113,11 +128,13 @@ fn bake_band(
     (y0, rows): (usize, usize),
     offsets: &[Vec2],
     evaluate: &Evaluate,
+    normals: Option<&Normals>,
     texels: &mut [Texel],
     coverage: &mut [bool],
 ) {
-    let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>); size * rows];
-    for &offset in offsets {
+    let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>, [0.0f32; 3]); size * rows];
+    let mut normal = vec![[0.0f32, 0.0, 1.0]; size * rows];
+    for (k, &offset) in offsets.iter().enumerate() {
         let hits = raster::rasterize_band(uvs, triangles, candidates, size, (y0, rows), offset);
         let mut values: Vec<Option<Sample>> = vec![None; hits.len()];
         values
@@ -131,28 +148,59 @@ fn bake_band(
                     .unzip();
                 let mut found = vec![None; queries.len()];
                 evaluate(&queries, &mut found);
-                for (i, s) in slots.into_iter().zip(found) {
+                for (&i, s) in slots.iter().zip(found) {
                     values[i] = s;
                 }
             });
+        if let (0, Some(normals)) = (k, normals) {
+            // The first sample's points, once per texel: a regular grid over the atlas.
+            normal
+                .par_chunks_mut(size * BATCH_ROWS)
+                .zip(hits.par_chunks(size * BATCH_ROWS))
+                .zip(values.par_chunks(size * BATCH_ROWS))
+                .for_each(|((normal, hits), values)| {
+                    let (slots, queries): (Vec<usize>, Vec<(u32, [f32; 3])>) = hits
+                        .iter()
+                        .zip(values)
+                        .enumerate()
+                        .filter_map(|(i, (h, v))| {
+                            v.as_ref()?;
+                            h.map(|h| (i, (h.triangle, h.bary)))
+                        })
+                        .unzip();
+                    let mut found = vec![[0.0, 0.0, 1.0]; queries.len()];
+                    normals(&queries, &mut found);
+                    for (i, n) in slots.into_iter().zip(found) {
+                        normal[i] = n;
+                    }
+                });
+        }
         for (acc, v) in sum.iter_mut().zip(values) {
             if let Some(s) = v {
                 for k in 0..3 {
                     acc.0[k] += s.colour[k];
                 }
+                acc.3[0] += s.height;
+                acc.3[1] += s.roughness;
+                acc.3[2] += s.metallic;
                 acc.1 += 1;
                 acc.2.get_or_insert(s);
             }
         }
     }
-    for (i, (colour, n, first)) in sum.into_iter().enumerate() {
+    for (i, (colour, n, first, mat)) in sum.into_iter().enumerate() {
         if let Some(s) = first {
             let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
+            let n = n as f32;
             texels[i] = Texel {
-                colour: colour.map(|c| c / n as f32),
-                field: s.field.clamp(-1.0e4, 1.0e4),
+                colour: colour.map(|c| c / n),
+                field: s.field,
                 region: id(s.region),
                 label: id(s.label),
+                height: mat[0] / n,
+                roughness: mat[1] / n,
+                metallic: mat[2] / n,
+                normal: normal[i],
             };
             coverage[i] = true;
         }
@@ -190,12 +238,13 @@ mod tests {
             region: 0,
             label: 3,
             weight: 1.0,
+            ..Sample::default()
         };
         let constant = |q: &[(u32, [f32; 3])], out: &mut [Option<Sample>]| {
             assert_eq!(q.len(), out.len());
             out.fill(Some(sample));
         };
-        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &constant, &|_| {}).unwrap();
+        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &constant, None, &|_| {}).unwrap();
         let covered = baked.coverage.iter().filter(|&&c| c).count();
         // Half of a 16 × 16 texel triangle, plus the conservative rim.
         assert!((128..200).contains(&covered), "{covered}");
@@ -206,6 +255,6 @@ mod tests {
             assert_eq!(t.label, 3.0);
         }
         let nothing = |_: &[(u32, [f32; 3])], out: &mut [Option<Sample>]| out.fill(None);
-        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &nothing, &|_| {}).is_err());
+        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &nothing, None, &|_| {}).is_err());
     }
 }

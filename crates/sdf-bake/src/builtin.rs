@@ -47,6 +47,7 @@ pub fn model(name: &str) -> Result<Model> {
         }],
         name,
     )?;
+    model.normals = crate::load::smooth_normals(&model.positions, &model.triangles);
     Ok(model)
 }
 

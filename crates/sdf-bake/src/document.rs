@@ -41,6 +41,11 @@ pub struct Part {
     pub triangle_count: u32,
     /// Whether the loader reversed the winding (mirroring node transform).
     pub flipped: bool,
+    /// The transform from the primitive's coordinates to world space (tangents written
+    /// back into the file go through its inverse).
+    pub world: glam::Mat4,
+    /// Whether the primitive has its own `NORMAL` attribute (else the bake writes one).
+    pub has_normals: bool,
 }
 
 /// A growing binary buffer with the buffer views that describe it.
@@ -250,6 +255,8 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
             first_triangle,
             triangle_count: o.triangles.len() as u32,
             flipped: false,
+            world: glam::Mat4::IDENTITY,
+            has_normals: true,
         });
         first_vertex += o.positions.len() as u32;
         first_triangle += o.triangles.len() as u32;
@@ -268,7 +275,7 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
 }
 
 /// A unit vector along `n`, or +Y for a zero or non-finite one (glTF requires unit normals).
-fn unit(n: Vec3) -> Vec3 {
+pub fn unit(n: Vec3) -> Vec3 {
     let u = n.normalize_or_zero();
     if u == Vec3::ZERO || !u.is_finite() {
         Vec3::Y

@@ -7,7 +7,7 @@
 use crate::document::{ARRAY_BUFFER, Blob, Document, push_item};
 use crate::load::Model;
 use anyhow::{Context, Result, bail};
-use glam::Vec2;
+use glam::{Mat3, Vec2, Vec3};
 use sdf_io::OutputSet;
 use serde_json::{Value, json};
 use std::collections::{BTreeSet, HashMap};
@@ -27,14 +27,44 @@ pub enum Layout<'a> {
     },
 }
 
-/// Writes `model` with the baked texture (`png`: encoded PNG bytes) to `path` (`.glb` or
-/// `.gltf`, with its `.bin` and `.png` beside it) in the run's output set.
+/// The baked maps a glTF material gets, as encoded PNG bytes.
+#[derive(Default)]
+pub struct Textures<'a> {
+    /// Base colour (sRGB): the materials' `baseColorTexture`.
+    pub base_colour: Option<&'a [u8]>,
+    /// Tangent-space normals: `normalTexture` (scale 1), replacing the model's own.
+    pub normal: Option<&'a [u8]>,
+    /// G roughness, B metallic: `metallicRoughnessTexture` (factors set to 1), replacing the
+    /// model's own.
+    pub metallic_roughness: Option<&'a [u8]>,
+    /// With a normal map: world-space tangents `[x, y, z, w]` per layout vertex (the model's
+    /// vertices for a kept layout, the atlas's for a generated one), written as `TANGENT`
+    /// in each primitive's own coordinates, replacing the model's.
+    pub tangents: Option<&'a [[f32; 4]]>,
+}
+
+/// The file names `write_gltf` gives a `.gltf`'s images beside it, by map: base colour,
+/// normal, metallic-roughness.
+pub fn image_names(path: &Path) -> [std::path::PathBuf; 3] {
+    let stem = path
+        .file_stem()
+        .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+    let dir = path.parent().unwrap_or(Path::new(""));
+    [
+        dir.join(format!("{stem}.png")),
+        dir.join(format!("{stem}_normal.png")),
+        dir.join(format!("{stem}_metallicRoughness.png")),
+    ]
+}
+
+/// Writes `model` with the baked maps to `path` (`.glb` or `.gltf`, with its `.bin` and
+/// images beside it, named by [`image_names`]) in the run's output set.
 pub fn write_gltf(
     set: &mut OutputSet,
     path: &Path,
     model: &Model,
     layout: &Layout,
-    png: &[u8],
+    textures: &Textures,
 ) -> Result<()> {
     let binary = match path.extension().and_then(|e| e.to_str()) {
         Some(e) if e.eq_ignore_ascii_case("glb") => true,
@@ -54,32 +84,56 @@ pub fn write_gltf(
             uvs,
             vertex_source,
             triangles,
-        } => reindex(&mut root, doc, &mut blob, uvs, vertex_source, triangles)?,
+        } => reindex(
+            &mut root,
+            doc,
+            &mut blob,
+            (uvs, vertex_source, triangles),
+            textures.tangents,
+            &model.normals,
+        )?,
     };
+    if let (Layout::Kept, Some(tangents)) = (layout, textures.tangents) {
+        write_frames(&mut root, doc, &mut blob, tangents, &model.normals);
+    }
 
-    // The baked texture: clamped (charts never reach the border meaningfully), mipmapped.
+    // The baked maps: clamped (charts never reach the border meaningfully), mipmapped.
     let stem = path
         .file_stem()
         .map_or("model".into(), |s| s.to_string_lossy().into_owned());
-    let png_name = format!("{stem}.png");
-    let image = if binary {
-        let view = blob.view(&mut root, png, None, None);
-        json!({ "name": "sdf-bake", "bufferView": view, "mimeType": "image/png" })
-    } else {
-        json!({ "name": "sdf-bake", "uri": png_name })
-    };
-    let image = push_item(&mut root, "images", image);
+    let names = image_names(path);
     let sampler = push_item(
         &mut root,
         "samplers",
         json!({ "magFilter": 9729, "minFilter": 9987, "wrapS": 33071, "wrapT": 33071 }),
     );
-    let texture = push_item(
-        &mut root,
-        "textures",
-        json!({ "sampler": sampler, "source": image }),
-    );
-    set_base_colour(&mut root, &prims, texture, uv_set);
+    let maps = [
+        (textures.base_colour, "sdf-bake"),
+        (textures.normal, "sdf-bake normal"),
+        (textures.metallic_roughness, "sdf-bake metallicRoughness"),
+    ];
+    let mut indices = [None; 3];
+    let mut files: Vec<(&std::path::PathBuf, &[u8])> = Vec::new();
+    for (k, (bytes, name)) in maps.into_iter().enumerate() {
+        let Some(bytes) = bytes else { continue };
+        let image = if binary {
+            let view = blob.view(&mut root, bytes, None, None);
+            json!({ "name": name, "bufferView": view, "mimeType": "image/png" })
+        } else {
+            let file = names[k]
+                .file_name()
+                .map(|f| f.to_string_lossy().into_owned());
+            files.push((&names[k], bytes));
+            json!({ "name": name, "uri": file })
+        };
+        let image = push_item(&mut root, "images", image);
+        indices[k] = Some(push_item(
+            &mut root,
+            "textures",
+            json!({ "sampler": sampler, "source": image }),
+        ));
+    }
+    set_maps(&mut root, &prims, indices, uv_set);
 
     let bin_name = format!("{stem}.bin");
     root["buffers"] = if binary {
@@ -105,7 +159,9 @@ pub fn write_gltf(
     } else {
         let dir = path.parent().unwrap_or(Path::new(""));
         set.write(&dir.join(&bin_name), |f| f.write_all(&blob.data))?;
-        set.write(&dir.join(&png_name), |f| f.write_all(png))?;
+        for (file, bytes) in files {
+            set.write(file, |f| f.write_all(bytes))?;
+        }
         set.write(path, |f| f.write_all(&text))?;
     }
     Ok(())
@@ -151,9 +207,9 @@ fn reindex(
     root: &mut Value,
     doc: &Document,
     blob: &mut Blob,
-    uvs: &[Vec2],
-    vertex_source: &[u32],
-    triangles: &[[u32; 3]],
+    (uvs, vertex_source, triangles): (&[Vec2], &[u32], &[[u32; 3]]),
+    tangents: Option<&[[f32; 4]]>,
+    normals: &[Vec3],
 ) -> Result<(usize, Vec<(usize, usize)>)> {
     let uv_set = choose_uv_set(&doc.json, doc);
     let mut rebuilt = Vec::new();
@@ -177,6 +233,8 @@ fn reindex(
             part.first_triangle as usize..(part.first_triangle + part.triangle_count) as usize;
         let mut picks: Vec<u32> = Vec::new(); // new local vertex → original local vertex
         let mut new_uvs: Vec<[f32; 2]> = Vec::new();
+        let mut new_frames: Vec<([f32; 4], [f32; 3])> = Vec::new();
+        let frame = Frame::of(part);
         let mut tris: Vec<[u32; 3]> = Vec::with_capacity(range.len());
         for t in &triangles[range.clone()] {
             let mut tri = [0u32; 3];
@@ -191,6 +249,10 @@ fn reindex(
                     }
                     picks.push(source - part.first_vertex);
                     new_uvs.push(uvs[g].to_array());
+                    if let Some(t) = tangents {
+                        new_frames
+                            .push((frame.tangent(t[g]), frame.normal(normals[source as usize])));
+                    }
                 }
                 tri[k] = local[g];
             }
@@ -206,7 +268,9 @@ fn reindex(
         let mut attributes = serde_json::Map::new();
         if let Some(attrs) = source_prim["attributes"].as_object() {
             for (name, acc) in attrs {
-                if *name == format!("TEXCOORD_{uv_set}") {
+                if *name == format!("TEXCOORD_{uv_set}")
+                    || (tangents.is_some() && name == "TANGENT")
+                {
                     continue;
                 }
                 let acc = acc.as_u64().context("attribute without accessor")? as usize;
@@ -219,12 +283,27 @@ fn reindex(
             format!("TEXCOORD_{uv_set}"),
             json!(blob.float_accessor(root, &new_uvs, false)),
         );
+        if tangents.is_some() {
+            let t: Vec<[f32; 4]> = new_frames.iter().map(|f| f.0).collect();
+            attributes.insert(
+                "TANGENT".into(),
+                json!(blob.float_accessor(root, &t, false)),
+            );
+            if !part.has_normals {
+                let n: Vec<[f32; 3]> = new_frames.iter().map(|f| f.1).collect();
+                attributes.insert("NORMAL".into(), json!(blob.float_accessor(root, &n, false)));
+            }
+        }
         prim["attributes"] = Value::Object(attributes);
         if let Some(targets) = source_prim.get("targets").and_then(Value::as_array) {
             let mut new_targets = Vec::new();
             for target in targets {
                 let mut t = serde_json::Map::new();
                 for (name, acc) in target.as_object().into_iter().flatten() {
+                    // Tangent deltas belonged to the replaced tangents.
+                    if tangents.is_some() && name == "TANGENT" {
+                        continue;
+                    }
                     let acc = acc.as_u64().context("morph target without accessor")? as usize;
                     let new = gather(root, doc, blob, acc, &picks, name == "POSITION")
                         .with_context(|| format!("morph target {name}"))?;
@@ -292,9 +371,15 @@ fn affected_materials(json: &Value, doc: &Document) -> BTreeSet<usize> {
         .collect()
 }
 
-/// Makes the baked texture the base colour of the materials of `prims` (with a white
-/// factor, keeping alpha); primitives without a material get a new one.
-fn set_base_colour(root: &mut Value, prims: &[(usize, usize)], texture: usize, uv_set: usize) {
+/// Makes the baked maps (texture indices: base colour, normal, metallic-roughness) those of
+/// the materials of `prims` (base colour with a white factor, keeping alpha; metallic and
+/// roughness factors 1; normal scale 1); primitives without a material get a new one.
+fn set_maps(
+    root: &mut Value,
+    prims: &[(usize, usize)],
+    [base, normal, mr]: [Option<usize>; 3],
+    uv_set: usize,
+) {
     let mut new_material = None;
     let mut materials = BTreeSet::new();
     for &(m, p) in prims {
@@ -315,19 +400,111 @@ fn set_base_colour(root: &mut Value, prims: &[(usize, usize)], texture: usize, u
             }
         }
     }
+    let info = |texture: usize| {
+        if uv_set == 0 {
+            json!({ "index": texture })
+        } else {
+            json!({ "index": texture, "texCoord": uv_set })
+        }
+    };
     for m in materials {
         let mat = &mut root["materials"][m];
         if !mat["pbrMetallicRoughness"].is_object() {
             mat["pbrMetallicRoughness"] = json!({});
         }
+        if let Some(t) = normal {
+            let mut i = info(t);
+            i["scale"] = json!(1.0);
+            mat["normalTexture"] = i;
+        }
         let pbr = &mut mat["pbrMetallicRoughness"];
-        let alpha = pbr["baseColorFactor"][3].as_f64().unwrap_or(1.0);
-        pbr["baseColorFactor"] = json!([1.0, 1.0, 1.0, alpha]);
-        pbr["baseColorTexture"] = if uv_set == 0 {
-            json!({ "index": texture })
+        if let Some(t) = base {
+            let alpha = pbr["baseColorFactor"][3].as_f64().unwrap_or(1.0);
+            pbr["baseColorFactor"] = json!([1.0, 1.0, 1.0, alpha]);
+            pbr["baseColorTexture"] = info(t);
+        }
+        if let Some(t) = mr {
+            pbr["metallicFactor"] = json!(1.0);
+            pbr["roughnessFactor"] = json!(1.0);
+            pbr["metallicRoughnessTexture"] = info(t);
+        }
+    }
+}
+
+/// A primitive's transform for directions: tangents go through the inverse of its linear
+/// part, normals through the transpose (the inverse of the inverse transpose), and a
+/// mirroring transform flips the bitangent sign.
+struct Frame {
+    inverse: Mat3,
+    transpose: Mat3,
+    mirror: bool,
+}
+
+impl Frame {
+    fn of(part: &crate::document::Part) -> Frame {
+        let m = Mat3::from_mat4(part.world);
+        let ok = m.determinant().is_finite() && m.determinant().abs() > 1e-30;
+        Frame {
+            inverse: if ok { m.inverse() } else { Mat3::IDENTITY },
+            transpose: if ok { m.transpose() } else { Mat3::IDENTITY },
+            mirror: m.determinant() < 0.0,
+        }
+    }
+
+    fn tangent(&self, t: [f32; 4]) -> [f32; 4] {
+        let v = (self.inverse * Vec3::new(t[0], t[1], t[2])).normalize_or_zero();
+        let v = if v == Vec3::ZERO || !v.is_finite() {
+            Vec3::X
         } else {
-            json!({ "index": texture, "texCoord": uv_set })
+            v
         };
+        [v.x, v.y, v.z, if self.mirror { -t[3] } else { t[3] }]
+    }
+
+    fn normal(&self, n: Vec3) -> [f32; 3] {
+        crate::document::unit(self.transpose * n).to_array()
+    }
+}
+
+/// For a kept layout: `TANGENT` (and `NORMAL` where a primitive has none) on every primitive
+/// the model's triangles use, from `tangents` and `normals` per model vertex (world space),
+/// replacing any the file had (and morph targets' tangent deltas). A primitive placed by
+/// several nodes takes its first placement's frame.
+fn write_frames(
+    root: &mut Value,
+    doc: &Document,
+    blob: &mut Blob,
+    tangents: &[[f32; 4]],
+    normals: &[Vec3],
+) {
+    let mut done = BTreeSet::new();
+    for part in &doc.parts {
+        if !done.insert((part.mesh, part.primitive)) {
+            continue;
+        }
+        let frame = Frame::of(part);
+        let range = part.first_vertex as usize..(part.first_vertex + part.vertex_count) as usize;
+        let t: Vec<[f32; 4]> = tangents[range.clone()]
+            .iter()
+            .map(|&t| frame.tangent(t))
+            .collect();
+        let tangent = blob.float_accessor(root, &t, false);
+        let normal = (!part.has_normals).then(|| {
+            let n: Vec<[f32; 3]> = normals[range].iter().map(|&n| frame.normal(n)).collect();
+            blob.float_accessor(root, &n, false)
+        });
+        let prim = &mut root["meshes"][part.mesh]["primitives"][part.primitive];
+        prim["attributes"]["TANGENT"] = json!(tangent);
+        if let Some(n) = normal {
+            prim["attributes"]["NORMAL"] = json!(n);
+        }
+        if let Some(targets) = prim.get_mut("targets").and_then(Value::as_array_mut) {
+            for target in targets {
+                if let Some(t) = target.as_object_mut() {
+                    t.remove("TANGENT");
+                }
+            }
+        }
     }
 }
 

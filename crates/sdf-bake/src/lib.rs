@@ -7,6 +7,7 @@ pub mod builtin;
 pub mod document;
 pub mod export;
 pub mod load;
+pub mod maps;
 pub mod output;
 pub mod preview;
 pub mod raster;

@@ -15,6 +15,10 @@ pub struct Model {
     pub positions: Vec<Vec3>,
     /// Triangles, indexing `positions`.
     pub triangles: Vec<[u32; 3]>,
+    /// Unit vertex normals in world space, as the output file has them: the file's own,
+    /// else smooth ones (area-weighted face normals averaged over every vertex at one
+    /// position, as an OBJ's document gets them).
+    pub normals: Vec<Vec3>,
     /// Per-vertex texture coordinates in glTF's convention (v pointing down), if every vertex
     /// has them.
     pub uvs: Option<Vec<Vec2>>,
@@ -53,6 +57,52 @@ pub fn load(path: &Path, access: Access) -> Result<Model> {
     Ok(model)
 }
 
+/// Vertex normals in world space: each primitive's own where it has them, else smooth
+/// normals over the whole model (welded by position, area-weighted), as `document::from_obj`
+/// makes them.
+fn vertex_normals(
+    read: &sdf_model::Model,
+    positions: &[Vec3],
+    triangles: &[[u32; 3]],
+) -> Vec<Vec3> {
+    let mut out = smooth_normals(positions, triangles);
+    let mut base = 0;
+    for p in &read.primitives {
+        if let Some(ns) = &p.normals {
+            for (o, n) in out[base..base + ns.len()].iter_mut().zip(ns) {
+                *o = document::unit(*n);
+            }
+        }
+        base += p.positions.len();
+    }
+    out
+}
+
+/// Smooth unit normals: area-weighted face normals averaged over every vertex at one
+/// position (bit-equal), +Y where they cancel.
+pub(crate) fn smooth_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
+    let mut weld: std::collections::HashMap<[u32; 3], usize> = Default::default();
+    let welded: Vec<usize> = positions
+        .iter()
+        .map(|p| {
+            let key = p.to_array().map(|x| (x + 0.0).to_bits());
+            let n = weld.len();
+            *weld.entry(key).or_insert(n)
+        })
+        .collect();
+    let mut accum = vec![Vec3::ZERO; weld.len()];
+    for t in triangles {
+        let [a, b, c] = t.map(|i| positions[i as usize]);
+        let n = (b - a).cross(c - a);
+        if n.is_finite() {
+            for &i in t {
+                accum[welded[i as usize]] += n;
+            }
+        }
+    }
+    welded.iter().map(|&w| document::unit(accum[w])).collect()
+}
+
 /// The model's own layout: `TEXCOORD_0` when every primitive has it.
 fn own_uvs(read: &sdf_model::Model) -> Option<Vec<Vec2>> {
     let mut uvs = Vec::new();
@@ -68,6 +118,7 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
         uvs: own_uvs(&read),
         positions,
         triangles,
+        normals: Vec::new(),
         warnings: read.warnings.clone(),
         files: read.files.clone(),
         ..Model::default()
@@ -113,6 +164,7 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
         })
         .collect();
     out.document = document::from_obj(&views, &name)?;
+    out.normals = vertex_normals(&read, &out.positions, &out.triangles);
     Ok(out)
 }
 
@@ -158,6 +210,8 @@ fn from_gltf(read: sdf_model::Model) -> Result<Model> {
                 first_triangle,
                 triangle_count: p.triangles.len() as u32,
                 flipped: p.flipped,
+                world: p.world,
+                has_normals: p.normals.is_some(),
             };
             first_vertex += part.vertex_count;
             first_triangle += part.triangle_count;
@@ -166,6 +220,7 @@ fn from_gltf(read: sdf_model::Model) -> Result<Model> {
         .collect();
     Ok(Model {
         uvs: own_uvs(&read),
+        normals: vertex_normals(&read, &positions, &triangles),
         positions,
         triangles,
         warnings: read.warnings.clone(),

@@ -1,6 +1,7 @@
 //! `sdf-bake`: the command-line front end. Parses arguments, builds textures through
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
+use sdf_bake::maps::{self, MapKind, MapSet};
 use sdf_bake::{bake, export, load, output, preview, raster};
 
 use anyhow::{Context, Result, bail};
@@ -44,9 +45,17 @@ struct Args {
     /// generate an atlas (auto); always keep them; always generate.
     #[arg(long, value_enum, default_value_t = UvMode::Auto, conflicts_with = "flat")]
     uv: UvMode,
-    /// Samples per texel (supersampling; 1 samples the texel centre).
-    #[arg(long, default_value_t = 1, conflicts_with = "flat")]
+    /// Samples per texel or pixel (supersampling, antialiased edges; 1 samples the centre).
+    #[arg(long, default_value_t = 1)]
     samples: usize,
+    /// Maps to write, comma-separated: basecolor, height, normal, roughness, metallic, id
+    /// [default: basecolor,normal,roughness,metallic on a model, basecolor with --flat].
+    /// The base colour is always written (the glTF's baseColorTexture, or -o with --flat);
+    /// on a model normal, roughness and metallic go into the glTF material (roughness and
+    /// metallic together as metallicRoughnessTexture, G and B), height (16-bit) and id as
+    /// OUT_height.png and OUT_id.png beside the output; with --flat each is OUT_<map>.png.
+    #[arg(long, value_name = "LIST")]
+    maps: Option<String>,
     /// Write the surface graph (positions, label and region per point, faces) as PLY.
     #[arg(long, value_name = "OUT.ply", conflicts_with = "flat")]
     dump_graph: Option<PathBuf>,
@@ -153,7 +162,32 @@ fn flat_only(args: &Args) {
         .exit();
 }
 
+/// The maps asked for (`--maps`, else the mode's default), base colour always among them.
+fn map_set(args: &Args) -> Result<MapSet> {
+    let default = if args.flat {
+        "basecolor"
+    } else {
+        MapSet::DEFAULT
+    };
+    MapSet::parse(&format!(
+        "basecolor,{}",
+        args.maps.as_deref().unwrap_or(default)
+    ))
+}
+
+/// `OUT_<map>.png` beside `output`.
+fn map_path(output: &Path, kind: MapKind) -> PathBuf {
+    let stem = output
+        .file_stem()
+        .map_or("texture".into(), |s| s.to_string_lossy().into_owned());
+    output.with_file_name(format!("{stem}_{}.png", kind.name()))
+}
+
 fn run(args: Args) -> Result<()> {
+    let maps = map_set(&args)?;
+    if args.samples == 0 || args.samples > 64 {
+        bail!("--samples must be between 1 and 64");
+    }
     if args.list_presets {
         for (name, _) in sdf_core::preset::BUILTIN {
             let p = Preset::builtin(name)?;
@@ -166,7 +200,7 @@ fn run(args: Args) -> Result<()> {
         return Ok(());
     }
     if !args.flat {
-        return run_model(&args);
+        return run_model(&args, &maps);
     }
     if args.model.is_some() {
         bail!("--flat renders without a model: drop the model path or --flat");
@@ -183,6 +217,15 @@ fn run(args: Args) -> Result<()> {
         path: output.clone(),
         extensions: &["png"],
     }];
+    for &kind in maps.kinds() {
+        if kind != MapKind::BaseColor {
+            planned.push(Planned {
+                option: "--maps",
+                path: map_path(&output, kind),
+                extensions: &["png"],
+            });
+        }
+    }
     if let Some(exr) = &args.exr {
         planned.push(Planned {
             option: "--exr",
@@ -219,8 +262,13 @@ fn run(args: Args) -> Result<()> {
     bar.set_message(format!("rendering {}", preset.name()));
     let tick = |rows: usize| bar.inc(rows as u64);
     let t1 = Instant::now();
-    let (rgb, exr) = if args.exr.is_some() {
-        let samples = texture.render(n, n, evaluator, Some(&tick), |s| *s);
+    let more = args.exr.is_some() || maps.kinds().len() > 1;
+    let (rgb, exr) = if more || args.samples > 1 {
+        let samples = if args.samples > 1 {
+            render_supersampled(&texture, n, args.samples, evaluator, &tick)
+        } else {
+            texture.render(n, n, evaluator, Some(&tick), |s| *s)
+        };
         let rgb: Vec<[u8; 3]> = samples.iter().map(|s| encode_srgb(s.colour)).collect();
         (rgb, Some(samples))
     } else {
@@ -229,11 +277,16 @@ fn run(args: Args) -> Result<()> {
             None,
         )
     };
+    let normals =
+        (args.exr.is_some() || maps.has(MapKind::Normal)).then(|| flat_normals(&texture, n));
     bar.finish_and_clear();
     let t_render = t1.elapsed();
 
     let mut set = OutputSet::new("sdf-bake");
     output::write_png(&mut set, &output, n, n, &rgb)?;
+    if let Some(samples) = &exr {
+        write_flat_maps(&mut set, &output, &maps, n, samples, normals.as_deref())?;
+    }
     if let (Some(path), Some(samples)) = (&args.exr, exr) {
         let channel =
             |f: &dyn Fn(&sdf_core::Sample) -> f32| samples.iter().map(f).collect::<Vec<f32>>();
@@ -247,10 +300,16 @@ fn run(args: Args) -> Result<()> {
                 ("R", channel(&|s| s.colour[0])),
                 ("G", channel(&|s| s.colour[1])),
                 ("B", channel(&|s| s.colour[2])),
-                ("field", channel(&|s| s.field.clamp(-1.0e4, 1.0e4))),
+                ("field", channel(&|s| s.field)),
                 ("region", channel(&|s| id(s.region))),
                 ("label", channel(&|s| id(s.label))),
                 ("weight", channel(&|s| s.weight)),
+                ("height", channel(&|s| s.height)),
+                ("roughness", channel(&|s| s.roughness)),
+                ("metallic", channel(&|s| s.metallic)),
+                ("normal.X", normal_channel(normals.as_deref(), 0)),
+                ("normal.Y", normal_channel(normals.as_deref(), 1)),
+                ("normal.Z", normal_channel(normals.as_deref(), 2)),
             ],
         )?;
     }
@@ -274,9 +333,130 @@ fn run(args: Args) -> Result<()> {
     Ok(())
 }
 
-/// Every file a model bake writes: the model (with its `.bin` and `.png` beside a `.gltf`),
-/// its texture-state file and the optional extras.
-fn planned_model_outputs(args: &Args, output: &Path) -> Vec<Planned<'static>> {
+/// One coordinate of every flat normal (`(0, 0, 1)` where none were computed).
+fn normal_channel(normals: Option<&[[f32; 3]]>, k: usize) -> Vec<f32> {
+    normals.map_or_else(Vec::new, |n| n.iter().map(|v| v[k]).collect())
+}
+
+/// A flat texture averaged over `samples` points per pixel (a centred Hammersley set, as
+/// the model bake's texels), rows in parallel: edges antialiased.
+fn render_supersampled(
+    texture: &sdf_core::FlatTexture,
+    n: usize,
+    samples: usize,
+    evaluator: Evaluator,
+    tick: &(dyn Fn(usize) + Sync),
+) -> Vec<sdf_core::Sample> {
+    let offsets = bake::sample_offsets(samples);
+    let mut out = vec![sdf_core::Sample::default(); n * n];
+    out.par_chunks_mut(n).enumerate().for_each(|(y, row)| {
+        for (x, px) in row.iter_mut().enumerate() {
+            let mut acc = sdf_core::Sample::default();
+            for (k, o) in offsets.iter().enumerate() {
+                let p = Vec2::new((x as f32 + o.x) / n as f32, (y as f32 + o.y) / n as f32);
+                let s = texture.evaluate(p, evaluator);
+                if k == 0 {
+                    acc = s;
+                    continue;
+                }
+                for c in 0..3 {
+                    acc.colour[c] += s.colour[c];
+                }
+                acc.height += s.height;
+                acc.roughness += s.roughness;
+                acc.metallic += s.metallic;
+            }
+            let k = offsets.len() as f32;
+            acc.colour = acc.colour.map(|c| c / k);
+            acc.height /= k;
+            acc.roughness /= k;
+            acc.metallic /= k;
+            *px = acc;
+        }
+        tick(1);
+    });
+    out
+}
+
+/// Tangent-space normals of a flat texture at pixel centres, from the analytic height
+/// gradient: +X right, +Y up the image (glTF's convention), `z` toward the viewer.
+fn flat_normals(texture: &sdf_core::FlatTexture, n: usize) -> Vec<[f32; 3]> {
+    let depth = texture.texture().params().maps.depth;
+    let mut out = vec![[0.0f32, 0.0, 1.0]; n * n];
+    out.par_chunks_mut(n).enumerate().for_each(|(y, row)| {
+        for (x, px) in row.iter_mut().enumerate() {
+            let p = Vec2::new((x as f32 + 0.5) / n as f32, (y as f32 + 0.5) / n as f32);
+            let p = if texture.is_periodic() {
+                p - p.floor()
+            } else {
+                p
+            };
+            if let Some(face) = texture.locate(p) {
+                let (_, g) = texture.texture().height_gradient(p, face);
+                // Texture y points down the image, tangent-space Y up.
+                let v = glam::Vec3::new(-depth * g[0], depth * g[1], 1.0).normalize();
+                *px = v.to_array();
+            }
+        }
+    });
+    out
+}
+
+/// A flat texture's maps beyond the base colour, as `OUT_<map>.png`.
+fn write_flat_maps(
+    set: &mut OutputSet,
+    output: &Path,
+    maps: &MapSet,
+    n: usize,
+    samples: &[sdf_core::Sample],
+    normals: Option<&[[f32; 3]]>,
+) -> Result<()> {
+    for &kind in maps.kinds() {
+        let bytes = match kind {
+            MapKind::BaseColor => continue,
+            MapKind::Height => {
+                let h: Vec<u16> = samples
+                    .iter()
+                    .map(|s| maps::encode_unit16(s.height))
+                    .collect();
+                maps::encode_png16(n, n, &h)?
+            }
+            MapKind::Roughness | MapKind::Metallic => {
+                let v: Vec<u8> = samples
+                    .iter()
+                    .map(|s| {
+                        maps::encode_unit8(if kind == MapKind::Roughness {
+                            s.roughness
+                        } else {
+                            s.metallic
+                        })
+                    })
+                    .collect();
+                maps::encode_png8(n, n, &v)?
+            }
+            MapKind::Normal => {
+                let v: Vec<[u8; 3]> = normals
+                    .expect("normals computed when asked for")
+                    .iter()
+                    .map(|&v| maps::encode_normal(v))
+                    .collect();
+                output::encode_png(n, n, &v)?
+            }
+            MapKind::Id => {
+                let v: Vec<[u8; 3]> = samples.iter().map(|s| maps::id_colour(s.label)).collect();
+                output::encode_png(n, n, &v)?
+            }
+        };
+        set.write(&map_path(output, kind), |f| {
+            std::io::Write::write_all(f, &bytes)
+        })?;
+    }
+    Ok(())
+}
+
+/// Every file a model bake writes: the model (with its `.bin` and images beside a `.gltf`),
+/// its texture-state file, the maps outside the glTF and the optional extras.
+fn planned_model_outputs(args: &Args, maps: &MapSet, output: &Path) -> Vec<Planned<'static>> {
     let plan = |option, path: PathBuf, extensions| Planned {
         option,
         path,
@@ -289,7 +469,19 @@ fn planned_model_outputs(args: &Args, output: &Path) -> Vec<Planned<'static>> {
     if is_gltf {
         // export::write_gltf names these after the model's stem.
         planned.push(plan("-o", output.with_extension("bin"), &["bin"]));
-        planned.push(plan("-o", output.with_extension("png"), &["png"]));
+        let [base, normal, mr] = export::image_names(output);
+        planned.push(plan("-o", base, &["png"]));
+        if maps.has(MapKind::Normal) {
+            planned.push(plan("--maps", normal, &["png"]));
+        }
+        if maps.metallic_roughness() {
+            planned.push(plan("--maps", mr, &["png"]));
+        }
+    }
+    for kind in [MapKind::Height, MapKind::Id] {
+        if maps.has(kind) {
+            planned.push(plan("--maps", map_path(output, kind), &["png"]));
+        }
     }
     planned.push(plan("-o", output.with_extension("sdfstate"), &["sdfstate"]));
     let extras = [
@@ -356,7 +548,7 @@ fn load_preset(args: &Args) -> Result<Preset> {
 
 /// Bakes the preset onto a model: load, weld, relax, graph, label, lay out UVs, bake, write
 /// the textured model, its texture-state file and whatever else was asked for.
-fn run_model(args: &Args) -> Result<()> {
+fn run_model(args: &Args, maps: &MapSet) -> Result<()> {
     let Some(path) = &args.model else {
         bail!("give a model file (.obj, .gltf, .glb), or --flat for a flat texture");
     };
@@ -375,9 +567,6 @@ fn run_model(args: &Args) -> Result<()> {
     if !(args.azimuth.is_finite() && args.elevation.is_finite()) {
         bail!("--azimuth and --elevation must be finite numbers of degrees");
     }
-    if args.samples == 0 || args.samples > 64 {
-        bail!("--samples must be between 1 and 64");
-    }
     let size = args.size.unwrap_or(2048);
     check_size(size)?;
     let output = match &args.output {
@@ -390,7 +579,7 @@ fn run_model(args: &Args) -> Result<()> {
             PathBuf::from(format!("{stem}_{}.glb", preset.name()))
         }
     };
-    let planned = planned_model_outputs(args, &output);
+    let planned = planned_model_outputs(args, maps, &output);
     let preset_file = Path::new(&args.preset);
     let inputs: Vec<&Path> = [path.as_path(), preset_file]
         .into_iter()
@@ -490,10 +679,62 @@ fn run_model(args: &Args) -> Result<()> {
             out[i] = s;
         }
     };
+    // Normal maps: MikkTSpace tangents on the layout's vertices, and per texel the analytic
+    // height gradient turned into the tangent frame there.
+    let want_normals = maps.has(MapKind::Normal) || args.exr.is_some();
+    let layout_normals: Vec<glam::Vec3> = match &layout.generated {
+        None => model.normals.clone(),
+        Some(a) => a
+            .vertex_source
+            .iter()
+            .map(|&v| model.normals[v as usize])
+            .collect(),
+    };
+    let tangents = want_normals.then(|| {
+        let positions: Vec<glam::Vec3> = match &layout.generated {
+            None => model.positions.clone(),
+            Some(a) => a
+                .vertex_source
+                .iter()
+                .map(|&v| model.positions[v as usize])
+                .collect(),
+        };
+        maps::tangents(&positions, &layout_normals, uvs, triangles)
+    });
+    let depth = surface.texture().params().maps.depth;
+    let normals = |queries: &[(u32, [f32; 3])], out: &mut [[f32; 3]]| {
+        let Some(tangents) = &tangents else { return };
+        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
+            .iter()
+            .enumerate()
+            .filter_map(|(i, &(t, bary))| Some((mesh.from_input(t, bary)?, i)))
+            .unzip();
+        let mut found = vec![None; kept.len()];
+        surface.height_gradients(&kept, &mut found);
+        for (i, g) in slots.into_iter().zip(found) {
+            let Some((_, g)) = g else { continue };
+            let (t, bary) = queries[i];
+            let corners = triangles[t as usize];
+            let (mut n, mut tan) = (glam::Vec3::ZERO, glam::Vec3::ZERO);
+            for (&v, &b) in corners.iter().zip(&bary) {
+                n += layout_normals[v as usize] * b;
+                let tv = tangents[v as usize];
+                tan += glam::Vec3::new(tv[0], tv[1], tv[2]) * b;
+            }
+            let w = tangents[corners[0] as usize][3];
+            out[i] = maps::tangent_space_normal(g * depth, n, tan, w).to_array();
+        }
+    };
     let bar = progress.bar(size as u64, format!("baking {size}²"));
-    let baked = bake::bake(uvs, triangles, size, args.samples, &evaluate, &|rows| {
-        bar.inc(rows as u64)
-    })
+    let baked = bake::bake(
+        uvs,
+        triangles,
+        size,
+        args.samples,
+        &evaluate,
+        want_normals.then_some(&normals as &bake::Normals),
+        &|rows| bar.inc(rows as u64),
+    )
     .with_context(|| format!("cannot bake {}", path.display()))?;
     bar.finish_and_clear();
     let srgb: Vec<[u8; 3]> = baked
@@ -507,6 +748,58 @@ fn run_model(args: &Args) -> Result<()> {
     let t = Instant::now();
     let mut set = OutputSet::new("sdf-bake");
     let png = output::encode_png(size, size, &srgb)?;
+    let normal_png = if maps.has(MapKind::Normal) {
+        let v: Vec<[u8; 3]> = baked
+            .texels
+            .par_iter()
+            .map(|t| maps::encode_normal(t.normal))
+            .collect();
+        Some(output::encode_png(size, size, &v)?)
+    } else {
+        None
+    };
+    let mr_png = if maps.metallic_roughness() {
+        let v: Vec<[u8; 3]> = baked
+            .texels
+            .par_iter()
+            .map(|t| {
+                [
+                    255,
+                    maps::encode_unit8(t.roughness),
+                    maps::encode_unit8(t.metallic),
+                ]
+            })
+            .collect();
+        Some(output::encode_png(size, size, &v)?)
+    } else {
+        None
+    };
+    if maps.has(MapKind::Height) {
+        let h: Vec<u16> = baked
+            .texels
+            .par_iter()
+            .map(|t| maps::encode_unit16(t.height))
+            .collect();
+        let bytes = maps::encode_png16(size, size, &h)?;
+        set.write(&map_path(&output, MapKind::Height), |f| {
+            std::io::Write::write_all(f, &bytes)
+        })?;
+    }
+    if maps.has(MapKind::Id) {
+        let label = |l: f32| if l < 0.0 { u32::MAX } else { l as u32 };
+        let v: Vec<[u8; 3]> = baked
+            .texels
+            .par_iter()
+            .map(|t| maps::id_colour(label(t.label)))
+            .collect();
+        let bytes = output::encode_png(size, size, &v)?;
+        set.write(&map_path(&output, MapKind::Id), |f| {
+            std::io::Write::write_all(f, &bytes)
+        })?;
+    }
+    if maps.has(MapKind::Normal) {
+        warn_replaced_maps(&model, &progress, path);
+    }
     let export_layout = match &layout.generated {
         None => export::Layout::Kept,
         Some(a) => export::Layout::Generated {
@@ -515,7 +808,17 @@ fn run_model(args: &Args) -> Result<()> {
             triangles: &a.triangles,
         },
     };
-    export::write_gltf(&mut set, &output, &model, &export_layout, &png)?;
+    let textures = export::Textures {
+        base_colour: Some(&png),
+        normal: normal_png.as_deref(),
+        metallic_roughness: mr_png.as_deref(),
+        tangents: if maps.has(MapKind::Normal) {
+            tangents.as_deref()
+        } else {
+            None
+        },
+    };
+    export::write_gltf(&mut set, &output, &model, &export_layout, &textures)?;
     let state_path = output.with_extension("sdfstate");
     let state = surface.state(&preset).to_bytes();
     set.write(&state_path, |f| std::io::Write::write_all(f, &state))?;
@@ -600,6 +903,38 @@ fn run_model(args: &Args) -> Result<()> {
         eprintln!("graph: {}", surface.graph().stats());
     }
     Ok(())
+}
+
+/// Says which of the model's own normal maps and tangents the baked normal map replaces
+/// (they are not combined: the model's map may use other UVs, and a combined map would need
+/// both in one tangent frame).
+fn warn_replaced_maps(model: &load::Model, progress: &Progress, path: &Path) {
+    let json = &model.document.json;
+    let mut materials: Vec<usize> = model
+        .document
+        .parts
+        .iter()
+        .filter_map(|p| json["meshes"][p.mesh]["primitives"][p.primitive]["material"].as_u64())
+        .map(|m| m as usize)
+        .collect();
+    materials.sort_unstable();
+    materials.dedup();
+    let replaced: Vec<String> = materials
+        .into_iter()
+        .filter(|&m| json["materials"][m]["normalTexture"].is_object())
+        .map(|m| {
+            json["materials"][m]["name"]
+                .as_str()
+                .map_or(format!("material {m}"), |n| format!("material `{n}`"))
+        })
+        .collect();
+    if !replaced.is_empty() {
+        progress.warn(&format!(
+            "{}: the baked normal map (and TANGENTs) replace the normal map of {}",
+            path.display(),
+            replaced.join(", ")
+        ));
+    }
 }
 
 /// The UV layout to bake into: the model's own, or a generated atlas.

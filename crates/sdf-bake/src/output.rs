@@ -52,8 +52,10 @@ pub fn write_exr(
     Ok(())
 }
 
-/// Writes a baked atlas as EXR: linear `R`, `G`, `B`, the signed `field`, `region` and
-/// `label` ids (`-1`: none) and the `coverage` mask (1 where a triangle covers the texel, 0 in
+/// Writes a baked atlas as EXR: linear `R`, `G`, `B`, the signed `field` (bounded, see
+/// [`sdf_core::Sample::field`]), `region` and `label` ids (`-1`: none), linear `height`
+/// (`[0, 1]`), the tangent-space normal `normal.X`, `normal.Y`, `normal.Z` (`[−1, 1]`,
+/// `(0, 0, 1)` where no normal map was baked), `roughness`, `metallic`, and the `coverage` mask (1 where a triangle covers the texel, 0 in
 /// the dilated gutter). Channels are read straight from the texels, so no copy of the image
 /// is made (a 4096² bake stays well under 1 GiB).
 pub fn write_exr_texels(
@@ -72,6 +74,12 @@ pub fn write_exr_texels(
         .with_channel("region")
         .with_channel("label")
         .with_channel("coverage")
+        .with_channel("height")
+        .with_channel("normal.X")
+        .with_channel("normal.Y")
+        .with_channel("normal.Z")
+        .with_channel("roughness")
+        .with_channel("metallic")
         .with_pixel_fn(|p: Vec2<usize>| {
             let i = p.y() * size + p.x();
             let t = &texels[i];
@@ -83,6 +91,12 @@ pub fn write_exr_texels(
                 t.region,
                 t.label,
                 if coverage[i] { 1.0f32 } else { 0.0 },
+                t.height,
+                t.normal[0],
+                t.normal[1],
+                t.normal[2],
+                t.roughness,
+                t.metallic,
             )
         });
     let layer = Layer::new(

@@ -290,6 +290,25 @@ impl SurfaceTexture {
         }
     }
 
+    /// The height ([`Sample::height`]) and its analytic gradient at input-surface points
+    /// (as [`SurfaceTexture::evaluate_many`] takes them), per unit of `sqrt(area)` and in the
+    /// model's axes (the graph is the model scaled), lying in the plane of the graph face the
+    /// point projects to ([`sdf_core::Texture::height_gradient`]). `None` where the graph
+    /// does not cover the point.
+    pub fn height_gradients(&self, queries: &[(u32, [f32; 3])], out: &mut [Option<(f32, Vec3)>]) {
+        assert_eq!(queries.len(), out.len(), "one output per query");
+        let mut located = vec![None; queries.len()];
+        self.graph.locate_many(queries, &mut located);
+        for (o, loc) in out.iter_mut().zip(located) {
+            *o = loc.map(|loc| {
+                let (h, g) = self
+                    .texture
+                    .height_gradient(loc.position / self.unit, loc.face);
+                (h, Vec3::from_array(g))
+            });
+        }
+    }
+
     /// The signed fields `[dI, dE, dN]` of region `r` at an input-surface point (in units of
     /// `sqrt(area)`), or `None` where the region does not reach.
     pub fn region_fields(&self, triangle: u32, bary: [f32; 3], r: u32) -> Option<[f32; 3]> {
