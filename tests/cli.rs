@@ -560,7 +560,8 @@ fn builtin_model_bakes_to_a_valid_textured_glb_with_a_state_file() {
     assert!(state.is_file(), "the texture state sits beside the model");
     validate_gltf(&glb);
     let (doc, images) = read_gltf(&glb);
-    assert_eq!(images.len(), 1);
+    // The default maps: base colour, normal, metallic-roughness.
+    assert_eq!(images.len(), 3);
     assert_eq!((images[0].width, images[0].height), (256, 256));
     for mesh in doc.meshes() {
         for prim in mesh.primitives() {
@@ -800,8 +801,9 @@ fn a_real_gltf_keeps_its_nodes_and_materials() {
             .map(|n| n.name().map(str::to_string))
             .collect::<Vec<_>>()
     );
-    // The duck's own texture stays embedded beside the baked one.
-    assert_eq!(images.len(), 2);
+    // The duck's own texture stays embedded beside the three baked maps (base colour,
+    // normal, metallic-roughness).
+    assert_eq!(images.len(), 4);
 }
 
 /// Bake → render → compare on the built-in model: the viewer's albedo through the baked
@@ -1008,4 +1010,194 @@ fn flat_only_preset_features_are_named_on_a_model() {
     assert!(bake("density-spots").contains("points.density"));
     assert!(bake("ring-boundary").contains("points.rings"));
     assert!(!bake("leopard").contains("no effect"));
+}
+
+/// Reads a float accessor's elements (tightly packed or strided) from an imported glTF.
+fn floats<const N: usize>(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data]) -> Vec<[f32; N]> {
+    let view = acc.view().unwrap();
+    let data = &buffers[view.buffer().index()];
+    let stride = view.stride().unwrap_or(4 * N);
+    let start = view.offset() + acc.offset();
+    (0..acc.count())
+        .map(|i| {
+            std::array::from_fn(|k| {
+                let at = start + i * stride + 4 * k;
+                f32::from_le_bytes(data[at..at + 4].try_into().unwrap())
+            })
+        })
+        .collect()
+}
+
+#[test]
+fn model_maps_are_valid_gltf_with_tangents_unit_normals_and_bounded_heights() {
+    let dir = tempfile::tempdir().unwrap();
+    let args = [
+        "builtin:pebble",
+        "--preset",
+        "giraffe",
+        "--points",
+        "3000",
+        "--size",
+        "256",
+        "--maps",
+        "basecolor,height,normal,roughness,metallic,id",
+        "-o",
+        "p.gltf",
+        "--exr",
+        "p.exr",
+    ];
+    let o = run(dir.path(), &args);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "p.gltf",
+        "p.bin",
+        "p.png",
+        "p_normal.png",
+        "p_metallicRoughness.png",
+        "p_height.png",
+        "p_id.png",
+        "p.exr",
+        "p.sdfstate",
+    ] {
+        assert!(dir.path().join(f).is_file(), "{f} written");
+    }
+    let gltf = dir.path().join("p.gltf");
+    validate_gltf(&gltf);
+    let (doc, buffers, _) = gltf::import(&gltf).unwrap();
+    for mesh in doc.meshes() {
+        for prim in mesh.primitives() {
+            let mat = prim.material();
+            let normal = mat.normal_texture().expect("a normal map");
+            assert_eq!(normal.scale(), 1.0);
+            let pbr = mat.pbr_metallic_roughness();
+            assert!(pbr.metallic_roughness_texture().is_some());
+            assert_eq!((pbr.metallic_factor(), pbr.roughness_factor()), (1.0, 1.0));
+            let t = floats::<4>(&prim.get(&gltf::Semantic::Tangents).unwrap(), &buffers);
+            let n = floats::<3>(&prim.get(&gltf::Semantic::Normals).unwrap(), &buffers);
+            assert_eq!(t.len(), n.len());
+            for (t, n) in t.iter().zip(&n) {
+                let len = (t[0] * t[0] + t[1] * t[1] + t[2] * t[2]).sqrt();
+                let dot = t[0] * n[0] + t[1] * n[1] + t[2] * n[2];
+                assert!((len - 1.0).abs() < 1e-4 && dot.abs() < 1e-3, "{t:?} {n:?}");
+                assert!(t[3] == 1.0 || t[3] == -1.0);
+            }
+        }
+    }
+    // The normal map: unit normals (to 8-bit rounding), facing out, some tilted.
+    let nm = image::open(dir.path().join("p_normal.png"))
+        .unwrap()
+        .to_rgb8();
+    let mut tilted = 0;
+    for p in nm.pixels() {
+        let v = p.0.map(|c| c as f32 / 255.0 * 2.0 - 1.0);
+        let len = (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt();
+        assert!((len - 1.0).abs() < 0.02 && v[2] > 0.0, "{v:?}");
+        tilted += usize::from(v[2] < 0.98);
+    }
+    assert!(tilted > 500, "{tilted} tilted texels");
+    // Height: 16-bit, raised patches reach the plateau.
+    let h = image::open(dir.path().join("p_height.png")).unwrap();
+    let h = h.as_luma16().expect("a 16-bit grey height map");
+    assert!(h.pixels().any(|p| p.0[0] == 65535) && h.pixels().any(|p| p.0[0] == 0));
+    // EXR: the field is finite and bounded, heights in [0, 1], normals unit length.
+    let exr = exr::prelude::read_all_flat_layers_from_file(dir.path().join("p.exr")).unwrap();
+    let layer = &exr.layer_data[0];
+    let channel = |name: &str| -> Vec<f32> {
+        let c = layer
+            .channel_data
+            .list
+            .iter()
+            .find(|c| c.name.to_string() == name)
+            .unwrap_or_else(|| panic!("no {name} channel"));
+        c.sample_data.values_as_f32().collect()
+    };
+    let (field, height) = (channel("field"), channel("height"));
+    assert!(field.iter().all(|f| f.is_finite() && f.abs() < 1.0));
+    assert!(height.iter().all(|h| (0.0..=1.0).contains(h)));
+    let (x, y, z) = (
+        channel("normal.X"),
+        channel("normal.Y"),
+        channel("normal.Z"),
+    );
+    for i in 0..x.len() {
+        let len = (x[i] * x[i] + y[i] * y[i] + z[i] * z[i]).sqrt();
+        assert!((len - 1.0).abs() < 1e-4);
+    }
+    // Bit-identical on one thread.
+    let again = tempfile::tempdir().unwrap();
+    let o = bin()
+        .current_dir(again.path())
+        .env("RAYON_NUM_THREADS", "1")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    for f in [
+        "p.bin",
+        "p_normal.png",
+        "p_metallicRoughness.png",
+        "p_height.png",
+        "p_id.png",
+        "p.exr",
+    ] {
+        assert!(
+            std::fs::read(dir.path().join(f)).unwrap()
+                == std::fs::read(again.path().join(f)).unwrap(),
+            "{f} differs between 1 thread and the default"
+        );
+    }
+}
+
+#[test]
+fn flat_maps_tile_and_take_samples() {
+    let dir = tempfile::tempdir().unwrap();
+    let o = run(
+        dir.path(),
+        &[
+            "--flat",
+            "--preset",
+            "tortoise-shell",
+            "--size",
+            "64",
+            "--tileable",
+            "--samples",
+            "4",
+            "--maps",
+            "height,normal,roughness,metallic,id",
+            "-o",
+            "t.png",
+        ],
+    );
+    assert!(o.status.success(), "{}", stderr(&o));
+    for m in ["", "_height", "_normal", "_roughness", "_metallic", "_id"] {
+        let f = dir.path().join(format!("t{m}.png"));
+        let img = image::open(&f).unwrap();
+        assert_eq!((img.width(), img.height()), (64, 64), "{m}");
+    }
+    assert!(
+        image::open(dir.path().join("t_height.png"))
+            .unwrap()
+            .as_luma16()
+            .is_some()
+    );
+    assert_eq!(files_in(dir.path()).len(), 6);
+}
+
+#[test]
+fn unknown_map_names_give_one_clear_error_and_no_file() {
+    for args in [
+        &["builtin:pebble", "--maps", "basecolor,gloss"][..],
+        &["--flat", "--maps", "bump", "-o", "x.png"][..],
+    ] {
+        let dir = tempfile::tempdir().unwrap();
+        let o = run(dir.path(), args);
+        assert!(!o.status.success());
+        let err = stderr(&o);
+        assert_eq!(err.lines().count(), 1, "{err}");
+        assert!(
+            err.contains("unknown map") && err.contains("normal"),
+            "{err}"
+        );
+        assert!(files_in(dir.path()).is_empty(), "no file written");
+    }
 }
