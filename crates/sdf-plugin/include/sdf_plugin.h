@@ -24,7 +24,12 @@ typedef struct SdfTexture SdfTexture;
 /* The pattern at one point. */
 typedef struct SdfSample {
     float colour[3];  /* linear RGB */
-    float field;      /* signed field of the dominant region: < 0 inside it, 0 on its edge */
+    /* Signed field of the dominant region, in units of sqrt(surface area): < 0 inside
+     * it, 0 on its edge. Always finite and within [-L, L], L the widest contour window
+     * (a little over the longest edge of the surface graph): it equals dN - K while
+     * |dN - K| <= L/2 and then saturates smoothly (C1) toward -L deep inside a region,
+     * where no contour window reaches and dN is no distance. */
+    float field;
     uint32_t region;  /* dominant region, UINT32_MAX if none */
     uint32_t label;   /* its label, UINT32_MAX if none */
     float weight;     /* sum of blend weights (about 1 where regions tile the surface) */

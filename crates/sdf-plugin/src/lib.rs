@@ -30,7 +30,8 @@ use std::path::Path;
 pub struct SdfSample {
     /// Linear RGB.
     pub colour: [f32; 3],
-    /// Signed field of the dominant region.
+    /// Signed field of the dominant region: finite, within `[−L, L]`
+    /// ([`sdf_core::Sample::field`]).
     pub field: f32,
     /// Dominant region, `u32::MAX` if none.
     pub region: u32,

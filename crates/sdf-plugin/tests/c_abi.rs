@@ -239,3 +239,49 @@ fn the_model_check_tells_the_right_model() {
         sdf_plugin::sdf_texture_free(t);
     }
 }
+
+/// `SdfSample.field` is finite and within the documented `[−L, L]` everywhere, also deep
+/// inside a patch far wider than the contour windows (it used to be −5e17 there).
+#[test]
+fn the_field_is_finite_and_bounded_deep_inside_a_patch() {
+    let dir = tempfile::tempdir().unwrap();
+    let mesh = test_shapes::icosphere(2.0, 3).weld().unwrap();
+    let mut preset = sdf_core::Preset::builtin("giraffe").unwrap();
+    preset.set("points.spacing", "0.02").unwrap();
+    preset.set("labels.site-spacing", "0.8").unwrap();
+    let texture = SurfaceTexture::build(
+        &mesh,
+        &preset.spec().unwrap(),
+        &SurfaceOptions {
+            seed: 3,
+            points: None,
+            spacing: None,
+        },
+    )
+    .unwrap();
+    let limit = texture.texture().field_limit();
+    let state = dir.path().join("ball.sdfstate");
+    std::fs::write(&state, texture.state(&preset).to_bytes()).unwrap();
+    let c = std::ffi::CString::new(state.to_str().unwrap()).unwrap();
+    let mut deep = 0;
+    // SAFETY: a NUL-terminated path, 3 floats per point, one sample out; freed at the end.
+    unsafe {
+        let t = sdf_plugin::sdf_texture_load(c.as_ptr());
+        assert!(!t.is_null());
+        for i in 0..400 {
+            let a = i as f32 * 0.37;
+            let p = [
+                a.cos() * a.sin() * 2.0,
+                (0.7 * a).cos() * 2.0,
+                a.sin() * 2.0,
+            ];
+            let mut s = sdf_plugin::SdfSample::default();
+            if sdf_plugin::sdf_texture_evaluate(t, p.as_ptr(), &mut s) == 1 {
+                assert!(s.field.is_finite() && s.field.abs() <= limit, "{}", s.field);
+                deep += usize::from(s.field < -0.5 * limit);
+            }
+        }
+        sdf_plugin::sdf_texture_free(t);
+    }
+    assert!(deep > 0, "no point deep inside a patch");
+}
