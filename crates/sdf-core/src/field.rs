@@ -220,7 +220,13 @@ impl<P: Position> Segment<P> {
             return None;
         }
         // term = w · h2^(−m/2).
-        let hm = h2.powf(-0.5 * m);
+        let half = 0.5 * m;
+        let hm = if half == half.round() && half.abs() <= 16.0 {
+            // Even orders (the default 8): an integer power, far cheaper than `powf`.
+            h2.powi(-(half as i32))
+        } else {
+            h2.powf(-half)
+        };
         let dhm = -0.5 * m * hm / h2;
         let mut g = [0.0; 3];
         for k in 0..dim {
