@@ -5,7 +5,6 @@
 use anyhow::{Result, bail};
 use glam::{Vec2, Vec3};
 use serde_json::{Value, json};
-use std::collections::HashMap;
 
 /// A glTF document as read: everything the output must keep.
 #[derive(Clone, Debug, Default)]
@@ -190,33 +189,14 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
     let (mut first_vertex, mut first_triangle) = (0u32, 0u32);
     // Smooth normals across objects and UV seams: average face normals over every vertex at
     // the same position.
-    let all_positions: Vec<Vec3> = objects
-        .iter()
-        .flat_map(|o| o.positions.iter().copied())
-        .collect();
-    let mut weld: HashMap<[u32; 3], usize> = HashMap::new();
-    let welded: Vec<usize> = all_positions
-        .iter()
-        .map(|p| {
-            let key = p.to_array().map(|x| (x + 0.0).to_bits());
-            let n = weld.len();
-            *weld.entry(key).or_insert(n)
-        })
-        .collect();
-    let mut accum = vec![Vec3::ZERO; weld.len()];
-    let mut base = 0usize;
+    let mut all_positions: Vec<Vec3> = Vec::new();
+    let mut all_triangles: Vec<[u32; 3]> = Vec::new();
     for o in objects {
-        for t in o.triangles {
-            let [a, b, c] = t.map(|i| o.positions[i as usize]);
-            let n = (b - a).cross(c - a); // area-weighted
-            if n.is_finite() {
-                for &i in t {
-                    accum[welded[base + i as usize]] += n;
-                }
-            }
-        }
-        base += o.positions.len();
+        let base = all_positions.len() as u32;
+        all_positions.extend_from_slice(o.positions);
+        all_triangles.extend(o.triangles.iter().map(|t| t.map(|i| base + i)));
     }
+    let smooth = crate::load::smooth_normals(&all_positions, &all_triangles);
     let mut base = 0usize;
     for o in objects {
         if o.triangles.is_empty() {
@@ -228,7 +208,7 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
         let normals: Vec<[f32; 3]> = match o.normals {
             Some(ns) => ns.iter().map(|n| unit(*n).to_array()).collect(),
             None => (0..o.positions.len())
-                .map(|i| unit(accum[welded[base + i]]).to_array())
+                .map(|i| smooth[base + i].to_array())
                 .collect(),
         };
         let mut attributes = json!({

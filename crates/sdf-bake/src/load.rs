@@ -81,26 +81,18 @@ fn vertex_normals(
 /// Smooth unit normals: area-weighted face normals averaged over every vertex at one
 /// position (bit-equal), +Y where they cancel.
 pub(crate) fn smooth_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<Vec3> {
-    let mut weld: std::collections::HashMap<[u32; 3], usize> = Default::default();
-    let welded: Vec<usize> = positions
-        .iter()
-        .map(|p| {
-            let key = p.to_array().map(|x| (x + 0.0).to_bits());
-            let n = weld.len();
-            *weld.entry(key).or_insert(n)
-        })
-        .collect();
-    let mut accum = vec![Vec3::ZERO; weld.len()];
+    let weld = sdf_core::weld::weld(positions);
+    let mut accum = vec![Vec3::ZERO; weld.first.len()];
     for t in triangles {
         let [a, b, c] = t.map(|i| positions[i as usize]);
         let n = (b - a).cross(c - a);
         if n.is_finite() {
             for &i in t {
-                accum[welded[i as usize]] += n;
+                accum[weld.map[i as usize] as usize] += n;
             }
         }
     }
-    welded.iter().map(|&w| document::unit(accum[w])).collect()
+    weld.map.iter().map(|&w| document::unit(accum[w as usize])).collect()
 }
 
 /// The model's own layout: `TEXCOORD_0` when every primitive has it.
