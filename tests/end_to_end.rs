@@ -352,8 +352,15 @@ fn three_uv_sets_mirrored_and_instanced_nodes() {
     assert_eq!(
         base.tex_coord(),
         3,
-        "the normal map keeps TEXCOORD_0; the atlas takes a new set"
+        "the model's other maps keep TEXCOORD_0; the atlas takes a new set"
     );
-    assert_eq!(material.normal_texture().unwrap().tex_coord(), 0);
+    // The baked normal map (default --maps) replaces the model's, on the atlas's set, with
+    // tangents for it.
+    assert_eq!(material.normal_texture().unwrap().tex_coord(), 3);
+    for mesh in doc.meshes() {
+        for prim in mesh.primitives() {
+            assert!(prim.get(&gltf::Semantic::Tangents).is_some());
+        }
+    }
     assert_eq!(doc.nodes().count(), 2);
 }
