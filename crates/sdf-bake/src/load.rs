@@ -92,7 +92,10 @@ pub(crate) fn smooth_normals(positions: &[Vec3], triangles: &[[u32; 3]]) -> Vec<
             }
         }
     }
-    weld.map.iter().map(|&w| document::unit(accum[w as usize])).collect()
+    weld.map
+        .iter()
+        .map(|&w| document::unit(accum[w as usize]))
+        .collect()
 }
 
 /// The model's own layout: `TEXCOORD_0` when every primitive has it.
