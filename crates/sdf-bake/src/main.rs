@@ -20,8 +20,9 @@ use std::time::Instant;
 /// Largest texture side accepted.
 const MAX_SIZE: usize = 16384;
 
-/// Most surface points accepted (about two minutes of relaxation on two cores).
-const MAX_POINTS: usize = 1_000_000;
+// Most surface points accepted (about two minutes of relaxation on two cores): what a
+// texture state may hold.
+use sdf_surface::state::MAX_POINTS;
 
 #[derive(Parser, Debug)]
 #[command(
