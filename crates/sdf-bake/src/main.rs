@@ -687,13 +687,16 @@ fn run_model(args: &Args, maps: &MapSet) -> Result<()> {
 
     let t = Instant::now();
     let (uvs, triangles) = layout.uvs_and_triangles(&model);
-    let evaluate = |queries: &[(u32, [f32; 3])], out: &mut [Option<sdf_core::Sample>]| {
-        // Layout triangle → welded triangle; degenerate ones were dropped and stay unbaked.
-        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
+    // Layout triangle → welded triangle; degenerate ones were dropped and stay unbaked.
+    let on_mesh = |queries: &[(u32, [f32; 3])]| -> (Vec<(u32, [f32; 3])>, Vec<usize>) {
+        queries
             .iter()
             .enumerate()
             .filter_map(|(i, &(t, bary))| Some((mesh.from_input(t, bary)?, i)))
-            .unzip();
+            .unzip()
+    };
+    let evaluate = |queries: &[(u32, [f32; 3])], out: &mut [Option<sdf_core::Sample>]| {
+        let (kept, slots) = on_mesh(queries);
         let mut found = vec![None; kept.len()];
         surface.evaluate_many(&kept, &mut found);
         out.fill(None);
@@ -704,33 +707,29 @@ fn run_model(args: &Args, maps: &MapSet) -> Result<()> {
     // Normal maps: MikkTSpace tangents on the layout's vertices, and per texel the analytic
     // height gradient turned into the tangent frame there.
     let want_normals = maps.has(MapKind::Normal) || args.exr.is_some();
-    let layout_normals: Vec<glam::Vec3> = match &layout.generated {
-        None => model.normals.clone(),
-        Some(a) => a
-            .vertex_source
-            .iter()
-            .map(|&v| model.normals[v as usize])
-            .collect(),
-    };
-    let tangents = want_normals.then(|| {
-        let positions: Vec<glam::Vec3> = match &layout.generated {
-            None => model.positions.clone(),
+    // Per layout vertex: a model attribute, through the atlas's vertex sources if generated.
+    let on_layout = |attribute: &[glam::Vec3]| -> Vec<glam::Vec3> {
+        match &layout.generated {
+            None => attribute.to_vec(),
             Some(a) => a
                 .vertex_source
                 .iter()
-                .map(|&v| model.positions[v as usize])
+                .map(|&v| attribute[v as usize])
                 .collect(),
-        };
-        maps::tangents(&positions, &layout_normals, uvs, triangles)
+        }
+    };
+    // (normals, tangents) of the layout's vertices, only when a normal map is made.
+    let frames = want_normals.then(|| {
+        let normals = on_layout(&model.normals);
+        let tangents = maps::tangents(&on_layout(&model.positions), &normals, uvs, triangles);
+        (normals, tangents)
     });
     let depth = surface.texture().params().maps.depth;
     let normals = |queries: &[(u32, [f32; 3])], out: &mut [[f32; 3]]| {
-        let Some(tangents) = &tangents else { return };
-        let (kept, slots): (Vec<(u32, [f32; 3])>, Vec<usize>) = queries
-            .iter()
-            .enumerate()
-            .filter_map(|(i, &(t, bary))| Some((mesh.from_input(t, bary)?, i)))
-            .unzip();
+        let Some((layout_normals, tangents)) = &frames else {
+            return;
+        };
+        let (kept, slots) = on_mesh(queries);
         let mut found = vec![None; kept.len()];
         surface.height_gradients(&kept, &mut found);
         for (i, g) in slots.into_iter().zip(found) {
@@ -834,11 +833,10 @@ fn run_model(args: &Args, maps: &MapSet) -> Result<()> {
         base_colour: Some(&png),
         normal: normal_png.as_deref(),
         metallic_roughness: mr_png.as_deref(),
-        tangents: if maps.has(MapKind::Normal) {
-            tangents.as_deref()
-        } else {
-            None
-        },
+        tangents: frames
+            .as_ref()
+            .filter(|_| maps.has(MapKind::Normal))
+            .map(|(_, t)| t.as_slice()),
     };
     export::write_gltf(&mut set, &output, &model, &export_layout, &textures)?;
     let state_path = output.with_extension("sdfstate");

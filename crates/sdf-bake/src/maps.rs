@@ -212,36 +212,14 @@ pub fn id_colour(label: u32) -> [u8; 3] {
 
 /// Writes 16-bit grey PNG bytes.
 pub fn encode_png16(width: usize, height: usize, grey: &[u16]) -> Result<Vec<u8>> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    let mut out = Vec::new();
-    let encoder =
-        PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive);
     // The image crate takes 16-bit samples in native byte order.
     let native: Vec<u8> = grey.iter().flat_map(|v| v.to_ne_bytes()).collect();
-    image::ImageEncoder::write_image(
-        encoder,
-        &native,
-        width as u32,
-        height as u32,
-        image::ExtendedColorType::L16,
-    )?;
-    Ok(out)
+    crate::output::encode_png_as(width, height, &native, image::ExtendedColorType::L16)
 }
 
 /// Writes 8-bit grey PNG bytes.
 pub fn encode_png8(width: usize, height: usize, grey: &[u8]) -> Result<Vec<u8>> {
-    use image::codecs::png::{CompressionType, FilterType, PngEncoder};
-    let mut out = Vec::new();
-    let encoder =
-        PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive);
-    image::ImageEncoder::write_image(
-        encoder,
-        grey,
-        width as u32,
-        height as u32,
-        image::ExtendedColorType::L8,
-    )?;
-    Ok(out)
+    crate::output::encode_png_as(width, height, grey, image::ExtendedColorType::L8)
 }
 
 #[cfg(test)]

@@ -113,17 +113,27 @@ pub fn write_exr_texels(
 /// Encodes 8-bit sRGB as PNG bytes (fast compression: baked atlases are large and mostly
 /// smooth, and the bake's time budget is tight).
 pub fn encode_png(width: usize, height: usize, rgb: &[[u8; 3]]) -> Result<Vec<u8>> {
+    encode_png_as(
+        width,
+        height,
+        rgb.as_flattened(),
+        image::ExtendedColorType::Rgb8,
+    )
+}
+
+/// PNG bytes of raw samples in `colour` (fast compression, adaptive filter): the one PNG
+/// encoder of the bake's in-memory images (base colour, maps).
+pub fn encode_png_as(
+    width: usize,
+    height: usize,
+    bytes: &[u8],
+    colour: image::ExtendedColorType,
+) -> Result<Vec<u8>> {
     use image::codecs::png::{CompressionType, FilterType, PngEncoder};
     let mut out = Vec::new();
     let encoder =
         PngEncoder::new_with_quality(&mut out, CompressionType::Fast, FilterType::Adaptive);
-    image::ImageEncoder::write_image(
-        encoder,
-        rgb.as_flattened(),
-        width as u32,
-        height as u32,
-        image::ExtendedColorType::Rgb8,
-    )?;
+    image::ImageEncoder::write_image(encoder, bytes, width as u32, height as u32, colour)?;
     Ok(out)
 }
 

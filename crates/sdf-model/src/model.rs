@@ -177,6 +177,18 @@ impl Model {
         (positions, triangles)
     }
 
+    /// Every triangle's world-space corners, primitives in order.
+    pub fn triangle_corners(&self) -> Vec<[Vec3; 3]> {
+        self.primitives
+            .iter()
+            .flat_map(|p| {
+                p.triangles
+                    .iter()
+                    .map(|t| t.map(|i| p.positions[i as usize]))
+            })
+            .collect()
+    }
+
     /// How many triangles the model has.
     pub fn triangle_count(&self) -> usize {
         self.primitives.iter().map(|p| p.triangles.len()).sum()

@@ -409,15 +409,7 @@ fn gltf_transform_meshopt_reads_to_the_original() {
     assert!(raw.windows(ext.len()).any(|w| w == ext.as_bytes()), "{ext}");
     let corners = |path: &Path| {
         let m = sdf_model::read(path, Access::Confined).unwrap();
-        let mut t: Vec<[Vec3; 3]> = m
-            .primitives
-            .iter()
-            .flat_map(|p| {
-                p.triangles
-                    .iter()
-                    .map(|t| t.map(|i| p.positions[i as usize]))
-            })
-            .collect();
+        let mut t = m.triangle_corners();
         // Rotate each to start at its lowest corner (winding kept), then sort.
         let key = |p: &Vec3| (p.x, p.y, p.z);
         for c in &mut t {

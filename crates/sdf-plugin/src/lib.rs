@@ -211,16 +211,7 @@ pub unsafe extern "C" fn sdf_texture_check_model(
             return -1;
         }
     };
-    let corners: Vec<[Vec3; 3]> = read
-        .primitives
-        .iter()
-        .flat_map(|p| {
-            p.triangles
-                .iter()
-                .map(|t| t.map(|i| p.positions[i as usize]))
-        })
-        .collect();
-    match texture.fit(&corners) {
+    match texture.fit(&read.triangle_corners()) {
         Some(fit) if fit.fits() => 1,
         Some(fit) => {
             set_error(format!(
