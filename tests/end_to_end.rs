@@ -235,16 +235,51 @@ fn viewer_psnr(glb: &Path, state: &Path) -> f64 {
     compare(&baked, &exact).unwrap().psnr
 }
 
+/// Baked against reference *shaded* in sdf-view, in dB: the normal, roughness and metallic
+/// maps through the tangents against the analytic field at every hit, under a grazing sun
+/// (elevation 12°, where relief shows most) and no sky, one bounce, so the image is the
+/// direct light alone and both renders trace the same rays (no noise to compare).
+fn shaded_psnr(glb: &Path, state: &Path) -> f64 {
+    use sdf_view::compare::{DisplayImage, compare};
+    use sdf_view::{
+        BakedAlbedo, Camera, Lights, LoadOptions, Model, ReferenceAlbedo, RenderSettings, Scene,
+        Sky, Sun, render,
+    };
+    let scene = Scene::new(Model::load(glb, &LoadOptions::default()).unwrap());
+    let camera = Camera::framed(&scene.bounds, 30.0, 25.0, 35.0, 200, 200).unwrap();
+    let lights = Lights {
+        sky: Sky::Constant(glam::Vec3::ZERO),
+        sun: Some(Sun::from_angles(70.0, 12.0, 3.0)),
+    };
+    let settings = RenderSettings {
+        spp: 2,
+        max_depth: 1,
+        ..RenderSettings::default()
+    };
+    let reference = ReferenceAlbedo::load(state).unwrap();
+    let [baked, exact] = [&BakedAlbedo as &dyn sdf_view::Albedo, &reference]
+        .map(|a| DisplayImage::from_linear(&render(&scene, &camera, &lights, a, &settings, None)));
+    compare(&baked, &exact).unwrap().psnr
+}
+
 /// Bakes and checks one model; prints its figures for docs/PERF.md. Returns the output.
 fn check(name: &str, model: &Path, args: &[&str], min_psnr: f64) -> (tempfile::TempDir, PathBuf) {
     let dir = tempfile::tempdir().unwrap();
     let (glb, state) = bake(dir.path(), model, args);
     let (agree, hit) = agreement(&glb, &state, 20_000);
     let psnr = viewer_psnr(&glb, &state);
+    let shaded = shaded_psnr(&glb, &state);
     eprintln!(
-        "{name}: viewer colour agrees at {:.2} %, pattern at {:.2} %, baked vs reference {psnr:.1} dB",
+        "{name}: viewer colour agrees at {:.2} %, pattern at {:.2} %, baked vs reference \
+         {psnr:.1} dB albedo, {shaded:.1} dB shaded (grazing sun)",
         100.0 * agree,
         100.0 * hit
+    );
+    // Normal maps hold 8 bits per component and a texel's average slope: 40 dB is the
+    // issue's bar for them at 2048² (#15).
+    assert!(
+        shaded >= 40.0,
+        "{name}: baked vs reference shaded under a grazing sun {shaded:.1} dB < 40 dB"
     );
     assert!(
         agree >= 0.995,

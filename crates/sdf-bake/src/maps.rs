@@ -1,8 +1,9 @@
 //! The material maps a bake writes (`--maps`): which ones, MikkTSpace tangents, tangent-space
 //! normals from the analytic height gradient, and the encodings (glTF conventions).
 
+pub use sdf_model::tangent::{tangent_space_normal, tangents};
+
 use anyhow::{Result, bail};
-use glam::{Vec2, Vec3};
 
 /// One map, named as Substance and Blender name them.
 #[derive(Copy, Clone, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -86,92 +87,6 @@ impl MapSet {
     }
 }
 
-/// Per-vertex MikkTSpace tangents `[x, y, z, w]` (`w`: bitangent sign) for triangles with
-/// `positions`, unit `normals` and `uvs` in glTF's orientation (v down). The tangent follows
-/// +u and the bitangent `w·(N × T)` follows −v (up the image), as glTF's normal maps expect
-/// (the UVs are flipped to OpenGL's v-up for MikkTSpace, as glTF tools do). Where MikkTSpace
-/// fails (degenerate input) any unit vector perpendicular to the normal is used.
-pub fn tangents(
-    positions: &[Vec3],
-    normals: &[Vec3],
-    uvs: &[Vec2],
-    triangles: &[[u32; 3]],
-) -> Vec<[f32; 4]> {
-    struct Geometry<'a> {
-        positions: &'a [Vec3],
-        normals: &'a [Vec3],
-        uvs: &'a [Vec2],
-        triangles: &'a [[u32; 3]],
-        out: Vec<[f32; 4]>,
-        set: Vec<bool>,
-    }
-    impl mikktspace::Geometry for Geometry<'_> {
-        fn num_faces(&self) -> usize {
-            self.triangles.len()
-        }
-        fn num_vertices_of_face(&self, _: usize) -> usize {
-            3
-        }
-        fn position(&self, f: usize, v: usize) -> [f32; 3] {
-            self.positions[self.triangles[f][v] as usize].to_array()
-        }
-        fn normal(&self, f: usize, v: usize) -> [f32; 3] {
-            self.normals[self.triangles[f][v] as usize].to_array()
-        }
-        fn tex_coord(&self, f: usize, v: usize) -> [f32; 2] {
-            let t = self.uvs[self.triangles[f][v] as usize];
-            [t.x, 1.0 - t.y]
-        }
-        fn set_tangent_encoded(&mut self, tangent: [f32; 4], f: usize, v: usize) {
-            let i = self.triangles[f][v] as usize;
-            // The first face's value: an indexed vertex has one tangent.
-            if !self.set[i] {
-                self.out[i] = tangent;
-                self.set[i] = true;
-            }
-        }
-    }
-    let mut g = Geometry {
-        positions,
-        normals,
-        uvs,
-        triangles,
-        out: vec![[0.0; 4]; positions.len()],
-        set: vec![false; positions.len()],
-    };
-    mikktspace::generate_tangents(&mut g);
-    g.out
-        .into_iter()
-        .zip(normals)
-        .map(|(t, &n)| {
-            let v = Vec3::new(t[0], t[1], t[2]);
-            let v = (v - n * v.dot(n)).normalize_or_zero();
-            if v.is_finite() && v != Vec3::ZERO {
-                let w = if t[3] < 0.0 { -1.0 } else { 1.0 };
-                [v.x, v.y, v.z, w]
-            } else {
-                let any = n.any_orthonormal_vector();
-                [any.x, any.y, any.z, 1.0]
-            }
-        })
-        .collect()
-}
-
-/// The tangent-space normal of a height field with surface gradient `slope` (depth ×
-/// gradient of the height, a vector in the tangent plane) in the frame of unit normal `n`
-/// and tangent `t` (`w` the bitangent sign): `normalize(−slope·T, −slope·B, 1)`, with `T`
-/// made perpendicular to `n` and `B = w·(n × T)`.
-pub fn tangent_space_normal(slope: Vec3, n: Vec3, t: Vec3, w: f32) -> Vec3 {
-    let n = n.normalize_or_zero();
-    let mut t = (t - n * t.dot(n)).normalize_or_zero();
-    if t == Vec3::ZERO || !t.is_finite() {
-        t = n.any_orthonormal_vector();
-    }
-    let b = n.cross(t) * w;
-    let s = slope - n * slope.dot(n);
-    Vec3::new(-s.dot(t), -s.dot(b), 1.0).normalize()
-}
-
 /// A unit normal in `[−1, 1]³` as 8-bit RGB (`(n + 1)/2`, linear, as glTF reads it).
 pub fn encode_normal(n: [f32; 3]) -> [u8; 3] {
     n.map(|c| ((c.clamp(-1.0, 1.0) * 0.5 + 0.5) * 255.0 + 0.5) as u8)
@@ -233,36 +148,5 @@ mod tests {
         let err = MapSet::parse("basecolor,shiny").unwrap_err().to_string();
         assert!(err.contains("unknown map `shiny`"), "{err}");
         assert!(MapSet::parse(MapSet::DEFAULT).unwrap().metallic_roughness());
-    }
-
-    #[test]
-    fn flat_height_gives_the_up_normal_and_slopes_tilt_it() {
-        let (n, t) = (Vec3::Z, Vec3::X);
-        assert_eq!(tangent_space_normal(Vec3::ZERO, n, t, 1.0), Vec3::Z);
-        // Rising toward +T: the normal leans toward −T.
-        let m = tangent_space_normal(Vec3::X * 0.5, n, t, 1.0);
-        assert!(m.x < 0.0 && m.y.abs() < 1e-6 && (m.length() - 1.0).abs() < 1e-6);
-    }
-
-    #[test]
-    fn tangents_follow_u_and_bitangents_up_the_image() {
-        // A quad in the xy plane, u along +x, v (down the image) along −y.
-        let p = [Vec3::ZERO, Vec3::X, Vec3::new(1.0, 1.0, 0.0), Vec3::Y];
-        let uv = [
-            Vec2::new(0.0, 1.0),
-            Vec2::new(1.0, 1.0),
-            Vec2::new(1.0, 0.0),
-            Vec2::new(0.0, 0.0),
-        ];
-        let tris = [[0, 1, 2], [0, 2, 3]];
-        let t = tangents(&p, &[Vec3::Z; 4], &uv, &tris);
-        for t in t {
-            assert!(
-                (Vec3::new(t[0], t[1], t[2]) - Vec3::X).length() < 1e-5,
-                "{t:?}"
-            );
-            // B = w (N × T) = w·Y: up the image is +y here.
-            assert_eq!(t[3], 1.0);
-        }
     }
 }

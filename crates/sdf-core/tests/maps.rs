@@ -226,3 +226,101 @@ fn bad_material_values_are_refused_by_key() {
     let err = Preset::parse("x", &text, None).unwrap_err().to_string();
     assert!(err.contains("shine"), "{err}");
 }
+
+/// Which relief [`relief_crease`] measures: the thesis's smooth region field `dN` (eqs.
+/// 4.3–4.5) or its non-smooth strawman `dM = (dI − dE)/2` (eq. 4.2, "discontinuous at the
+/// intersection point of any two line segments", Choy §4.1.5).
+#[derive(Clone, Copy, PartialEq)]
+enum Relief {
+    Dn,
+    Dm,
+}
+
+/// The largest angle (degrees) between the normals of adjacent texels of the relief
+/// `z = field / 2` of region `r`, over a window of `extent` around `centre` at `n` texels
+/// across. Normals come from central differences a tenth of a texel wide, the same for both
+/// reliefs; texels where the region has no field are left out.
+fn relief_crease(
+    tex: &FlatTexture,
+    relief: Relief,
+    r: u32,
+    centre: Vec2,
+    extent: f32,
+    n: usize,
+    spacing: f32,
+) -> f32 {
+    let t = tex.texture();
+    // Near the region's edge: farther in or out a contour's field fades with its
+    // segments' windows, and the region's field means nothing there.
+    let field = |p: Vec2| {
+        let [di, de, dn] = t.region_fields(p, tex.locate(p)?, r)?;
+        if di.abs().max(de.abs()) > spacing {
+            return None;
+        }
+        Some(
+            0.5 * if relief == Relief::Dn {
+                dn
+            } else {
+                0.5 * (di - de)
+            },
+        )
+    };
+    let texel = extent / n as f32;
+    let e = texel / 10.0;
+    let normal = |p: Vec2| {
+        let dx = (field(p + Vec2::X * e)? - field(p - Vec2::X * e)?) / (2.0 * e);
+        let dy = (field(p + Vec2::Y * e)? - field(p - Vec2::Y * e)?) / (2.0 * e);
+        Some(glam::Vec3::new(-dx, -dy, 1.0).normalize())
+    };
+    let corner = centre - Vec2::splat(extent / 2.0);
+    let grid: Vec<Option<glam::Vec3>> = (0..n * n)
+        .map(|i| normal(corner + Vec2::new((i % n) as f32, (i / n) as f32) * texel))
+        .collect();
+    let mut worst = 0.0f32;
+    for y in 0..n {
+        for x in 0..n {
+            let Some(a) = grid[y * n + x] else { continue };
+            for b in [
+                (x + 1 < n).then(|| grid[y * n + x + 1]),
+                (y + 1 < n).then(|| grid[(y + 1) * n + x]),
+            ]
+            .into_iter()
+            .flatten()
+            .flatten()
+            {
+                let ang = a.dot(b).clamp(-1.0, 1.0).acos().to_degrees();
+                worst = worst.max(ang);
+            }
+        }
+    }
+    worst
+}
+
+#[test]
+fn the_region_field_has_no_creases_and_the_strawman_does() {
+    // Halving the texel halves the angle between neighbouring normals where the relief is
+    // C1 (the angle is curvature × texel); at a crease it stays the crease's angle.
+    for name in ORGANIC {
+        let tex = build(name, &[]);
+        let spacing = Preset::builtin(name).unwrap().spec().unwrap().spacing();
+        let mut rng = 11u64;
+        let (mut dn, mut dm) = ([0.0f32; 2], [0.0f32; 2]);
+        for _ in 0..6 {
+            let centre = Vec2::new(0.2 + 0.6 * lcg(&mut rng), 0.2 + 0.6 * lcg(&mut rng));
+            let r = tex.evaluate(centre, Evaluator::Fast).region;
+            for (k, n) in [48, 96].into_iter().enumerate() {
+                let crease =
+                    |relief| relief_crease(&tex, relief, r, centre, 3.0 * spacing, n, spacing);
+                dn[k] = dn[k].max(crease(Relief::Dn));
+                dm[k] = dm[k].max(crease(Relief::Dm));
+            }
+        }
+        eprintln!(
+            "{name}: largest neighbour angle at 48 and 96 texels across 3 spacings: \
+             dN {dn:?}°, dM {dm:?}°"
+        );
+        assert!(dn[1] < 0.65 * dn[0], "{name}: dN is not C1: {dn:?}");
+        assert!(dm[1] > 0.8 * dm[0], "{name}: dM lost its creases: {dm:?}");
+        assert!(dm[1] > 3.0 * dn[1], "{name}: dM {dm:?} against dN {dn:?}");
+    }
+}

@@ -146,6 +146,14 @@ pub fn check_primitive(mesh: &gltf::Mesh, prim: &gltf::Primitive) -> Result<()> 
                 };
                 check("NORMAL", a, types, Dimensions::Vec3)?
             }
+            gltf::Semantic::Tangents => {
+                let types: &[D] = if a.normalized() {
+                    &[D::F32, D::I8, D::I16]
+                } else {
+                    &[D::F32]
+                };
+                check("TANGENT", a, types, Dimensions::Vec4)?
+            }
             gltf::Semantic::TexCoords(set) => check(
                 &format!("TEXCOORD_{set}"),
                 a,

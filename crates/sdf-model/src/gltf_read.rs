@@ -129,6 +129,25 @@ fn primitive(
         }
         None => None,
     };
+    // Tangents follow the positions' linear part; a mirror reverses the bitangent.
+    let tangents = match prim.get(&gltf::Semantic::Tangents) {
+        Some(a) => {
+            let raw = read_floats::<4>(&a, buffers, "TANGENT").map_err(fail)?;
+            Some(
+                raw.into_iter()
+                    .enumerate()
+                    .map(|(v, t)| {
+                        let m = Mat3::from_mat4(matrix(v));
+                        let xyz = (m * Vec3::new(t[0], t[1], t[2])).normalize_or_zero();
+                        let sign = if m.determinant() < 0.0 { -1.0 } else { 1.0 };
+                        let w = if t[3] < 0.0 { -sign } else { sign };
+                        [xyz.x, xyz.y, xyz.z, w]
+                    })
+                    .collect(),
+            )
+        }
+        None => None,
+    };
     let mut uvs: Vec<Option<Vec<Vec2>>> = Vec::new();
     for (semantic, a) in prim.attributes() {
         let gltf::Semantic::TexCoords(set) = semantic else {
@@ -160,6 +179,7 @@ fn primitive(
     Ok(Some(Primitive {
         positions,
         normals,
+        tangents,
         uvs,
         triangles: tris,
         material: prim.material().index(),

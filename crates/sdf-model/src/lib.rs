@@ -30,6 +30,7 @@ mod model;
 mod obj_read;
 mod open;
 mod read;
+pub mod tangent;
 
 pub use check::{
     COORDINATE_LIMIT, MAX_NODE_INSTANCES, MAX_TRIANGLES, MAX_VERTICES, check_coordinate_extent,

@@ -37,6 +37,9 @@ pub struct Primitive {
     /// Unit normals in world space, where the file has them (zero where a file's are not
     /// usable).
     pub normals: Option<Vec<Vec3>>,
+    /// glTF `TANGENT`s in world space where the file has them: unit `xyz` and the bitangent
+    /// sign `w` (flipped under a mirroring transform), as normal maps read them.
+    pub tangents: Option<Vec<[f32; 4]>>,
     /// Texture coordinates by set (`TEXCOORD_n` is `uvs[n]`), glTF orientation (v down),
     /// dequantised; `None` for a set this primitive lacks.
     pub uvs: Vec<Option<Vec<Vec2>>>,

@@ -98,6 +98,7 @@ pub(crate) fn read(path: &Path, access: Access) -> Result<Model> {
         primitives.push(Primitive {
             positions,
             normals,
+            tangents: None,
             uvs: vec![uv],
             triangles,
             material: mesh.material_id.filter(|&m| m < materials.len()),

@@ -218,6 +218,18 @@ impl SurfaceTexture {
         self.evaluate(triangle, bary)
     }
 
+    /// [`SurfaceTexture::evaluate_point`] with the height gradient there, as
+    /// [`SurfaceTexture::height_gradients`] gives it: what a renderer needs to shade the
+    /// relief analytically (sdf-view's reference mode).
+    pub fn evaluate_point_with_gradient(&self, p: Vec3) -> Option<(Sample, Vec3)> {
+        let (triangle, bary) = self.locator.closest(&self.mesh, p)?;
+        let loc = self.graph.locate(triangle, bary)?;
+        let q = loc.position / self.unit;
+        let sample = self.texture.sample(q, loc.face, Evaluator::Fast);
+        let (_, g) = self.texture.height_gradient(q, loc.face);
+        Some((sample, Vec3::from_array(g)))
+    }
+
     /// Distance from `p` to the closest point of the surface the texture was made on (`None`
     /// for a non-finite point): what tells a texture state made for another model.
     pub fn distance_to_surface(&self, p: Vec3) -> Option<f32> {

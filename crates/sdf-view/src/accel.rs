@@ -5,7 +5,7 @@
 
 use std::time::{Duration, Instant};
 
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use obvhs::BvhBuildParams;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::node::Bvh2Node;
@@ -19,7 +19,7 @@ use obvhs::rt_triangle::RtTriangle;
 use obvhs::triangle::Triangle as BvhTriangle;
 use rayon::slice::ParallelSliceMut;
 
-use crate::load::{Bounds, Model, Triangle};
+use crate::load::{Bounds, Model, Triangle, UV_SLOTS};
 
 #[inline]
 fn v3a(v: Vec3) -> bvh_glam::Vec3A {
@@ -68,8 +68,13 @@ pub struct SurfaceInteraction {
     pub ng: Vec3,
     /// Interpolated shading normal, on the same side as `ng`.
     pub n: Vec3,
-    /// UV sets 0 and 1 (glTF orientation).
-    pub uv: [Vec2; 2],
+    /// `1` where `n` is the file's normal, `−1` where it was turned to face the ray: normal
+    /// maps perturb the file's side, then turn with it.
+    pub side: f32,
+    /// Interpolated tangent (`xyz`) and bitangent sign (`w`) for the normal map.
+    pub tangent: Vec4,
+    /// The UV slots (glTF orientation, [`crate::load::UV_SLOTS`]).
+    pub uv: [Vec2; UV_SLOTS],
     /// Direction towards the ray origin (unit).
     pub wo: Vec3,
     pub t: f32,
@@ -241,17 +246,22 @@ impl Scene {
             ng = -ng;
         }
         let mut n = (b0 * tri.n[0] + b1 * tri.n[1] + b2 * tri.n[2]).normalize_or_zero();
+        let mut side = 1.0;
         if n == Vec3::ZERO {
             n = ng;
         } else if n.dot(ng) < 0.0 {
             // Two-sided shading: the shading normal follows the side the ray came from.
             n = -n;
+            side = -1.0;
         }
-        let uv = [0, 1].map(|s| b0 * tri.uv[s][0] + b1 * tri.uv[s][1] + b2 * tri.uv[s][2]);
+        let uv = [0, 1, 2].map(|s| b0 * tri.uv[s][0] + b1 * tri.uv[s][1] + b2 * tri.uv[s][2]);
+        let t = b0 * tri.t[0] + b1 * tri.t[1] + b2 * tri.t[2];
         SurfaceInteraction {
             p,
             ng,
             n,
+            side,
+            tangent: t.truncate().extend(tri.t[0].w),
             uv,
             wo,
             t: hit.t,
@@ -480,7 +490,8 @@ mod tests {
         let t = |a: usize, b: usize, c: usize| Triangle {
             p: [p[a], p[b], p[c]],
             n: [Vec3::Z; 3],
-            uv: [[uv[a], uv[b], uv[c]]; 2],
+            uv: [[uv[a], uv[b], uv[c]]; UV_SLOTS],
+            t: Default::default(),
             material: 0,
         };
         Model {
@@ -551,7 +562,8 @@ mod brute {
                 model.triangles.push(Triangle {
                     p,
                     n: [Vec3::Y; 3],
-                    uv: [[Vec2::ZERO; 3]; 2],
+                    uv: [[Vec2::ZERO; 3]; UV_SLOTS],
+                    t: Default::default(),
                     material: 0,
                 });
             }
@@ -566,7 +578,8 @@ mod brute {
             model.triangles.push(Triangle {
                 p,
                 n: [Vec3::Y; 3],
-                uv: [[Vec2::ZERO; 3]; 2],
+                uv: [[Vec2::ZERO; 3]; UV_SLOTS],
+                t: Default::default(),
                 material: 0,
             });
         }
@@ -586,7 +599,8 @@ mod brute {
         let tri = |p: [Vec3; 3]| Triangle {
             p,
             n: [Vec3::Y; 3],
-            uv: [[Vec2::ZERO; 3]; 2],
+            uv: [[Vec2::ZERO; 3]; UV_SLOTS],
+            t: Default::default(),
             material: 0,
         };
         for i in 0..300 {

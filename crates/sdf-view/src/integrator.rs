@@ -16,22 +16,73 @@ use crate::bsdf::{Bsdf, Frame};
 use crate::camera::Camera;
 use crate::film::Film;
 use crate::light::Lights;
-use crate::load::{Material, TextureRef};
+use crate::load::{TextureRef, UV_SLOTS};
 use crate::sampler::{CAMERA_DIMS, DIMS_PER_BOUNCE, Sampler};
+use sdf_model::tangent;
 
-/// Source of the base colour at a hit: the baked texture or the procedural reference.
+/// Source of the surface's look at a hit: the baked textures or the procedural reference.
 pub trait Albedo: Sync {
     /// Linear RGB base colour at `si`.
     fn base_colour(&self, scene: &Scene, si: &SurfaceInteraction) -> Vec3;
+
+    /// Base colour, metallic, roughness and shading normal at `si`. By default the
+    /// material's own: factors times textures, the normal map through the tangents.
+    fn shade(&self, scene: &Scene, si: &SurfaceInteraction) -> Shade {
+        textured_shade(scene, si, self.base_colour(scene, si))
+    }
+}
+
+/// What the BSDF is made from at a hit.
+#[derive(Clone, Copy, Debug)]
+pub struct Shade {
+    /// Linear RGB.
+    pub base: Vec3,
+    pub metallic: f32,
+    pub roughness: f32,
+    /// Shading normal (unit, on the side of `si.ng`), perturbed by any normal map.
+    pub n: Vec3,
+    /// Whether the metallic-roughness model applies in [`GgxMode::Auto`].
+    pub ggx: bool,
 }
 
 /// Texture lookup of one material slot at the hit's UVs.
 #[inline]
-pub fn lookup(scene: &Scene, slot: Option<TextureRef>, uv: &[Vec2; 2]) -> Option<glam::Vec4> {
+pub fn lookup(
+    scene: &Scene,
+    slot: Option<TextureRef>,
+    uv: &[Vec2; UV_SLOTS],
+) -> Option<glam::Vec4> {
     let slot = slot?;
     let tex = scene.model.textures.get(slot.texture)?;
-    let uv = uv[slot.texcoord.min(1) as usize];
+    let uv = uv[(slot.texcoord as usize).min(UV_SLOTS - 1)];
     Some(tex.sample(slot.transform.map_or(uv, |t| t.apply(uv))))
+}
+
+/// The material's metallic, roughness and normal map at `si`, with base colour `base`.
+pub fn textured_shade(scene: &Scene, si: &SurfaceInteraction, base: Vec3) -> Shade {
+    let m = scene.model.material(si.material);
+    let (mut metallic, mut roughness) = (m.metallic, m.roughness);
+    if let Some(t) = lookup(scene, m.metallic_roughness_texture, &si.uv) {
+        roughness *= t.y;
+        metallic *= t.z;
+    }
+    let mut n = si.n;
+    if let Some(t) = lookup(scene, m.normal_texture, &si.uv) {
+        let front = si.n * si.side;
+        let tangent = si.tangent.truncate();
+        if tangent != Vec3::ZERO {
+            let map = t.truncate() * 2.0 - Vec3::ONE;
+            let w = if si.tangent.w < 0.0 { -1.0 } else { 1.0 };
+            n = tangent::perturbed_normal(map, m.normal_scale, front, tangent, w) * si.side;
+        }
+    }
+    Shade {
+        base,
+        metallic,
+        roughness,
+        n,
+        ggx: m.wants_ggx(),
+    }
 }
 
 /// `baseColorFactor × baseColorTexture`, as the file says.
@@ -86,27 +137,16 @@ impl Default for RenderSettings {
     }
 }
 
-fn material_bsdf(
-    scene: &Scene,
-    m: &Material,
-    si: &SurfaceInteraction,
-    base: Vec3,
-    mode: GgxMode,
-) -> Bsdf {
+fn material_bsdf(shade: &Shade, mode: GgxMode) -> Bsdf {
     let ggx = match mode {
-        GgxMode::Auto => m.wants_ggx(),
+        GgxMode::Auto => shade.ggx,
         GgxMode::Always => true,
         GgxMode::Never => false,
     };
     if !ggx {
-        return Bsdf::Lambert { albedo: base };
+        return Bsdf::Lambert { albedo: shade.base };
     }
-    let (mut metallic, mut roughness) = (m.metallic, m.roughness);
-    if let Some(t) = lookup(scene, m.metallic_roughness_texture, &si.uv) {
-        roughness *= t.y;
-        metallic *= t.z;
-    }
-    Bsdf::metallic_roughness(base, metallic, roughness)
+    Bsdf::metallic_roughness(shade.base, shade.metallic, shade.roughness)
 }
 
 /// Radiance along one camera ray. `sampler` must be positioned at the pixel sample already;
@@ -136,10 +176,9 @@ pub fn radiance(
         let u_rr = sampler.get_1d();
 
         let si = scene.interaction(&ray, &hit);
-        let m = scene.model.material(si.material);
-        let base = albedo.base_colour(scene, &si);
-        let bsdf = material_bsdf(scene, m, &si, base, settings.ggx);
-        let frame = Frame::new(si.n);
+        let shade = albedo.shade(scene, &si);
+        let bsdf = material_bsdf(&shade, settings.ggx);
+        let frame = Frame::new(shade.n);
         let wo = frame.to_local(si.wo);
 
         if let Some(sun) = &lights.sun {

@@ -18,9 +18,10 @@ use crate::texture::{ColourSpace, Filter, Image, Texture, WrapMode};
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextureRef {
     pub texture: usize,
-    /// Which of the triangle's two UV slots ([`Triangle::uv`]) the texture reads. For glTF
-    /// the base colour reads slot 0 and the metallic-roughness texture slot 1, each holding
-    /// the `TEXCOORD_n` its material names ([`Material::uv_sets`]); OBJ has one set.
+    /// Which of the triangle's UV slots ([`Triangle::uv`]) the texture reads. For glTF the
+    /// base colour reads slot 0, the metallic-roughness texture slot 1 and the normal map
+    /// slot 2, each holding the `TEXCOORD_n` its material names ([`Material::uv_sets`]);
+    /// OBJ has one set.
     pub texcoord: u32,
     /// `KHR_texture_transform`, applied to the UVs before the lookup.
     pub transform: Option<UvTransform>,
@@ -49,9 +50,16 @@ pub struct Material {
     pub roughness: f32,
     /// glTF: roughness in G, metallic in B (linear).
     pub metallic_roughness_texture: Option<TextureRef>,
-    /// The `TEXCOORD_n` sets loaded into a triangle's UV slots 0 and 1 (glTF).
-    pub uv_sets: [u32; 2],
+    /// Tangent-space normal map (glTF convention), read with the triangle's tangents.
+    pub normal_texture: Option<TextureRef>,
+    /// `normalTexture.scale`: multiplies the map's x and y.
+    pub normal_scale: f32,
+    /// The `TEXCOORD_n` sets loaded into a triangle's UV slots (glTF).
+    pub uv_sets: [u32; UV_SLOTS],
 }
+
+/// UV slots per triangle corner: base colour, metallic-roughness, normal map.
+pub const UV_SLOTS: usize = 3;
 
 impl Default for Material {
     fn default() -> Self {
@@ -62,7 +70,9 @@ impl Default for Material {
             metallic: 0.0,
             roughness: 1.0,
             metallic_roughness_texture: None,
-            uv_sets: [0, 1],
+            normal_texture: None,
+            normal_scale: 1.0,
+            uv_sets: [0, 1, 2],
         }
     }
 }
@@ -75,13 +85,15 @@ impl Material {
 }
 
 /// One world-space triangle with per-corner shading attributes.
-#[derive(Clone, Copy, Debug)]
+#[derive(Clone, Copy, Debug, Default)]
 pub struct Triangle {
     pub p: [Vec3; 3],
     /// Unit shading normals (from the file, or area-weighted over welded positions).
     pub n: [Vec3; 3],
-    /// Two UV slots (see [`TextureRef::texcoord`]), glTF orientation (v down).
-    pub uv: [[Vec2; 3]; 2],
+    /// UV slots (see [`TextureRef::texcoord`]), glTF orientation (v down).
+    pub uv: [[Vec2; 3]; UV_SLOTS],
+    /// Tangents for the normal map: unit `xyz`, bitangent sign `w` (zero without a map).
+    pub t: [Vec4; 3],
     pub material: u32,
 }
 
@@ -205,6 +217,21 @@ pub fn compute_normals(tris: &mut [Triangle]) {
     }
 }
 
+/// MikkTSpace tangents of the normal map's UV slot (2) on a triangle soup (MikkTSpace
+/// itself merges corners with equal attributes).
+fn mikktspace_tangents(tris: &mut [Triangle]) {
+    let uvs: Vec<Vec2> = tris.iter().flat_map(|t| t.uv[2]).collect();
+    let positions: Vec<Vec3> = tris.iter().flat_map(|t| t.p).collect();
+    let normals: Vec<Vec3> = tris.iter().flat_map(|t| t.n).collect();
+    let faces: Vec<[u32; 3]> = (0..tris.len() as u32)
+        .map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    let tangents = sdf_model::tangent::tangents(&positions, &normals, &uvs, &faces);
+    for (t, frame) in tris.iter_mut().zip(tangents.chunks_exact(3)) {
+        t.t = [0, 1, 2].map(|k| Vec4::from_array(frame[k]));
+    }
+}
+
 /// Zero-length normals in a file (it happens) fall back to the face normal.
 fn fix_zero_normals(tris: &mut [Triangle]) {
     for t in tris {
@@ -281,9 +308,14 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
             .as_ref()
             .map(|s| textures.get(s, ColourSpace::Linear))
             .transpose()?;
+        let normal = m
+            .normal_texture
+            .as_ref()
+            .map(|(s, _)| textures.get(s, ColourSpace::Linear))
+            .transpose()?;
         // Each texture reads its own slot, holding the set its material names: any
-        // `TEXCOORD_n` (a bake's atlas may be set 2) costs no more memory than two sets.
-        let mut uv_sets = [0, 1];
+        // `TEXCOORD_n` (a bake's atlas may be set 2) costs no more memory than three sets.
+        let mut uv_sets = [0, 1, 2];
         let mut slot = |t: Option<TextureRef>, k: usize| {
             t.map(|t| {
                 uv_sets[k] = t.texcoord;
@@ -295,6 +327,7 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
         };
         let base_colour_texture = slot(base, 0);
         let metallic_roughness_texture = slot(mr, 1);
+        let normal_texture = slot(normal, 2);
         materials.push(Material {
             name: m.name.clone(),
             base_colour: Vec4::from_array(m.base_colour),
@@ -302,6 +335,8 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
             metallic: m.metallic,
             roughness: m.roughness,
             metallic_roughness_texture,
+            normal_texture,
+            normal_scale: m.normal_texture.map_or(1.0, |(_, s)| s),
             uv_sets,
         });
     }
@@ -334,11 +369,12 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
         let used = [
             m.base_colour_texture.is_some(),
             m.metallic_roughness_texture.is_some(),
+            m.normal_texture.is_some(),
         ];
         // OBJ maps often come without `vt` (the texture then shows its corner texel):
         // only a glTF material that names a set the primitive lacks is worth a warning.
         let gltf = matches!(read.source, sdf_model::Source::Gltf(_));
-        for k in 0..2 {
+        for k in 0..UV_SLOTS {
             if gltf && used[k] && sets[k].is_none() {
                 warnings.push(format!(
                     "mesh {}: the material reads TEXCOORD_{}, which the primitive lacks",
@@ -360,7 +396,11 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
                     Some(n) => f.map(|i| n[i as usize]),
                     None => [Vec3::ZERO; 3],
                 },
-                uv: [f.map(|i| uv(0, i)), f.map(|i| uv(1, i))],
+                uv: [0, 1, 2].map(|k| f.map(|i| uv(k, i))),
+                t: match &prim.tangents {
+                    Some(t) => f.map(|i| Vec4::from_array(t[i as usize])),
+                    None => [Vec4::ZERO; 3],
+                },
                 material,
             })
             .collect();
@@ -368,6 +408,11 @@ fn from_read(read: &sdf_model::Model) -> sdf_model::Result<Model> {
             fix_zero_normals(&mut part);
         } else {
             compute_normals(&mut part);
+        }
+        // glTF: "when tangents are not specified, client implementations SHOULD calculate
+        // tangents using default MikkTSpace algorithms" (on the normal map's UVs).
+        if used[2] && sets[2].is_some() && prim.tangents.is_none() {
+            mikktspace_tangents(&mut part);
         }
         triangles.extend(part);
     }

@@ -12,7 +12,7 @@ use sdf_surface::SurfaceTexture;
 
 use crate::accel::{Scene, SurfaceInteraction};
 use crate::error::{Result, ViewError};
-use crate::integrator::Albedo;
+use crate::integrator::{Albedo, Shade};
 
 /// [`Albedo`] from the procedural pattern.
 pub struct ReferenceAlbedo {
@@ -54,6 +54,40 @@ impl Albedo for ReferenceAlbedo {
         match self.texture.evaluate_point(si.p) {
             Some(s) => Vec3::from_array(s.colour),
             None => scene.model.material(si.material).base_colour.truncate(),
+        }
+    }
+
+    /// The pattern's full material, analytically: colour, roughness and metallic from the
+    /// field, and the normal tilted by the height's gradient (`depth × ∇h`, times the
+    /// material's `normalTexture.scale` if it has one), which is what a bake's normal map
+    /// encodes per texel ([`sdf_model::tangent::tangent_space_normal`]). Where the pattern
+    /// is undefined, the material's own shading.
+    fn shade(&self, scene: &Scene, si: &SurfaceInteraction) -> Shade {
+        let Some((s, gradient)) = self.texture.evaluate_point_with_gradient(si.p) else {
+            let base = scene.model.material(si.material).base_colour.truncate();
+            return crate::integrator::textured_shade(scene, si, base);
+        };
+        let m = scene.model.material(si.material);
+        let scale = if m.normal_texture.is_some() {
+            m.normal_scale
+        } else {
+            1.0
+        };
+        let slope = gradient * (self.texture.texture().params().maps.depth * scale);
+        // As the normal map: tilt the file's side of the surface, then turn with it.
+        let front = si.n * si.side;
+        let tilted = (front - (slope - front * slope.dot(front))).normalize_or_zero();
+        let n = if tilted == Vec3::ZERO || !tilted.is_finite() {
+            si.n
+        } else {
+            tilted * si.side
+        };
+        Shade {
+            base: Vec3::from_array(s.colour),
+            metallic: s.metallic,
+            roughness: s.roughness,
+            n,
+            ggx: true,
         }
     }
 }

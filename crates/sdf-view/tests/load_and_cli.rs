@@ -212,7 +212,8 @@ fn reference_mode_evaluates_the_pattern() {
         .map(|t| sdf_view::load::Triangle {
             p: t.map(|i| raw.positions[i as usize]),
             n: [Vec3::ZERO; 3],
-            uv: [[glam::Vec2::ZERO; 3]; 2],
+            uv: [[glam::Vec2::ZERO; 3]; sdf_view::load::UV_SLOTS],
+            t: Default::default(),
             material: 0,
         })
         .collect::<Vec<_>>();

@@ -3,7 +3,7 @@
 use std::sync::{Arc, Mutex};
 
 use glam::{Vec2, Vec3, Vec4};
-use sdf_view::load::{Material, TextureRef, Triangle};
+use sdf_view::load::{Material, TextureRef, Triangle, UV_SLOTS};
 use sdf_view::texture::{ColourSpace, Image, Texture, WrapMode};
 use sdf_view::{
     Albedo, BakedAlbedo, Camera, GgxMode, Lights, Model, RenderSettings, Scene, Sky,
@@ -27,7 +27,8 @@ fn quad(z: f32, half: f32, material: u32) -> Vec<Triangle> {
     let t = |a: usize, b: usize, c: usize| Triangle {
         p: [p[a], p[b], p[c]],
         n: [Vec3::Z; 3],
-        uv: [[uv[a], uv[b], uv[c]]; 2],
+        uv: [[uv[a], uv[b], uv[c]]; UV_SLOTS],
+        t: Default::default(),
         material,
     };
     vec![t(0, 1, 2), t(0, 2, 3)]
@@ -50,7 +51,8 @@ fn sphere(centre: Vec3, r: f32, seg: u32, rings: u32, material: u32) -> Vec<Tria
                 out.push(Triangle {
                     p: tri.map(|v| centre + r * v),
                     n: tri,
-                    uv: [[Vec2::ZERO; 3]; 2],
+                    uv: [[Vec2::ZERO; 3]; UV_SLOTS],
+                    t: Default::default(),
                     material,
                 });
             }
@@ -394,4 +396,49 @@ fn sampling_does_not_depend_on_the_base_colour() {
     let bright = run(0.9);
     assert!(dark.len() > 16 * 12 * 3, "{}", dark.len());
     assert_eq!(dark, bright, "same rays whatever the albedo");
+}
+
+/// A normal map tilts the shading normal in the tangent frame (glTF: +X along the tangent,
+/// +Y along `w·(n × t)`, `scale` on x and y), and seen from behind the tilt turns with the
+/// side, as the geometry would.
+#[test]
+fn normal_maps_tilt_the_shading_normal_in_the_tangent_frame() {
+    let tilt = Vec3::new(0.3, -0.2, 1.0).normalize();
+    let texel = (tilt * 0.5 + Vec3::splat(0.5)) * 255.0;
+    let data = [texel.x, texel.y, texel.z].map(|c| c.round() as u8);
+    let image = Image::from_rgba8(1, 1, &[data[0], data[1], data[2], 255], ColourSpace::Linear);
+    let mut tris = quad(0.0, 1.0, 0);
+    for t in &mut tris {
+        // Tangent +X; w = −1: the bitangent is −(Z × X) = −Y.
+        t.t = [Vec4::new(1.0, 0.0, 0.0, -1.0); 3];
+    }
+    let model = Model {
+        triangles: tris,
+        materials: vec![Material {
+            normal_texture: Some(TextureRef::new(0, 2)),
+            normal_scale: 2.0,
+            ..Material::default()
+        }],
+        textures: vec![Texture::new(Arc::new(image))],
+        warnings: vec![],
+    };
+    let scene = Scene::new(model);
+    let decoded = Vec3::from_array(data.map(|c| c as f32 / 255.0)) * 2.0 - Vec3::ONE;
+    let expected = Vec3::new(2.0 * decoded.x, -2.0 * decoded.y, decoded.z).normalize();
+    for (from, side) in [(Vec3::Z, 1.0), (-Vec3::Z, -1.0)] {
+        // Off the quad's diagonal: a ray through the shared edge from behind meets a
+        // negative-zero barycentric on both triangles, which obvhs's test counts as a miss.
+        let ray = sdf_view::Ray::new(from + Vec3::new(0.3, -0.1, 0.0), -from);
+        let hit = scene
+            .intersect(&ray)
+            .unwrap_or_else(|| panic!("the quad is hit from {from}"));
+        let si = scene.interaction(&ray, &hit);
+        assert_eq!(si.side, side);
+        let n = BakedAlbedo.shade(&scene, &si).n;
+        assert!(
+            (n - side * expected).length() < 1e-5,
+            "{n} against {}",
+            side * expected
+        );
+    }
 }
