@@ -1201,3 +1201,58 @@ fn unknown_map_names_give_one_clear_error_and_no_file() {
         assert!(files_in(dir.path()).is_empty(), "no file written");
     }
 }
+
+/// The largest angle (degrees) between the normals of neighbouring texels of a tangent-space
+/// normal map (8-bit, `(n + 1)/2`).
+fn largest_neighbour_angle(path: &Path) -> f32 {
+    let img = image::open(path).unwrap().to_rgb8();
+    let (w, h) = img.dimensions();
+    let n = |x: u32, y: u32| {
+        let p = img.get_pixel(x, y).0.map(|c| c as f32 / 255.0 * 2.0 - 1.0);
+        glam::Vec3::from_array(p).normalize()
+    };
+    let mut worst = 0.0f32;
+    for y in 0..h {
+        for x in 0..w {
+            let a = n(x, y);
+            for b in [
+                (x + 1 < w).then(|| n(x + 1, y)),
+                (y + 1 < h).then(|| n(x, y + 1)),
+            ]
+            .into_iter()
+            .flatten()
+            {
+                worst = worst.max(a.angle_between(b).to_degrees());
+            }
+        }
+    }
+    worst
+}
+
+/// A flat texture is one chart: between neighbouring texels of its normal map the normal
+/// turns by at most curvature × texel (the height is C1) plus 8-bit rounding (under 0.7°).
+/// At 2048² the turn is at most 22° (giraffe), 20° (tortoise shell) and 31° (coral maze,
+/// whose ridges are narrowest), and it shrinks with the texel: by 0.6–0.8 from 1024², on
+/// the way to halving once the narrowest band spans several texels (giraffe: 0.58 from
+/// 2048² to 4096²). A crease would keep its angle at any size (sdf-core's
+/// `the_region_field_has_no_creases_and_the_strawman_does` shows one).
+#[test]
+fn normal_maps_turn_smoothly_between_neighbouring_texels() {
+    for preset in ["giraffe", "tortoise-shell", "coral-maze"] {
+        let dir = tempfile::tempdir().unwrap();
+        let mut worst = Vec::new();
+        for size in ["1024", "2048"] {
+            let o = run(
+                dir.path(),
+                &[
+                    "--flat", "--preset", preset, "--size", size, "--maps", "normal", "-o", "t.png",
+                ],
+            );
+            assert!(o.status.success(), "{}", stderr(&o));
+            worst.push(largest_neighbour_angle(&dir.path().join("t_normal.png")));
+        }
+        eprintln!("{preset}: largest neighbour-normal angle at 1024² and 2048²: {worst:?}°");
+        assert!(worst[1] <= 0.8 * worst[0] + 0.7, "{preset}: {worst:?}");
+        assert!(worst[1] <= 32.0, "{preset}: {worst:?}");
+    }
+}
