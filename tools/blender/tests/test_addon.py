@@ -1,0 +1,428 @@
+"""Headless tests of the Blender add-on with the `bpy` wheel: install from the built zip,
+bake onto a UV sphere (generated atlas) and Suzanne (its own UVs, through a modifier),
+check nodes, images, UVs, undo and errors, cross-check a Cycles render with sdf-view on the
+same baked glTF and camera, and read the baked .glb back with Blender's glTF importer.
+
+Run: target/bpy-venv/bin/python tools/blender/tests/test_addon.py [-v]
+Binaries: SDF_BAKE and SDF_VIEW, else target/release/{sdf-bake,sdf-view}.
+Renders and their comparison go to target/blender/renders (SDF_BLENDER_RENDERS overrides).
+"""
+import hashlib
+import math
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+import unittest
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[3]
+BAKE = Path(os.environ.get("SDF_BAKE", ROOT / "target/release/sdf-bake"))
+VIEW = Path(os.environ.get("SDF_VIEW", ROOT / "target/release/sdf-view"))
+RENDERS = Path(os.environ.get("SDF_BLENDER_RENDERS", ROOT / "target/blender/renders"))
+
+# A private Blender user folder: installing the extension must not touch ~/.config. It has
+# to be set before bpy starts.
+USER = tempfile.mkdtemp(prefix="sdf-blender-user-")
+os.environ["BLENDER_USER_RESOURCES"] = USER
+
+import bpy  # noqa: E402
+import numpy as np  # noqa: E402
+from mathutils import Matrix, Vector  # noqa: E402
+from mathutils.kdtree import KDTree  # noqa: E402
+
+sys.path.insert(0, str(ROOT / "tools/blender"))
+import build  # noqa: E402
+
+MODULE = "bl_ext.user_default.sdf_texture_bake"
+
+# Cycles against sdf-view, albedo-like (emission of the base colour, black background):
+# what the threshold allows for is edge anti-aliasing from two different sets of jittered
+# samples, and bilinear lookups (Cycles) against sdf-view's filtered ones, on 8-bit output.
+MIN_PSNR = 30.0
+
+
+def run(cmd):
+    r = subprocess.run([str(c) for c in cmd], capture_output=True, text=True)
+    if r.returncode != 0:
+        raise AssertionError(f"{' '.join(map(str, cmd))} failed:\n{r.stderr}")
+    return r.stdout + r.stderr
+
+
+def image_hash(img):
+    px = np.empty(len(img.pixels), dtype=np.float32)
+    img.pixels.foreach_get(px)
+    return hashlib.sha1(px.tobytes()).hexdigest()
+
+
+def linked_from(socket):
+    return socket.links[0].from_node if socket.is_linked else None
+
+
+def new_scene():
+    """An empty file (the extension stays enabled)."""
+    bpy.ops.wm.read_homefile(use_empty=True)
+
+
+def corner_table(obj, uv_name):
+    """World positions and UVs of every triangle corner of obj's evaluated mesh."""
+    dg = bpy.context.evaluated_depsgraph_get()
+    ev = obj.evaluated_get(dg)
+    me = ev.to_mesh()
+    me.calc_loop_triangles()
+    layer = me.uv_layers[uv_name]
+    pos, uv = [], []
+    for tri in me.loop_triangles:
+        for l in tri.loops:
+            pos.append(ev.matrix_world @ me.vertices[me.loops[l].vertex_index].co)
+            uv.append(tuple(layer.uv[l].vector))
+    ev.to_mesh_clear()
+    return np.array(pos), np.array(uv)
+
+
+def max_uv_difference(a, b):
+    """For each triangle corner of table `b`, the corner of `a` at the same position in a
+    triangle with the same centroid; largest UV difference (tables from corner_table)."""
+    pa, ua = a
+    pb, ub = b
+    tree = KDTree(len(pa) // 3)
+    for t in range(len(pa) // 3):
+        tree.insert(Vector(pa[3 * t : 3 * t + 3].mean(axis=0)), t)
+    tree.balance()
+    worst = 0.0
+    scale = float(np.abs(pa).max())
+    for t in range(len(pb) // 3):
+        _, ta, dist = tree.find(Vector(pb[3 * t : 3 * t + 3].mean(axis=0)))
+        assert dist < 1e-4 * scale, f"triangle {t} has no counterpart ({dist})"
+        for k in range(3):
+            d = np.linalg.norm(pa[3 * ta : 3 * ta + 3] - pb[3 * t + k], axis=1)
+            j = int(d.argmin())
+            assert d[j] < 1e-4 * scale
+            worst = max(worst, float(np.abs(ua[3 * ta + j] - ub[3 * t + k]).max()))
+    return worst
+
+
+class AddonTest(unittest.TestCase):
+    @classmethod
+    def setUpClass(cls):
+        for exe in (BAKE, VIEW):
+            if not exe.is_file():
+                raise unittest.SkipTest(f"skipped: {exe} absent (cargo build --release -p sdf-bake -p sdf-view)")
+        cls.tmp = Path(tempfile.mkdtemp(prefix="sdf-blender-test-"))
+        cls.zip = build.build(cls.tmp / "sdf_texture_bake.zip")
+        r = bpy.ops.extensions.package_install_files(
+            repo="user_default", filepath=str(cls.zip), enable_on_install=True
+        )
+        assert r == {"FINISHED"}, r
+        bpy.context.preferences.addons[MODULE].preferences.binary = str(BAKE)
+        RENDERS.mkdir(parents=True, exist_ok=True)
+
+    @classmethod
+    def tearDownClass(cls):
+        shutil.rmtree(cls.tmp, ignore_errors=True)
+        shutil.rmtree(USER, ignore_errors=True)
+
+    def setUp(self):
+        new_scene()
+        # read_homefile resets the preferences' add-on settings only on factory startup;
+        # set the binary again anyway.
+        bpy.context.preferences.addons[MODULE].preferences.binary = str(BAKE)
+
+    def save(self, name):
+        folder = self.tmp / name
+        folder.mkdir(exist_ok=True)
+        bpy.ops.wm.save_as_mainfile(filepath=str(folder / f"{name}.blend"))
+        return folder
+
+    def sphere(self):
+        bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0, location=(0.3, -0.2, 0.5))
+        obj = bpy.context.active_object
+        obj.name = "Sphere"
+        obj.rotation_euler = (0.3, 0.0, 0.4)
+        obj.scale = (1.2, 1.0, 0.8)
+        bpy.ops.object.shade_smooth()
+        s = obj.sdf_bake
+        s.preset, s.size, s.uv_mode, s.samples = "leopard", 256, "GENERATE", 2
+        s.map_height = True
+        return obj
+
+    def suzanne(self):
+        bpy.ops.mesh.primitive_monkey_add(size=2.0)
+        obj = bpy.context.active_object
+        obj.name = "Suzanne"
+        obj.rotation_euler = (0.0, 0.0, math.radians(20))
+        mod = obj.modifiers.new("Subdivision", "SUBSURF")
+        mod.levels = 1
+        bpy.ops.object.shade_smooth()
+        s = obj.sdf_bake
+        s.preset, s.size, s.uv_mode, s.samples = "giraffe", 512, "KEEP", 2
+        return obj
+
+    def bake(self):
+        return bpy.ops.object.sdf_texture_bake()
+
+    def check_material(self, obj, uv_name, maps):
+        mats = [slot.material for slot in obj.material_slots]
+        self.assertEqual(len(mats), 1)
+        tree = mats[0].node_tree
+        names = [n.name for n in tree.nodes]
+        for n in set(names):
+            self.assertEqual(names.count(n), 1, f"duplicate node {n}")
+        bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+        base = linked_from(bsdf.inputs["Base Color"])
+        self.assertEqual(base.name, "SDF Base Color")
+        self.assertEqual(base.image.colorspace_settings.name, "sRGB")
+        uv = linked_from(base.inputs["Vector"])
+        self.assertEqual((uv.bl_idname, uv.uv_map), ("ShaderNodeUVMap", uv_name))
+        nmap = linked_from(bsdf.inputs["Normal"])
+        self.assertEqual((nmap.bl_idname, nmap.space, nmap.uv_map), ("ShaderNodeNormalMap", "TANGENT", uv_name))
+        nimg = linked_from(nmap.inputs["Color"])
+        self.assertEqual(nimg.image.colorspace_settings.name, "Non-Color")
+        sep = linked_from(bsdf.inputs["Roughness"])
+        self.assertEqual(sep.bl_idname, "ShaderNodeSeparateColor")
+        self.assertEqual(bsdf.inputs["Roughness"].links[0].from_socket.name, "Green")
+        self.assertEqual(bsdf.inputs["Metallic"].links[0].from_socket.name, "Blue")
+        mr = linked_from(sep.inputs["Color"])
+        self.assertEqual(mr.image.colorspace_settings.name, "Non-Color")
+        for node in (base, nimg, mr):
+            self.assertIs(linked_from(node.inputs["Vector"]), uv)
+            self.assertEqual(tuple(node.image.size), (obj.sdf_bake.size, obj.sdf_bake.size))
+        images = sorted(i.name for i in bpy.data.images if " SDF " in i.name)
+        self.assertEqual(images, sorted(f"{obj.name} SDF {m}" for m in maps))
+        return tree
+
+    # --- tests ---
+
+    def test_sphere_generated_atlas(self):
+        folder = self.save("sphere")
+        obj = self.sphere()
+        self.assertEqual(self.bake(), {"FINISHED"})
+        me = obj.data
+        self.assertIn("SDF Atlas", me.uv_layers)
+        self.assertEqual(me.uv_layers.active.name, "SDF Atlas")
+        tree = self.check_material(obj, "SDF Atlas", ["basecolor", "normal", "metallicRoughness", "height"])
+        self.assertEqual(tree.nodes["SDF Height"].image.colorspace_settings.name, "Non-Color")
+        for key in ("basecolor", "normal", "metallicRoughness", "height"):
+            img = tree.nodes.get(f"SDF {'Base Color' if key == 'basecolor' else {'normal': 'Normal', 'metallicRoughness': 'Metallic Roughness', 'height': 'Height'}[key]}").image
+            self.assertFalse(img.packed_file)
+            self.assertTrue(img.filepath.startswith("//sdf_textures/"), img.filepath)
+            self.assertTrue((folder / "sdf_textures" / f"Sphere_{key}.png").is_file())
+        glb = folder / "sdf_textures" / "Sphere.glb"
+        self.assertTrue(glb.is_file())
+        # Atlas charts are disjoint: every UV inside [0, 1].
+        uv = np.empty(len(me.loops) * 2, dtype=np.float32)
+        me.uv_layers["SDF Atlas"].uv.foreach_get("vector", uv)
+        self.assertTrue(((uv >= 0) & (uv <= 1)).all())
+
+        # The atlas matches the baked glTF corner for corner (Blender's importer reads it).
+        ours = corner_table(obj, "SDF Atlas")
+        imported = self.import_glb(glb)
+        self.assertLess(max_uv_difference(ours, imported), 1e-5)
+
+        # Baking again replaces, does not add.
+        before = {n.name for n in tree.nodes}
+        hashes = {i.name: image_hash(i) for i in bpy.data.images if " SDF " in i.name}
+        n_images, n_uv = len(bpy.data.images), len(me.uv_layers)
+        obj.sdf_bake.seed = 7
+        bpy.context.view_layer.objects.active = obj
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertEqual({n.name for n in tree.nodes}, before)
+        self.assertEqual((len(bpy.data.images), len(me.uv_layers)), (n_images, n_uv))
+        changed = [n for n, h in hashes.items() if image_hash(bpy.data.images[n]) != h]
+        self.assertIn("Sphere SDF basecolor", changed)
+
+        # Without the height map, its node and link go too.
+        obj.sdf_bake.map_height = False
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertNotIn("SDF Height", tree.nodes)
+
+    def test_suzanne_keeps_uvs_packed(self):
+        obj = self.suzanne()  # unsaved file: the images are packed
+        uv_before = np.empty(len(obj.data.loops) * 2, dtype=np.float32)
+        obj.data.uv_layers["UVMap"].uv.foreach_get("vector", uv_before)
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertEqual(list(obj.data.uv_layers.keys()), ["UVMap"])
+        uv_after = np.empty_like(uv_before)
+        obj.data.uv_layers["UVMap"].uv.foreach_get("vector", uv_after)
+        self.assertTrue(np.array_equal(uv_before, uv_after))
+        tree = self.check_material(obj, "UVMap", ["basecolor", "normal", "metallicRoughness"])
+        for node in tree.nodes:
+            if node.bl_idname == "ShaderNodeTexImage":
+                self.assertTrue(node.image.packed_file, node.name)
+
+    def test_undo(self):
+        obj = self.sphere()
+        bpy.ops.ed.undo_push(message="before bake")
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertIn("SDF Atlas", bpy.data.objects["Sphere"].data.uv_layers)
+        bpy.ops.ed.undo()
+        obj = bpy.data.objects["Sphere"]
+        self.assertNotIn("SDF Atlas", obj.data.uv_layers)
+        self.assertEqual(len(obj.material_slots), 0)
+
+    def test_errors_are_one_line(self):
+        obj = self.sphere()
+        prefs = bpy.context.preferences.addons[MODULE].preferences
+        cases = [
+            (lambda: setattr(prefs, "binary", str(self.tmp / "nowhere" / "sdf-bake")), "sdf-bake not found"),
+            (lambda: setattr(obj.sdf_bake, "preset", "no-such-preset"), "unknown preset 'no-such-preset'"),
+            (lambda: setattr(obj.sdf_bake, "size", 100000), None),  # clamped by the property
+            (lambda: setattr(obj.sdf_bake, "points", 2), "points"),  # sdf-bake's own message
+        ]
+        for change, expect in cases:
+            prefs.binary = str(BAKE)
+            obj.sdf_bake.preset, obj.sdf_bake.size = "leopard", 64
+            obj.sdf_bake.density = "POINTS" if expect == "points" else "PRESET"
+            change()
+            if expect is None:
+                self.assertEqual(obj.sdf_bake.size, 16384)
+                continue
+            with self.assertRaises(RuntimeError) as ctx:
+                self.bake()
+            msg = str(ctx.exception).strip()
+            self.assertIn(expect, msg)
+            self.assertNotIn("Traceback", msg)
+            self.assertEqual(len(msg.splitlines()), 1, msg)
+            self.assertEqual(len(obj.material_slots), 0)
+            self.assertNotIn("SDF Atlas", obj.data.uv_layers)
+
+        # A generated atlas cannot go back through a modifier that changes the topology.
+        prefs.binary = str(BAKE)
+        obj.sdf_bake.density = "PRESET"
+        obj.modifiers.new("Subdivision", "SUBSURF")
+        with self.assertRaises(RuntimeError) as ctx:
+            self.bake()
+        self.assertIn("modifiers change its topology", str(ctx.exception))
+
+    def test_quads_cut_by_the_atlas_are_split(self):
+        # A cube's six quads: sdf-atlas charts by normal, so every face is its own chart or
+        # quads are split along a diagonal; either way each corner gets one UV.
+        bpy.ops.mesh.primitive_cube_add()
+        obj = bpy.context.active_object
+        bpy.ops.object.modifier_add(type="SUBSURF")
+        bpy.ops.object.modifier_apply(modifier="Subdivision")
+        obj.sdf_bake.size, obj.sdf_bake.uv_mode = 128, "GENERATE"
+        self.assertEqual(self.bake(), {"FINISHED"})
+        ours = corner_table(obj, "SDF Atlas")
+        # Every loop triangle's UVs have positive area seen from the front: not mirrored.
+        uv = ours[1].reshape(-1, 3, 2)
+        area = np.cross(uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0])
+        self.assertTrue((area > 0).all(), area.min())
+
+    def import_glb(self, path):
+        names = set(bpy.data.objects.keys())
+        self.assertEqual(bpy.ops.import_scene.gltf(filepath=str(path)), {"FINISHED"})
+        new = [o for o in bpy.data.objects if o.name not in names and o.type == "MESH"]
+        self.assertEqual(len(new), 1)
+        obj = new[0]
+        # The importer's material shows the baked base colour through a UV map of the mesh.
+        tree = obj.material_slots[0].material.node_tree
+        bsdf = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeBsdfPrincipled")
+        img_node = linked_from(bsdf.inputs["Base Color"])
+        self.assertEqual(img_node.bl_idname, "ShaderNodeTexImage")
+        uv_node = linked_from(img_node.inputs["Vector"])
+        if uv_node is not None:
+            while uv_node.bl_idname != "ShaderNodeUVMap":  # through a mapping node
+                uv_node = linked_from(uv_node.inputs[0])
+            uv_name = uv_node.uv_map
+        else:
+            uv_name = next(l.name for l in obj.data.uv_layers if l.active_render)
+        self.imported_image = img_node.image
+        table = corner_table(obj, uv_name)
+        bpy.data.objects.remove(obj)
+        return table
+
+    def test_cycles_matches_sdf_view_and_gltf_import(self):
+        folder = self.save("suzanne")
+        obj = self.suzanne()
+        self.assertEqual(self.bake(), {"FINISHED"})
+        glb = folder / "sdf_textures" / "Suzanne.glb"
+        ours = corner_table(obj, "UVMap")
+        imported = self.import_glb(glb)
+        # The importer reads the same texture through the same UVs.
+        self.assertLess(max_uv_difference(ours, imported), 1e-5)
+        self.assertEqual(image_hash(self.imported_image), image_hash(bpy.data.images["Suzanne SDF basecolor"]))
+        psnr = self.cross_check(obj, glb, "suzanne")
+        self.assertGreaterEqual(psnr, MIN_PSNR)
+
+    def cross_check(self, obj, glb, name, width=240, height=180, spp=32):
+        """Renders obj's baked base colour with Cycles and sdf-view's albedo AOV of the baked
+        glb from one camera; returns the PSNR."""
+        ref = RENDERS / f"{name}_sdf-view.png"
+        text = run([
+            VIEW, "render", glb, "--aov", "albedo", "--azimuth", 30, "--elevation", 20, "--fov", 35,
+            "--width", width, "--height", height, "--spp", spp, "--print-camera", "--quiet", "-o", ref,
+        ])
+        m = re.search(r"--look-from (\S+) --look-at (\S+) --up (\S+) --fov (\S+)", text)
+        self.assertIsNotNone(m, text)
+        look_from, look_at, up = (Vector([float(c) for c in m.group(i).split(",")]) for i in (1, 2, 3))
+        fov = float(m.group(4))
+
+        # glTF (x, y, z) is Blender (x, -z, y).
+        def to_blender(v):
+            return Vector((v.x, -v.z, v.y))
+
+        eye, target, up = to_blender(look_from), to_blender(look_at), to_blender(up)
+        forward = (target - eye).normalized()
+        right = forward.cross(up).normalized()
+        true_up = right.cross(forward)
+        cam_data = bpy.data.cameras.new("check")
+        cam_data.sensor_fit = "VERTICAL"  # sdf-view's fov is vertical
+        cam_data.angle_y = math.radians(fov)
+        cam_data.clip_start = 0.01
+        cam = bpy.data.objects.new("check", cam_data)
+        bpy.context.scene.collection.objects.link(cam)
+        # Blender cameras look down -Z with +Y up.
+        cam.matrix_world = Matrix.Translation(eye) @ Matrix((right, true_up, -forward)).transposed().to_4x4()
+
+        scene = bpy.context.scene
+        scene.camera = cam
+        scene.render.engine = "CYCLES"
+        scene.cycles.device = "CPU"
+        scene.cycles.samples = spp
+        scene.cycles.use_adaptive_sampling = False
+        scene.cycles.use_denoising = False
+        scene.cycles.pixel_filter_type = "BOX"  # sdf-view averages jittered samples per pixel
+        scene.cycles.filter_width = 1.0
+        scene.cycles.max_bounces = 0
+        scene.render.resolution_x, scene.render.resolution_y = width, height
+        scene.render.resolution_percentage = 100
+        scene.render.dither_intensity = 0.0
+        scene.view_settings.view_transform = "Standard"
+        scene.view_settings.look = "None"
+        scene.view_settings.exposure = 0.0
+        scene.view_settings.gamma = 1.0
+        scene.render.image_settings.file_format = "PNG"
+        scene.render.image_settings.color_mode = "RGB"
+        world = bpy.data.worlds.new("black")
+        world.color = (0, 0, 0)
+        if world.node_tree is not None:
+            world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
+        scene.world = world
+
+        # The add-on's own material, its base colour shown as emission: the albedo sdf-view's
+        # AOV gives, through the add-on's image node, colour space and UV map.
+        mat = obj.material_slots[0].material
+        check = mat.copy()
+        tree = check.node_tree
+        emit = tree.nodes.new("ShaderNodeEmission")
+        out = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output)
+        tree.links.new(tree.nodes["SDF Base Color"].outputs["Color"], emit.inputs["Color"])
+        tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+        obj.material_slots[0].material = check
+        cycles = RENDERS / f"{name}_cycles.png"
+        scene.render.filepath = str(cycles)
+        bpy.ops.render.render(write_still=True)
+        obj.material_slots[0].material = mat
+        text = run([VIEW, "compare", cycles, ref, "--diff", RENDERS / f"{name}_diff.png"])
+        psnr = float(re.search(r"PSNR\s+(\S+)", text).group(1))
+        ssim = float(re.search(r"SSIM\s+(\S+)", text).group(1))
+        (RENDERS / f"{name}_compare.txt").write_text(text)
+        print(f"\n{name}: Cycles vs sdf-view albedo PSNR {psnr:.2f} dB SSIM {ssim:.4f}", file=sys.stderr)
+        return psnr
+
+
+if __name__ == "__main__":
+    unittest.main()
