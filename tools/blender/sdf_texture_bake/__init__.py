@@ -175,6 +175,9 @@ class SDF_OT_bake(bpy.types.Operator):
         model = os.path.join(self._tmp, "mesh.obj")
         depsgraph = context.evaluated_depsgraph_get()
         self._exported = mesh_io.write_obj(obj, depsgraph, model, use_uv=has_uv and s.uv_mode != "GENERATE")
+        if s.uv_mode == "GENERATE" or not has_uv:
+            # An atlas is certain: refuse now rather than after the bake.
+            mesh_io.check_topology(obj, self._exported)
         self._output = os.path.join(self._tmp, f"{_clean(obj.name)}.glb")
         cmd = runner.command(exe, model, self._output, settings)
         expected = runner.expected_seconds(settings, len(self._exported.tri_loops))
@@ -190,7 +193,7 @@ class SDF_OT_bake(bpy.types.Operator):
         try:
             summary = json.loads(out.strip().splitlines()[-1])
         except (ValueError, IndexError):
-            summary = {}
+            raise BakeError("could not read sdf-bake's --json summary") from None
         baked = glb.Glb(self._output)
         mat = baked.material()
         pbr = mat.get("pbrMetallicRoughness", {})
@@ -203,36 +206,41 @@ class SDF_OT_bake(bpy.types.Operator):
             raise BakeError("the baked model has no base colour texture")
         texcoord = textures["basecolor"].get("texCoord", 0)
 
-        # The atlas is new when sdf-bake made one (no UVs exported, or not kept): the
-        # texture's UVs then differ from the exported ones.
-        positions, uvs = baked.triangles(texcoord)
-        corner_uv = mesh_io.corner_uvs(self._exported, positions, uvs)
-        generated = self._exported.uv_name is None or texcoord != 0
-        # Decide where images go before touching the scene: every check comes first, so a
-        # failed bake leaves the file as it was.
-        pack = s.pack or (not bpy.data.filepath and s.output_dir.startswith("//"))
-        folder = self._tmp if pack else bpy.path.abspath(s.output_dir)
-        try:
-            os.makedirs(folder, exist_ok=True)
-        except OSError as e:
-            raise BakeError(f"cannot create the output folder {folder}: {e.strerror}") from None
+        # The summary says whether sdf-bake generated an atlas (asked to, or in auto mode
+        # because the UV map could not hold a unique texture).
+        generated = summary.get("atlas") is not None
+        if generated:
+            positions, uvs = baked.triangles(texcoord)
+            corner_uv = mesh_io.corner_uvs(self._exported, positions, uvs)
+        # Where files go is decided before touching the scene: every check comes first, so
+        # a failed bake leaves the file as it was. A relative folder needs a saved .blend;
+        # without one the images are packed and the baked model is not kept.
+        relative = s.output_dir.startswith("//") or not s.output_dir
+        folder = None if relative and not bpy.data.filepath else bpy.path.abspath(s.output_dir or "//")
+        pack = s.pack or folder is None
+        if folder is not None:
+            try:
+                os.makedirs(folder, exist_ok=True)
+            except OSError as e:
+                raise BakeError(f"cannot create the output folder {folder}: {e.strerror}") from None
+        image_dir = self._tmp if pack else folder
         stem = _clean(obj.name)
         images = {}
         try:
             for key, tex in textures.items():
                 data, _ = baked.image_bytes(tex["index"])
-                path = os.path.join(folder, f"{stem}_{key}.png")
+                path = os.path.join(image_dir, f"{stem}_{key}.png")
                 _write_atomic(path, data)
                 images[key] = {"file": path, "pack": pack}
             for key in ("height", "id"):
                 if key in self._settings["maps"]:
                     src = os.path.join(self._tmp, f"{stem}_{key}.png")
-                    dst = os.path.join(folder, f"{stem}_{key}.png")
+                    dst = os.path.join(image_dir, f"{stem}_{key}.png")
                     if src != dst:
                         shutil.copyfile(src, dst + ".part")
                         os.replace(dst + ".part", dst)
                     images[key] = {"file": dst, "pack": pack}
-            if not pack:
+            if folder is not None:
                 # The baked model and texture state, for other tools (engines, sdf-view).
                 for ext in (".glb", ".sdfstate"):
                     src = os.path.splitext(self._output)[0] + ext
@@ -260,7 +268,7 @@ class SDF_OT_bake(bpy.types.Operator):
             msg += ", new atlas"
         if split:
             msg += f", {split} faces split along atlas seams"
-        msg += ", images packed)" if pack else f", images in {folder})"
+        msg += ", images packed)" if pack else f", images in {image_dir})"
         self.report({"INFO"}, msg)
         for line in err.splitlines():
             if "warning" in line.lower():

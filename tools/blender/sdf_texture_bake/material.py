@@ -90,6 +90,8 @@ def load_image(obj, key, path, pack, existing=None):
         raise BakeError(f"could not load {os.path.basename(path)}")
     if pack:
         img.pack()
+        # Unpacking then writes beside the .blend, not to the bake's temporary folder.
+        img.filepath_raw = f"//{os.path.basename(path)}"
     return img
 
 

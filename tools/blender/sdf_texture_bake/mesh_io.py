@@ -108,14 +108,9 @@ def corner_uvs(exported, positions, uvs):
     return out
 
 
-def apply_atlas(obj, exported, uv, uv_name):
-    """Writes the atlas into the UV map `uv_name` of `obj`'s own mesh (created, or replaced).
-
-    The bake used the evaluated mesh; its corners are the object's own only when the
-    modifiers keep the topology (they may move vertices). A polygon the atlas cuts (its
-    triangles land in different charts, e.g. a seam along a quad's diagonal) cannot hold
-    one UV per corner, so those polygons alone are split into their triangles.
-    Returns the number of polygons split."""
+def check_topology(obj, exported):
+    """Raises unless the object's own mesh has the exported (evaluated) mesh's corners and
+    triangles: a generated atlas can only be written back then."""
     me = obj.data
     me.calc_loop_triangles()
     base_tris = _array(me.loop_triangles, "loops", 3, np.int64)
@@ -128,6 +123,18 @@ def apply_atlas(obj, exported, uv, uv_name):
             f"{obj.name}'s modifiers change its topology: apply them, or keep the UV map "
             "(a generated atlas is written to the object's own mesh)"
         )
+
+
+def apply_atlas(obj, exported, uv, uv_name):
+    """Writes the atlas into the UV map `uv_name` of `obj`'s own mesh (created, or replaced).
+
+    The bake used the evaluated mesh; its corners are the object's own only when the
+    modifiers keep the topology (they may move vertices). A polygon the atlas cuts (its
+    triangles land in different charts, e.g. a seam along a quad's diagonal) cannot hold
+    one UV per corner, so those polygons alone are split into their triangles.
+    Returns the number of polygons split."""
+    check_topology(obj, exported)
+    me = obj.data
     tri_uv = uv.reshape(-1, 3, 2)
     loops = exported.tri_loops.reshape(-1)
     per_loop = np.zeros((len(me.loops), 2))

@@ -145,6 +145,7 @@ class AddonTest(unittest.TestCase):
         bpy.ops.object.shade_smooth()
         s = obj.sdf_bake
         s.preset, s.size, s.uv_mode, s.samples = "leopard", 256, "GENERATE", 2
+        s.density, s.points = "POINTS", 3000  # a quick relaxation
         s.map_height = True
         return obj
 
@@ -158,6 +159,7 @@ class AddonTest(unittest.TestCase):
         bpy.ops.object.shade_smooth()
         s = obj.sdf_bake
         s.preset, s.size, s.uv_mode, s.samples = "giraffe", 512, "KEEP", 2
+        s.density, s.points = "POINTS", 4000
         return obj
 
     def bake(self):
@@ -187,7 +189,7 @@ class AddonTest(unittest.TestCase):
         mr = linked_from(sep.inputs["Color"])
         self.assertEqual(mr.image.colorspace_settings.name, "Non-Color")
         for node in (base, nimg, mr):
-            self.assertIs(linked_from(node.inputs["Vector"]), uv)
+            self.assertEqual(linked_from(node.inputs["Vector"]).name, uv.name)
             self.assertEqual(tuple(node.image.size), (obj.sdf_bake.size, obj.sdf_bake.size))
         images = sorted(i.name for i in bpy.data.images if " SDF " in i.name)
         self.assertEqual(images, sorted(f"{obj.name} SDF {m}" for m in maps))
@@ -253,6 +255,13 @@ class AddonTest(unittest.TestCase):
                 self.assertTrue(node.image.packed_file, node.name)
 
     def test_undo(self):
+        # The operator changes the file only after every check has passed, and returns
+        # FINISHED then: one undo step with {'UNDO'} (CANCELLED leaves no change to undo).
+        op = bpy.types.Operator.bl_rna_get_subclass_py("OBJECT_OT_sdf_texture_bake")
+        self.assertEqual(set(op.bl_options), {"REGISTER", "UNDO"})
+        if not bpy.ops.ed.undo.poll():
+            print("\nskipped: undo needs a window, which bpy in background mode has not", file=sys.stderr)
+            return
         obj = self.sphere()
         bpy.ops.ed.undo_push(message="before bake")
         self.assertEqual(self.bake(), {"FINISHED"})
@@ -265,16 +274,20 @@ class AddonTest(unittest.TestCase):
     def test_errors_are_one_line(self):
         obj = self.sphere()
         prefs = bpy.context.preferences.addons[MODULE].preferences
+        bad = self.tmp / "bad.toml"
+        bad.write_text("[labels\nstrategy = 3\n")
+
+        def bad_preset():
+            obj.sdf_bake.preset_source, obj.sdf_bake.preset_file = "FILE", str(bad)
         cases = [
             (lambda: setattr(prefs, "binary", str(self.tmp / "nowhere" / "sdf-bake")), "sdf-bake not found"),
             (lambda: setattr(obj.sdf_bake, "preset", "no-such-preset"), "unknown preset 'no-such-preset'"),
             (lambda: setattr(obj.sdf_bake, "size", 100000), None),  # clamped by the property
-            (lambda: setattr(obj.sdf_bake, "points", 2), "points"),  # sdf-bake's own message
+            (bad_preset, "unclosed table"),  # sdf-bake's own message
         ]
         for change, expect in cases:
             prefs.binary = str(BAKE)
-            obj.sdf_bake.preset, obj.sdf_bake.size = "leopard", 64
-            obj.sdf_bake.density = "POINTS" if expect == "points" else "PRESET"
+            obj.sdf_bake.preset, obj.sdf_bake.size, obj.sdf_bake.preset_source = "leopard", 64, "BUILTIN"
             change()
             if expect is None:
                 self.assertEqual(obj.sdf_bake.size, 16384)
@@ -290,7 +303,7 @@ class AddonTest(unittest.TestCase):
 
         # A generated atlas cannot go back through a modifier that changes the topology.
         prefs.binary = str(BAKE)
-        obj.sdf_bake.density = "PRESET"
+        obj.sdf_bake.preset_source = "BUILTIN"
         obj.modifiers.new("Subdivision", "SUBSURF")
         with self.assertRaises(RuntimeError) as ctx:
             self.bake()
@@ -303,7 +316,8 @@ class AddonTest(unittest.TestCase):
         obj = bpy.context.active_object
         bpy.ops.object.modifier_add(type="SUBSURF")
         bpy.ops.object.modifier_apply(modifier="Subdivision")
-        obj.sdf_bake.size, obj.sdf_bake.uv_mode = 128, "GENERATE"
+        s = obj.sdf_bake
+        s.size, s.uv_mode, s.density, s.points = 128, "GENERATE", "POINTS", 1000
         self.assertEqual(self.bake(), {"FINISHED"})
         ours = corner_table(obj, "SDF Atlas")
         # Every loop triangle's UVs have positive area seen from the front: not mirrored.
