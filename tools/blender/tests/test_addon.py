@@ -41,7 +41,8 @@ MODULE = "bl_ext.user_default.sdf_texture_bake"
 # Cycles against sdf-view, albedo-like (emission of the base colour, black background):
 # what the threshold allows for is edge anti-aliasing from two different sets of jittered
 # samples, and bilinear lookups (Cycles) against sdf-view's filtered ones, on 8-bit output.
-MIN_PSNR = 30.0
+MIN_OBJECT_PSNR = 30.0
+SPP = int(os.environ.get("SDF_BLENDER_SPP", 32))
 
 
 def run(cmd):
@@ -155,7 +156,9 @@ class AddonTest(unittest.TestCase):
         obj.name = "Suzanne"
         obj.rotation_euler = (0.0, 0.0, math.radians(20))
         mod = obj.modifiers.new("Subdivision", "SUBSURF")
-        mod.levels = 1
+        # The bake sees the viewport's evaluation: render at the same level, so Cycles
+        # draws the surface that was baked.
+        mod.levels = mod.render_levels = 1
         bpy.ops.object.shade_smooth()
         s = obj.sdf_bake
         s.preset, s.size, s.uv_mode, s.samples = "giraffe", 512, "KEEP", 2
@@ -358,16 +361,56 @@ class AddonTest(unittest.TestCase):
         # The importer reads the same texture through the same UVs.
         self.assertLess(max_uv_difference(ours, imported), 1e-5)
         self.assertEqual(image_hash(self.imported_image), image_hash(bpy.data.images["Suzanne SDF basecolor"]))
-        psnr = self.cross_check(obj, glb, "suzanne")
-        self.assertGreaterEqual(psnr, MIN_PSNR)
+        ref = self.check_scene(glb, "suzanne")
+        linear = self.render_check(obj, ref, "suzanne", "linear")
+        self.assertGreaterEqual(linear["object_psnr"], MIN_OBJECT_PSNR, linear)
+        # Cycles filters 8-bit sRGB textures before decoding them (sdf-view decodes first):
+        # darker pattern edges, reported, not tested against the threshold.
+        self.render_check(obj, ref, "suzanne", "byte")
+        # The threshold tells a wrong colour space apart.
+        wrong = self.render_check(obj, ref, "suzanne", "noncolor")
+        self.assertLess(wrong["object_psnr"], MIN_OBJECT_PSNR - 5, wrong)
+        if os.environ.get("SDF_BLENDER_SHADED"):
+            self.render_shaded("suzanne")
 
-    def cross_check(self, obj, glb, name, width=240, height=180, spp=32):
-        """Renders obj's baked base colour with Cycles and sdf-view's albedo AOV of the baked
-        glb from one camera; returns the PSNR."""
+    def render_shaded(self, name):
+        """The add-on's material as it is (normal map, roughness, metallic) under a grey sky
+        and a sun (azimuth 40, elevation 55 in sdf-view's convention), for looking at."""
+        scene = bpy.context.scene
+        scene.world.color = (0.35, 0.35, 0.35)
+        if scene.world.node_tree is not None:
+            bg = scene.world.node_tree.nodes["Background"]
+            bg.inputs["Color"].default_value = (0.35, 0.35, 0.35, 1.0)
+            bg.inputs["Strength"].default_value = 1.0
+        # Closer and larger than the check, to see the relief.
+        scene.camera.data.angle_y *= 0.6
+        scene.render.resolution_x, scene.render.resolution_y = 480, 360
+        az, el = math.radians(40), math.radians(55)
+        towards = Vector((math.cos(el) * math.sin(az), math.sin(el), math.cos(el) * math.cos(az)))
+        towards = Vector((towards.x, -towards.z, towards.y))  # glTF to Blender
+        sun = bpy.data.objects.new("sun", bpy.data.lights.new("sun", "SUN"))
+        sun.data.energy = 2.0
+        sun.rotation_euler = towards.to_track_quat("Z", "Y").to_euler()
+        scene.collection.objects.link(sun)
+        scene.cycles.max_bounces = 4
+        scene.render.filepath = str(RENDERS / f"{name}_cycles_shaded.png")
+        bpy.ops.render.render(write_still=True)
+
+    def test_cycles_matches_sdf_view_on_generated_atlas(self):
+        folder = self.save("sphere_render")
+        obj = self.sphere()
+        self.assertEqual(self.bake(), {"FINISHED"})
+        ref = self.check_scene(folder / "sdf_textures" / "Sphere.glb", "sphere")
+        linear = self.render_check(obj, ref, "sphere", "linear")
+        self.assertGreaterEqual(linear["object_psnr"], MIN_OBJECT_PSNR, linear)
+
+    def check_scene(self, glb, name, width=240, height=180):
+        """sdf-view's albedo AOV of the baked glb, framed by sdf-view; the same camera, film
+        and colour management set up for Cycles. Returns the sdf-view image."""
         ref = RENDERS / f"{name}_sdf-view.png"
         text = run([
             VIEW, "render", glb, "--aov", "albedo", "--azimuth", 30, "--elevation", 20, "--fov", 35,
-            "--width", width, "--height", height, "--spp", spp, "--print-camera", "--quiet", "-o", ref,
+            "--width", width, "--height", height, "--spp", SPP, "--print-camera", "--quiet", "-o", ref,
         ])
         m = re.search(r"--look-from (\S+) --look-at (\S+) --up (\S+) --fov (\S+)", text)
         self.assertIsNotNone(m, text)
@@ -383,7 +426,7 @@ class AddonTest(unittest.TestCase):
         right = forward.cross(up).normalized()
         true_up = right.cross(forward)
         cam_data = bpy.data.cameras.new("check")
-        cam_data.sensor_fit = "VERTICAL"  # sdf-view's fov is vertical
+        cam_data.sensor_fit = "VERTICAL"  # sdf-view's fov is vertical, whatever the aspect
         cam_data.angle_y = math.radians(fov)
         cam_data.clip_start = 0.01
         cam = bpy.data.objects.new("check", cam_data)
@@ -395,7 +438,7 @@ class AddonTest(unittest.TestCase):
         scene.camera = cam
         scene.render.engine = "CYCLES"
         scene.cycles.device = "CPU"
-        scene.cycles.samples = spp
+        scene.cycles.samples = SPP
         scene.cycles.use_adaptive_sampling = False
         scene.cycles.use_denoising = False
         scene.cycles.pixel_filter_type = "BOX"  # sdf-view averages jittered samples per pixel
@@ -404,38 +447,87 @@ class AddonTest(unittest.TestCase):
         scene.render.resolution_x, scene.render.resolution_y = width, height
         scene.render.resolution_percentage = 100
         scene.render.dither_intensity = 0.0
-        scene.view_settings.view_transform = "Standard"
+        scene.view_settings.view_transform = "Standard"  # plain sRGB encoding, as sdf-view
         scene.view_settings.look = "None"
         scene.view_settings.exposure = 0.0
         scene.view_settings.gamma = 1.0
         scene.render.image_settings.file_format = "PNG"
         scene.render.image_settings.color_mode = "RGB"
-        world = bpy.data.worlds.new("black")
+        world = bpy.data.worlds.new("black")  # the AOV's black background
         world.color = (0, 0, 0)
         if world.node_tree is not None:
             world.node_tree.nodes["Background"].inputs["Strength"].default_value = 0.0
         scene.world = world
+        return ref
 
-        # The add-on's own material, its base colour shown as emission: the albedo sdf-view's
-        # AOV gives, through the add-on's image node, colour space and UV map.
+    def render_check(self, obj, ref, name, variant):
+        """Renders the add-on's material with its base colour node shown as emission (the
+        albedo sdf-view's AOV gives, through the add-on's image node and UV map) and
+        compares with `ref`. `variant`: "byte", the add-on's image as it is; "linear", a
+        float copy of its texels decoded to linear light (so both renderers filter the
+        same values); "noncolor", the image read as Non-Color (a deliberate mistake)."""
         mat = obj.material_slots[0].material
         check = mat.copy()
         tree = check.node_tree
+        node = tree.nodes["SDF Base Color"]
+        original = node.image
+        if variant == "linear":
+            node.image = linear_copy(original)
+        elif variant == "noncolor":
+            node.image = original.copy()
+            node.image.colorspace_settings.name = "Non-Color"
         emit = tree.nodes.new("ShaderNodeEmission")
         out = next(n for n in tree.nodes if n.bl_idname == "ShaderNodeOutputMaterial" and n.is_active_output)
-        tree.links.new(tree.nodes["SDF Base Color"].outputs["Color"], emit.inputs["Color"])
+        tree.links.new(node.outputs["Color"], emit.inputs["Color"])
         tree.links.new(emit.outputs["Emission"], out.inputs["Surface"])
         obj.material_slots[0].material = check
-        cycles = RENDERS / f"{name}_cycles.png"
+        cycles = RENDERS / f"{name}_cycles_{variant}.png"
+        scene = bpy.context.scene
         scene.render.filepath = str(cycles)
         bpy.ops.render.render(write_still=True)
         obj.material_slots[0].material = mat
-        text = run([VIEW, "compare", cycles, ref, "--diff", RENDERS / f"{name}_diff.png"])
-        psnr = float(re.search(r"PSNR\s+(\S+)", text).group(1))
-        ssim = float(re.search(r"SSIM\s+(\S+)", text).group(1))
-        (RENDERS / f"{name}_compare.txt").write_text(text)
-        print(f"\n{name}: Cycles vs sdf-view albedo PSNR {psnr:.2f} dB SSIM {ssim:.4f}", file=sys.stderr)
-        return psnr
+        text = run([VIEW, "compare", cycles, ref, "--diff", RENDERS / f"{name}_diff_{variant}.png"])
+        a, b = load_png(cycles), load_png(ref)
+        mask = (a.sum(axis=2) > 0) | (b.sum(axis=2) > 0)
+        mse = float(((a - b)[mask] ** 2).mean())
+        result = {
+            "psnr": float(re.search(r"PSNR\s+(\S+)", text).group(1)),
+            "ssim": float(re.search(r"SSIM\s+(\S+)", text).group(1)),
+            "object_psnr": 10 * math.log10(1 / max(mse, 1e-12)),
+            "object_pixels": int(mask.sum()),
+            "spp": SPP,
+        }
+        line = (f"{name} ({variant}): Cycles vs sdf-view albedo PSNR {result['psnr']:.2f} dB, "
+                f"SSIM {result['ssim']:.4f}; on the object's {result['object_pixels']} pixels "
+                f"PSNR {result['object_psnr']:.2f} dB ({SPP} spp)")
+        (RENDERS / f"{name}_{variant}.txt").write_text(line + "\n")
+        print("\n" + line, file=sys.stderr)
+        return result
+
+
+def load_png(path):
+    """An image's RGB as encoded (rows top to bottom), through Blender."""
+    img = bpy.data.images.load(str(path), check_existing=False)
+    w, h = img.size
+    px = np.empty(w * h * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    bpy.data.images.remove(img)
+    return px.reshape(h, w, 4)[::-1, :, :3]
+
+
+def linear_copy(img):
+    """A float image holding img's sRGB texels decoded to linear light."""
+    w, h = img.size
+    px = np.empty(w * h * 4, dtype=np.float32)
+    img.pixels.foreach_get(px)
+    px = px.reshape(-1, 4)
+    rgb = px[:, :3]
+    px[:, :3] = np.where(rgb <= 0.04045, rgb / 12.92, ((rgb + 0.055) / 1.055) ** 2.4)
+    out = bpy.data.images.new(img.name + " linear", w, h, alpha=True, float_buffer=True)
+    out.colorspace_settings.name = "Linear Rec.709"
+    out.pixels.foreach_set(px.reshape(-1))
+    out.pack()
+    return out
 
 
 if __name__ == "__main__":
