@@ -115,5 +115,9 @@ lines = [
 for name, preset, size, psnr, ssim, apsnr, assim, t in rows:
     lines.append(f"| {name} | {preset} | {size}² | {psnr} | {ssim} | {apsnr} | {assim} | {t:.1f} |")
 lines += ["", "![baked, reference, difference](scenes.png)", ""]
-(root / "docs/scenes.md").write_text("\n".join(lines))
+# Sections of their own (`## ...`, e.g. the Blender cross-check) are other tools' and kept.
+doc = root / "docs/scenes.md"
+old = doc.read_text() if doc.exists() else ""
+kept = old[old.index("\n## ") + 1 :] if "\n## " in old else ""
+doc.write_text("\n".join(lines) + ("\n" + kept if kept else ""))
 print("wrote docs/scenes.md and docs/scenes.png")

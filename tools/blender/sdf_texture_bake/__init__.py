@@ -169,6 +169,13 @@ class SDF_OT_bake(bpy.types.Operator):
             "spacing": s.spacing if s.density == "SPACING" else None,
             "allow_outside_paths": s.preset_source == "FILE",
         }
+        # The bake sees the viewport's evaluation; a render at another level draws another
+        # surface (the pattern slides by a fraction of a texel or more).
+        self._warnings = [
+            f"{m.name}: viewport level {m.levels}, render level {m.render_levels}; the bake follows the viewport"
+            for m in obj.modifiers
+            if m.type in {"SUBSURF", "MULTIRES"} and m.show_viewport and getattr(m, "levels", 0) != m.render_levels
+        ]
         self._tmp = tempfile.mkdtemp(prefix="sdf-bake-")
         self._obj_name = obj.name
         self._settings = settings
@@ -270,10 +277,8 @@ class SDF_OT_bake(bpy.types.Operator):
             msg += f", {split} faces split along atlas seams"
         msg += ", images packed)" if pack else f", images in {image_dir})"
         self.report({"INFO"}, msg)
-        for line in err.splitlines():
-            if "warning" in line.lower():
-                self.report({"WARNING"}, line.strip())
-        self.summary = summary
+        for line in self._warnings + [l.strip() for l in err.splitlines() if "warning" in l.lower()]:
+            self.report({"WARNING"}, line)
 
     def _cleanup(self, context):
         job = getattr(self, "_job", None)

@@ -58,6 +58,23 @@ def image_hash(img):
     return hashlib.sha1(px.tobytes()).hexdigest()
 
 
+def printed(func):
+    """func's result and what it printed to the process's stdout (Blender prints reports
+    that do not raise, warnings among them, from C)."""
+    sys.stdout.flush()
+    saved = os.dup(1)
+    with tempfile.TemporaryFile() as f:
+        os.dup2(f.fileno(), 1)
+        try:
+            result = func()
+        finally:
+            sys.stdout.flush()
+            os.dup2(saved, 1)
+            os.close(saved)
+        f.seek(0)
+        return result, f.read().decode("utf-8", "replace")
+
+
 def linked_from(socket):
     return socket.links[0].from_node if socket.is_linked else None
 
@@ -257,6 +274,13 @@ class AddonTest(unittest.TestCase):
             if node.bl_idname == "ShaderNodeTexImage":
                 self.assertTrue(node.image.packed_file, node.name)
 
+    def test_subdivision_levels_warning(self):
+        obj = self.suzanne()
+        obj.modifiers["Subdivision"].render_levels = 2
+        result, out = printed(self.bake)
+        self.assertEqual(result, {"FINISHED"})
+        self.assertIn("Subdivision: viewport level 1, render level 2; the bake follows the viewport", out)
+
     def test_undo(self):
         # The operator changes the file only after every check has passed, and returns
         # FINISHED then: one undo step with {'UNDO'} (CANCELLED leaves no change to undo).
@@ -403,6 +427,8 @@ class AddonTest(unittest.TestCase):
         ref = self.check_scene(folder / "sdf_textures" / "Sphere.glb", "sphere")
         linear = self.render_check(obj, ref, "sphere", "linear")
         self.assertGreaterEqual(linear["object_psnr"], MIN_OBJECT_PSNR, linear)
+        if os.environ.get("SDF_BLENDER_SHADED"):
+            self.render_shaded("sphere")
 
     def check_scene(self, glb, name, width=240, height=180):
         """sdf-view's albedo AOV of the baked glb, framed by sdf-view; the same camera, film
@@ -486,7 +512,8 @@ class AddonTest(unittest.TestCase):
         scene.render.filepath = str(cycles)
         bpy.ops.render.render(write_still=True)
         obj.material_slots[0].material = mat
-        text = run([VIEW, "compare", cycles, ref, "--diff", RENDERS / f"{name}_diff_{variant}.png"])
+        # One difference scale for every figure: yellow is 0.25 (of full scale) or more.
+        text = run([VIEW, "compare", cycles, ref, "--diff", RENDERS / f"{name}_diff_{variant}.png", "--diff-max", 0.25])
         a, b = load_png(cycles), load_png(ref)
         mask = (a.sum(axis=2) > 0) | (b.sum(axis=2) > 0)
         mse = float(((a - b)[mask] ** 2).mean())
