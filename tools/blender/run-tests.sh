@@ -3,10 +3,11 @@
 # from PyPI, installed once into target/bpy-venv (about 370 MB to download, 1 GB unpacked).
 # When the wheel cannot be installed (no network, no wheel for this Python) the tests are
 # skipped with a message saying so; SDF_REQUIRE_BPY=1 makes that an error instead.
-# SDF_BAKE and SDF_VIEW name the binaries (default: target/release, built if absent).
+# SDF_BAKE and SDF_VIEW name the binaries (default: target/release, built if absent);
+# SDF_BPY_VENV the venv. Arguments go to the test script (e.g. a test name, -v).
 set -euo pipefail
 cd "$(dirname "$0")/../.."
-venv=target/bpy-venv
+venv=${SDF_BPY_VENV:-target/bpy-venv}
 t0=$SECONDS
 if ! "$venv/bin/python" -c "import bpy" >/dev/null 2>&1; then
     rm -rf "$venv"

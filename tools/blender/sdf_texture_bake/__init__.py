@@ -195,6 +195,9 @@ class SDF_OT_bake(bpy.types.Operator):
         obj = bpy.data.objects.get(self._obj_name)
         if obj is None:
             raise BakeError("the object was removed during the bake")
+        if obj.mode != "OBJECT":
+            # Edit Mode keeps its own copy of the mesh, which would overwrite the atlas.
+            raise BakeError(f"{obj.name} left Object Mode during the bake: bake again from Object Mode")
         s = obj.sdf_bake
         out, err = self._job.result()
         try:
