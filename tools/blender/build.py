@@ -2,7 +2,8 @@
 """Builds the add-on into an installable Blender extension zip, as `blender --command
 extension build` would: the package's files at the zip's root, blender_manifest.toml
 among them, `[build] paths_exclude_pattern` left out. Checks the manifest's required
-fields first.
+fields first; the tests compare the zip with the one Blender's own tool builds and run its
+validator on it (it needs the bpy wheel, this script only Python).
 
 Usage: python tools/blender/build.py [-o OUT.zip]
 (default: target/blender/<id>-<version>.zip under the repository). Prints the zip's path.
@@ -31,6 +32,12 @@ def excluded(rel, patterns):
     return False
 
 
+def default_output(manifest=None):
+    """target/blender/<id>-<version>.zip, the name Blender's own build gives."""
+    manifest = manifest or tomllib.loads((PACKAGE / "blender_manifest.toml").read_text())
+    return HERE.parent.parent / "target" / "blender" / f"{manifest['id']}-{manifest['version']}.zip"
+
+
 def build(out=None):
     manifest = tomllib.loads((PACKAGE / "blender_manifest.toml").read_text())
     missing = [k for k in REQUIRED if k not in manifest]
@@ -39,7 +46,7 @@ def build(out=None):
     if manifest["type"] != "add-on" or not (PACKAGE / "__init__.py").is_file():
         sys.exit("build.py: an add-on needs type = \"add-on\" and an __init__.py")
     patterns = manifest.get("build", {}).get("paths_exclude_pattern", [])
-    out = Path(out) if out else HERE.parent.parent / "target" / "blender" / f"{manifest['id']}-{manifest['version']}.zip"
+    out = Path(out) if out else default_output(manifest)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = out.with_name(out.name + ".part")
     with zipfile.ZipFile(tmp, "w", zipfile.ZIP_DEFLATED) as z:

@@ -16,6 +16,7 @@ import subprocess
 import sys
 import tempfile
 import unittest
+import zipfile
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -216,6 +217,25 @@ class AddonTest(unittest.TestCase):
         return tree
 
     # --- tests ---
+
+    def test_zip_is_what_blender_builds(self):
+        # Blender's own extension tool (bl_pkg's blender_ext.py, in the wheel): it validates
+        # the manifest more strictly than installing does (lengths, punctuation), and its
+        # `build` gives the reference zip.
+        tool = Path(bpy.utils.system_resource("SCRIPTS")) / "addons_core/bl_pkg/cli/blender_ext.py"
+        if not tool.is_file():
+            self.skipTest(f"{tool} absent")
+        out = run([sys.executable, tool, "validate", self.zip])
+        self.assertIn("Success", out)
+        ref_dir = self.tmp / "reference"
+        ref_dir.mkdir()
+        run([sys.executable, tool, "build", "--source-dir", build.PACKAGE, "--output-dir", ref_dir])
+        (ref,) = ref_dir.glob("*.zip")
+        self.assertEqual(ref.name, build.default_output().name)
+        with zipfile.ZipFile(ref) as a, zipfile.ZipFile(self.zip) as b:
+            self.assertEqual(sorted(a.namelist()), sorted(b.namelist()))
+            for name in a.namelist():
+                self.assertEqual(a.read(name), b.read(name), name)
 
     def test_sphere_generated_atlas(self):
         folder = self.save("sphere")
