@@ -45,7 +45,7 @@ class SDF_AddonPreferences(bpy.types.AddonPreferences):
 def _search_presets(self, context, edit_text):
     try:
         names = [name for name, _ in runner.list_presets(binary(context))]
-    except (BakeError, OSError, Exception):  # a search field must not raise
+    except Exception:  # a search field must not raise
         return []
     text = edit_text.lower()
     return [n for n in names if text in n.lower()] or names
@@ -178,7 +178,9 @@ class SDF_OT_bake(bpy.types.Operator):
         ]
         self._tmp = tempfile.mkdtemp(prefix="sdf-bake-")
         self._obj_name = obj.name
+        # What the bake was started with, whatever the panel shows when it ends.
         self._settings = settings
+        self._output_dir, self._pack, self._atlas_name = s.output_dir, s.pack, s.atlas_name.strip()
         model = os.path.join(self._tmp, "mesh.obj")
         depsgraph = context.evaluated_depsgraph_get()
         self._exported = mesh_io.write_obj(obj, depsgraph, model, use_uv=has_uv and s.uv_mode != "GENERATE")
@@ -198,7 +200,6 @@ class SDF_OT_bake(bpy.types.Operator):
         if obj.mode != "OBJECT":
             # Edit Mode keeps its own copy of the mesh, which would overwrite the atlas.
             raise BakeError(f"{obj.name} left Object Mode during the bake: bake again from Object Mode")
-        s = obj.sdf_bake
         out, err = self._job.result()
         try:
             summary = json.loads(out.strip().splitlines()[-1])
@@ -225,9 +226,9 @@ class SDF_OT_bake(bpy.types.Operator):
         # Where files go is decided before touching the scene: every check comes first, so
         # a failed bake leaves the file as it was. A relative folder needs a saved .blend;
         # without one the images are packed and the baked model is not kept.
-        relative = s.output_dir.startswith("//") or not s.output_dir
-        folder = None if relative and not bpy.data.filepath else bpy.path.abspath(s.output_dir or "//")
-        pack = s.pack or folder is None
+        relative = self._output_dir.startswith("//") or not self._output_dir
+        folder = None if relative and not bpy.data.filepath else bpy.path.abspath(self._output_dir or "//")
+        pack = self._pack or folder is None
         if folder is not None:
             try:
                 os.makedirs(folder, exist_ok=True)
@@ -263,7 +264,7 @@ class SDF_OT_bake(bpy.types.Operator):
 
         split = 0
         if generated:
-            uv_name = s.atlas_name.strip()
+            uv_name = self._atlas_name
             split = mesh_io.apply_atlas(obj, self._exported, corner_uv, uv_name)
         else:
             uv_name = self._exported.uv_name
@@ -273,7 +274,7 @@ class SDF_OT_bake(bpy.types.Operator):
         obj.data.update()
 
         secs = time.monotonic() - self._t0
-        msg = f"Baked {self._settings['preset']} onto {obj.name} ({s.size}² in {secs:.1f} s, UV map '{uv_name}'"
+        msg = f"Baked {self._settings['preset']} onto {obj.name} ({self._settings['size']}² in {secs:.1f} s, UV map '{uv_name}'"
         if generated:
             msg += ", new atlas"
         if split:
@@ -295,7 +296,11 @@ class SDF_OT_bake(bpy.types.Operator):
 
     def _fail(self, context, e):
         self._cleanup(context)
-        self.report({"ERROR"}, str(e).splitlines()[0] if str(e) else type(e).__name__)
+        text = str(e).strip().splitlines()[0] if str(e).strip() else ""
+        if not isinstance(e, BakeError):
+            # Not a foreseen failure: still one line, naming what went wrong.
+            text = f"SDF bake failed: {type(e).__name__}" + (f": {text}" if text else "")
+        self.report({"ERROR"}, text)
         return {"CANCELLED"}
 
     def execute(self, context):
@@ -307,7 +312,7 @@ class SDF_OT_bake(bpy.types.Operator):
                 time.sleep(0.05)
                 wm.progress_update(int(100 * self._job.fraction()))
             self._finish(context)
-        except (BakeError, OSError, RuntimeError, ValueError, KeyError) as e:
+        except Exception as e:  # reported in one line, never a traceback
             return self._fail(context, e)
         self._cleanup(context)
         return {"FINISHED"}
@@ -317,7 +322,7 @@ class SDF_OT_bake(bpy.types.Operator):
         wm.progress_begin(0, 100)
         try:
             self._start(context)
-        except (BakeError, OSError, RuntimeError, ValueError, KeyError) as e:
+        except Exception as e:  # reported in one line, never a traceback
             return self._fail(context, e)
         self._timer = wm.event_timer_add(0.1, window=context.window)
         wm.modal_handler_add(self)
@@ -338,7 +343,7 @@ class SDF_OT_bake(bpy.types.Operator):
         wm.event_timer_remove(self._timer)
         try:
             self._finish(context)
-        except (BakeError, OSError, RuntimeError, ValueError, KeyError) as e:
+        except Exception as e:  # reported in one line, never a traceback
             return self._fail(context, e)
         self._cleanup(context)
         return {"FINISHED"}
