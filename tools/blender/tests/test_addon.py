@@ -369,7 +369,8 @@ class AddonTest(unittest.TestCase):
         ours = corner_table(obj, "SDF Atlas")
         # Every loop triangle's UVs have positive area seen from the front: not mirrored.
         uv = ours[1].reshape(-1, 3, 2)
-        area = np.cross(uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0])
+        e1, e2 = uv[:, 1] - uv[:, 0], uv[:, 2] - uv[:, 0]
+        area = e1[:, 0] * e2[:, 1] - e1[:, 1] * e2[:, 0]
         self.assertTrue((area > 0).all(), area.min())
 
     def import_glb(self, path):
@@ -578,4 +579,9 @@ def linear_copy(img):
 
 
 if __name__ == "__main__":
-    unittest.main()
+    result = unittest.main(exit=False).result
+    sys.stdout.flush()
+    sys.stderr.flush()
+    # bpy 4.2 can crash in its own clean-up at interpreter exit, after every test has
+    # passed; leave without it.
+    os._exit(0 if result.wasSuccessful() else 1)
