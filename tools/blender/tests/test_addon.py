@@ -294,6 +294,57 @@ class AddonTest(unittest.TestCase):
             if node.bl_idname == "ShaderNodeTexImage":
                 self.assertTrue(node.image.packed_file, node.name)
 
+    def test_panel_and_preferences_draw(self):
+        # Headless Blender draws no interface: the panel's draw runs on a recording layout,
+        # which checks every property and operator it names exists.
+        test = self
+
+        class Layout:
+            use_property_split = False
+
+            def __init__(self):
+                self.props = []
+
+            def prop(self, data, name, **kw):
+                test.assertIn(name, data.bl_rna.properties.keys())
+                self.props.append(name)
+
+            def operator(self, idname, **kw):
+                mod, name = idname.split(".")
+                test.assertTrue(hasattr(getattr(bpy.ops, mod), name), idname)
+                self.props.append(idname)
+
+            def label(self, **kw):
+                self.props.append(kw.get("text"))
+
+            def column(self, **kw):
+                return self
+
+        panel = bpy.types.Panel.bl_rna_get_subclass_py("SDF_PT_bake")
+        obj = self.sphere()
+        s = obj.sdf_bake
+        for source, density, uv in [("BUILTIN", "PRESET", "AUTO"), ("FILE", "POINTS", "KEEP"), ("BUILTIN", "SPACING", "GENERATE")]:
+            s.preset_source, s.density, s.uv_mode = source, density, uv
+            drawn = type("P", (), {"layout": Layout()})()
+            panel.draw(drawn, bpy.context)
+            props = drawn.layout.props
+            self.assertIn("preset" if source == "BUILTIN" else "preset_file", props)
+            self.assertEqual("points" in props, density == "POINTS")
+            self.assertEqual("spacing" in props, density == "SPACING")
+            self.assertEqual("atlas_name" in props, uv != "KEEP")
+            self.assertIn("object.sdf_texture_bake", props)
+        prefs = bpy.context.preferences.addons[MODULE].preferences
+        prefs_cls = bpy.types.AddonPreferences.bl_rna_get_subclass_py("SDF_AddonPreferences")
+        drawn = type("P", (), {"layout": Layout(), "bl_rna": prefs.bl_rna, "binary": prefs.binary})()
+        prefs_cls.draw(drawn, bpy.context)
+        self.assertIn(f"Using {os.path.abspath(BAKE)}", drawn.layout.props)
+        # The preset field's search offers every built-in, as the binary lists them.
+        search = sys.modules[MODULE]._search_presets
+        listed = [line.split("\t")[0].split()[0] for line in run([BAKE, "--list-presets"]).splitlines() if line.strip()]
+        self.assertGreater(len(listed), 20)
+        self.assertEqual(search(s, bpy.context, ""), listed)
+        self.assertEqual(search(s, bpy.context, "leop"), ["leopard"])
+
     def test_subdivision_levels_warning(self):
         obj = self.suzanne()
         obj.modifiers["Subdivision"].render_levels = 2
