@@ -155,6 +155,11 @@ class AddonTest(unittest.TestCase):
         bpy.ops.wm.save_as_mainfile(filepath=str(folder / f"{name}.blend"))
         return folder
 
+    def reopen(self):
+        path = bpy.data.filepath
+        bpy.ops.wm.save_mainfile()
+        bpy.ops.wm.open_mainfile(filepath=path)
+
     def sphere(self):
         bpy.ops.mesh.primitive_uv_sphere_add(segments=32, ring_count=16, radius=1.0, location=(0.3, -0.2, 0.5))
         obj = bpy.context.active_object
@@ -280,6 +285,12 @@ class AddonTest(unittest.TestCase):
         self.assertEqual(self.bake(), {"FINISHED"})
         self.assertNotIn("SDF Height", tree.nodes)
 
+        # Saved and opened again, the material finds its images beside the .blend.
+        self.reopen()
+        node = bpy.data.materials["Sphere SDF"].node_tree.nodes["SDF Base Color"]
+        self.assertEqual(tuple(node.image.size), (256, 256))
+        self.assertFalse(node.image.packed_file)
+
     def test_suzanne_keeps_uvs_packed(self):
         obj = self.suzanne()  # unsaved file: the images are packed
         uv_before = np.empty(len(obj.data.loops) * 2, dtype=np.float32)
@@ -293,6 +304,13 @@ class AddonTest(unittest.TestCase):
         for node in tree.nodes:
             if node.bl_idname == "ShaderNodeTexImage":
                 self.assertTrue(node.image.packed_file, node.name)
+        # Packed images travel with the file.
+        bpy.ops.wm.save_as_mainfile(filepath=str(self.tmp / "packed.blend"))
+        self.reopen()
+        for name in ("basecolor", "normal", "metallicRoughness"):
+            img = bpy.data.images[f"Suzanne SDF {name}"]
+            self.assertTrue(img.packed_file)
+            self.assertEqual(tuple(img.size), (512, 512))
 
     def test_panel_and_preferences_draw(self):
         # Headless Blender draws no interface: the panel's draw runs on a recording layout,
