@@ -304,6 +304,11 @@ class AddonTest(unittest.TestCase):
         for node in tree.nodes:
             if node.bl_idname == "ShaderNodeTexImage":
                 self.assertTrue(node.image.packed_file, node.name)
+        # The same mesh and settings bake the same texels. (Not so across new primitives:
+        # Blender's UV sphere operator orders its loops differently from call to call.)
+        first = image_hash(bpy.data.images["Suzanne SDF basecolor"])
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertEqual(image_hash(bpy.data.images["Suzanne SDF basecolor"]), first)
         # Packed images travel with the file.
         bpy.ops.wm.save_as_mainfile(filepath=str(self.tmp / "packed.blend"))
         self.reopen()
