@@ -141,6 +141,7 @@ class SDF_OT_bake(bpy.types.Operator):
     # --- shared by execute (scripts, tests) and invoke/modal (the UI) ---
 
     def _start(self, context):
+        self._t0 = time.monotonic()  # the report's time covers export and read-back too
         obj = context.active_object
         s = obj.sdf_bake
         exe = binary(context)
@@ -191,7 +192,6 @@ class SDF_OT_bake(bpy.types.Operator):
         cmd = runner.command(exe, model, self._output, settings)
         expected = runner.expected_seconds(settings, len(self._exported.tri_loops))
         self._job = runner.Job(cmd, self._tmp, expected)
-        self._t0 = time.monotonic()
 
     def _finish(self, context):
         obj = bpy.data.objects.get(self._obj_name)
@@ -274,7 +274,10 @@ class SDF_OT_bake(bpy.types.Operator):
         obj.data.update()
 
         secs = time.monotonic() - self._t0
-        msg = f"Baked {self._settings['preset']} onto {obj.name} ({self._settings['size']}² in {secs:.1f} s, UV map '{uv_name}'"
+        msg = (
+            f"Baked {self._settings['preset']} onto {obj.name} ({self._settings['size']}² in {secs:.1f} s, "
+            f"sdf-bake {summary.get('seconds', 0.0):.1f} s, UV map '{uv_name}'"
+        )
         if generated:
             msg += ", new atlas"
         if split:

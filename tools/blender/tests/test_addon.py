@@ -23,6 +23,7 @@ ROOT = Path(__file__).resolve().parents[3]
 BAKE = Path(os.environ.get("SDF_BAKE", ROOT / "target/release/sdf-bake"))
 VIEW = Path(os.environ.get("SDF_VIEW", ROOT / "target/release/sdf-view"))
 RENDERS = Path(os.environ.get("SDF_BLENDER_RENDERS", ROOT / "target/blender/renders"))
+MODELS = ROOT.parent / "shared" / "models"  # public test models, outside the repository
 
 # A private Blender user folder: installing the extension must not touch ~/.config. It has
 # to be set before bpy starts.
@@ -524,6 +525,26 @@ class AddonTest(unittest.TestCase):
         self.assertGreaterEqual(linear["object_psnr"], MIN_OBJECT_PSNR, linear)
         if os.environ.get("SDF_BLENDER_SHADED"):
             self.render_shaded("sphere")
+
+    def test_cycles_matches_sdf_view_on_the_bunny(self):
+        # A scanned model: 69 451 triangles, no UVs, imported with Blender's OBJ importer.
+        model = MODELS / "bunny.obj"
+        if not model.is_file():
+            self.skipTest(f"skipped: {model} absent")
+        folder = self.save("bunny")
+        bpy.ops.wm.obj_import(filepath=str(model))
+        obj = bpy.context.selected_objects[0]
+        bpy.context.view_layer.objects.active = obj
+        self.assertEqual(len(obj.data.uv_layers), 0)
+        s = obj.sdf_bake
+        s.preset, s.size, s.density, s.points = "leopard", 512, "POINTS", 8000
+        self.assertEqual(self.bake(), {"FINISHED"})
+        self.assertEqual(obj.data.uv_layers.active.name, "SDF Atlas")  # auto: no UVs, an atlas
+        ref = self.check_scene(folder / "sdf_textures" / "bunny.glb", "bunny", 240, 240)
+        linear = self.render_check(obj, ref, "bunny", "linear")
+        self.assertGreaterEqual(linear["object_psnr"], MIN_OBJECT_PSNR, linear)
+        if os.environ.get("SDF_BLENDER_SHADED"):
+            self.render_shaded("bunny")
 
     def check_scene(self, glb, name, width=240, height=180):
         """sdf-view's albedo AOV of the baked glb, framed by sdf-view; the same camera, film
