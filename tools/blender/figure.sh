@@ -1,8 +1,9 @@
 #!/usr/bin/env bash
 # Regenerates docs/blender-cycles.png, the Cycles cross-check figure of docs/scenes.md: the
-# tests' three Cycles renders (the bunny needs ../shared/models) at 256 samples per pixel, with shaded renders of the add-on's
-# material. Columns: Cycles (base colour as emission), sdf-view's albedo AOV, difference
-# (viridis, yellow = 0.25), Cycles with the full material under a sky and a sun.
+# tests' three Cycles checks (the bunny needs ../shared/models) at 256 samples per pixel,
+# with shaded renders of the add-on's material. Columns: Cycles (base colour as emission),
+# sdf-view's albedo AOV, difference (viridis, yellow = 0.25), Cycles with the full material
+# under a sky and a sun.
 set -euo pipefail
 cd "$(dirname "$0")/../.."
 cargo build --release -q -p sdf-bake -p sdf-view --bins
