@@ -168,7 +168,6 @@ class SDF_OT_bake(bpy.types.Operator):
             "maps": s.maps(),
             "points": s.points if s.density == "POINTS" else None,
             "spacing": s.spacing if s.density == "SPACING" else None,
-            "allow_outside_paths": s.preset_source == "FILE",
         }
         # The bake sees the viewport's evaluation; a render at another level draws another
         # surface (the pattern slides by a fraction of a texel or more).
@@ -271,11 +270,16 @@ class SDF_OT_bake(bpy.types.Operator):
         factors = (pbr.get("roughnessFactor", 1.0), pbr.get("metallicFactor", 1.0))
         for mat_ in material.materials_for(obj):
             material.update(mat_, obj, images, uv_name, factors)
+            others = [o.name for o in bpy.data.objects if o != obj and any(sl.material == mat_ for sl in o.material_slots)]
+            if others:
+                self._warnings.append(
+                    f"material {mat_.name} is shared with {len(others)} other object(s) ({others[0]}...): they show this bake too"
+                )
         obj.data.update()
 
         secs = time.monotonic() - self._t0
         msg = (
-            f"Baked {self._settings['preset']} onto {obj.name} ({self._settings['size']}² in {secs:.1f} s, "
+            f"Baked {os.path.basename(self._settings['preset'])} onto {obj.name} ({self._settings['size']}² in {secs:.1f} s, "
             f"sdf-bake {summary.get('seconds', 0.0):.1f} s, UV map '{uv_name}'"
         )
         if generated:

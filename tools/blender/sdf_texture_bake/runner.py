@@ -77,9 +77,8 @@ def command(binary, model, output, settings):
         cmd += ["--points", str(settings["points"])]
     elif settings.get("spacing"):
         cmd += ["--spacing", repr(float(settings["spacing"]))]
-    if settings.get("allow_outside_paths"):
-        # A preset file anywhere on disk, chosen by the user in Blender: trusted.
-        cmd.append("--allow-outside-paths")
+    # No --allow-outside-paths: a preset file (say, a download) may still only name images
+    # in its own folder, as on the command line.
     return cmd
 
 

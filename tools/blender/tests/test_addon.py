@@ -369,6 +369,23 @@ class AddonTest(unittest.TestCase):
         self.assertEqual(search(s, bpy.context, ""), listed)
         self.assertEqual(search(s, bpy.context, "leop"), ["leopard"])
 
+    def test_preset_file_and_shared_material(self):
+        preset = self.tmp / "my-zebra.toml"
+        preset.write_text(run([BAKE, "--preset", "zebra", "--print-preset"]))
+        obj = self.sphere()
+        s = obj.sdf_bake
+        s.preset_source, s.preset_file, s.size, s.points = "FILE", str(preset), 64, 500
+        self.assertEqual(self.bake(), {"FINISHED"})
+        # A second object using the same material: baking it says the first shows it too.
+        mat = obj.material_slots[0].material
+        bpy.ops.mesh.primitive_cube_add(location=(4, 0, 0))
+        cube = bpy.context.active_object
+        cube.data.materials.append(mat)
+        cube.sdf_bake.size, cube.sdf_bake.uv_mode, cube.sdf_bake.density, cube.sdf_bake.points = 64, "GENERATE", "POINTS", 500
+        result, out = printed(self.bake)
+        self.assertEqual(result, {"FINISHED"})
+        self.assertIn(f"material {mat.name} is shared with 1 other object(s) (Sphere...)", out)
+
     def test_subdivision_levels_warning(self):
         obj = self.suzanne()
         obj.modifiers["Subdivision"].render_levels = 2
