@@ -325,6 +325,9 @@ class SDF_OT_bake(bpy.types.Operator):
         return {"FINISHED"}
 
     def invoke(self, context, event):
+        if context.window is None:
+            # No window (background Blender, some scripts): no events to run a modal loop on.
+            return self.execute(context)
         wm = context.window_manager
         wm.progress_begin(0, 100)
         try:

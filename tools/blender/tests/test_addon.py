@@ -392,6 +392,8 @@ class AddonTest(unittest.TestCase):
         result, out = printed(self.bake)
         self.assertEqual(result, {"FINISHED"})
         self.assertIn("Subdivision: viewport level 1, render level 2; the bake follows the viewport", out)
+        # Invoked as from the button, without a window: it bakes in the foreground.
+        self.assertEqual(bpy.ops.object.sdf_texture_bake("INVOKE_DEFAULT"), {"FINISHED"})
 
     def test_undo(self):
         # The operator changes the file only after every check has passed, and returns
