@@ -1,7 +1,7 @@
 #!/usr/bin/env bash
 # Shows every organic preset flat (docs/presets.png) and baked onto spot, giraffe and bunny
 # (docs/presets-on-models.png: one row per preset, rendered by sdf-view through the baked
-# texture). Models come from ../shared/models; missing ones are replaced by builtin:pebble.
+# texture and its material maps). Models come from ../shared/models; missing ones are replaced by builtin:pebble.
 # Usage: tools/presets.sh
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -29,8 +29,10 @@ for p in $presets; do
   for m in "${models[@]}"; do
     i=$((i + 1))
     "$bake" "$m" --preset "$p" --size 1024 -q -o "$tmp/$p-$i.glb"
-    "$view" render "$tmp/$p-$i.glb" --width 320 --height 320 --spp 16 --sun 40,50,2.5 --sky 0.8 \
-      --lambert -q -o "$tmp/$p-$i.png"
+    # The full material (normal, roughness, metallic maps) under a sun low enough for the
+    # relief to read.
+    "$view" render "$tmp/$p-$i.glb" --width 320 --height 320 --spp 16 --sun 40,25,3 --sky 0.6 \
+      -q -o "$tmp/$p-$i.png"
     shaded+=("$tmp/$p-$i.png")
   done
 done
