@@ -493,3 +493,140 @@ fn large_public_models() {
         }
     }
 }
+
+/// What a renderer with triangle ids gets from the plugin: the baked file read back with
+/// `sdf_model::read`, its triangles matched to the texture state through the C ABI
+/// (`sdf_mesh_load`), evaluated by (triangle, b1, b2): the same as evaluating at the
+/// interpolated world point. Covers a generated atlas (vertices split and renumbered), a
+/// mirrored instance (corners in the file's order), and the messy corpus (degenerate and
+/// duplicate triangles, intersecting shells, thin sheets).
+#[test]
+fn the_plugin_evaluates_baked_files_by_triangle() {
+    use sdf_plugin::*;
+    use std::ffi::{CStr, CString};
+    let dir = tempfile::tempdir().unwrap();
+    let mirrored = three_uv_sets_mirrored_and_instanced(dir.path());
+    let messy = dir.path().join("everything.obj");
+    let clean = sdf_corpus::soup::icosphere(1.0, 4);
+    write_obj(&messy, &sdf_corpus::defects::everything(&clean, 11, 0.03));
+    let mut models = vec![
+        ("mirrored instance, atlas", mirrored, "generate"),
+        ("builtin:pebble", PathBuf::from("builtin:pebble"), "auto"),
+        ("messy corpus", messy, "auto"),
+    ];
+    if let Some(duck) = shared("Duck.glb") {
+        models.push(("Duck.glb", duck, "keep"));
+    }
+    let error = || {
+        // SAFETY: non-NULL after a failed call: a NUL-terminated string.
+        unsafe { CStr::from_ptr(sdf_last_error()) }
+            .to_string_lossy()
+            .into_owned()
+    };
+    for (name, model, uv) in models {
+        let out = tempfile::tempdir().unwrap();
+        let args = [
+            "--preset", "leopard", "--points", "2000", "--size", "128", "--uv", uv,
+        ];
+        let (glb, state) = bake(out.path(), &model, &args);
+        // The renderer's triangles: the baked file's, primitive by primitive, corners in
+        // the file's order (the reader turns a mirrored node's round; the plugin does not).
+        let read = sdf_model::read(&glb, sdf_io::Access::Confined).unwrap();
+        let corners: Vec<[Vec3; 3]> = read
+            .primitives
+            .iter()
+            .flat_map(|p| {
+                p.triangles.iter().map(|t| {
+                    let mut c = t.map(|i| p.positions[i as usize]);
+                    if p.flipped {
+                        c.swap(1, 2);
+                    }
+                    c
+                })
+            })
+            .collect();
+        let (positions, triangles) = read.soup();
+        let welded = sdf_surface::TriMesh::new(&positions, &triangles).unwrap();
+        let report = welded.report();
+        let (state, glb) = (
+            CString::new(state.to_str().unwrap()).unwrap(),
+            CString::new(glb.to_str().unwrap()).unwrap(),
+        );
+        // SAFETY: NUL-terminated paths, arrays of the sizes passed; freed at the end.
+        unsafe {
+            let texture = sdf_texture_load(state.as_ptr());
+            assert!(!texture.is_null(), "{name}: {}", error());
+            let mesh = sdf_mesh_load(texture, glb.as_ptr());
+            assert!(!mesh.is_null(), "{name}: {}", error());
+            assert_eq!(sdf_mesh_triangle_count(mesh), corners.len(), "{name}");
+            assert_eq!(
+                sdf_mesh_primitive_count(mesh),
+                read.primitives.len(),
+                "{name}"
+            );
+            // Every triangle the texture's surface kept (or kept a twin of) maps straight.
+            assert_eq!(
+                sdf_mesh_exact_count(mesh),
+                report.triangles + report.duplicate_triangles,
+                "{name}: {report}"
+            );
+            let mut rng = Lcg(3);
+            let step = corners.len().div_ceil(3000);
+            let (mut tris, mut bary, mut singles) = (Vec::new(), Vec::new(), Vec::new());
+            let (mut disagree, mut total) = (0usize, 0usize);
+            for t in (0..corners.len()).step_by(step) {
+                let (r1, r2) = (rng.next().sqrt(), rng.next());
+                let (b1, b2) = (r1 * (1.0 - r2), r1 * r2);
+                let [a, b, c] = corners[t];
+                let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
+                let (mut by_triangle, mut by_point) = (SdfSample::default(), SdfSample::default());
+                let hit = sdf_mesh_evaluate(mesh, t as u32, b1, b2, &mut by_triangle);
+                let hit_point = sdf_texture_evaluate(texture, p.to_array().as_ptr(), &mut by_point);
+                total += 1;
+                if hit != hit_point {
+                    disagree += 1;
+                } else if hit == 1 {
+                    let near = |x: f32, y: f32| (x - y).abs() < 1e-3;
+                    let same = (0..3).all(|k| near(by_triangle.colour[k], by_point.colour[k]))
+                        && near(by_triangle.field, by_point.field)
+                        && near(by_triangle.roughness, by_point.roughness)
+                        && near(by_triangle.height, by_point.height);
+                    disagree += usize::from(!same);
+                }
+                tris.push(t as u32);
+                bary.extend([b1, b2]);
+                singles.push((hit, by_triangle));
+            }
+            eprintln!(
+                "{name}: {} triangles, {} map straight; by triangle and by point disagree at {disagree} of {total} points",
+                corners.len(),
+                sdf_mesh_exact_count(mesh)
+            );
+            // Only where another sheet lies within rounding of the point (the corpus's
+            // fins and thin sheets) may the closest point be elsewhere.
+            assert!(
+                disagree * 200 <= total,
+                "{name}: {disagree} of {total} points disagree"
+            );
+            let mut many = vec![SdfSample::default(); tris.len()];
+            let mut hits = vec![0u8; tris.len()];
+            sdf_mesh_evaluate_many(
+                mesh,
+                tris.len(),
+                tris.as_ptr(),
+                bary.as_ptr(),
+                many.as_mut_ptr(),
+                hits.as_mut_ptr(),
+            );
+            for ((h, m), (hit, s)) in hits.iter().zip(&many).zip(&singles) {
+                assert_eq!(*h as i32, *hit, "{name}");
+                if *hit == 1 {
+                    assert_eq!(m.colour.map(f32::to_bits), s.colour.map(f32::to_bits));
+                    assert_eq!(m.field.to_bits(), s.field.to_bits());
+                }
+            }
+            sdf_mesh_free(mesh);
+            sdf_texture_free(texture);
+        }
+    }
+}

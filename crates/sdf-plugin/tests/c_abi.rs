@@ -7,15 +7,103 @@ use std::path::{Path, PathBuf};
 use std::process::{Command, Stdio};
 
 /// The cdylib cargo built beside this test (target/<profile>/deps or its parent).
-fn library_dir() -> PathBuf {
+fn library() -> PathBuf {
     let exe = std::env::current_exe().unwrap();
     let deps = exe.parent().unwrap().to_path_buf();
     for dir in [deps.clone(), deps.parent().unwrap().to_path_buf()] {
-        if dir.join("libsdf_plugin.so").exists() || dir.join("libsdf_plugin.dylib").exists() {
-            return dir;
+        for name in ["libsdf_plugin.so", "libsdf_plugin.dylib"] {
+            if dir.join(name).exists() {
+                return dir.join(name);
+            }
         }
     }
     panic!("libsdf_plugin not found near {}", deps.display());
+}
+
+/// `readelf -d` of `file`, or `None` where readelf is missing.
+fn dynamic_section(file: &Path) -> Option<String> {
+    let o = Command::new("readelf").arg("-d").arg(file).output().ok()?;
+    assert!(o.status.success(), "readelf -d {}", file.display());
+    Some(String::from_utf8_lossy(&o.stdout).into_owned())
+}
+
+/// Compiles `examples/evaluate.c` as the header and the README say: the library under the
+/// name of its SONAME in `lib`, linked with an rpath to it.
+fn build_example(dir: &Path) -> PathBuf {
+    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let built = library();
+    let lib = dir.join("lib");
+    std::fs::create_dir_all(&lib).unwrap();
+    let file = built.file_name().unwrap();
+    std::fs::copy(&built, lib.join(file)).unwrap();
+    let versioned = format!("libsdf_plugin.so.{}", sdf_plugin::SDF_ABI_VERSION);
+    #[cfg(unix)]
+    std::os::unix::fs::symlink(file, lib.join(&versioned)).unwrap();
+    let exe = dir.join("evaluate");
+    let o = Command::new("gcc")
+        .arg(crate_dir.join("examples/evaluate.c"))
+        .arg("-I")
+        .arg(crate_dir.join("include"))
+        .arg("-L")
+        .arg(&lib)
+        .arg("-lsdf_plugin")
+        .arg(format!("-Wl,-rpath,{}", lib.display()))
+        .args(["-Wall", "-Wextra", "-Werror", "-std=c99", "-o"])
+        .arg(&exe)
+        .output()
+        .unwrap();
+    assert!(
+        o.status.success(),
+        "gcc: {}",
+        String::from_utf8_lossy(&o.stderr)
+    );
+    // On Linux the library names its ABI, and the program asks for that name.
+    if cfg!(target_os = "linux")
+        && let (Some(library), Some(program)) = (dynamic_section(&built), dynamic_section(&exe))
+    {
+        assert!(
+            library.contains(&format!("Library soname: [{versioned}]")),
+            "{library}"
+        );
+        assert!(
+            program.contains(&format!("Shared library: [{versioned}]")),
+            "{program}"
+        );
+    }
+    exe
+}
+
+/// Parses a line the example prints for a hit and checks it against `want`.
+fn check_line(line: &str, want: &sdf_surface::Sample) {
+    let got: Vec<&str> = line.split(' ').collect();
+    assert_eq!(got.len(), 10, "{line}");
+    assert_eq!(got[0], "1", "{line}");
+    let f = |k: usize| got[k].parse::<f32>().unwrap();
+    for k in 0..3 {
+        assert!(
+            (f(1 + k) - want.colour[k]).abs() < 2e-6,
+            "{line} vs {want:?}"
+        );
+    }
+    assert!((f(4) - want.field).abs() < 2e-6, "{line} vs {want:?}");
+    assert_eq!(got[5].parse::<u32>().unwrap(), want.region);
+    assert_eq!(got[6].parse::<u32>().unwrap(), want.label);
+    for (k, w) in [(7, want.height), (8, want.roughness), (9, want.metallic)] {
+        assert!((f(k) - w).abs() < 2e-6, "{line} vs {want:?}");
+        assert!((0.0..=1.0).contains(&f(k)), "{line}");
+    }
+}
+
+/// Writes `raw` as an OBJ file.
+fn write_obj(path: &Path, raw: &sdf_surface::RawMesh) {
+    let mut s = String::new();
+    for p in &raw.positions {
+        s += &format!("v {:?} {:?} {:?}\n", p.x, p.y, p.z);
+    }
+    for t in &raw.triangles {
+        s += &format!("f {} {} {}\n", t[0] + 1, t[1] + 1, t[2] + 1);
+    }
+    std::fs::write(path, s).unwrap();
 }
 
 #[test]
@@ -25,8 +113,11 @@ fn the_c_example_matches_the_rust_api() {
         return;
     }
     let dir = tempfile::tempdir().unwrap();
-    let mesh = test_shapes::icosphere(2.0, 3).weld().unwrap();
-    let preset = sdf_core::Preset::builtin("leopard").unwrap();
+    let raw = test_shapes::icosphere(2.0, 3);
+    let mesh = raw.weld().unwrap();
+    // Raised, sleeker patches made metallic here: every material value varies.
+    let mut preset = sdf_core::Preset::builtin("giraffe").unwrap();
+    preset.set("style.1.material.metallic", "0.7").unwrap();
     let texture = SurfaceTexture::build(
         &mesh,
         &preset.spec().unwrap(),
@@ -39,27 +130,9 @@ fn the_c_example_matches_the_rust_api() {
     .unwrap();
     let state = dir.path().join("ball.sdfstate");
     std::fs::write(&state, texture.state(&preset).to_bytes()).unwrap();
-
-    let crate_dir = Path::new(env!("CARGO_MANIFEST_DIR"));
-    let lib = library_dir();
-    let exe = dir.path().join("evaluate");
-    let o = Command::new("gcc")
-        .arg(crate_dir.join("examples/evaluate.c"))
-        .arg("-I")
-        .arg(crate_dir.join("include"))
-        .arg("-L")
-        .arg(&lib)
-        .arg("-lsdf_plugin")
-        .arg(format!("-Wl,-rpath,{}", lib.display()))
-        .args(["-Wall", "-Werror", "-o"])
-        .arg(&exe)
-        .output()
-        .unwrap();
-    assert!(
-        o.status.success(),
-        "gcc: {}",
-        String::from_utf8_lossy(&o.stderr)
-    );
+    let model = dir.path().join("ball.obj");
+    write_obj(&model, &raw);
+    let exe = build_example(dir.path());
 
     let points: Vec<glam::Vec3> = (0..50)
         .map(|i| {
@@ -67,8 +140,18 @@ fn the_c_example_matches_the_rust_api() {
             glam::Vec3::new(t.cos() * t.sin(), (0.3 * t).cos(), t.sin()).normalize() * 2.0
         })
         .collect();
+    let hits: Vec<(u32, f32, f32)> = (0..40u32)
+        .map(|i| {
+            (
+                i * 31 % raw.triangles.len() as u32,
+                0.1 + 0.015 * i as f32,
+                0.2,
+            )
+        })
+        .collect();
     let mut child = Command::new(&exe)
         .arg(&state)
+        .arg(&model)
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
@@ -79,18 +162,33 @@ fn the_c_example_matches_the_rust_api() {
         for p in &points {
             writeln!(stdin, "{:.7} {:.7} {:.7}", p.x, p.y, p.z).unwrap();
         }
+        writeln!(stdin, "triangles").unwrap();
+        for (t, b1, b2) in &hits {
+            writeln!(stdin, "{t} {b1:.7} {b2:.7}").unwrap();
+        }
     }
     let o = child.wait_with_output().unwrap();
     let stdout = String::from_utf8_lossy(&o.stdout);
+    let stderr = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{stdout} {stderr}");
     assert!(
-        o.status.success(),
-        "{stdout} {}",
-        String::from_utf8_lossy(&o.stderr)
+        stderr.contains(&format!("libsdf_plugin {}", env!("CARGO_PKG_VERSION"))),
+        "{stderr}"
     );
     let lines: Vec<&str> = stdout.lines().collect();
-    assert_eq!(lines.len(), points.len() + 1);
-    assert_eq!(lines[points.len()], "batch 2");
-    for (line, p) in lines.iter().zip(&points) {
+    assert_eq!(
+        lines.len(),
+        1 + points.len() + 2 + hits.len() + 1,
+        "{stdout}"
+    );
+    let depth = texture.texture().params().maps.depth * texture.unit();
+    let printed: f32 = lines[0].strip_prefix("depth ").unwrap().parse().unwrap();
+    assert!(
+        depth > 0.0 && (printed - depth).abs() <= 1e-6 * depth,
+        "{printed} vs {depth}"
+    );
+    let (point_lines, rest) = lines[1..].split_at(points.len());
+    for (line, p) in point_lines.iter().zip(&points) {
         // The C side read the point back from 7 decimals, as we do here.
         let q: Vec<f32> = format!("{:.7} {:.7} {:.7}", p.x, p.y, p.z)
             .split(' ')
@@ -99,16 +197,27 @@ fn the_c_example_matches_the_rust_api() {
         let want = texture
             .evaluate_point(glam::Vec3::new(q[0], q[1], q[2]))
             .unwrap();
-        let got: Vec<&str> = line.split(' ').collect();
-        assert_eq!(got[0], "1");
-        for k in 0..3 {
-            let c: f32 = got[1 + k].parse().unwrap();
-            assert!((c - want.colour[k]).abs() < 2e-6, "{line} vs {want:?}");
-        }
-        assert_eq!(got[5].parse::<u32>().unwrap(), want.region);
-        assert_eq!(got[6].parse::<u32>().unwrap(), want.label);
+        check_line(line, &want);
     }
-    assert!(String::from_utf8_lossy(&o.stderr).contains("no/such/file"));
+    assert_eq!(rest[0], "batch 2");
+    let n = raw.triangles.len();
+    assert_eq!(
+        rest[1],
+        format!("mesh {n} {n} 1"),
+        "every triangle maps straight"
+    );
+    for (line, &(t, b1, b2)) in rest[2..].iter().zip(&hits) {
+        let (b1, b2): (f32, f32) = (
+            format!("{b1:.7}").parse().unwrap(),
+            format!("{b2:.7}").parse().unwrap(),
+        );
+        let [a, b, c] = raw.triangles[t as usize].map(|i| raw.positions[i as usize]);
+        let p = a * (1.0 - b1 - b2) + b * b1 + c * b2;
+        let want = texture.evaluate_point(p).unwrap();
+        check_line(line, &want);
+    }
+    assert_eq!(rest[2 + hits.len()], "mesh batch 2");
+    assert!(stderr.contains("no/such/file"));
 }
 
 /// Loads `bytes` as a state file through the C ABI: NULL and the message, or a texture.

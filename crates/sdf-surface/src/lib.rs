@@ -12,6 +12,7 @@
 //! | the pattern on the surface | [`texture`] | [`SurfaceTexture`] |
 //! | closest point on the mesh | [`locate`] | [`TriangleLocator`] |
 //! | texture-state files | [`state`] | [`TextureState`] |
+//! | a renderer's triangles on the surface | `triangles` | [`ModelTriangles`] |
 //!
 //! Meshes come as raw positions and triangles (as loaded from OBJ or glTF, split at UV
 //! seams); [`TriMesh::new`] welds them and finds components, boundaries and adjacency.
@@ -46,6 +47,7 @@ mod sample;
 pub mod state;
 mod surface;
 pub mod texture;
+mod triangles;
 pub mod winding;
 
 pub use error::{Error, Result};
@@ -61,3 +63,4 @@ pub use relax::{
 pub use sdf_core::Sample;
 pub use state::TextureState;
 pub use texture::{MIN_SPACING, SurfaceOptions, SurfaceTexture};
+pub use triangles::ModelTriangles;

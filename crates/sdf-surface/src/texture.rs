@@ -214,8 +214,14 @@ impl SurfaceTexture {
     /// surface point stands for it. `None` for non-finite points and parts of the surface
     /// the graph does not cover.
     pub fn evaluate_point(&self, p: Vec3) -> Option<Sample> {
-        let (triangle, bary) = self.locator.closest(&self.mesh, p)?;
+        let (triangle, bary) = self.closest_surface_point(p)?;
         self.evaluate(triangle, bary)
+    }
+
+    /// The closest point of the surface to `p`, as (triangle, barycentrics): where
+    /// [`SurfaceTexture::evaluate_point`] evaluates. `None` for a non-finite point.
+    pub fn closest_surface_point(&self, p: Vec3) -> Option<(u32, [f32; 3])> {
+        self.locator.closest(&self.mesh, p)
     }
 
     /// Distance from `p` to the closest point of the surface the texture was made on (`None`
