@@ -1201,3 +1201,36 @@ fn unknown_map_names_give_one_clear_error_and_no_file() {
         assert!(files_in(dir.path()).is_empty(), "no file written");
     }
 }
+
+/// Issue #17: `contact-sheet --help` explains its arguments (its parsing was hand-rolled and
+/// printed an error), and a bad column count is one clear error.
+#[test]
+fn contact_sheet_has_help_and_checks_its_arguments() {
+    let sheet = || Command::new(env!("CARGO_BIN_EXE_contact-sheet"));
+    let o = sheet().arg("--help").output().unwrap();
+    let help = String::from_utf8_lossy(&o.stdout);
+    assert!(o.status.success(), "{}", stderr(&o));
+    for word in [
+        "Usage:",
+        "<OUT>",
+        "<COLUMNS>",
+        "<IMAGES>...",
+        "Images per row",
+    ] {
+        assert!(help.contains(word), "{word}: {help}");
+    }
+    let dir = tempfile::tempdir().unwrap();
+    let a = dir.path().join("a.png");
+    image::RgbImage::from_pixel(4, 3, image::Rgb([200, 10, 10]))
+        .save(&a)
+        .unwrap();
+    let out = dir.path().join("sheet.png");
+    let o = sheet().arg(&out).arg("0").arg(&a).output().unwrap();
+    assert_eq!(o.status.code(), Some(2), "{}", stderr(&o));
+    assert!(stderr(&o).contains("COLUMNS"), "{}", stderr(&o));
+    assert!(!out.exists());
+    let o = sheet().arg(&out).arg("2").arg(&a).arg(&a).output().unwrap();
+    assert!(o.status.success(), "{}", stderr(&o));
+    // Two images of 4 × 3 and gaps of 8 around them.
+    assert_eq!(image::open(&out).unwrap().width(), 2 * (4 + 8) + 8);
+}

@@ -526,7 +526,7 @@ fn the_plugin_evaluates_baked_files_by_triangle() {
     for (name, model, uv) in models {
         let out = tempfile::tempdir().unwrap();
         let args = [
-            "--preset", "leopard", "--points", "2000", "--size", "128", "--uv", uv,
+            "--preset", "leopard", "--points", "2000", "--size", "512", "--uv", uv,
         ];
         let (glb, state) = bake(out.path(), &model, &args);
         // The renderer's triangles: the baked file's, primitive by primitive, corners in

@@ -216,6 +216,79 @@ fn last_error() -> Option<String> {
     Some(unsafe { CStr::from_ptr(e) }.to_string_lossy().into_owned())
 }
 
+/// The plugin's by-triangle calls on a loaded texture: the state's own first triangles as a
+/// renderer's arrays (they fit), evaluated at barycentrics from `points` (whatever floats the
+/// input made, out of range and non-finite ones too), at triangles past the end, in bulk;
+/// the points themselves as a mesh (refused, or made and evaluated); the state file as a
+/// model (not one: an error); NULL arguments.
+///
+/// # Safety
+/// `texture` must come from `sdf_texture_load`.
+unsafe fn plugin_mesh(
+    texture: *const sdf_plugin::SdfTexture,
+    data: &[u8],
+    points: &[f32],
+    state_path: &CStr,
+) {
+    use sdf_plugin::*;
+    use std::ptr::{null, null_mut};
+    let mut arrays: Vec<(Vec<f32>, Vec<u32>)> = Vec::new();
+    if let Ok(state) = sdf_surface::TextureState::from_bytes(data) {
+        let positions = state.positions.iter().flatten().copied().collect();
+        let indices = state.triangles.iter().take(64).flatten().copied().collect();
+        arrays.push((positions, indices));
+    }
+    let n = (points.len() / 3) as u32;
+    arrays.push((
+        points.to_vec(),
+        data.iter().take(30).map(|&b| b as u32 % n.max(1)).collect(),
+    ));
+    // SAFETY: every array holds the counts passed; each mesh is freed once.
+    unsafe {
+        for (positions, mut indices) in arrays {
+            indices.truncate(indices.len() / 3 * 3);
+            let mesh = sdf_mesh_new(
+                texture,
+                positions.as_ptr(),
+                positions.len() / 3,
+                indices.as_ptr(),
+                indices.len() / 3,
+            );
+            if mesh.is_null() {
+                let _ = last_error();
+                continue;
+            }
+            let triangles = sdf_mesh_triangle_count(mesh) as u32;
+            let _ = (sdf_mesh_exact_count(mesh), sdf_mesh_primitive_count(mesh));
+            let mut out = SdfSample::default();
+            let mut ids = Vec::new();
+            for (k, b) in points.chunks_exact(2).enumerate() {
+                let t = (k as u32).wrapping_mul(7) % (triangles + 1); // one past the end too
+                let _ = sdf_mesh_evaluate(mesh, t, b[0], b[1], &mut out);
+                ids.push(t);
+            }
+            let mut many = vec![SdfSample::default(); ids.len()];
+            let _ = sdf_mesh_evaluate_many(
+                mesh,
+                ids.len(),
+                ids.as_ptr(),
+                points.as_ptr(),
+                many.as_mut_ptr(),
+                null_mut(),
+            );
+            let _ = sdf_mesh_evaluate(mesh, 0, 0.2, 0.2, null_mut());
+            let _ = sdf_mesh_evaluate_many(mesh, 1, null(), null(), null_mut(), null_mut());
+            let _ = sdf_mesh_primitive(mesh, 0, null_mut());
+            sdf_mesh_free(mesh);
+        }
+        let _ = sdf_mesh_new(texture, null(), 1, null(), 1);
+        assert!(sdf_mesh_load(texture, state_path.as_ptr()).is_null());
+        assert!(sdf_mesh_load(texture, null()).is_null());
+        let _ = last_error();
+        let _ = sdf_texture_relief_depth(texture);
+    }
+}
+
 /// A texture-state file through the plugin's C ABI: load, evaluate (one point, many points,
 /// with and without hit flags), NULL arguments where the header allows them, free.
 pub fn plugin(data: &[u8]) {
@@ -284,6 +357,7 @@ pub fn plugin(data: &[u8]) {
         );
         let _ = sdf_texture_evaluate_many(texture, count, null(), null_mut(), null_mut());
         let _ = last_error();
+        plugin_mesh(texture, data, &points, &c_path);
         sdf_texture_free(texture);
     }
 }

@@ -553,3 +553,60 @@ fn gltf_textures_read_the_uv_set_their_material_names() {
     let scene = Scene::new(model);
     assert_shows_image(&scene, &img);
 }
+
+/// Issue #17: `render --help` says what the image and camera options do and their
+/// defaults, and the output file, defaulted or not, is named on stderr.
+#[test]
+fn render_help_gives_defaults_and_the_output_is_named() {
+    let o = bin().args(["render", "--help"]).output().unwrap();
+    assert!(o.status.success());
+    let help = String::from_utf8_lossy(&o.stdout);
+    // An option's entry: from its line to the next option's.
+    let entry = |option: &str| -> String {
+        let mut lines = help.lines().skip_while(|l| {
+            !l.trim_start()
+                .split([' ', ','])
+                .any(|w| w == option || w.starts_with(&format!("{option}=")))
+        });
+        let first = lines
+            .next()
+            .unwrap_or_else(|| panic!("no {option} in\n{help}"));
+        let rest = lines.take_while(|l| !l.trim_start().starts_with('-'));
+        std::iter::once(first)
+            .chain(rest)
+            .collect::<Vec<_>>()
+            .join(" ")
+    };
+    for (option, default) in [
+        ("--width", "[default: 512]"),
+        ("--height", "[default: 512]"),
+        ("--look-at", "[default: the model's centre]"),
+        ("--up", "[default: 0,1,0]"),
+        ("--tonemap", "[default: clamp]"),
+        ("--output", "render.png"),
+    ] {
+        let e = entry(option);
+        assert!(e.contains(default), "{option}: {e}");
+        // Some words of explanation besides the option and its default.
+        assert!(e.split_whitespace().count() >= 5, "{option}: {e}");
+    }
+    assert!(entry("--sun").contains("AZIMUTH,ELEVATION,INTENSITY"));
+
+    // Without -o the render goes to render.png in the current folder, and says so.
+    let dir = tempfile::tempdir().unwrap();
+    write_obj_quad(dir.path());
+    let o = bin()
+        .current_dir(dir.path())
+        .args([
+            "render", "quad.obj", "--width", "8", "--height", "4", "--spp", "1",
+        ])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    assert!(err.contains("-> render.png"), "{err}");
+    assert_eq!(
+        image::open(dir.path().join("render.png")).unwrap().width(),
+        8
+    );
+}
