@@ -873,21 +873,56 @@ fn mark_nonmanifold_vertices(nv: usize, faces: &[[u32; 3]], bad: &mut [bool]) {
     }
 }
 
-/// Closed loops of open half-edges, oriented so that filling triangles `(l_i, l_j, l_k)` with
-/// `i < j < k` continue the surrounding orientation. Loops that pass a vertex twice are split
-/// there into simple loops.
-fn hole_loops(faces: &[[u32; 3]], border: &[bool]) -> Vec<Vec<u32>> {
-    let mut he: Vec<(u32, u32)> = faces
-        .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
-        .collect();
-    he.sort_unstable();
+/// Closed loops around the holes the `removed` faces leave in `faces` (the faces kept),
+/// oriented so that filling triangles `(l_i, l_j, l_k)` with `i < j < k` continue the
+/// surrounding orientation. Loops that pass a vertex twice are split there into simple loops.
+///
+/// A loop is the boundary of the removed region, not of the hole in what is kept: where
+/// the region reached the input's boundary (an open edge between border points), the loop
+/// follows the removed faces' own edges there, and the rest of that boundary stays out of
+/// it. Otherwise a region removed next to a boundary opens its hole into the boundary loop
+/// and the loop runs on round the whole boundary (the end of a tube, an input hole, a
+/// crack), which its filling would cap with faces across the air.
+fn hole_loops(faces: &[[u32; 3]], removed: &[[u32; 3]], border: &[bool]) -> Vec<Vec<u32>> {
+    let half_edges = |f: &[[u32; 3]]| {
+        let mut he: Vec<(u32, u32)> = f
+            .iter()
+            .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+            .collect();
+        he.sort_unstable();
+        he
+    };
+    let he = half_edges(faces);
     let has = |a: u32, b: u32| he.binary_search(&(a, b)).is_ok();
-    // Hole half-edges run opposite to the face half-edges without a twin.
+    // The input's boundary as it was before the removal: edges between border points with
+    // one face.
+    let mut before: Vec<u64> = he
+        .iter()
+        .chain(&half_edges(removed))
+        .map(|&(a, b)| edge_key(a, b))
+        .collect();
+    before.sort_unstable();
+    let boundary: Vec<u64> = before
+        .chunk_by(|x, y| x == y)
+        .filter(|g| {
+            let (a, b) = ((g[0] >> 32) as usize, (g[0] as u32) as usize);
+            g.len() == 1 && border[a] && border[b]
+        })
+        .map(|g| g[0])
+        .collect();
+    let on_boundary = |a: u32, b: u32| boundary.binary_search(&edge_key(a, b)).is_ok();
+    // Hole half-edges run opposite to the kept half-edges without a twin (the input's
+    // boundary left out), and along the removed faces' half-edges on that boundary.
     let mut open: Vec<(u32, u32)> = he
         .iter()
-        .filter(|&&(a, b)| !has(b, a))
+        .filter(|&&(a, b)| !has(b, a) && !on_boundary(a, b))
         .map(|&(a, b)| (b, a))
+        .chain(
+            removed
+                .iter()
+                .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
+                .filter(|&(a, b)| on_boundary(a, b)),
+        )
         .collect();
     open.sort_unstable();
     let mut used = vec![false; open.len()];
@@ -1050,14 +1085,17 @@ fn repair(
                 }
             }
         }
-        let before = faces.len();
+        let mut gone = Vec::new();
         let mut k = 0;
-        faces.retain(|_| {
+        faces.retain(|&t| {
             k += 1;
+            if bad[k - 1] {
+                gone.push(t);
+            }
             !bad[k - 1]
         });
-        removed += before - faces.len();
-        let mut loops = hole_loops(faces, border);
+        removed += gone.len();
+        let mut loops = hole_loops(faces, &gone, border);
         let roots: Vec<u32> = loops.iter().map(|l| root(&mut region, l[0])).collect();
         let mut bridges: Vec<u64> = Vec::new();
         let mut merged: Vec<Vec<u32>> = Vec::new();

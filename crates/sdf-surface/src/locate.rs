@@ -85,6 +85,17 @@ impl TriangleLocator {
     /// point in it, or `None` if `p` is not finite. `mesh` must be the mesh the locator was
     /// built from.
     pub fn closest(&self, mesh: &TriMesh, p: Vec3) -> Option<(u32, [f32; 3])> {
+        self.closest_among(mesh, p, |_| true)
+    }
+
+    /// [`TriangleLocator::closest`] among the triangles `accept` takes (one manifold patch,
+    /// say); `None` also when it takes none.
+    pub(crate) fn closest_among(
+        &self,
+        mesh: &TriMesh,
+        p: Vec3,
+        accept: impl Fn(u32) -> bool,
+    ) -> Option<(u32, [f32; 3])> {
         if !p.is_finite() || self.items.is_empty() {
             return None;
         }
@@ -102,6 +113,9 @@ impl TriangleLocator {
                 break;
             }
             self.visit_shell(home, ring, |t| {
+                if !accept(t) {
+                    return;
+                }
                 let [a, b, c] = mesh.corners(t);
                 let (q, bary) = closest_on_triangle(p, a, b, c);
                 let d2 = (q - p).length_squared();

@@ -398,10 +398,10 @@ fn graph_on_meshable_points(
     let mut graph = SurfaceGraph::new(mesh, points)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
-    let mut tried: Vec<Vec3> = Vec::new();
+    let mut tried: Vec<(u32, Vec3)> = Vec::new();
     for round in 0..=INSERT_ROUNDS {
         let extra = if round < INSERT_ROUNDS {
-            points_for_bad_edges(mesh, locator, &graph, &tried)
+            points_for_bad_edges(mesh, locator, &patch, &graph, &tried)
         } else {
             Vec::new()
         };
@@ -422,7 +422,11 @@ fn graph_on_meshable_points(
                 in_face[i - 1]
             });
         }
-        tried.extend(extra.iter().filter_map(|p| p.position(mesh)));
+        tried.extend(
+            extra
+                .iter()
+                .filter_map(|p| Some((patch[p.triangle as usize], p.position(mesh)?))),
+        );
         points.extend(extra);
         without_small_patches(&patch, points);
         graph = SurfaceGraph::new(mesh, points)?;
@@ -433,12 +437,19 @@ fn graph_on_meshable_points(
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
 /// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
 /// a chord is never farther from the surface than half its length). None comes within a
-/// sixth of a median of a graph point or of a point `tried` before.
+/// sixth of a median of a graph point or of a point `tried` before on the same manifold
+/// patch (`patch` of every triangle).
+///
+/// Everything is per patch: an edge's new point is the point nearest its middle on the
+/// edge's own patch, and only points there crowd it. A duplicated shell, or a sheet
+/// passing through, would otherwise take the new point (or crowd it out) while the edge
+/// stays as it is.
 fn points_for_bad_edges(
     mesh: &TriMesh,
     locator: &TriangleLocator,
+    patch: &[u32],
     graph: &SurfaceGraph,
-    tried: &[Vec3],
+    tried: &[(u32, Vec3)],
 ) -> Vec<SurfacePoint> {
     use rayon::prelude::*;
     let pos = graph.mesh().positions();
@@ -457,8 +468,10 @@ fn points_for_bad_edges(
     let mut lengths: Vec<f32> = edges.iter().map(length).collect();
     let mid = lengths.len() / 2;
     let median = *lengths.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
-    let surface_point = |p: Vec3| {
-        let (t, b) = locator.closest(mesh, p)?;
+    let points = graph.points();
+    let patch_of = |v: u32| patch[points[v as usize].triangle as usize];
+    let surface_point = |p: Vec3, k: u32| {
+        let (t, b) = locator.closest_among(mesh, p, |t| patch[t as usize] == k)?;
         let [x, y, z] = mesh.corners(t);
         Some((t, b, x * b[0] + y * b[1] + z * b[2]))
     };
@@ -471,11 +484,12 @@ fn points_for_bad_edges(
                 return None;
             }
             let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
-            let middle = surface_point(p.lerp(q, 0.5));
+            let k = patch_of(e.0);
+            let middle = surface_point(p.lerp(q, 0.5), k);
             if l > LONG_EDGE * median {
                 return middle;
             }
-            let off = |s: f32| surface_point(p.lerp(q, s)).map(|x| x.2.distance(p.lerp(q, s)));
+            let off = |s: f32| surface_point(p.lerp(q, s), k).map(|x| x.2.distance(p.lerp(q, s)));
             let off_middle = middle.map(|x| x.2.distance(p.lerp(q, 0.5)));
             // The distance to the surface changes no faster than the point moves, so the
             // quarter points can only be farther off than the middle by a quarter edge: where
@@ -496,24 +510,28 @@ fn points_for_bad_edges(
     // Not within a sixth of a median of a point, old or new (a hashed grid of them).
     let near = median / 6.0;
     let cell = |p: Vec3| (p / near).floor().as_ivec3();
-    let mut grid: std::collections::HashMap<glam::IVec3, Vec<Vec3>> =
+    let mut grid: std::collections::HashMap<(u32, glam::IVec3), Vec<Vec3>> =
         std::collections::HashMap::new();
-    for &p in pos.iter().chain(tried) {
-        grid.entry(cell(p)).or_default().push(p);
+    let graph_points = pos
+        .iter()
+        .enumerate()
+        .map(|(v, &p)| (patch_of(v as u32), p));
+    for (k, p) in graph_points.chain(tried.iter().copied()) {
+        grid.entry((k, cell(p))).or_default().push(p);
     }
     let mut out = Vec::new();
     for (triangle, bary, p) in wanted {
-        let c = cell(p);
+        let (k, c) = (patch[triangle as usize], cell(p));
         let crowded = (-1..=1).any(|x| {
             (-1..=1).any(|y| {
                 (-1..=1).any(|z| {
-                    grid.get(&(c + glam::IVec3::new(x, y, z)))
+                    grid.get(&(k, c + glam::IVec3::new(x, y, z)))
                         .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
                 })
             })
         });
         if !crowded {
-            grid.entry(c).or_default().push(p);
+            grid.entry((k, c)).or_default().push(p);
             out.push(SurfacePoint { triangle, bary });
         }
     }
