@@ -73,6 +73,10 @@ pub const REFINE_EDGE: f32 = 0.6;
 pub const REFINE_BUDGET: usize = 64;
 /// Most (points without a face × faces) the insertion of left-out points may scan.
 const MAX_INSERT_WORK: u64 = 2_000_000_000;
+/// A point left without a face on an open patch is inserted into the nearest face of its
+/// patch only when that face's corners are at most this many spacings away (the median
+/// edge is about 1.1 spacings, and the targets allow 3 medians).
+const INSERT_REACH: f32 = 3.0;
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
 /// Restarts of the repair with wider clearing when it changed the topology.
@@ -1347,7 +1351,19 @@ impl SurfaceGraph {
                         Some((f, q.distance(pos[i])))
                     })
                     .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
-                if let Some((f, _)) = best {
+                // On an open patch, a face farther off (from a strip narrower than a cell,
+                // whose chain of cells makes no face) would join the point to it by edges
+                // across the air: the point stays without a face, for the fitting to drop.
+                // Closed patches keep every point (their topology is the target, and thin
+                // tubes get points from the fitting instead).
+                let reach = INSERT_REACH * spacing;
+                let near = |f: usize| {
+                    closed[comp as usize]
+                        || faces[f]
+                            .iter()
+                            .all(|&v| pos[v as usize].distance(pos[i]) <= reach)
+                };
+                if let Some((f, _)) = best.filter(|&(f, _)| near(f)) {
                     let [a, b, c] = faces[f];
                     let v = i as u32;
                     faces[f] = [a, b, v];

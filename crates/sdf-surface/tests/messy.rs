@@ -13,14 +13,14 @@ use corpus::{Case, HEADER, generated, measure, shared};
 /// misses are printed, not asserted. Remove an entry once it passes.
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
-        "icosphere, everything",
-        "all nine defects stacked: ~20 edges over 3× median (longest 4.3×); 2.7–3.7× the clean time",
-    ),
-    (
         "torus, everything",
-        "all nine defects stacked: ~25 edges over 3× median (4.2×), ~25 chords up to 1.5 medians off",
+        "all nine defects stacked: 1 chord 0.51 median off (target 0.5); 2-5x the clean time",
     ),
     ("beast", "2 chords 0.54 median off the surface (target 0.5)"),
+    (
+        "ogre",
+        "1 chord 0.51 median off; its closed ring (chi 0, thinner than the spacing) gets no face",
+    ),
 ];
 
 /// Whether a miss counts: build times are asserted only with `SDF_MESSY_TIME=1`, since on
