@@ -30,8 +30,11 @@
 //!    filling never cuts a part off. This repeats, each round removing a wider
 //!    neighbourhood, until the mesh is clean. Points left without a face (cells squeezed out,
 //!    or stranded inside a refilled hole) are then inserted by a 1→3 split of the nearest
-//!    face, which keeps the Euler characteristic. The input's own boundaries (edges between
-//!    cells that touch an input border) are left open.
+//!    face, which keeps the Euler characteristic (on an open patch only into a face within
+//!    `INSERT_REACH` (3) spacings: a point on a strip narrower than its cell stays without a
+//!    face). The input's own boundaries (edges between cells that touch an input border)
+//!    are left open, also where a removed region reached them: the filled loops follow the
+//!    removed faces there, not the rest of the boundary.
 //!
 //! [`SurfaceGraph::locate`] then maps any input-surface point onto the graph surface.
 //!
