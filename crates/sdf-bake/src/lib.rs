@@ -9,5 +9,6 @@ pub mod export;
 pub mod load;
 pub mod maps;
 pub mod output;
+pub mod pipeline;
 pub mod preview;
 pub mod raster;
