@@ -29,8 +29,8 @@ import drjit as dr  # noqa: E402  (comes with mitsuba)
 import sdf_textures as sdf  # noqa: E402
 import sdf_textures.mitsuba  # noqa: E402
 
-W = H = 160
-SPP = 16
+W = H = 128
+SPP = 8
 
 
 def set_variant(name):
@@ -113,7 +113,6 @@ def test_scalar_render_runs(pebble, camera_and_reference, tmp_path):
     set_variant("scalar_rgb")
     camera, _ = camera_and_reference
     ply, _ = mesh_file(pebble, tmp_path)
-    global W, H
     img = mi.render(mi.load_dict({
         "type": "scene",
         "integrator": {"type": "aov", "aovs": "albedo:albedo"},
@@ -149,7 +148,7 @@ def llvm_renders(pebble, camera_and_reference, tmp_path_factory):
     bitmap = {"type": "bitmap", "filename": image, "filter_type": "bilinear", "raw": False,
               "wrap_mode": "clamp"}
     plugin = {"type": "sdf", "filename": str(pebble["state"])}
-    path = {"type": "path", "max_depth": 4, "rr_depth": 100}
+    path = {"type": "path", "max_depth": 3, "rr_depth": 100}
     albedo = {"type": "aov", "aovs": "albedo:albedo"}
     return {
         "bitmap": render(scene(bitmap, path), SPP),

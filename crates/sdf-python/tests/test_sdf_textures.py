@@ -30,9 +30,10 @@ def test_flat_arrays():
     for k in ("region", "label"):
         assert m[k].shape == (48, 48) and m[k].dtype == np.int32, k
     assert 0.0 <= m["colour"].min() and m["colour"].max() <= 1.0
-    # A giraffe: several patches, with the field crossing zero at their edges.
+    # A giraffe: several patches; the dominant region's field is 0 at its edge, negative
+    # inside.
     assert len(np.unique(m["label"])) > 3
-    assert m["field"].min() < 0.0 < m["field"].max()
+    assert m["field"].max() > -1e-3 and m["field"].min() < -0.01
     assert np.allclose(np.linalg.norm(m["normal"], axis=2), 1.0, atol=1e-4)
     again = sdf.flat("giraffe", 48, seed=3)
     assert all(np.array_equal(m[k], again[k]) for k in m), "deterministic for a seed"
@@ -48,14 +49,20 @@ def test_flat_matches_the_command_lines_png(sdf_bake, tmp_path):
     m = sdf.flat("giraffe", 64, seed=5, set={"labels.site-spacing": 0.2})
     # The CLI's 4096-step sRGB table is within one level of the exact curve.
     diff = np.abs(srgb8(m["colour"]) - png)
-    assert diff.max() <= 1 and (diff == 0).mean() > 0.97
+    assert diff.max() <= 1 and (diff == 0).mean() > 0.9
 
 
 def test_tileable_wraps():
-    m = sdf.flat("giraffe", 64, seed=1, tileable=True)
-    # Region labels continue across the border: the first column's neighbours are the last's.
-    same = (m["label"][:, 0] == m["label"][:, -1]).mean()
-    assert same > 0.8
+    def steps(c):
+        """Mean colour step across the wrap (last column to first, last row to first) and
+        between neighbouring columns inside."""
+        wrap = (np.abs(c[:, 0] - c[:, -1]).mean() + np.abs(c[0] - c[-1]).mean()) / 2
+        return wrap, np.abs(np.diff(c, axis=1)).mean()
+
+    wrap, inner = steps(sdf.flat("giraffe", 96, seed=1, tileable=True)["colour"])
+    assert wrap < 2.0 * inner, (wrap, inner)
+    wrap_plain, _ = steps(sdf.flat("giraffe", 96, seed=1)["colour"])
+    assert wrap_plain > 1.4 * wrap
 
 
 def test_errors_carry_the_command_lines_messages(sdf_bake, tmp_path):

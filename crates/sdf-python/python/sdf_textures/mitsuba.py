@@ -93,7 +93,8 @@ def register(evaluated=True):
         def eval(self, si, active=True):
             c = self._evaluate(si)["colour"]
             if dr.is_jit_v(mi.Float):
-                colour = mi.Color3f(mi.Float(c[:, 0]), mi.Float(c[:, 1]), mi.Float(c[:, 2]))
+                c = np.ascontiguousarray(c.T)
+                colour = mi.Color3f(mi.Float(c[0]), mi.Float(c[1]), mi.Float(c[2]))
             else:
                 colour = mi.Color3f(float(c[0, 0]), float(c[0, 1]), float(c[0, 2]))
             return dr.select(active, colour, 0.0)
