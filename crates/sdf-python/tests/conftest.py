@@ -29,11 +29,19 @@ def binary(name):
     return None
 
 
+def absent(name):
+    """A missing binary skips the test, or fails it where SDF_BIN_DIR names where it must be."""
+    why = f"the {name} binary is absent (cargo build -p {name})"
+    if os.environ.get("SDF_BIN_DIR"):
+        pytest.fail(f"{why}: not in SDF_BIN_DIR={os.environ['SDF_BIN_DIR']}")
+    pytest.skip(f"skipped: {why}")
+
+
 @pytest.fixture(scope="session")
 def sdf_bake():
     p = binary("sdf-bake")
     if p is None:
-        pytest.skip("skipped: the sdf-bake binary is absent (cargo build -p sdf-bake)")
+        absent("sdf-bake")
     return p
 
 
@@ -41,7 +49,7 @@ def sdf_bake():
 def sdf_view():
     p = binary("sdf-view")
     if p is None:
-        pytest.skip("skipped: the sdf-view binary is absent (cargo build -p sdf-view)")
+        absent("sdf-view")
     return p
 
 

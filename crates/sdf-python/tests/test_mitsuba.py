@@ -14,6 +14,7 @@ first-hit base colour with no lighting, the one quantity both renderers define t
 model's pixels, on clamped sRGB values as `sdf-view compare` computes them.
 """
 
+import glob
 import os
 import re
 import subprocess
@@ -33,7 +34,21 @@ W = H = 128
 SPP = 8
 
 
+def llvm_usable():
+    """Dr.Jit's LLVM backend needs LLVM ≥ 16 (older ones abort the process on its kernels)."""
+    if os.environ.get("DRJIT_LIBLLVM_PATH"):
+        return True
+    names = []
+    for d in ("/usr/lib", "/usr/lib64", "/usr/lib/x86_64-linux-gnu", "/usr/local/lib"):
+        names += glob.glob(os.path.join(d, "libLLVM*.so*"))
+    versions = [int(m.group(1)) for n in names
+                for m in [re.search(r"libLLVM(?:-|\.so\.)(\d+)", os.path.basename(n))] if m]
+    return any(v >= 16 for v in versions)
+
+
 def set_variant(name):
+    if name.startswith("llvm") and not llvm_usable():
+        pytest.skip("skipped: Dr.Jit's LLVM backend needs libLLVM 16 or newer (apt-get install libllvm19)")
     try:
         mi.set_variant(name)
     except Exception as e:  # e.g. no LLVM library for the JIT

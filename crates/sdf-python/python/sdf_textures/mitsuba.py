@@ -64,7 +64,9 @@ def register(evaluated=True):
         def __init__(self, props):
             mi.Texture.__init__(self, props)
             name = str(props["filename"])
-            path = str(mi.Thread.thread().file_resolver().resolve(name))
+            # Relative names resolve like Mitsuba's own (the scene file's folder first).
+            resolver = mi.file_resolver() if hasattr(mi, "file_resolver") else mi.Thread.thread().file_resolver()
+            path = str(resolver.resolve(name))
             self.filename = path
             self.texture = Texture.load(path)
             self.channel = str(props["channel"]) if "channel" in props else "field"
