@@ -29,6 +29,7 @@ import drjit as dr  # noqa: E402  (comes with mitsuba)
 
 import sdf_textures as sdf  # noqa: E402
 import sdf_textures.mitsuba  # noqa: E402
+from sdf_textures.mitsuba import _points  # noqa: E402
 
 W = H = 128
 SPP = 8
@@ -66,7 +67,7 @@ def camera_and_reference(pebble, sdf_view, tmp_path_factory):
     out = tmp_path_factory.mktemp("view") / "reference.exr"
     res = subprocess.run([sdf_view, "render", str(pebble["gltf"]), "--reference", str(pebble["state"]),
                           "--aov", "albedo", "--print-camera", "-o", str(out), "--width", str(W),
-                          "--height", str(H), "--spp", str(SPP), "--quiet"],
+                          "--height", str(H), "--spp", "1", "--quiet"],
                          capture_output=True, text=True)
     assert res.returncode == 0, res.stderr
     cam = dict(re.findall(r"--([a-z-]+) (\S+)", res.stdout))
@@ -94,13 +95,37 @@ def mesh_file(pebble, tmp_path):
     pos, uv, faces, image = read_gltf(pebble["gltf"])
     m = mi.Mesh("pebble", len(pos), len(faces), has_vertex_normals=False, has_vertex_texcoords=True)
     params = mi.traverse(m)
-    params["vertex_positions"] = mi.Float(pos.ravel())
-    params["vertex_texcoords"] = mi.Float(uv.ravel())
-    params["faces"] = mi.UInt32(faces.ravel())
+    # The buffers' own types: dynamic arrays in every variant, scalar_rgb too.
+    for key, values in (("vertex_positions", pos), ("vertex_texcoords", uv), ("faces", faces)):
+        params[key] = type(params[key])(values.ravel())
     params.update()
     path = str(tmp_path / "pebble.ply")
     m.write_ply(path)
     return path, image
+
+
+def first_hits(scene):
+    """One ray through each pixel centre of the scene's sensor: the hit record and the ray."""
+    sensor = scene.sensors()[0]
+    x, y = np.meshgrid(np.arange(W) + 0.5, np.arange(H) + 0.5)
+    film = mi.Point2f(mi.Float(x.ravel().astype(np.float32) / W), mi.Float(y.ravel().astype(np.float32) / H))
+    ray, _ = sensor.sample_ray(0.0, 0.5, film, mi.Point2f(0.5, 0.5))
+    return scene.ray_intersect(ray), ray
+
+
+def image(values):
+    """A Dr.Jit colour over the pixels as an H×W×3 array."""
+    return np.array(values).reshape(3, H, W).transpose(1, 2, 0) if np.array(values).shape[0] == 3 \
+        else np.array(values).reshape(H, W, 3)
+
+
+def centre_albedo(scene):
+    """First-hit base colour at every pixel centre (0 where the ray misses), through the
+    BSDF as Mitsuba's albedo AOV asks it."""
+    si, ray = first_hits(scene)
+    valid = si.is_valid()
+    albedo = dr.select(valid, si.bsdf(ray).eval_diffuse_reflectance(si, valid), 0.0)
+    return image(albedo), np.array(valid).reshape(H, W)
 
 
 def render(scene_dict, spp):
@@ -164,20 +189,26 @@ def llvm_renders(pebble, camera_and_reference, tmp_path_factory):
               "wrap_mode": "clamp"}
     plugin = {"type": "sdf", "filename": str(pebble["state"])}
     path = {"type": "path", "max_depth": 3, "rr_depth": 100}
-    albedo = {"type": "aov", "aovs": "albedo:albedo"}
-    return {
+    plugin_albedo, hit = centre_albedo(mi.load_dict(scene(plugin, path)))
+    out = {
         "bitmap": render(scene(bitmap, path), SPP),
         "plugin": render(scene(plugin, path), SPP),
-        "plugin_albedo": render(scene(plugin, albedo), SPP),
-        "bitmap_albedo": render(scene(bitmap, albedo), SPP),
+        "plugin_albedo": plugin_albedo,
+        "hit": hit,
         "reference": np.array(mi.Bitmap(str(reference)).convert(
             mi.Bitmap.PixelFormat.RGB, mi.Struct.Type.Float32, srgb_gamma=False))[..., :3],
     }
+    # Side by side for a person to look at: bitmap, plugin (path traced); plugin albedo, sdf-view's.
+    sheet = np.concatenate([np.concatenate([out["bitmap"], out["plugin"]], axis=1),
+                            np.concatenate([out["plugin_albedo"], out["reference"]], axis=1)], axis=0)
+    mi.util.write_bitmap(str(tmp / "renders.png"), sheet.astype(np.float32), write_async=False)
+    print(f"renders: {tmp / 'renders.png'}")
+    return out
 
 
 def test_llvm_bitmap_and_plugin_agree(llvm_renders):
     r = llvm_renders
-    model = (r["plugin_albedo"].max(axis=2) > 0) | (r["bitmap_albedo"].max(axis=2) > 0)
+    model = r["hit"]
     assert 0.1 < model.mean() < 0.9, "the model fills part of the frame"
     value = psnr(srgb(r["bitmap"]), srgb(r["plugin"]), model)
     print(f"Mitsuba path tracing, bitmap vs sdf plugin: PSNR {value:.2f} dB over {model.sum()} px")
@@ -186,7 +217,7 @@ def test_llvm_bitmap_and_plugin_agree(llvm_renders):
 
 def test_llvm_plugin_matches_sdf_view_reference(llvm_renders):
     r = llvm_renders
-    model = (r["plugin_albedo"].max(axis=2) > 0) | (r["reference"].max(axis=2) > 0)
+    model = r["hit"] | (r["reference"].max(axis=2) > 0)
     value = psnr(srgb(r["plugin_albedo"]), srgb(r["reference"]), model)
     print(f"albedo, Mitsuba sdf plugin vs sdf-view --reference: PSNR {value:.2f} dB over {model.sum()} px")
     assert value >= 35.0
@@ -197,16 +228,24 @@ def test_llvm_plugin_matches_sdf_view_reference(llvm_renders):
 def test_llvm_eval_1_drives_a_blend(pebble, camera_and_reference):
     set_variant("llvm_ad_rgb")
     camera, _ = camera_and_reference
-    # Black inside the patches (field < 0), white outside: a blendbsdf weight from the field.
-    weight = {"type": "sdf", "filename": str(pebble["state"]), "channel": "field", "scale": -1e6, "offset": 0.5}
-    img = render({
+    # White along the patch edges (field 0), black deep inside (field <= -0.025): the blend
+    # weight is clamp(-40 field) from eval_1.
+    weight = {"type": "sdf", "filename": str(pebble["state"]), "channel": "field", "scale": -40.0}
+    scene = mi.load_dict({
         "type": "scene",
-        "integrator": {"type": "aov", "aovs": "albedo:albedo"},
-        "sensor": sensor(camera, 4),
+        "sensor": sensor(camera, 1),
         "model": {"type": "ply", "filename": mesh_file(pebble, pebble["dir"])[0],
                   "bsdf": {"type": "blendbsdf", "weight": weight,
                            "bsdf_0": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [1, 1, 1]}},
                            "bsdf_1": {"type": "diffuse", "reflectance": {"type": "rgb", "value": [0, 0, 0]}}}},
-    }, 4)
-    v = img.max(axis=2)
-    assert (v > 0.9).mean() > 0.05 and ((v > 0.0) & (v < 0.1)).mean() + (v == 0).mean() > 0.05
+    })
+    si, ray = first_hits(scene)
+    valid = np.array(si.is_valid())
+    ctx = mi.BSDFContext()
+    si.wi = mi.Vector3f(0, 0, 1)
+    value = np.array(si.bsdf(ray).eval(ctx, si, mi.Vector3f(0, 0, 1), si.is_valid()))[0] * np.pi
+    field = sdf.Texture.load(str(pebble["state"])).evaluate(_points(si.p))["field"]
+    want = 1.0 - np.clip(-40.0 * field, 0.0, 1.0)
+    assert valid.mean() > 0.1
+    assert np.abs(value[valid] - want[valid]).max() < 1e-4
+    assert (want[valid] > 0.9).mean() > 0.02 and (want[valid] < 0.5).mean() > 0.1
