@@ -162,7 +162,10 @@ fn samples_dict<'py>(
         numpy::PyArray1::from_vec(py, region).reshape(shape)?,
     )?;
     let label: Vec<i32> = samples.iter().map(|s| id(s.label)).collect();
-    out.set_item("label", numpy::PyArray1::from_vec(py, label).reshape(shape)?)?;
+    out.set_item(
+        "label",
+        numpy::PyArray1::from_vec(py, label).reshape(shape)?,
+    )?;
     put_f32("weight", &|s| s.weight)?;
     put_f32("height", &|s| s.height)?;
     put_f32("roughness", &|s| s.roughness)?;
@@ -308,9 +311,9 @@ impl Texture {
     ) -> PyResult<Bound<'py, PyDict>> {
         let np = py.import("numpy")?;
         let points = np.call_method1("ascontiguousarray", (points, "float32"))?;
-        let points: PyReadonlyArray2<'py, f32> = points.extract().map_err(|_| {
-            PyValueError::new_err("points must be an N×3 array of numbers")
-        })?;
+        let points: PyReadonlyArray2<'py, f32> = points
+            .extract()
+            .map_err(|_| PyValueError::new_err("points must be an N×3 array of numbers"))?;
         if points.shape()[1] != 3 {
             return Err(PyValueError::new_err(format!(
                 "points must be an N×3 array, not {:?}",
