@@ -92,7 +92,7 @@ def main():
         print("C API: skipped (no libsdf_plugin.so: cargo build --profile wheel -p sdf-plugin)")
     print(f"{n} points, {os.cpu_count()} cores, state {args.state}")
     for name, rate in rows:
-        print(f"| {name} | {rate / 1e6:.2f} M points/s |")
+        print(f"| {name} | {rate / 1e3:.1f} k points/s |")
 
 
 if __name__ == "__main__":
