@@ -100,8 +100,9 @@ lines = [
     "# Scenes: baked against reference",
     "",
     "Each scene of `scenes/` is baked by `sdf-bake` and rendered by `sdf-view` twice with the same",
-    "seed: once with the baked texture, once in reference mode (the pattern evaluated at every ray",
-    "hit from the texture-state file). Columns of `scenes.png`: baked, reference, difference",
+    "seed: once with the baked maps (base colour, normal, metallic-roughness), once in reference",
+    "mode (colour, roughness, metallic and the relief's normal from the field at every ray hit,",
+    "from the texture-state file). Columns of `scenes.png`: baked, reference, difference",
     "(viridis). Regenerate with `tools/render-scenes.py --update-docs` (the shared models come from",
     "`../shared/models`; scenes whose model is absent are skipped).",
     "",
@@ -115,5 +116,9 @@ lines = [
 for name, preset, size, psnr, ssim, apsnr, assim, t in rows:
     lines.append(f"| {name} | {preset} | {size}² | {psnr} | {ssim} | {apsnr} | {assim} | {t:.1f} |")
 lines += ["", "![baked, reference, difference](scenes.png)", ""]
-(root / "docs/scenes.md").write_text("\n".join(lines))
+# Sections of their own (`## ...`, e.g. the Blender cross-check) are other tools' and kept.
+doc = root / "docs/scenes.md"
+old = doc.read_text() if doc.exists() else ""
+kept = old[old.index("\n## ") + 1 :] if "\n## " in old else ""
+doc.write_text("\n".join(lines) + ("\n" + kept if kept else ""))
 print("wrote docs/scenes.md and docs/scenes.png")
