@@ -369,16 +369,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bake, m)?)?;
     m.add_class::<Texture>()?;
     // The map names `bake(maps=...)` and `flat` know.
-    let names: Vec<&str> = [
-        MapKind::BaseColor,
-        MapKind::Height,
-        MapKind::Normal,
-        MapKind::Roughness,
-        MapKind::Metallic,
-        MapKind::Id,
-    ]
-    .map(MapKind::name)
-    .to_vec();
+    let names: Vec<&str> = MapKind::ALL.map(MapKind::name).to_vec();
     m.add("MAPS", names)?;
     Ok(())
 }
