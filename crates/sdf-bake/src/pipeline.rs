@@ -514,6 +514,15 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
             path.display()
         )
     })?;
+    // Once the surface stands, so that a bad spacing is reported alone.
+    for (key, depth) in spec.deep_bands() {
+        progress.warn(&format!(
+            "preset `{}`: {key} reaches {depth:.1} point spacings inside its region, deeper than \
+             the field is a distance ({} spacings): it will crease there",
+            preset.name(),
+            sdf_core::preset::MAX_BAND_DEPTH
+        ));
+    }
     stages.extend(surface.stage_times().iter().copied());
     let layout = match generated.transpose()? {
         Some((atlas, time)) => {

@@ -479,28 +479,13 @@ fn spacing_in_range(key: &str, v: f32, max: f32, what: &str) -> Result<()> {
     Ok(())
 }
 
-/// How deep inside a region (in point spacings) a band may start: there `dN` stops being a
-/// distance (the far contour's segment windows fade and `dN` runs off toward −∞ within a
-/// fraction of a spacing), so a band that reaches deeper is squeezed into that sliver and
-/// creases the relief and the colour (docs/smoothness.md).
+/// How deep inside a region (in point spacings) a band may reach without creasing: deeper,
+/// `dN` stops being a distance (the far contour's segment windows fade and `dN` runs off
+/// toward −∞ within a fraction of a spacing), so a band still changing there is squeezed into
+/// that sliver and creases the relief and the colour (docs/smoothness.md). Every built-in
+/// preset keeps within it ([`PresetSpec::deep_bands`]); a finer `points.spacing` brings the
+/// limit closer, so it is reported rather than refused.
 pub const MAX_BAND_DEPTH: f32 = 1.5;
-
-/// A band whose inner end lies at field value `inner` (offsets included) must stay within
-/// [`MAX_BAND_DEPTH`] spacings of the region's edge.
-fn band_depth(key: &str, inner: f32, spacing: f32) -> Result<()> {
-    let limit = -MAX_BAND_DEPTH * spacing;
-    if inner < limit {
-        return Err(Error::param(
-            key,
-            format!(
-                "reaches {inner} inside the region (at - soft/2 + offsets), deeper than the \
-                 field is a distance ({MAX_BAND_DEPTH} spacings = {limit}); move `at` out or \
-                 narrow `soft`"
-            ),
-        ));
-    }
-    Ok(())
-}
 
 fn not_a_colour(c: &str) -> String {
     format!("`{c}` is not a #rrggbb colour")
@@ -976,7 +961,6 @@ impl PresetSpec {
         if let Some(c) = &self.background {
             parse_hex_colour(c).map_err(|_| Error::param("background", not_a_colour(c)))?;
         }
-        let spacing = self.spacing();
         for (i, st) in self.style.iter().enumerate() {
             let key = format!("style.{i}");
             parse_hex_colour(&st.fill)
@@ -989,11 +973,6 @@ impl PresetSpec {
                     .map_err(|_| Error::param(&format!("{key}.colour"), not_a_colour(&b.colour)))?;
                 finite(&format!("{key}.at"), b.at)?;
                 finite(&format!("{key}.soft"), b.soft)?;
-                band_depth(
-                    &key,
-                    b.at - b.soft.max(0.0) / 2.0 + f.offset + st.offset,
-                    spacing,
-                )?;
             }
             let m = &st.material;
             let key = format!("{key}.material");
@@ -1019,7 +998,6 @@ impl PresetSpec {
                         "must be > 0 (a hard step would crease the relief)",
                     ));
                 }
-                band_depth(&key, b.at - b.soft / 2.0 + f.offset + st.offset, spacing)?;
                 for (name, v) in [
                     ("height", b.height),
                     ("roughness", b.roughness),
@@ -1039,6 +1017,30 @@ impl PresetSpec {
             return Err(Error::param("material.blend", "must be >= 0"));
         }
         Ok(())
+    }
+
+    /// The bands (colour and material, by `--set` key) that reach deeper inside their region
+    /// than [`MAX_BAND_DEPTH`] spacings, with how deep, in spacings: they crease there.
+    pub fn deep_bands(&self) -> Vec<(String, f32)> {
+        let spacing = self.spacing();
+        let mut deep = Vec::new();
+        for (i, st) in self.style.iter().enumerate() {
+            let offset = self.field.offset + st.offset;
+            let colour = st.bands.iter().map(|b| (b.at, b.soft.max(0.0)));
+            let material = st.material.bands.iter().map(|b| (b.at, b.soft));
+            let keys = (0..st.bands.len())
+                .map(|j| format!("style.{i}.bands.{j}"))
+                .chain(
+                    (0..st.material.bands.len()).map(|j| format!("style.{i}.material.bands.{j}")),
+                );
+            for (key, (at, soft)) in keys.zip(colour.chain(material)) {
+                let depth = -(at - soft / 2.0 + offset) / spacing;
+                if depth > MAX_BAND_DEPTH {
+                    deep.push((key, depth));
+                }
+            }
+        }
+        deep
     }
 
     /// Typical point spacing, in units of the texture width (flat) or of the square root of

@@ -324,3 +324,12 @@ fn the_region_field_has_no_creases_and_the_strawman_does() {
         assert!(dm[1] > 3.0 * dn[1], "{name}: dM {dm:?} against dN {dn:?}");
     }
 }
+
+/// No built-in preset has a band deeper than the field is a distance (docs/smoothness.md).
+#[test]
+fn built_in_bands_stay_where_the_field_is_a_distance() {
+    for (name, _) in sdf_core::preset::BUILTIN {
+        let deep = Preset::builtin(name).unwrap().spec().unwrap().deep_bands();
+        assert!(deep.is_empty(), "{name}: {deep:?}");
+    }
+}
