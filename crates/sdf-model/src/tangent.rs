@@ -81,13 +81,32 @@ pub fn tangents(
 /// made perpendicular to `n` and `B = w·(n × T)`.
 pub fn tangent_space_normal(slope: Vec3, n: Vec3, t: Vec3, w: f32) -> Vec3 {
     let n = n.normalize_or_zero();
+    let (t, b) = frame(n, t, w);
+    let s = slope - n * slope.dot(n);
+    Vec3::new(-s.dot(t), -s.dot(b), 1.0).normalize()
+}
+
+/// The world-space normal of a height field with surface gradient `slope` on a surface of
+/// unit normal `n`: `n` minus the slope's tangential part, normalised (`n` where that is
+/// degenerate). What [`perturbed_normal`] gives back from [`tangent_space_normal`]'s
+/// encoding, without the texture in between.
+pub fn tilted_normal(n: Vec3, slope: Vec3) -> Vec3 {
+    let v = (n - (slope - n * slope.dot(n))).normalize_or_zero();
+    if v == Vec3::ZERO || !v.is_finite() {
+        n
+    } else {
+        v
+    }
+}
+
+/// The tangent made perpendicular to unit `n` (any perpendicular where `t` is degenerate)
+/// and the bitangent `w·(n × t)`.
+fn frame(n: Vec3, t: Vec3, w: f32) -> (Vec3, Vec3) {
     let mut t = (t - n * t.dot(n)).normalize_or_zero();
     if t == Vec3::ZERO || !t.is_finite() {
         t = n.any_orthonormal_vector();
     }
-    let b = n.cross(t) * w;
-    let s = slope - n * slope.dot(n);
-    Vec3::new(-s.dot(t), -s.dot(b), 1.0).normalize()
+    (t, n.cross(t) * w)
 }
 
 /// The world-space shading normal for tangent-space normal `m` (decoded from the texture,
@@ -95,11 +114,7 @@ pub fn tangent_space_normal(slope: Vec3, n: Vec3, t: Vec3, w: f32) -> Vec3 {
 /// frame of unit normal `n` and tangent `t` (`w` the bitangent sign); `n` itself where the
 /// result is degenerate. The inverse of [`tangent_space_normal`].
 pub fn perturbed_normal(m: Vec3, scale: f32, n: Vec3, t: Vec3, w: f32) -> Vec3 {
-    let mut t = (t - n * t.dot(n)).normalize_or_zero();
-    if t == Vec3::ZERO || !t.is_finite() {
-        t = n.any_orthonormal_vector();
-    }
-    let b = n.cross(t) * w;
+    let (t, b) = frame(n, t, w);
     let v = (t * (m.x * scale) + b * (m.y * scale) + n * m.z).normalize_or_zero();
     if v == Vec3::ZERO || !v.is_finite() {
         n
@@ -152,5 +167,6 @@ mod tests {
         // The perturbed normal is n minus the slope's tangential part, normalised.
         let expected = (n - (slope - n * slope.dot(n))).normalize();
         assert!((world - expected).length() < 1e-5, "{world} {expected}");
+        assert!((tilted_normal(n, slope) - expected).length() < 1e-6);
     }
 }

@@ -75,13 +75,7 @@ impl Albedo for ReferenceAlbedo {
         };
         let slope = gradient * (self.texture.texture().params().maps.depth * scale);
         // As the normal map: tilt the file's side of the surface, then turn with it.
-        let front = si.n * si.side;
-        let tilted = (front - (slope - front * slope.dot(front))).normalize_or_zero();
-        let n = if tilted == Vec3::ZERO || !tilted.is_finite() {
-            si.n
-        } else {
-            tilted * si.side
-        };
+        let n = sdf_model::tangent::tilted_normal(si.n * si.side, slope) * si.side;
         Shade {
             base: Vec3::from_array(s.colour),
             metallic: s.metallic,
