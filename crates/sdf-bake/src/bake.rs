@@ -153,7 +153,8 @@ fn bake_band(
                 }
             });
         if let (0, Some(normals)) = (k, normals) {
-            // The first sample's points, once per texel: a regular grid over the atlas.
+            // The first sample's points, once per texel: a regular grid over the atlas. Where
+            // the sample says the height is flat the normal is the geometric one, (0, 0, 1).
             normal
                 .par_chunks_mut(size * BATCH_ROWS)
                 .zip(hits.par_chunks(size * BATCH_ROWS))
@@ -164,7 +165,7 @@ fn bake_band(
                         .zip(values)
                         .enumerate()
                         .filter_map(|(i, (h, v))| {
-                            v.as_ref()?;
+                            v.as_ref().filter(|s| s.relief)?;
                             h.map(|h| (i, (h.triangle, h.bary)))
                         })
                         .unzip();

@@ -112,6 +112,18 @@ impl Material {
         !self.bands.is_empty()
     }
 
+    /// The span of `dN − K` over which the relief bands change the height, `(lo, hi)`
+    /// exclusive; empty (`lo > hi`) for a material without relief. Outside it the height is
+    /// constant along `dN` ([`Material::values_d`]'s derivative is zero).
+    pub fn relief_span(&self) -> (f32, f32) {
+        self.bands
+            .iter()
+            .filter(|b| b.height.is_some())
+            .fold((f32::INFINITY, f32::NEG_INFINITY), |(lo, hi), b| {
+                (lo.min(b.at - 0.5 * b.soft), hi.max(b.at + 0.5 * b.soft))
+            })
+    }
+
     /// Whether height varies anywhere in the region.
     pub fn has_relief(&self) -> bool {
         self.bands.iter().any(|b| b.height.is_some())

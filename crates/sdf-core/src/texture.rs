@@ -60,6 +60,10 @@ pub struct Sample {
     pub roughness: f32,
     /// Metallic in `[0, 1]`.
     pub metallic: f32,
+    /// Whether the height may change here. `false` means its gradient
+    /// ([`Texture::height_gradient`]) is zero: every region reaching the point is past its
+    /// map blend and outside its relief bands, so a normal map needs no gradient there.
+    pub relief: bool,
 }
 
 /// Which evaluator computes the field.
@@ -169,6 +173,7 @@ impl<P: Position> Texture<P> {
                     bands: !styles[style].bands.is_empty(),
                     mat: styles[style].material.base(region.label, seed),
                     mat_bands: styles[style].material.has_bands(),
+                    relief: styles[style].material.relief_span(),
                 }
             })
             .collect();
@@ -411,6 +416,7 @@ impl<P: Position> Texture<P> {
                 bands: look.bands,
                 mat: look.mat,
                 mat_bands: look.mat_bands,
+                relief: look.relief,
                 in_interior: fr.in_interior,
                 in_exterior: fr.in_exterior,
             }
@@ -487,6 +493,10 @@ impl<P: Position> Texture<P> {
                 };
                 acc.add(en.region, &dn, &w, &colour);
                 acc.add_material(&wm, &mat);
+                let (lo, hi) = en.relief;
+                for l in 0..LANES {
+                    acc.relief[l] |= relief_at(dn[l], wm[l], map_radius, lo, hi) as u32;
+                }
             }
             let sink = &mut sink;
             let regions = self.regions.regions();
@@ -720,6 +730,8 @@ impl<P: Position> Texture<P> {
             style.colour(dn, region.label, self.seed)
         });
         let wm = blend_weight(dn, self.map_radius());
+        let (lo, hi) = style.material.relief_span();
+        acc.relief |= relief_at(dn, wm, self.map_radius(), lo, hi);
         if wm > 0.0 {
             let m = &style.material;
             let v = m.values(m.base(region.label, self.seed), dn);
@@ -819,6 +831,8 @@ struct Lanes {
     nearest: [f32; LANES],
     mat: [[f32; LANES]; 3],
     mweight: [f32; LANES],
+    /// Non-zero where some region's height may change ([`Sample::relief`]).
+    relief: [u32; LANES],
 }
 
 /// What finishing a sample needs besides its sums: the background's colour and material,
@@ -827,6 +841,15 @@ struct Finishing {
     background: Rgb,
     material: [f32; 3],
     field_limit: f32,
+}
+
+/// Whether a region's height may change at `dN − K` = `dn` (its map weight `wm`): inside
+/// the map blend, where the weight's slope is non-zero, or inside the span `(lo, hi)` where
+/// its relief bands change the height (see [`Texture::height_gradient`], which is zero
+/// where this is false for every region).
+#[inline(always)]
+fn relief_at(dn: f32, wm: f32, map_radius: f32, lo: f32, hi: f32) -> bool {
+    (dn.abs() < map_radius) | ((wm > 0.0) & (dn > lo) & (dn < hi))
 }
 
 /// The reported field: `x` for `|x| ≤ L/2`, then `±L(1 − L/(4|x|))`, which joins it C1 and
@@ -853,6 +876,7 @@ impl Lanes {
             nearest: [FAR; LANES],
             mat: [[0.0; LANES]; 3],
             mweight: [0.0; LANES],
+            relief: [0; LANES],
         }
     }
 
@@ -947,6 +971,7 @@ impl Lanes {
                 height: mat[0][l],
                 roughness: mat[1][l],
                 metallic: mat[2][l],
+                relief: self.relief[l] != 0,
             };
             sink(l, &sample);
         }
@@ -981,6 +1006,9 @@ struct Look {
     mat: [f32; 3],
     /// Whether the material has bands (else the values are `mat`).
     mat_bands: bool,
+    /// Where along `dN − K` the material's relief bands change the height (an empty span
+    /// for none): [`Material::relief_span`](crate::Material::relief_span).
+    relief: (f32, f32),
 }
 
 /// One face entry's region, offset `K` and colouring, looked up once per call.
@@ -995,6 +1023,7 @@ struct Entry {
     bands: bool,
     mat: [f32; 3],
     mat_bands: bool,
+    relief: (f32, f32),
     in_interior: bool,
     in_exterior: bool,
 }
@@ -1009,6 +1038,7 @@ struct Accumulator {
     nearest: f32,
     mat: [f32; 3],
     mweight: f32,
+    relief: bool,
 }
 
 impl Accumulator {
@@ -1020,6 +1050,7 @@ impl Accumulator {
             nearest: FAR,
             mat: [0.0; 3],
             mweight: 0.0,
+            relief: false,
         }
     }
 
@@ -1059,6 +1090,7 @@ impl Accumulator {
             height: mat[0],
             roughness: mat[1],
             metallic: mat[2],
+            relief: self.relief,
         }
     }
 }

@@ -133,6 +133,36 @@ fn analytic_gradient_matches_differences_of_the_analytic_height() {
     }
 }
 
+#[test]
+fn the_gradient_is_zero_wherever_a_sample_says_no_relief() {
+    // `Sample::relief == false` lets a normal map skip the gradient: it must be exactly
+    // zero there, for both evaluators, and the flag must leave most plateau texels out.
+    for name in ORGANIC {
+        let tex = build(name, &[]);
+        let t = tex.texture();
+        let mut rng = 3u64;
+        let (mut flat, mut sloped, mut total) = (0, 0, 0);
+        for _ in 0..4000 {
+            let p = Vec2::new(0.05 + 0.9 * lcg(&mut rng), 0.05 + 0.9 * lcg(&mut rng));
+            let Some(face) = tex.locate(p) else { continue };
+            let (_, g) = t.height_gradient(p, face);
+            let fast = t.sample(p, face, Evaluator::Fast);
+            let naive = t.sample(p, face, Evaluator::Naive);
+            for s in [fast, naive] {
+                if !s.relief {
+                    assert_eq!(g, [0.0; 3], "{name}: no relief at {p} but gradient {g:?}");
+                }
+            }
+            total += 1;
+            flat += usize::from(!fast.relief);
+            sloped += usize::from(g != [0.0; 3]);
+        }
+        // The flag is conservative, but not everywhere true: plateaus are skipped.
+        assert!(flat > total / 5, "{name}: only {flat} of {total} without relief");
+        assert!(sloped > total / 20, "{name}: only {sloped} of {total} sloped");
+    }
+}
+
 /// Walks random lines and returns the number of label changes, the largest height change per
 /// step, the largest slope, and the largest change of slope per step, at step `h`.
 fn walk(tex: &FlatTexture, spacing: f32, h: f32) -> (usize, f32, f32, f32) {

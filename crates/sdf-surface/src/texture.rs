@@ -232,6 +232,10 @@ impl SurfaceTexture {
         let loc = self.graph.locate(triangle, bary)?;
         let q = loc.position / self.unit;
         let sample = self.texture.sample(q, loc.face, Evaluator::Fast);
+        if !sample.relief {
+            // Flat here: the gradient is zero, as the bake's normal map takes it.
+            return Some((sample, Vec3::ZERO));
+        }
         let (_, g) = self.texture.height_gradient(q, loc.face);
         Some((sample, Vec3::from_array(g)))
     }
