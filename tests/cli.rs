@@ -529,6 +529,8 @@ fn validate_gltf(file: &Path) {
         "validator: {report} {}",
         stderr(&o)
     );
+    // What the bake replaced (the old base colour, re-indexed accessors) is pruned.
+    assert!(report.contains("\"unused\":0"), "unused objects: {report}");
 }
 
 /// The model's materials, UV sets and image, as a glTF reader sees them.
@@ -801,9 +803,13 @@ fn a_real_gltf_keeps_its_nodes_and_materials() {
             .map(|n| n.name().map(str::to_string))
             .collect::<Vec<_>>()
     );
-    // The duck's own texture stays embedded beside the three baked maps (base colour,
-    // normal, metallic-roughness).
-    assert_eq!(images.len(), 4);
+    // The duck's own texture, which the baked base colour replaces, is pruned: the file
+    // holds the three baked maps (base colour, normal, metallic-roughness) and no more.
+    assert_eq!(images.len(), 3);
+    assert_eq!(output.textures().count(), 3);
+    let json = output.as_json();
+    let generator = json.asset.generator.as_deref().unwrap_or("");
+    assert!(generator.starts_with("sdf-bake "), "{generator}");
 }
 
 /// Bake → render → compare on the built-in model: the viewer's albedo through the baked

@@ -137,13 +137,17 @@ fn buffer_and_image_uris_stay_inside_the_models_folder() {
             "{buffers:?}: nothing written"
         );
     }
-    // Allowed on request: the secret then really is read (and embedded), as the user asked.
+    // Allowed on request: the secret then really is read, as the user asked (a missing file
+    // there fails); nothing refers to that buffer, so the output prunes it.
     let work = tempfile::tempdir().unwrap();
     let model = tetra_gltf(&dir, &["../secret.txt"], &[]);
     let o = bake_model(work.path(), &model, &["--allow-outside-paths"]);
     assert!(o.status.success(), "{}", stderr(&o));
     let glb = std::fs::read(work.path().join("out.glb")).unwrap();
-    assert!(glb.windows(SECRET.len()).any(|w| w == SECRET.as_bytes()));
+    assert!(!glb.windows(SECRET.len()).any(|w| w == SECRET.as_bytes()));
+    let model = tetra_gltf(&dir, &["../missing.txt"], &[]);
+    let o = bake_model(work.path(), &model, &["--allow-outside-paths"]);
+    assert!(!o.status.success(), "a missing outside buffer is an error");
     // A special file stays refused even then.
     let model = tetra_gltf(&dir, &["/dev/zero"], &[]);
     let o = bake_model(work.path(), &model, &["--allow-outside-paths"]);

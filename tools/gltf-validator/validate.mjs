@@ -1,5 +1,6 @@
 // Validates glTF/GLB files with the Khronos glTF validator and prints one JSON summary per
-// file: {"file", "errors", "warnings", "infos", "messages": [first few errors]}.
+// file: {"file", "errors", "warnings", "infos", "unused", "messages": [first few errors]}
+// ("unused": how many UNUSED_OBJECT infos, objects nothing refers to).
 // Exit status 1 if any file has errors. Usage: node validate.mjs FILE...
 import { readFile } from "node:fs/promises";
 import path from "node:path";
@@ -22,6 +23,7 @@ for (const file of process.argv.slice(2)) {
       errors: issues.numErrors,
       warnings: issues.numWarnings,
       infos: issues.numInfos,
+      unused: issues.messages.filter((m) => m.code === "UNUSED_OBJECT").length,
       messages: issues.messages.filter((m) => m.severity <= 1).slice(0, 8).map((m) => `${m.severity === 0 ? "error" : "warning"} ${m.code} ${m.pointer ?? ""}: ${m.message}`),
     }),
   );

@@ -134,6 +134,9 @@ pub fn write_gltf(
         ));
     }
     set_maps(&mut root, &prims, indices, uv_set);
+    // What the maps and the new layout replaced, and the bytes behind it, leave the file.
+    crate::prune::prune(&mut root, &mut blob);
+    root["asset"]["generator"] = json!(concat!("sdf-bake ", env!("CARGO_PKG_VERSION")));
 
     let bin_name = format!("{stem}.bin");
     root["buffers"] = if binary {

@@ -11,4 +11,5 @@ pub mod maps;
 pub mod output;
 pub mod pipeline;
 pub mod preview;
+pub mod prune;
 pub mod raster;

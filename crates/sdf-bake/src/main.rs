@@ -99,8 +99,9 @@ struct Args {
     /// Print the preset (--preset, with every --set applied) as TOML, to start your own.
     #[arg(long)]
     print_preset: bool,
-    /// Print more figures: mesh, point quality, graph.
-    #[arg(long)]
+    /// More detail after the summary: the mesh, the point relaxation, point quality and
+    /// the surface graph.
+    #[arg(long, short = 'v', visible_alias = "verbose")]
     stats: bool,
     /// Let model and preset files name files outside their own folder (absolute paths,
     /// `file:` URLs, `..`): only for files you trust.

@@ -782,6 +782,13 @@ fn stats_lines(
             100.0 * raster::starved_area(&model.positions, uvs, &model.triangles)
         ));
     }
+    let r = surface.relaxation();
+    lines.push(format!(
+        "relaxation: {} iterations, last movement {:.2e} of the spacing{}",
+        r.iterations,
+        r.last_movement,
+        if r.converged { ", converged" } else { ", stopped at the limit" }
+    ));
     lines.push(format!("quality: {quality}"));
     lines.push(format!("graph: {}", surface.graph().stats()));
     Ok(lines)

@@ -158,8 +158,14 @@ fn the_gradient_is_zero_wherever_a_sample_says_no_relief() {
             sloped += usize::from(g != [0.0; 3]);
         }
         // The flag is conservative, but not everywhere true: plateaus are skipped.
-        assert!(flat > total / 5, "{name}: only {flat} of {total} without relief");
-        assert!(sloped > total / 20, "{name}: only {sloped} of {total} sloped");
+        assert!(
+            flat > total / 5,
+            "{name}: only {flat} of {total} without relief"
+        );
+        assert!(
+            sloped > total / 20,
+            "{name}: only {sloped} of {total} sloped"
+        );
     }
 }
 
