@@ -284,8 +284,9 @@ mod tests {
                 { "buffer": 0, "byteOffset": 20, "byteLength": 36 }
             ]
         });
-        let mut blob = Blob::default();
-        blob.data = (0..56u8).collect();
+        let blob = Blob {
+            data: (0..56u8).collect(),
+        };
         (root, blob)
     }
 
