@@ -29,12 +29,137 @@ pub struct Texel {
     pub normal: [f32; 3],
 }
 
-/// A baked atlas.
+/// Which maps a bake keeps, besides the base colour (always kept).
+#[derive(Copy, Clone, Debug, Default, PartialEq)]
+pub struct Keep {
+    /// The tangent-space normal map (needs a [`Normals`] evaluator).
+    pub normal: bool,
+    /// glTF's metallic-roughness map.
+    pub metallic_roughness: bool,
+    /// The 16-bit height map.
+    pub height: bool,
+    /// The ID map (flat colour per label).
+    pub id: bool,
+    /// Every [`Texel`] in full, in floats (for the EXR): 48 bytes a texel, against 3 to 13
+    /// for the encoded maps, so only on request.
+    pub texels: bool,
+}
+
+/// A baked atlas: each kept map encoded as written (8-bit sRGB base colour, and the others
+/// as [`crate::maps`] encodes them), row-major, gutters dilated. Maps not kept are empty.
+/// Encoding texel by texel, band by band, keeps a large bake's memory near its output's
+/// (an 8192² base colour is 201 MB; as floats it was 805 MB).
+#[derive(Default)]
 pub struct Baked {
-    /// Texels, row-major, gutters dilated.
+    /// Base colour, sRGB.
+    pub base_colour: Vec<[u8; 3]>,
+    /// Tangent-space normals ([`crate::maps::encode_normal`]).
+    pub normal: Vec<[u8; 3]>,
+    /// glTF metallic-roughness: (255, roughness, metallic).
+    pub metallic_roughness: Vec<[u8; 3]>,
+    /// Height ([`crate::maps::encode_unit16`]).
+    pub height: Vec<u16>,
+    /// ID colours ([`crate::maps::id_colour`]).
+    pub id: Vec<[u8; 3]>,
+    /// Every texel in full, when [`Keep::texels`].
     pub texels: Vec<Texel>,
     /// Whether a triangle covers or touches the texel (before dilation).
     pub coverage: Vec<bool>,
+}
+
+impl Baked {
+    /// Empty maps of `size²` texels for what `keep` asks.
+    fn new(size: usize, keep: Keep) -> Baked {
+        let n = size * size;
+        let sized = |on: bool| if on { n } else { 0 };
+        Baked {
+            base_colour: vec![[0; 3]; n],
+            normal: vec![[0; 3]; sized(keep.normal)],
+            metallic_roughness: vec![[0; 3]; sized(keep.metallic_roughness)],
+            height: vec![0; sized(keep.height)],
+            id: vec![[0; 3]; sized(keep.id)],
+            texels: vec![Texel::default(); sized(keep.texels)],
+            coverage: vec![false; n],
+        }
+    }
+
+    /// The rows of one band in every map, to fill in parallel.
+    fn bands(&mut self, size: usize) -> Vec<BandMaps<'_>> {
+        let rows = size * raster::BAND;
+        let bands = size.div_ceil(raster::BAND);
+        fn split<T>(v: &mut [T], rows: usize, bands: usize) -> Vec<&mut [T]> {
+            let mut out: Vec<&mut [T]> = v.chunks_mut(rows.max(1)).collect();
+            out.resize_with(bands, Default::default);
+            out
+        }
+        let mut base = split(&mut self.base_colour, rows, bands).into_iter();
+        let mut normal = split(&mut self.normal, rows, bands).into_iter();
+        let mut mr = split(&mut self.metallic_roughness, rows, bands).into_iter();
+        let mut height = split(&mut self.height, rows, bands).into_iter();
+        let mut id = split(&mut self.id, rows, bands).into_iter();
+        let mut texels = split(&mut self.texels, rows, bands).into_iter();
+        let mut coverage = split(&mut self.coverage, rows, bands).into_iter();
+        (0..bands)
+            .map(|_| BandMaps {
+                base_colour: base.next().expect("one per band"),
+                normal: normal.next().expect("one per band"),
+                metallic_roughness: mr.next().expect("one per band"),
+                height: height.next().expect("one per band"),
+                id: id.next().expect("one per band"),
+                texels: texels.next().expect("one per band"),
+                coverage: coverage.next().expect("one per band"),
+            })
+            .collect()
+    }
+
+    /// Copies each gutter texel's source (`(gutter, source)` pairs) in every kept map.
+    fn fill_gutters(&mut self, pairs: &[(u32, u32)]) {
+        raster::fill(&mut self.base_colour, pairs);
+        raster::fill(&mut self.normal, pairs);
+        raster::fill(&mut self.metallic_roughness, pairs);
+        raster::fill(&mut self.height, pairs);
+        raster::fill(&mut self.id, pairs);
+        raster::fill(&mut self.texels, pairs);
+    }
+}
+
+/// One band's rows of each map (empty slices for maps not kept).
+struct BandMaps<'a> {
+    base_colour: &'a mut [[u8; 3]],
+    normal: &'a mut [[u8; 3]],
+    metallic_roughness: &'a mut [[u8; 3]],
+    height: &'a mut [u16],
+    id: &'a mut [[u8; 3]],
+    texels: &'a mut [Texel],
+    coverage: &'a mut [bool],
+}
+
+impl BandMaps<'_> {
+    /// Stores texel `i` of the band in every kept map.
+    fn store(&mut self, i: usize, t: &Texel) {
+        use crate::maps::{encode_normal, encode_unit8, encode_unit16, id_colour};
+        self.base_colour[i] = t.colour.map(sdf_core::encode_srgb8);
+        if let Some(n) = self.normal.get_mut(i) {
+            *n = encode_normal(t.normal);
+        }
+        if let Some(m) = self.metallic_roughness.get_mut(i) {
+            *m = [255, encode_unit8(t.roughness), encode_unit8(t.metallic)];
+        }
+        if let Some(h) = self.height.get_mut(i) {
+            *h = encode_unit16(t.height);
+        }
+        if let Some(c) = self.id.get_mut(i) {
+            *c = id_colour(if t.label < 0.0 {
+                u32::MAX
+            } else {
+                t.label as u32
+            });
+        }
+        if let Some(x) = self.texels.get_mut(i) {
+            *x = *t;
+        }
+        self.coverage[i] = true;
+    }
 }
 
 /// Sample points in a texel: the centre for one, else a centred Hammersley set, which
@@ -63,38 +188,34 @@ pub type Normals<'a> = dyn Fn(&[(u32, [f32; 3])], &mut [[f32; 3]]) + Sync + 'a;
 /// 4: 6 % fewer bake instructions at 512²); still four batches per band to share out.
 const BATCH_ROWS: usize = 16;
 
-/// Bakes into a `size × size` atlas laid out by `uvs` / `triangles`. `tick(rows)` reports
-/// progress.
+/// Bakes into a `size × size` atlas laid out by `uvs` / `triangles`, keeping the maps
+/// `keep` asks for. `tick(rows)` reports progress.
+#[allow(clippy::too_many_arguments)]
 pub fn bake(
     uvs: &[Vec2],
     triangles: &[[u32; 3]],
     size: usize,
     samples: usize,
+    keep: Keep,
     evaluate: &Evaluate,
     normals: Option<&Normals>,
     tick: &(dyn Fn(usize) + Sync),
 ) -> Result<Baked> {
     let offsets = sample_offsets(samples);
     let buckets = raster::bucket_triangles(uvs, triangles, size);
-    // Filled in parallel: at 4096² this is 400 MB, whose first touch alone took a serial
-    // 20–80 ms.
-    let mut texels: Vec<Texel> = (0..size * size)
-        .into_par_iter()
-        .map(|_| Texel::default())
-        .collect();
-    let mut coverage = vec![false; size * size];
-    // Bands run in parallel too, so one band's (serial) rasterisation overlaps another's
+    let mut baked = Baked::new(size, keep);
+    // Bands run in parallel, so one band's (serial) rasterisation overlaps another's
     // evaluation. Each band writes only its own rows and its batches are fixed by the band,
     // so the result does not depend on the thread count.
-    texels
-        .par_chunks_mut(size * raster::BAND)
-        .zip(coverage.par_chunks_mut(size * raster::BAND))
+    baked
+        .bands(size)
+        .into_par_iter()
         .zip(buckets.par_iter())
         .enumerate()
-        .for_each(|(band, ((texels, coverage), candidates))| {
+        .for_each(|(band, (mut maps, candidates))| {
             let y0 = band * raster::BAND;
             let rows = raster::BAND.min(size - y0);
-            bake_band(
+            let texels = bake_band(
                 uvs,
                 triangles,
                 candidates,
@@ -103,22 +224,28 @@ pub fn bake(
                 &offsets,
                 evaluate,
                 normals,
-                texels,
-                coverage,
             );
+            for (i, t) in texels.iter().enumerate() {
+                if let Some(t) = t {
+                    maps.store(i, t);
+                }
+            }
             tick(rows);
         });
-    if !coverage.iter().any(|&c| c) {
+    if !baked.coverage.iter().any(|&c| c) {
         bail!("no texel is covered: the UV layout is empty or degenerate");
     }
     // Gutters: dilate until the charts meet, so bilinear and mipmapped lookups never mix in
     // anything but the chart's own colours.
-    let mut filled = coverage.clone();
-    raster::dilate(&mut texels, &mut filled, size, usize::MAX);
-    Ok(Baked { texels, coverage })
+    let coverage = std::mem::take(&mut baked.coverage);
+    raster::gutters(&coverage, size, usize::MAX, |pairs| {
+        baked.fill_gutters(pairs)
+    });
+    baked.coverage = coverage;
+    Ok(baked)
 }
 
-/// Bakes the rows `y0..y0 + rows` into `texels` / `coverage` (that band's rows only).
+/// Bakes the rows `y0..y0 + rows`: that band's texels, `None` where nothing covers one.
 #[allow(clippy::too_many_arguments)]
 fn bake_band(
     uvs: &[Vec2],
@@ -129,9 +256,7 @@ fn bake_band(
     offsets: &[Vec2],
     evaluate: &Evaluate,
     normals: Option<&Normals>,
-    texels: &mut [Texel],
-    coverage: &mut [bool],
-) {
+) -> Vec<Option<Texel>> {
     let mut sum = vec![([0.0f32; 3], 0u32, None::<Sample>, [0.0f32; 3]); size * rows];
     let mut normal = vec![[0.0f32, 0.0, 1.0]; size * rows];
     for (k, &offset) in offsets.iter().enumerate() {
@@ -189,11 +314,12 @@ fn bake_band(
             }
         }
     }
+    let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
+    let mut texels = vec![None; sum.len()];
     for (i, (colour, n, first, mat)) in sum.into_iter().enumerate() {
         if let Some(s) = first {
-            let id = |x: u32| if x == u32::MAX { -1.0 } else { x as f32 };
             let n = n as f32;
-            texels[i] = Texel {
+            texels[i] = Some(Texel {
                 colour: colour.map(|c| c / n),
                 field: s.field,
                 region: id(s.region),
@@ -202,10 +328,10 @@ fn bake_band(
                 roughness: mat[1] / n,
                 metallic: mat[2] / n,
                 normal: normal[i],
-            };
-            coverage[i] = true;
+            });
         }
     }
+    texels
 }
 
 #[cfg(test)]
@@ -245,7 +371,12 @@ mod tests {
             assert_eq!(q.len(), out.len());
             out.fill(Some(sample));
         };
-        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, &constant, None, &|_| {}).unwrap();
+        let keep = Keep {
+            texels: true,
+            id: true,
+            ..Keep::default()
+        };
+        let baked = bake(&uvs, &[[0, 1, 2]], 32, 4, keep, &constant, None, &|_| {}).unwrap();
         let covered = baked.coverage.iter().filter(|&&c| c).count();
         // Half of a 16 × 16 texel triangle, plus the conservative rim.
         assert!((128..200).contains(&covered), "{covered}");
@@ -255,7 +386,12 @@ mod tests {
             }
             assert_eq!(t.label, 3.0);
         }
+        // The encoded maps agree with the texels, gutters included; maps not kept are empty.
+        let srgb = sample.colour.map(sdf_core::encode_srgb8);
+        assert!(baked.base_colour.iter().all(|&c| c == srgb));
+        assert!(baked.id.iter().all(|&c| c == crate::maps::id_colour(3)));
+        assert!(baked.normal.is_empty() && baked.height.is_empty());
         let nothing = |_: &[(u32, [f32; 3])], out: &mut [Option<Sample>]| out.fill(None);
-        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, &nothing, None, &|_| {}).is_err());
+        assert!(bake(&uvs, &[[0, 1, 2]], 32, 1, keep, &nothing, None, &|_| {}).is_err());
     }
 }

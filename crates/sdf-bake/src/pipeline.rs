@@ -598,73 +598,57 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
     progress
         .progress
         .bar(size as u64, format!("baking {size}²"));
+    let keep = bake::Keep {
+        normal: maps.has(MapKind::Normal),
+        metallic_roughness: maps.metallic_roughness(),
+        height: maps.has(MapKind::Height),
+        id: maps.has(MapKind::Id),
+        texels: args.exr.is_some(),
+    };
     let baked = bake::bake(
         uvs,
         triangles,
         size,
         args.samples,
+        keep,
         &evaluate,
         want_normals.then_some(&normals as &bake::Normals),
         &|rows| progress.progress.advance(rows as u64),
     )
     .with_context(|| format!("cannot bake {}", path.display()))?;
     progress.progress.finish();
-    let srgb: Vec<[u8; 3]> = baked
-        .texels
-        .par_iter()
-        .map(|t| encode_srgb(t.colour))
-        .collect();
     stages.push(("bake", t.elapsed()));
 
-    // Everything is computed; now write, all files together or none.
+    // Everything is computed; now write, all files together or none. Each map is dropped
+    // once encoded, so a large bake holds one raw map and the encoded ones at a time.
     let t = Instant::now();
     let mut set = OutputSet::new("sdf-bake");
-    let png = output::encode_png(size, size, &srgb)?;
-    let normal_png = if maps.has(MapKind::Normal) {
-        let v: Vec<[u8; 3]> = baked
-            .texels
-            .par_iter()
-            .map(|t| maps::encode_normal(t.normal))
-            .collect();
-        Some(output::encode_png(size, size, &v)?)
-    } else {
-        None
+    let bake::Baked {
+        base_colour,
+        normal,
+        metallic_roughness,
+        height,
+        id,
+        texels,
+        coverage,
+    } = baked;
+    let encode = |rgb: Vec<[u8; 3]>| -> Result<Option<Vec<u8>>> {
+        if rgb.is_empty() {
+            return Ok(None);
+        }
+        Ok(Some(output::encode_png(size, size, &rgb)?))
     };
-    let mr_png = if maps.metallic_roughness() {
-        let v: Vec<[u8; 3]> = baked
-            .texels
-            .par_iter()
-            .map(|t| {
-                [
-                    255,
-                    maps::encode_unit8(t.roughness),
-                    maps::encode_unit8(t.metallic),
-                ]
-            })
-            .collect();
-        Some(output::encode_png(size, size, &v)?)
-    } else {
-        None
-    };
-    if maps.has(MapKind::Height) {
-        let h: Vec<u16> = baked
-            .texels
-            .par_iter()
-            .map(|t| maps::encode_unit16(t.height))
-            .collect();
-        let bytes = maps::encode_png16(size, size, &h)?;
+    let png = encode(base_colour)?.expect("the base colour is always baked");
+    let normal_png = encode(normal)?;
+    let mr_png = encode(metallic_roughness)?;
+    if !height.is_empty() {
+        let bytes = maps::encode_png16(size, size, &height)?;
+        drop(height);
         set.write(&map_path(&output, MapKind::Height), |f| {
             std::io::Write::write_all(f, &bytes)
         })?;
     }
-    if maps.has(MapKind::Id) {
-        let label = |l: f32| if l < 0.0 { u32::MAX } else { l as u32 };
-        let v: Vec<[u8; 3]> = baked
-            .texels
-            .par_iter()
-            .map(|t| maps::id_colour(label(t.label)))
-            .collect();
-        let bytes = output::encode_png(size, size, &v)?;
+    if let Some(bytes) = encode(id)? {
         set.write(&map_path(&output, MapKind::Id), |f| {
             std::io::Write::write_all(f, &bytes)
         })?;
@@ -697,7 +681,7 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
         set.write(out, |f| std::io::Write::write_all(f, &png))?;
     }
     if let Some(out) = &args.exr {
-        output::write_exr_texels(&mut set, out, size, &baked.texels, &baked.coverage)?;
+        output::write_exr_texels(&mut set, out, size, &texels, &coverage)?;
     }
     if let Some(out) = &args.preview {
         let n = size.min(2048);
@@ -723,7 +707,7 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
     set.commit()?;
     stages.push(("write", t.elapsed()));
 
-    let covered = baked.coverage.iter().filter(|&&c| c).count() as f64;
+    let covered = coverage.iter().filter(|&&c| c).count() as f64;
     let written: Vec<PathBuf> = [Some(output.as_path()), Some(state_path.as_path())]
         .into_iter()
         .chain([&args.texture, &args.exr, &args.preview, &args.dump_graph].map(|o| o.as_deref()))
@@ -787,7 +771,11 @@ fn stats_lines(
         "relaxation: {} iterations, last movement {:.2e} of the spacing{}",
         r.iterations,
         r.last_movement,
-        if r.converged { ", converged" } else { ", stopped at the limit" }
+        if r.converged {
+            ", converged"
+        } else {
+            ", stopped at the limit"
+        }
     ));
     lines.push(format!("quality: {quality}"));
     lines.push(format!("graph: {}", surface.graph().stats()));

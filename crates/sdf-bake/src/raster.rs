@@ -128,48 +128,80 @@ fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
     (best.1, best.2)
 }
 
-/// Fills uncovered texels from the nearest covered one (exact Euclidean nearest; ties go to
-/// the lower column, and within a column to the lower row), out to `radius` texels (or
+/// Fills uncovered texels from the nearest covered one, out to `radius` texels (or
 /// everywhere for `usize::MAX`), so filtering never mixes in background. Filled texels
 /// become covered.
-///
-/// A separable distance transform (Felzenszwalb and Huttenlocher): a column pass finds the
-/// nearest covered row of every texel's column, and a row pass, in parallel, the lower
-/// envelope of the parabolas those rows give. Linear in the texels however far the gutters
-/// reach, and the same for any thread count.
 pub fn dilate<T: Copy + Send + Sync>(
     colours: &mut [T],
     covered: &mut [bool],
     size: usize,
     radius: usize,
 ) {
-    assert_eq!(colours.len(), size * size, "a square atlas");
-    assert_eq!(covered.len(), size * size, "a square atlas");
-    let nearest = nearest_covered(covered, size);
-    let reach = (radius as u64).saturating_mul(radius as u64);
-    for (i, &s) in nearest.iter().enumerate() {
-        if covered[i] || s == NO_TEXEL {
-            continue;
-        }
-        let s = s as usize;
-        let (dx, dy) = ((i % size).abs_diff(s % size), (i / size).abs_diff(s / size));
-        if (dx * dx + dy * dy) as u64 <= reach {
-            // `s` was covered before this loop, so its colour is the chart's own.
-            colours[i] = colours[s];
-            covered[i] = true;
-        }
+    let mut filled = Vec::new();
+    gutters(covered, size, radius, |pairs| {
+        fill(colours, pairs);
+        filled.extend(pairs.iter().map(|&(i, _)| i));
+    });
+    for i in filled {
+        covered[i as usize] = true;
     }
 }
 
-const NO_TEXEL: u32 = u32::MAX;
+/// Copies each gutter texel's source into it (nothing for an empty map: one not kept).
+/// Sources are covered texels, never gutters, so the order does not matter.
+pub fn fill<T: Copy>(values: &mut [T], pairs: &[(u32, u32)]) {
+    if values.is_empty() {
+        return;
+    }
+    for &(i, s) in pairs {
+        values[i as usize] = values[s as usize];
+    }
+}
 
-/// For every texel the index of its nearest covered texel (itself if covered), `NO_TEXEL`
-/// where nothing is covered.
-fn nearest_covered(covered: &[bool], size: usize) -> Vec<u32> {
-    // Column pass: nearest covered row in the texel's own column, first from above, then
-    // from below where that is strictly closer.
-    let mut rows = vec![NO_TEXEL; size * size];
-    let mut last = vec![NO_TEXEL; size];
+/// Rows of gutter sources found at once: a few MB of pairs, however large the atlas.
+const GUTTER_ROWS: usize = 64;
+
+/// The gutter texels of a `size × size` atlas with coverage `covered` and the covered
+/// texel each one copies, out to `radius`: its exact Euclidean nearest (ties go to the
+/// lower column, and within a column to the lower row). Handed to `apply` as (gutter
+/// texel, source texel) pairs, a band of rows at a time, in texel order.
+///
+/// A separable distance transform (Felzenszwalb and Huttenlocher): a column pass finds the
+/// nearest covered row of every texel's column, and a row pass, in parallel, the lower
+/// envelope of the parabolas those rows give. Linear in the texels however far the gutters
+/// reach, and the same for any thread count. It holds 2 bytes per texel while it runs (an
+/// 8192² atlas: 134 MB), so that a large bake's peak stays near its maps'.
+pub fn gutters(covered: &[bool], size: usize, radius: usize, mut apply: impl FnMut(&[(u32, u32)])) {
+    assert_eq!(covered.len(), size * size, "a square atlas");
+    assert!(size < NO_ROW as usize, "atlas sizes stay below 65535");
+    let rows = nearest_rows(covered, size);
+    let reach = (radius as u64).saturating_mul(radius as u64);
+    for y0 in (0..size).step_by(GUTTER_ROWS) {
+        let pairs: Vec<(u32, u32)> = (y0..(y0 + GUTTER_ROWS).min(size))
+            .into_par_iter()
+            .flat_map_iter(|y| {
+                let covered = &covered[y * size..(y + 1) * size];
+                row_sources(y, &rows[y * size..(y + 1) * size], size)
+                    .filter(move |&(x, _)| !covered[x])
+                    .filter_map(move |(x, (q, qy))| {
+                        let (dx, dy) = (x.abs_diff(q), y.abs_diff(qy));
+                        ((dx * dx + dy * dy) as u64 <= reach)
+                            .then_some(((y * size + x) as u32, (qy * size + q) as u32))
+                    })
+            })
+            .collect();
+        apply(&pairs);
+    }
+}
+
+/// No covered texel in the column (sizes stay below it: `MAX_SIZE` is 16384).
+const NO_ROW: u16 = u16::MAX;
+
+/// Column pass: for every texel the nearest covered row in its own column, first from
+/// above, then from below where that is strictly closer; `NO_ROW` for an empty column.
+fn nearest_rows(covered: &[bool], size: usize) -> Vec<u16> {
+    let mut rows = vec![NO_ROW; size * size];
+    let mut last = vec![NO_ROW; size];
     for y in 0..size {
         let line = y * size..(y + 1) * size;
         for ((l, &c), r) in last
@@ -178,14 +210,14 @@ fn nearest_covered(covered: &[bool], size: usize) -> Vec<u32> {
             .zip(&mut rows[line])
         {
             if c {
-                *l = y as u32;
+                *l = y as u16;
             }
             *r = *l;
         }
     }
-    last.fill(NO_TEXEL);
+    last.fill(NO_ROW);
     for y in (0..size).rev() {
-        let (line, y) = (y * size..(y + 1) * size, y as u32);
+        let (line, y) = (y * size..(y + 1) * size, y as u16);
         for ((l, &c), r) in last
             .iter_mut()
             .zip(&covered[line.clone()])
@@ -195,56 +227,54 @@ fn nearest_covered(covered: &[bool], size: usize) -> Vec<u32> {
                 *l = y;
             }
             let (below, above) = (*l, *r);
-            if below != NO_TEXEL && (above == NO_TEXEL || below - y < y - above) {
+            if below != NO_ROW && (above == NO_ROW || below - y < y - above) {
                 *r = below;
             }
         }
     }
-    // Row pass: texel x of row y takes the column q minimising (x − q)² + (y − row_q)²,
-    // from the lower envelope of those parabolas; the row is rewritten in place.
-    rows.par_chunks_mut(size).enumerate().for_each(|(y, row)| {
-        let height = |q: usize, r: &[u32]| {
-            let d = (y as i64 - r[q] as i64) as f64;
-            d * d
-        };
-        let column_rows = row.to_vec();
-        let r = &column_rows;
-        // Parabola apexes of the envelope and where each one starts.
-        let mut apex: Vec<usize> = Vec::new();
-        let mut from: Vec<f64> = Vec::new();
-        for q in (0..size).filter(|&q| r[q] != NO_TEXEL) {
-            let fq = height(q, r) + (q * q) as f64;
-            loop {
-                let Some(&p) = apex.last() else {
-                    apex.push(q);
-                    from.push(f64::NEG_INFINITY);
-                    break;
-                };
-                let fp = height(p, r) + (p * p) as f64;
-                let meet = (fq - fp) / (2.0 * (q - p) as f64);
-                if meet <= *from.last().expect("one start per apex") {
-                    apex.pop();
-                    from.pop();
-                } else {
-                    apex.push(q);
-                    from.push(meet);
-                    break;
-                }
-            }
-        }
-        if apex.is_empty() {
-            return;
-        }
-        let mut k = 0;
-        for (x, out) in row.iter_mut().enumerate() {
-            while k + 1 < apex.len() && from[k + 1] < x as f64 {
-                k += 1;
-            }
-            let q = apex[k];
-            *out = r[q] * size as u32 + q as u32;
-        }
-    });
     rows
+}
+
+/// Row pass for row `y`: texel `x` takes the column `q` minimising `(x − q)² + (y − row_q)²`,
+/// from the lower envelope of those parabolas. Yields `(x, (q, row_q))` for every texel, or
+/// nothing where no column holds a covered texel.
+fn row_sources(y: usize, r: &[u16], size: usize) -> impl Iterator<Item = (usize, (usize, usize))> {
+    let height = |q: usize| {
+        let d = (y as i64 - r[q] as i64) as f64;
+        d * d
+    };
+    // Parabola apexes of the envelope and where each one starts.
+    let mut apex: Vec<usize> = Vec::new();
+    let mut from: Vec<f64> = Vec::new();
+    for q in (0..size).filter(|&q| r[q] != NO_ROW) {
+        let fq = height(q) + (q * q) as f64;
+        loop {
+            let Some(&p) = apex.last() else {
+                apex.push(q);
+                from.push(f64::NEG_INFINITY);
+                break;
+            };
+            let fp = height(p) + (p * p) as f64;
+            let meet = (fq - fp) / (2.0 * (q - p) as f64);
+            if meet <= *from.last().expect("one start per apex") {
+                apex.pop();
+                from.pop();
+            } else {
+                apex.push(q);
+                from.push(meet);
+                break;
+            }
+        }
+    }
+    let mut k = 0;
+    let n = if apex.is_empty() { 0 } else { size };
+    (0..n).map(move |x| {
+        while k + 1 < apex.len() && from[k + 1] < x as f64 {
+            k += 1;
+        }
+        let q = apex[k];
+        (x, (q, r[q] as usize))
+    })
 }
 
 #[cfg(test)]
