@@ -70,6 +70,7 @@ mod lscm;
 mod mesh;
 pub mod metrics;
 mod pack;
+mod simd;
 
 use glam::{DVec2, Vec2, Vec3};
 use rayon::prelude::*;

@@ -80,11 +80,11 @@ fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
 
 /// Symmetric matrix in 2x2 blocks of the form `[[d, -s], [s, d]]` (a complex number acting
 /// on `u + iv`), stored as CSR over vertices.
-struct BlockMatrix {
-    start: Vec<u32>,
-    col: Vec<u32>,
+pub(crate) struct BlockMatrix {
+    pub(crate) start: Vec<u32>,
+    pub(crate) col: Vec<u32>,
     /// `[d, d, -s, s]` per entry.
-    val: Vec<[f64; 4]>,
+    pub(crate) val: Vec<[f64; 4]>,
     diag: Vec<f64>,
 }
 
@@ -147,9 +147,9 @@ impl BlockMatrix {
 
     fn mul(&self, x: &[DVec2], y: &mut [DVec2]) {
         #[cfg(target_arch = "x86_64")]
-        if std::arch::is_x86_feature_detected!("avx") {
-            // SAFETY: the processor has AVX.
-            unsafe { self.mul_avx(x, y) };
+        if crate::simd::level() == crate::simd::Level::Avx {
+            // SAFETY: the level says the processor has AVX.
+            unsafe { crate::simd::mul_avx(self, x, y) };
             return;
         }
         for (r, out) in y.iter_mut().enumerate() {
@@ -163,7 +163,13 @@ impl BlockMatrix {
     /// the compiler keeps both lanes in one register: two multiplications and two additions
     /// per entry (the same roundings as `d x - s y`, `s x + d y`).
     #[inline(always)]
-    fn row_tail(&self, x: &[DVec2], r: usize, skip: usize, mut acc: [f64; 2]) -> [f64; 2] {
+    pub(crate) fn row_tail(
+        &self,
+        x: &[DVec2],
+        r: usize,
+        skip: usize,
+        mut acc: [f64; 2],
+    ) -> [f64; 2] {
         let (a, b) = (self.start[r] as usize + skip, self.start[r + 1] as usize);
         for (&c, &[d0, d1, neg_s, s]) in self.col[a..b].iter().zip(&self.val[a..b]) {
             let v = x[c as usize];
@@ -172,51 +178,6 @@ impl BlockMatrix {
             acc = [acc[0] + (re[0] + im[0]), acc[1] + (re[1] + im[1])];
         }
         acc
-    }
-
-    /// [`Self::mul`] two rows at a time, one in each half of a 256-bit register. Each row
-    /// still sums its entries in order with the same operations, so the result is the same
-    /// to the bit.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx")]
-    unsafe fn mul_avx(&self, x: &[DVec2], y: &mut [DVec2]) {
-        use std::arch::x86_64::*;
-        let pair = |v: &[f64; 2], w: &[f64; 2]| {
-            // SAFETY: both are two readable f64s; AVX is enabled for this function.
-            unsafe {
-                _mm256_insertf128_pd(
-                    _mm256_castpd128_pd256(_mm_loadu_pd(v.as_ptr())),
-                    _mm_loadu_pd(w.as_ptr()),
-                    1,
-                )
-            }
-        };
-        let n = y.len();
-        for r in (0..n - n % 2).step_by(2) {
-            let (a, b) = (self.start[r] as usize, self.start[r + 1] as usize);
-            let c = self.start[r + 2] as usize;
-            let both = (b - a).min(c - b);
-            // Lanes: row r (u, v), row r + 1 (u, v).
-            let mut acc = _mm256_setzero_pd();
-            let first = self.col[a..a + both].iter().zip(&self.val[a..a + both]);
-            let second = self.col[b..b + both].iter().zip(&self.val[b..b + both]);
-            for ((&ca, ea), (&cb, eb)) in first.zip(second) {
-                let v = pair(x[ca as usize].as_ref(), x[cb as usize].as_ref());
-                let d = pair(&[ea[0], ea[1]], &[eb[0], eb[1]]);
-                let s = pair(&[ea[2], ea[3]], &[eb[2], eb[3]]);
-                let re = _mm256_mul_pd(d, v);
-                let im = _mm256_mul_pd(s, _mm256_permute_pd(v, 0b0101));
-                acc = _mm256_add_pd(acc, _mm256_add_pd(re, im));
-            }
-            let mut lanes = [0.0f64; 4];
-            // SAFETY: four writable f64s.
-            unsafe { _mm256_storeu_pd(lanes.as_mut_ptr(), acc) };
-            y[r] = DVec2::from_array(self.row_tail(x, r, both, [lanes[0], lanes[1]]));
-            y[r + 1] = DVec2::from_array(self.row_tail(x, r + 1, both, [lanes[2], lanes[3]]));
-        }
-        if n % 2 == 1 {
-            y[n - 1] = DVec2::from_array(self.row_tail(x, n - 1, 0, [0.0; 2]));
-        }
     }
 }
 

@@ -1,11 +1,12 @@
 //! Ray/scene intersection: an `obvhs` CWBVH over the triangles, and [`SurfaceInteraction`].
 //!
-//! obvhs builds on its own glam version, so vectors cross this boundary as arrays. Triangles are
-//! reordered into BVH leaf order so the traversal callback indexes them directly.
+//! obvhs is built on the workspace's glam, so its rays and triangles take our vectors as they
+//! are. Triangles are reordered into BVH leaf order so the traversal callback indexes them
+//! directly.
 
 use std::time::{Duration, Instant};
 
-use glam::{Vec2, Vec3, Vec4};
+use glam::{Vec2, Vec3, Vec3A, Vec4};
 use obvhs::BvhBuildParams;
 use obvhs::aabb::Aabb;
 use obvhs::bvh2::node::Bvh2Node;
@@ -20,11 +21,6 @@ use obvhs::triangle::Triangle as BvhTriangle;
 use rayon::slice::ParallelSliceMut;
 
 use crate::load::{Bounds, Model, Triangle, UV_SLOTS};
-
-#[inline]
-fn v3a(v: Vec3) -> bvh_glam::Vec3A {
-    bvh_glam::Vec3A::new(v.x, v.y, v.z)
-}
 
 /// A ray with `t` in `[0, tmax]`; origins are offset off surfaces by [`offset_ray_origin`].
 #[derive(Clone, Copy, Debug)]
@@ -47,7 +43,7 @@ impl Ray {
         // `-0.0 + 0.0 == +0.0`: obvhs picks the traversal octant from `d < 0` but inverts
         // `-0.0` to `-1/eps`; the mismatch misses flat, axis-aligned geometry seen head-on.
         let dir = self.dir + Vec3::ZERO;
-        BvhRay::new(v3a(self.origin), v3a(dir), 0.0, self.tmax)
+        BvhRay::new(self.origin.into(), dir.into(), 0.0, self.tmax)
     }
 }
 
@@ -112,7 +108,7 @@ pub struct Scene {
     /// The same, compact, for the AVX2 traversal.
     packed_tris: Vec<crate::traverse::PackedTriangle>,
     pub bounds: Bounds,
-    /// Use the AVX2 traversal of [`crate::traverse`] (detected at build time of the scene).
+    /// Use the AVX2 traversal of [`crate::traverse`] ([`crate::simd::level`]).
     avx2: bool,
     /// Core obvhs build time.
     pub build_time: Duration,
@@ -176,7 +172,7 @@ impl Scene {
             bvh_tris,
             packed_tris,
             bounds,
-            avx2: crate::traverse::avx2_available(),
+            avx2: crate::simd::level() == crate::simd::Level::Avx2,
             build_time: start.elapsed(),
             duplicates_dropped,
         }
@@ -188,8 +184,8 @@ impl Scene {
         let bray = ray.to_bvh();
         #[cfg(target_arch = "x86_64")]
         let found = if self.avx2 {
-            // SAFETY: `avx2` is set only when the CPU has what `avx2_available` checks.
-            unsafe { crate::traverse::closest_hit_avx2(&self.bvh, &self.packed_tris, &bray) }
+            // SAFETY: `avx2` is set only when the CPU's level is `Avx2`.
+            unsafe { crate::simd::closest_hit_avx2(&self.bvh, &self.packed_tris, &bray) }
         } else {
             self.closest_hit_portable(bray)
         };
@@ -219,7 +215,7 @@ impl Scene {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: as in `intersect`.
-            return unsafe { crate::traverse::any_hit_avx2(&self.bvh, &self.packed_tris, &bray) };
+            return unsafe { crate::simd::any_hit_avx2(&self.bvh, &self.packed_tris, &bray) };
         }
         !self
             .bvh
@@ -283,9 +279,9 @@ fn bvh_triangles(triangles: &[Triangle]) -> Vec<BvhTriangle> {
     triangles
         .iter()
         .map(|t| BvhTriangle {
-            v0: v3a(t.p[0]),
-            v1: v3a(t.p[1]),
-            v2: v3a(t.p[2]),
+            v0: Vec3A::from(t.p[0]),
+            v1: Vec3A::from(t.p[1]),
+            v2: Vec3A::from(t.p[2]),
         })
         .collect()
 }
@@ -660,9 +656,9 @@ mod brute {
                 .iter()
                 .map(|t| {
                     BvhTriangle {
-                        v0: v3a(t.p[0]),
-                        v1: v3a(t.p[1]),
-                        v2: v3a(t.p[2]),
+                        v0: Vec3A::from(t.p[0]),
+                        v1: Vec3A::from(t.p[1]),
+                        v2: Vec3A::from(t.p[2]),
                     }
                     .intersect(&br)
                 })

@@ -59,8 +59,9 @@ pub mod load;
 pub mod reference;
 pub mod sampler;
 pub mod scene;
+mod simd;
 pub mod texture;
-pub mod traverse;
+mod traverse;
 
 pub use accel::{Ray, Scene, SurfaceInteraction};
 pub use camera::Camera;

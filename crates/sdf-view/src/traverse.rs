@@ -1,5 +1,7 @@
 //! Closest-hit and any-hit traversal of obvhs' CWBVH with an AVX2 node test, chosen at run
-//! time (`is_x86_feature_detected!`), so one binary stays correct on any x86-64 machine.
+//! time ([`crate::simd::level`]), so one binary stays correct on any x86-64 machine. The
+//! walk is here; the node test and the `#[target_feature]` entry points are in
+//! [`crate::simd`].
 //!
 //! Why not `CwBvh::ray_traverse`: obvhs' SSE2 node test converts the 48 quantised child planes
 //! to `f32` one scalar at a time and builds the hit mask with a branch per child; on incoherent
@@ -40,7 +42,7 @@ impl PackedTriangle {
     /// `[ray.tmin, tmax]`.
     #[inline(always)]
     fn intersect(&self, ray: &Ray, tmax: f32) -> f32 {
-        use bvh_glam::Vec3A;
+        use glam::Vec3A;
         let v0 = Vec3A::from_array(self.v0);
         let e1 = Vec3A::from_array(self.e1);
         let e2 = Vec3A::from_array(self.e2);
@@ -62,7 +64,7 @@ impl PackedTriangle {
     }
 }
 
-// `node_hits` reads the plane arrays by byte offset.
+// `simd::node_hits` reads the plane arrays by byte offset.
 const _: () = {
     use obvhs::cwbvh::node::CwBvhNode;
     assert!(std::mem::offset_of!(CwBvhNode, child_meta) == 24);
@@ -75,71 +77,57 @@ const _: () = {
 /// Deeper than any CWBVH obvhs builds (its `validate` asserts depth < 32); one entry per level.
 const STACK: usize = 64;
 
-/// Whether the AVX2 path can run on this CPU.
-pub fn avx2_available() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        // Every AVX2 CPU so far has the bit-manipulation sets too (Haswell, Zen), but each
-        // is checked: the walk's popcount and leading-zero counts compile to single
-        // instructions only with them.
-        is_x86_feature_detected!("avx2")
-            && is_x86_feature_detected!("fma")
-            && is_x86_feature_detected!("popcnt")
-            && is_x86_feature_detected!("lzcnt")
-            && is_x86_feature_detected!("bmi1")
-            && is_x86_feature_detected!("bmi2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
-
 /// Closest hit `(primitive in BVH order, t)` with `t <= ray.tmax`, or `None`.
 ///
 /// # Safety
-/// The CPU must support the features [`avx2_available`] checks; `tris` is in BVH primitive order.
+/// Only for [`crate::simd::closest_hit_avx2`], which compiles it with the features
+/// [`crate::simd::node_hits`] needs; `tris` is in BVH primitive order.
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-pub unsafe fn closest_hit_avx2(
-    bvh: &CwBvh,
-    tris: &[PackedTriangle],
-    ray: &Ray,
-) -> Option<(u32, f32)> {
+#[inline(always)]
+pub unsafe fn closest_hit(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> Option<(u32, f32)> {
     let mut tmax = ray.tmax;
     let mut best = u32::MAX;
-    walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
-        let t = tris[id as usize].intersect(r, *tmax);
-        if t < *tmax {
-            *tmax = t;
-            best = id;
-        }
-        false
-    });
+    // SAFETY: the caller's features (this function's contract).
+    unsafe {
+        walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
+            let t = tris[id as usize].intersect(r, *tmax);
+            if t < *tmax {
+                *tmax = t;
+                best = id;
+            }
+            false
+        })
+    };
     (best != u32::MAX).then_some((best, tmax))
 }
 
 /// Whether anything is hit at `t <= ray.tmax` (stops at the first hit found).
 ///
 /// # Safety
-/// As [`closest_hit_avx2`].
+/// As [`closest_hit`], for [`crate::simd::any_hit_avx2`].
 #[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,popcnt,lzcnt,bmi1,bmi2")]
-pub unsafe fn any_hit_avx2(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> bool {
+#[inline(always)]
+pub unsafe fn any_hit(bvh: &CwBvh, tris: &[PackedTriangle], ray: &Ray) -> bool {
     let mut tmax = ray.tmax;
     let mut hit = false;
-    walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
-        hit = tris[id as usize].intersect(r, *tmax) < *tmax;
-        hit
-    });
+    // SAFETY: as in `closest_hit`.
+    unsafe {
+        walk(bvh, tris, ray, &mut tmax, |id, r, tmax| {
+            hit = tris[id as usize].intersect(r, *tmax) < *tmax;
+            hit
+        })
+    };
     hit
 }
 
 /// The traversal loop. `prim(id, ray, tmax)` tests one primitive, may shrink `tmax`, and
 /// returns true to stop.
+///
+/// # Safety
+/// The CPU must have the features of [`crate::simd::node_hits`].
 #[cfg(target_arch = "x86_64")]
 #[inline(always)]
-fn walk(
+unsafe fn walk(
     bvh: &CwBvh,
     tris: &[PackedTriangle],
     ray: &Ray,
@@ -185,9 +173,22 @@ fn walk(
             let slot = (child_offset - 24) ^ (oct_inv4 & 0xff);
             let relative = (hits & !(u32::MAX << slot)).count_ones();
             let node = &bvh.nodes[(group.0 + relative) as usize];
+            let extent = node.compute_extent();
+            let p = glam::Vec3A::from(node.p);
+            let scale = extent * ray.inv_direction;
+            let offset = (p - ray.origin) * ray.inv_direction;
             // SAFETY: the caller guarantees the CPU features (this is only inlined into
-            // `#[target_feature]` functions).
-            let hitmask = unsafe { node_hits(node, ray, *tmax, oct_inv4, &planes) };
+            // `simd`'s `#[target_feature]` functions).
+            let hitmask = unsafe {
+                crate::simd::node_hits(
+                    node,
+                    scale.to_array(),
+                    offset.to_array(),
+                    *tmax,
+                    oct_inv4,
+                    &planes,
+                )
+            };
             group = (
                 node.child_base_idx,
                 (hitmask & 0xff00_0000) | node.imask as u32,
@@ -199,12 +200,7 @@ fn walk(
             while bits != 0 {
                 let i = (prims.0 + bits.trailing_zeros()) as usize;
                 if let Some(t) = tris.get(i) {
-                    // SAFETY: prefetching has no architectural effect.
-                    unsafe {
-                        std::arch::x86_64::_mm_prefetch::<{ std::arch::x86_64::_MM_HINT_T0 }>(
-                            t as *const _ as *const i8,
-                        )
-                    };
+                    crate::simd::prefetch(t);
                 }
                 bits &= bits - 1;
             }
@@ -218,68 +214,5 @@ fn walk(
             sp -= 1;
             group = stack[sp];
         }
-    }
-}
-
-/// obvhs' node hit mask: internal children hit set bit `24 + priority`, leaf children their
-/// unary primitive-count bits at the primitive offset.
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-unsafe fn node_hits(
-    node: &obvhs::cwbvh::node::CwBvhNode,
-    ray: &Ray,
-    tmax: f32,
-    oct_inv4: u32,
-    planes: &[(usize, usize); 3],
-) -> u32 {
-    use std::arch::x86_64::*;
-    let extent = node.compute_extent();
-    let p = bvh_glam::Vec3A::from(node.p);
-    let scale = extent * ray.inv_direction;
-    let offset = (p - ray.origin) * ray.inv_direction;
-    let base = node as *const _ as *const u8;
-    unsafe {
-        // Eight quantised planes (u8) to f32, at byte offset `at` of the node.
-        let load = |at: usize| {
-            _mm256_cvtepi32_ps(_mm256_cvtepu8_epi32(_mm_loadl_epi64(
-                base.add(at) as *const __m128i
-            )))
-        };
-        let axis = |a: usize, s: f32, o: f32| {
-            let (s, o) = (_mm256_set1_ps(s), _mm256_set1_ps(o));
-            let (n, f) = planes[a];
-            (
-                _mm256_fmadd_ps(load(n), s, o),
-                _mm256_fmadd_ps(load(f), s, o),
-            )
-        };
-        let (nx, fx) = axis(0, scale.x, offset.x);
-        let (ny, fy) = axis(1, scale.y, offset.y);
-        let (nz, fz) = axis(2, scale.z, offset.z);
-        let tmin = _mm256_max_ps(
-            _mm256_max_ps(nx, ny),
-            _mm256_max_ps(nz, _mm256_setzero_ps()),
-        );
-        let tfar = _mm256_min_ps(
-            _mm256_min_ps(fx, fy),
-            _mm256_min_ps(fz, _mm256_set1_ps(tmax)),
-        );
-        let hit = _mm256_castps_si256(_mm256_cmp_ps::<_CMP_LE_OQ>(tmin, tfar));
-
-        // obvhs' `get_child_and_index_bits`, eight children at once: `meta >> 5` is the
-        // unary primitive count of a leaf (1 for an internal child), the low 5 bits its
-        // primitive offset, or 24 + slot for an internal child, whose slot is XORed with the
-        // octant so children come out in near-to-far order.
-        let meta = _mm256_cvtepu8_epi32(_mm_loadl_epi64(base.add(24) as *const __m128i));
-        let low = _mm256_and_si256(meta, _mm256_set1_epi32(0x1f));
-        let inner = _mm256_cmpgt_epi32(low, _mm256_set1_epi32(23));
-        let oct = _mm256_set1_epi32((oct_inv4 & 0x7) as i32);
-        let index = _mm256_xor_si256(low, _mm256_and_si256(inner, oct));
-        let bits = _mm256_srli_epi32::<5>(meta);
-        let m = _mm256_and_si256(_mm256_sllv_epi32(bits, index), hit);
-        let m = _mm_or_si128(_mm256_castsi256_si128(m), _mm256_extracti128_si256::<1>(m));
-        let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b01_00_11_10>(m));
-        let m = _mm_or_si128(m, _mm_shuffle_epi32::<0b10_11_00_01>(m));
-        _mm_cvtsi128_si32(m) as u32
     }
 }
