@@ -222,6 +222,23 @@ impl Scene {
             .ray_traverse_miss(bray, |r, id| self.bvh_tris[id].intersect(r))
     }
 
+    /// Which traversal [`Scene::intersect`] runs: `"AVX2"` or `"portable"` (obvhs' own).
+    pub fn traversal(&self) -> &'static str {
+        if self.avx2 { "AVX2" } else { "portable" }
+    }
+
+    /// Number of CWBVH nodes.
+    pub fn bvh_nodes(&self) -> usize {
+        self.bvh.nodes.len()
+    }
+
+    /// Bytes the traversal reads from: the CWBVH nodes and both triangle copies.
+    pub fn bvh_bytes(&self) -> usize {
+        std::mem::size_of_val(self.bvh.nodes.as_slice())
+            + std::mem::size_of_val(self.bvh_tris.as_slice())
+            + std::mem::size_of_val(self.packed_tris.as_slice())
+    }
+
     /// Switch to obvhs' portable traversal (tests compare both paths).
     pub fn force_portable_traversal(&mut self) {
         self.avx2 = false;

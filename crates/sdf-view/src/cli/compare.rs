@@ -1,0 +1,58 @@
+//! `sdf-view compare`: the metrics of [`sdf_view::compare`] on stdout, an optional difference
+//! image, and a failure below `--min-psnr` / `--min-ssim`.
+
+use anyhow::{Result, bail};
+
+use sdf_io::OutputSet;
+use sdf_view::compare;
+
+use super::args::CompareArgs;
+
+/// `sdf-view compare`.
+pub fn run(args: CompareArgs) -> Result<()> {
+    if args.diff_max.is_some_and(|v| v.is_nan() || v <= 0.0) {
+        bail!("--diff-max must be > 0");
+    }
+    // The difference image is written as PNG, so the name must say so.
+    if let Some(out) = &args.diff
+        && !out
+            .extension()
+            .is_some_and(|e| e.eq_ignore_ascii_case("png"))
+    {
+        bail!("--diff {}: the file name must end in .png", out.display());
+    }
+    let a = compare::load_display(&args.a)?;
+    let b = compare::load_display(&args.b)?;
+    let m = compare::compare(&a, &b)?;
+    // Written with `write!`, not `println!`: a closed pipe (`| head`) is not worth a panic.
+    use std::io::Write;
+    let mut stdout = std::io::stdout().lock();
+    let _ = writeln!(
+        stdout,
+        "PSNR {:.3} dB\nSSIM {:.5}\nMAE  {:.6}\nmax  {:.6}",
+        m.psnr, m.ssim, m.mae, m.max_abs
+    );
+    if let Some(out) = &args.diff {
+        let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
+        let mut set = OutputSet::new("sdf-view");
+        set.write(out, |w| img.write_to(w, image::ImageFormat::Png))?;
+        set.commit()?;
+        let _ = writeln!(
+            stdout,
+            "diff {} (viridis, yellow = {:.4})",
+            out.display(),
+            scale
+        );
+    }
+    if let Some(min) = args.min_psnr
+        && (m.psnr.is_nan() || m.psnr < min)
+    {
+        bail!("PSNR {:.3} dB is below --min-psnr {min}", m.psnr);
+    }
+    if let Some(min) = args.min_ssim
+        && (m.ssim.is_nan() || m.ssim < min)
+    {
+        bail!("SSIM {:.5} is below --min-ssim {min}", m.ssim);
+    }
+    Ok(())
+}
