@@ -11,25 +11,10 @@ use glam::{Vec2, Vec4};
 
 use crate::error::{Result, ViewError};
 
-/// sRGB electro-optical transfer function (encoded `[0,1]` → linear).
-#[inline]
-pub fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-/// Inverse of [`srgb_to_linear`].
-#[inline]
-pub fn linear_to_srgb(c: f32) -> f32 {
-    if c <= 0.003_130_8 {
-        c * 12.92
-    } else {
-        1.055 * c.powf(1.0 / 2.4) - 0.055
-    }
-}
+/// The sRGB transfer functions are sdf-core's, the bake's own (one copy in the workspace);
+/// re-exported here, where the viewer decodes texels. `linear_to_srgb` clamps to `[0, 1]`,
+/// which the viewer's callers (tone map, comparison) have done already.
+pub use sdf_core::{linear_to_srgb, srgb_to_linear};
 
 /// How texel values are stored in the file.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
