@@ -5,8 +5,9 @@
 //! EXR of the same render compare as equal up to quantisation.
 //!
 //! - PSNR = `10 log10(1 / MSE)` over all RGB channels (peak 1); infinite for identical images.
-//! - SSIM: `image-compare`'s MSSIM (Wang et al. 2004 constants, 8×8 windows, on 8-bit values),
-//!   averaged over R, G and B.
+//! - SSIM: the standard one of Wang et al. 2004 ([`crate::ssim`]: 11×11 Gaussian window,
+//!   σ = 1.5, `K1 = 0.01`, `K2 = 0.03`) on Rec. 601 luma of the display values; undefined
+//!   (NaN) for an image under 11 pixels in a side.
 //! - MAE: mean `|A − B|` over all channels, in `[0, 1]` units.
 //! - Difference image: per-pixel mean `|A − B|` mapped through viridis (dark blue = 0, yellow =
 //!   the scale), the scale being the largest difference in the image or a fixed `max`.
@@ -17,6 +18,7 @@ use glam::Vec3;
 
 use crate::error::{Result, ViewError};
 use crate::film::Film;
+use crate::ssim;
 use crate::texture::linear_to_srgb;
 
 /// An RGB image of display values in `[0, 1]`.
@@ -50,13 +52,6 @@ impl DisplayImage {
                 .map(|c| c.to_array().map(|v| linear_to_srgb(v.clamp(0.0, 1.0))))
                 .collect(),
         }
-    }
-
-    fn channel_u8(&self, c: usize) -> image::GrayImage {
-        image::GrayImage::from_fn(self.width, self.height, |x, y| {
-            let v = self.pixels[(y * self.width + x) as usize][c];
-            image::Luma([(v.clamp(0.0, 1.0) * 255.0).round() as u8])
-        })
     }
 }
 
@@ -150,7 +145,8 @@ pub fn load_display(path: &Path) -> Result<DisplayImage> {
 pub struct Metrics {
     /// Peak signal-to-noise ratio in dB (infinite when identical).
     pub psnr: f64,
-    /// Mean SSIM over the RGB channels, 1 when identical.
+    /// Mean SSIM of the luma ([`crate::ssim`]), 1 when identical; NaN for images under
+    /// [`crate::ssim::WINDOW`] pixels in a side.
     pub ssim: f64,
     /// Mean absolute error, `[0, 1]` units.
     pub mae: f64,
@@ -194,16 +190,9 @@ pub fn compare(a: &DisplayImage, b: &DisplayImage) -> Result<Metrics> {
     } else {
         10.0 * (1.0 / mse).log10()
     };
-    let mut ssim = 0.0;
-    for c in 0..3 {
-        let s = image_compare::gray_similarity_structure(
-            &image_compare::Algorithm::MSSIMSimple,
-            &a.channel_u8(c),
-            &b.channel_u8(c),
-        )
-        .map_err(|e| ViewError::Invalid(format!("SSIM: {e}")))?;
-        ssim += s.score / 3.0;
-    }
+    let luma = |i: &DisplayImage| -> Vec<f64> { i.pixels.iter().map(|&p| ssim::luma(p)).collect() };
+    let (w, h) = (a.width as usize, a.height as usize);
+    let ssim = ssim::mean_ssim(&luma(a), &luma(b), w, h).unwrap_or(f64::NAN);
     Ok(Metrics {
         psnr,
         ssim,
@@ -313,7 +302,11 @@ mod tests {
             "{m}"
         );
         assert!((m.mae - e as f64).abs() < 1e-6);
-        assert!(m.ssim < 1.0 && m.ssim > 0.3);
+        assert!(m.ssim < 1.0 && m.ssim > 0.3, "{m}");
+        // Under the 11×11 window SSIM is undefined, the rest still measured.
+        let small = gradient(10, 32);
+        let m = compare(&small, &small).unwrap();
+        assert!(m.ssim.is_nan() && m.psnr.is_infinite());
     }
 
     #[test]

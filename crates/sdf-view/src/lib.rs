@@ -21,7 +21,8 @@
 //!   [`integrator::Albedo`] trait that the baked texture ([`integrator::BakedAlbedo`]) and the
 //!   reference pattern ([`reference::ReferenceAlbedo`]) implement.
 //! - [`film`]: the framebuffer, PNG (tone-mapped sRGB) and EXR (linear) output, atomic writes.
-//! - [`compare`]: PSNR, SSIM, MAE and a false-colour difference image.
+//! - [`compare`]: PSNR, SSIM ([`ssim`]: Wang et al.'s, 11×11 Gaussian window, on luma), MAE
+//!   and a false-colour difference image.
 //!
 //! UV convention: glTF's (`v` down, row 0 of the image at `v = 0`); OBJ `v` is flipped on load.
 //!
@@ -60,6 +61,7 @@ pub mod reference;
 pub mod sampler;
 pub mod scene;
 mod simd;
+pub mod ssim;
 pub mod texture;
 mod traverse;
 

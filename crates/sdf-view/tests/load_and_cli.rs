@@ -476,10 +476,10 @@ fn percent_escaped_buffer_uri_loads() {
 fn compare_thresholds_set_the_exit_status() {
     let dir = tempfile::tempdir().unwrap();
     let (a, b) = (dir.path().join("a.png"), dir.path().join("b.png"));
-    image::RgbImage::from_pixel(8, 8, image::Rgb([100, 100, 100]))
+    image::RgbImage::from_pixel(16, 16, image::Rgb([100, 100, 100]))
         .save(&a)
         .unwrap();
-    image::RgbImage::from_pixel(8, 8, image::Rgb([110, 100, 100]))
+    image::RgbImage::from_pixel(16, 16, image::Rgb([110, 100, 100]))
         .save(&b)
         .unwrap();
     let status = |extra: &[&str]| {
@@ -502,6 +502,36 @@ fn compare_thresholds_set_the_exit_status() {
     assert_eq!(code, Some(1), "{err}");
     assert!(err.contains("below --min-psnr 40"), "{err}");
     assert_eq!(status(&["--min-ssim", "1.01"]).0, Some(1));
+    // Flat images: SSIM is the luminance term (2pq + C1) / (p² + q² + C1) of their lumas,
+    // p = 100/255 and q = (0.299·110 + 0.701·100)/255: 0.99957.
+    assert_eq!(status(&["--min-ssim", "0.9995"]).0, Some(0));
+    let (code, err) = status(&["--min-ssim", "0.9996"]);
+    assert_eq!(code, Some(1), "{err}");
+    assert!(
+        err.contains("SSIM 0.99957 is below --min-ssim 0.9996"),
+        "{err}"
+    );
+    // Under the 11×11 window SSIM is undefined: said so, and no --min-ssim is met.
+    let small = dir.path().join("small.png");
+    image::RgbImage::from_pixel(8, 8, image::Rgb([100, 100, 100]))
+        .save(&small)
+        .unwrap();
+    let o = bin()
+        .arg("compare")
+        .arg(&small)
+        .arg(&small)
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stdout).contains("SSIM n/a (under 11×11 pixels)"));
+    let o = bin()
+        .arg("compare")
+        .arg(&small)
+        .arg(&small)
+        .args(["--min-ssim", "0.5"])
+        .output()
+        .unwrap();
+    assert_eq!(o.status.code(), Some(1));
 }
 
 /// The quad of `write_obj_quad` as glTF with three UV sets: only TEXCOORD_2 maps the texture

@@ -23,7 +23,8 @@ pub struct Cli {
 pub enum Command {
     /// Render a model (glTF/GLB/OBJ) or a scene file to PNG or EXR.
     Render(Box<RenderArgs>),
-    /// Compare two images (PNG/JPEG/EXR): PSNR, SSIM, MAE, optional difference image.
+    /// Compare two images (PNG/JPEG/EXR): PSNR, SSIM (Wang et al. 2004: 11×11 Gaussian
+    /// window on luma), MAE, optional difference image.
     Compare(CompareArgs),
 }
 
@@ -152,7 +153,8 @@ pub struct CompareArgs {
     /// Exit with status 1 when the PSNR is below this many dB.
     #[arg(long)]
     pub min_psnr: Option<f64>,
-    /// Exit with status 1 when the SSIM is below this.
+    /// Exit with status 1 when the SSIM (standard, on luma; 1 = identical) is below this, or
+    /// undefined (an image under 11 pixels in a side).
     #[arg(long)]
     pub min_ssim: Option<f64>,
 }

@@ -27,10 +27,15 @@ pub fn run(args: CompareArgs) -> Result<()> {
     // Written with `write!`, not `println!`: a closed pipe (`| head`) is not worth a panic.
     use std::io::Write;
     let mut stdout = std::io::stdout().lock();
+    let ssim = if m.ssim.is_nan() {
+        format!("n/a (under {0}×{0} pixels)", sdf_view::ssim::WINDOW)
+    } else {
+        format!("{:.5}", m.ssim)
+    };
     let _ = writeln!(
         stdout,
-        "PSNR {:.3} dB\nSSIM {:.5}\nMAE  {:.6}\nmax  {:.6}",
-        m.psnr, m.ssim, m.mae, m.max_abs
+        "PSNR {:.3} dB\nSSIM {ssim}\nMAE  {:.6}\nmax  {:.6}",
+        m.psnr, m.mae, m.max_abs
     );
     if let Some(out) = &args.diff {
         let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
@@ -52,7 +57,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     if let Some(min) = args.min_ssim
         && (m.ssim.is_nan() || m.ssim < min)
     {
-        bail!("SSIM {:.5} is below --min-ssim {min}", m.ssim);
+        bail!("SSIM {ssim} is below --min-ssim {min}");
     }
     Ok(())
 }
