@@ -36,9 +36,10 @@
 //!                 [--sky V] [--sky-gradient] [--sun AZ,EL,INTENSITY] [--env FILE.hdr]
 //!                 [--ggx | --lambert] [--tonemap clamp|aces] [--exposure K]
 //!                 [--aov albedo [--aov-background black|sky]] [--threads N]
-//!                 [--print-camera] [--quiet]
+//!                 [--print-camera] [--quiet | -v]
 //! sdf-view render --scene scenes/NAME.toml [any option above overrides the file]
 //! sdf-view compare A.png B.png [--diff OUT.png] [--diff-max V]   # PNG, JPEG or EXR
+//!                  [--min-psnr DB] [--min-ssim S]                 # exit 1 below them
 //! ```
 //!
 //! Defaults: 512×512, 64 spp, 8 bounces, seed 0, orbit camera at azimuth 35°, elevation 20°,

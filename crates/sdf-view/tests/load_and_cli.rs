@@ -641,3 +641,45 @@ fn render_help_gives_defaults_and_the_output_is_named() {
         8
     );
 }
+
+/// Issue #17: `-v` tells each stage's time and figures on stderr, and the image is the one a
+/// plain render writes; with `-q` it is refused.
+#[test]
+fn verbose_names_every_stage_and_changes_no_pixel() {
+    let dir = tempfile::tempdir().unwrap();
+    write_obj_quad(dir.path());
+    let run = |extra: &[&str], out: &str| {
+        bin()
+            .current_dir(dir.path())
+            .args([
+                "render", "quad.obj", "--width", "16", "--height", "8", "--spp", "2", "-o", out,
+            ])
+            .args(extra)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["-v"], "v.png");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(o.status.success(), "{err}");
+    for stage in [
+        "sdf-view: load quad.obj: 2 triangles",
+        "sdf-view: BVH: 2 triangles, ",
+        "sdf-view: camera: --look-from ",
+        "sdf-view: lights: constant sky",
+        "sdf-view: render: 16×8, 2 spp, max depth 8, seed 0, ",
+        "sdf-view: write v.png: ",
+        "-> v.png",
+    ] {
+        assert!(err.contains(stage), "no `{stage}` in\n{err}");
+    }
+    let plain = run(&[], "plain.png");
+    assert!(plain.status.success());
+    assert!(!String::from_utf8_lossy(&plain.stderr).contains("sdf-view: BVH"));
+    assert_eq!(
+        std::fs::read(dir.path().join("v.png")).unwrap(),
+        std::fs::read(dir.path().join("plain.png")).unwrap()
+    );
+    let both = run(&["-v", "-q"], "q.png");
+    assert_eq!(both.status.code(), Some(2));
+    assert!(!dir.path().join("q.png").exists());
+}

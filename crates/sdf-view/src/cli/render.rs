@@ -443,7 +443,11 @@ fn light(s: &Settings, log: &Log) -> Result<Lights> {
         },
         s.sky_scale,
         match &s.sun {
-            Some(sun) => format!("sun towards {:?}, {}", sun.dir.to_array(), sun.radiance.x),
+            Some(sun) => format!(
+                "sun towards {:?}, irradiance {}",
+                sun.dir.to_array(),
+                sun.radiance.x
+            ),
             None => "no sun".into(),
         }
     ));
