@@ -62,34 +62,91 @@ pub struct Settings {
 }
 
 impl Settings {
-    /// Reads the scene file (if any) and checks every value; files named are only opened
-    /// by the steps that use them.
+    /// Reads the scene file (if any) and checks every value, in the order of the steps that
+    /// use them; files named are only opened by those steps.
     pub fn new(args: RenderArgs) -> Result<Settings> {
         let access = if args.allow_outside_paths {
             Access::Anywhere
         } else {
             Access::Confined
         };
-        let file = match &args.scene {
-            Some(p) => Some(SceneFile::load(p, access)?),
-            None => None,
-        };
-        if let Some(f) = &file
-            && !f.extra.is_empty()
-            && !args.quiet
-        {
-            let keys: Vec<&str> = f.extra.keys().map(|k| k.as_str()).collect();
-            eprintln!(
-                "sdf-view: warning: unknown scene keys ignored: {}",
-                keys.join(", ")
-            );
-        }
+        let file = read_scene_file(&args, access)?;
         let f = file.clone().unwrap_or_default();
+        let paths = Paths::new(&args, file.as_ref(), &f)?;
+        let (width, height) = image_size(&args, &f)?;
+        let spp = samples(&args, &f)?;
+        if args.threads.is_some_and(|t| t > MAX_THREADS) {
+            bail!("--threads must be at most {MAX_THREADS}");
+        }
+        let (view, fov) = camera_view(&args, &f)?;
+        let (tonemap, exposure) = display(&args, &f)?;
+        let (sky_scale, sun) = sky_and_sun(&args, &f)?;
+        Ok(Settings {
+            access,
+            model: paths.model,
+            output: paths.output,
+            texture: paths.texture,
+            reference: paths.reference,
+            env: paths.env,
+            width,
+            height,
+            render: RenderSettings {
+                spp,
+                max_depth: args.max_depth.or(f.max_depth).unwrap_or(8),
+                seed: args.seed.or(f.render_seed).unwrap_or(0),
+                ggx: ggx_mode(&args, &f),
+                ..RenderSettings::default()
+            },
+            threads: args.threads,
+            view,
+            fov,
+            sky_scale,
+            sky_gradient: args.sky_gradient || f.lights.sky_gradient == Some(true),
+            sun,
+            aov: args.aov,
+            aov_background: args.aov_background,
+            tonemap,
+            exposure,
+            print_camera: args.print_camera,
+            quiet: args.quiet,
+            verbose: args.verbose,
+        })
+    }
+}
+
+/// The `--scene` file, with a warning for keys it does not know.
+fn read_scene_file(args: &RenderArgs, access: Access) -> Result<Option<SceneFile>> {
+    let Some(p) = &args.scene else {
+        return Ok(None);
+    };
+    let file = SceneFile::load(p, access)?;
+    if !file.extra.is_empty() && !args.quiet {
+        let keys: Vec<&str> = file.extra.keys().map(|k| k.as_str()).collect();
+        eprintln!(
+            "sdf-view: warning: unknown scene keys ignored: {}",
+            keys.join(", ")
+        );
+    }
+    Ok(Some(file))
+}
+
+/// The files a render reads and writes: the command line's as given, the scene file's
+/// resolved in its folder.
+struct Paths {
+    model: PathBuf,
+    output: PathBuf,
+    texture: Option<PathBuf>,
+    reference: Option<PathBuf>,
+    env: Option<PathBuf>,
+}
+
+impl Paths {
+    fn new(args: &RenderArgs, file: Option<&SceneFile>, f: &SceneFile) -> Result<Paths> {
         let model = args
             .model
             .clone()
             .map(Ok)
-            .or_else(|| file.as_ref().map(|f| f.input("model", &f.model)))
+            .or_else(|| file.map(|f| f.input("model", &f.model)))
             .transpose()?
             .context("no model given (pass MODEL or --scene)")?;
         if let Some(name) = model.to_str().and_then(|p| p.strip_prefix("builtin:")) {
@@ -104,144 +161,139 @@ impl Settings {
             .or(f.output.as_ref().map(|p| f.output_path(p)))
             .transpose()?
             .unwrap_or_else(|| PathBuf::from("render.png"));
-        // The command line's paths as given; the scene file's resolved in its folder.
         let input = |what: &str, arg: &Option<PathBuf>, scene: &Option<PathBuf>| match (arg, scene)
         {
             (Some(a), _) => Ok(Some(a.clone())),
             (None, Some(s)) => f.input(what, s).map(Some),
             (None, None) => Ok(None),
         };
-        let texture = input("texture", &args.texture, &f.texture)?;
-        let reference = input("reference", &args.reference, &f.reference)?;
-        let env = input("environment map", &args.env, &f.lights.env)?;
-        check_output(
-            &output,
-            &[
-                Some(&model),
-                args.scene.as_ref(),
-                texture.as_ref(),
-                reference.as_ref(),
-                env.as_ref(),
-            ],
-        )?;
-
-        let width = args.width.or(f.width).unwrap_or(512);
-        let height = args.height.or(f.height).unwrap_or(512);
-        use sdf_view::film::MAX_PIXELS;
-        if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
-            bail!(
-                "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
-            );
-        }
-        let spp = args.spp.or(f.spp).unwrap_or(64);
-        if spp == 0 {
-            bail!("--spp must be at least 1");
-        }
-        if spp > MAX_SPP {
-            bail!("--spp must be at most {MAX_SPP}");
-        }
-        if args.threads.is_some_and(|t| t > MAX_THREADS) {
-            bail!("--threads must be at most {MAX_THREADS}");
-        }
-        let azimuth = args.azimuth.or(f.camera.azimuth);
-        let elevation = args.elevation.or(f.camera.elevation);
-        let fov = args.fov.or(f.camera.fov);
-        for (name, value) in [("azimuth", azimuth), ("elevation", elevation), ("fov", fov)] {
-            if value.is_some_and(|v| !v.is_finite()) {
-                bail!("{name} must be a finite number of degrees");
-            }
-        }
-        let render = RenderSettings {
-            spp,
-            max_depth: args.max_depth.or(f.max_depth).unwrap_or(8),
-            seed: args.seed.or(f.render_seed).unwrap_or(0),
-            ggx: if args.lambert {
-                GgxMode::Never
-            } else if args.ggx {
-                GgxMode::Always
-            } else {
-                match f.ggx {
-                    Some(true) => GgxMode::Always,
-                    Some(false) => GgxMode::Never,
-                    None => GgxMode::Auto,
-                }
-            },
-            ..RenderSettings::default()
-        };
-        let tonemap = match args.tonemap {
-            Some(t) => t,
-            None => match &f.tonemap {
-                Some(s) => s.parse().map_err(anyhow::Error::msg)?,
-                None => Tonemap::Clamp,
-            },
-        };
-        let exposure = args.exposure.or(f.exposure).unwrap_or(1.0);
-        if !(exposure.is_finite() && exposure > 0.0) {
-            bail!("exposure must be a finite number > 0, not {exposure}");
-        }
-
-        // Camera: explicit look-from/look-at, else the orbit framing.
-        let look_from = args.look_from.or(f.camera.look_from.map(Vec3::from_array));
-        let look_at = args.look_at.or(f.camera.look_at.map(Vec3::from_array));
-        let up = args.up.or(f.camera.up.map(Vec3::from_array));
-        // The command line parses only finite vectors; scene files must hold to the same.
-        for (name, v) in [("look-from", look_from), ("look-at", look_at), ("up", up)] {
-            if v.is_some_and(|v| !v.is_finite()) {
-                bail!("camera {name} must be three finite numbers");
-            }
-        }
-        let view = match (look_from, look_at) {
-            (Some(from), at) => View::LookAt {
-                from,
-                at,
-                up: up.unwrap_or(Vec3::Y),
-            },
-            (None, Some(_)) => bail!("--look-at needs --look-from"),
-            (None, None) => View::Orbit {
-                azimuth: azimuth.unwrap_or(35.0),
-                elevation: elevation.unwrap_or(20.0),
-            },
-        };
-
-        let sky_scale = args.sky.or(f.lights.sky).unwrap_or(1.0);
-        if !(sky_scale >= 0.0 && sky_scale.is_finite()) {
-            bail!("--sky must be a finite value >= 0");
-        }
-        let sun = args
-            .sun
-            .map(|v| v.to_array())
-            .or(f.lights.sun.map(|s| s.values()));
-        if sun.is_some_and(|[az, el, i]| {
-            !(az.is_finite() && el.is_finite() && i.is_finite() && i >= 0.0)
-        }) {
-            bail!("sun must be a finite azimuth, elevation and intensity >= 0");
-        }
-
-        Ok(Settings {
-            access,
+        let paths = Paths {
+            texture: input("texture", &args.texture, &f.texture)?,
+            reference: input("reference", &args.reference, &f.reference)?,
+            env: input("environment map", &args.env, &f.lights.env)?,
             model,
             output,
-            texture,
-            reference,
-            env,
-            width,
-            height,
-            render,
-            threads: args.threads,
-            view,
-            fov: fov.unwrap_or(40.0),
-            sky_scale,
-            sky_gradient: args.sky_gradient || f.lights.sky_gradient == Some(true),
-            sun: sun.map(|[az, el, i]| Sun::from_angles(az, el, i)),
-            aov: args.aov,
-            aov_background: args.aov_background,
-            tonemap,
-            exposure,
-            print_camera: args.print_camera,
-            quiet: args.quiet,
-            verbose: args.verbose,
-        })
+        };
+        check_output(
+            &paths.output,
+            &[
+                Some(&paths.model),
+                args.scene.as_ref(),
+                paths.texture.as_ref(),
+                paths.reference.as_ref(),
+                paths.env.as_ref(),
+            ],
+        )?;
+        Ok(paths)
     }
+}
+
+fn image_size(args: &RenderArgs, f: &SceneFile) -> Result<(u32, u32)> {
+    let width = args.width.or(f.width).unwrap_or(512);
+    let height = args.height.or(f.height).unwrap_or(512);
+    use sdf_view::film::MAX_PIXELS;
+    if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
+        bail!(
+            "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
+        );
+    }
+    Ok((width, height))
+}
+
+fn samples(args: &RenderArgs, f: &SceneFile) -> Result<u32> {
+    let spp = args.spp.or(f.spp).unwrap_or(64);
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    if spp > MAX_SPP {
+        bail!("--spp must be at most {MAX_SPP}");
+    }
+    Ok(spp)
+}
+
+/// Explicit look-from/look-at, else the orbit framing; and the vertical field of view.
+fn camera_view(args: &RenderArgs, f: &SceneFile) -> Result<(View, f32)> {
+    let azimuth = args.azimuth.or(f.camera.azimuth);
+    let elevation = args.elevation.or(f.camera.elevation);
+    let fov = args.fov.or(f.camera.fov);
+    for (name, value) in [("azimuth", azimuth), ("elevation", elevation), ("fov", fov)] {
+        if value.is_some_and(|v| !v.is_finite()) {
+            bail!("{name} must be a finite number of degrees");
+        }
+    }
+    let look_from = args.look_from.or(f.camera.look_from.map(Vec3::from_array));
+    let look_at = args.look_at.or(f.camera.look_at.map(Vec3::from_array));
+    let up = args.up.or(f.camera.up.map(Vec3::from_array));
+    // The command line parses only finite vectors; scene files must hold to the same.
+    for (name, v) in [("look-from", look_from), ("look-at", look_at), ("up", up)] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            bail!("camera {name} must be three finite numbers");
+        }
+    }
+    let view = match (look_from, look_at) {
+        (Some(from), at) => View::LookAt {
+            from,
+            at,
+            up: up.unwrap_or(Vec3::Y),
+        },
+        (None, Some(_)) => bail!("--look-at needs --look-from"),
+        (None, None) => View::Orbit {
+            azimuth: azimuth.unwrap_or(35.0),
+            elevation: elevation.unwrap_or(20.0),
+        },
+    };
+    Ok((view, fov.unwrap_or(40.0)))
+}
+
+fn ggx_mode(args: &RenderArgs, f: &SceneFile) -> GgxMode {
+    if args.lambert {
+        GgxMode::Never
+    } else if args.ggx {
+        GgxMode::Always
+    } else {
+        match f.ggx {
+            Some(true) => GgxMode::Always,
+            Some(false) => GgxMode::Never,
+            None => GgxMode::Auto,
+        }
+    }
+}
+
+/// Tone map and exposure of the PNG output.
+fn display(args: &RenderArgs, f: &SceneFile) -> Result<(Tonemap, f32)> {
+    let tonemap = match args.tonemap {
+        Some(t) => t,
+        None => match &f.tonemap {
+            Some(s) => s.parse().map_err(anyhow::Error::msg)?,
+            None => Tonemap::Clamp,
+        },
+    };
+    let exposure = args.exposure.or(f.exposure).unwrap_or(1.0);
+    if !(exposure.is_finite() && exposure > 0.0) {
+        bail!("exposure must be a finite number > 0, not {exposure}");
+    }
+    Ok((tonemap, exposure))
+}
+
+/// The sky's scale and the sun (the environment map is read by [`light`]).
+fn sky_and_sun(args: &RenderArgs, f: &SceneFile) -> Result<(f32, Option<Sun>)> {
+    let sky_scale = args.sky.or(f.lights.sky).unwrap_or(1.0);
+    if !(sky_scale >= 0.0 && sky_scale.is_finite()) {
+        bail!("--sky must be a finite value >= 0");
+    }
+    let sun = args
+        .sun
+        .map(|v| v.to_array())
+        .or(f.lights.sun.map(|s| s.values()));
+    if sun
+        .is_some_and(|[az, el, i]| !(az.is_finite() && el.is_finite() && i.is_finite() && i >= 0.0))
+    {
+        bail!("sun must be a finite azimuth, elevation and intensity >= 0");
+    }
+    Ok((
+        sky_scale,
+        sun.map(|[az, el, i]| Sun::from_angles(az, el, i)),
+    ))
 }
 
 /// The render's output must be a `.png` or `.exr` in an existing folder, and none of its inputs.
