@@ -351,22 +351,33 @@ pub fn run(args: RenderArgs) -> Result<()> {
         None => &BakedAlbedo,
     };
     let t1 = Instant::now();
-    let film = trace(&s, &pool, &scene, &camera, &lights, albedo);
+    let film = trace(&s, &pool, &scene, &camera, &lights, albedo, &log);
     let render_time = t1.elapsed();
-    log.detail(format_args!(
-        "render: {}×{}, {} spp, max depth {}, seed {}, {} traversal: {:.2} s ({:.2} M samples/s)",
-        s.width,
-        s.height,
-        s.render.spp,
-        s.render.max_depth,
-        s.render.seed,
-        scene.traversal(),
-        render_time.as_secs_f64(),
-        s.width as f64 * s.height as f64 * s.render.spp as f64
-            / render_time.as_secs_f64().max(1e-9)
-            / 1e6
-    ));
     write_image(&s, &film, &log)?;
+    let threads = pool.current_num_threads();
+    let reference = reference.is_some();
+    summary(
+        &s,
+        &scene,
+        &film,
+        reference,
+        [load_time, render_time],
+        threads,
+        &log,
+    );
+    Ok(())
+}
+
+/// The one-line summary (unless `--quiet`) and what went wrong in the samples.
+fn summary(
+    s: &Settings,
+    scene: &Scene,
+    film: &Film,
+    reference: bool,
+    [load_time, render_time]: [Duration; 2],
+    threads: usize,
+    log: &Log,
+) {
     if !s.quiet {
         eprintln!(
             "sdf-view: {} triangles, load+BVH {:.0} ms (BVH {:.1} ms), render {:.2} s ({} spp, {} threads){} -> {}",
@@ -375,12 +386,8 @@ pub fn run(args: RenderArgs) -> Result<()> {
             ms(scene.build_time),
             render_time.as_secs_f64(),
             s.render.spp,
-            pool.current_num_threads(),
-            if reference.is_some() {
-                ", reference pattern"
-            } else {
-                ""
-            },
+            threads,
+            if reference { ", reference pattern" } else { "" },
             s.output.display()
         );
     }
@@ -390,7 +397,6 @@ pub fn run(args: RenderArgs) -> Result<()> {
             film.non_finite_samples
         ));
     }
-    Ok(())
 }
 
 /// obvhs's CWBVH conversion recurses once per tree level, and PLOC can make chains as deep
@@ -514,8 +520,10 @@ fn trace(
     camera: &Camera,
     lights: &Lights,
     albedo: &dyn Albedo,
+    log: &Log,
 ) -> Film {
-    match s.aov {
+    let t0 = Instant::now();
+    let film = match s.aov {
         Some(Aov::Albedo) => {
             let bg = matches!(s.aov_background, AovBackground::Sky).then_some(lights);
             pool.install(|| {
@@ -542,7 +550,19 @@ fn trace(
             bar.finish_and_clear();
             film
         }
-    }
+    };
+    let time = t0.elapsed().as_secs_f64();
+    log.detail(format_args!(
+        "render: {}×{}, {} spp, max depth {}, seed {}, {} traversal: {time:.2} s ({:.2} M samples/s)",
+        s.width,
+        s.height,
+        s.render.spp,
+        s.render.max_depth,
+        s.render.seed,
+        scene.traversal(),
+        s.width as f64 * s.height as f64 * s.render.spp as f64 / time.max(1e-9) / 1e6
+    ));
+    film
 }
 
 /// PNG (tone-mapped, exposed) or EXR, through the atomic writer.
