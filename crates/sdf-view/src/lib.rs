@@ -21,7 +21,8 @@
 //!   [`integrator::Albedo`] trait that the baked texture ([`integrator::BakedAlbedo`]) and the
 //!   reference pattern ([`reference::ReferenceAlbedo`]) implement.
 //! - [`film`]: the framebuffer, PNG (tone-mapped sRGB) and EXR (linear) output, atomic writes.
-//! - [`compare`]: PSNR, SSIM, MAE and a false-colour difference image.
+//! - [`compare`]: PSNR, SSIM ([`ssim`]: Wang et al.'s, 11×11 Gaussian window, on luma), MAE
+//!   and a false-colour difference image.
 //!
 //! UV convention: glTF's (`v` down, row 0 of the image at `v = 0`); OBJ `v` is flipped on load.
 //!
@@ -35,9 +36,10 @@
 //!                 [--sky V] [--sky-gradient] [--sun AZ,EL,INTENSITY] [--env FILE.hdr]
 //!                 [--ggx | --lambert] [--tonemap clamp|aces] [--exposure K]
 //!                 [--aov albedo [--aov-background black|sky]] [--threads N]
-//!                 [--print-camera] [--quiet]
+//!                 [--print-camera] [--quiet | -v]
 //! sdf-view render --scene scenes/NAME.toml [any option above overrides the file]
 //! sdf-view compare A.png B.png [--diff OUT.png] [--diff-max V]   # PNG, JPEG or EXR
+//!                  [--min-psnr DB] [--min-ssim S]                 # exit 1 below them
 //! ```
 //!
 //! Defaults: 512×512, 64 spp, 8 bounces, seed 0, orbit camera at azimuth 35°, elevation 20°,
@@ -59,8 +61,10 @@ pub mod load;
 pub mod reference;
 pub mod sampler;
 pub mod scene;
+mod simd;
+pub mod ssim;
 pub mod texture;
-pub mod traverse;
+mod traverse;
 
 pub use accel::{Ray, Scene, SurfaceInteraction};
 pub use camera::Camera;

@@ -1,0 +1,586 @@
+//! `sdf-view render`: the raw [`RenderArgs`] become [`Settings`] (the scene file merged in,
+//! every check that needs no model made), then [`run`] goes through short named steps.
+
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
+
+use anyhow::{Context, Result, bail};
+use glam::Vec3;
+
+use sdf_io::{Access, OutputSet};
+use sdf_view::scene::SceneFile;
+use sdf_view::{
+    Albedo, BakedAlbedo, Camera, Film, GgxMode, Lights, LoadOptions, Model, ReferenceAlbedo,
+    RenderSettings, Scene, Sky, Sun, Tonemap,
+};
+
+use super::args::{Aov, AovBackground, RenderArgs};
+
+/// The largest image side.
+const MAX_SIDE: u32 = 65_536;
+/// The most samples per pixel.
+const MAX_SPP: u32 = 1 << 20;
+/// The most worker threads.
+const MAX_THREADS: usize = 1024;
+
+/// Where the camera stands.
+enum View {
+    /// `--look-from` (and `--look-at`, default the model's centre, and `--up`).
+    LookAt {
+        from: Vec3,
+        at: Option<Vec3>,
+        up: Vec3,
+    },
+    /// The orbit framing of the model's bounds.
+    Orbit { azimuth: f32, elevation: f32 },
+}
+
+/// A render, the command line over the scene file over the defaults, checked.
+pub struct Settings {
+    access: Access,
+    model: PathBuf,
+    output: PathBuf,
+    texture: Option<PathBuf>,
+    reference: Option<PathBuf>,
+    env: Option<PathBuf>,
+    width: u32,
+    height: u32,
+    render: RenderSettings,
+    threads: Option<usize>,
+    view: View,
+    fov: f32,
+    sky_scale: f32,
+    sky_gradient: bool,
+    sun: Option<Sun>,
+    aov: Option<Aov>,
+    aov_background: AovBackground,
+    tonemap: Tonemap,
+    exposure: f32,
+    print_camera: bool,
+    quiet: bool,
+    verbose: bool,
+}
+
+impl Settings {
+    /// Reads the scene file (if any) and checks every value, in the order of the steps that
+    /// use them; files named are only opened by those steps.
+    pub fn new(args: RenderArgs) -> Result<Settings> {
+        let access = if args.allow_outside_paths {
+            Access::Anywhere
+        } else {
+            Access::Confined
+        };
+        let file = read_scene_file(&args, access)?;
+        let f = file.clone().unwrap_or_default();
+        let paths = Paths::new(&args, file.as_ref(), &f)?;
+        let (width, height) = image_size(&args, &f)?;
+        let spp = samples(&args, &f)?;
+        if args.threads.is_some_and(|t| t > MAX_THREADS) {
+            bail!("--threads must be at most {MAX_THREADS}");
+        }
+        let (view, fov) = camera_view(&args, &f)?;
+        let (tonemap, exposure) = display(&args, &f)?;
+        let (sky_scale, sun) = sky_and_sun(&args, &f)?;
+        Ok(Settings {
+            access,
+            model: paths.model,
+            output: paths.output,
+            texture: paths.texture,
+            reference: paths.reference,
+            env: paths.env,
+            width,
+            height,
+            render: RenderSettings {
+                spp,
+                max_depth: args.max_depth.or(f.max_depth).unwrap_or(8),
+                seed: args.seed.or(f.render_seed).unwrap_or(0),
+                ggx: ggx_mode(&args, &f),
+                ..RenderSettings::default()
+            },
+            threads: args.threads,
+            view,
+            fov,
+            sky_scale,
+            sky_gradient: args.sky_gradient || f.lights.sky_gradient == Some(true),
+            sun,
+            aov: args.aov,
+            aov_background: args.aov_background,
+            tonemap,
+            exposure,
+            print_camera: args.print_camera,
+            quiet: args.quiet,
+            verbose: args.verbose,
+        })
+    }
+}
+
+/// The `--scene` file, with a warning for keys it does not know.
+fn read_scene_file(args: &RenderArgs, access: Access) -> Result<Option<SceneFile>> {
+    let Some(p) = &args.scene else {
+        return Ok(None);
+    };
+    let file = SceneFile::load(p, access)?;
+    if !file.extra.is_empty() && !args.quiet {
+        let keys: Vec<&str> = file.extra.keys().map(|k| k.as_str()).collect();
+        eprintln!(
+            "sdf-view: warning: unknown scene keys ignored: {}",
+            keys.join(", ")
+        );
+    }
+    Ok(Some(file))
+}
+
+/// The files a render reads and writes: the command line's as given, the scene file's
+/// resolved in its folder.
+struct Paths {
+    model: PathBuf,
+    output: PathBuf,
+    texture: Option<PathBuf>,
+    reference: Option<PathBuf>,
+    env: Option<PathBuf>,
+}
+
+impl Paths {
+    fn new(args: &RenderArgs, file: Option<&SceneFile>, f: &SceneFile) -> Result<Paths> {
+        let model = args
+            .model
+            .clone()
+            .map(Ok)
+            .or_else(|| file.map(|f| f.input("model", &f.model)))
+            .transpose()?
+            .context("no model given (pass MODEL or --scene)")?;
+        if let Some(name) = model.to_str().and_then(|p| p.strip_prefix("builtin:")) {
+            bail!(
+                "`builtin:{name}` is generated by sdf-bake: bake it first (sdf-bake builtin:{name} --preset NAME) and pass the .glb it writes as MODEL"
+            );
+        }
+        let output = args
+            .output
+            .clone()
+            .map(Ok)
+            .or(f.output.as_ref().map(|p| f.output_path(p)))
+            .transpose()?
+            .unwrap_or_else(|| PathBuf::from("render.png"));
+        let input = |what: &str, arg: &Option<PathBuf>, scene: &Option<PathBuf>| match (arg, scene)
+        {
+            (Some(a), _) => Ok(Some(a.clone())),
+            (None, Some(s)) => f.input(what, s).map(Some),
+            (None, None) => Ok(None),
+        };
+        let paths = Paths {
+            texture: input("texture", &args.texture, &f.texture)?,
+            reference: input("reference", &args.reference, &f.reference)?,
+            env: input("environment map", &args.env, &f.lights.env)?,
+            model,
+            output,
+        };
+        check_output(
+            &paths.output,
+            &[
+                Some(&paths.model),
+                args.scene.as_ref(),
+                paths.texture.as_ref(),
+                paths.reference.as_ref(),
+                paths.env.as_ref(),
+            ],
+        )?;
+        Ok(paths)
+    }
+}
+
+fn image_size(args: &RenderArgs, f: &SceneFile) -> Result<(u32, u32)> {
+    let width = args.width.or(f.width).unwrap_or(512);
+    let height = args.height.or(f.height).unwrap_or(512);
+    use sdf_view::film::MAX_PIXELS;
+    if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
+        bail!(
+            "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
+        );
+    }
+    Ok((width, height))
+}
+
+fn samples(args: &RenderArgs, f: &SceneFile) -> Result<u32> {
+    let spp = args.spp.or(f.spp).unwrap_or(64);
+    if spp == 0 {
+        bail!("--spp must be at least 1");
+    }
+    if spp > MAX_SPP {
+        bail!("--spp must be at most {MAX_SPP}");
+    }
+    Ok(spp)
+}
+
+/// Explicit look-from/look-at, else the orbit framing; and the vertical field of view.
+fn camera_view(args: &RenderArgs, f: &SceneFile) -> Result<(View, f32)> {
+    let azimuth = args.azimuth.or(f.camera.azimuth);
+    let elevation = args.elevation.or(f.camera.elevation);
+    let fov = args.fov.or(f.camera.fov);
+    for (name, value) in [("azimuth", azimuth), ("elevation", elevation), ("fov", fov)] {
+        if value.is_some_and(|v| !v.is_finite()) {
+            bail!("{name} must be a finite number of degrees");
+        }
+    }
+    let look_from = args.look_from.or(f.camera.look_from.map(Vec3::from_array));
+    let look_at = args.look_at.or(f.camera.look_at.map(Vec3::from_array));
+    let up = args.up.or(f.camera.up.map(Vec3::from_array));
+    // The command line parses only finite vectors; scene files must hold to the same.
+    for (name, v) in [("look-from", look_from), ("look-at", look_at), ("up", up)] {
+        if v.is_some_and(|v| !v.is_finite()) {
+            bail!("camera {name} must be three finite numbers");
+        }
+    }
+    let view = match (look_from, look_at) {
+        (Some(from), at) => View::LookAt {
+            from,
+            at,
+            up: up.unwrap_or(Vec3::Y),
+        },
+        (None, Some(_)) => bail!("--look-at needs --look-from"),
+        (None, None) => View::Orbit {
+            azimuth: azimuth.unwrap_or(35.0),
+            elevation: elevation.unwrap_or(20.0),
+        },
+    };
+    Ok((view, fov.unwrap_or(40.0)))
+}
+
+fn ggx_mode(args: &RenderArgs, f: &SceneFile) -> GgxMode {
+    if args.lambert {
+        GgxMode::Never
+    } else if args.ggx {
+        GgxMode::Always
+    } else {
+        match f.ggx {
+            Some(true) => GgxMode::Always,
+            Some(false) => GgxMode::Never,
+            None => GgxMode::Auto,
+        }
+    }
+}
+
+/// Tone map and exposure of the PNG output.
+fn display(args: &RenderArgs, f: &SceneFile) -> Result<(Tonemap, f32)> {
+    let tonemap = match args.tonemap {
+        Some(t) => t,
+        None => match &f.tonemap {
+            Some(s) => s.parse().map_err(anyhow::Error::msg)?,
+            None => Tonemap::Clamp,
+        },
+    };
+    let exposure = args.exposure.or(f.exposure).unwrap_or(1.0);
+    if !(exposure.is_finite() && exposure > 0.0) {
+        bail!("exposure must be a finite number > 0, not {exposure}");
+    }
+    Ok((tonemap, exposure))
+}
+
+/// The sky's scale and the sun (the environment map is read by [`light`]).
+fn sky_and_sun(args: &RenderArgs, f: &SceneFile) -> Result<(f32, Option<Sun>)> {
+    let sky_scale = args.sky.or(f.lights.sky).unwrap_or(1.0);
+    if !(sky_scale >= 0.0 && sky_scale.is_finite()) {
+        bail!("--sky must be a finite value >= 0");
+    }
+    let sun = args
+        .sun
+        .map(|v| v.to_array())
+        .or(f.lights.sun.map(|s| s.values()));
+    if sun
+        .is_some_and(|[az, el, i]| !(az.is_finite() && el.is_finite() && i.is_finite() && i >= 0.0))
+    {
+        bail!("sun must be a finite azimuth, elevation and intensity >= 0");
+    }
+    Ok((
+        sky_scale,
+        sun.map(|[az, el, i]| Sun::from_angles(az, el, i)),
+    ))
+}
+
+/// The render's output must be a `.png` or `.exr` in an existing folder, and none of its inputs.
+fn check_output(path: &Path, inputs: &[Option<&PathBuf>]) -> Result<()> {
+    let planned = [sdf_io::Planned {
+        option: "-o",
+        path: path.to_path_buf(),
+        extensions: &["png", "exr"],
+    }];
+    let inputs: Vec<&Path> = inputs.iter().flatten().map(|p| p.as_path()).collect();
+    OutputSet::check(&planned, &inputs)?;
+    Ok(())
+}
+
+/// Messages on stderr: warnings unless `--quiet`, stage details with `--verbose`.
+struct Log {
+    quiet: bool,
+    verbose: bool,
+}
+
+impl Log {
+    fn warn(&self, message: std::fmt::Arguments) {
+        if !self.quiet {
+            eprintln!("sdf-view: warning: {message}");
+        }
+    }
+
+    fn detail(&self, message: std::fmt::Arguments) {
+        if self.verbose {
+            eprintln!("sdf-view: {message}");
+        }
+    }
+}
+
+fn ms(d: Duration) -> f64 {
+    d.as_secs_f64() * 1e3
+}
+
+/// `sdf-view render`.
+pub fn run(args: RenderArgs) -> Result<()> {
+    let s = Settings::new(args)?;
+    let log = Log {
+        quiet: s.quiet,
+        verbose: s.verbose,
+    };
+    let pool = thread_pool(s.threads)?;
+    let t0 = Instant::now();
+    let scene = load_scene(&s, &pool, &log)?;
+    let load_time = t0.elapsed();
+    let reference = load_reference(&s, &scene)?;
+    let camera = frame_camera(&s, &scene, &log)?;
+    let lights = light(&s, &log)?;
+    let albedo: &dyn Albedo = match &reference {
+        Some(r) => r,
+        None => &BakedAlbedo,
+    };
+    let t1 = Instant::now();
+    let film = trace(&s, &pool, &scene, &camera, &lights, albedo, &log);
+    let render_time = t1.elapsed();
+    write_image(&s, &film, &log)?;
+    let threads = pool.current_num_threads();
+    let reference = reference.is_some();
+    summary(
+        &s,
+        &scene,
+        &film,
+        reference,
+        [load_time, render_time],
+        threads,
+        &log,
+    );
+    Ok(())
+}
+
+/// The one-line summary (unless `--quiet`) and what went wrong in the samples.
+fn summary(
+    s: &Settings,
+    scene: &Scene,
+    film: &Film,
+    reference: bool,
+    [load_time, render_time]: [Duration; 2],
+    threads: usize,
+    log: &Log,
+) {
+    if !s.quiet {
+        eprintln!(
+            "sdf-view: {} triangles, load+BVH {:.0} ms (BVH {:.1} ms), render {:.2} s ({} spp, {} threads){} -> {}",
+            scene.model.triangles.len(),
+            ms(load_time),
+            ms(scene.build_time),
+            render_time.as_secs_f64(),
+            s.render.spp,
+            threads,
+            if reference { ", reference pattern" } else { "" },
+            s.output.display()
+        );
+    }
+    if film.non_finite_samples > 0 {
+        log.warn(format_args!(
+            "{} non-finite samples dropped",
+            film.non_finite_samples
+        ));
+    }
+}
+
+/// obvhs's CWBVH conversion recurses once per tree level, and PLOC can make chains as deep
+/// as a run of nested boxes (30 000 nested triangles overflowed 2 MiB): a deep stack costs
+/// address space only, pages are touched as used.
+fn thread_pool(threads: Option<usize>) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads.unwrap_or(0))
+        .stack_size(512 << 20)
+        .build()
+        .context("thread pool")
+}
+
+/// The model, loaded, and its BVH.
+fn load_scene(s: &Settings, pool: &rayon::ThreadPool, log: &Log) -> Result<Scene> {
+    let t0 = Instant::now();
+    let options = LoadOptions {
+        texture: s.texture.clone(),
+        access: s.access,
+    };
+    let model = Model::load(&s.model, &options)?;
+    for w in &model.warnings {
+        log.warn(format_args!("{}: {w}", s.model.display()));
+    }
+    log.detail(format_args!(
+        "load {}: {} triangles, {} materials, {} textures: {:.0} ms",
+        s.model.display(),
+        model.triangles.len(),
+        model.materials.len(),
+        model.textures.len(),
+        ms(t0.elapsed())
+    ));
+    let scene = pool.install(|| Scene::new(model));
+    if scene.duplicates_dropped > 0 {
+        log.warn(format_args!(
+            "{}: {} duplicate triangles (same corners and material as another) dropped",
+            s.model.display(),
+            scene.duplicates_dropped
+        ));
+    }
+    let b = &scene.bounds;
+    log.detail(format_args!(
+        "BVH: {} triangles, {} CWBVH nodes ({:.1} MiB with the triangles), bounds {:?} to {:?}: {:.1} ms",
+        scene.model.triangles.len(),
+        scene.bvh_nodes(),
+        scene.bvh_bytes() as f64 / (1 << 20) as f64,
+        b.min.to_array(),
+        b.max.to_array(),
+        ms(scene.build_time)
+    ));
+    Ok(scene)
+}
+
+/// The texture state whose pattern replaces the texture, checked against the model.
+fn load_reference(s: &Settings, scene: &Scene) -> Result<Option<ReferenceAlbedo>> {
+    let Some(p) = &s.reference else {
+        return Ok(None);
+    };
+    let reference = ReferenceAlbedo::load(p)?;
+    reference.check_fits(scene, p)?;
+    Ok(Some(reference))
+}
+
+fn frame_camera(s: &Settings, scene: &Scene, log: &Log) -> Result<Camera> {
+    let camera = match s.view {
+        View::LookAt { from, at, up } => {
+            let at = at.unwrap_or(scene.bounds.centre());
+            Camera::look_at(from, at, up, s.fov, s.width, s.height)?
+        }
+        View::Orbit { azimuth, elevation } => {
+            Camera::framed(&scene.bounds, azimuth, elevation, s.fov, s.width, s.height)?
+        }
+    };
+    if s.print_camera {
+        println!("{}", camera.describe());
+    }
+    log.detail(format_args!("camera: {}", camera.describe()));
+    Ok(camera)
+}
+
+fn light(s: &Settings, log: &Log) -> Result<Lights> {
+    let sky = if let Some(env) = &s.env {
+        let t0 = Instant::now();
+        let sky = Sky::environment(env, s.sky_scale)?;
+        log.detail(format_args!(
+            "environment {}: {:.0} ms",
+            env.display(),
+            ms(t0.elapsed())
+        ));
+        sky
+    } else if s.sky_gradient {
+        Sky::Gradient { scale: s.sky_scale }
+    } else {
+        Sky::Constant(Vec3::splat(s.sky_scale))
+    };
+    log.detail(format_args!(
+        "lights: {} sky × {}, {}",
+        match sky {
+            Sky::Constant(_) => "constant",
+            Sky::Gradient { .. } => "gradient",
+            Sky::Environment { .. } => "environment",
+        },
+        s.sky_scale,
+        match &s.sun {
+            Some(sun) => format!(
+                "sun towards {:?}, irradiance {}",
+                sun.dir.to_array(),
+                sun.radiance.x
+            ),
+            None => "no sun".into(),
+        }
+    ));
+    Ok(Lights { sky, sun: s.sun })
+}
+
+/// Radiance (with a progress bar) or the albedo AOV.
+fn trace(
+    s: &Settings,
+    pool: &rayon::ThreadPool,
+    scene: &Scene,
+    camera: &Camera,
+    lights: &Lights,
+    albedo: &dyn Albedo,
+    log: &Log,
+) -> Film {
+    let t0 = Instant::now();
+    let film = match s.aov {
+        Some(Aov::Albedo) => {
+            let bg = matches!(s.aov_background, AovBackground::Sky).then_some(lights);
+            pool.install(|| {
+                sdf_view::render_albedo_samples(
+                    scene,
+                    camera,
+                    albedo,
+                    bg,
+                    s.render.spp,
+                    s.render.seed,
+                )
+            })
+        }
+        None => {
+            let bar = if s.quiet {
+                indicatif::ProgressBar::hidden()
+            } else {
+                indicatif::ProgressBar::new(s.height as u64)
+            };
+            let tick = || bar.inc(1);
+            let film = pool.install(|| {
+                sdf_view::render(scene, camera, lights, albedo, &s.render, Some(&tick))
+            });
+            bar.finish_and_clear();
+            film
+        }
+    };
+    let time = t0.elapsed().as_secs_f64();
+    log.detail(format_args!(
+        "render: {}×{}, {} spp, max depth {}, seed {}, {} traversal: {time:.2} s ({:.2} M samples/s)",
+        s.width,
+        s.height,
+        s.render.spp,
+        s.render.max_depth,
+        s.render.seed,
+        scene.traversal(),
+        s.width as f64 * s.height as f64 * s.render.spp as f64 / time.max(1e-9) / 1e6
+    ));
+    film
+}
+
+/// PNG (tone-mapped, exposed) or EXR, through the atomic writer.
+fn write_image(s: &Settings, film: &Film, log: &Log) -> Result<()> {
+    let t0 = Instant::now();
+    // The albedo AOV is reflectance, not radiance: never tone-mapped or exposed.
+    let (tonemap, exposure) = if s.aov.is_some() {
+        (Tonemap::Clamp, 1.0)
+    } else {
+        (s.tonemap, s.exposure)
+    };
+    let mut set = OutputSet::new("sdf-view");
+    film.write(&mut set, &s.output, tonemap, exposure)?;
+    set.commit()?;
+    log.detail(format_args!(
+        "write {}: {:.0} ms",
+        s.output.display(),
+        ms(t0.elapsed())
+    ));
+    Ok(())
+}
