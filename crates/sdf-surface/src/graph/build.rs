@@ -1,0 +1,396 @@
+//! Construction of the graph: refinement, Voronoi labelling, dual faces, repair and the
+//! insertion of points left without a face (steps 1–4 of the module documentation).
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use super::locate::{FacePlane, LANES, PlaneBlock};
+use super::repair::{canonical, census, repair};
+use super::voronoi::{adopt_unreached, voronoi};
+use super::{ComponentEuler, GraphStats, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph, edge_key};
+use crate::error::{Error, Result};
+use crate::mesh::{NONE, TriMesh};
+use crate::patch::Patches;
+use crate::refine::{Refinement, clamp_bary, descend, refine};
+use crate::relax::SurfacePoint;
+
+/// Most (points without a face × faces) the insertion of left-out points may scan.
+const MAX_INSERT_WORK: u64 = 2_000_000_000;
+/// A point left without a face on an open patch is inserted into the nearest face of its
+/// patch only when that face's corners are at most this many spacings away (the median
+/// edge is about 1.1 spacings, and the targets allow 3 medians).
+const INSERT_REACH: f32 = 3.0;
+/// Restarts of the repair with wider clearing when it changed the topology.
+const MAX_WIDEN: usize = 3;
+/// One repair attempt: the faces, and the faces removed and added in how many rounds.
+type Attempt = (Vec<[u32; 3]>, usize, usize, usize);
+
+/// Barycentrics of the projection of `p` onto the plane of triangle `[a, b, c]`, and the
+/// signed distance to the plane (`None` for a degenerate triangle).
+#[inline]
+fn project(p: Vec3, [a, b, c]: [Vec3; 3]) -> Option<([f32; 3], f32)> {
+    let (e1, e2, d) = (b - a, c - a, p - a);
+    let n = e1.cross(e2);
+    let nn = n.length_squared();
+    if nn <= 0.0 || !nn.is_finite() {
+        return None;
+    }
+    // Sub-triangle areas against the normal give the barycentrics of the projected point.
+    let v = d.cross(e2).dot(n) / nn;
+    let w = e1.cross(d).dot(n) / nn;
+    let h = d.dot(n) / nn.sqrt();
+    Some(([1.0 - v - w, v, w], h))
+}
+
+/// The refinement for points `spacing` apart, with a coarser target edge where the
+/// budget ([`REFINE_BUDGET`]) needs it.
+fn refine_within_budget(
+    mesh: &Patches,
+    spacing: f32,
+    points: &[(u32, [f32; 3])],
+) -> Result<Refinement> {
+    let max_triangles = REFINE_BUDGET.saturating_mul(points.len() + mesh.triangle_count());
+    let longest = mesh
+        .triangles
+        .iter()
+        .flat_map(|t| {
+            let [a, b, c] = t.map(|v| mesh.positions[v as usize]);
+            [a.distance(b), b.distance(c), c.distance(a)]
+        })
+        .fold(0.0f32, f32::max);
+    let mut edge = REFINE_EDGE * spacing;
+    loop {
+        if let Some(r) = refine(mesh, edge, points, max_triangles) {
+            return Ok(r);
+        }
+        // Past the longest input edge a longer target changes nothing.
+        if edge >= longest || !edge.is_finite() {
+            return Err(Error::RefinementTooLarge {
+                points: points.len(),
+                triangles: mesh.triangle_count(),
+                budget: max_triangles,
+            });
+        }
+        edge *= 2.0;
+    }
+}
+
+impl SurfaceGraph {
+    /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
+    /// triangle is not in the mesh, or the graph cannot be built as a mesh.
+    pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
+        if points.is_empty() {
+            return Err(Error::TooFewPoints(0));
+        }
+        if points.len() >= NONE as usize {
+            return Err(Error::TooLarge(points.len()));
+        }
+        let nt = mesh.triangle_count();
+        for (i, p) in points.iter().enumerate() {
+            if p.triangle as usize >= nt {
+                return Err(Error::PointOutOfRange {
+                    point: i,
+                    triangle: p.triangle,
+                    triangle_count: nt,
+                });
+            }
+            if !p.bary.iter().all(|b| b.is_finite()) {
+                return Err(Error::InvalidParameter(
+                    "surface point barycentrics must be finite",
+                ));
+            }
+        }
+        let np = points.len();
+        let spacing = crate::hexagonal_spacing(mesh.total_area(), np);
+        let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
+        // The input's Euler characteristics on the other core while the refinement runs.
+        let patches = Patches::new(mesh);
+        let (input, r) = rayon::join(
+            || patches.euler(),
+            || refine_within_budget(&patches, spacing, &on_input),
+        );
+        let r = r?;
+        let pos: Vec<Vec3> = points
+            .iter()
+            .map(|p| {
+                let [a, b, c] = mesh.corners(p.triangle);
+                let w = clamp_bary(p.bary);
+                a * w[0] + b * w[1] + c * w[2]
+            })
+            .collect();
+        let seeds: Vec<(u32, Vec3)> = points
+            .iter()
+            .zip(&pos)
+            .map(|(p, &x)| (descend(&r.tree, p.triangle, p.bary).0, x))
+            .collect();
+        // Dual faces come from the search's owners only; `owner` (what `locate` reads)
+        // also covers what the search did not reach.
+        let reached = voronoi(&r, &seeds);
+        let mut owner = reached.clone();
+        adopt_unreached(&mut owner, &r.positions, &pos, spacing);
+
+        let mut owned = vec![false; np];
+        let mut border_point = vec![false; np];
+        for (v, &o) in reached.iter().enumerate() {
+            if o != NONE {
+                owned[o as usize] = true;
+                border_point[o as usize] |= r.border[v];
+            }
+        }
+        let empty_cells = owned.iter().filter(|&&o| !o).count();
+
+        let mut faces: Vec<[u32; 3]> = r
+            .triangles
+            .par_iter()
+            .filter_map(|t| {
+                let o = t.map(|v| reached[v as usize]);
+                (o[0] != o[1] && o[1] != o[2] && o[0] != o[2] && !o.contains(&NONE))
+                    .then(|| canonical(o))
+            })
+            .collect();
+        drop(reached);
+        faces.par_sort_unstable();
+        faces.dedup();
+        let dual_faces = faces.len();
+        let dual_defects = {
+            let c = census(&faces, Some(&border_point));
+            c.overloaded + c.flipped + c.open - c.allowed_open
+        };
+
+        // The repair can still change the topology where several broken spots lie close
+        // together on a thin part; then it starts over from the dual faces, clearing a wider
+        // neighbourhood of every broken face.
+        let dual = faces;
+        // Only closed patches count: on an open one, holes smaller than the spacing (a
+        // slit, a missing face) cannot appear in the graph, so its Euler characteristic is
+        // out of reach and widening the repair would only clear more.
+        let mut closed = vec![true; patches.count];
+        for (t, adj) in patches.adjacency.iter().enumerate() {
+            if adj.contains(&NONE) {
+                closed[patches.patch[t] as usize] = false;
+            }
+        }
+        let mut widen = 0;
+        // The attempt whose closed patches' Euler characteristics are closest to the
+        // input's, first found first: an input whose own characteristic no graph can have (two sheets pinched at
+        // one vertex, say) must not be repaired ever wider until little is left.
+        let mut best: Option<(i64, Attempt)> = None;
+        let (faces, removed, added, rounds) = loop {
+            let mut faces = dual.clone();
+            let (mut removed, mut added, mut rounds) =
+                repair(&mut faces, &pos, &border_point, widen);
+            // Points left out: insert each into the nearest face (1→3 split), then tidy up.
+            let mut in_face = vec![false; np];
+            for t in &faces {
+                for &v in t {
+                    in_face[v as usize] = true;
+                }
+            }
+            // Each insertion scans the faces: far too many points without one (a hostile
+            // state piling points up) would take hours.
+            let missing = in_face.iter().filter(|&&x| !x).count();
+            if missing as u64 * faces.len() as u64 > MAX_INSERT_WORK {
+                return Err(Error::GraphMesh(format!(
+                    "{missing} of {np} points have no face (are many points piled up in one place?)"
+                )));
+            }
+            let mut inserted = false;
+            for i in 0..np {
+                if in_face[i] {
+                    continue;
+                }
+                let comp = patches.patch[points[i].triangle as usize];
+                let best = faces
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, t)| patches.patch[points[t[0] as usize].triangle as usize] == comp)
+                    .filter_map(|(f, t)| {
+                        // Nearest face by true distance to its clamped projection (a plane far
+                        // away may pass close to the point).
+                        let corners = t.map(|v| pos[v as usize]);
+                        let (b, _) = project(pos[i], corners)?;
+                        let b = clamp_bary(b);
+                        let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
+                        Some((f, q.distance(pos[i])))
+                    })
+                    .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                // On an open patch, a face farther off (from a strip narrower than a cell,
+                // whose chain of cells makes no face) would join the point to it by edges
+                // across the air: the point stays without a face, for the fitting to drop.
+                // Closed patches keep every point (their topology is the target, and thin
+                // tubes get points from the fitting instead).
+                let reach = INSERT_REACH * spacing;
+                let near = |f: usize| {
+                    closed[comp as usize]
+                        || faces[f]
+                            .iter()
+                            .all(|&v| pos[v as usize].distance(pos[i]) <= reach)
+                };
+                if let Some((f, _)) = best.filter(|&(f, _)| near(f)) {
+                    let [a, b, c] = faces[f];
+                    let v = i as u32;
+                    faces[f] = [a, b, v];
+                    faces.push([b, c, v]);
+                    faces.push([c, a, v]);
+                    added += 2;
+                    inserted = true;
+                }
+            }
+            if inserted {
+                let (r2, a2, n2) = repair(&mut faces, &pos, &border_point, widen);
+                removed += r2;
+                added += a2;
+                rounds += n2;
+            }
+            let mismatch: i64 = {
+                let mut in_face = vec![false; np];
+                for t in &faces {
+                    for &v in t {
+                        in_face[v as usize] = true;
+                    }
+                }
+                component_euler(&patches.patch, &input, points, &faces, &in_face)
+                    .iter()
+                    .filter(|c| closed[c.component as usize])
+                    .map(|c| (c.input - c.graph).abs())
+                    .sum()
+            };
+            let done = mismatch == 0 || !(removed > 0 || inserted);
+            if best.as_ref().is_none_or(|(m, _)| mismatch < *m) {
+                best = Some((mismatch, (faces, removed, added, rounds)));
+            }
+            if done || widen == MAX_WIDEN {
+                break best.expect("set above").1;
+            }
+            widen += 1;
+        };
+        let mut faces = faces;
+        // A stable order makes the face numbering independent of how the repair went.
+        for f in &mut faces {
+            *f = canonical(*f);
+        }
+        faces.sort_unstable();
+        if faces.is_empty() {
+            // Seen on a fold whose two sides are wound oppositely: no texture could be
+            // evaluated anywhere, so say so here rather than bake nothing.
+            return Err(Error::GraphMesh(
+                "no triangle of the graph survived its repair (is the model wound consistently?)"
+                    .into(),
+            ));
+        }
+
+        // Valences and per-component Euler characteristics; the mesh is built meanwhile.
+        let mut in_face = vec![false; np];
+        for t in &faces {
+            for &v in t {
+                in_face[v as usize] = true;
+            }
+        }
+        let ((c, components), graph) = rayon::join(
+            || {
+                let c = census(&faces, None);
+                (
+                    c,
+                    component_euler(&patches.patch, &input, points, &faces, &in_face),
+                )
+            },
+            || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
+        );
+        let graph = graph.map_err(|e| Error::GraphMesh(e.to_string()))?;
+        let isolated_points = in_face.iter().filter(|&&x| !x).count();
+        let mut valence_histogram = vec![0usize; 16];
+        for v in 0..np as u32 {
+            let k = graph.neighbors(v).len().min(15);
+            valence_histogram[k] += 1;
+        }
+
+        let stats = GraphStats {
+            points: np,
+            refinement_levels: r.depth,
+            refined_vertices: r.positions.len(),
+            refined_triangles: r.triangles.len(),
+            empty_cells,
+            dual_faces,
+            dual_defects,
+            removed_faces: removed,
+            added_faces: added,
+            repair_rounds: rounds,
+            isolated_points,
+            faces: faces.len(),
+            edges: c.edges,
+            open_edges: c.open,
+            overloaded_edges: c.overloaded,
+            flipped_edges: c.flipped,
+            components,
+            valence_histogram,
+        };
+        let planes: Vec<FacePlane> = faces
+            .par_iter()
+            .map(|t| FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane::DEGENERATE))
+            .collect();
+        let mut fan_start = Vec::with_capacity(np + 1);
+        let mut fan_blocks = Vec::with_capacity(np + np / 8);
+        fan_start.push(0);
+        for v in 0..np as u32 {
+            for chunk in graph.vertex_faces(v).chunks(LANES) {
+                fan_blocks.push(PlaneBlock::new(chunk, &planes));
+            }
+            fan_start.push(fan_blocks.len() as u32);
+        }
+        Ok(SurfaceGraph {
+            planes,
+            fan_start,
+            fan_blocks,
+            mesh: graph,
+            points: points.to_vec(),
+            roots: r.roots(),
+            tree: r.tree,
+            refined: r.triangles,
+            refined_pos: r.positions,
+            owner,
+            stats,
+        })
+    }
+}
+
+/// Euler characteristic of every patch (`comp`: patch of every triangle) holding points,
+/// for the input (`input`, from [`Patches::euler`]) and for the graph over its points.
+fn component_euler(
+    comp: &[u32],
+    input: &[i64],
+    points: &[SurfacePoint],
+    faces: &[[u32; 3]],
+    in_face: &[bool],
+) -> Vec<ComponentEuler> {
+    let nc = input.len();
+    // Graph.
+    let pc = |v: u32| comp[points[v as usize].triangle as usize];
+    let mut graph = vec![0i64; nc];
+    let mut has = vec![false; nc];
+    for (v, p) in points.iter().enumerate() {
+        has[comp[p.triangle as usize] as usize] = true;
+        if in_face[v] {
+            graph[comp[p.triangle as usize] as usize] += 1;
+        }
+    }
+    for t in faces {
+        graph[pc(t[0]) as usize] += 1;
+    }
+    let mut gedges: Vec<u64> = faces
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| edge_key(t[k], t[(k + 1) % 3])))
+        .collect();
+    gedges.sort_unstable();
+    gedges.dedup();
+    for e in gedges {
+        graph[pc((e >> 32) as u32) as usize] -= 1;
+    }
+    (0..nc)
+        .filter(|&c| has[c])
+        .map(|c| ComponentEuler {
+            component: c as u32,
+            input: input[c],
+            graph: graph[c],
+        })
+        .collect()
+}

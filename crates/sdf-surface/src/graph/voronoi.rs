@@ -1,0 +1,381 @@
+//! The Voronoi labelling of the refined mesh (step 2): a label-correcting search over
+//! [`NeighbourRows`], run on two halves at once, and the adoption of unreached vertices.
+
+use glam::Vec3;
+use rayon::prelude::*;
+
+use crate::mesh::NONE;
+use crate::refine::Refinement;
+
+/// Multi-source Dijkstra: the nearest point (along refined edges, 3D lengths) of every
+/// refined vertex. Ties go to the lower point index, so the result is deterministic: it is
+/// the least fixed point of `(d, o)(v) = min(seed(v), min_u (d(u) + |uv|, o(u)))`, which any
+/// label-correcting order reaches. That is what makes it parallel: the two halves of the
+/// mesh either side of a median plane are searched at once, each on its own, and a second
+/// search from the cut corrects the vertices that the other half reaches sooner (a band a
+/// cell or so wide).
+pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
+    let n = r.positions.len();
+    // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
+    // arrays, so the inner loop reads neighbours without going through the triangles.
+    let mut noff = vec![0u32; n + 1];
+    for t in &r.triangles {
+        for &v in t {
+            noff[v as usize + 1] += 2;
+        }
+    }
+    for v in 0..n {
+        noff[v + 1] += noff[v];
+    }
+    let mut fill = noff.clone();
+    let mut twice = vec![0u32; noff[n] as usize];
+    for &[a, b, c] in &r.triangles {
+        for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+            let at = fill[v as usize] as usize;
+            twice[at] = x;
+            twice[at + 1] = y;
+            fill[v as usize] += 2;
+        }
+    }
+    // Inside a surface every edge came twice, from both its triangles.
+    let (mut off, mut nbr, mut len) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
+    off.push(0u32);
+    let mut row = Vec::new();
+    for v in 0..n {
+        row.clear();
+        row.extend_from_slice(&twice[noff[v] as usize..noff[v + 1] as usize]);
+        row.sort_unstable();
+        row.dedup();
+        let pv = r.positions[v];
+        nbr.extend_from_slice(&row);
+        len.extend(row.iter().map(|&u| pv.distance(r.positions[u as usize])));
+        off.push(nbr.len() as u32);
+    }
+    drop(twice);
+    // Buckets of the search's queue: half the mean edge, so that most relaxations land in
+    // a later bucket.
+    let mean = len.iter().map(|&l| l as f64).sum::<f64>() / len.len().max(1) as f64;
+    let rows = NeighbourRows {
+        pos: &r.positions,
+        off: &off,
+        nbr: &nbr,
+        len: &len,
+        bucket: (0.5 * mean) as f32,
+    };
+    let mut label = Labels {
+        dist: vec![f32::INFINITY; n],
+        owner: vec![NONE; n],
+    };
+    let mut seeded = Vec::with_capacity(3 * seeds.len());
+    for (i, &(ft, p)) in seeds.iter().enumerate() {
+        for c in r.triangles[ft as usize] {
+            if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                seeded.push(c);
+            }
+        }
+    }
+    let upper = upper_half(&r.positions);
+    let halves = [false, true].map(|side| {
+        seeded
+            .iter()
+            .copied()
+            .filter(|&v| upper[v as usize] == side)
+            .collect::<Vec<u32>>()
+    });
+    let search_half = |side: bool, starts: &[u32]| {
+        let mut own = label.clone();
+        rows.settle(&mut own, starts, |v| upper[v as usize] == side);
+        own
+    };
+    let (lower, higher) = rayon::join(
+        || search_half(false, &halves[0]),
+        || search_half(true, &halves[1]),
+    );
+    for (v, &up) in upper.iter().enumerate() {
+        let from = if up { &higher } else { &lower };
+        label.dist[v] = from.dist[v];
+        label.owner[v] = from.owner[v];
+    }
+    // The cut: every vertex that a neighbour across it reaches sooner restarts the search.
+    let mut starts = Vec::new();
+    for v in 0..n as u32 {
+        for &u in rows.row(v) {
+            if upper[u as usize] != upper[v as usize] && label.owner[u as usize] != NONE {
+                let d = label.dist[u as usize] + rows.length(u, v);
+                if label.improve(v, d, label.owner[u as usize]) {
+                    starts.push(v);
+                }
+            }
+        }
+    }
+    rows.settle(&mut label, &starts, |_| true);
+    label.owner
+}
+
+/// Gives every refined vertex that no search reached (a patch without points: a part
+/// smaller than the spacing, a fin, a crumb) the point nearest to it in space, so that the
+/// pattern there is the one of the surface around it rather than nothing. Ties go to the
+/// lower point.
+pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec3], spacing: f32) {
+    if !owner.contains(&NONE) || points.is_empty() {
+        return;
+    }
+    let cell = spacing.max(f32::MIN_POSITIVE);
+    let key = |p: Vec3| (p / cell).floor().as_ivec3();
+    let mut grid: std::collections::HashMap<glam::IVec3, Vec<u32>> =
+        std::collections::HashMap::new();
+    let (mut lo, mut hi) = (glam::IVec3::MAX, glam::IVec3::MIN);
+    for (i, &p) in points.iter().enumerate() {
+        let k = key(p);
+        lo = lo.min(k);
+        hi = hi.max(k);
+        grid.entry(k).or_default().push(i as u32);
+    }
+    let unreached: Vec<usize> = (0..owner.len()).filter(|&v| owner[v] == NONE).collect();
+    let found: Vec<u32> = unreached
+        .par_iter()
+        .map(|&v| {
+            let p = refined[v];
+            let home = key(p);
+            // Rings of cells around home until the best so far is nearer than any cell left.
+            let reach = (hi - home).max(home - lo).max_element().max(0) + 1;
+            let mut best = (f32::INFINITY, NONE);
+            for r in 0..=reach {
+                if best.0 <= (r - 1).max(0) as f32 * cell {
+                    break;
+                }
+                // Far from every point (a vertex a million spacings out): once a ring has
+                // visited more cells than there are points, one pass over the points is cheaper.
+                if (2 * r as i64 + 1).pow(3) > 8 * points.len() as i64 {
+                    for (i, q) in points.iter().enumerate() {
+                        let d = p.distance(*q);
+                        if d < best.0 || (d == best.0 && (i as u32) < best.1) {
+                            best = (d, i as u32);
+                        }
+                    }
+                    break;
+                }
+                for x in -r..=r {
+                    for y in -r..=r {
+                        for z in -r..=r {
+                            if x.abs().max(y.abs()).max(z.abs()) != r {
+                                continue;
+                            }
+                            let Some(list) = grid.get(&(home + glam::IVec3::new(x, y, z))) else {
+                                continue;
+                            };
+                            for &i in list {
+                                let d = p.distance(points[i as usize]);
+                                if d < best.0 || (d == best.0 && i < best.1) {
+                                    best = (d, i);
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            best.1
+        })
+        .collect();
+    for (&v, o) in unreached.iter().zip(found) {
+        owner[v] = o;
+    }
+}
+
+/// Distances and owners of the Voronoi search.
+#[derive(Clone)]
+struct Labels {
+    dist: Vec<f32>,
+    owner: Vec<u32>,
+}
+
+impl Labels {
+    /// Takes `(d, o)` at `v` if it is lexicographically smaller than what `v` has.
+    #[inline]
+    fn improve(&mut self, v: u32, d: f32, o: u32) -> bool {
+        let v = v as usize;
+        if d < self.dist[v] || (d == self.dist[v] && o < self.owner[v]) {
+            self.dist[v] = d;
+            self.owner[v] = o;
+            true
+        } else {
+            false
+        }
+    }
+}
+
+/// The refined mesh's vertex adjacency, as rows of one flat array, with edge lengths.
+struct NeighbourRows<'a> {
+    pos: &'a [Vec3],
+    off: &'a [u32],
+    nbr: &'a [u32],
+    /// `len[k]`: distance from the row's vertex to `nbr[k]`.
+    len: &'a [f32],
+    /// Width of the search queue's distance buckets.
+    bucket: f32,
+}
+
+impl NeighbourRows<'_> {
+    #[inline]
+    fn row(&self, v: u32) -> &[u32] {
+        &self.nbr[self.off[v as usize] as usize..self.off[v as usize + 1] as usize]
+    }
+
+    #[inline]
+    fn length(&self, u: u32, v: u32) -> f32 {
+        self.pos[u as usize].distance(self.pos[v as usize])
+    }
+
+    /// Label-correcting search from `starts` (whose labels are set), over the vertices
+    /// `within` accepts, until no label improves. The labels it ends with do not depend on
+    /// the order vertices are taken in, so the queue is a bucket queue: vertices roughly in
+    /// distance order (by buckets of `bucket`), any order within a bucket, a vertex whose
+    /// label improved after it was taken taken again.
+    fn settle(&self, label: &mut Labels, starts: &[u32], within: impl Fn(u32) -> bool) {
+        // Buckets far out (a seed alone on a large part) share the last one: still correct.
+        const MAX_BUCKETS: usize = 1 << 20;
+        let inv = 1.0 / self.bucket.max(f32::MIN_POSITIVE);
+        let bucket_of = |d: f32| ((d * inv) as usize).min(MAX_BUCKETS - 1);
+        // (distance bits, vertex): an entry is stale once the vertex's distance changed.
+        let mut buckets: Vec<Vec<(u32, u32)>> = Vec::new();
+        let push = |buckets: &mut Vec<Vec<(u32, u32)>>, d: f32, v: u32| {
+            let b = bucket_of(d);
+            if b >= buckets.len() {
+                buckets.resize_with(b + 1, Vec::new);
+            }
+            buckets[b].push((d.to_bits(), v));
+        };
+        for &v in starts {
+            push(&mut buckets, label.dist[v as usize], v);
+        }
+        // Pushes never go below the bucket being emptied: a vertex's neighbours get at least
+        // its own distance. Starts may lie anywhere, so the scan begins at the first.
+        let mut current = 0;
+        while current < buckets.len() {
+            let Some((bits, v)) = buckets[current].pop() else {
+                current += 1;
+                continue;
+            };
+            let (d, o) = (label.dist[v as usize], label.owner[v as usize]);
+            if bits != d.to_bits() {
+                continue;
+            }
+            let (lo, hi) = (
+                self.off[v as usize] as usize,
+                self.off[v as usize + 1] as usize,
+            );
+            for (&u, &l) in self.nbr[lo..hi].iter().zip(&self.len[lo..hi]) {
+                if within(u) && label.improve(u, d + l, o) {
+                    push(&mut buckets, d + l, u);
+                }
+            }
+        }
+    }
+}
+
+/// Which side of the median plane across the longest axis of the bounding box each point
+/// lies on (ties by index, so the halves are even and fixed by the input alone).
+fn upper_half(pos: &[Vec3]) -> Vec<bool> {
+    let (lo, hi) = pos.iter().fold(
+        (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY)),
+        |(lo, hi), &p| (lo.min(p), hi.max(p)),
+    );
+    let axis = (hi - lo).max_position();
+    let mut order: Vec<(f32, u32)> = pos
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (p[axis], i as u32))
+        .collect();
+    let mut upper = vec![false; pos.len()];
+    if order.is_empty() {
+        return upper;
+    }
+    let mid = order.len() / 2;
+    order.select_nth_unstable_by(mid, |a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
+    for &(_, i) in &order[mid..] {
+        upper[i as usize] = true;
+    }
+    upper
+}
+
+#[cfg(test)]
+mod tests {
+    use std::cmp::Reverse;
+
+    use super::*;
+    use crate::patch::Patches;
+    use crate::refine::{descend, refine};
+
+    /// The two-half bucket-queue search gives the owners a textbook Dijkstra (one binary
+    /// heap over the whole refined mesh, ties to the lower seed) gives.
+    #[test]
+    fn voronoi_matches_a_plain_dijkstra() {
+        use std::collections::BinaryHeap;
+        let mesh = crate::test_shapes::torus(1.0, 0.35, 40, 16).weld().unwrap();
+        let mut state = 0x9e37_79b9u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state
+        };
+        let points: Vec<(u32, [f32; 3])> = (0..300)
+            .map(|_| {
+                let t = next() % mesh.triangle_count() as u32;
+                let (a, b) = (
+                    (next() % 1000) as f32 / 1000.0,
+                    (next() % 1000) as f32 / 1000.0,
+                );
+                let (a, b) = if a + b > 1.0 {
+                    (1.0 - a, 1.0 - b)
+                } else {
+                    (a, b)
+                };
+                (t, [1.0 - a - b, a, b])
+            })
+            .collect();
+        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX).unwrap();
+        let seeds: Vec<(u32, Vec3)> = points
+            .iter()
+            .map(|&(t, w)| {
+                let [a, b, c] = mesh.corners(t);
+                (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
+            })
+            .collect();
+        let owner = voronoi(&r, &seeds);
+
+        let n = r.positions.len();
+        let mut nbrs = vec![Vec::new(); n];
+        for &[a, b, c] in &r.triangles {
+            for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+                nbrs[v as usize].extend([x, y]);
+            }
+        }
+        let mut label = Labels {
+            dist: vec![f32::INFINITY; n],
+            owner: vec![NONE; n],
+        };
+        let mut heap = BinaryHeap::new();
+        for (i, &(ft, p)) in seeds.iter().enumerate() {
+            for c in r.triangles[ft as usize] {
+                if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                    heap.push(Reverse((label.dist[c as usize].to_bits(), c)));
+                }
+            }
+        }
+        while let Some(Reverse((bits, v))) = heap.pop() {
+            let (d, o) = (label.dist[v as usize], label.owner[v as usize]);
+            if bits != d.to_bits() {
+                continue;
+            }
+            let pv = r.positions[v as usize];
+            for &u in &nbrs[v as usize] {
+                if label.improve(u, d + pv.distance(r.positions[u as usize]), o) {
+                    heap.push(Reverse((label.dist[u as usize].to_bits(), u)));
+                }
+            }
+        }
+        assert!(n > 5000, "a refined mesh worth searching: {n} vertices");
+        assert_eq!(owner, label.owner);
+    }
+}
