@@ -5,8 +5,11 @@ use crate::geom::{Position, smoothstep};
 use serde::{Deserialize, Serialize};
 
 /// How a segment's field is trimmed to the segment's length (the `φ` of THESIS-NOTES §2).
-#[derive(Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[derive(
+    Copy, Clone, Debug, PartialEq, Eq, Serialize, Deserialize, Default, strum::VariantNames,
+)]
 #[serde(rename_all = "kebab-case")]
+#[strum(serialize_all = "kebab-case")]
 pub enum Trim {
     /// `φ = sqrt(t² + f⁴)` (Biswas–Shapiro, Sukumar): smooth everywhere off the segment.
     #[default]

@@ -8,8 +8,9 @@ use serde::{Deserialize, Serialize};
 use std::path::PathBuf;
 
 /// How a scalar map is described in a preset.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize, strum::VariantNames)]
 #[serde(tag = "kind", rename_all = "kebab-case", deny_unknown_fields)]
+#[strum(serialize_all = "kebab-case")]
 pub enum MapSpec {
     /// The same value everywhere.
     Constant { value: f32 },
