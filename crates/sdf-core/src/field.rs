@@ -2,6 +2,9 @@
 //! segment field, smooth windows, R-equivalence, and the C1 region field `dN`.
 
 use crate::geom::{Position, smoothstep};
+use crate::simd;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Level;
 use serde::{Deserialize, Serialize};
 
 /// How a segment's field is trimmed to the segment's length (the `φ` of THESIS-NOTES §2).
@@ -372,54 +375,24 @@ pub fn for_each_term_many<'a, P: Position, T: Copy>(
     windowed: bool,
     sink: impl FnMut(T, usize, &[f32; LANES]),
 ) {
-    // The same code compiled for 8-wide AVX2 where the processor has it. Multiply-adds are
-    // explicit (`mul_add`, exactly rounded), so every path gives bit-identical results.
+    // The same code compiled for 8-wide AVX2 where the processor has it (see `simd`).
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-        if has_avx512() {
-            // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just checked.
-            unsafe { for_each_term_avx512(batches, primitives, params, windowed, sink) };
-        } else {
-            // SAFETY: the processor supports AVX2 and FMA, just checked.
-            unsafe { for_each_term_avx2(batches, primitives, params, windowed, sink) };
+    match simd::level() {
+        Level::Avx512 => {
+            // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL (its level).
+            return unsafe {
+                simd::for_each_term_avx512(batches, primitives, params, windowed, sink)
+            };
         }
-        return;
+        Level::Avx2 => {
+            // SAFETY: the processor supports AVX2 and FMA (its level).
+            return unsafe {
+                simd::for_each_term_avx2(batches, primitives, params, windowed, sink)
+            };
+        }
+        Level::Baseline => {}
     }
     for_each_term_portable::<P, T, false>(batches, primitives, params, windowed, sink)
-}
-
-/// Whether the processor has AVX-512 F and VL: the AVX2 code compiled for it still runs on
-/// 8 lanes, but with 32 vector registers instead of 16, so that the kernel's and the
-/// finishing's accumulators and constants stay in registers (the same operations, so the
-/// same bits; Valgrind does not offer AVX-512, so instruction counts show the AVX2 path).
-#[cfg(target_arch = "x86_64")]
-#[inline]
-pub(crate) fn has_avx512() -> bool {
-    std::is_x86_feature_detected!("avx512f") && std::is_x86_feature_detected!("avx512vl")
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-fn for_each_term_avx512<'a, P: Position, T: Copy>(
-    batches: &[Batch],
-    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
-    params: &FieldParams,
-    windowed: bool,
-    sink: impl FnMut(T, usize, &[f32; LANES]),
-) {
-    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
-}
-
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "avx2,fma")]
-fn for_each_term_avx2<'a, P: Position, T: Copy>(
-    batches: &[Batch],
-    primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
-    params: &FieldParams,
-    windowed: bool,
-    sink: impl FnMut(T, usize, &[f32; LANES]),
-) {
-    for_each_term_portable::<P, T, true>(batches, primitives, params, windowed, sink)
 }
 
 /// Batches per culling group: one SIMD comparison tests a primitive against all of them.
@@ -473,61 +446,14 @@ impl Bounds {
             let reach = s.radius + r[j];
             diff[j] = d2[j] - reach * reach;
         }
-        sign_bits(&diff)
+        simd::sign_bits(&diff)
     }
 }
 
-#[cfg(target_arch = "x86_64")]
-impl Bounds {
-    /// [`Bounds::hits`] in explicit 8-wide AVX (LLVM builds that loop from 4-wide halves),
-    /// with the same operations per lane, so the same bits. The first square is a plain
-    /// product: `d·d + 0` is `d·d` (never −0).
-    #[target_feature(enable = "avx2,fma")]
-    #[inline]
-    fn hits_avx2<P: Position>(&self, g: usize, s: &Segment<P>) -> u32 {
-        use std::arch::x86_64::*;
-        let c = &self.centre[g];
-        // SAFETY (loads): each row holds GROUP = 8 values.
-        let row = |k: usize| unsafe { _mm256_loadu_ps(c[k].as_ptr()) };
-        let d = _mm256_sub_ps(row(0), _mm256_set1_ps(s.centre.coord(0)));
-        let mut d2 = _mm256_mul_ps(d, d);
-        for k in 1..P::DIM {
-            let d = _mm256_sub_ps(row(k), _mm256_set1_ps(s.centre.coord(k)));
-            d2 = _mm256_fmadd_ps(d, d, d2);
-        }
-        // SAFETY: as above.
-        let r = unsafe { _mm256_loadu_ps(self.radius[g].as_ptr()) };
-        let reach = _mm256_add_ps(_mm256_set1_ps(s.radius), r);
-        _mm256_movemask_ps(_mm256_sub_ps(d2, _mm256_mul_ps(reach, reach))) as u32
-    }
-}
-
-/// The sign bits of 8 values as a mask: SSE's move-mask, two instructions (the portable
-/// shift-and-or reduction compiles to a dozen).
+/// The kernel; `AVX`: inlined into `simd::for_each_term_avx2` or `_avx512`, so AVX2 and FMA
+/// may be used.
 #[inline(always)]
-fn sign_bits(x: &[f32; 8]) -> u32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_loadu_ps, _mm_movemask_ps};
-        // SAFETY: SSE is part of x86_64; the loads read 4 + 4 values of the array.
-        unsafe {
-            let lo = _mm_movemask_ps(_mm_loadu_ps(x.as_ptr()));
-            let hi = _mm_movemask_ps(_mm_loadu_ps(x.as_ptr().add(4)));
-            (lo | hi << 4) as u32
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        x.iter()
-            .enumerate()
-            .fold(0, |a, (j, v)| a | (v.to_bits() >> 31) << j)
-    }
-}
-
-/// The kernel; `AVX`: inlined into [`for_each_term_avx2`] or [`for_each_term_avx512`], so
-/// AVX2 and FMA may be used.
-#[inline(always)]
-fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
+pub(crate) fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
     batches: &[Batch],
     primitives: impl IntoIterator<Item = (&'a Segment<P>, T)>,
     params: &FieldParams,
@@ -544,11 +470,16 @@ fn for_each_term_portable<'a, P: Position, T: Copy, const AVX: bool>(
         // (`groups` never exceeds the arrays; the `min` lets the compiler see it.)
         for g in 0..bounds.groups.min(MAX_BATCHES / GROUP) {
             let mask = if AVX {
-                // SAFETY: `AVX` is set only in `for_each_term_avx2` and `_avx512`, which
-                // run where the processor has AVX2 and FMA.
+                // SAFETY: `AVX` is set only in `simd::for_each_term_avx2` and `_avx512`,
+                // which run where the processor has AVX2 and FMA.
                 #[cfg(target_arch = "x86_64")]
                 unsafe {
-                    bounds.hits_avx2::<P>(g, s)
+                    simd::window_hits_avx2::<P>(
+                        &bounds.centre[g],
+                        &bounds.radius[g],
+                        s.centre,
+                        s.radius,
+                    )
                 }
                 #[cfg(not(target_arch = "x86_64"))]
                 bounds.hits(g, s)

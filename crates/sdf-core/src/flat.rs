@@ -3,6 +3,7 @@
 
 use crate::field::{Batch, LANES};
 use crate::mesh::{Csr, FaceLocator};
+use crate::simd::{self, Rows, min_max8};
 use crate::texture::{Evaluator, Sample, Texture};
 use glam::Vec2;
 use rayon::prelude::*;
@@ -283,41 +284,6 @@ impl PixelBatches {
     }
 }
 
-/// The least and greatest of 8 values (pixel centres: finite and positive, so the order of
-/// the comparisons is immaterial), as a tree of SSE steps: LLVM built the plain-Rust tree
-/// from shuffled scalars.
-#[inline(always)]
-fn min_max8(c: &[f32; LANES]) -> (f32, f32) {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::*;
-        // SAFETY: SSE is part of x86_64; the loads read 4 + 4 values of the array.
-        unsafe {
-            let (a, b) = (_mm_loadu_ps(c.as_ptr()), _mm_loadu_ps(c.as_ptr().add(4)));
-            let (lo, hi) = (_mm_min_ps(a, b), _mm_max_ps(a, b));
-            let (lo, hi) = (
-                _mm_min_ps(lo, _mm_movehl_ps(lo, lo)),
-                _mm_max_ps(hi, _mm_movehl_ps(hi, hi)),
-            );
-            let (lo, hi) = (
-                _mm_min_ss(lo, _mm_shuffle_ps(lo, lo, 1)),
-                _mm_max_ss(hi, _mm_shuffle_ps(hi, hi, 1)),
-            );
-            (_mm_cvtss_f32(lo), _mm_cvtss_f32(hi))
-        }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        let lo = c
-            .iter()
-            .fold(f32::INFINITY, |a, &b| if b < a { b } else { a });
-        let hi = c
-            .iter()
-            .fold(f32::NEG_INFINITY, |a, &b| if b > a { b } else { a });
-        (lo, hi)
-    }
-}
-
 /// The batch [`PixelBatches::gather`] is filling: `n` lanes so far (below [`LANES`] between
 /// columns), and up to 4 beyond [`LANES`] that a column ran on with.
 struct Filling {
@@ -381,61 +347,6 @@ impl Centres {
     }
 }
 
-/// The spans `first[r]..=last[r]` of a strip's (up to) 4 rows, side by side in one vector:
-/// which rows cover a column is one comparison of the column against all four.
-struct Rows {
-    #[cfg(target_arch = "x86_64")]
-    first: std::arch::x86_64::__m128i,
-    #[cfg(target_arch = "x86_64")]
-    last: std::arch::x86_64::__m128i,
-    #[cfg(not(target_arch = "x86_64"))]
-    spans: ([i32; 4], [i32; 4]),
-}
-
-impl Rows {
-    #[inline(always)]
-    fn new(first: [i32; 4], last: [i32; 4]) -> Rows {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::_mm_setr_epi32;
-            // SAFETY: SSE2 is part of x86_64.
-            let v = |a: [i32; 4]| unsafe { _mm_setr_epi32(a[0], a[1], a[2], a[3]) };
-            Rows {
-                first: v(first),
-                last: v(last),
-            }
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        Rows {
-            spans: (first, last),
-        }
-    }
-
-    /// Bit `r` set: row `r` covers column `x` (`x` below 2³¹).
-    #[inline(always)]
-    fn at(&self, x: i32) -> u32 {
-        #[cfg(target_arch = "x86_64")]
-        {
-            use std::arch::x86_64::*;
-            // SAFETY: SSE2 is part of x86_64.
-            let outside = unsafe {
-                let x = _mm_set1_epi32(x);
-                let out = _mm_or_si128(
-                    _mm_cmpgt_epi32(self.first, x),
-                    _mm_cmpgt_epi32(x, self.last),
-                );
-                _mm_movemask_ps(_mm_castsi128_ps(out)) as u32
-            };
-            !outside & 0xF
-        }
-        #[cfg(not(target_arch = "x86_64"))]
-        {
-            let (first, last) = &self.spans;
-            (0..4).fold(0, |m, r| m | ((first[r] <= x && x <= last[r]) as u32) << r)
-        }
-    }
-}
-
 /// The pixels of a `width × height` image whose centres lie in triangle `t` (barycentrics
 /// `≥ −10⁻⁶`, as the locator's test), within the `nrows` rows from `y0`: one span
 /// `(row, first, last)` per row that has any, into `spans`. Each row's span comes from the
@@ -477,7 +388,7 @@ fn triangle_spans(
     // SAFETY: SSE2 is part of x86_64.
     #[cfg(target_arch = "x86_64")]
     unsafe {
-        edge_rows_sse2(&edges, [ylo as u32, yhi as u32], [xlo, xhi], spans)
+        simd::edge_rows_sse2(&edges, [ylo as u32, yhi as u32], [xlo, xhi], spans)
     };
     #[cfg(not(target_arch = "x86_64"))]
     edge_rows(&edges, [ylo as u32, yhi as u32], [xlo, xhi], spans);
@@ -508,64 +419,6 @@ fn edge_rows(
         }
         if x1 >= x0 {
             spans.push((y, x0 as u32, x1 as u32));
-        }
-    }
-}
-
-/// [`edge_rows`] with the three edges side by side in SSE2 lanes (and a fourth that bounds
-/// nothing): per row a few vector operations instead of a branch, a division and a rounding
-/// per edge, giving exactly the same spans (tested).
-#[cfg(target_arch = "x86_64")]
-#[target_feature(enable = "sse2")]
-fn edge_rows_sse2(
-    edges: &[(f32, f32, f32); 3],
-    [ylo, yhi]: [u32; 2],
-    [xlo, xhi]: [f32; 2],
-    spans: &mut Vec<(u32, u32, u32)>,
-) {
-    use std::arch::x86_64::*;
-    let lanes =
-        |f: fn(&(f32, f32, f32)) -> f32| _mm_setr_ps(f(&edges[0]), f(&edges[1]), f(&edges[2]), 0.0);
-    let (a, c0, c1) = (lanes(|e| e.0), lanes(|e| e.1), lanes(|e| e.2));
-    let (zero, one) = (_mm_setzero_ps(), _mm_set1_ps(1.0));
-    let (left, right, flat) = (
-        _mm_cmpgt_ps(a, zero),
-        _mm_cmplt_ps(a, zero),
-        _mm_cmpeq_ps(a, zero),
-    );
-    // Where A = 0 the quotient is not used; dividing by 1 keeps it finite.
-    let div = _mm_or_ps(_mm_andnot_ps(flat, a), _mm_and_ps(flat, one));
-    let (neg_inf, pos_inf) = (_mm_set1_ps(f32::NEG_INFINITY), _mm_set1_ps(f32::INFINITY));
-    // Truncation turns values beyond i32 into i32::MIN where `as i32` saturates: clamped
-    // first, they agree wherever it matters (beyond ±2³¹ the span is empty or unbounded on
-    // that side either way, as in `ceil` and `floor`).
-    let (vmin, vmax) = (_mm_set1_ps(-2_147_483_648.0), _mm_set1_ps(2_147_483_520.0));
-    let (box_lo, box_hi) = (_mm_set_ss(xlo), _mm_set_ss(xhi));
-    for y in ylo..=yhi {
-        let py = _mm_set1_ps(y as f32 + 0.5);
-        let b = _mm_add_ps(_mm_mul_ps(c1, py), c0);
-        let v = _mm_sub_ps(
-            _mm_div_ps(_mm_xor_ps(b, _mm_set1_ps(-0.0)), div),
-            _mm_set1_ps(0.5),
-        );
-        let v = _mm_min_ps(_mm_max_ps(v, vmin), vmax);
-        let t = _mm_cvtepi32_ps(_mm_cvttps_epi32(v));
-        let up = _mm_add_ps(t, _mm_and_ps(_mm_cmplt_ps(t, v), one));
-        let down = _mm_sub_ps(t, _mm_and_ps(_mm_cmpgt_ps(t, v), one));
-        let lo = _mm_or_ps(_mm_and_ps(left, up), _mm_andnot_ps(left, neg_inf));
-        let hi = _mm_or_ps(_mm_and_ps(right, down), _mm_andnot_ps(right, pos_inf));
-        let cut = _mm_movemask_ps(_mm_and_ps(flat, _mm_cmplt_ps(b, zero)));
-        // Maximum and minimum over the lanes and the box (no NaN or −0 occurs, so the order
-        // is immaterial).
-        let lo = _mm_max_ps(lo, _mm_movehl_ps(lo, lo));
-        let lo = _mm_max_ss(_mm_max_ss(lo, _mm_shuffle_ps(lo, lo, 1)), box_lo);
-        let hi = _mm_min_ps(hi, _mm_movehl_ps(hi, hi));
-        let hi = _mm_min_ss(_mm_min_ss(hi, _mm_shuffle_ps(hi, hi, 1)), box_hi);
-        let (x0, x1) = (_mm_cvtss_f32(lo), _mm_cvtss_f32(hi));
-        if cut == 0 && x1 >= x0 {
-            // Whole numbers within the box's columns (0 to width − 1), so the plain
-            // truncation gives what the saturating `as u32` would, without its range checks.
-            spans.push((y, _mm_cvttss_si32(lo) as u32, _mm_cvttss_si32(hi) as u32));
         }
     }
 }
@@ -625,7 +478,7 @@ mod tests {
             sse2.clear();
             edge_rows(&edges, [0, 63], [0.0, 63.0], &mut portable);
             // SAFETY: SSE2 is part of x86_64.
-            unsafe { edge_rows_sse2(&edges, [0, 63], [0.0, 63.0], &mut sse2) };
+            unsafe { simd::edge_rows_sse2(&edges, [0, 63], [0.0, 63.0], &mut sse2) };
             assert_eq!(portable, sse2, "triangle {t:?}");
         }
     }

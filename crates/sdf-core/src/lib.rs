@@ -43,6 +43,7 @@ pub mod points;
 pub mod preset;
 pub mod region;
 pub mod report;
+mod simd;
 pub mod style;
 pub mod texture;
 pub mod weld;

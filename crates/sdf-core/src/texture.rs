@@ -10,6 +10,9 @@ use crate::geom::Position;
 use crate::material::{MapParams, blend_values, smoothstep_d};
 use crate::mesh::Mesh;
 use crate::region::{Labels, Regions};
+use crate::simd;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Level;
 use crate::style::{Rgb, Style};
 
 /// Parameters of the merged texture.
@@ -313,55 +316,32 @@ impl<P: Position> Texture<P> {
     /// and added to every sum it feeds; `sink(b, l, sample)` per real lane.
     fn fast_many(&self, batches: &[Batch], face: u32, sink: impl FnMut(usize, usize, &Sample)) {
         SCRATCH.with_borrow_mut(|Scratch { sums, entries }| {
-            // The lane loops compiled for AVX2 where the processor has it; no operation is
-            // contracted or reordered, so both paths give the same bits.
+            // The lane loops compiled for AVX2 where the processor has it (see `simd`); no
+            // operation is contracted or reordered, so every path gives the same bits.
             #[cfg(target_arch = "x86_64")]
-            if std::is_x86_feature_detected!("avx2") && std::is_x86_feature_detected!("fma") {
-                if crate::field::has_avx512() {
-                    // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL, just
-                    // checked.
-                    unsafe { self.fast_many_avx512(batches, face, sink, sums, entries) };
-                } else {
-                    // SAFETY: the processor supports AVX2 and FMA, just checked.
-                    unsafe { self.fast_many_avx2(batches, face, sink, sums, entries) };
+            match simd::level() {
+                Level::Avx512 => {
+                    // SAFETY: the processor supports AVX2, FMA and AVX-512 F and VL (its
+                    // level).
+                    return unsafe {
+                        simd::fast_many_avx512(self, batches, face, sink, sums, entries)
+                    };
                 }
-                return;
+                Level::Avx2 => {
+                    // SAFETY: the processor supports AVX2 and FMA (its level).
+                    return unsafe {
+                        simd::fast_many_avx2(self, batches, face, sink, sums, entries)
+                    };
+                }
+                Level::Baseline => {}
             }
             self.fast_many_in(batches, face, sink, sums, entries)
         });
     }
 
-    /// [`Texture::fast_many_avx2`] with AVX-512's 32 registers (see
-    /// [`crate::field::has_avx512`]): the finishing's accumulators stay in registers.
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma,avx512f,avx512vl")]
-    fn fast_many_avx512(
-        &self,
-        batches: &[Batch],
-        face: u32,
-        sink: impl FnMut(usize, usize, &Sample),
-        sums: &mut Vec<[f32; LANES]>,
-        entry_info: &mut Vec<Entry>,
-    ) {
-        self.fast_many_in(batches, face, sink, sums, entry_info)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2,fma")]
-    fn fast_many_avx2(
-        &self,
-        batches: &[Batch],
-        face: u32,
-        sink: impl FnMut(usize, usize, &Sample),
-        sums: &mut Vec<[f32; LANES]>,
-        entry_info: &mut Vec<Entry>,
-    ) {
-        self.fast_many_in(batches, face, sink, sums, entry_info)
-    }
-
     #[inline(always)]
     #[allow(clippy::needless_range_loop)] // lane loops become SIMD
-    fn fast_many_in(
+    pub(crate) fn fast_many_in(
         &self,
         batches: &[Batch],
         face: u32,
@@ -985,7 +965,7 @@ struct Look {
 
 /// One face entry's region, offset `K` and colouring, looked up once per call.
 #[derive(Copy, Clone)]
-struct Entry {
+pub(crate) struct Entry {
     region: u32,
     k: f32,
     /// The style's fill with the label's variation.

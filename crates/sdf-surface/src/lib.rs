@@ -44,6 +44,7 @@ mod refine;
 pub mod relax;
 mod rim;
 mod sample;
+mod simd;
 pub mod state;
 mod surface;
 pub mod texture;

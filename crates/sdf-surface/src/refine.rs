@@ -19,9 +19,12 @@ use glam::Vec3;
 
 use crate::mesh::NONE;
 use crate::patch::Patches;
+use crate::simd;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::Level;
 
 /// Tree entries with this bit set are leaves: the low bits are the refined triangle.
-const LEAF: u32 = 1 << 31;
+pub(crate) const LEAF: u32 = 1 << 31;
 /// Every input triangle is refined until its edges are at most this fraction of its own
 /// longest edge (and of the target length): fine parts of the input (thin horns, tails) are
 /// fine because they are curved, and their cells need the extra resolution to come out as
@@ -301,7 +304,7 @@ pub(crate) fn descend(tree: &[u32], t: u32, bary: [f32; 3]) -> (u32, [f32; 3]) {
 pub(crate) fn descend_many(tree: &[u32], queries: &[(u32, [f32; 3])], out: &mut [(u32, [f32; 3])]) {
     assert_eq!(queries.len(), out.len(), "one output per query");
     #[cfg(target_arch = "x86_64")]
-    if std::is_x86_feature_detected!("avx2") {
+    if simd::level() == Level::Avx2 {
         for (qs, os) in queries.chunks(8).zip(out.chunks_mut(8)) {
             let mut node = [LEAF; 8];
             let mut bary = [[0.0f32; 3]; 8];
@@ -309,9 +312,9 @@ pub(crate) fn descend_many(tree: &[u32], queries: &[(u32, [f32; 3])], out: &mut 
                 node[l] = tree[t as usize];
                 bary[l] = clamp_bary(b);
             }
-            // SAFETY: the processor supports AVX2, just checked; every inner entry of `tree`
+            // SAFETY: the processor supports AVX2 (its level); every inner entry of `tree`
             // points at children inside it (as `descend` relies on too).
-            unsafe { avx2::descend8(tree, &mut node, &mut bary) };
+            unsafe { simd::descend8(tree, &mut node, &mut bary) };
             for (o, (&n, &b)) in os.iter_mut().zip(node.iter().zip(&bary)) {
                 *o = (n & !LEAF, clamp_bary(b));
             }
@@ -320,77 +323,6 @@ pub(crate) fn descend_many(tree: &[u32], queries: &[(u32, [f32; 3])], out: &mut 
     }
     for (o, &(t, b)) in out.iter_mut().zip(queries) {
         *o = descend(tree, t, b);
-    }
-}
-
-#[cfg(target_arch = "x86_64")]
-mod avx2 {
-    use super::LEAF;
-    use std::arch::x86_64::*;
-
-    /// Descends the eight lanes from the tree entries `node` (leaves stay as they are) to
-    /// their leaves; `bary` follows, as [`super::step`] computes it.
-    #[target_feature(enable = "avx2")]
-    pub(super) fn descend8(tree: &[u32], node: &mut [u32; 8], bary: &mut [[f32; 3]; 8]) {
-        // SAFETY (all intrinsics): AVX2 is enabled for this function; loads and stores go
-        // through arrays of exactly eight lanes; the gather reads `tree` only at entry 0
-        // (for lanes at a leaf) or at children of inner entries, which lie inside `tree`.
-        unsafe {
-            let column = |k: usize| {
-                _mm256_setr_ps(
-                    bary[0][k], bary[1][k], bary[2][k], bary[3][k], bary[4][k], bary[5][k],
-                    bary[6][k], bary[7][k],
-                )
-            };
-            let (mut b0, mut b1, mut b2) = (column(0), column(1), column(2));
-            let mut n = _mm256_loadu_si256(node.as_ptr().cast());
-            let leaf = _mm256_set1_epi32(LEAF as i32);
-            let zero = _mm256_setzero_si256();
-            let one = _mm256_set1_epi32(1);
-            let three = _mm256_set1_epi32(3);
-            loop {
-                let inner = _mm256_cmpeq_epi32(_mm256_and_si256(n, leaf), zero);
-                if _mm256_movemask_epi8(inner) == 0 {
-                    break;
-                }
-                let k = _mm256_and_si256(n, three);
-                let is0 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(k, zero));
-                let is1 = _mm256_castsi256_ps(_mm256_cmpeq_epi32(k, one));
-                let pick = |on0: __m256, on1: __m256, on2: __m256| {
-                    _mm256_blendv_ps(_mm256_blendv_ps(on2, on1, is1), on0, is0)
-                };
-                let (x, y) = (pick(b1, b2, b0), pick(b2, b0, b1));
-                let first = _mm256_cmp_ps::<_CMP_GE_OQ>(x, y);
-                let (hi, lo) = (_mm256_max_ps(x, y), _mm256_min_ps(x, y));
-                let (diff, twice) = (
-                    _mm256_sub_ps(hi, lo),
-                    _mm256_mul_ps(_mm256_set1_ps(2.0), lo),
-                );
-                let at_k1 = _mm256_blendv_ps(twice, diff, first);
-                let at_k2 = _mm256_blendv_ps(diff, twice, first);
-                let nb0 = pick(b0, at_k2, at_k1);
-                let nb1 = pick(at_k1, b1, at_k2);
-                let nb2 = pick(at_k2, at_k1, b2);
-                // Child 1 where the first test failed; leaves read entry 0 and keep their own.
-                let second = _mm256_andnot_si256(_mm256_castps_si256(first), one);
-                let child = _mm256_add_epi32(_mm256_srli_epi32::<2>(n), second);
-                let index = _mm256_and_si256(child, inner);
-                let next = _mm256_i32gather_epi32::<4>(tree.as_ptr().cast(), index);
-                n = _mm256_blendv_epi8(n, next, inner);
-                let inner_ps = _mm256_castsi256_ps(inner);
-                b0 = _mm256_blendv_ps(b0, nb0, inner_ps);
-                b1 = _mm256_blendv_ps(b1, nb1, inner_ps);
-                b2 = _mm256_blendv_ps(b2, nb2, inner_ps);
-            }
-            _mm256_storeu_si256(node.as_mut_ptr().cast(), n);
-            let mut cols = [[0.0f32; 8]; 3];
-            _mm256_storeu_ps(cols[0].as_mut_ptr(), b0);
-            _mm256_storeu_ps(cols[1].as_mut_ptr(), b1);
-            _mm256_storeu_ps(cols[2].as_mut_ptr(), b2);
-            for (l, b) in bary.iter_mut().enumerate() {
-                *b = [cols[0][l], cols[1][l], cols[2][l]];
-            }
-        }
     }
 }
 

@@ -127,44 +127,11 @@ impl PlaneBlock {
         })
     }
 
-    /// [`PlaneBlock::ranks`] four lanes at a time with SSE2 (always there on x86-64): the
-    /// same operations in the same order, so the same bits. (`f32::min` returns the other
-    /// operand where one is NaN; `minps` returns the second, hence the blend.)
+    /// [`PlaneBlock::ranks`] with SSE2 (see `simd`).
     #[cfg(target_arch = "x86_64")]
     #[inline]
     fn ranks_sse2(&self, p: Vec3) -> [u32; LANES] {
-        use std::arch::x86_64::*;
-        let mut rank = [0u32; LANES];
-        // SAFETY: SSE2 is part of x86-64, and every load and store below addresses four
-        // lanes `at..at + 4 <= LANES` of an array.
-        unsafe {
-            let min = |a: __m128, b: __m128| {
-                let b_nan = _mm_cmpunord_ps(b, b);
-                _mm_or_ps(_mm_and_ps(b_nan, a), _mm_andnot_ps(b_nan, _mm_min_ps(a, b)))
-            };
-            for at in (0..LANES).step_by(4) {
-                let load = |a: &[f32; LANES]| _mm_loadu_ps(a[at..at + 4].as_ptr());
-                let d = [0, 1, 2].map(|c| _mm_sub_ps(_mm_set1_ps(p[c]), load(&self.origin[c])));
-                let dot = |g: &[[f32; LANES]; 3]| {
-                    let xy =
-                        _mm_add_ps(_mm_mul_ps(d[0], load(&g[0])), _mm_mul_ps(d[1], load(&g[1])));
-                    _mm_add_ps(xy, _mm_mul_ps(d[2], load(&g[2])))
-                };
-                let (v, w, h) = (dot(&self.gv), dot(&self.gw), dot(&self.n));
-                let m = min(min(_mm_sub_ps(_mm_sub_ps(_mm_set1_ps(1.0), v), w), v), w);
-                let eps = _mm_set1_ps(-LOCATE_EPS);
-                let (inside, outside) = (_mm_cmpge_ps(m, eps), _mm_cmplt_ps(m, eps));
-                let h_abs = _mm_andnot_ps(_mm_set1_ps(-0.0), h);
-                let all = _mm_castsi128_ps(_mm_set1_epi32(-1));
-                let neither = _mm_andnot_ps(_mm_or_ps(inside, outside), all);
-                let r = _mm_or_ps(
-                    _mm_or_ps(_mm_and_ps(inside, h_abs), _mm_and_ps(outside, m)),
-                    neither,
-                );
-                _mm_storeu_si128(rank[at..at + 4].as_mut_ptr().cast(), _mm_castps_si128(r));
-            }
-        }
-        rank
+        crate::simd::locate_ranks_sse2([&self.origin, &self.gv, &self.gw, &self.n], p, LOCATE_EPS)
     }
 }
 
