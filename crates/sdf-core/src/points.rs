@@ -3,6 +3,9 @@
 
 use crate::error::{Error, Result};
 use crate::maps::ScalarMap;
+use crate::simd::trunc_small;
+#[cfg(target_arch = "x86_64")]
+use crate::simd::{self, sin_cos_series};
 use glam::Vec2;
 use rand::{Rng, SeedableRng};
 use rayon::prelude::*;
@@ -454,15 +457,9 @@ impl Probe {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     unsafe fn run(&self, xs: &[f32], ys: &[f32], i: usize) -> u32 {
-        use std::arch::x86_64::*;
         debug_assert!(i + LANES <= xs.len() && i + LANES <= ys.len());
-        // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
-        unsafe {
-            let dx = _mm_sub_ps(_mm_set1_ps(self.q.x), _mm_loadu_ps(xs.as_ptr().add(i)));
-            let dy = _mm_sub_ps(_mm_set1_ps(self.q.y), _mm_loadu_ps(ys.as_ptr().add(i)));
-            let d2 = _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy));
-            _mm_movemask_ps(_mm_cmplt_ps(d2, _mm_set1_ps(self.r2))) as u32
-        }
+        // SAFETY: in bounds by the caller's promise.
+        unsafe { simd::near4(self.q, self.r2, xs, ys, i) }
     }
 
     /// Bit `j` set when cell `i + j` (`j < LANES`) holds a point (a finite x).
@@ -472,14 +469,9 @@ impl Probe {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     unsafe fn occupied(xs: &[f32], i: usize) -> u32 {
-        use std::arch::x86_64::*;
         debug_assert!(i + LANES <= xs.len());
-        // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
-        unsafe {
-            let x = _mm_loadu_ps(xs.as_ptr().add(i));
-            let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), x);
-            _mm_movemask_ps(_mm_cmplt_ps(abs, _mm_set1_ps(f32::INFINITY))) as u32
-        }
+        // SAFETY: in bounds by the caller's promise.
+        unsafe { simd::occupied4(xs, i) }
     }
 
     /// Portable `occupied`.
@@ -540,31 +532,7 @@ fn unit_vector(turns: f32) -> Vec2 {
     // and negating is flipping the sign bit, so the quadrant only picks sign masks.
     #[cfg(target_arch = "x86_64")]
     {
-        use std::arch::x86_64::*;
-        #[repr(align(16))]
-        struct Signs([[f32; 4]; 4]);
-        // Per quadrant, the signs of sin in (x, y) = h·(cos + sin·sx, cos + sin·sy)…
-        static SIN: Signs = Signs([
-            [-0.0, 0.0, 0.0, 0.0],
-            [0.0, -0.0, 0.0, 0.0],
-            [-0.0, 0.0, 0.0, 0.0],
-            [0.0, -0.0, 0.0, 0.0],
-        ]);
-        // … and of the result: v, perp(v) = (−y, x), −v, −perp(v) = (y, −x).
-        static OUT: Signs = Signs([
-            [0.0, 0.0, 0.0, 0.0],
-            [-0.0, 0.0, 0.0, 0.0],
-            [-0.0, -0.0, 0.0, 0.0],
-            [0.0, -0.0, 0.0, 0.0],
-        ]);
-        let q = (quadrant & 3) as usize;
-        // SAFETY: SSE is part of every x86_64 target; the tables are 16-byte aligned.
-        unsafe {
-            let sin = _mm_xor_ps(_mm_set1_ps(sin), _mm_load_ps(SIN.0[q].as_ptr()));
-            let v = _mm_mul_ps(_mm_set1_ps(h), _mm_add_ps(_mm_set1_ps(cos), sin));
-            let v = _mm_xor_ps(v, _mm_load_ps(OUT.0[q].as_ptr()));
-            Vec2::new(_mm_cvtss_f32(v), _mm_cvtss_f32(_mm_shuffle_ps::<1>(v, v)))
-        }
+        simd::rotate_by_quadrant(h, sin, cos, (quadrant & 3) as usize)
     }
 }
 
@@ -576,44 +544,6 @@ fn sin_cos_series(a: f32) -> (f32, f32) {
     let sin = a * (1.0 + a2 * (-1.0 / 6.0 + a2 * (1.0 / 120.0 + a2 * (-1.0 / 5040.0))));
     let cos = 1.0 + a2 * (-0.5 + a2 * (1.0 / 24.0 + a2 * (-1.0 / 720.0 + a2 * (1.0 / 40320.0))));
     (sin, cos)
-}
-
-/// As above, both series side by side in one register: the same operations in the same order,
-/// so the same bits (sin's series, a term shorter, starts with a²·0 + c = c exactly).
-#[cfg(target_arch = "x86_64")]
-#[inline(always)]
-fn sin_cos_series(a: f32) -> (f32, f32) {
-    use std::arch::x86_64::*;
-    // SAFETY: SSE is part of every x86_64 target.
-    unsafe {
-        let a2 = _mm_set1_ps(a * a);
-        let step = |s, c_sin: f32, c_cos: f32| {
-            _mm_add_ps(_mm_setr_ps(c_sin, c_cos, 0.0, 0.0), _mm_mul_ps(a2, s))
-        };
-        let s = _mm_setr_ps(0.0, 1.0 / 40320.0, 0.0, 0.0);
-        let s = step(s, -1.0 / 5040.0, -1.0 / 720.0);
-        let s = step(s, 1.0 / 120.0, 1.0 / 24.0);
-        let s = step(s, -1.0 / 6.0, -0.5);
-        let s = step(s, 1.0, 1.0);
-        let sin = a * _mm_cvtss_f32(s);
-        (sin, _mm_cvtss_f32(_mm_shuffle_ps::<1>(s, s)))
-    }
-}
-
-/// `t as i32` for `|t| < 2³¹`, without the saturation `as` adds for other values (there the
-/// result is unspecified, but no undefined behaviour).
-#[inline(always)]
-fn trunc_small(t: f32) -> i32 {
-    #[cfg(target_arch = "x86_64")]
-    {
-        use std::arch::x86_64::{_mm_cvttss_si32, _mm_set_ss};
-        // SAFETY: SSE is part of every x86_64 target.
-        unsafe { _mm_cvttss_si32(_mm_set_ss(t)) }
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        t as i32
-    }
 }
 
 /// `v.rem_euclid(e)`, without `fmodf` when `v` lies within one period of `[0, e)` (as every

@@ -6,6 +6,8 @@
 use crate::field::{Batch, FieldParams, LANES, Segment};
 use crate::geom::Position;
 use crate::texture::{Entry, Sample, Texture};
+#[cfg(target_arch = "x86_64")]
+use glam::Vec2;
 use std::sync::OnceLock;
 
 #[cfg(target_arch = "x86_64")]
@@ -290,5 +292,107 @@ pub(crate) fn edge_rows_sse2(
             // truncation gives what the saturating `as u32` would, without its range checks.
             spans.push((y, _mm_cvttss_si32(lo) as u32, _mm_cvttss_si32(hi) as u32));
         }
+    }
+}
+
+/// Bit `j` set when cell `i + j` (`j < 4`) of a Poisson grid holds a point nearer to `q`
+/// than `√r2`, by the same arithmetic as `(q − p).length_squared() < r2`: `dx·dx + dy·dy`,
+/// in that order.
+///
+/// # Safety
+/// `i + 4 ≤ xs.len()` and `i + 4 ≤ ys.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn near4(q: Vec2, r2: f32, xs: &[f32], ys: &[f32], i: usize) -> u32 {
+    // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
+    unsafe {
+        let dx = _mm_sub_ps(_mm_set1_ps(q.x), _mm_loadu_ps(xs.as_ptr().add(i)));
+        let dy = _mm_sub_ps(_mm_set1_ps(q.y), _mm_loadu_ps(ys.as_ptr().add(i)));
+        let d2 = _mm_add_ps(_mm_mul_ps(dx, dx), _mm_mul_ps(dy, dy));
+        _mm_movemask_ps(_mm_cmplt_ps(d2, _mm_set1_ps(r2))) as u32
+    }
+}
+
+/// Bit `j` set when cell `i + j` (`j < 4`) holds a point (a finite x).
+///
+/// # Safety
+/// `i + 4 ≤ xs.len()`.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) unsafe fn occupied4(xs: &[f32], i: usize) -> u32 {
+    // SAFETY: in bounds by the caller's promise; SSE2 is part of every x86_64 target.
+    unsafe {
+        let x = _mm_loadu_ps(xs.as_ptr().add(i));
+        let abs = _mm_andnot_ps(_mm_set1_ps(-0.0), x);
+        _mm_movemask_ps(_mm_cmplt_ps(abs, _mm_set1_ps(f32::INFINITY))) as u32
+    }
+}
+
+/// `h·(cos − sin, cos + sin)` turned by `q` quarter turns (`q < 4`; `crate::points`'
+/// `unit_vector`), without a branch (on a random quadrant, mispredicted three times in
+/// four): swapping x and y, as perp does, is negating sin (cos − (−sin) = cos + sin
+/// exactly), and negating is flipping the sign bit, so the quadrant only picks sign masks.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn rotate_by_quadrant(h: f32, sin: f32, cos: f32, q: usize) -> Vec2 {
+    #[repr(align(16))]
+    struct Signs([[f32; 4]; 4]);
+    // Per quadrant, the signs of sin in (x, y) = h·(cos + sin·sx, cos + sin·sy)…
+    static SIN: Signs = Signs([
+        [-0.0, 0.0, 0.0, 0.0],
+        [0.0, -0.0, 0.0, 0.0],
+        [-0.0, 0.0, 0.0, 0.0],
+        [0.0, -0.0, 0.0, 0.0],
+    ]);
+    // … and of the result: v, perp(v) = (−y, x), −v, −perp(v) = (y, −x).
+    static OUT: Signs = Signs([
+        [0.0, 0.0, 0.0, 0.0],
+        [-0.0, 0.0, 0.0, 0.0],
+        [-0.0, -0.0, 0.0, 0.0],
+        [0.0, -0.0, 0.0, 0.0],
+    ]);
+    // SAFETY: SSE is part of every x86_64 target; the tables are 16-byte aligned.
+    unsafe {
+        let sin = _mm_xor_ps(_mm_set1_ps(sin), _mm_load_ps(SIN.0[q].as_ptr()));
+        let v = _mm_mul_ps(_mm_set1_ps(h), _mm_add_ps(_mm_set1_ps(cos), sin));
+        let v = _mm_xor_ps(v, _mm_load_ps(OUT.0[q].as_ptr()));
+        Vec2::new(_mm_cvtss_f32(v), _mm_cvtss_f32(_mm_shuffle_ps::<1>(v, v)))
+    }
+}
+
+/// The Taylor series of `(sin a, cos a)` to a⁷ and a⁸ (`crate::points`' portable
+/// `sin_cos_series`), both series side by side in one register: the same operations in the same order,
+/// so the same bits (sin's series, a term shorter, starts with a²·0 + c = c exactly).
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+pub(crate) fn sin_cos_series(a: f32) -> (f32, f32) {
+    // SAFETY: SSE is part of every x86_64 target.
+    unsafe {
+        let a2 = _mm_set1_ps(a * a);
+        let step = |s, c_sin: f32, c_cos: f32| {
+            _mm_add_ps(_mm_setr_ps(c_sin, c_cos, 0.0, 0.0), _mm_mul_ps(a2, s))
+        };
+        let s = _mm_setr_ps(0.0, 1.0 / 40320.0, 0.0, 0.0);
+        let s = step(s, -1.0 / 5040.0, -1.0 / 720.0);
+        let s = step(s, 1.0 / 120.0, 1.0 / 24.0);
+        let s = step(s, -1.0 / 6.0, -0.5);
+        let s = step(s, 1.0, 1.0);
+        let sin = a * _mm_cvtss_f32(s);
+        (sin, _mm_cvtss_f32(_mm_shuffle_ps::<1>(s, s)))
+    }
+}
+
+/// `t as i32` for `|t| < 2³¹`, without the saturation `as` adds for other values (there the
+/// result is unspecified, but no undefined behaviour).
+#[inline(always)]
+pub(crate) fn trunc_small(t: f32) -> i32 {
+    #[cfg(target_arch = "x86_64")]
+    {
+        // SAFETY: SSE is part of every x86_64 target.
+        unsafe { _mm_cvttss_si32(_mm_set_ss(t)) }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        t as i32
     }
 }
