@@ -4,7 +4,7 @@ use thiserror::Error;
 
 /// Everything that can go wrong in this crate. No function panics on bad input; it returns
 /// one of these instead.
-#[derive(Debug, Clone, PartialEq, Error)]
+#[derive(Debug, Error)]
 pub enum Error {
     /// An input position has a NaN or infinite coordinate.
     #[error("vertex {index} has a non-finite position")]
@@ -55,9 +55,15 @@ pub enum Error {
     /// The surface graph could not be built as an `sdf_core` mesh (the message says why).
     #[error("surface graph: {0}")]
     GraphMesh(String),
+    /// The graph's faces did not make an `sdf_core` mesh.
+    #[error("surface graph: {0}")]
+    GraphFaces(#[source] sdf_core::Error),
     /// The texture on the surface could not be built (a preset problem; the message says which).
     #[error("{0}")]
     Texture(String),
+    /// The texture's mesh, labels, styles or regions failed in `sdf_core`.
+    #[error(transparent)]
+    Core(#[from] sdf_core::Error),
     /// A texture-state file is unreadable, damaged or inconsistent (the message says how).
     #[error("{0}")]
     State(String),

@@ -116,8 +116,7 @@ impl SurfaceTexture {
         let graphed = start.elapsed();
         let start = Instant::now();
         let scaled: Vec<Vec3> = graph.mesh().positions().iter().map(|&p| p / unit).collect();
-        let texture_mesh = Mesh::from_faces(scaled, graph.mesh().faces().to_vec())
-            .map_err(|e| Error::Texture(e.to_string()))?;
+        let texture_mesh = Mesh::from_faces(scaled, graph.mesh().faces().to_vec())?;
         let label_graph = LabelGraph::from_mesh(&texture_mesh, texture_mesh.num_vertices());
         let maps = |_: &sdf_core::MapSpec| -> sdf_core::Result<Vec<f32>> {
             Err(sdf_core::Error::InvalidParameter {
@@ -127,10 +126,8 @@ impl SurfaceTexture {
             })
         };
         let mut rng = PresetSpec::label_rng(seed);
-        let labels = preset
-            .label_graph(&label_graph, None, &maps, &|_| true, &mut rng)
-            .map_err(|e| Error::Texture(e.to_string()))?;
-        let (styles, background) = preset.styles().map_err(|e| Error::Texture(e.to_string()))?;
+        let labels = preset.label_graph(&label_graph, None, &maps, &|_| true, &mut rng)?;
+        let (styles, background) = preset.styles()?;
         let texture = Texture::new(
             texture_mesh,
             labels,
@@ -138,8 +135,7 @@ impl SurfaceTexture {
             background,
             preset.texture_params(),
             seed,
-        )
-        .map_err(|e| Error::Texture(e.to_string()))?;
+        )?;
         Ok(SurfaceTexture {
             mesh: mesh.clone(),
             locator,

@@ -155,7 +155,7 @@ fn hostile_point_placements_are_bounded() {
         r.is_ok()
             || matches!(
                 r,
-                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_))
+                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_) | Error::GraphFaces(_))
             ),
         "{r:?}"
     );
@@ -171,7 +171,7 @@ fn hostile_point_placements_are_bounded() {
         r.is_ok()
             || matches!(
                 r,
-                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_))
+                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_) | Error::GraphFaces(_))
             ),
         "{r:?}"
     );
@@ -182,7 +182,7 @@ fn hostile_point_placements_are_bounded() {
         r.is_ok()
             || matches!(
                 r,
-                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_))
+                Err(Error::RefinementTooLarge { .. } | Error::GraphMesh(_) | Error::GraphFaces(_))
             ),
         "{r:?}"
     );

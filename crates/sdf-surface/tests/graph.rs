@@ -300,10 +300,10 @@ fn graph_is_deterministic_and_sync() {
 #[test]
 fn bad_inputs_are_typed_errors() {
     let mesh = test_shapes::icosphere(1.0, 1).weld().unwrap();
-    assert_eq!(
-        SurfaceGraph::new(&mesh, &[]).unwrap_err(),
-        Error::TooFewPoints(0)
-    );
+    assert!(matches!(
+        SurfaceGraph::new(&mesh, &[]),
+        Err(Error::TooFewPoints(0))
+    ));
     let nt = mesh.triangle_count();
     let bad = [SurfacePoint {
         triangle: nt as u32,

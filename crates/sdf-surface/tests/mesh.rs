@@ -94,14 +94,14 @@ fn degenerate_triangles_are_counted() {
 fn bad_input_is_an_error() {
     let mut positions = vec![Vec3::ZERO, Vec3::X, Vec3::Y];
     let triangles = vec![[0, 1, 2]];
-    assert_eq!(
-        TriMesh::new(&positions, &[[0, 1, 3]]).unwrap_err(),
-        Error::IndexOutOfRange {
+    assert!(matches!(
+        TriMesh::new(&positions, &[[0, 1, 3]]),
+        Err(Error::IndexOutOfRange {
             triangle: 0,
             vertex: 3,
             vertex_count: 3
-        }
-    );
+        })
+    ));
     assert!(matches!(
         TriMesh::new(&positions, &[[0, 0, 1]]),
         Err(Error::EmptyMesh { degenerate: 1 })
@@ -111,10 +111,10 @@ fn bad_input_is_an_error() {
         Err(Error::EmptyMesh { degenerate: 0 })
     ));
     positions[1].y = f32::NAN;
-    assert_eq!(
-        TriMesh::new(&positions, &triangles).unwrap_err(),
-        Error::NonFinitePosition { index: 1 }
-    );
+    assert!(matches!(
+        TriMesh::new(&positions, &triangles),
+        Err(Error::NonFinitePosition { index: 1 })
+    ));
     positions[1].y = f32::INFINITY;
     assert!(
         RawMesh {

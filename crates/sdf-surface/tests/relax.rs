@@ -253,10 +253,10 @@ fn density_shifts_points() {
     assert!(share > 0.6, "share {share}");
     let zero = |_: Vec3| 0.0;
     params.density = Some(&zero);
-    assert_eq!(
-        relax_points(&mesh, &params).unwrap_err(),
-        Error::ZeroDensity
-    );
+    assert!(matches!(
+        relax_points(&mesh, &params),
+        Err(Error::ZeroDensity)
+    ));
 }
 
 mod common;

@@ -296,7 +296,7 @@ impl SurfaceGraph {
             },
             || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
         );
-        let graph = graph.map_err(|e| Error::GraphMesh(e.to_string()))?;
+        let graph = graph.map_err(Error::GraphFaces)?;
         let isolated_points = in_face.iter().filter(|&&x| !x).count();
         let mut valence_histogram = vec![0usize; 16];
         for v in 0..np as u32 {
