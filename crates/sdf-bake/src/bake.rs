@@ -85,8 +85,8 @@ impl Baked {
 
     /// The rows of one band in every map, to fill in parallel.
     fn bands(&mut self, size: usize) -> Vec<BandMaps<'_>> {
-        let rows = size * raster::BAND;
-        let bands = size.div_ceil(raster::BAND);
+        let rows = size * raster::band_rows(size);
+        let bands = size.div_ceil(raster::band_rows(size));
         fn split<T>(v: &mut [T], rows: usize, bands: usize) -> Vec<&mut [T]> {
             let mut out: Vec<&mut [T]> = v.chunks_mut(rows.max(1)).collect();
             out.resize_with(bands, Default::default);
@@ -213,8 +213,8 @@ pub fn bake(
         .zip(buckets.par_iter())
         .enumerate()
         .for_each(|(band, (mut maps, candidates))| {
-            let y0 = band * raster::BAND;
-            let rows = raster::BAND.min(size - y0);
+            let y0 = band * raster::band_rows(size);
+            let rows = raster::band_rows(size).min(size - y0);
             let texels = bake_band(
                 uvs,
                 triangles,

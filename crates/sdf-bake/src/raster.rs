@@ -14,8 +14,13 @@ pub struct TexelHit {
     pub bary: [f32; 3],
 }
 
-/// Rows per band.
-pub const BAND: usize = 64;
+/// Rows per band of a `size`-wide atlas: 64 up to 2048², fewer beyond, so that a band's
+/// working buffers (about 100 bytes a texel while it is baked) stay near 13 MB however wide
+/// the atlas; always a multiple of the bake's 16-row batches, so the batches, and the
+/// result, do not depend on it.
+pub fn band_rows(size: usize) -> usize {
+    ((64 * 2048) / size.max(1)).clamp(16, 64) / 16 * 16
+}
 
 /// Rasterises the rows `y0..y0 + rows` of a `size × size` atlas at the sample point `offset`
 /// within each texel (`(0.5, 0.5)`: the centre). A texel whose sample point lies in a
@@ -84,7 +89,8 @@ pub fn rasterize_band(
 /// Triangles overlapping each band of rows (conservatively, by UV bounding box).
 pub fn bucket_triangles(uvs: &[Vec2], triangles: &[[u32; 3]], size: usize) -> Vec<Vec<u32>> {
     let s = size as f32;
-    let bands = size.div_ceil(BAND);
+    let band = band_rows(size);
+    let bands = size.div_ceil(band);
     let mut out = vec![Vec::new(); bands];
     for (t, tri) in triangles.iter().enumerate() {
         let ys = tri.map(|v| uvs[v as usize].y * s);
@@ -94,8 +100,8 @@ pub fn bucket_triangles(uvs: &[Vec2], triangles: &[[u32; 3]], size: usize) -> Ve
             continue;
         }
         let (b0, b1) = (
-            (lo.max(0.0) as usize) / BAND,
-            ((hi.min(s - 1.0)) as usize) / BAND,
+            (lo.max(0.0) as usize) / band,
+            ((hi.min(s - 1.0)) as usize) / band,
         );
         for band in &mut out[b0..=b1.min(bands - 1)] {
             band.push(t as u32);
@@ -294,13 +300,14 @@ mod tests {
         let buckets = bucket_triangles(&uvs, &tris, size);
         let mut hits = Vec::new();
         for (b, cands) in buckets.iter().enumerate() {
-            let rows = BAND.min(size - b * BAND);
+            let band = band_rows(size);
+            let rows = band.min(size - b * band);
             hits.extend(rasterize_band(
                 &uvs,
                 &tris,
                 cands,
                 size,
-                (b * BAND, rows),
+                (b * band, rows),
                 Vec2::splat(0.5),
             ));
         }
@@ -328,8 +335,9 @@ mod tests {
             .iter()
             .enumerate()
             .map(|(b, c)| {
-                let rows = BAND.min(size - b * BAND);
-                rasterize_band(&uvs, &tris, c, size, (b * BAND, rows), Vec2::splat(0.5))
+                let band = band_rows(size);
+                let rows = band.min(size - b * band);
+                rasterize_band(&uvs, &tris, c, size, (b * band, rows), Vec2::splat(0.5))
                     .iter()
                     .flatten()
                     .count()
