@@ -296,6 +296,25 @@ fn cli_render_and_compare() {
         .unwrap();
     let text = String::from_utf8_lossy(&out.stdout);
     assert!(out.status.success(), "{text}");
+    // --json on a render: the summary on stdout.
+    let j = dir.path().join("j.png");
+    let o = bin()
+        .args(["render", obj.to_str().unwrap(), "-o", j.to_str().unwrap()])
+        .args([
+            "--width", "32", "--height", "16", "--spp", "4", "--json", "--sun", "0,45,2",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert_eq!(
+        (v["width"].as_u64(), v["spp"].as_u64()),
+        (Some(32), Some(4)),
+        "{v}"
+    );
+    assert_eq!(v["triangles"].as_u64(), Some(2), "{v}");
+    assert!(v["output"].as_str().unwrap().ends_with("j.png"), "{v}");
+    assert!(v["render_seconds"].as_f64().unwrap() >= 0.0);
     let psnr: f64 = text
         .lines()
         .find_map(|l| l.strip_prefix("PSNR "))
@@ -532,6 +551,36 @@ fn compare_thresholds_set_the_exit_status() {
         .output()
         .unwrap();
     assert_eq!(o.status.code(), Some(1));
+    // --json: the same figures and verdict, as one object on stdout.
+    let json = |extra: &[&str]| {
+        let o = bin()
+            .arg("compare")
+            .arg(&a)
+            .arg(&b)
+            .arg("--json")
+            .args(extra)
+            .output()
+            .unwrap();
+        let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+        (o.status.code(), v)
+    };
+    let (code, v) = json(&["--min-psnr", "30"]);
+    assert_eq!(code, Some(0));
+    assert!((v["psnr"].as_f64().unwrap() - 32.9).abs() < 0.1, "{v}");
+    assert!((v["ssim"].as_f64().unwrap() - 0.99957).abs() < 1e-5, "{v}");
+    assert_eq!(v["pass"], true);
+    let (code, v) = json(&["--min-psnr", "40"]);
+    assert_eq!((code, &v["pass"]), (Some(1), &serde_json::json!(false)));
+    // Identical images: the infinite PSNR is null.
+    let o = bin()
+        .arg("compare")
+        .arg(&a)
+        .arg(&a)
+        .arg("--json")
+        .output()
+        .unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    assert!(v["psnr"].is_null() && v["mae"] == 0.0, "{v}");
 }
 
 /// The quad of `write_obj_quad` as glTF with three UV sets: only TEXCOORD_2 maps the texture

@@ -138,6 +138,9 @@ pub struct RenderArgs {
     /// render, output).
     #[arg(short, long, conflicts_with = "quiet")]
     pub verbose: bool,
+    /// Print the summary as one JSON object on stdout (model, output, size, samples, times).
+    #[arg(long)]
+    pub json: bool,
 }
 
 #[derive(Args)]
@@ -157,6 +160,10 @@ pub struct CompareArgs {
     /// undefined (an image under 11 pixels in a side).
     #[arg(long)]
     pub min_ssim: Option<f64>,
+    /// Print the metrics as one JSON object on stdout instead of text (`psnr` is null for
+    /// identical images, `ssim` null where undefined; `pass` says whether the thresholds hold).
+    #[arg(long)]
+    pub json: bool,
 }
 
 fn parse_vec3(s: &str) -> std::result::Result<Vec3, String> {

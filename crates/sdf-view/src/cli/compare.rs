@@ -32,31 +32,57 @@ pub fn run(args: CompareArgs) -> Result<()> {
     } else {
         format!("{:.5}", m.ssim)
     };
-    let _ = writeln!(
-        stdout,
-        "PSNR {:.3} dB\nSSIM {ssim}\nMAE  {:.6}\nmax  {:.6}",
-        m.psnr, m.mae, m.max_abs
-    );
+    if !args.json {
+        let _ = writeln!(
+            stdout,
+            "PSNR {:.3} dB\nSSIM {ssim}\nMAE  {:.6}\nmax  {:.6}",
+            m.psnr, m.mae, m.max_abs
+        );
+    }
+    let mut diff_scale = None;
     if let Some(out) = &args.diff {
         let (img, scale) = compare::diff_image(&a, &b, args.diff_max)?;
         let mut set = OutputSet::new("sdf-view");
         set.write(out, |w| img.write_to(w, image::ImageFormat::Png))?;
         set.commit()?;
-        let _ = writeln!(
-            stdout,
-            "diff {} (viridis, yellow = {:.4})",
-            out.display(),
-            scale
-        );
+        diff_scale = Some(scale);
+        if !args.json {
+            let _ = writeln!(
+                stdout,
+                "diff {} (viridis, yellow = {:.4})",
+                out.display(),
+                scale
+            );
+        }
     }
-    if let Some(min) = args.min_psnr
-        && (m.psnr.is_nan() || m.psnr < min)
-    {
+    let psnr_ok = args
+        .min_psnr
+        .is_none_or(|min| !m.psnr.is_nan() && m.psnr >= min);
+    let ssim_ok = args
+        .min_ssim
+        .is_none_or(|min| !m.ssim.is_nan() && m.ssim >= min);
+    if args.json {
+        // Non-finite numbers (identical images' PSNR, an undefined SSIM) become null.
+        let report = serde_json::json!({
+            "a": args.a,
+            "b": args.b,
+            "psnr": m.psnr,
+            "ssim": m.ssim,
+            "mae": m.mae,
+            "max": m.max_abs,
+            "diff": args.diff,
+            "diff_max": diff_scale,
+            "min_psnr": args.min_psnr,
+            "min_ssim": args.min_ssim,
+            "pass": psnr_ok && ssim_ok,
+        });
+        let _ = writeln!(stdout, "{report}");
+    }
+    drop(stdout);
+    if let (false, Some(min)) = (psnr_ok, args.min_psnr) {
         bail!("PSNR {:.3} dB is below --min-psnr {min}", m.psnr);
     }
-    if let Some(min) = args.min_ssim
-        && (m.ssim.is_nan() || m.ssim < min)
-    {
+    if let (false, Some(min)) = (ssim_ok, args.min_ssim) {
         bail!("SSIM {ssim} is below --min-ssim {min}");
     }
     Ok(())

@@ -59,6 +59,7 @@ pub struct Settings {
     print_camera: bool,
     quiet: bool,
     verbose: bool,
+    json: bool,
 }
 
 impl Settings {
@@ -110,6 +111,7 @@ impl Settings {
             print_camera: args.print_camera,
             quiet: args.quiet,
             verbose: args.verbose,
+            json: args.json,
         })
     }
 }
@@ -390,6 +392,23 @@ fn summary(
             if reference { ", reference pattern" } else { "" },
             s.output.display()
         );
+    }
+    if s.json {
+        let summary = serde_json::json!({
+            "model": std::path::absolute(&s.model).unwrap_or_else(|_| s.model.clone()),
+            "output": std::path::absolute(&s.output).unwrap_or_else(|_| s.output.clone()),
+            "width": s.width,
+            "height": s.height,
+            "spp": s.render.spp,
+            "threads": threads,
+            "triangles": scene.model.triangles.len(),
+            "reference": reference,
+            "load_seconds": load_time.as_secs_f64(),
+            "bvh_seconds": scene.build_time.as_secs_f64(),
+            "render_seconds": render_time.as_secs_f64(),
+            "non_finite_samples": film.non_finite_samples,
+        });
+        println!("{summary}");
     }
     if film.non_finite_samples > 0 {
         log.warn(format_args!(
