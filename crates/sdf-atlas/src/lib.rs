@@ -23,12 +23,14 @@
 //!    a mean area stretch above [`AtlasParams::max_chart_stretch`] is split in two and laid
 //!    out again, recursively (a single triangle always succeeds).
 //! 4. **Pack**: charts are scaled to true size, one global texel density for all, rotated to
-//!    their minimum-area bounding rectangle and rasterised conservatively. Largest first,
-//!    each goes to the lowest, then leftmost, free spot of a texel bitmap in the best of four
-//!    quarter-turns (so small charts fill the holes big ones leave), with `padding` empty
-//!    texels to every other chart. The density is searched so the packing fills the
-//!    `resolution`² square. Beyond 256 charts the smallest are first grouped into tiles,
-//!    which bounds the cost (at some loss of utilisation on triangle soups).
+//!    their minimum-area bounding rectangle and rasterised conservatively. Largest first (by
+//!    the half-perimeter of that rectangle), each goes to the lowest, then leftmost, free
+//!    spot of a texel bitmap in the best of four quarter-turns (so small charts fill the
+//!    holes big ones leave), with `padding` empty texels to every other chart. The density
+//!    is searched so the packing fills the `resolution`² square; fitting is not monotonic in
+//!    the density, so a few slightly higher ones are tried too and the highest that fits is
+//!    kept. Beyond 256 charts the smallest are first grouped into tiles, which bounds the
+//!    cost (at some loss of utilisation on triangle soups).
 //! 5. **Output**: a vertex per (chart vertex, input vertex), so each output vertex comes from
 //!    exactly one input vertex; degenerate triangles are collapsed onto a point of a
 //!    neighbouring chart.

@@ -1,8 +1,8 @@
 //! Packing: every chart at one global texel density, rotated to its minimum-area bounding
 //! rectangle, rasterised conservatively and placed bottom-left-first on a texel bitmap (so
-//! small charts fill the holes big ones leave), in the best of four quarter-turns, with
-//! `padding` empty texels between charts. The density is searched so that the packing just
-//! fits the square.
+//! small charts fill the holes big ones leave), longest first, in the best of four
+//! quarter-turns, with `padding` empty texels between charts. The density is searched so
+//! that the packing just fits the square, then a few slightly larger densities are tried.
 
 use glam::DVec2;
 use rayon::prelude::*;
@@ -642,6 +642,10 @@ fn attempt(
     Ok((height, placements.into_iter().map(|p| p.unwrap()).collect()))
 }
 
+/// Extra scales tried above the density search's best fit, and their relative step.
+const EXTRA_SCALES: usize = 4;
+const EXTRA_STEP: f64 = 0.005;
+
 /// Packs the charts into a `res`x`res` texel square. Returns per chart the UV of each
 /// chart-local vertex in `[0,1]^2` with v pointing up.
 pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec<DVec2>>, Error> {
@@ -675,8 +679,18 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         })
         .collect();
     let total: f64 = areas.iter().sum();
+    // Largest first by the half-perimeter of the oriented box, not by area: long thin
+    // charts then go down early, while the floor is still flat, and do not end up as
+    // stragglers that fit nowhere (measured on the shared models, see docs/PERF.md).
+    let extent: Vec<f64> = oriented
+        .iter()
+        .map(|(p, _)| {
+            let hi = p.iter().fold(DVec2::ZERO, |h, q| h.max(*q));
+            hi.x + hi.y
+        })
+        .collect();
     let mut order: Vec<usize> = (0..charts.len()).collect();
-    order.sort_by(|&a, &b| areas[b].total_cmp(&areas[a]).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| extent[b].total_cmp(&extent[a]).then(a.cmp(&b)));
 
     // Texel density search. The used height grows roughly with the scale squared, and so
     // does the area that fits, which gives the next guess; bisection keeps it bracketed.
@@ -718,6 +732,21 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         };
         if lo > 0.0 && hi / lo < 1.02 {
             break;
+        }
+    }
+    // Whether a packing fits is not monotonic in the scale: a slightly larger one often
+    // fits where a smaller one failed. A few steps above the best fit, kept if they fit.
+    if let Some((fit, _)) = &best {
+        let fit = *fit;
+        for k in 1..=EXTRA_SCALES {
+            let s = fit * (1.0 + EXTRA_STEP * k as f64);
+            let result = attempt(&oriented, &order, &areas, s, res_u, pad);
+            if trace {
+                eprintln!("  extra scale {s:.4}: fits {}", result.is_ok());
+            }
+            if let Ok((_, pl)) = result {
+                best = Some((s, pl));
+            }
         }
     }
     // Shrink until it fits (only reached for awkward inputs).
