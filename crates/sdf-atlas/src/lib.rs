@@ -29,7 +29,7 @@
 //!    holes big ones leave), with `padding` empty texels to every other chart. The density
 //!    is searched so the packing fills the `resolution`² square; fitting is not monotonic in
 //!    the density, so a few slightly higher ones are tried too and the highest that fits is
-//!    kept. Beyond 256 charts the smallest are first grouped into tiles, which bounds the
+//!    kept. Beyond 2048 charts the smallest are first grouped into tiles, which bounds the
 //!    cost (at some loss of utilisation on triangle soups).
 //! 5. **Output**: a vertex per (chart vertex, input vertex), so each output vertex comes from
 //!    exactly one input vertex; degenerate triangles are collapsed onto a point of a

@@ -460,8 +460,11 @@ struct Placement {
 
 /// At most this many charts are placed one by one; the smaller rest is grouped into tiles.
 /// The bitmap search costs about as much per item as per chart, and a triangle soup would
-/// otherwise mean thousands of full searches.
-const MAX_ITEMS: usize = 256;
+/// otherwise mean many thousands of full searches. Tiles (shelves of bounding boxes) waste
+/// space, so the bound is well above real models' chart counts: at 256, ogre (1,225
+/// charts) packed at 0.61 and beast (1,079) at 0.60, placed one by one at 0.72 and 0.70
+/// for 1.1 to 1.5 times the time.
+const MAX_ITEMS: usize = 2048;
 
 /// What the bitmap packer places: one chart, or a tile of small ones.
 struct Item {

@@ -325,11 +325,11 @@ fn non_manifold_fin_is_cut() {
 
 #[test]
 fn many_small_charts_are_tiled_validly() {
-    // 400 separate triangles of varied size: more charts than are placed one by one.
+    // 2,500 separate triangles of varied size: more charts than are placed one by one.
     let mut pos = Vec::new();
     let mut tris = Vec::new();
-    for i in 0..400u32 {
-        let o = Vec3::new((i % 20) as f32 * 3.0, (i / 20) as f32 * 3.0, (i % 7) as f32);
+    for i in 0..2500u32 {
+        let o = Vec3::new((i % 50) as f32 * 3.0, (i / 50) as f32 * 3.0, (i % 7) as f32);
         let s = 0.5 + (i % 5) as f32 * 0.4;
         let b = pos.len() as u32;
         pos.extend([o, o + Vec3::X * s, o + Vec3::new(0.3, 1.0, 0.2) * s]);
@@ -342,7 +342,7 @@ fn many_small_charts_are_tiled_validly() {
     };
     let atlas = generate(&pos, &tris, &params).unwrap();
     check(&pos, &tris, &params, &atlas);
-    assert_eq!(atlas.charts, 400);
+    assert_eq!(atlas.charts, 2500);
     assert!(atlas.stretch < 1.0001);
 }
 
