@@ -1,12 +1,41 @@
-//! `cargo bench -p sdf-atlas`: atlas figures and timings on the shared real models.
+//! `cargo bench -p sdf-atlas`: atlas figures and timings on the shared real models, and on
+//! bunny subdivided twice (1.1 M triangles). `benches/xatlas_peer.py` gives the peer's
+//! figures on the same meshes (see docs/PERF.md, "Atlas against xatlas").
 
+use glam::Vec3;
 use sdf_atlas::{AtlasParams, generate};
+use std::collections::HashMap;
 use std::path::Path;
 use std::time::Instant;
 
 #[path = "../tests/common/mod.rs"]
 mod common;
 use common::{MODELS, load_obj as load};
+
+/// Each triangle into four at its edge midpoints (shared between neighbours), `levels`
+/// times; the surface does not change, only the triangle count.
+fn subdivide(
+    mut pos: Vec<Vec3>,
+    mut tris: Vec<[u32; 3]>,
+    levels: u32,
+) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    for _ in 0..levels {
+        let mut mid: HashMap<(u32, u32), u32> = HashMap::new();
+        let mut out = Vec::with_capacity(4 * tris.len());
+        for &[a, b, c] in &tris {
+            let mut m = |u: u32, v: u32| {
+                *mid.entry((u.min(v), u.max(v))).or_insert_with(|| {
+                    pos.push(0.5 * (pos[u as usize] + pos[v as usize]));
+                    (pos.len() - 1) as u32
+                })
+            };
+            let (ab, bc, ca) = (m(a, b), m(b, c), m(c, a));
+            out.extend([[a, ab, ca], [ab, b, bc], [ca, bc, c], [ab, bc, ca]]);
+        }
+        tris = out;
+    }
+    (pos, tris)
+}
 
 fn main() {
     let dir = Path::new(MODELS);
@@ -19,9 +48,10 @@ fn main() {
     }
     let params = AtlasParams::default();
     println!(
-        "resolution {} padding {}\n{:<8} {:>9} {:>7} {:>12} {:>8} {:>8} {:>9}",
+        "resolution {} padding {}, {} threads\n{:<14} {:>9} {:>7} {:>12} {:>8} {:>8} {:>9}",
         params.resolution,
         params.padding,
+        rayon::current_num_threads(),
         "model",
         "triangles",
         "charts",
@@ -30,18 +60,31 @@ fn main() {
         "L2",
         "time ms"
     );
-    for name in ["bunny", "giraffe", "cow"] {
-        let (pos, tris) = load(&dir.join(format!("{name}.obj")));
-        // One warm-up run (thread pool start, page faults), then the best of three.
+    let models = ["bunny", "ogre", "beast", "giraffe", "cow", "bunny x2"];
+    for name in models {
+        let file = dir.join(format!("{}.obj", name.trim_end_matches(" x2")));
+        if !file.is_file() {
+            println!("{name:<14} skipped: {} absent", file.display());
+            continue;
+        }
+        let (pos, tris) = load(&file);
+        let (pos, tris, runs) = if name.ends_with(" x2") {
+            let (p, t) = subdivide(pos, tris, 2);
+            (p, t, 1)
+        } else {
+            (pos, tris, 3)
+        };
+        // One warm-up run (thread pool start, page faults), then the best of three (one
+        // for the big mesh).
         let mut best = f64::INFINITY;
         let mut atlas = generate(&pos, &tris, &params).expect("atlas");
-        for _ in 0..3 {
+        for _ in 0..runs {
             let t = Instant::now();
             atlas = generate(&pos, &tris, &params).expect("atlas");
             best = best.min(t.elapsed().as_secs_f64() * 1e3);
         }
         println!(
-            "{:<8} {:>9} {:>7} {:>12.3} {:>8.3} {:>8.3} {:>9.1}",
+            "{:<14} {:>9} {:>7} {:>12.3} {:>8.3} {:>8.3} {:>9.1}",
             name,
             tris.len(),
             atlas.charts,

@@ -411,3 +411,49 @@ fn duplicated_faces_share_their_twins_place() {
         }
     }
 }
+
+/// A bumpy closed surface: many charts of irregular outline, like a scanned model.
+fn blob(levels: u32) -> (Vec<Vec3>, Vec<[u32; 3]>) {
+    let (mut pos, tris) = sphere(levels);
+    for p in &mut pos {
+        let bump = (9.0 * p.x).sin() * (7.0 * p.y).sin() * (5.0 * p.z + 1.0).sin();
+        *p *= 1.0 + 0.25 * bump;
+    }
+    (pos, tris)
+}
+
+#[test]
+fn bumpy_blob_packs_without_overlap_above_a_utilisation_bound() {
+    let (pos, tris) = blob(4);
+    let params = AtlasParams {
+        resolution: 1024,
+        padding: 4,
+        ..Default::default()
+    };
+    let atlas = generate(&pos, &tris, &params).unwrap();
+    // In [0,1]², no flips, no texel shared, `padding` texels between charts.
+    eprintln!(
+        "blob: {} charts, utilisation {:.3}",
+        atlas.charts, atlas.utilisation
+    );
+    check(&pos, &tris, &params, &atlas);
+    assert!(atlas.charts >= 10, "{} charts", atlas.charts);
+    // Utilisation is area-based: the UV area of the chart triangles over the square's.
+    let area: f64 = (atlas.triangles.iter())
+        .map(|t| {
+            let [a, b, c] = t.map(|v| uv_up(&atlas, v));
+            0.5 * cross(b - a, c - a).abs()
+        })
+        .sum();
+    assert!(
+        (area - atlas.utilisation as f64).abs() < 1e-4,
+        "{area} vs {}",
+        atlas.utilisation
+    );
+    // 0.578 when written (59 charts).
+    assert!(
+        atlas.utilisation > 0.55,
+        "utilisation {}",
+        atlas.utilisation
+    );
+}
