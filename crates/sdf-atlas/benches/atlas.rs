@@ -60,8 +60,20 @@ fn main() {
         "L2",
         "time ms"
     );
+    // `cargo bench -p sdf-atlas -- bunny cow` measures only those ("x2": the big one).
+    let only: Vec<String> = std::env::args()
+        .skip(1)
+        .filter(|a| !a.starts_with("--"))
+        .collect();
     let models = ["bunny", "ogre", "beast", "giraffe", "cow", "bunny x2"];
     for name in models {
+        if !only.is_empty()
+            && !only
+                .iter()
+                .any(|o| name == o || (o == "x2" && name.ends_with("x2")))
+        {
+            continue;
+        }
         let file = dir.join(format!("{}.obj", name.trim_end_matches(" x2")));
         if !file.is_file() {
             println!("{name:<14} skipped: {} absent", file.display());

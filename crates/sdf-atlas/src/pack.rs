@@ -646,7 +646,7 @@ fn attempt(
 }
 
 /// Extra scales tried above the density search's best fit, and their relative step.
-const EXTRA_SCALES: usize = 4;
+const EXTRA_SCALES: usize = 3;
 const EXTRA_STEP: f64 = 0.005;
 
 /// Packs the charts into a `res`x`res` texel square. Returns per chart the UV of each
