@@ -193,7 +193,7 @@ fn run(args: Args) -> Result<()> {
     let maps = map_set(&args)?;
     pipeline::check_samples(args.samples)?;
     if args.list_presets {
-        for (name, _) in sdf_core::preset::BUILTIN {
+        for (name, _) in sdf_core::BUILTIN {
             let p = Preset::builtin(name)?;
             println!("{name}\t{}", p.description());
         }

@@ -108,8 +108,8 @@ pub fn id_colour(label: u32) -> [u8; 3] {
     if label == u32::MAX {
         return [0, 0, 0];
     }
-    let h = sdf_core::style::hash_unit(label as u64, 0x6964);
-    let s = sdf_core::style::hash_unit(label as u64, 0x7361);
+    let h = sdf_core::hash_unit(label as u64, 0x6964);
+    let s = sdf_core::hash_unit(label as u64, 0x7361);
     // HSV with v = 1, s in [0.5, 1].
     let (hue, sat) = (h * 6.0, 0.5 + 0.5 * s);
     let f = hue.fract();

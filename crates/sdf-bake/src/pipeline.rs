@@ -520,7 +520,7 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
             "preset `{}`: {key} reaches {depth:.1} point spacings inside its region, deeper than \
              the field is a distance ({} spacings): it will crease there",
             preset.name(),
-            sdf_core::preset::MAX_BAND_DEPTH
+            sdf_core::MAX_BAND_DEPTH
         ));
     }
     stages.extend(surface.stage_times().iter().copied());

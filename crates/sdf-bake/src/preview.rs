@@ -43,7 +43,7 @@ pub fn render(
                 continue;
             }
             for (x, px) in row.iter_mut().enumerate().take(x1 as usize + 1).skip(x0) {
-                let bary = sdf_core::mesh::barycentric(a, b, c, Vec2::new(x as f32 + 0.5, py));
+                let bary = sdf_core::barycentric(a, b, c, Vec2::new(x as f32 + 0.5, py));
                 if bary.iter().all(|&w| w >= 0.0) {
                     let z = bary[0] * za + bary[1] * zb + bary[2] * zc;
                     if z > px.0 {

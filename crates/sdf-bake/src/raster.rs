@@ -112,7 +112,7 @@ pub fn bucket_triangles(uvs: &[Vec2], triangles: &[[u32; 3]], size: usize) -> Ve
 
 /// The closest point of triangle `abc` to `p`, with its barycentric coordinates.
 fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
-    let bary = sdf_core::mesh::barycentric(a, b, c, p);
+    let bary = sdf_core::barycentric(a, b, c, p);
     if bary.iter().all(|&x| x >= 0.0) {
         return (p, bary);
     }
@@ -464,8 +464,7 @@ pub fn check_layout(uvs: &[Vec2], triangles: &[[u32; 3]]) -> UvReport {
         }
         for y in y0..=y1 as usize {
             for x in x0..=x1 as usize {
-                let w =
-                    sdf_core::mesh::barycentric(a, b, c, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
+                let w = sdf_core::barycentric(a, b, c, Vec2::new(x as f32 + 0.5, y as f32 + 0.5));
                 // Strictly inside, so texels on a shared edge do not count twice.
                 if w.iter().all(|&t| t > 1e-4) {
                     let k = &mut count[y * N + x];

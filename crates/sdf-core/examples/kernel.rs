@@ -1,5 +1,5 @@
 use glam::Vec2;
-use sdf_core::field::{Batch, contour_distances};
+use sdf_core::{Batch, contour_distances};
 use sdf_core::{FieldParams, Segment};
 fn main() {
     let segs: Vec<Segment<Vec2>> = (0..64)

@@ -5,18 +5,23 @@
 //! exterior contours give smooth R-function distance fields; those combine into a C1 region
 //! field `dN` whose zero set is the region boundary; regions blend into a texture.
 //!
-//! The pipeline, and which module owns each step:
+//! The pipeline, and which (private) module owns each step; everything is re-exported at the
+//! crate root:
 //!
 //! | step | module | main types |
 //! |---|---|---|
-//! | points | [`points`] | [`PointSet`], [`Domain`] |
-//! | mesh | [`mesh`], [`cells`] | [`Mesh`], [`FaceLocator`] |
-//! | labels | [`label`] | [`LabelGraph`], [`Labels`] |
-//! | groups, contours, face index | [`region`] | [`Regions`] |
-//! | field math | [`field`] | [`Segment`], [`FieldParams`] |
-//! | colours | [`style`] | [`Style`] |
-//! | evaluation | [`texture`], [`flat`] | [`Texture`], [`FlatTexture`], [`Sample`] |
-//! | presets | [`preset`] | [`Preset`], [`PresetSpec`] |
+//! | points | `points` | [`PointSet`], [`Domain`] |
+//! | mesh | `mesh`, `cells` | [`Mesh`], [`FaceLocator`] |
+//! | labels | `label` | [`LabelGraph`], [`Labels`] |
+//! | groups, contours, face index | `region` | [`Regions`] |
+//! | field math | `field` | [`Segment`], [`FieldParams`], [`Batch`] |
+//! | colours | `style` | [`Style`] |
+//! | evaluation | `texture`, `flat` | [`Texture`], [`FlatTexture`], [`Sample`] |
+//! | presets | `preset` | [`Preset`], [`PresetSpec`], [`BUILTIN`] |
+//!
+//! Two modules stay public because they are namespaces whose item names need them:
+//! [`weld`] (`weld::weld`, `weld::key`, `weld::Welded`: the one exact-position weld every
+//! crate shares) and [`report`] (`report::one_line`, how every binary prints an error).
 //!
 //! Everything from labels to evaluation is generic over [`Position`], so the same code serves
 //! flat textures (`Vec2`) and textures on surface graphs (`Vec3`).
@@ -30,34 +35,44 @@
 //! # Ok::<(), sdf_core::Error>(())
 //! ```
 
-pub mod cells;
-pub mod error;
-pub mod field;
-pub mod flat;
-pub mod geom;
-pub mod label;
-pub mod maps;
+mod cells;
+mod error;
+mod field;
+mod flat;
+mod geom;
+mod label;
+mod maps;
 mod material;
-pub mod mesh;
-pub mod points;
-pub mod preset;
-pub mod region;
+mod mesh;
+mod points;
+mod preset;
+mod region;
 pub mod report;
 mod simd;
-pub mod style;
-pub mod texture;
+mod style;
+mod texture;
 pub mod weld;
 
 pub use error::{Error, Result};
-pub use field::{FieldParams, Segment, Trim, blend_weight, contour_distance, region_field};
+pub use field::{
+    Batch, FieldParams, Segment, Trim, blend_weight, contour_distance, contour_distances,
+    region_field,
+};
 pub use flat::FlatTexture;
 pub use geom::{Position, smoothstep};
 pub use label::LabelGraph;
 pub use maps::{MapSpec, ScalarMap};
 pub use material::{MapParams, Material, MaterialBand};
-pub use mesh::{FaceLocator, Mesh, delaunay};
+pub use mesh::{FaceLocator, Mesh, NO_FACE, barycentric, delaunay};
 pub use points::{Domain, PointSet};
-pub use preset::{BuildOptions, Preset, PresetSpec, Stages};
-pub use region::{Labels, Regions};
-pub use style::{Rgb, Style, encode_srgb8, linear_to_srgb, parse_hex_colour, srgb_to_linear};
+// The schema types are the types of `PresetSpec`'s public fields, so they are nameable too.
+pub use preset::{
+    BUILTIN, BandSpec, BuildOptions, CircleSpec, FieldSpec, LabelSpec, MAX_BAND_DEPTH,
+    MaterialBandSpec, MaterialSpec, MeshSpec, PointsSpec, Preset, PresetSpec, RingSpec, Stages,
+    StyleMaterialSpec, StyleSpec,
+};
+pub use region::{FacePrimitives, FaceRegion, Labels, Region, Regions};
+pub use style::{
+    Band, Rgb, Style, encode_srgb8, hash_unit, linear_to_srgb, parse_hex_colour, srgb_to_linear,
+};
 pub use texture::{Evaluator, Sample, Texture, TextureParams};

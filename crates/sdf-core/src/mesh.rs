@@ -31,16 +31,6 @@ impl Csr {
         Csr { offsets, items }
     }
 
-    /// Number of entries.
-    pub fn len(&self) -> usize {
-        self.offsets.len().saturating_sub(1)
-    }
-
-    /// Whether there are no entries.
-    pub fn is_empty(&self) -> bool {
-        self.len() == 0
-    }
-
     /// The items of entry `i`.
     #[inline]
     pub fn get(&self, i: usize) -> &[u32] {

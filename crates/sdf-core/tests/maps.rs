@@ -364,7 +364,7 @@ fn the_region_field_has_no_creases_and_the_strawman_does() {
 /// No built-in preset has a band deeper than the field is a distance (docs/smoothness.md).
 #[test]
 fn built_in_bands_stay_where_the_field_is_a_distance() {
-    for (name, _) in sdf_core::preset::BUILTIN {
+    for (name, _) in sdf_core::BUILTIN {
         let deep = Preset::builtin(name).unwrap().spec().unwrap().deep_bands();
         assert!(deep.is_empty(), "{name}: {deep:?}");
     }

@@ -291,7 +291,7 @@ fn random_access_matches_the_renderer() {
 
 #[test]
 fn every_builtin_preset_builds_and_covers() {
-    for (name, _) in sdf_core::preset::BUILTIN {
+    for (name, _) in sdf_core::BUILTIN {
         let tex = build(name, &[], false);
         let img = tex.render(48, 48, Evaluator::Fast, None, |s| s.colour);
         assert!(

@@ -15,7 +15,7 @@ pub fn all() -> Vec<(&'static str, String, Vec<u8>)> {
     for (name, text) in obj_seeds() {
         seeds.push(("obj", name.to_string(), text.as_bytes().to_vec()));
     }
-    for (name, text) in sdf_core::preset::BUILTIN {
+    for (name, text) in sdf_core::BUILTIN {
         seeds.push(("preset", format!("{name}.toml"), text.as_bytes().to_vec()));
     }
     for (name, bytes) in state_seeds() {

@@ -83,7 +83,7 @@ fn access(allow_outside_paths: bool) -> Access {
 #[pyfunction]
 fn presets(py: Python<'_>) -> PyResult<Bound<'_, PyDict>> {
     let out = PyDict::new(py);
-    for (name, _) in sdf_core::preset::BUILTIN {
+    for (name, _) in sdf_core::BUILTIN {
         let p = Preset::builtin(name).map_err(|e| sdf_error(e.into()))?;
         out.set_item(*name, p.description())?;
     }

@@ -8,9 +8,9 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
-use sdf_view::accel::Ray;
-use sdf_view::bsdf::{Frame, sample_cosine_hemisphere};
+use sdf_view::Ray;
 use sdf_view::{Camera, LoadOptions, Model, Sampler, Scene};
+use sdf_view::{Frame, sample_cosine_hemisphere};
 
 fn trace_all(scene: &Scene, rays: &[Ray]) -> usize {
     rays.par_chunks(1024)

@@ -122,8 +122,6 @@ impl Bounds {
     }
 }
 
-pub use sdf_model::COORDINATE_LIMIT;
-
 /// Options for [`Model::load`].
 #[derive(Clone, Debug, Default)]
 pub struct LoadOptions {

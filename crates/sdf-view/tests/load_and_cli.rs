@@ -5,7 +5,7 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 use glam::Vec3;
-use sdf_view::texture::srgb_to_linear;
+use sdf_core::srgb_to_linear;
 use sdf_view::{BakedAlbedo, Camera, LoadOptions, Model, ReferenceAlbedo, Scene, render_albedo};
 
 fn bin() -> Command {
@@ -184,8 +184,8 @@ fn gltf_node_transform_material_and_sampler() {
     let uv = t.apply(glam::Vec2::new(1.0, 0.0));
     assert!((uv - glam::Vec2::new(0.25, -1.5)).length() < 1e-5, "{uv}");
     let tex = &model.textures[slot.texture];
-    assert_eq!(tex.wrap_s, sdf_view::texture::WrapMode::MirroredRepeat);
-    assert_eq!(tex.wrap_t, sdf_view::texture::WrapMode::ClampToEdge);
+    assert_eq!(tex.wrap_s, sdf_view::WrapMode::MirroredRepeat);
+    assert_eq!(tex.wrap_t, sdf_view::WrapMode::ClampToEdge);
     assert!((tex.image.texels[0].y - srgb_to_linear(128.0 / 255.0)).abs() < 1e-6);
 }
 
@@ -209,10 +209,10 @@ fn reference_mode_evaluates_the_pattern() {
     let triangles = raw
         .triangles
         .iter()
-        .map(|t| sdf_view::load::Triangle {
+        .map(|t| sdf_view::Triangle {
             p: t.map(|i| raw.positions[i as usize]),
             n: [Vec3::ZERO; 3],
-            uv: [[glam::Vec2::ZERO; 3]; sdf_view::load::UV_SLOTS],
+            uv: [[glam::Vec2::ZERO; 3]; sdf_view::UV_SLOTS],
             t: Default::default(),
             material: 0,
         })
@@ -221,7 +221,7 @@ fn reference_mode_evaluates_the_pattern() {
         triangles,
         ..Model::default()
     };
-    sdf_view::load::compute_normals(&mut model.triangles);
+    sdf_view::compute_normals(&mut model.triangles);
     let scene = Scene::new(model);
     let cam = Camera::framed(&scene.bounds, 10.0, 10.0, 40.0, 24, 24).unwrap();
     let film = render_albedo(&scene, &cam, &reference, None);
@@ -246,7 +246,7 @@ fn reference_mode_evaluates_the_pattern() {
             .model
             .triangles
             .iter()
-            .map(|t| sdf_view::load::Triangle {
+            .map(|t| sdf_view::Triangle {
                 p: t.p.map(|p| p + Vec3::new(3.0, 0.0, 0.0)),
                 ..*t
             })

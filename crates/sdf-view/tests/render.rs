@@ -3,11 +3,10 @@
 use std::sync::{Arc, Mutex};
 
 use glam::{Vec2, Vec3, Vec4};
-use sdf_view::load::{Material, TextureRef, Triangle, UV_SLOTS};
-use sdf_view::texture::{ColourSpace, Image, Texture, WrapMode};
 use sdf_view::{
-    Albedo, BakedAlbedo, Camera, GgxMode, Lights, Model, RenderSettings, Scene, Sky,
-    SurfaceInteraction, render, render_albedo, render_albedo_samples,
+    Albedo, BakedAlbedo, Camera, ColourSpace, GgxMode, Image, Lights, Material, Model,
+    RenderSettings, Scene, Sky, SurfaceInteraction, Texture, TextureRef, Triangle, UV_SLOTS,
+    WrapMode, render, render_albedo, render_albedo_samples,
 };
 
 fn quad(z: f32, half: f32, material: u32) -> Vec<Triangle> {

@@ -233,7 +233,7 @@ impl SurfaceGraph {
             for k in (0..3).filter(|&k| distinct(k)) {
                 for &f in self.mesh.vertex_faces(owners[k]) {
                     for g in self.mesh.face_neighbors(f) {
-                        if g != sdf_core::mesh::NO_FACE {
+                        if g != sdf_core::NO_FACE {
                             best = best.min(self.planes[g as usize].key(g, p));
                         }
                     }

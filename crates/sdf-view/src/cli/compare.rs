@@ -28,7 +28,7 @@ pub fn run(args: CompareArgs) -> Result<()> {
     use std::io::Write;
     let mut stdout = std::io::stdout().lock();
     let ssim = if m.ssim.is_nan() {
-        format!("n/a (under {0}×{0} pixels)", sdf_view::ssim::WINDOW)
+        format!("n/a (under {0}×{0} pixels)", sdf_view::SSIM_WINDOW)
     } else {
         format!("{:.5}", m.ssim)
     };

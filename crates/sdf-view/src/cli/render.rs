@@ -8,7 +8,7 @@ use anyhow::{Context, Result, bail};
 use glam::Vec3;
 
 use sdf_io::{Access, OutputSet};
-use sdf_view::scene::SceneFile;
+use sdf_view::SceneFile;
 use sdf_view::{
     Albedo, BakedAlbedo, Camera, Film, GgxMode, Lights, LoadOptions, Model, ReferenceAlbedo,
     RenderSettings, Scene, Sky, Sun, Tonemap,
@@ -193,7 +193,7 @@ impl Paths {
 fn image_size(args: &RenderArgs, f: &SceneFile) -> Result<(u32, u32)> {
     let width = args.width.or(f.width).unwrap_or(512);
     let height = args.height.or(f.height).unwrap_or(512);
-    use sdf_view::film::MAX_PIXELS;
+    use sdf_view::MAX_PIXELS;
     if width > MAX_SIDE || height > MAX_SIDE || width as u64 * height as u64 > MAX_PIXELS {
         bail!(
             "--width {width} --height {height} is too large (at most {MAX_SIDE} a side and {MAX_PIXELS} pixels in all)"
