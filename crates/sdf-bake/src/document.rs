@@ -54,8 +54,9 @@ pub struct Blob {
     pub data: Vec<u8>,
 }
 
-/// glTF buffer-view targets.
+/// glTF buffer-view target for vertex attributes.
 pub const ARRAY_BUFFER: u32 = 34962;
+/// glTF buffer-view target for indices.
 pub const ELEMENT_ARRAY_BUFFER: u32 = 34963;
 
 impl Blob {
@@ -166,9 +167,13 @@ pub fn push_item(root: &mut Value, key: &str, item: Value) -> usize {
 /// One OBJ object as loaded: positions, optional normals and texture coordinates (glTF
 /// convention, v down), triangles.
 pub struct ObjObject<'a> {
+    /// Vertex positions.
     pub positions: &'a [Vec3],
+    /// Per-vertex normals, when the file has them for every vertex.
     pub normals: Option<&'a [Vec3]>,
+    /// Per-vertex texture coordinates, when the file has them for every vertex.
     pub uvs: Option<&'a [Vec2]>,
+    /// Vertex indices, three per triangle.
     pub triangles: &'a [[u32; 3]],
 }
 

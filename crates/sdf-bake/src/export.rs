@@ -21,8 +21,11 @@ pub enum Layout<'a> {
     /// A generated atlas: per new vertex its UV and source vertex, and the model's
     /// triangles re-indexed onto the new vertices (same order).
     Generated {
+        /// The UV of each new vertex.
         uvs: &'a [Vec2],
+        /// The model vertex each new vertex copies.
         vertex_source: &'a [u32],
+        /// The model's triangles, indexing the new vertices.
         triangles: &'a [[u32; 3]],
     },
 }

@@ -1,3 +1,6 @@
+//! Times the batched contour-distance kernel (`contour_distances` over a `Batch`) on 64
+//! segments, for profiling the field's inner loop.
+
 use glam::Vec2;
 use sdf_core::{Batch, contour_distances};
 use sdf_core::{FieldParams, Segment};

@@ -8,17 +8,29 @@ use std::path::PathBuf;
 pub enum Error {
     /// A parameter is out of its valid range; the message names it.
     #[error("invalid parameter `{name}`: {reason}")]
-    InvalidParameter { name: String, reason: String },
+    InvalidParameter {
+        /// The parameter, as the user wrote it.
+        name: String,
+        /// Why the value is refused.
+        reason: String,
+    },
     /// Input geometry cannot be triangulated or is degenerate.
     #[error("degenerate geometry: {0}")]
     Degenerate(String),
     /// A preset could not be parsed.
     #[error("preset `{name}`: {reason}")]
-    Preset { name: String, reason: String },
+    Preset {
+        /// The preset's name or file.
+        name: String,
+        /// What is wrong, in preset terms.
+        reason: String,
+    },
     /// A file could not be read.
     #[error("{}: {source}", path.display())]
     Io {
+        /// The file.
         path: PathBuf,
+        /// The operating system's error.
         #[source]
         source: std::io::Error,
     },
@@ -27,7 +39,12 @@ pub enum Error {
     File(#[from] sdf_io::Error),
     /// An image (for labels or densities) could not be decoded.
     #[error("{}: {reason}", path.display())]
-    Image { path: PathBuf, reason: String },
+    Image {
+        /// The image file.
+        path: PathBuf,
+        /// The decoder's message.
+        reason: String,
+    },
 }
 
 impl Error {

@@ -13,18 +13,39 @@ use std::path::PathBuf;
 #[strum(serialize_all = "kebab-case")]
 pub enum MapSpec {
     /// The same value everywhere.
-    Constant { value: f32 },
+    Constant {
+        /// The value.
+        value: f32,
+    },
     /// Linear ramp: 0 at `from`, 1 at `to`.
-    Gradient { from: [f32; 2], to: [f32; 2] },
+    Gradient {
+        /// Where the ramp is 0 (unit-square coordinates).
+        from: [f32; 2],
+        /// Where the ramp is 1.
+        to: [f32; 2],
+    },
     /// 1 at `centre`, falling linearly to 0 at `radius`.
-    Radial { centre: [f32; 2], radius: f32 },
+    Radial {
+        /// Where the map is 1 (unit-square coordinates).
+        centre: [f32; 2],
+        /// Distance at which it reaches 0.
+        radius: f32,
+    },
     /// Smooth value noise with `scale` cells across the unit square (tiles when whole).
-    Noise { scale: f32 },
+    Noise {
+        /// Noise cells across the unit square.
+        scale: f32,
+    },
     /// A procedural maze: 1 on corridors, 0 on walls, `cells` corridors across.
-    Maze { cells: u32 },
+    Maze {
+        /// Corridors across the unit square.
+        cells: u32,
+    },
     /// A grayscale image file, stretched over the unit square (wraps); `invert` flips it.
     Image {
+        /// The image, relative to the preset's folder.
         path: PathBuf,
+        /// Use `1 - value`.
         #[serde(default)]
         invert: bool,
     },
@@ -36,16 +57,31 @@ pub enum ScalarMap {
     /// Constant value.
     Constant(f32),
     /// Linear ramp.
-    Gradient { from: Vec2, to: Vec2 },
+    Gradient {
+        /// Where the ramp is 0.
+        from: Vec2,
+        /// Where the ramp is 1.
+        to: Vec2,
+    },
     /// Radial falloff.
-    Radial { centre: Vec2, radius: f32 },
+    Radial {
+        /// Where the map is 1.
+        centre: Vec2,
+        /// Distance at which it reaches 0.
+        radius: f32,
+    },
     /// A grid of values, sampled with wrap-around: bilinear (`smooth`: smoothstep-weighted)
     /// or nearest.
     Grid {
+        /// Columns.
         width: usize,
+        /// Rows.
         height: usize,
+        /// `width * height` values, row by row.
         values: Vec<f32>,
+        /// Smoothstep-weighted bilinear interpolation (C1 across cells) instead of plain.
         smooth: bool,
+        /// Nearest value, no interpolation.
         nearest: bool,
     },
 }

@@ -34,7 +34,9 @@ pub const SIBLING_MTL: &str = "newmtl m\nKa 0 0 0\nKd 0.8 0.4 0.2\nmap_Kd a.png\
 /// Byte offsets of the views in [`sibling_bin`]: positions (3 × VEC3 f32), texture
 /// coordinates (3 × VEC2 f32), indices (3 × u16, padded to 8 bytes).
 pub const BIN_POSITIONS: (usize, usize) = (0, 36);
+/// (offset, length) of the texture coordinates in [`sibling_bin`].
 pub const BIN_UVS: (usize, usize) = (36, 24);
+/// (offset, length) of the indices in [`sibling_bin`].
 pub const BIN_INDICES: (usize, usize) = (60, 6);
 /// Length of [`sibling_bin`].
 pub const BIN_LEN: usize = 68;

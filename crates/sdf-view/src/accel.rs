@@ -25,12 +25,16 @@ use crate::load::{Bounds, Model, Triangle, UV_SLOTS};
 /// A ray with `t` in `[0, tmax]`; origins are offset off surfaces by [`offset_ray_origin`].
 #[derive(Clone, Copy, Debug)]
 pub struct Ray {
+    /// Where the ray starts.
     pub origin: Vec3,
+    /// Its direction (not necessarily unit; `t` is in its units).
     pub dir: Vec3,
+    /// The farthest hit distance that counts.
     pub tmax: f32,
 }
 
 impl Ray {
+    /// A ray from `origin` along `dir` with no far limit.
     pub fn new(origin: Vec3, dir: Vec3) -> Self {
         Ray {
             origin,
@@ -50,8 +54,11 @@ impl Ray {
 /// Raw hit: triangle (in [`Scene`] order), distance, barycentrics of corners 0, 1, 2.
 #[derive(Clone, Copy, Debug)]
 pub struct Hit {
+    /// The triangle hit, in [`Scene`] order.
     pub triangle: u32,
+    /// Distance along the ray.
     pub t: f32,
+    /// Barycentric coordinates of the hit on corners 0, 1, 2.
     pub bary: [f32; 3],
 }
 
@@ -73,9 +80,13 @@ pub struct SurfaceInteraction {
     pub uv: [Vec2; UV_SLOTS],
     /// Direction towards the ray origin (unit).
     pub wo: Vec3,
+    /// Distance along the ray.
     pub t: f32,
+    /// The triangle hit, in [`Scene`] order.
     pub triangle: u32,
+    /// Barycentric coordinates of the hit on corners 0, 1, 2.
     pub bary: [f32; 3],
+    /// Index into the model's materials.
     pub material: u32,
 }
 
@@ -101,12 +112,14 @@ pub fn offset_ray_origin(p: Vec3, n: Vec3) -> Vec3 {
 
 /// The model plus its acceleration structure.
 pub struct Scene {
+    /// The triangles, materials and textures, in BVH order.
     pub model: Model,
     bvh: CwBvh,
     /// Intersection-friendly copies (precomputed edges and normal) in BVH order.
     bvh_tris: Vec<RtTriangle>,
     /// The same, compact, for the AVX2 traversal.
     packed_tris: Vec<crate::traverse::PackedTriangle>,
+    /// The model's axis-aligned bounds, for framing the camera.
     pub bounds: Bounds,
     /// Use the AVX2 traversal of [`crate::traverse`] ([`crate::simd::level`]).
     avx2: bool,

@@ -15,12 +15,16 @@ pub const SPECULAR_PROBABILITY: f32 = 0.5;
 /// Orthonormal basis around a unit normal (Duff et al. 2017, branchless).
 #[derive(Clone, Copy, Debug)]
 pub struct Frame {
+    /// Tangent.
     pub t: Vec3,
+    /// Bitangent.
     pub b: Vec3,
+    /// The normal (local +z).
     pub n: Vec3,
 }
 
 impl Frame {
+    /// The frame around unit normal `n`.
     #[inline]
     pub fn new(n: Vec3) -> Frame {
         let sign = 1f32.copysign(n.z);
@@ -32,10 +36,12 @@ impl Frame {
             n,
         }
     }
+    /// `v` in frame coordinates (normal along z), where the BSDFs are written.
     #[inline]
     pub fn to_local(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.t), v.dot(self.b), v.dot(self.n))
     }
+    /// A frame-coordinate vector back in world space.
     #[inline]
     pub fn to_world(&self, v: Vec3) -> Vec3 {
         v.x * self.t + v.y * self.b + v.z * self.n

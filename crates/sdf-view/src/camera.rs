@@ -20,13 +20,21 @@ pub fn direction_from_angles(azimuth_deg: f32, elevation_deg: f32) -> Vec3 {
 /// squares stay finite in `f32` well beyond it.
 pub const MAX_COORDINATE: f32 = 1e18;
 
+/// A pinhole camera: where it stands, what it looks at, its vertical field of view and image size
+/// (fixed at construction, with the derived basis).
 #[derive(Clone, Debug)]
 pub struct Camera {
+    /// Eye position.
     pub look_from: Vec3,
+    /// The point at the image centre.
     pub look_at: Vec3,
+    /// Roughly up; made orthogonal to the view direction.
     pub up: Vec3,
+    /// Vertical field of view, degrees.
     pub fov_deg: f32,
+    /// Image width in pixels.
     pub width: u32,
+    /// Image height in pixels.
     pub height: u32,
     forward: Vec3,
     right: Vec3,
@@ -36,6 +44,8 @@ pub struct Camera {
 }
 
 impl Camera {
+    /// A camera at `look_from` aimed at `look_at`; refuses a zero image size, a field of view
+    /// outside (0°, 180°) and coordinates beyond ±1e18.
     pub fn look_at(
         look_from: Vec3,
         look_at: Vec3,

@@ -24,12 +24,16 @@ use crate::texture::linear_to_srgb;
 /// An RGB image of display values in `[0, 1]`.
 #[derive(Clone, Debug, PartialEq)]
 pub struct DisplayImage {
+    /// Width in pixels.
     pub width: u32,
+    /// Height in pixels.
     pub height: u32,
+    /// Row-major pixels, row 0 at the top.
     pub pixels: Vec<[f32; 3]>,
 }
 
 impl DisplayImage {
+    /// An 8-bit image's display values, as stored (sRGB, scaled to `[0, 1]`).
     pub fn from_rgb8(img: &image::RgbImage) -> Self {
         DisplayImage {
             width: img.width(),

@@ -32,6 +32,7 @@ impl std::str::FromStr for Tonemap {
 }
 
 impl Tonemap {
+    /// Maps a linear value into the displayable `[0, 1]`.
     #[inline]
     pub fn apply(self, c: f32) -> f32 {
         let c = c.max(0.0);
@@ -47,8 +48,11 @@ impl Tonemap {
 /// Linear RGB pixels, row-major, row 0 at the top.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Film {
+    /// Width in pixels.
     pub width: u32,
+    /// Height in pixels.
     pub height: u32,
+    /// `width * height` linear RGB values.
     pub pixels: Vec<Vec3>,
     /// Samples dropped because they were NaN or infinite (should stay 0).
     pub non_finite_samples: u64,
@@ -59,6 +63,7 @@ pub struct Film {
 pub const MAX_PIXELS: u64 = 1 << 26;
 
 impl Film {
+    /// A black film.
     pub fn new(width: u32, height: u32) -> Film {
         Film {
             width,
@@ -68,6 +73,7 @@ impl Film {
         }
     }
 
+    /// The pixel at column `x`, row `y`.
     #[inline]
     pub fn get(&self, x: u32, y: u32) -> Vec3 {
         self.pixels[(y * self.width + x) as usize]

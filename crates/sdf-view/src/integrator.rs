@@ -37,7 +37,9 @@ pub trait Albedo: Sync {
 pub struct Shade {
     /// Linear RGB.
     pub base: Vec3,
+    /// Metalness in `[0, 1]`.
     pub metallic: f32,
+    /// Perceptual roughness in `[0, 1]` (GGX alpha is its square).
     pub roughness: f32,
     /// Shading normal (unit, on the side of `si.ng`), perturbed by any normal map.
     pub n: Vec3,
@@ -107,20 +109,26 @@ pub enum GgxMode {
     /// Only materials whose factors or textures ask for it ([`Material::wants_ggx`]).
     #[default]
     Auto,
+    /// Every material (metals and glossy plastics look right).
     Always,
+    /// No material: Lambertian everywhere.
     Never,
 }
 
+/// How a render samples: samples per pixel, path depth, seed, Russian roulette and the BSDF model.
 #[derive(Clone, Debug)]
 pub struct RenderSettings {
+    /// Samples per pixel.
     pub spp: u32,
     /// Maximum number of scattering events (pbrt convention: 0 shows only the sky).
     pub max_depth: u32,
+    /// Seed of the [`Sampler`](crate::Sampler): same seed, same image, on any thread count.
     pub seed: u64,
     /// First depth at which Russian roulette may end a path.
     pub rr_depth: u32,
     /// Survival probability past `rr_depth` (depth-only: independent of the texture).
     pub rr_survival: f32,
+    /// Which materials get the GGX metallic-roughness model.
     pub ggx: GgxMode,
 }
 

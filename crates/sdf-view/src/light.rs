@@ -14,15 +14,19 @@ use crate::texture::{ColourSpace, Image, Texture, WrapMode};
 /// Radiance arriving from directions that hit nothing.
 #[derive(Clone, Debug)]
 pub enum Sky {
+    /// The same radiance from every direction.
     Constant(Vec3),
     /// Blue-ish zenith to white horizon above, dark ground below, times `scale`.
     Gradient {
+        /// Multiplies the gradient.
         scale: f32,
     },
     /// Equirectangular map: `u` = azimuth (centre of the image looks along -Z), `v` = polar angle
     /// from +Y; radiance times `scale`.
     Environment {
+        /// The map, linear RGB.
         map: Texture,
+        /// Multiplies the map.
         scale: f32,
     },
 }
@@ -37,6 +41,7 @@ impl Sky {
         Ok(Sky::Environment { map, scale })
     }
 
+    /// The radiance arriving from direction `dir` (unit, pointing away from the scene).
     #[inline]
     pub fn radiance(&self, dir: Vec3) -> Vec3 {
         match self {
@@ -72,6 +77,8 @@ pub struct Sun {
 }
 
 impl Sun {
+    /// A sun at the given azimuth and elevation (degrees, as the camera's orbit), white, of the
+    /// given irradiance.
     pub fn from_angles(azimuth_deg: f32, elevation_deg: f32, intensity: f32) -> Sun {
         Sun {
             dir: direction_from_angles(azimuth_deg, elevation_deg),
@@ -80,9 +87,12 @@ impl Sun {
     }
 }
 
+/// What lights a scene: a sky and an optional sun.
 #[derive(Clone, Debug)]
 pub struct Lights {
+    /// Radiance from directions that hit nothing.
     pub sky: Sky,
+    /// The sun, sampled by next-event estimation.
     pub sun: Option<Sun>,
 }
 

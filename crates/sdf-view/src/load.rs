@@ -17,6 +17,7 @@ use crate::texture::{ColourSpace, Filter, Image, Texture, WrapMode};
 /// A texture slot of a material: which [`Model::textures`] entry and which UV set.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct TextureRef {
+    /// Index into [`Model::textures`].
     pub texture: usize,
     /// Which of the triangle's UV slots ([`Triangle::uv`]) the texture reads. For glTF the
     /// base colour reads slot 0, the metallic-roughness texture slot 1 and the normal map
@@ -28,6 +29,7 @@ pub struct TextureRef {
 }
 
 impl TextureRef {
+    /// A slot reading `texture` through UV set `texcoord`, untransformed.
     pub fn new(texture: usize, texcoord: u32) -> Self {
         TextureRef {
             texture,
@@ -42,11 +44,15 @@ pub use sdf_model::UvTransform;
 /// glTF metallic-roughness material, reduced to what the integrator uses.
 #[derive(Clone, Debug)]
 pub struct Material {
+    /// The file's material name (for messages).
     pub name: String,
     /// Linear RGBA factor, multiplied with the texture.
     pub base_colour: Vec4,
+    /// Base colour texture (sRGB), multiplied by `base_colour`.
     pub base_colour_texture: Option<TextureRef>,
+    /// Metalness factor (multiplies the texture's B).
     pub metallic: f32,
+    /// Roughness factor (multiplies the texture's G).
     pub roughness: f32,
     /// glTF: roughness in G, metallic in B (linear).
     pub metallic_roughness_texture: Option<TextureRef>,
@@ -87,6 +93,7 @@ impl Material {
 /// One world-space triangle with per-corner shading attributes.
 #[derive(Clone, Copy, Debug, Default)]
 pub struct Triangle {
+    /// World-space corner positions.
     pub p: [Vec3; 3],
     /// Unit shading normals (from the file, or area-weighted over welded positions).
     pub n: [Vec3; 3],
@@ -94,10 +101,12 @@ pub struct Triangle {
     pub uv: [[Vec2; 3]; UV_SLOTS],
     /// Tangents for the normal map: unit `xyz`, bitangent sign `w` (zero without a map).
     pub t: [Vec4; 3],
+    /// Index into [`Model::materials`].
     pub material: u32,
 }
 
 impl Triangle {
+    /// The unit face normal from the winding (zero for a degenerate triangle).
     pub fn geometric_normal(&self) -> Vec3 {
         (self.p[1] - self.p[0])
             .cross(self.p[2] - self.p[0])
@@ -108,11 +117,14 @@ impl Triangle {
 /// Axis-aligned bounds.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct Bounds {
+    /// Smallest corner.
     pub min: Vec3,
+    /// Largest corner.
     pub max: Vec3,
 }
 
 impl Bounds {
+    /// The box's centre.
     pub fn centre(&self) -> Vec3 {
         0.5 * (self.min + self.max)
     }
@@ -134,8 +146,11 @@ pub struct LoadOptions {
 /// A loaded scene: triangles, materials and textures.
 #[derive(Clone, Debug, Default)]
 pub struct Model {
+    /// World-space triangles, each naming its material.
     pub triangles: Vec<Triangle>,
+    /// Materials, indexed by [`Triangle::material`].
     pub materials: Vec<Material>,
+    /// Textures, indexed by [`TextureRef::texture`].
     pub textures: Vec<Texture>,
     /// Non-fatal oddities met while loading (skipped primitives, missing MTL, ...).
     pub warnings: Vec<String>,
@@ -172,6 +187,7 @@ impl Model {
         Ok(())
     }
 
+    /// The bounds of every triangle corner.
     pub fn bounds(&self) -> Bounds {
         let mut min = Vec3::splat(f32::INFINITY);
         let mut max = Vec3::splat(f32::NEG_INFINITY);

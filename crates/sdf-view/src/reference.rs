@@ -16,14 +16,17 @@ use crate::integrator::{Albedo, Shade};
 
 /// [`Albedo`] from the procedural pattern.
 pub struct ReferenceAlbedo {
+    /// The texture rebuilt from the state file.
     pub texture: SurfaceTexture,
 }
 
 impl ReferenceAlbedo {
+    /// The pattern of an already built texture.
     pub fn new(texture: SurfaceTexture) -> Self {
         ReferenceAlbedo { texture }
     }
 
+    /// Loads a texture-state file (`.sdfstate`) and rebuilds its texture.
     pub fn load(path: &Path) -> Result<Self> {
         if !path.exists() {
             return Err(ViewError::NotFound(path.to_path_buf()));

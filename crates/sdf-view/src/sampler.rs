@@ -27,6 +27,8 @@ pub struct Sampler {
 }
 
 impl Sampler {
+    /// A sampler whose every sequence depends only on `seed` and the (pixel, sample, dimension) it
+    /// is asked for.
     pub fn new(seed: u64) -> Self {
         Sampler {
             seed: mix64(seed ^ 0x5DF_5EED),
@@ -59,6 +61,7 @@ impl Sampler {
         (z >> 40) as f32 * (1.0 / (1u64 << 24) as f32)
     }
 
+    /// Two values of [`Sampler::get_1d`].
     #[inline]
     pub fn get_2d(&mut self) -> [f32; 2] {
         [self.get_1d(), self.get_1d()]

@@ -43,24 +43,38 @@ use serde::Deserialize;
 
 use crate::error::{Result, ViewError};
 
+/// The `[camera]` table: an orbit (`azimuth`, `elevation`, degrees) or an explicit
+/// `look_from`/`look_at`/`up`, and `fov`.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct CameraSpec {
+    /// Orbit azimuth, degrees.
     pub azimuth: Option<f32>,
+    /// Orbit elevation, degrees.
     pub elevation: Option<f32>,
+    /// Vertical field of view, degrees.
     pub fov: Option<f32>,
+    /// Explicit eye position (with `look_at`, instead of the orbit).
     pub look_from: Option<[f32; 3]>,
+    /// Explicit target.
     pub look_at: Option<[f32; 3]>,
+    /// Explicit up direction.
     pub up: Option<[f32; 3]>,
 }
 
+/// `sun = [azimuth, elevation, intensity]` or `sun = { azimuth, elevation, intensity }`.
 #[derive(Clone, Copy, Debug, Deserialize, PartialEq)]
 #[serde(untagged)]
 pub enum SunSpec {
+    /// `[azimuth, elevation, intensity]`.
     Array([f32; 3]),
+    /// The same values by name.
     Table {
+        /// Degrees.
         azimuth: f32,
+        /// Degrees above the horizon.
         elevation: f32,
+        /// Irradiance on a surface facing the sun.
         intensity: f32,
     },
 }
@@ -79,21 +93,30 @@ impl SunSpec {
     }
 }
 
+/// The `[lights]` table.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 #[serde(deny_unknown_fields)]
 pub struct LightsSpec {
+    /// Constant sky radiance, or the gradient's or environment map's scale.
     pub sky: Option<f32>,
+    /// Use the zenith-to-horizon gradient sky.
     pub sky_gradient: Option<bool>,
+    /// Equirectangular environment map, relative to the scene file.
     pub env: Option<PathBuf>,
+    /// A sun.
     pub sun: Option<SunSpec>,
 }
 
 /// A parsed scene file. See the module documentation for the format.
 #[derive(Clone, Debug, Default, Deserialize, PartialEq)]
 pub struct SceneFile {
+    /// The model to render, relative to the scene file.
     pub model: PathBuf,
+    /// A texture to put on every material (`--texture`).
     pub texture: Option<PathBuf>,
+    /// A texture-state file to render the pattern from (`--reference`).
     pub reference: Option<PathBuf>,
+    /// Where to write the image.
     pub output: Option<PathBuf>,
     /// Bake preset name (bake step).
     pub preset: Option<String>,
@@ -101,16 +124,26 @@ pub struct SceneFile {
     pub seed: Option<u64>,
     /// Baked texture size in texels (bake step).
     pub size: Option<u32>,
+    /// Image width in pixels.
     pub width: Option<u32>,
+    /// Image height in pixels.
     pub height: Option<u32>,
+    /// Samples per pixel.
     pub spp: Option<u32>,
+    /// Maximum path depth.
     pub max_depth: Option<u32>,
+    /// The render's seed (`seed` is the bake's).
     pub render_seed: Option<u64>,
+    /// `clamp` or `aces`.
     pub tonemap: Option<String>,
+    /// Multiplies radiance before the tone map.
     pub exposure: Option<f32>,
+    /// `true`: GGX for every material; `false`: Lambertian only; absent: as materials ask.
     pub ggx: Option<bool>,
+    /// The `[camera]` table.
     #[serde(default)]
     pub camera: CameraSpec,
+    /// The `[lights]` table.
     #[serde(default)]
     pub lights: LightsSpec,
     /// Keys this crate does not know (kept so the bake step can add its own).

@@ -28,8 +28,11 @@ pub enum ColourSpace {
 /// A decoded image, linear RGBA `f32`, row-major, row 0 at the top.
 #[derive(Clone, Debug)]
 pub struct Image {
+    /// Width in texels.
     pub width: u32,
+    /// Height in texels.
     pub height: u32,
+    /// `width * height` texels.
     pub texels: Vec<Vec4>,
 }
 
@@ -115,6 +118,7 @@ impl Image {
         Ok(out)
     }
 
+    /// The texel at column `x`, row `y`.
     #[inline]
     pub fn texel(&self, x: u32, y: u32) -> Vec4 {
         self.texels[(y * self.width + x) as usize]
@@ -124,9 +128,12 @@ impl Image {
 /// glTF sampler wrap modes.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum WrapMode {
+    /// Tile (glTF `REPEAT`).
     #[default]
     Repeat,
+    /// Repeat the edge texel.
     ClampToEdge,
+    /// Tile, every other copy mirrored.
     MirroredRepeat,
 }
 
@@ -150,7 +157,9 @@ impl WrapMode {
 /// tracer averages many samples per pixel anyway).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
 pub enum Filter {
+    /// The closest texel.
     Nearest,
+    /// Bilinear between the four closest texels.
     #[default]
     Linear,
 }
@@ -158,13 +167,18 @@ pub enum Filter {
 /// An image plus its sampler state.
 #[derive(Clone, Debug)]
 pub struct Texture {
+    /// The texels, shared between textures that use one image.
     pub image: Arc<Image>,
+    /// Wrap along `u`.
     pub wrap_s: WrapMode,
+    /// Wrap along `v`.
     pub wrap_t: WrapMode,
+    /// Magnification filter.
     pub filter: Filter,
 }
 
 impl Texture {
+    /// A texture on `image` with glTF's default sampler (repeat, linear).
     pub fn new(image: Arc<Image>) -> Self {
         Texture {
             image,

@@ -109,29 +109,42 @@ pub struct MaterialBandSpec {
 pub enum PointsSpec {
     /// Poisson disk with minimum spacing, optionally variable density.
     Poisson {
+        /// Minimum distance between points where the density map is 1.
         spacing: f32,
+        /// Where points are dense (1) or sparse (0); uniform when absent.
         density: Option<MapSpec>,
         /// Spacing multiplier where the density map is 0.
         #[serde(default = "default_sparse")]
         sparse: f32,
+        /// Boundary rings of points on a circle.
         rings: Option<RingSpec>,
     },
     /// Independent uniform points, as many as a Poisson set of this spacing would have.
-    Uniform { spacing: f32 },
+    Uniform {
+        /// The Poisson spacing whose point count to match.
+        spacing: f32,
+    },
     /// Jittered regular grid.
     Grid {
+        /// Distance between grid points.
         spacing: f32,
+        /// Random offset, as a fraction of the spacing.
         #[serde(default)]
         jitter: f32,
     },
     /// Wavy rows (smooth stripes).
     SineRows {
+        /// Distance between points along a row (columns).
         width: f32,
+        /// Distance from the first row to the second (rows then grow by `step`).
         height: f32,
+        /// How much taller each row is than the one below (graded stripes).
         #[serde(default)]
         step: f32,
+        /// Waves per unit of x.
         #[serde(default)]
         frequency: f32,
+        /// Wave height (`y + amplitude · sin(2π·frequency·x)`).
         #[serde(default)]
         amplitude: f32,
     },
@@ -168,6 +181,7 @@ pub enum MeshSpec {
     Delaunay,
     /// Smooth Voronoi cells around the points (labels come with the mesh).
     VoronoiCells {
+        /// Size of each cell's inner polygon, in `[0, 1)` (0: the site alone).
         #[serde(default)]
         shrink: f32,
     },
@@ -179,31 +193,49 @@ pub enum MeshSpec {
 #[strum(serialize_all = "kebab-case")]
 pub enum LabelSpec {
     /// Random binary with foreground probability `p`.
-    Random { p: f32, mask: Option<CircleSpec> },
+    Random {
+        /// Foreground probability.
+        p: f32,
+        /// Only points inside this circle can be foreground.
+        mask: Option<CircleSpec>,
+    },
     /// BFS clusters of `size` points, or sizes from a map between `size-min` and `size`.
     Spots {
+        /// Points per cluster (the largest, with a size map).
         size: u32,
+        /// Cluster size from `size-min` (map 0) to `size` (map 1).
         #[serde(rename = "size-map")]
         size_map: Option<MapSpec>,
+        /// Smallest cluster with a size map.
         #[serde(default, rename = "size-min")]
         size_min: u32,
     },
     /// DFS clusters of at most `length` points.
-    Stripes { length: u32 },
+    Stripes {
+        /// Most points per stripe.
+        length: u32,
+    },
     /// Round-robin clusters from `centres` seeds (more centres than points: one per point).
-    Clusters { centres: u32 },
+    Clusters {
+        /// Seeds, one per cluster.
+        centres: u32,
+    },
     /// Approximate Steiner tree through `terminals` random points (more than there are
     /// points: every point), grown by `thickness` rings (thicker than the graph: everything).
     Branching {
+        /// Random points the tree connects.
         terminals: u32,
+        /// Rings of neighbours added around the tree.
         #[serde(default)]
         thickness: u32,
     },
     /// Irregular Voronoi cells, sites `site-spacing` apart (at most [`MAX_SITE_SPACING`]),
     /// with outlines `width` rings wide (wider than the cells: as wide as they allow).
     Voronoi {
+        /// Distance between cell sites.
         #[serde(rename = "site-spacing")]
         site_spacing: f32,
+        /// Outline width, in rings of points.
         #[serde(default = "one")]
         width: u32,
     },
@@ -211,17 +243,27 @@ pub enum LabelSpec {
     Unique,
     /// Parallel bands across `direction` (x, y, z; z ignored on flat textures), `width` wide:
     /// stripes from a function of position.
-    Bands { direction: [f32; 3], width: f32 },
+    Bands {
+        /// Across which the bands alternate.
+        direction: [f32; 3],
+        /// Band width.
+        width: f32,
+    },
     /// One label per point row (for sine-rows points).
     Rows,
     /// Foreground where a map exceeds `threshold`.
     Image {
+        /// The map (usually an image).
         map: MapSpec,
+        /// Foreground above this value.
         #[serde(default = "half")]
         threshold: f32,
     },
     /// Foreground with probability given by a map.
-    ImageProbability { map: MapSpec },
+    ImageProbability {
+        /// Foreground probability at each point.
+        map: MapSpec,
+    },
     /// Labels come with the mesh (Voronoi cells).
     Cells,
 }
