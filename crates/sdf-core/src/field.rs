@@ -149,7 +149,7 @@ impl<P: Position> Segment<P> {
 
     /// The windowed term `w·h⁻ᵐ` at `p` (coordinates, `P::DIM` of them used) and its
     /// gradient, in f64 (no overflow close to the segment): the derivative of what
-    /// [`for_each_term`] sums, for analytic gradients of the field. `None` on the primitive
+    /// `for_each_term` sums, for analytic gradients of the field. `None` on the primitive
     /// itself (`h = 0`), where the term is infinite.
     pub fn term_gradient(&self, p: [f64; 3], trim: Trim, m: f64) -> Option<(f64, [f64; 3])> {
         let dim = P::DIM;

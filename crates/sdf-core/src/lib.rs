@@ -55,8 +55,8 @@ pub mod weld;
 
 pub use error::{Error, Result};
 pub use field::{
-    Batch, FieldParams, Segment, Trim, blend_weight, contour_distance, contour_distances,
-    region_field,
+    Batch, FAR, FieldParams, LANES, Segment, Trim, blend_weight, contour_distance,
+    contour_distances, region_field,
 };
 pub use flat::FlatTexture;
 pub use geom::{Position, smoothstep};
@@ -65,11 +65,12 @@ pub use maps::{MapSpec, ScalarMap};
 pub use material::{MapParams, Material, MaterialBand};
 pub use mesh::{FaceLocator, Mesh, NO_FACE, barycentric, delaunay};
 pub use points::{Domain, PointSet};
-// The schema types are the types of `PresetSpec`'s public fields, so they are nameable too.
+// The schema types are the types of `PresetSpec`'s public fields, and the limits are the
+// preset format's documented bounds, so both are public too.
 pub use preset::{
-    BUILTIN, BandSpec, BuildOptions, CircleSpec, FieldSpec, LabelSpec, MAX_BAND_DEPTH,
-    MaterialBandSpec, MaterialSpec, MeshSpec, PointsSpec, Preset, PresetSpec, RingSpec, Stages,
-    StyleMaterialSpec, StyleSpec,
+    BUILTIN, BandSpec, BuildOptions, CircleSpec, FieldSpec, LabelSpec, MAX_BAND_DEPTH, MAX_BANDS,
+    MAX_CENTRE, MAX_RING_RADIUS, MAX_SITE_SPACING, MAX_SPACING, MaterialBandSpec, MaterialSpec,
+    MeshSpec, PointsSpec, Preset, PresetSpec, RingSpec, Stages, StyleMaterialSpec, StyleSpec,
 };
 pub use region::{FacePrimitives, FaceRegion, Labels, Region, Regions};
 pub use style::{

@@ -22,7 +22,7 @@ use rayon::slice::ParallelSliceMut;
 
 use crate::load::{Bounds, Model, Triangle, UV_SLOTS};
 
-/// A ray with `t` in `[0, tmax]`; origins are offset off surfaces by [`offset_ray_origin`].
+/// A ray with `t` in `[0, tmax]`; origins are offset off surfaces by `offset_ray_origin`.
 #[derive(Clone, Copy, Debug)]
 pub struct Ray {
     /// Where the ray starts.
@@ -141,8 +141,8 @@ impl Scene {
     ///
     /// Exact duplicate triangles are dropped first (see [`Scene::duplicates_dropped`]). A
     /// model with no larger set of triangles sharing one bounding box than
-    /// [`SMALL_GROUP`] goes to obvhs as it is; otherwise each such set becomes one PLOC
-    /// primitive and is expanded into a balanced subtree afterwards ([`build_grouped`]),
+    /// `SMALL_GROUP` goes to obvhs as it is; otherwise each such set becomes one PLOC
+    /// primitive and is expanded into a balanced subtree afterwards (`build_grouped`),
     /// since PLOC merges only one pair of equal boxes per pass.
     pub fn with_params(mut model: Model, params: BvhBuildParams) -> Scene {
         let start = Instant::now();

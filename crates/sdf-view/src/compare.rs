@@ -5,7 +5,7 @@
 //! EXR of the same render compare as equal up to quantisation.
 //!
 //! - PSNR = `10 log10(1 / MSE)` over all RGB channels (peak 1); infinite for identical images.
-//! - SSIM: the standard one of Wang et al. 2004 ([`crate::ssim`]: 11×11 Gaussian window,
+//! - SSIM: the standard one of Wang et al. 2004 (`ssim` module: 11×11 Gaussian window,
 //!   σ = 1.5, `K1 = 0.01`, `K2 = 0.03`) on Rec. 601 luma of the display values; undefined
 //!   (NaN) for an image under 11 pixels in a side.
 //! - MAE: mean `|A − B|` over all channels, in `[0, 1]` units.
@@ -149,7 +149,7 @@ pub fn load_display(path: &Path) -> Result<DisplayImage> {
 pub struct Metrics {
     /// Peak signal-to-noise ratio in dB (infinite when identical).
     pub psnr: f64,
-    /// Mean SSIM of the luma ([`crate::ssim`]), 1 when identical; NaN for images under
+    /// Mean SSIM of the luma (the `ssim` module), 1 when identical; NaN for images under
     /// [`crate::ssim::WINDOW`] pixels in a side.
     pub ssim: f64,
     /// Mean absolute error, `[0, 1]` units.

@@ -106,7 +106,7 @@ impl Albedo for BakedAlbedo {
 /// Whether materials get the GGX metallic-roughness model.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
 pub enum GgxMode {
-    /// Only materials whose factors or textures ask for it ([`Material::wants_ggx`]).
+    /// Only materials whose factors or textures ask for it ([`Material::wants_ggx`](crate::Material::wants_ggx)).
     #[default]
     Auto,
     /// Every material (metals and glossy plastics look right).

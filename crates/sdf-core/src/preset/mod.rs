@@ -17,7 +17,9 @@ pub use schema::{
     BandSpec, CircleSpec, FieldSpec, LabelSpec, MaterialBandSpec, MaterialSpec, MeshSpec,
     PointsSpec, PresetSpec, RingSpec, StyleMaterialSpec, StyleSpec,
 };
-pub use validate::MAX_BAND_DEPTH;
+pub use validate::{
+    MAX_BAND_DEPTH, MAX_BANDS, MAX_CENTRE, MAX_RING_RADIUS, MAX_SITE_SPACING, MAX_SPACING,
+};
 
 use crate::error::{Error, Result};
 use crate::flat::FlatTexture;
