@@ -115,6 +115,7 @@ pub struct Atlas {
     pub vertex_source: Vec<u32>,
     /// Same count and order as the input triangles, indexing output vertices.
     pub triangles: Vec<[u32; 3]>,
+    /// Number of charts (each a connected UV island, so one seam loop each).
     pub charts: usize,
     /// Fraction of the `[0, 1]²` square covered by chart triangles.
     pub utilisation: f32,
@@ -130,24 +131,38 @@ pub struct Atlas {
 /// Why no atlas could be made.
 #[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
 pub enum Error {
+    /// The mesh has no triangles or no vertices.
     #[error("empty mesh: no triangles or no vertices")]
     EmptyMesh,
+    /// A position is NaN or infinite.
     #[error("non-finite position at vertex {vertex}")]
-    NonFinitePosition { vertex: usize },
+    NonFinitePosition {
+        /// The vertex.
+        vertex: usize,
+    },
+    /// A triangle names a vertex that does not exist.
     #[error("index out of range: triangle {triangle} uses vertex {index} of {vertices}")]
     IndexOutOfRange {
+        /// The triangle.
         triangle: usize,
+        /// The index it holds.
         index: u32,
+        /// How many vertices there are.
         vertices: usize,
     },
+    /// A parameter is out of its range (the message names it).
     #[error("invalid parameters: {0}")]
     InvalidParams(&'static str),
     #[error(
         "charts do not fit: {charts} charts with padding {padding} need more than {resolution}x{resolution} texels"
     )]
+    /// The charts cannot be packed at the resolution with that padding.
     DoesNotFit {
+        /// Number of charts.
         charts: usize,
+        /// Atlas side in texels.
         resolution: u32,
+        /// Gutter in texels.
         padding: u32,
     },
 }
