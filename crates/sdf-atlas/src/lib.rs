@@ -180,8 +180,19 @@ fn single_triangle(mesh: &Mesh, t: u32) -> ChartUv {
     }
 }
 
+/// Largest chart handed to LSCM, in triangles: the conjugate-gradient solve costs about
+/// `n^1.5` on a chart of `n`, so larger charts are cut across their longest extent first,
+/// which keeps the whole atlas linear in the triangles. Bunny's and ogre's charts stay
+/// below it; it splits the charts of meshes of a million triangles.
+const MAX_CHART_TRIANGLES: usize = 4096;
+
 fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<ChartUv> {
-    match lscm::parameterise(mesh, tris, max_stretch) {
+    let solved = if tris.len() > MAX_CHART_TRIANGLES {
+        Err(Reject::TooLarge)
+    } else {
+        lscm::parameterise(mesh, tris, max_stretch)
+    };
+    match solved {
         Ok(c) => vec![c],
         Err(_) if tris.len() == 1 => vec![single_triangle(mesh, tris[0])],
         Err(why) => {

@@ -22,6 +22,8 @@ pub(crate) enum Reject {
     Invalid,
     /// Valid but too much area distortion.
     Stretch,
+    /// Not tried: more triangles than one solve takes (the chart is cut geometrically).
+    TooLarge,
 }
 
 fn find(parent: &mut [u32], mut x: u32) -> u32 {

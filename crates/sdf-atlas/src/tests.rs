@@ -207,6 +207,28 @@ fn flat_grid_is_one_chart_without_stretch() {
 }
 
 #[test]
+fn a_chart_too_large_for_one_solve_is_cut() {
+    // 2 × 64² = 8192 coplanar triangles: one chart by normals, more than
+    // MAX_CHART_TRIANGLES, so it is cut into pieces that each fit one solve.
+    let (pos, tris) = grid(64);
+    let params = AtlasParams {
+        resolution: 1024,
+        ..small()
+    };
+    let atlas = generate(&pos, &tris, &params).unwrap();
+    check(&pos, &tris, &params, &atlas);
+    assert!(atlas.charts >= 2, "{} charts", atlas.charts);
+    let mut sizes = vec![0usize; atlas.charts];
+    for &c in &atlas.triangle_chart {
+        sizes[c as usize] += 1;
+    }
+    assert!(sizes.iter().all(|&n| n <= MAX_CHART_TRIANGLES), "{sizes:?}");
+    // Cut, not shattered: flat pieces, few of them.
+    assert!(atlas.charts <= 4, "{} charts", atlas.charts);
+    assert!(atlas.stretch < 1.0001, "stretch {}", atlas.stretch);
+}
+
+#[test]
 fn folded_sheet_unfolds_without_stretch() {
     // Developable: a grid folded by 50 degrees is one chart that LSCM flattens exactly.
     let (mut pos, tris) = grid(16);
