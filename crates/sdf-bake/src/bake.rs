@@ -137,8 +137,8 @@ struct BandMaps<'a> {
 impl BandMaps<'_> {
     /// Stores texel `i` of the band in every kept map.
     fn store(&mut self, i: usize, t: &Texel) {
-        use crate::maps::{encode_normal, encode_unit8, encode_unit16, id_colour};
-        self.base_colour[i] = t.colour.map(sdf_core::encode_srgb8);
+        use crate::maps::{encode_normal, encode_srgb, encode_unit8, encode_unit16, id_colour};
+        self.base_colour[i] = encode_srgb(t.colour);
         if let Some(n) = self.normal.get_mut(i) {
             *n = encode_normal(t.normal);
         }
@@ -387,7 +387,7 @@ mod tests {
             assert_eq!(t.label, 3.0);
         }
         // The encoded maps agree with the texels, gutters included; maps not kept are empty.
-        let srgb = sample.colour.map(sdf_core::encode_srgb8);
+        let srgb = crate::maps::encode_srgb(sample.colour);
         assert!(baked.base_colour.iter().all(|&c| c == srgb));
         assert!(baked.id.iter().all(|&c| c == crate::maps::id_colour(3)));
         assert!(baked.normal.is_empty() && baked.height.is_empty());

@@ -1,9 +1,9 @@
 //! `sdf-bake`: the command-line front end. Parses arguments, builds textures through
 //! `sdf-core`, and writes files; all the method lives in the library crates.
 
-use sdf_bake::maps::{self, MapKind, MapSet};
+use sdf_bake::maps::{self, MapKind, MapSet, encode_srgb};
 use sdf_bake::output;
-use sdf_bake::pipeline::{self, encode_srgb, map_path};
+use sdf_bake::pipeline::{self, map_path};
 
 mod batch;
 

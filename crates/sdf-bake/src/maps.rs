@@ -87,6 +87,11 @@ impl MapSet {
     }
 }
 
+/// A linear RGB colour as 8-bit sRGB, the way every PNG the bake writes encodes it.
+pub fn encode_srgb(c: [f32; 3]) -> [u8; 3] {
+    c.map(sdf_core::encode_srgb8)
+}
+
 /// A unit normal in `[−1, 1]³` as 8-bit RGB (`(n + 1)/2`, linear, as glTF reads it).
 pub fn encode_normal(n: [f32; 3]) -> [u8; 3] {
     n.map(|c| ((c.clamp(-1.0, 1.0) * 0.5 + 0.5) * 255.0 + 0.5) as u8)

@@ -933,8 +933,3 @@ fn uv_problem(positions: &[glam::Vec3], uvs: &[Vec2], triangles: &[[u32; 3]]) ->
     // within a chart show up as overlap).
     None
 }
-
-/// A linear RGB colour as 8-bit sRGB, the way every PNG the bake writes encodes it.
-pub fn encode_srgb(c: [f32; 3]) -> [u8; 3] {
-    c.map(sdf_core::encode_srgb8)
-}

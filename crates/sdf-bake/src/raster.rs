@@ -134,25 +134,6 @@ fn closest_point(a: Vec2, b: Vec2, c: Vec2, p: Vec2) -> (Vec2, [f32; 3]) {
     (best.1, best.2)
 }
 
-/// Fills uncovered texels from the nearest covered one, out to `radius` texels (or
-/// everywhere for `usize::MAX`), so filtering never mixes in background. Filled texels
-/// become covered.
-pub fn dilate<T: Copy + Send + Sync>(
-    colours: &mut [T],
-    covered: &mut [bool],
-    size: usize,
-    radius: usize,
-) {
-    let mut filled = Vec::new();
-    gutters(covered, size, radius, |pairs| {
-        fill(colours, pairs);
-        filled.extend(pairs.iter().map(|&(i, _)| i));
-    });
-    for i in filled {
-        covered[i as usize] = true;
-    }
-}
-
 /// Copies each gutter texel's source into it (nothing for an empty map: one not kept).
 /// Sources are covered texels, never gutters, so the order does not matter.
 pub fn fill<T: Copy>(values: &mut [T], pairs: &[(u32, u32)]) {
@@ -286,6 +267,20 @@ fn row_sources(y: usize, r: &[u16], size: usize) -> impl Iterator<Item = (usize,
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// [`gutters`] and [`fill`] on one map, as the bake runs them: uncovered texels take
+    /// their nearest covered one's value out to `radius` texels (everywhere for
+    /// `usize::MAX`) and become covered.
+    fn dilate<T: Copy>(colours: &mut [T], covered: &mut [bool], size: usize, radius: usize) {
+        let mut filled = Vec::new();
+        gutters(covered, size, radius, |pairs| {
+            fill(colours, pairs);
+            filled.extend(pairs.iter().map(|&(i, _)| i));
+        });
+        for i in filled {
+            covered[i as usize] = true;
+        }
+    }
 
     #[test]
     fn full_square_is_covered_once() {
