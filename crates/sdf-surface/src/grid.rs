@@ -155,6 +155,11 @@ impl PointGrid {
     }
 
     #[inline]
+    /// The cells' edge length.
+    pub(crate) fn cell(&self) -> f32 {
+        self.cell
+    }
+
     fn cell_of(&self, p: Vec3) -> IVec3 {
         floor_cell(p * self.inv_cell)
     }

@@ -7,6 +7,7 @@
 //! nearest rim ([`Walls`]) keeps free points from squeezing into it.
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::grid::PointGrid;
 use crate::mesh::{NONE, TriMesh};
@@ -101,6 +102,32 @@ impl Walls {
             sample_wall,
             slack,
         })
+    }
+
+    /// For every triangle of `mesh`: whether some place in it may lie within `radius` of a
+    /// boundary edge (conservative: `false` means [`nearest`](Self::nearest) finds nothing
+    /// within `radius` from anywhere in the triangle), so that queries can skip the interior.
+    pub(crate) fn near_triangles(&self, mesh: &TriMesh, radius: f32) -> Vec<bool> {
+        let cell = self.grid.cell();
+        (0..mesh.triangle_count() as u32)
+            .into_par_iter()
+            .map(|t| {
+                let [a, b, c] = mesh.corners(t);
+                let centre = (a + b + c) / 3.0;
+                let extent = centre
+                    .distance(a)
+                    .max(centre.distance(b))
+                    .max(centre.distance(c));
+                let reach = radius + self.slack + extent;
+                // A search this wide would visit too many cells: assume the worst.
+                if reach.is_nan() || reach > 4.0 * cell {
+                    return true;
+                }
+                self.grid.any_candidate_at(centre, reach, |_, s| {
+                    s.distance_squared(centre) <= reach * reach
+                })
+            })
+            .collect()
     }
 
     /// Nearest point within `radius` of `p` on a boundary edge of `component` whose triangle

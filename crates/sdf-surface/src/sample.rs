@@ -13,6 +13,55 @@ pub(crate) struct AreaSampler {
     triangles: Option<Vec<u32>>,
     /// Cumulative weight over `triangles` (zero-weight ones add nothing and are never drawn).
     cdf: Vec<f64>,
+    /// Where to look in `cdf` (see [`Guide`]).
+    guide: Guide,
+}
+
+/// A guide table over a cumulative weight (the cutpoint method of Chen and Asau, 1974):
+/// `starts[b]` is about where bucket `b` of `[0, total)` begins in the `cdf`, so that a draw
+/// searches a bucket's few entries instead of bisecting the whole `cdf` (tens of thousands
+/// of scattered reads). Each lookup checks that its bucket holds the answer and falls back to
+/// bisection where rounding put it just outside: the same triangle as bisection, always.
+struct Guide {
+    /// Buckets per unit weight.
+    scale: f64,
+    /// One more entry than buckets, the last being the `cdf` length.
+    starts: Vec<u32>,
+}
+
+impl Guide {
+    fn new(cdf: &[f64]) -> Self {
+        let total = cdf.last().copied().unwrap_or(0.0);
+        let buckets = cdf.len().max(1);
+        let scale = if total > 0.0 {
+            buckets as f64 / total
+        } else {
+            0.0
+        };
+        let mut starts = Vec::with_capacity(buckets + 1);
+        let mut k = 0;
+        for b in 0..buckets {
+            let lo = b as f64 / scale;
+            while k < cdf.len() && cdf[k] <= lo {
+                k += 1;
+            }
+            starts.push(k as u32);
+        }
+        starts.push(cdf.len() as u32);
+        Self { scale, starts }
+    }
+
+    /// `cdf.partition_point(|&c| c <= x)`.
+    #[inline]
+    fn partition_point(&self, cdf: &[f64], x: f64) -> usize {
+        let b = ((x * self.scale) as usize).min(self.starts.len() - 2);
+        let (lo, hi) = (self.starts[b] as usize, self.starts[b + 1] as usize);
+        if (lo == 0 || cdf[lo - 1] <= x) && (hi == cdf.len() || cdf[hi] > x) {
+            lo + cdf[lo..hi].partition_point(|&c| c <= x)
+        } else {
+            cdf.partition_point(|&c| c <= x)
+        }
+    }
 }
 
 impl AreaSampler {
@@ -31,10 +80,7 @@ impl AreaSampler {
                 acc
             })
             .collect();
-        Self {
-            triangles: None,
-            cdf,
-        }
+        Self::from_cdf(None, cdf)
     }
 
     /// By `weight` (non-negative) over `triangles`.
@@ -47,8 +93,13 @@ impl AreaSampler {
                 acc
             })
             .collect();
+        Self::from_cdf(Some(triangles), cdf)
+    }
+
+    fn from_cdf(triangles: Option<Vec<u32>>, cdf: Vec<f64>) -> Self {
         Self {
-            triangles: Some(triangles),
+            triangles,
+            guide: Guide::new(&cdf),
             cdf,
         }
     }
@@ -111,8 +162,8 @@ impl AreaSampler {
         let x = rng.random::<f64>() * self.area();
         // First triangle whose cumulative weight exceeds x (zero-weight ones never are).
         let k = self
-            .cdf
-            .partition_point(|&c| c <= x)
+            .guide
+            .partition_point(&self.cdf, x)
             .min(self.cdf.len().saturating_sub(1));
         self.triangles.as_ref().map_or(k as u32, |t| t[k])
     }
@@ -178,6 +229,38 @@ mod tests {
             jumped.advance((AreaSampler::DRAWS * k) as u128);
             let p = sampler.sample(&mut jumped);
             assert_eq!((p.triangle, p.bary), (all[k].triangle, all[k].bary));
+        }
+    }
+
+    /// The guide table finds the same triangle as bisecting the whole cumulative weight,
+    /// for draws anywhere, exactly on its steps, and over runs of zero weight.
+    #[test]
+    fn the_guide_table_agrees_with_bisection() {
+        use rand::Rng;
+        let mut rng = Pcg64Mcg::seed_from_u64(9);
+        for len in [0usize, 1, 2, 7, 1000] {
+            let mut acc = 0.0;
+            let cdf: Vec<f64> = (0..len)
+                .map(|k| {
+                    // Zero weights, a few huge ones, tiny ones.
+                    acc += match k % 7 {
+                        0 | 3 => 0.0,
+                        5 => 1e3 * rng.random::<f64>(),
+                        _ => 1e-6 + rng.random::<f64>(),
+                    };
+                    acc
+                })
+                .collect();
+            let guide = Guide::new(&cdf);
+            let total = cdf.last().copied().unwrap_or(0.0);
+            let mut xs: Vec<f64> = (0..5000).map(|_| rng.random::<f64>() * total).collect();
+            xs.extend(cdf.iter().copied());
+            xs.extend(cdf.iter().map(|&c| c * (1.0 - f64::EPSILON)));
+            xs.push(0.0);
+            for x in xs {
+                let want = cdf.partition_point(|&c| c <= x);
+                assert_eq!(guide.partition_point(&cdf, x), want, "len {len}, x {x}");
+            }
         }
     }
 

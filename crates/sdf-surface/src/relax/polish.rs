@@ -7,10 +7,56 @@ use rayon::prelude::*;
 
 use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
-use crate::surface::{FACING_CUTOFF, SurfacePoint, positions_normals, walk};
+use crate::surface::{
+    FACING_CUTOFF, SurfacePoint, position, positions_normals, smooth_normal, walk,
+};
 
 use super::PolishParams;
 use super::probe::{Probe, probes, probes_around};
+
+/// The points' positions, smooth normals and components, kept up to date as the polish
+/// moves points one by one (a round moves a few dozen of twenty thousand), and the points
+/// moved since the last separation pass.
+struct Cloud {
+    /// The first `fixed` points (rim rows) never move.
+    fixed: usize,
+    pn: Vec<[Vec3; 2]>,
+    pos: Vec<Vec3>,
+    comp: Vec<u32>,
+    /// Moved since the last separation pass; `None` before the first (every point is).
+    unchecked: Option<Vec<u32>>,
+}
+
+impl Cloud {
+    fn new(mesh: &TriMesh, points: &[SurfacePoint], fixed: usize) -> Self {
+        let pn = positions_normals(mesh, points);
+        let components = mesh.components();
+        Cloud {
+            fixed,
+            pos: pn.iter().map(|&[p, _]| p).collect(),
+            pn,
+            comp: points
+                .iter()
+                .map(|p| components[p.triangle as usize])
+                .collect(),
+            unchecked: None,
+        }
+    }
+
+    /// Records that point `i` is now at `p`.
+    fn set(&mut self, mesh: &TriMesh, i: usize, p: SurfacePoint) {
+        let (x, n) = (
+            position(mesh, p.triangle, p.bary),
+            smooth_normal(mesh, p.triangle, p.bary),
+        );
+        self.pn[i] = [x, n];
+        self.pos[i] = x;
+        self.comp[i] = mesh.components()[p.triangle as usize];
+        if let Some(list) = &mut self.unchecked {
+            list.push(i as u32);
+        }
+    }
+}
 
 /// Repairs the worst spots the relaxation leaves: its forces settle the bulk of the points,
 /// but the smallest distance and the largest hole are each set by a handful of places
@@ -29,12 +75,13 @@ pub(super) fn polish(
     tuning: &PolishParams,
 ) {
     let per_area = (tuning.probes_per_point * points.len()) as f64 / mesh.total_area();
+    let mut cloud = Cloud::new(mesh, points, fixed);
     let mut previous: Option<(f32, usize)> = None;
     for epoch in 0..tuning.epochs {
         let (worst_hole, pairs) = polish_epoch(
             mesh,
             points,
-            fixed,
+            &mut cloud,
             spacing,
             seed ^ (epoch * tuning.rounds) as u64,
             per_area,
@@ -53,7 +100,7 @@ pub(super) fn polish(
     // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
     // with separation alone.
     for _ in 0..tuning.final_separations {
-        if separate_close_pairs(mesh, points, fixed, spacing, tuning).is_empty() {
+        if separate_close_pairs(mesh, points, &mut cloud, fixed, spacing, tuning).is_empty() {
             break;
         }
     }
@@ -71,12 +118,13 @@ fn progress((hole, pairs): (f32, usize), (best_hole, best_pairs): (f32, usize)) 
 fn polish_epoch(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
-    fixed: usize,
+    cloud: &mut Cloud,
     spacing: f32,
     seed: u64,
     per_area: f64,
     tuning: &PolishParams,
 ) -> (f32, usize) {
+    let fixed = cloud.fixed;
     let mut global = (0.0, 0);
     let mut moved: Vec<SurfacePoint> = Vec::new();
     // Where moves cannot help (e.g. pairs straddling a fold, whose separation lies out of
@@ -98,8 +146,8 @@ fn polish_epoch(
             probes_around(mesh, &moved, per_centre, radius, seed)
         };
         let (worst_hole, worst_at, mut filled) =
-            fill_holes(mesh, points, fixed, spacing, &probes, tuning);
-        let separated = separate_close_pairs(mesh, points, fixed, spacing, tuning);
+            fill_holes(mesh, points, cloud, fixed, spacing, &probes, tuning);
+        let separated = separate_close_pairs(mesh, points, cloud, fixed, spacing, tuning);
         if round == 0 {
             global = (worst_hole, separated.len());
         } else if global.1 * tuning.hopeless_pairs > points.len() && round >= tuning.hopeless_rounds
@@ -114,9 +162,10 @@ fn polish_epoch(
         // move the most crowded point there instead.
         let mut teleported = false;
         if let Some(hole) = worst_at.filter(|_| worst_hole > tuning.teleport_above * spacing)
-            && let Some(j) = most_crowded(mesh, points, fixed, spacing, hole)
+            && let Some(j) = most_crowded(cloud, fixed, spacing, hole.triangle, mesh)
         {
             points[j] = hole;
+            cloud.set(mesh, j, hole);
             filled.push(hole);
             teleported = true;
         }
@@ -135,30 +184,26 @@ fn polish_epoch(
     global
 }
 
-/// The free point of `hole`'s component closest to its nearest neighbour (same component,
+/// The free point of the hole's component closest to its nearest neighbour (same component,
 /// facing alike), lowest index on ties; `None` if no free point there has a neighbour.
 fn most_crowded(
-    mesh: &TriMesh,
-    points: &[SurfacePoint],
+    cloud: &Cloud,
     fixed: usize,
     spacing: f32,
-    hole: SurfacePoint,
+    hole_triangle: u32,
+    mesh: &TriMesh,
 ) -> Option<usize> {
-    let components = mesh.components();
-    let c = components[hole.triangle as usize];
-    let pn = positions_normals(mesh, points);
-    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
-    let grid = PointGrid::new(&pos, spacing);
-    (fixed..points.len())
+    let c = mesh.components()[hole_triangle as usize];
+    let (pn, pos, comp) = (&cloud.pn, &cloud.pos, &cloud.comp);
+    let grid = PointGrid::new(pos, spacing);
+    (fixed..pos.len())
         .into_par_iter()
-        .filter(|&i| components[points[i].triangle as usize] == c)
+        .filter(|&i| comp[i] == c)
         .filter_map(|i| {
             let [p, ni] = pn[i];
-            grid.nearest(p, &pos, |j| {
+            grid.nearest(p, pos, |j| {
                 let j = j as usize;
-                j != i
-                    && components[points[j].triangle as usize] == c
-                    && pn[j][1].dot(ni) > FACING_CUTOFF
+                j != i && comp[j] == c && pn[j][1].dot(ni) > FACING_CUTOFF
             })
             .map(|(_, d)| (d, i))
         })
@@ -166,17 +211,19 @@ fn most_crowded(
         .map(|(_, i)| i)
 }
 
-/// Moves every free point along the surface by `moves[i]` (projected into its triangle's
-/// plane, at most `max_move` spacings). Returns where the moved points went.
+/// Moves the points `moves` names (in increasing index order) along the surface, each
+/// projected into its triangle's plane and at most `max_move` long. Returns where the moved
+/// points went.
 fn apply_moves(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
-    moves: Vec<Option<Vec3>>,
+    cloud: &mut Cloud,
+    moves: impl IntoIterator<Item = (usize, Vec3)>,
     max_move: f32,
 ) -> Vec<SurfacePoint> {
     let mut moved = Vec::new();
-    for (point, mv) in points.iter_mut().zip(moves) {
-        let Some(mv) = mv else { continue };
+    for (i, mv) in moves {
+        let point = &mut points[i];
         let n = mesh.normals()[point.triangle as usize];
         let tangent = mv - n * mv.dot(n);
         // Never more than a fraction of the spacing, so that one pass cannot open a hole.
@@ -188,6 +235,7 @@ fn apply_moves(
         };
         (point.triangle, point.bary) = walk(mesh, point.triangle, point.bary, tangent);
         moved.push(*point);
+        cloud.set(mesh, i, *point);
     }
     moved
 }
@@ -200,19 +248,14 @@ fn apply_moves(
 fn fill_holes(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
+    cloud: &mut Cloud,
     fixed: usize,
     spacing: f32,
     probes: &[Probe],
     tuning: &PolishParams,
 ) -> (f32, Option<SurfacePoint>, Vec<SurfacePoint>) {
-    let components = mesh.components();
-    let pn = positions_normals(mesh, points);
-    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
-    let comp: Vec<u32> = points
-        .iter()
-        .map(|p| components[p.triangle as usize])
-        .collect();
-    let grid = PointGrid::new(&pos, spacing);
+    let (pn, pos, comp) = (&cloud.pn, &cloud.pos, &cloud.comp);
+    let grid = PointGrid::new(pos, spacing);
     let limit = tuning.fill_above * spacing;
     let holes: Vec<(usize, f32)> = probes
         .par_iter()
@@ -274,41 +317,55 @@ fn fill_holes(
             }
         });
     }
-    let moves: Vec<Option<Vec3>> = best
+    let moves: Vec<(usize, Vec3)> = best
         .iter()
         .enumerate()
-        .map(|(j, b)| b.map(|(excess, k)| (probes[k].0 - pos[j]).normalize_or_zero() * excess))
+        .filter_map(|(j, b)| {
+            b.map(|(excess, k)| (j, (probes[k].0 - pos[j]).normalize_or_zero() * excess))
+        })
         .collect();
     (
         worst,
         worst_at,
-        apply_moves(mesh, points, moves, tuning.max_move * spacing),
+        apply_moves(mesh, points, cloud, moves, tuning.max_move * spacing),
     )
 }
 
 /// One pass pushing apart the pairs closer than `separate_below · spacing`: both points by
 /// half the shortfall (the free one by all of it when the other is fixed). Returns where the
 /// moved points went.
+///
+/// Only points that moved since the last pass, and the points near them, can be in a close
+/// pair: every free point of a pair found then was moved. So only those are examined, which
+/// gives the same moves as examining all.
 fn separate_close_pairs(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
+    cloud: &mut Cloud,
     fixed: usize,
     spacing: f32,
     tuning: &PolishParams,
 ) -> Vec<SurfacePoint> {
-    let components = mesh.components();
+    let n = points.len();
     let limit = tuning.separate_below * spacing;
-    let pn = positions_normals(mesh, points);
-    let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
-    let grid = PointGrid::new(&pos, limit);
-    let moves: Vec<Option<Vec3>> = (0..points.len())
-        .into_par_iter()
-        .map(|i| {
-            if i < fixed {
-                return None;
+    let grid = PointGrid::new(&cloud.pos, limit);
+    let examine: Vec<usize> = match cloud.unchecked.take() {
+        None => (fixed..n).collect(),
+        Some(moved) => {
+            let mut near = vec![false; n];
+            for &m in &moved {
+                near[m as usize] = true;
+                grid.for_each_candidate(cloud.pos[m as usize], limit, |j| near[j as usize] = true);
             }
+            (fixed..n).filter(|&i| near[i]).collect()
+        }
+    };
+    let (pn, comp) = (&cloud.pn, &cloud.comp);
+    let moves: Vec<(usize, Vec3)> = examine
+        .into_par_iter()
+        .filter_map(|i| {
             let [p, ni] = pn[i];
-            let c = components[points[i].triangle as usize];
+            let c = comp[i];
             let face_n = mesh.normals()[points[i].triangle as usize];
             let mut push = Vec3::ZERO;
             let mut any = false;
@@ -319,10 +376,7 @@ fn separate_close_pairs(
                 }
                 let j = j as usize;
                 let nj = pn[j][1];
-                if j == i
-                    || components[points[j].triangle as usize] != c
-                    || ni.dot(nj) <= FACING_CUTOFF
-                {
+                if j == i || comp[j] != c || ni.dot(nj) <= FACING_CUTOFF {
                     return;
                 }
                 let share = if j < fixed { 1.0 } else { 0.5 };
@@ -341,8 +395,9 @@ fn separate_close_pairs(
                 push += dir * (share * (limit - d));
                 any = true;
             });
-            any.then_some(push)
+            any.then_some((i, push))
         })
         .collect();
-    apply_moves(mesh, points, moves, tuning.max_move * spacing)
+    cloud.unchecked = Some(Vec::new());
+    apply_moves(mesh, points, cloud, moves, tuning.max_move * spacing)
 }

@@ -10,7 +10,9 @@ use crate::grid::PointGrid;
 use crate::mesh::TriMesh;
 use crate::rim::{WallHit, Walls};
 use crate::sample::AreaSampler;
-use crate::surface::{SurfacePoint, facing_weight, position, smooth_normal, walk};
+use crate::surface::{
+    SurfacePoint, facing_weight, position, positions_normals, smooth_normal, walk,
+};
 
 use super::neighbours::NeighbourLists;
 use super::scatter::LocalSpacing;
@@ -62,8 +64,13 @@ pub(super) fn repulse(
         0.0
     };
     let mut lists: Option<NeighbourLists> = None;
-    // Rims and holes reflect the points near them (see `walls`).
+    // Rims and holes reflect the points near them (see `walls`). Their search radius is
+    // half the repulsion radius; without a density, only triangles that near a rim search.
     let walls = Walls::new(mesh, plain_spacing);
+    let near_wall: Option<Vec<bool>> = walls
+        .as_ref()
+        .filter(|_| local_spacing.is_uniform())
+        .map(|w| w.near_triangles(mesh, 0.5 * params.radius_factor * spacing));
     // Per-point step factor (see below) and last displacement.
     let mut gain = vec![1.0f32; n];
     let mut last_move = vec![Vec3::ZERO; n];
@@ -72,19 +79,11 @@ pub(super) fn repulse(
     let mut relocating = true;
     let mut last_movement = f32::INFINITY;
     let mut converged = false;
+    // Positions and smooth normals of the points, kept from the moves of the last iteration.
+    // Smooth normals: tangent planes that turn continuously across edges, so that a point on
+    // a sharp rim is not pushed back and forth by the two faces' differing planes.
+    let mut pn: Vec<[Vec3; 2]> = positions_normals(mesh, points);
     while iterations < params.max_iterations {
-        let pn: Vec<[Vec3; 2]> = points
-            .par_iter()
-            .map(|p| {
-                // Smooth normals: tangent planes that turn continuously across edges, so that
-                // a point on a sharp rim is not pushed back and forth by the two faces'
-                // differing planes.
-                [
-                    position(mesh, p.triangle, p.bary),
-                    smooth_normal(mesh, p.triangle, p.bary),
-                ]
-            })
-            .collect();
         // Local spacing of every point (uniform without a density).
         let local: Vec<f32> = if local_spacing.is_uniform() {
             vec![spacing; n]
@@ -114,87 +113,89 @@ pub(super) fn repulse(
         let t = iterations as f32 / tuning.step_decay_iterations as f32;
         let step = tuning.step_start + (tuning.step_end - tuning.step_start) * t.min(1.0);
 
-        let moved: Vec<(SurfacePoint, Vec3)> = (0..n)
-            .into_par_iter()
-            .map(|i| {
-                if i < fixed {
-                    return (points[i], Vec3::ZERO);
-                }
-                let [p, ni] = pn[i];
-                let tri = points[i].triangle as usize;
-                // Moves happen in the plane of the point's triangle; directions are taken there.
-                let face_n = mesh.normals()[tri];
-                let d_i = local[i];
-                let r = params.radius_factor * d_i;
-                let inv_r = 1.0 / r;
-                let mut force = Vec3::ZERO;
-                nl.for_each(i, |j| {
-                    let j = j as usize;
-                    let [pj, nj] = pn[j];
-                    let delta = p - pj;
-                    let d2 = delta.length_squared();
-                    if d2 >= r * r {
-                        return;
+        let moved: Vec<(SurfacePoint, [Vec3; 2], Vec3)> =
+            (0..n)
+                .into_par_iter()
+                .map(|i| {
+                    if i < fixed {
+                        return (points[i], pn[i], Vec3::ZERO);
                     }
-                    let facing = facing_weight(nj.dot(ni));
-                    if facing == 0.0 {
-                        return;
+                    let [p, ni] = pn[i];
+                    let tri = points[i].triangle as usize;
+                    // Moves happen in the plane of the point's triangle; directions are taken there.
+                    let face_n = mesh.normals()[tri];
+                    let d_i = local[i];
+                    let r = params.radius_factor * d_i;
+                    let inv_r = 1.0 / r;
+                    let mut force = Vec3::ZERO;
+                    nl.for_each(i, |j| {
+                        let j = j as usize;
+                        let [pj, nj] = pn[j];
+                        let delta = p - pj;
+                        let d2 = delta.length_squared();
+                        if d2 >= r * r {
+                            return;
+                        }
+                        let facing = facing_weight(nj.dot(ni));
+                        if facing == 0.0 {
+                            return;
+                        }
+                        let d = d2.sqrt();
+                        let w = 1.0 - d * inv_r;
+                        // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
+                        // points entering or leaving the radius cause no jolt.
+                        // Push along the neighbour's direction within the tangent plane at full
+                        // strength: on curved parts the Euclidean direction points partly out of
+                        // the plane, and projecting it would weaken repulsion exactly where points
+                        // crowd.
+                        let tangent = delta - face_n * delta.dot(face_n);
+                        let tl = tangent.length();
+                        if d > 1e-7 * r && tl > 1e-7 * r {
+                            force += tangent * (facing * w * w / tl);
+                        } else {
+                            // Coincident points: separate along a fixed edge direction, opposite
+                            // ways for the two, so that the result stays deterministic.
+                            let [a, b, _] = mesh.corners(tri as u32);
+                            let dir = (b - a).normalize_or_zero();
+                            force += if i < j { dir } else { -dir };
+                        }
+                    });
+                    let near = near_wall.as_ref().is_none_or(|near| near[tri]);
+                    if let Some(hit) = walls.as_ref().filter(|_| near).and_then(|w| {
+                        w.nearest(p, 0.5 * r, comp[i], |c| facing_weight(c) > 0.0, ni)
+                    }) {
+                        force += wall_force(hit, p, face_n, r);
                     }
-                    let d = d2.sqrt();
-                    let w = 1.0 - d * inv_r;
-                    // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
-                    // points entering or leaving the radius cause no jolt.
-                    // Push along the neighbour's direction within the tangent plane at full
-                    // strength: on curved parts the Euclidean direction points partly out of
-                    // the plane, and projecting it would weaken repulsion exactly where points
-                    // crowd.
-                    let tangent = delta - face_n * delta.dot(face_n);
-                    let tl = tangent.length();
-                    if d > 1e-7 * r && tl > 1e-7 * r {
-                        force += tangent * (facing * w * w / tl);
-                    } else {
-                        // Coincident points: separate along a fixed edge direction, opposite
-                        // ways for the two, so that the result stays deterministic.
-                        let [a, b, _] = mesh.corners(tri as u32);
-                        let dir = (b - a).normalize_or_zero();
-                        force += if i < j { dir } else { -dir };
+                    // Tangential part only: the walk keeps the point on the surface.
+                    force -= face_n * force.dot(face_n);
+                    let mut disp = force * (step * d_i * gain[i]);
+                    let len = disp.length();
+                    if len > tuning.max_step * d_i {
+                        disp *= tuning.max_step * d_i / len;
                     }
-                });
-                if let Some(hit) = walls
-                    .as_ref()
-                    .and_then(|w| w.nearest(p, 0.5 * r, comp[i], |c| facing_weight(c) > 0.0, ni))
-                {
-                    force += wall_force(hit, p, face_n, r);
-                }
-                // Tangential part only: the walk keeps the point on the surface.
-                force -= face_n * force.dot(face_n);
-                let mut disp = force * (step * d_i * gain[i]);
-                let len = disp.length();
-                if len > tuning.max_step * d_i {
-                    disp *= tuning.max_step * d_i / len;
-                }
-                let (t_new, bary) = walk(mesh, points[i].triangle, points[i].bary, disp);
-                let q = position(mesh, t_new, bary);
-                (
-                    SurfacePoint {
-                        triangle: t_new,
-                        bary,
-                    },
-                    q - p,
-                )
-            })
-            .collect();
+                    let (t_new, bary) = walk(mesh, points[i].triangle, points[i].bary, disp);
+                    let q = position(mesh, t_new, bary);
+                    (
+                        SurfacePoint {
+                            triangle: t_new,
+                            bary,
+                        },
+                        [q, smooth_normal(mesh, t_new, bary)],
+                        q - p,
+                    )
+                })
+                .collect();
         // Mean movement of all but the farthest-moving twentieth: a few hundred points
         // rocking across the folds of a badly triangulated model must not keep the rest
         // iterating (the polish deals with what they leave). Sorted, then summed in order:
         // the same rounding for any thread count.
-        let mut lengths: Vec<f32> = moved.iter().map(|&(_, m)| m.length()).collect();
+        let mut lengths: Vec<f32> = moved.iter().map(|&(_, _, m)| m.length()).collect();
         lengths.par_sort_unstable_by(f32::total_cmp);
         let kept = &lengths[..n - n / 20];
         let total: f64 = kept.iter().map(|&m| m as f64).sum();
         // A point that turns back has overshot (typically rocking across a crease between
         // two triangles): halve its step. Steps recover while it keeps its direction.
-        for ((g, last), &(_, m)) in gain.iter_mut().zip(&mut last_move).zip(&moved) {
+        for ((g, last), &(_, _, m)) in gain.iter_mut().zip(&mut last_move).zip(&moved) {
             *g = if m.dot(*last) < 0.0 {
                 (*g * tuning.reversal_gain).max(tuning.min_gain)
             } else {
@@ -202,7 +203,7 @@ pub(super) fn repulse(
             };
             *last = m;
         }
-        *points = moved.into_iter().map(|(p, _)| p).collect();
+        (*points, pn) = moved.into_iter().map(|(p, x, _)| (p, x)).unzip();
         iterations += 1;
         // Points can get trapped in pairs on features smaller than the spacing (horn tips,
         // rims), where tangential repulsion cannot separate them. A few times during the run,
@@ -223,6 +224,7 @@ pub(super) fn repulse(
             relocating = moved > 0;
             if moved > 0 {
                 lists = None;
+                pn = positions_normals(mesh, points);
             }
         }
         last_movement = (total / kept.len() as f64) as f32 / spacing;
