@@ -238,7 +238,9 @@ pub struct PolishParams {
     pub hole_search: f32,
     /// Largest move of a point in one pass: 0.25, so that one pass cannot open a hole.
     pub max_move: f32,
-    /// Epochs at most: 3; later ones run only while the previous one made progress.
+    /// Epochs at most: 2; the second runs only while the first made progress. A third
+    /// (the default until 2026-12-24) cost a third of the polish and changed the figures
+    /// of `quality` in the third decimal on the shared models.
     pub epochs: usize,
     /// Rounds of an epoch at most: 16.
     pub rounds: usize,
@@ -279,7 +281,7 @@ impl PolishParams {
         teleport_above: 0.85,
         hole_search: 2.0,
         max_move: 0.25,
-        epochs: 3,
+        epochs: 2,
         rounds: 16,
         patience: 3,
         hopeless_pairs: 50,
