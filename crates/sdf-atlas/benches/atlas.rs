@@ -37,6 +37,20 @@ fn subdivide(
     (pos, tris)
 }
 
+/// FNV-1a over the UV bits and the triangles: equal hashes mean the same layout (compare
+/// `RAYON_NUM_THREADS=1` against 2).
+fn layout_hash(atlas: &sdf_atlas::Atlas) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let words = (atlas.uvs.iter().flat_map(|uv| [uv.x.to_bits(), uv.y.to_bits()]))
+        .chain(atlas.triangles.iter().flatten().copied());
+    for w in words {
+        for b in w.to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
 fn main() {
     let dir = Path::new(MODELS);
     if !dir.is_dir() {
@@ -48,7 +62,7 @@ fn main() {
     }
     let params = AtlasParams::default();
     println!(
-        "resolution {} padding {}, {} threads\n{:<14} {:>9} {:>7} {:>12} {:>8} {:>8} {:>9}",
+        "resolution {} padding {}, {} threads\n{:<14} {:>9} {:>7} {:>12} {:>8} {:>8} {:>9} {:>16}",
         params.resolution,
         params.padding,
         rayon::current_num_threads(),
@@ -58,7 +72,8 @@ fn main() {
         "utilisation",
         "stretch",
         "L2",
-        "time ms"
+        "time ms",
+        "UV hash"
     );
     // `cargo bench -p sdf-atlas -- bunny cow` measures only those ("x2": the big one).
     let only: Vec<String> = std::env::args()
@@ -96,14 +111,15 @@ fn main() {
             best = best.min(t.elapsed().as_secs_f64() * 1e3);
         }
         println!(
-            "{:<14} {:>9} {:>7} {:>12.3} {:>8.3} {:>8.3} {:>9.1}",
+            "{:<14} {:>9} {:>7} {:>12.3} {:>8.3} {:>8.3} {:>9.1} {:>16x}",
             name,
             tris.len(),
             atlas.charts,
             atlas.utilisation,
             atlas.stretch,
             atlas.l2_stretch,
-            best
+            best,
+            layout_hash(&atlas)
         );
     }
 }

@@ -18,6 +18,18 @@ pub(crate) struct Patch {
 impl Patch {
     pub fn new(mesh: &Mesh, mut tris: Vec<u32>) -> Patch {
         tris.sort_unstable();
+        if tris.len() > 1 << 16 {
+            // A large share of the mesh: a dense map beats a binary search per edge.
+            let mut local = vec![NONE; mesh.tris.len()];
+            for (i, &t) in tris.iter().enumerate() {
+                local[t as usize] = i as u32;
+            }
+            let adj = tris
+                .iter()
+                .map(|&t| mesh.adj[t as usize].map(|u| if u == NONE { NONE } else { local[u as usize] }))
+                .collect();
+            return Patch { tris, adj };
+        }
         let adj = tris
             .iter()
             .map(|&t| {
@@ -49,6 +61,139 @@ impl Patch {
     }
 }
 
+/// What region growing works on: the triangles of a patch, or clusters of them (a coarse
+/// level for large meshes).
+trait Graph {
+    fn len(&self) -> usize;
+    /// Neighbours of node `t`; [`NONE`] entries are skipped.
+    fn neighbours(&self, t: u32) -> &[u32];
+    /// Unit (smoothed) normal.
+    fn normal(&self, t: u32) -> DVec3;
+    fn area(&self, t: u32) -> f64;
+}
+
+/// The triangles of a patch.
+struct Fine<'a> {
+    mesh: &'a Mesh,
+    patch: &'a Patch,
+}
+
+impl Graph for Fine<'_> {
+    fn len(&self) -> usize {
+        self.patch.len()
+    }
+    fn neighbours(&self, t: u32) -> &[u32] {
+        &self.patch.adj[t as usize]
+    }
+    fn normal(&self, t: u32) -> DVec3 {
+        self.mesh.smooth_normal[self.patch.tris[t as usize] as usize]
+    }
+    fn area(&self, t: u32) -> f64 {
+        self.mesh.area[self.patch.tris[t as usize] as usize]
+    }
+}
+
+/// Connected clusters of about `size` triangles, with their area-weighted normals and the
+/// clusters they share an edge with (CSR).
+struct Coarse {
+    /// Cluster of each triangle of the fine graph.
+    of: Vec<u32>,
+    start: Vec<u32>,
+    adj: Vec<u32>,
+    normal: Vec<DVec3>,
+    area: Vec<f64>,
+}
+
+impl Graph for Coarse {
+    fn len(&self) -> usize {
+        self.normal.len()
+    }
+    fn neighbours(&self, t: u32) -> &[u32] {
+        &self.adj[self.start[t as usize] as usize..self.start[t as usize + 1] as usize]
+    }
+    fn normal(&self, t: u32) -> DVec3 {
+        self.normal[t as usize]
+    }
+    fn area(&self, t: u32) -> f64 {
+        self.area[t as usize]
+    }
+}
+
+/// Fine graphs above this many nodes are segmented on clusters first: each region-growing
+/// pass costs about the node count, and the Lloyd rounds need many passes.
+const COARSE_NODES: usize = 1 << 14;
+
+impl Coarse {
+    /// Breadth-first clusters in triangle order, so that the fine graph has about
+    /// [`COARSE_NODES`] of them; `None` if it is too small to bother.
+    fn build(fine: &Fine) -> Option<Coarse> {
+        let n = fine.len();
+        let size = n / COARSE_NODES;
+        if size < 8 {
+            return None;
+        }
+        let mut of = vec![NONE; n];
+        // Members of each cluster, contiguous and in visiting order.
+        let mut members: Vec<u32> = Vec::with_capacity(n);
+        let mut first = vec![0u32];
+        for s in 0..n as u32 {
+            if of[s as usize] != NONE {
+                continue;
+            }
+            let c = first.len() as u32 - 1;
+            let begin = members.len();
+            of[s as usize] = c;
+            members.push(s);
+            let mut next = begin;
+            while next < members.len() && members.len() - begin < size {
+                let t = members[next];
+                next += 1;
+                for &u in fine.neighbours(t) {
+                    if u != NONE && of[u as usize] == NONE && members.len() - begin < size {
+                        of[u as usize] = c;
+                        members.push(u);
+                    }
+                }
+            }
+            first.push(members.len() as u32);
+        }
+        let clusters = first.len() - 1;
+        let mut start = Vec::with_capacity(clusters + 1);
+        start.push(0u32);
+        let mut adj = Vec::new();
+        let mut normal = Vec::with_capacity(clusters);
+        let mut area = Vec::with_capacity(clusters);
+        let mut around: Vec<u32> = Vec::new();
+        for c in 0..clusters {
+            let list = &members[first[c] as usize..first[c + 1] as usize];
+            let (mut sum, mut a) = (DVec3::ZERO, 0.0);
+            around.clear();
+            for &t in list {
+                sum += fine.normal(t) * fine.area(t);
+                a += fine.area(t);
+                for &u in fine.neighbours(t) {
+                    if u != NONE && of[u as usize] != c as u32 {
+                        around.push(of[u as usize]);
+                    }
+                }
+            }
+            around.sort_unstable();
+            around.dedup();
+            adj.extend_from_slice(&around);
+            start.push(adj.len() as u32);
+            normal.push(sum.try_normalize().unwrap_or(fine.normal(list[0])));
+            area.push(a);
+        }
+        Some(Coarse {
+            of,
+            start,
+            adj,
+            normal,
+            area,
+        })
+    }
+}
+
 /// A heap entry: `(cost, triangle, region)` packed into one integer that orders like the
 /// tuple, so that comparing two is cheap. Non-negative finite costs order like their bit
 /// patterns, which keeps the heap total and deterministic (ties broken by triangle, then
@@ -74,17 +219,16 @@ impl HeapItem {
 }
 
 /// Grows all regions at once from their seeds, cheapest triangle first.
-fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
+fn grow<G: Graph>(graph: &G, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
     let cost = |t: u32, r: u32| -> f64 {
-        let g = patch.tris[t as usize] as usize;
-        let d = mesh.smooth_normal[g] - proxies[r as usize];
-        mesh.area[g] * d.length_squared()
+        let d = graph.normal(t) - proxies[r as usize];
+        graph.area(t) * d.length_squared()
     };
-    let mut label = vec![NONE; patch.len()];
+    let mut label = vec![NONE; graph.len()];
     // The best entry pushed so far for each triangle: a later one that does not beat it
     // could never be popped first, so it is not pushed at all.
-    let mut best = vec![HeapItem::LAST; patch.len()];
-    let mut heap: BinaryHeap<HeapItem> = BinaryHeap::with_capacity(patch.len());
+    let mut best = vec![HeapItem::LAST; graph.len()];
+    let mut heap: BinaryHeap<HeapItem> = BinaryHeap::with_capacity(graph.len());
     for (r, &s) in seeds.iter().enumerate() {
         let item = HeapItem::new(0.0, s, r as u32);
         if item > best[s as usize] {
@@ -97,11 +241,12 @@ fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32
             continue;
         }
         label[t as usize] = r;
-        for &u in &patch.adj[t as usize] {
+        for &u in graph.neighbours(t) {
             if u != NONE && label[u as usize] == NONE {
                 // Triangles already bordered by the region on two sides go first: keeps
                 // boundaries straight where normals are noisy.
-                let k = patch.adj[u as usize]
+                let k = graph
+                    .neighbours(u)
                     .iter()
                     .filter(|&&w| w != NONE && label[w as usize] == r)
                     .count();
@@ -119,11 +264,10 @@ fn grow(mesh: &Mesh, patch: &Patch, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32
 }
 
 /// Area-weighted mean normal per region and the triangle closest to it.
-fn fit(mesh: &Mesh, patch: &Patch, label: &[u32], regions: usize) -> (Vec<DVec3>, Vec<u32>) {
+fn fit<G: Graph>(graph: &G, label: &[u32], regions: usize) -> (Vec<DVec3>, Vec<u32>) {
     let mut sum = vec![DVec3::ZERO; regions];
     for (i, &r) in label.iter().enumerate() {
-        let g = patch.tris[i] as usize;
-        sum[r as usize] += mesh.smooth_normal[g] * mesh.area[g];
+        sum[r as usize] += graph.normal(i as u32) * graph.area(i as u32);
     }
     let proxies: Vec<DVec3> = sum
         .iter()
@@ -131,8 +275,7 @@ fn fit(mesh: &Mesh, patch: &Patch, label: &[u32], regions: usize) -> (Vec<DVec3>
         .collect();
     let mut best = vec![(f64::INFINITY, NONE); regions];
     for (i, &r) in label.iter().enumerate() {
-        let g = patch.tris[i] as usize;
-        let d = (mesh.smooth_normal[g] - proxies[r as usize]).length_squared();
+        let d = (graph.normal(i as u32) - proxies[r as usize]).length_squared();
         if d < best[r as usize].0 {
             best[r as usize] = (d, i as u32);
         }
@@ -159,44 +302,61 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
         return Vec::new();
     }
     let patch = Patch::new(mesh, all);
+    let fine = Fine {
+        mesh,
+        patch: &patch,
+    };
+    let (mut label, regions) = match Coarse::build(&fine) {
+        Some(coarse) => {
+            // Regions found on the clusters, then grown once over the triangles from the
+            // seeds and normals they give, which puts the boundaries between triangles.
+            let (coarse_label, regions) = vsa(&coarse, cos_max);
+            let label: Vec<u32> = coarse.of.iter().map(|&c| coarse_label[c as usize]).collect();
+            let (proxies, seeds) = fit(&fine, &label, regions);
+            (grow(&fine, &seeds, &proxies), regions)
+        }
+        None => vsa(&fine, cos_max),
+    };
+    smooth_boundaries(&patch, &mut label);
+    regions_to_lists(&patch, &label, regions)
+}
 
+/// Variational shape approximation over the graph: a label per node and the region count.
+fn vsa<G: Graph>(graph: &G, cos_max: f64) -> (Vec<u32>, usize) {
     // Initial partition: flood fill within a cone around each seed's normal. It also gives
     // every connected component at least one region.
-    let mut label = vec![NONE; patch.len()];
+    let mut label = vec![NONE; graph.len()];
     let mut seeds = Vec::new();
     let mut stack = Vec::new();
-    for s in 0..patch.len() {
+    for s in 0..graph.len() {
         if label[s] != NONE {
             continue;
         }
         let r = seeds.len() as u32;
         seeds.push(s as u32);
-        let ns = mesh.smooth_normal[patch.tris[s] as usize];
+        let ns = graph.normal(s as u32);
         label[s] = r;
         stack.push(s as u32);
         while let Some(t) = stack.pop() {
-            for &u in &patch.adj[t as usize] {
-                if u != NONE
-                    && label[u as usize] == NONE
-                    && mesh.smooth_normal[patch.tris[u as usize] as usize].dot(ns) >= cos_max
-                {
+            for &u in graph.neighbours(t) {
+                if u != NONE && label[u as usize] == NONE && graph.normal(u).dot(ns) >= cos_max {
                     label[u as usize] = r;
                     stack.push(u);
                 }
             }
         }
     }
-    let (mut proxies, mut seeds) = fit(mesh, &patch, &label, seeds.len());
+    let (mut proxies, mut seeds) = fit(graph, &label, seeds.len());
 
     // Lloyd relaxation, adding a region wherever the cone is still violated.
     for _round in 0..8 {
         for _ in 0..2 {
-            label = grow(mesh, &patch, &seeds, &proxies);
-            (proxies, seeds) = fit(mesh, &patch, &label, seeds.len());
+            label = grow(graph, &seeds, &proxies);
+            (proxies, seeds) = fit(graph, &label, seeds.len());
         }
         let mut worst = vec![(cos_max, NONE); seeds.len()];
         for (i, &r) in label.iter().enumerate() {
-            let d = mesh.smooth_normal[patch.tris[i] as usize].dot(proxies[r as usize]);
+            let d = graph.normal(i as u32).dot(proxies[r as usize]);
             if d < worst[r as usize].0 {
                 worst[r as usize] = (d, i as u32);
             }
@@ -205,7 +365,7 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
         for &(_, t) in &worst {
             if t != NONE {
                 seeds.push(t);
-                proxies.push(mesh.smooth_normal[patch.tris[t as usize] as usize]);
+                proxies.push(graph.normal(t));
                 added = true;
             }
         }
@@ -213,9 +373,7 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
             break;
         }
     }
-    label = grow(mesh, &patch, &seeds, &proxies);
-    smooth_boundaries(&patch, &mut label);
-    regions_to_lists(&patch, &label, seeds.len())
+    (grow(graph, &seeds, &proxies), seeds.len())
 }
 
 /// Moves "teeth" (a triangle with two edge neighbours in one other chart) across, which
@@ -308,13 +466,17 @@ pub(crate) fn split(mesh: &Mesh, tris: &[u32], by_normal: bool) -> Vec<Vec<u32>>
                 .iter()
                 .map(|&s| mesh.smooth_normal[patch.tris[s as usize] as usize])
                 .collect();
-            let mut label = grow(mesh, &patch, &seeds, &proxies);
+            let fine = Fine {
+                mesh,
+                patch: &patch,
+            };
+            let mut label = grow(&fine, &seeds, &proxies);
             for _ in 0..3 {
-                (proxies, seeds) = fit(mesh, &patch, &label, 2);
+                (proxies, seeds) = fit(&fine, &label, 2);
                 if seeds[0] == seeds[1] {
                     break;
                 }
-                label = grow(mesh, &patch, &seeds, &proxies);
+                label = grow(&fine, &seeds, &proxies);
             }
             let parts = regions_to_lists(&patch, &label, 2);
             // A lopsided normal split (a sliver off the rim) makes little progress; then cut

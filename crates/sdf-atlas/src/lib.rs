@@ -368,6 +368,7 @@ pub fn generate(
         .map(|(t, _)| *t)
         .collect();
     let m = metrics::measure(positions, &measured, &uvs, &vertex_source);
+    lap("output vertices", uvs.len());
     Ok(Atlas {
         uvs,
         vertex_source,
