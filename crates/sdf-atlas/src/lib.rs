@@ -68,6 +68,7 @@
 //! ```
 
 mod charts;
+mod ldl;
 mod lscm;
 mod mesh;
 pub mod metrics;

@@ -400,7 +400,9 @@ pub(crate) fn parameterise(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Resul
             }
         }
         let m = BlockMatrix::lscm(&patch.tris, mesh, &corners, &pos);
-        solve(&m, &mut uv, &[pmin, pmax]);
+        if !crate::ldl::solve(&m, &mut uv, &[pmin, pmax]) {
+            solve(&m, &mut uv, &[pmin, pmax]);
+        }
     } else {
         // A single triangle: the projection onto its own plane is exact.
     }
