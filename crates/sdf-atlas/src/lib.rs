@@ -213,6 +213,24 @@ fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<Cha
     }
 }
 
+/// CPU time of the whole process so far in ms (user + system, all threads; 10 ms steps),
+/// for the trace: on a shared machine it says more than wall time. 0 where unknown.
+fn process_cpu_ms() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the command name (which is in parentheses and may hold spaces):
+    // utime and stime are the 12th and 13th.
+    let rest = stat.rsplit_once(')').map_or("", |r| r.1);
+    let ticks: f64 = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|f| f.parse::<f64>().ok())
+        .sum();
+    ticks * 10.0
+}
+
 /// Builds a UV atlas for the mesh. See the crate documentation for the pipeline.
 pub fn generate(
     positions: &[Vec3],
@@ -237,11 +255,13 @@ pub fn generate(
     }
     let trace = std::env::var_os("SDF_ATLAS_TRACE").is_some();
     let clock = std::time::Instant::now();
+    let cpu0 = process_cpu_ms();
     let lap = |what: &str, n: usize| {
         if trace {
             eprintln!(
-                "sdf-atlas: {what} {n} at {:.1} ms",
-                clock.elapsed().as_secs_f64() * 1e3
+                "sdf-atlas: {what} {n} at {:.1} ms (cpu {:.0} ms)",
+                clock.elapsed().as_secs_f64() * 1e3,
+                process_cpu_ms() - cpu0
             );
         }
     };
@@ -298,19 +318,31 @@ pub fn generate(
         }
     };
 
-    let mut map: HashMap<(u32, u32), u32> = HashMap::new();
+    // Output vertex of each (chart vertex, input vertex) pair, numbered in order of first
+    // use: the first pair of each input vertex in a flat table, the others (seams) hashed.
+    let mut first_pair = vec![(NONE, NONE); positions.len()];
+    let mut more: HashMap<(u32, u32), u32> = HashMap::new();
     let mut uvs = Vec::new();
     let mut vertex_source = Vec::new();
     let mut out_tris = Vec::with_capacity(triangles.len());
     let mut triangle_chart = Vec::with_capacity(triangles.len());
     let mut vertex = |g: u32, input: u32| -> u32 {
-        *map.entry((g, input)).or_insert_with(|| {
+        let mut new = || {
             let p = uv_of(g);
             // v flips to point down; clamping only removes rounding outside the square.
             uvs.push(Vec2::new(p.x as f32, (1.0 - p.y) as f32).clamp(Vec2::ZERO, Vec2::ONE));
             vertex_source.push(input);
             (uvs.len() - 1) as u32
-        })
+        };
+        let first = &mut first_pair[input as usize];
+        if first.1 == NONE {
+            *first = (g, new());
+            first.1
+        } else if first.0 == g {
+            first.1
+        } else {
+            *more.entry((g, input)).or_insert_with(new)
+        }
     };
     let f32_uv = |g: u32| {
         let p = uv_of(g);

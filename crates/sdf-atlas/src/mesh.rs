@@ -1,7 +1,7 @@
 //! Input validation, welding and triangle connectivity.
 
 use glam::{DVec3, Vec3};
-use std::collections::HashMap;
+use rayon::prelude::*;
 
 use crate::Error;
 
@@ -78,95 +78,134 @@ impl Mesh {
         let diag2 = (hi - lo).length_squared();
 
         let n = tris.len();
+        // Per triangle (in parallel: nothing here depends on another triangle).
+        let geometry: Vec<(DVec3, f64, DVec3, bool)> = tris
+            .par_iter()
+            .map(|tri| {
+                let [a, b, c] = tri.map(|i| pos[i as usize]);
+                let cr = (b - a).cross(c - a);
+                let len = cr.length();
+                let max_e2 = (b - a)
+                    .length_squared()
+                    .max((c - b).length_squared())
+                    .max((a - c).length_squared());
+                // Slivers whose smallest angle is ~1e-5 rad or less, and specks far below
+                // any texel, carry no texture and only ruin the solver's conditioning.
+                let degen = tri[0] == tri[1]
+                    || tri[1] == tri[2]
+                    || tri[0] == tri[2]
+                    || len <= 1e-5 * max_e2
+                    || len <= 1e-13 * diag2;
+                (cr / len, 0.5 * len, (a + b + c) / 3.0, degen)
+            })
+            .collect();
+        // Triangles around each vertex (CSR, in triangle order), for twins and edges.
+        let mut first = vec![0u32; pos.len() + 1];
+        for tri in &tris {
+            for &v in tri {
+                first[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..pos.len() {
+            first[v + 1] += first[v];
+        }
+        let mut around = vec![0u32; 3 * n];
+        let mut fill = first.clone();
+        for (t, tri) in tris.iter().enumerate() {
+            for &v in tri {
+                around[fill[v as usize] as usize] = t as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        drop(fill);
+        let around_of = |v: u32| &around[first[v as usize] as usize..first[v as usize + 1] as usize];
+        // A twin is the earliest non-degenerate triangle on the same three vertices.
+        let twin: Vec<u32> = (0..n)
+            .into_par_iter()
+            .map(|t| {
+                if geometry[t].3 {
+                    return NONE;
+                }
+                let mut key = tris[t];
+                key.sort_unstable();
+                around_of(tris[t][0])
+                    .iter()
+                    .copied()
+                    .take_while(|&u| u < t as u32)
+                    .find(|&u| {
+                        let mut k = tris[u as usize];
+                        k.sort_unstable();
+                        k == key && !geometry[u as usize].3
+                    })
+                    .unwrap_or(NONE)
+            })
+            .collect();
         let mut normal = vec![DVec3::ZERO; n];
         let mut area = vec![0.0; n];
         let mut centroid = vec![DVec3::ZERO; n];
         let mut degenerate = vec![false; n];
-        let mut twin = vec![NONE; n];
-        let mut first_on: HashMap<[u32; 3], u32> = HashMap::with_capacity(n);
-        for (t, tri) in tris.iter().enumerate() {
-            let [a, b, c] = tri.map(|i| pos[i as usize]);
-            centroid[t] = (a + b + c) / 3.0;
-            let cr = (b - a).cross(c - a);
-            let len = cr.length();
-            let max_e2 = (b - a)
-                .length_squared()
-                .max((c - b).length_squared())
-                .max((a - c).length_squared());
-            // Slivers whose smallest angle is ~1e-5 rad or less, and specks far below any
-            // texel, carry no texture and only ruin the solver's conditioning.
-            let degen = tri[0] == tri[1]
-                || tri[1] == tri[2]
-                || tri[0] == tri[2]
-                || len <= 1e-5 * max_e2
-                || len <= 1e-13 * diag2;
-            let mut key = *tri;
-            key.sort_unstable();
-            if !degen && let Some(&first) = first_on.get(&key) {
-                twin[t] = first;
-            } else if !degen {
-                first_on.insert(key, t as u32);
-            }
+        for (t, &(nrm, a, c, degen)) in geometry.iter().enumerate() {
+            centroid[t] = c;
             let degen = degen || twin[t] != NONE;
             degenerate[t] = degen;
-            area[t] = 0.5 * len;
+            area[t] = a;
             if !degen {
-                normal[t] = cr / len;
+                normal[t] = nrm;
             }
         }
+        drop(geometry);
 
-        // Edges: sort (min, max, tri, edge) so that each undirected edge's uses are adjacent.
-        let mut edges: Vec<(u32, u32, u32, u8)> = Vec::with_capacity(3 * n);
-        for (t, tri) in tris.iter().enumerate() {
-            if degenerate[t] {
-                continue;
-            }
-            for e in 0..3 {
-                let (a, b) = (tri[e], tri[(e + 1) % 3]);
-                edges.push((a.min(b), a.max(b), t as u32, e as u8));
-            }
-        }
-        edges.sort_unstable();
-        let mut adj = vec![[NONE; 3]; n];
-        let mut adj_edge = vec![[0u8; 3]; n];
-        let mut i = 0;
-        while i < edges.len() {
-            let mut j = i + 1;
-            while j < edges.len() && edges[j].0 == edges[i].0 && edges[j].1 == edges[i].1 {
-                j += 1;
-            }
-            // Only a manifold, consistently oriented edge joins two triangles; anything else
-            // (open, three or more faces, flipped neighbour) becomes a chart boundary.
-            if j - i == 2 {
-                let (_, _, t0, e0) = edges[i];
-                let (_, _, t1, e1) = edges[i + 1];
-                let from = |t: u32, e: u8| tris[t as usize][e as usize];
-                if t0 != t1 && from(t0, e0) != from(t1, e1) {
-                    adj[t0 as usize][e0 as usize] = t1;
-                    adj_edge[t0 as usize][e0 as usize] = e1;
-                    adj[t1 as usize][e1 as usize] = t0;
-                    adj_edge[t1 as usize][e1 as usize] = e0;
+        // Only a manifold, consistently oriented edge joins two triangles; anything else
+        // (open, three or more faces, flipped neighbour) becomes a chart boundary. Both
+        // sides find each other, so the relation is symmetric.
+        let links: Vec<([u32; 3], [u8; 3])> = (0..n)
+            .into_par_iter()
+            .map(|t| {
+                let (mut adj, mut edge) = ([NONE; 3], [0u8; 3]);
+                if degenerate[t] {
+                    return (adj, edge);
                 }
-            }
-            i = j;
-        }
+                let tri = tris[t];
+                for e in 0..3 {
+                    let (a, b) = (tri[e], tri[(e + 1) % 3]);
+                    let mut others = around_of(a).iter().filter(|&&u| {
+                        u != t as u32 && !degenerate[u as usize] && tris[u as usize].contains(&b)
+                    });
+                    let (Some(&u), None) = (others.next(), others.next()) else {
+                        continue;
+                    };
+                    let other = tris[u as usize];
+                    // Opposite orientation: `u` runs b -> a.
+                    if let Some(f) = (0..3).find(|&f| other[f] == b && other[(f + 1) % 3] == a) {
+                        adj[e] = u;
+                        edge[e] = f as u8;
+                    }
+                }
+                (adj, edge)
+            })
+            .collect();
+        drop(around);
+        let (adj, adj_edge): (Vec<[u32; 3]>, Vec<[u8; 3]>) = links.into_iter().unzip();
 
         // Two passes of area-weighted neighbour averaging tame scan noise for segmentation.
         let mut smooth_normal = normal.clone();
         for _ in 0..2 {
-            let prev = smooth_normal.clone();
-            for t in 0..n {
-                if degenerate[t] {
-                    continue;
-                }
-                let mut s = prev[t] * area[t];
-                for &u in &adj[t] {
-                    if u != NONE {
-                        s += prev[u as usize] * area[u as usize];
+            let prev = smooth_normal;
+            smooth_normal = (0..n)
+                .into_par_iter()
+                .map(|t| {
+                    if degenerate[t] {
+                        return prev[t];
                     }
-                }
-                smooth_normal[t] = s.try_normalize().unwrap_or(normal[t]);
-            }
+                    let mut s = prev[t] * area[t];
+                    for &u in &adj[t] {
+                        if u != NONE {
+                            s += prev[u as usize] * area[u as usize];
+                        }
+                    }
+                    s.try_normalize().unwrap_or(normal[t])
+                })
+                .collect();
         }
 
         Ok(Mesh {
