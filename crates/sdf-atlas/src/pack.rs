@@ -75,6 +75,48 @@ fn orient(uv: &[DVec2]) -> Vec<DVec2> {
     rot.into_iter().map(|p| p - lo).collect()
 }
 
+/// A chart's boundary: the triangles with a boundary edge and those edges, so that a large
+/// chart's footprint costs its perimeter rather than its triangle count.
+struct Outline {
+    tris: Vec<u32>,
+    edges: Vec<(u32, u32)>,
+}
+
+/// Charts with fewer triangles are rasterised whole.
+const OUTLINE_ABOVE: usize = 64;
+
+impl Outline {
+    /// `None` for small charts, and where an edge is used more than twice or twice the
+    /// same way (then the even-odd fill could be wrong, and every triangle is drawn).
+    fn new(corners: &[[u32; 3]]) -> Option<Outline> {
+        if corners.len() <= OUTLINE_ABOVE {
+            return None;
+        }
+        let mut uses: Vec<(u32, u32, u32)> = Vec::with_capacity(3 * corners.len());
+        for (k, c) in corners.iter().enumerate() {
+            for e in 0..3 {
+                uses.push((c[e], c[(e + 1) % 3], k as u32));
+            }
+        }
+        uses.sort_unstable_by_key(|&(a, b, k)| (a.min(b), a.max(b), k));
+        let mut tris = Vec::new();
+        let mut edges = Vec::new();
+        for run in uses.chunk_by(|x, y| (x.0.min(x.1), x.0.max(x.1)) == (y.0.min(y.1), y.0.max(y.1))) {
+            match run {
+                [(a, b, k)] => {
+                    tris.push(*k);
+                    edges.push((*a, *b));
+                }
+                [x, y] if x.0 == y.1 => {}
+                _ => return None,
+            }
+        }
+        tris.sort_unstable();
+        tris.dedup();
+        Some(Outline { tris, edges })
+    }
+}
+
 /// A chart's conservative texel footprint.
 struct Mask {
     w: usize,
@@ -86,53 +128,103 @@ impl Mask {
     /// Marks every texel the triangle touches (closed squares against the closed triangle,
     /// with a hair of slack so that rounding can only add texels): per row of texels, the
     /// triangle's x-extent within that slab.
-    fn raster(pts: &[DVec2], corners: &[[u32; 3]]) -> Mask {
-        const SLACK: f64 = 1e-6;
+    fn raster(pts: &[DVec2], corners: &[[u32; 3]], outline: Option<&Outline>) -> Mask {
         let hi = pts.iter().fold(DVec2::ZERO, |hi, p| hi.max(*p));
         let w = hi.x.floor() as usize + 1;
         let h = hi.y.floor() as usize + 1;
-        let mut bits = vec![false; w * h];
-        for c in corners {
-            let t = c.map(|v| pts[v as usize]);
-            let lo = t[0].min(t[1]).min(t[2]);
-            let up = t[0].max(t[1]).max(t[2]);
-            // A cast to usize is the floor here: it truncates, and saturates below zero.
-            let y0 = (lo.y - SLACK) as usize;
-            let y1 = ((up.y + SLACK) as usize).min(h - 1);
-            for y in y0..=y1 {
-                let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
-                let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
-                // Plain comparisons rather than `f64::min`: nothing here is NaN.
-                let mut take = |x: f64| {
-                    if x < xa {
-                        xa = x;
-                    }
-                    if x > xb {
-                        xb = x;
-                    }
-                };
-                for e in 0..3 {
-                    let (a, b) = (t[e], t[(e + 1) % 3]);
-                    if (s0..=s1).contains(&a.y) {
-                        take(a.x);
-                    }
-                    for sy in [s0, s1] {
-                        if (a.y < sy) != (b.y < sy) {
-                            take(a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y));
-                        }
+        let mut mask = Mask {
+            w,
+            h,
+            bits: vec![false; w * h],
+        };
+        match outline {
+            None => {
+                for c in corners {
+                    mask.triangle(c.map(|v| pts[v as usize]));
+                }
+            }
+            Some(outline) => {
+                for &k in &outline.tris {
+                    mask.triangle(corners[k as usize].map(|v| pts[v as usize]));
+                }
+                mask.fill_inside(pts, &outline.edges);
+            }
+        }
+        mask
+    }
+
+    /// Marks the texels the triangle touches.
+    fn triangle(&mut self, t: [DVec2; 3]) {
+        const SLACK: f64 = 1e-6;
+        let (w, h) = (self.w, self.h);
+        let bits = &mut self.bits;
+        let lo = t[0].min(t[1]).min(t[2]);
+        let up = t[0].max(t[1]).max(t[2]);
+        // A cast to usize is the floor here: it truncates, and saturates below zero.
+        let y0 = (lo.y - SLACK) as usize;
+        let y1 = ((up.y + SLACK) as usize).min(h - 1);
+        for y in y0..=y1 {
+            let (s0, s1) = (y as f64 - SLACK, y as f64 + 1.0 + SLACK);
+            let (mut xa, mut xb) = (f64::INFINITY, f64::NEG_INFINITY);
+            // Plain comparisons rather than `f64::min`: nothing here is NaN.
+            let mut take = |x: f64| {
+                if x < xa {
+                    xa = x;
+                }
+                if x > xb {
+                    xb = x;
+                }
+            };
+            for e in 0..3 {
+                let (a, b) = (t[e], t[(e + 1) % 3]);
+                if (s0..=s1).contains(&a.y) {
+                    take(a.x);
+                }
+                for sy in [s0, s1] {
+                    if (a.y < sy) != (b.y < sy) {
+                        take(a.x + (b.x - a.x) * (sy - a.y) / (b.y - a.y));
                     }
                 }
-                if xa > xb {
-                    continue;
-                }
-                let x0 = (xa - SLACK) as usize;
-                let x1 = ((xb + SLACK) as usize).min(w - 1);
-                if x0 <= x1 {
-                    bits[y * w + x0..=y * w + x1].fill(true);
+            }
+            if xa > xb {
+                continue;
+            }
+            let x0 = (xa - SLACK) as usize;
+            let x1 = ((xb + SLACK) as usize).min(w - 1);
+            if x0 <= x1 {
+                bits[y * w + x0..=y * w + x1].fill(true);
+            }
+        }
+    }
+
+    /// Marks the texels whose centre is inside the chart (even-odd over its boundary
+    /// edges). With the boundary triangles rasterised too, that is every texel the chart
+    /// touches: one that no boundary edge crosses is wholly inside or wholly outside.
+    fn fill_inside(&mut self, pts: &[DVec2], edges: &[(u32, u32)]) {
+        let mut cross: Vec<(u32, f64)> = Vec::new();
+        for &(a, b) in edges {
+            let (pa, pb) = (pts[a as usize], pts[b as usize]);
+            let (lo, hi) = if pa.y <= pb.y { (pa, pb) } else { (pb, pa) };
+            // Rows whose centre line `y + 0.5` is in `[lo.y, hi.y)`.
+            let y0 = (lo.y - 0.5).ceil().max(0.0) as usize;
+            let y1 = ((hi.y - 0.5).ceil().max(0.0) as usize).min(self.h);
+            for y in y0..y1 {
+                let c = y as f64 + 0.5;
+                cross.push((y as u32, lo.x + (hi.x - lo.x) * (c - lo.y) / (hi.y - lo.y)));
+            }
+        }
+        cross.sort_unstable_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+        for row in cross.chunk_by(|a, b| a.0 == b.0) {
+            let y = row[0].0 as usize;
+            for pair in row.chunks_exact(2) {
+                // Texels whose centre `x + 0.5` is in `[x0, x1)`.
+                let x0 = (pair[0].1 - 0.5).ceil().max(0.0) as usize;
+                let x1 = ((pair[1].1 - 0.5).ceil().max(0.0) as usize).min(self.w);
+                if x0 < x1 {
+                    self.bits[y * self.w + x0..y * self.w + x1].fill(true);
                 }
             }
         }
-        Mask { w, h, bits }
     }
 
     /// Horizontal runs `(row, start, len)` of the mask turned by 0, 1, 2 and 3 quarter
@@ -579,6 +671,7 @@ fn items(masks: Vec<Mask>, order: &[usize], areas: &[f64], pad: usize, res: usiz
 /// fraction of the chart area that was placed before one did not fit.
 fn attempt(
     charts: &[(Vec<DVec2>, &[[u32; 3]])],
+    outlines: &[Option<Outline>],
     order: &[usize],
     areas: &[f64],
     scale: f64,
@@ -587,9 +680,10 @@ fn attempt(
 ) -> Result<(usize, Vec<Placement>), f64> {
     let masks: Vec<Mask> = charts
         .par_iter()
-        .map(|(pts, corners)| {
+        .zip(outlines)
+        .map(|((pts, corners), outline)| {
             let q: Vec<DVec2> = pts.iter().map(|p| *p * scale + 0.5).collect();
-            Mask::raster(&q, corners)
+            Mask::raster(&q, corners, outline.as_ref())
         })
         .collect();
     let items = items(masks, order, areas, pad, res);
@@ -670,6 +764,7 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         .par_iter()
         .map(|c| (orient(&c.uv), c.corners.as_slice()))
         .collect();
+    let outlines: Vec<Option<Outline>> = charts.par_iter().map(|c| Outline::new(&c.corners)).collect();
     let areas: Vec<f64> = oriented
         .iter()
         .map(|(p, cs)| {
@@ -702,7 +797,7 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
     let (mut lo, mut hi) = (0.0f64, f64::INFINITY);
     let mut best: Option<(f64, Vec<Placement>)> = None;
     for _ in 0..8 {
-        let result = attempt(&oriented, &order, &areas, scale, res_u, pad);
+        let result = attempt(&oriented, &outlines, &order, &areas, scale, res_u, pad);
         let next = match result {
             Ok((h, pl)) => {
                 if trace {
@@ -743,7 +838,7 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         let fit = *fit;
         for k in 1..=EXTRA_SCALES {
             let s = fit * (1.0 + EXTRA_STEP * k as f64);
-            let result = attempt(&oriented, &order, &areas, s, res_u, pad);
+            let result = attempt(&oriented, &outlines, &order, &areas, s, res_u, pad);
             if trace {
                 eprintln!("  extra scale {s:.4}: fits {}", result.is_ok());
             }
@@ -758,7 +853,7 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         if scale * total.sqrt() < 1e-3 {
             return Err(too_many);
         }
-        if let Ok((_, pl)) = attempt(&oriented, &order, &areas, scale, res_u, pad) {
+        if let Ok((_, pl)) = attempt(&oriented, &outlines, &order, &areas, scale, res_u, pad) {
             best = Some((scale, pl));
         }
     }
