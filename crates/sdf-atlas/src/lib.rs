@@ -185,7 +185,7 @@ fn single_triangle(mesh: &Mesh, t: u32) -> ChartUv {
 /// `n^1.5` on a chart of `n`, so larger charts are cut across their longest extent first,
 /// which keeps the whole atlas linear in the triangles. Bunny's and ogre's charts stay
 /// below it; it splits the charts of meshes of a million triangles.
-const MAX_CHART_TRIANGLES: usize = 4096;
+const MAX_CHART_TRIANGLES: usize = 32768;
 
 fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<ChartUv> {
     let solved = if tris.len() > MAX_CHART_TRIANGLES {

@@ -116,7 +116,25 @@ impl BlockMatrix {
                 }
             }
         }
-        trip.sort_unstable_by_key(|t| (t.0, t.1));
+        // By row (a counting sort), then by column within each short row; stable, so that
+        // equal entries are summed in triangle order.
+        let mut first = vec![0usize; n + 1];
+        for t in &trip {
+            first[t.0 as usize + 1] += 1;
+        }
+        for r in 0..n {
+            first[r + 1] += first[r];
+        }
+        let mut by_row = vec![(0, 0, 0.0, 0.0); trip.len()];
+        let mut fill = first.clone();
+        for t in &trip {
+            by_row[fill[t.0 as usize]] = *t;
+            fill[t.0 as usize] += 1;
+        }
+        for r in 0..n {
+            by_row[first[r]..first[r + 1]].sort_by_key(|t| t.1);
+        }
+        let trip = by_row;
         let mut start = vec![0u32; n + 1];
         let mut col = Vec::with_capacity(trip.len() / 2);
         let mut val: Vec<[f64; 4]> = Vec::with_capacity(trip.len() / 2);
