@@ -220,10 +220,6 @@ impl HeapItem {
 
 /// Grows all regions at once from their seeds, cheapest triangle first.
 fn grow<G: Graph>(graph: &G, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
-    let cost = |t: u32, r: u32| -> f64 {
-        let d = graph.normal(t) - proxies[r as usize];
-        graph.area(t) * d.length_squared()
-    };
     let mut label = vec![NONE; graph.len()];
     // The best entry pushed so far for each triangle: a later one that does not beat it
     // could never be popped first, so it is not pushed at all.
@@ -236,6 +232,33 @@ fn grow<G: Graph>(graph: &G, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
             heap.push(item);
         }
     }
+    expand(graph, proxies, &mut label, &mut best, &mut heap);
+    label
+}
+
+/// The priority of node `u` joining region `r`, as a heap entry.
+fn entry<G: Graph>(graph: &G, proxies: &[DVec3], label: &[u32], u: u32, r: u32) -> HeapItem {
+    let d = graph.normal(u) - proxies[r as usize];
+    let c = graph.area(u) * d.length_squared();
+    // Triangles already bordered by the region on two sides go first: keeps boundaries
+    // straight where normals are noisy.
+    let k = graph
+        .neighbours(u)
+        .iter()
+        .filter(|&&w| w != NONE && label[w as usize] == r)
+        .count();
+    let c = if k >= 2 { 0.3 * c } else { c };
+    HeapItem::new(c, u, r)
+}
+
+/// Pops the cheapest entry and labels its node, until every node reachable is labelled.
+fn expand<G: Graph>(
+    graph: &G,
+    proxies: &[DVec3],
+    label: &mut [u32],
+    best: &mut [HeapItem],
+    heap: &mut BinaryHeap<HeapItem>,
+) {
     while let Some((_, t, r)) = heap.pop().map(HeapItem::get) {
         if label[t as usize] != NONE {
             continue;
@@ -243,16 +266,7 @@ fn grow<G: Graph>(graph: &G, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
         label[t as usize] = r;
         for &u in graph.neighbours(t) {
             if u != NONE && label[u as usize] == NONE {
-                // Triangles already bordered by the region on two sides go first: keeps
-                // boundaries straight where normals are noisy.
-                let k = graph
-                    .neighbours(u)
-                    .iter()
-                    .filter(|&&w| w != NONE && label[w as usize] == r)
-                    .count();
-                let c = cost(u, r);
-                let c = if k >= 2 { 0.3 * c } else { c };
-                let item = HeapItem::new(c, u, r);
+                let item = entry(graph, proxies, label, u, r);
                 if item > best[u as usize] {
                     best[u as usize] = item;
                     heap.push(item);
@@ -260,7 +274,54 @@ fn grow<G: Graph>(graph: &G, seeds: &[u32], proxies: &[DVec3]) -> Vec<u32> {
             }
         }
     }
-    label
+}
+
+/// Grows the regions into the unlabelled nodes from the labelled ones around them, like
+/// [`grow`] does from seeds.
+fn regrow<G: Graph>(graph: &G, proxies: &[DVec3], label: &mut [u32]) {
+    let mut best = vec![HeapItem::LAST; graph.len()];
+    let mut heap: BinaryHeap<HeapItem> = BinaryHeap::new();
+    for t in 0..graph.len() as u32 {
+        if label[t as usize] != NONE {
+            continue;
+        }
+        for &u in graph.neighbours(t) {
+            if u != NONE && label[u as usize] != NONE {
+                let item = entry(graph, proxies, label, t, label[u as usize]);
+                if item > best[t as usize] {
+                    best[t as usize] = item;
+                    heap.push(item);
+                }
+            }
+        }
+    }
+    expand(graph, proxies, label, &mut best, &mut heap);
+}
+
+/// Relabels so that each region is connected: a region in several pieces becomes several
+/// regions (numbered by their first node). Returns the region count.
+fn connected(patch: &Patch, label: &mut [u32]) -> usize {
+    let mut out = vec![NONE; label.len()];
+    let mut stack = Vec::new();
+    let mut regions = 0u32;
+    for s in 0..label.len() {
+        if out[s] != NONE {
+            continue;
+        }
+        out[s] = regions;
+        stack.push(s as u32);
+        while let Some(t) = stack.pop() {
+            for &u in &patch.adj[t as usize] {
+                if u != NONE && out[u as usize] == NONE && label[u as usize] == label[s] {
+                    out[u as usize] = regions;
+                    stack.push(u);
+                }
+            }
+        }
+        regions += 1;
+    }
+    label.copy_from_slice(&out);
+    regions as usize
 }
 
 /// Area-weighted mean normal per region and the triangle closest to it.
@@ -308,12 +369,31 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
     };
     let (mut label, regions) = match Coarse::build(&fine) {
         Some(coarse) => {
-            // Regions found on the clusters, then grown once over the triangles from the
-            // seeds and normals they give, which puts the boundaries between triangles.
+            // Regions found on the clusters. The triangles of clusters on a region boundary
+            // are then grown again from the rest (and each region's seed), with the
+            // regions' triangle normals, which puts the boundaries between triangles.
             let (coarse_label, regions) = vsa(&coarse, cos_max);
-            let label: Vec<u32> = coarse.of.iter().map(|&c| coarse_label[c as usize]).collect();
+            let mut label: Vec<u32> =
+                coarse.of.iter().map(|&c| coarse_label[c as usize]).collect();
             let (proxies, seeds) = fit(&fine, &label, regions);
-            (grow(&fine, &seeds, &proxies), regions)
+            let on_boundary: Vec<bool> = (0..coarse.len() as u32)
+                .map(|c| {
+                    let r = coarse_label[c as usize];
+                    coarse.neighbours(c).iter().any(|&d| coarse_label[d as usize] != r)
+                })
+                .collect();
+            let mut keep = vec![false; label.len()];
+            for &s in &seeds {
+                keep[s as usize] = true;
+            }
+            for (t, l) in label.iter_mut().enumerate() {
+                if on_boundary[coarse.of[t] as usize] && !keep[t] {
+                    *l = NONE;
+                }
+            }
+            regrow(&fine, &proxies, &mut label);
+            let regions = connected(&patch, &mut label);
+            (label, regions)
         }
         None => vsa(&fine, cos_max),
     };
