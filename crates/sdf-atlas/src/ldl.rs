@@ -171,8 +171,8 @@ pub(crate) fn solve(m: &BlockMatrix, x: &mut [DVec2], pinned: &[usize]) -> bool 
             let yi = y[i];
             y[i] = DVec2::ZERO;
             let (a, b) = (lp[i], lp[i] + filled[i]);
-            for p in a..b {
-                y[li[p] as usize] -= mul(lx[p], yi);
+            for (&r, &l) in li[a..b].iter().zip(&lx[a..b]) {
+                y[r as usize] -= mul(l, yi);
             }
             let l = conj(yi) / d[i];
             dk -= l.x * yi.x - l.y * yi.y;
