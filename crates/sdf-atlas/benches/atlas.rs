@@ -41,8 +41,11 @@ fn subdivide(
 /// `RAYON_NUM_THREADS=1` against 2).
 fn layout_hash(atlas: &sdf_atlas::Atlas) -> u64 {
     let mut h = 0xcbf2_9ce4_8422_2325u64;
-    let words = (atlas.uvs.iter().flat_map(|uv| [uv.x.to_bits(), uv.y.to_bits()]))
-        .chain(atlas.triangles.iter().flatten().copied());
+    let words = (atlas
+        .uvs
+        .iter()
+        .flat_map(|uv| [uv.x.to_bits(), uv.y.to_bits()]))
+    .chain(atlas.triangles.iter().flatten().copied());
     for w in words {
         for b in w.to_le_bytes() {
             h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);

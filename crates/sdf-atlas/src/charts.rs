@@ -26,7 +26,9 @@ impl Patch {
             }
             let adj = tris
                 .iter()
-                .map(|&t| mesh.adj[t as usize].map(|u| if u == NONE { NONE } else { local[u as usize] }))
+                .map(|&t| {
+                    mesh.adj[t as usize].map(|u| if u == NONE { NONE } else { local[u as usize] })
+                })
                 .collect();
             return Patch { tris, adj };
         }
@@ -373,13 +375,19 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
             // are then grown again from the rest (and each region's seed), with the
             // regions' triangle normals, which puts the boundaries between triangles.
             let (coarse_label, regions) = vsa(&coarse, cos_max);
-            let mut label: Vec<u32> =
-                coarse.of.iter().map(|&c| coarse_label[c as usize]).collect();
+            let mut label: Vec<u32> = coarse
+                .of
+                .iter()
+                .map(|&c| coarse_label[c as usize])
+                .collect();
             let (proxies, seeds) = fit(&fine, &label, regions);
             let on_boundary: Vec<bool> = (0..coarse.len() as u32)
                 .map(|c| {
                     let r = coarse_label[c as usize];
-                    coarse.neighbours(c).iter().any(|&d| coarse_label[d as usize] != r)
+                    coarse
+                        .neighbours(c)
+                        .iter()
+                        .any(|&d| coarse_label[d as usize] != r)
                 })
                 .collect();
             let mut keep = vec![false; label.len()];

@@ -118,7 +118,8 @@ impl Mesh {
             }
         }
         drop(fill);
-        let around_of = |v: u32| &around[first[v as usize] as usize..first[v as usize + 1] as usize];
+        let around_of =
+            |v: u32| &around[first[v as usize] as usize..first[v as usize + 1] as usize];
         // A twin is the earliest non-degenerate triangle on the same three vertices.
         let twin: Vec<u32> = (0..n)
             .into_par_iter()

@@ -101,7 +101,9 @@ impl Outline {
         uses.sort_unstable_by_key(|&(a, b, k)| (a.min(b), a.max(b), k));
         let mut tris = Vec::new();
         let mut edges = Vec::new();
-        for run in uses.chunk_by(|x, y| (x.0.min(x.1), x.0.max(x.1)) == (y.0.min(y.1), y.0.max(y.1))) {
+        for run in
+            uses.chunk_by(|x, y| (x.0.min(x.1), x.0.max(x.1)) == (y.0.min(y.1), y.0.max(y.1)))
+        {
             match run {
                 [(a, b, k)] => {
                     tris.push(*k);
@@ -764,7 +766,10 @@ pub(crate) fn pack(charts: &[ChartUv], res: u32, padding: u32) -> Result<Vec<Vec
         .par_iter()
         .map(|c| (orient(&c.uv), c.corners.as_slice()))
         .collect();
-    let outlines: Vec<Option<Outline>> = charts.par_iter().map(|c| Outline::new(&c.corners)).collect();
+    let outlines: Vec<Option<Outline>> = charts
+        .par_iter()
+        .map(|c| Outline::new(&c.corners))
+        .collect();
     let areas: Vec<f64> = oriented
         .iter()
         .map(|(p, cs)| {
