@@ -126,11 +126,11 @@ impl Graph for Coarse {
 const COARSE_NODES: usize = 1 << 14;
 
 impl Coarse {
-    /// Breadth-first clusters in triangle order, so that the fine graph has about
-    /// [`COARSE_NODES`] of them; `None` if it is too small to bother.
-    fn build(fine: &Fine) -> Option<Coarse> {
+    /// Breadth-first clusters in triangle order, about `nodes` of them; `None` if that
+    /// would be fewer than 8 triangles per cluster.
+    fn build(fine: &Fine, nodes: usize) -> Option<Coarse> {
         let n = fine.len();
-        let size = n / COARSE_NODES;
+        let size = n / nodes;
         if size < 8 {
             return None;
         }
@@ -358,6 +358,12 @@ fn regions_to_lists(patch: &Patch, label: &[u32], regions: usize) -> Vec<Vec<u32
 /// Splits every non-degenerate triangle into charts whose (smoothed) normals stay within
 /// `acos(cos_max)` of the chart's mean normal.
 pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
+    segment_at(mesh, cos_max, COARSE_NODES)
+}
+
+/// [`segment`], on about `coarse_nodes` clusters first if there are at least 8 triangles
+/// per cluster.
+pub(crate) fn segment_at(mesh: &Mesh, cos_max: f64, coarse_nodes: usize) -> Vec<Vec<u32>> {
     let all: Vec<u32> = (0..mesh.tris.len() as u32)
         .filter(|&t| !mesh.degenerate[t as usize])
         .collect();
@@ -369,7 +375,7 @@ pub(crate) fn segment(mesh: &Mesh, cos_max: f64) -> Vec<Vec<u32>> {
         mesh,
         patch: &patch,
     };
-    let (mut label, regions) = match Coarse::build(&fine) {
+    let (mut label, regions) = match Coarse::build(&fine, coarse_nodes) {
         Some(coarse) => {
             // Regions found on the clusters. The triangles of clusters on a region boundary
             // are then grown again from the rest (and each region's seed), with the

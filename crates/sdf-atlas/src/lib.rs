@@ -16,10 +16,14 @@
 //!    new regions seeded wherever a smoothed normal strays more than
 //!    [`AtlasParams::max_normal_deviation`] from its chart's mean normal. Growth favours
 //!    triangles already bordered on two sides, and single-triangle "teeth" are moved across
-//!    afterwards: straighter boundaries pack tighter.
+//!    afterwards: straighter boundaries pack tighter. Meshes above 131k triangles are
+//!    segmented on about 16k connected clusters of triangles first; the triangles of
+//!    clusters on a region boundary are then grown again, and regions split into
+//!    connected pieces.
 //! 3. **Parameterise** each chart (in parallel) with least-squares conformal maps, two
-//!    pinned vertices, solved by Jacobi-preconditioned conjugate gradients from the planar
-//!    projection. A chart with a flipped or collapsed triangle, a self-crossing boundary or
+//!    pinned vertices, solved directly (sparse `L D Lᴴ` in a nested-dissection order from
+//!    the planar projection; Jacobi-preconditioned conjugate gradients where the system is
+//!    not positive definite). Charts above 32,768 triangles are cut first. A chart with a flipped or collapsed triangle, a self-crossing boundary or
 //!    a mean area stretch above [`AtlasParams::max_chart_stretch`] is split in two and laid
 //!    out again, recursively (a single triangle always succeeds).
 //! 4. **Pack**: charts are scaled to true size, one global texel density for all, rotated to
@@ -181,10 +185,11 @@ fn single_triangle(mesh: &Mesh, t: u32) -> ChartUv {
     }
 }
 
-/// Largest chart handed to LSCM, in triangles: the conjugate-gradient solve costs about
-/// `n^1.5` on a chart of `n`, so larger charts are cut across their longest extent first,
-/// which keeps the whole atlas linear in the triangles. Bunny's and ogre's charts stay
-/// below it; it splits the charts of meshes of a million triangles.
+/// Largest chart handed to LSCM, in triangles: the direct solve costs about `n^1.5` on a
+/// chart of `n` (and its factor's memory about `n log n`), so larger charts are cut across
+/// their longest extent first. The shared models' charts stay well below it; it splits
+/// only a few charts of meshes of a million triangles (at 4,096, bunny ×2 had twice the
+/// charts for no gain in time).
 const MAX_CHART_TRIANGLES: usize = 32768;
 
 fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<ChartUv> {

@@ -1,5 +1,6 @@
-//! Least-squares conformal maps (Lévy et al. 2002) with a Jacobi-preconditioned conjugate
-//! gradient solver, and the checks that decide whether a chart's layout is usable.
+//! Least-squares conformal maps (Lévy et al. 2002), solved by [`crate::ldl`] or, where that
+//! fails, a Jacobi-preconditioned conjugate gradient solver, and the checks that decide
+//! whether a chart's layout is usable.
 
 use glam::{DVec2, DVec3};
 
@@ -389,8 +390,8 @@ pub(crate) fn parameterise(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Resul
     let patch = Patch::new(mesh, tris.to_vec());
     let (corners, pos) = local_vertices(mesh, &patch);
 
-    // Start from the projection onto the chart's mean plane: for the near-flat charts the
-    // segmentation produces it is close to the answer, so CG needs few iterations.
+    // The projection onto the chart's mean plane orders the direct solve; it is also where
+    // CG starts (close to the answer for the near-flat charts the segmentation produces).
     let normal = patch.mean_normal(mesh, &mesh.normal);
     let (bx, by) = normal.any_orthonormal_pair();
     let mut uv: Vec<DVec2> = pos
@@ -467,6 +468,56 @@ pub(crate) fn parameterise(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Resul
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn direct_solve_matches_conjugate_gradients() {
+        // A warped 24² grid (1,152 triangles, irregular triangle shapes), as one chart.
+        let n = 24;
+        let mut pos = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let (x, y) = (i as f32 / n as f32, j as f32 / n as f32);
+                let x = x + 0.3 * (y * 5.0).sin() / n as f32;
+                pos.push(glam::Vec3::new(
+                    x,
+                    y,
+                    0.3 * (3.0 * x).sin() * (2.0 * y).cos(),
+                ));
+            }
+        }
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut tris = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                tris.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                tris.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let mesh = Mesh::build(&pos, &tris).unwrap();
+        let patch = Patch::new(&mesh, (0..tris.len() as u32).collect());
+        let (corners, vpos) = local_vertices(&mesh, &patch);
+        let m = BlockMatrix::lscm(&patch.tris, &mesh, &corners, &vpos);
+        let start: Vec<DVec2> = vpos.iter().map(|p| DVec2::new(p.x, p.y)).collect();
+        let pins = [0, vpos.len() - 1];
+        let mut direct = start.clone();
+        assert!(crate::ldl::solve(&m, &mut direct, &pins));
+        let mut cg = start.clone();
+        solve(&m, &mut cg, &pins);
+        let worst = direct
+            .iter()
+            .zip(&cg)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0, f64::max);
+        assert!(worst < 1e-5, "largest difference {worst}");
+        // And it moved: the warped grid is not conformal as projected.
+        let moved = direct
+            .iter()
+            .zip(&start)
+            .map(|(a, b)| a.distance(*b))
+            .fold(0.0, f64::max);
+        assert!(moved > 1e-3, "moved {moved}");
+        assert_eq!(direct[0], start[0]);
+    }
 
     #[test]
     fn two_row_product_matches_one_row_at_a_time_to_the_bit() {

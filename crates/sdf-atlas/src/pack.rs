@@ -913,6 +913,45 @@ mod tests {
     }
 
     #[test]
+    fn outline_fill_marks_the_same_texels_as_every_triangle() {
+        // A jittered, rotated 30² grid with two holes, at several scales.
+        let n = 30;
+        let mut seed = 3u32;
+        let mut jitter = || {
+            seed = seed.wrapping_mul(1_664_525).wrapping_add(1_013_904_223);
+            (seed >> 8) as f64 / (1u32 << 24) as f64 - 0.5
+        };
+        let (c, s) = (0.3f64.cos(), 0.3f64.sin());
+        let mut pts = Vec::new();
+        for j in 0..=n {
+            for i in 0..=n {
+                let p = DVec2::new(i as f64 + 0.4 * jitter(), j as f64 + 0.4 * jitter());
+                pts.push(DVec2::new(c * p.x - s * p.y, s * p.x + c * p.y));
+            }
+        }
+        let id = |i: usize, j: usize| (j * (n + 1) + i) as u32;
+        let mut corners = Vec::new();
+        for j in 0..n {
+            for i in 0..n {
+                if (5..9).contains(&i) && (5..12).contains(&j) || (i, j) == (20, 20) {
+                    continue;
+                }
+                corners.push([id(i, j), id(i + 1, j), id(i + 1, j + 1)]);
+                corners.push([id(i, j), id(i + 1, j + 1), id(i, j + 1)]);
+            }
+        }
+        let pts = orient(&pts);
+        let outline = Outline::new(&corners).expect("a clean chart");
+        for scale in [0.37, 1.0, 2.9, 7.3] {
+            let q: Vec<DVec2> = pts.iter().map(|p| *p * scale + 0.5).collect();
+            let all = Mask::raster(&q, &corners, None);
+            let fast = Mask::raster(&q, &corners, Some(&outline));
+            assert_eq!((all.w, all.h), (fast.w, fast.h));
+            assert!(all.bits == fast.bits, "scale {scale}");
+        }
+    }
+
+    #[test]
     fn bit_searches_match_a_texel_walk() {
         let res = 150;
         for texels in rows() {

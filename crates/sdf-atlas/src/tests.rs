@@ -208,9 +208,9 @@ fn flat_grid_is_one_chart_without_stretch() {
 
 #[test]
 fn a_chart_too_large_for_one_solve_is_cut() {
-    // 2 × 64² = 8192 coplanar triangles: one chart by normals, more than
+    // 2 × 130² = 33,800 coplanar triangles: one chart by normals, more than
     // MAX_CHART_TRIANGLES, so it is cut into pieces that each fit one solve.
-    let (pos, tris) = grid(64);
+    let (pos, tris) = grid(130);
     let params = AtlasParams {
         resolution: 1024,
         ..small()
@@ -477,5 +477,45 @@ fn bumpy_blob_packs_without_overlap_above_a_utilisation_bound() {
         atlas.utilisation > 0.55,
         "utilisation {}",
         atlas.utilisation
+    );
+}
+
+#[test]
+fn coarse_segmentation_covers_the_mesh_with_connected_charts() {
+    // Clusters of 20 triangles (the path meshes above 131k triangles take), on a blob
+    // small enough for a debug build.
+    let (pos, tris) = blob(5);
+    let mesh = Mesh::build(&pos, &tris).unwrap();
+    let cos_max = 65f64.to_radians().cos();
+    let coarse = charts::segment_at(&mesh, cos_max, 1024);
+    let fine = charts::segment_at(&mesh, cos_max, usize::MAX);
+    let mut seen = vec![0u32; tris.len()];
+    for chart in &coarse {
+        for &t in chart {
+            seen[t as usize] += 1;
+        }
+        // Connected through chart edges.
+        let patch = charts::Patch::new(&mesh, chart.clone());
+        let mut reached = vec![false; chart.len()];
+        let mut stack = vec![0u32];
+        reached[0] = true;
+        while let Some(t) = stack.pop() {
+            for &u in &patch.adj[t as usize] {
+                if u != NONE && !reached[u as usize] {
+                    reached[u as usize] = true;
+                    stack.push(u);
+                }
+            }
+        }
+        assert!(reached.iter().all(|&r| r), "a chart in pieces");
+    }
+    for (t, &n) in seen.iter().enumerate() {
+        assert_eq!(n, u32::from(!mesh.degenerate[t]), "triangle {t}");
+    }
+    // About as many charts as segmenting the triangles themselves.
+    let (c, f) = (coarse.len(), fine.len());
+    assert!(
+        2 * c >= f && c <= 2 * f,
+        "{c} charts on clusters, {f} on triangles"
     );
 }
