@@ -108,7 +108,7 @@ pub(crate) fn solve(m: &BlockMatrix, x: &mut [DVec2], pinned: &[usize]) -> bool 
         let v = perm[k] as usize;
         (m.start[v] as usize..m.start[v + 1] as usize).filter_map(move |p| {
             let i = pinv[m.col[p] as usize];
-            (i != NONE && i as usize <= k).then(|| (i as usize, p))
+            (i != NONE && i as usize <= k).then_some((i as usize, p))
         })
     };
 
@@ -180,8 +180,8 @@ pub(crate) fn solve(m: &BlockMatrix, x: &mut [DVec2], pinned: &[usize]) -> bool 
             lx[b] = l;
             filled[i] += 1;
         }
-        // Not positive definite, or too close to singular to trust.
-        if !(dk > 1e-12 * diag) {
+        // Not positive definite, or too close to singular to trust (NaN included).
+        if dk.is_nan() || dk <= 1e-12 * diag {
             return false;
         }
         d[k] = dk;
