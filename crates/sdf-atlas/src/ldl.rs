@@ -181,7 +181,7 @@ pub(crate) fn solve(m: &BlockMatrix, x: &mut [DVec2], pinned: &[usize]) -> bool 
             filled[i] += 1;
         }
         // Not positive definite, or too close to singular to trust (NaN included).
-        if dk.is_nan() || dk <= 1e-12 * diag {
+        if dk.partial_cmp(&(1e-12 * diag)) != Some(std::cmp::Ordering::Greater) {
             return false;
         }
         d[k] = dk;
