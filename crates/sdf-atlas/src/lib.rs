@@ -16,10 +16,14 @@
 //!    new regions seeded wherever a smoothed normal strays more than
 //!    [`AtlasParams::max_normal_deviation`] from its chart's mean normal. Growth favours
 //!    triangles already bordered on two sides, and single-triangle "teeth" are moved across
-//!    afterwards: straighter boundaries pack tighter.
+//!    afterwards: straighter boundaries pack tighter. Meshes above 131k triangles are
+//!    segmented on about 16k connected clusters of triangles first; the triangles of
+//!    clusters on a region boundary are then grown again, and regions split into
+//!    connected pieces.
 //! 3. **Parameterise** each chart (in parallel) with least-squares conformal maps, two
-//!    pinned vertices, solved by Jacobi-preconditioned conjugate gradients from the planar
-//!    projection. A chart with a flipped or collapsed triangle, a self-crossing boundary or
+//!    pinned vertices, solved directly (sparse `L D Lᴴ` in a nested-dissection order from
+//!    the planar projection; Jacobi-preconditioned conjugate gradients where the system is
+//!    not positive definite). Charts above 32,768 triangles are cut first. A chart with a flipped or collapsed triangle, a self-crossing boundary or
 //!    a mean area stretch above [`AtlasParams::max_chart_stretch`] is split in two and laid
 //!    out again, recursively (a single triangle always succeeds).
 //! 4. **Pack**: charts are scaled to true size, one global texel density for all, rotated to
@@ -68,6 +72,7 @@
 //! ```
 
 mod charts;
+mod ldl;
 mod lscm;
 mod mesh;
 pub mod metrics;
@@ -180,11 +185,12 @@ fn single_triangle(mesh: &Mesh, t: u32) -> ChartUv {
     }
 }
 
-/// Largest chart handed to LSCM, in triangles: the conjugate-gradient solve costs about
-/// `n^1.5` on a chart of `n`, so larger charts are cut across their longest extent first,
-/// which keeps the whole atlas linear in the triangles. Bunny's and ogre's charts stay
-/// below it; it splits the charts of meshes of a million triangles.
-const MAX_CHART_TRIANGLES: usize = 4096;
+/// Largest chart handed to LSCM, in triangles: the direct solve costs about `n^1.5` on a
+/// chart of `n` (and its factor's memory about `n log n`), so larger charts are cut across
+/// their longest extent first. The shared models' charts stay well below it; it splits
+/// only a few charts of meshes of a million triangles (at 4,096, bunny ×2 had twice the
+/// charts for no gain in time).
+const MAX_CHART_TRIANGLES: usize = 32768;
 
 fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<ChartUv> {
     let solved = if tris.len() > MAX_CHART_TRIANGLES {
@@ -212,6 +218,24 @@ fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<Cha
     }
 }
 
+/// CPU time of the whole process so far in ms (user + system, all threads; 10 ms steps),
+/// for the trace: on a shared machine it says more than wall time. 0 where unknown.
+fn process_cpu_ms() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // Fields after the command name (which is in parentheses and may hold spaces):
+    // utime and stime are the 12th and 13th.
+    let rest = stat.rsplit_once(')').map_or("", |r| r.1);
+    let ticks: f64 = rest
+        .split_whitespace()
+        .skip(11)
+        .take(2)
+        .filter_map(|f| f.parse::<f64>().ok())
+        .sum();
+    ticks * 10.0
+}
+
 /// Builds a UV atlas for the mesh. See the crate documentation for the pipeline.
 pub fn generate(
     positions: &[Vec3],
@@ -236,11 +260,13 @@ pub fn generate(
     }
     let trace = std::env::var_os("SDF_ATLAS_TRACE").is_some();
     let clock = std::time::Instant::now();
+    let cpu0 = process_cpu_ms();
     let lap = |what: &str, n: usize| {
         if trace {
             eprintln!(
-                "sdf-atlas: {what} {n} at {:.1} ms",
-                clock.elapsed().as_secs_f64() * 1e3
+                "sdf-atlas: {what} {n} at {:.1} ms (cpu {:.0} ms)",
+                clock.elapsed().as_secs_f64() * 1e3,
+                process_cpu_ms() - cpu0
             );
         }
     };
@@ -297,19 +323,31 @@ pub fn generate(
         }
     };
 
-    let mut map: HashMap<(u32, u32), u32> = HashMap::new();
+    // Output vertex of each (chart vertex, input vertex) pair, numbered in order of first
+    // use: the first pair of each input vertex in a flat table, the others (seams) hashed.
+    let mut first_pair = vec![(NONE, NONE); positions.len()];
+    let mut more: HashMap<(u32, u32), u32> = HashMap::new();
     let mut uvs = Vec::new();
     let mut vertex_source = Vec::new();
     let mut out_tris = Vec::with_capacity(triangles.len());
     let mut triangle_chart = Vec::with_capacity(triangles.len());
     let mut vertex = |g: u32, input: u32| -> u32 {
-        *map.entry((g, input)).or_insert_with(|| {
+        let mut new = || {
             let p = uv_of(g);
             // v flips to point down; clamping only removes rounding outside the square.
             uvs.push(Vec2::new(p.x as f32, (1.0 - p.y) as f32).clamp(Vec2::ZERO, Vec2::ONE));
             vertex_source.push(input);
             (uvs.len() - 1) as u32
-        })
+        };
+        let first = &mut first_pair[input as usize];
+        if first.1 == NONE {
+            *first = (g, new());
+            first.1
+        } else if first.0 == g {
+            first.1
+        } else {
+            *more.entry((g, input)).or_insert_with(new)
+        }
     };
     let f32_uv = |g: u32| {
         let p = uv_of(g);
@@ -368,6 +406,7 @@ pub fn generate(
         .map(|(t, _)| *t)
         .collect();
     let m = metrics::measure(positions, &measured, &uvs, &vertex_source);
+    lap("output vertices", uvs.len());
     Ok(Atlas {
         uvs,
         vertex_source,
