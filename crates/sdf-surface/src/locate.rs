@@ -131,6 +131,44 @@ impl TriangleLocator {
         best.map(|(_, t, bary)| (t, bary))
     }
 
+    /// Whether some triangle `accept` takes comes within `radius` of `p` (distance to its
+    /// closest point, as [`TriangleLocator::closest_among`] measures it). Only the cells
+    /// the ball overlaps are read, and the search stops at the first such triangle: a
+    /// threshold test is far cheaper than the closest point when the surface is near.
+    pub(crate) fn within(
+        &self,
+        mesh: &TriMesh,
+        p: Vec3,
+        radius: f32,
+        accept: impl Fn(u32) -> bool,
+    ) -> bool {
+        if !p.is_finite() || radius.is_nan() || radius < 0.0 || self.items.is_empty() {
+            return false;
+        }
+        let r2 = radius * radius;
+        let cell_of = |q: Vec3| ((q - self.origin) / self.cell).floor().as_ivec3();
+        let lo = cell_of(p - radius).max(IVec3::ZERO);
+        let hi = cell_of(p + radius).min(self.dims - 1);
+        for z in lo.z..=hi.z {
+            for y in lo.y..=hi.y {
+                for x in lo.x..=hi.x {
+                    let i = ((z * self.dims.y + y) * self.dims.x + x) as usize;
+                    for &t in &self.items[self.starts[i] as usize..self.starts[i + 1] as usize] {
+                        if !accept(t) {
+                            continue;
+                        }
+                        let [a, b, c] = mesh.corners(t);
+                        let (q, _) = closest_on_triangle(p, a, b, c);
+                        if (q - p).length_squared() <= r2 {
+                            return true;
+                        }
+                    }
+                }
+            }
+        }
+        false
+    }
+
     /// Calls `f` for each triangle listed in the cells at Chebyshev distance `ring` from `home`.
     fn visit_shell(&self, home: IVec3, ring: i32, mut f: impl FnMut(u32)) {
         let lo = (home - ring).max(IVec3::ZERO);

@@ -411,15 +411,17 @@ fn graph_on_meshable_points(
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<SurfaceGraph> {
-    let patch = crate::patch::Patches::new(mesh).patch;
-    without_small_patches(&patch, points);
-    let mut graph = SurfaceGraph::new(mesh, points)?;
+    let patches = crate::patch::Patches::new(mesh);
+    let input = patches.euler();
+    let patch = &patches.patch;
+    without_small_patches(patch, points);
+    let mut graph = SurfaceGraph::on_patches(mesh, points, &patches, &input)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
     for round in 0..=INSERT_ROUNDS {
         let extra = if round < INSERT_ROUNDS {
-            points_for_bad_edges(mesh, locator, &patch, &graph, &tried)
+            points_for_bad_edges(mesh, locator, patch, &graph, &tried)
         } else {
             Vec::new()
         };
@@ -446,8 +448,8 @@ fn graph_on_meshable_points(
                 .filter_map(|p| Some((patch[p.triangle as usize], p.position(mesh)?))),
         );
         points.extend(extra);
-        without_small_patches(&patch, points);
-        graph = SurfaceGraph::new(mesh, points)?;
+        without_small_patches(patch, points);
+        graph = SurfaceGraph::on_patches(mesh, points, &patches, &input)?;
     }
     Ok(graph)
 }
@@ -503,6 +505,20 @@ fn points_for_bad_edges(
             }
             let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
             let k = patch_of(e.0);
+            let limit = CHORD_OFF * median;
+            // Most edges hug the surface: where the surface comes so near the middle that
+            // even the quarter points cannot pass the limit (see below), the edge is fine
+            // without its closest point. The margin keeps the decision that of the exact
+            // distances below despite rounding.
+            let mid = p.lerp(q, 0.5);
+            let margin = 1e-3 * median + 8.0 * f32::EPSILON * mid.abs().max_element();
+            let sure = limit - 0.2501 * l - margin;
+            if l <= LONG_EDGE * median
+                && sure > 0.0
+                && locator.within(mesh, mid, sure, |t| patch[t as usize] == k)
+            {
+                return None;
+            }
             let middle = surface_point(p.lerp(q, 0.5), k);
             if l > LONG_EDGE * median {
                 return middle;
@@ -512,7 +528,6 @@ fn points_for_bad_edges(
             // The distance to the surface changes no faster than the point moves, so the
             // quarter points can only be farther off than the middle by a quarter edge: where
             // even that stays below the limit, they need no query (most edges).
-            let limit = CHORD_OFF * median;
             let quarters_bound = off_middle.map_or(0.0, |d| d) + 0.2501 * l;
             let off = if quarters_bound <= limit {
                 off_middle.unwrap_or(0.0)

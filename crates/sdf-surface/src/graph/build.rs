@@ -79,6 +79,20 @@ impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
     pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
+        let patches = Patches::new(mesh);
+        let input = patches.euler();
+        SurfaceGraph::on_patches(mesh, points, &patches, &input)
+    }
+
+    /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics
+    /// (`input`, from [`Patches::euler`]) already made: the fitting rounds build several
+    /// graphs on one mesh.
+    pub(crate) fn on_patches(
+        mesh: &TriMesh,
+        points: &[SurfacePoint],
+        patches: &Patches,
+        input: &[i64],
+    ) -> Result<SurfaceGraph> {
         if points.is_empty() {
             return Err(Error::TooFewPoints(0));
         }
@@ -103,13 +117,7 @@ impl SurfaceGraph {
         let np = points.len();
         let spacing = crate::hexagonal_spacing(mesh.total_area(), np);
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
-        // The input's Euler characteristics on the other core while the refinement runs.
-        let patches = Patches::new(mesh);
-        let (input, r) = rayon::join(
-            || patches.euler(),
-            || refine_within_budget(&patches, spacing, &on_input),
-        );
-        let r = r?;
+        let r = refine_within_budget(patches, spacing, &on_input)?;
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -249,7 +257,7 @@ impl SurfaceGraph {
                         in_face[v as usize] = true;
                     }
                 }
-                component_euler(&patches.patch, &input, points, &faces, &in_face)
+                component_euler(&patches.patch, input, points, &faces, &in_face)
                     .iter()
                     .filter(|c| closed[c.component as usize])
                     .map(|c| (c.input - c.graph).abs())
@@ -291,7 +299,7 @@ impl SurfaceGraph {
                 let c = census(&faces, None);
                 (
                     c,
-                    component_euler(&patches.patch, &input, points, &faces, &in_face),
+                    component_euler(&patches.patch, input, points, &faces, &in_face),
                 )
             },
             || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),

@@ -116,6 +116,11 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
 /// smaller than the spacing, a fin, a crumb) the point nearest to it in space, so that the
 /// pattern there is the one of the surface around it rather than nothing. Ties go to the
 /// lower point.
+///
+/// Unreached vertices come in whole patches, thousands to a cell of the grid, often several
+/// spacings from the nearest point: each occupied cell first gathers the points that can be
+/// nearest to anything inside it (those no farther from the cell than the nearest point's
+/// farthest corner is), and its vertices then compare only those.
 pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec3], spacing: f32) {
     if !owner.contains(&NONE) || points.is_empty() {
         return;
@@ -131,27 +136,46 @@ pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec
         hi = hi.max(k);
         grid.entry(k).or_default().push(i as u32);
     }
-    let unreached: Vec<usize> = (0..owner.len()).filter(|&v| owner[v] == NONE).collect();
-    let found: Vec<u32> = unreached
+    // Unreached vertices grouped by cell, cells in key order (deterministic).
+    let mut unreached: Vec<(glam::IVec3, u32)> = (0..owner.len())
+        .filter(|&v| owner[v] == NONE)
+        .map(|v| (key(refined[v]), v as u32))
+        .collect();
+    unreached.sort_unstable_by_key(|&(k, v)| (k.x, k.y, k.z, v));
+    let groups: Vec<&[(glam::IVec3, u32)]> = unreached.chunk_by(|a, b| a.0 == b.0).collect();
+    // Rounding in the box distances against the vertices' own: a little slack only adds
+    // candidates, and the choice among them is the exact one below.
+    let slack = |d: f32| d * (1.0 + 1e-4) + 1e-6 * cell;
+    let found: Vec<Vec<(u32, u32)>> = groups
         .par_iter()
-        .map(|&v| {
-            let p = refined[v];
-            let home = key(p);
-            // Rings of cells around home until the best so far is nearer than any cell left.
+        .map(|group| {
+            let home = group[0].0;
+            // The cell's box, from its vertices (all inside it, up to rounding).
+            let (bl, bh) = group
+                .iter()
+                .fold((Vec3::INFINITY, Vec3::NEG_INFINITY), |(l, h), &(_, v)| {
+                    (l.min(refined[v as usize]), h.max(refined[v as usize]))
+                });
+            let near = |q: Vec3| (q - q.clamp(bl, bh)).length();
+            let far = |q: Vec3| (q - bl).abs().max((q - bh).abs()).length();
+            // `bound`: no vertex of the cell is farther than this from its nearest point.
+            let mut bound = f32::INFINITY;
+            let mut candidates: Vec<(f32, u32)> = Vec::new();
             let reach = (hi - home).max(home - lo).max_element().max(0) + 1;
-            let mut best = (f32::INFINITY, NONE);
+            let visit = |i: u32, candidates: &mut Vec<(f32, u32)>, bound: &mut f32| {
+                let q = points[i as usize];
+                *bound = bound.min(far(q));
+                candidates.push((near(q), i));
+            };
             for r in 0..=reach {
-                if best.0 <= (r - 1).max(0) as f32 * cell {
+                // Points in ring r lie at least (r - 1) cells from the box.
+                if slack(bound) < (r - 1).max(0) as f32 * cell {
                     break;
                 }
-                // Far from every point (a vertex a million spacings out): once a ring has
-                // visited more cells than there are points, one pass over the points is cheaper.
                 if (2 * r as i64 + 1).pow(3) > 8 * points.len() as i64 {
-                    for (i, q) in points.iter().enumerate() {
-                        let d = p.distance(*q);
-                        if d < best.0 || (d == best.0 && (i as u32) < best.1) {
-                            best = (d, i as u32);
-                        }
+                    candidates.clear();
+                    for i in 0..points.len() as u32 {
+                        visit(i, &mut candidates, &mut bound);
                     }
                     break;
                 }
@@ -161,24 +185,35 @@ pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec
                             if x.abs().max(y.abs()).max(z.abs()) != r {
                                 continue;
                             }
-                            let Some(list) = grid.get(&(home + glam::IVec3::new(x, y, z))) else {
-                                continue;
-                            };
-                            for &i in list {
-                                let d = p.distance(points[i as usize]);
-                                if d < best.0 || (d == best.0 && i < best.1) {
-                                    best = (d, i);
+                            if let Some(list) = grid.get(&(home + glam::IVec3::new(x, y, z))) {
+                                for &i in list {
+                                    visit(i, &mut candidates, &mut bound);
                                 }
                             }
                         }
                     }
                 }
             }
-            best.1
+            let limit = slack(bound);
+            candidates.retain(|c| c.0 <= limit);
+            group
+                .iter()
+                .map(|&(_, v)| {
+                    let p = refined[v as usize];
+                    let mut best = (f32::INFINITY, NONE);
+                    for &(_, i) in &candidates {
+                        let d = p.distance(points[i as usize]);
+                        if d < best.0 || (d == best.0 && i < best.1) {
+                            best = (d, i);
+                        }
+                    }
+                    (v, best.1)
+                })
+                .collect()
         })
         .collect();
-    for (&v, o) in unreached.iter().zip(found) {
-        owner[v] = o;
+    for (v, o) in found.into_iter().flatten() {
+        owner[v as usize] = o;
     }
 }
 

@@ -151,6 +151,9 @@ pub fn measure(case: &Case, samples: usize) -> Result<Figures, String> {
     let graph = texture.graph();
     let faces = graph.mesh().faces();
     let points = graph.points();
+    if std::env::var("SDF_MESSY_HASH").is_ok_and(|v| v == "1") {
+        eprintln!("HASH {}: {:016x}", case.name, graph_hash(graph));
+    }
     let isolated = metrics::isolated_points(points.len(), faces);
     let queries = metrics::area_uniform_samples(&welded, samples, 7);
     let mut out = vec![None; queries.len()];
@@ -179,6 +182,27 @@ pub fn measure(case: &Case, samples: usize) -> Result<Figures, String> {
         time,
         clean_time: clean_time(mesh.total_area(), case.points),
     })
+}
+
+/// FNV-1a over the graph's faces, its points (triangle and barycentric bits) and the
+/// refined vertices' owners: equal hashes mean the same graph and the same pattern map
+/// (`SDF_MESSY_HASH=1` prints it, to compare branches).
+pub fn graph_hash(graph: &sdf_surface::SurfaceGraph) -> u64 {
+    let mut h = 0xcbf2_9ce4_8422_2325u64;
+    let mut eat = |x: u32| {
+        for b in x.to_le_bytes() {
+            h = (h ^ b as u64).wrapping_mul(0x0100_0000_01b3);
+        }
+    };
+    for f in graph.mesh().faces() {
+        f.iter().for_each(|&v| eat(v));
+    }
+    for p in graph.points() {
+        eat(p.triangle);
+        p.bary.iter().for_each(|b| eat(b.to_bits()));
+    }
+    graph.owners().iter().for_each(|&o| eat(o));
+    h
 }
 
 /// The generated corpus: every defect on an icosphere and on a torus, and everything at
