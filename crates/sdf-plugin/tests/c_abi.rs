@@ -248,6 +248,7 @@ fn hostile_states_are_refused_without_hurting_the_host() {
         positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, 0.0]],
         triangles: vec![[0, 1, 2]],
         points: vec![],
+        spacing: None,
     };
     // 100 000 points on one triangle ran for minutes; now it loads or is refused, in seconds.
     let crowded = sdf_surface::TextureState {

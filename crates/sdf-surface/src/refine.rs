@@ -62,12 +62,26 @@ impl Refinement {
 }
 
 /// Work state of the bisection.
+#[derive(Clone)]
 struct Bisection {
     pos: Vec<Vec3>,
     border: Vec<bool>,
     node: Vec<Node>,
     /// Most nodes allowed; a bisection that would pass it is not made.
     max_nodes: usize,
+    /// Most nodes seen at a budget check: a run passes every check of any budget of at
+    /// least `peak + 4`, with the same result.
+    peak: usize,
+}
+
+/// The refinement to the target edge alone (before points crowding one refined triangle are
+/// separated), kept between graph builds on one mesh with one spacing: the fitting rounds
+/// change the points, not the spacing, so only the separation is made again. The result is
+/// that of [`refine`] without a cache, to the bit.
+#[derive(Default)]
+pub(crate) struct RefineCache {
+    /// (target edge's bits, the bisection after the target-edge pass).
+    entries: Vec<(u32, Bisection)>,
 }
 
 /// One node of the bisection trees. One record per node, so that a bisection, which reads
@@ -182,6 +196,7 @@ impl Bisection {
         stack.push(t);
         while let Some(&x) = stack.last() {
             // A step adds at most four nodes.
+            self.peak = self.peak.max(self.node.len());
             if self.node.len() + 4 > self.max_nodes {
                 return false;
             }
@@ -350,7 +365,45 @@ pub(crate) fn refine(
     max_edge: f32,
     points: &[(u32, [f32; 3])],
     max_triangles: usize,
+    cache: Option<&mut RefineCache>,
 ) -> Option<Refinement> {
+    let nt = mesh.triangle_count();
+    // Every bisection adds two nodes and one leaf: `nt` roots and `l` leaves are
+    // `2 l - nt` nodes.
+    let max_nodes = max_triangles
+        .saturating_mul(2)
+        .saturating_sub(nt)
+        .min(MAX_NODES);
+    if nt > max_nodes {
+        return None;
+    }
+    let cached = cache.as_ref().and_then(|c| {
+        c.entries
+            .iter()
+            .find(|(e, b)| *e == max_edge.to_bits() && b.peak + 4 <= max_nodes)
+            .map(|(_, b)| b.clone())
+    });
+    let mut b = match cached {
+        Some(mut b) => {
+            b.max_nodes = max_nodes;
+            b
+        }
+        None => {
+            let b = to_target_edge(mesh, max_edge, max_nodes)?;
+            if let Some(c) = cache {
+                c.entries.retain(|(e, _)| *e != max_edge.to_bits());
+                c.entries.push((max_edge.to_bits(), b.clone()));
+            }
+            b
+        }
+    };
+    separate_points(&mut b, nt, points)?;
+    Some(finish(b, nt))
+}
+
+/// The target-edge pass of [`refine`]: every triangle bisected until its edges are at most
+/// `max_edge` (and [`RELATIVE`] of its own longest); `None` past `max_nodes`.
+fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bisection> {
     let nt = mesh.triangle_count();
     let tri = mesh.triangles.clone();
     // Patches' adjacency is reciprocal; cuts and borders are NONE.
@@ -364,15 +417,6 @@ pub(crate) fn refine(
             }
         }
     }
-    // Every bisection adds two nodes and one leaf: `nt` roots and `l` leaves are
-    // `2 l - nt` nodes.
-    let max_nodes = max_triangles
-        .saturating_mul(2)
-        .saturating_sub(nt)
-        .min(MAX_NODES);
-    if nt > max_nodes {
-        return None;
-    }
     // A rough size guess (about 2.3 leaves per max_edge² of area) avoids regrowing.
     let guess = ((mesh.total_area / (max_edge as f64).powi(2) * 5.0).min(5e7) as usize + 2 * nt)
         .min(max_nodes);
@@ -381,6 +425,7 @@ pub(crate) fn refine(
         border: Vec::with_capacity(guess / 2 + mesh.positions.len()),
         node: Vec::with_capacity(guess),
         max_nodes,
+        peak: 0,
     };
     b.pos.extend_from_slice(&mesh.positions);
     b.border.extend_from_slice(&border);
@@ -410,8 +455,13 @@ pub(crate) fn refine(
         }
         i += 1;
     }
-    // Separate points sharing a refined triangle, so that every point gets seed corners of
-    // its own.
+    Some(b)
+}
+
+/// Separates points sharing a refined triangle, so that every point gets seed corners of
+/// its own; `None` past the node budget.
+fn separate_points(b: &mut Bisection, nt: usize, points: &[(u32, [f32; 3])]) -> Option<()> {
+    let mut stack = Vec::new();
     for _ in 0..MAX_DEPTH {
         let mut leaves: Vec<u32> = points
             .iter()
@@ -434,7 +484,11 @@ pub(crate) fn refine(
             }
         }
     }
+    Some(())
+}
 
+/// The refined mesh and its trees from the finished bisection.
+fn finish(b: Bisection, nt: usize) -> Refinement {
     // Leaves in node order are the refined triangles.
     let mut triangles = Vec::with_capacity(b.node.len() / 2 + nt);
     let mut depth = 0u32;
@@ -452,14 +506,14 @@ pub(crate) fn refine(
             }
         })
         .collect();
-    Some(Refinement {
+    Refinement {
         positions: b.pos,
         triangles,
         border: b.border,
         depth,
         tree: subtrees_together(&tree, nt),
         roots: nt,
-    })
+    }
 }
 
 /// The same trees with every input triangle's subtree stored in one run, depth first (nodes
@@ -494,6 +548,49 @@ mod tests {
     use super::*;
     use crate::test_shapes;
 
+    /// A refinement made through the cache (the target-edge pass reused, points separated
+    /// again) is the one made from scratch, for other points and other budgets too.
+    #[test]
+    fn cached_refinements_match_fresh_ones() {
+        let mesh = test_shapes::icosphere(1.0, 2).weld().unwrap();
+        let patches = Patches::new(&mesh);
+        let nt = mesh.triangle_count() as u32;
+        let points = |n: u32, salt: u32| -> Vec<(u32, [f32; 3])> {
+            (0..n)
+                .map(|i| {
+                    let h = i.wrapping_mul(2654435761) ^ salt;
+                    let (a, b) = ((h % 97) as f32 / 200.0, (h % 89) as f32 / 200.0);
+                    (h % nt, [1.0 - a - b, a, b])
+                })
+                .collect()
+        };
+        let same = |x: &Refinement, y: &Refinement| {
+            x.triangles == y.triangles
+                && x.tree == y.tree
+                && x.border == y.border
+                && x.positions
+                    .iter()
+                    .zip(&y.positions)
+                    .all(|(p, q)| p.to_array().map(f32::to_bits) == q.to_array().map(f32::to_bits))
+                && x.positions.len() == y.positions.len()
+        };
+        let mut cache = RefineCache::default();
+        for (n, salt, budget) in [
+            (400, 1, usize::MAX),
+            (420, 7, 100_000),
+            (380, 9, usize::MAX),
+        ] {
+            let p = points(n, salt);
+            let fresh = refine(&patches, 0.08, &p, budget, None).unwrap();
+            let cached = refine(&patches, 0.08, &p, budget, Some(&mut cache)).unwrap();
+            assert!(same(&fresh, &cached), "{n} points");
+        }
+        // A budget the target-edge pass does not fit fails either way.
+        let p = points(400, 1);
+        assert!(refine(&patches, 0.08, &p, 100, None).is_none());
+        assert!(refine(&patches, 0.08, &p, 100, Some(&mut cache)).is_none());
+    }
+
     /// The batched descent (vector lanes where the processor has them) gives exactly what
     /// one descent at a time gives, leaf and barycentrics to the bit, on a deeply refined
     /// mesh and over partial batches.
@@ -514,7 +611,7 @@ mod tests {
         };
         // Points clustered in a few places force deep trees there.
         let points: Vec<(u32, [f32; 3])> = (0..300).map(|_| random_point()).collect();
-        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX).unwrap();
+        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX, None).unwrap();
         assert!(r.depth > 8, "depth {}", r.depth);
         let queries: Vec<(u32, [f32; 3])> = (0..1001).map(|_| random_point()).collect();
         let mut batched = vec![(0, [0.0; 3]); queries.len()];

@@ -2,18 +2,20 @@
 //! viewer or another renderer can evaluate the pattern itself at any surface point.
 //!
 //! The file holds the welded surface in world space, the relaxed points on it, the preset
-//! (as TOML, overrides applied) and the seed. Every later step (graph, labels, regions,
+//! (as TOML, overrides applied), the seed and the spacing the graph was built for. Every later step (graph, labels, regions,
 //! fields) is deterministic, so [`SurfaceTexture::from_state`](crate::SurfaceTexture::from_state)
 //! rebuilds the very texture that was baked. Layout: the 8 bytes `SDFSTATE`, a little-endian
 //! `u32` format version, then the [`TextureState`] fields encoded with `postcard`.
+//! Version 1 files (without [`TextureState::spacing`]) are still read.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"SDFSTATE";
-/// Format version; bumped whenever the fields or their meaning change.
-pub const STATE_VERSION: u32 = 1;
+/// Format version; bumped whenever the fields or their meaning change. 2 added
+/// [`TextureState::spacing`].
+pub const STATE_VERSION: u32 = 2;
 
 /// Most points a texture state may hold (what `sdf-bake --points` allows).
 pub const MAX_POINTS: usize = 1_000_000;
@@ -41,6 +43,21 @@ pub struct TextureState {
     pub triangles: Vec<[u32; 3]>,
     /// Relaxed points as (triangle, barycentric coordinates).
     pub points: Vec<(u32, [f32; 3])>,
+    /// The point spacing the surface graph was built for (world units). The fitting adds
+    /// and drops points, but builds every graph for the spacing of the points it started
+    /// with; `None` (format 1): the hexagonal spacing of the point count.
+    pub spacing: Option<f32>,
+}
+
+/// Format 1: the same fields without the spacing.
+#[derive(Deserialize)]
+struct StateV1 {
+    preset_name: String,
+    preset_toml: String,
+    seed: u64,
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    points: Vec<(u32, [f32; 3])>,
 }
 
 impl TextureState {
@@ -60,16 +77,31 @@ impl TextureState {
             return Err(bad("not a texture-state file (no SDFSTATE header)".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != STATE_VERSION {
+        if version != STATE_VERSION && version != 1 {
             return Err(bad(format!(
-                "texture-state format version {version}, but this build reads version {STATE_VERSION}"
+                "texture-state format version {version}, but this build reads versions 1 to {STATE_VERSION}"
             )));
         }
         // The element counts are read first, so that a count no file of this length could
         // hold (or no texture state should) is refused before anything is allocated.
         check_counts(&bytes[12..]).map_err(|e| bad(format!("corrupt texture state: {e}")))?;
-        let (state, rest): (TextureState, &[u8]) = postcard::take_from_bytes(&bytes[12..])
-            .map_err(|e| bad(format!("truncated or corrupt texture state ({e})")))?;
+        let corrupt = |e: postcard::Error| bad(format!("truncated or corrupt texture state ({e})"));
+        let (state, rest): (TextureState, &[u8]) = if version == 1 {
+            let (v1, rest): (StateV1, &[u8]) =
+                postcard::take_from_bytes(&bytes[12..]).map_err(corrupt)?;
+            let state = TextureState {
+                preset_name: v1.preset_name,
+                preset_toml: v1.preset_toml,
+                seed: v1.seed,
+                positions: v1.positions,
+                triangles: v1.triangles,
+                points: v1.points,
+                spacing: None,
+            };
+            (state, rest)
+        } else {
+            postcard::take_from_bytes(&bytes[12..]).map_err(corrupt)?
+        };
         if !rest.is_empty() {
             return Err(bad(format!(
                 "{} unexpected bytes after the texture state",
@@ -92,6 +124,13 @@ impl TextureState {
             if n > max {
                 return bad(format!("{n} {what}, more than the {max} allowed"));
             }
+        }
+        if let Some(s) = self.spacing
+            && !(s.is_finite() && s > 0.0)
+        {
+            return bad(format!(
+                "point spacing {s} (it must be finite and positive)"
+            ));
         }
         let nt = self.triangles.len();
         for (i, &(t, b)) in self.points.iter().enumerate() {
@@ -121,7 +160,8 @@ impl TextureState {
             + 2 * (1 << 20)
             + 12 * MAX_POSITIONS as u64
             + 15 * MAX_TRIANGLES as u64
-            + 17 * MAX_POINTS as u64;
+            + 17 * MAX_POINTS as u64
+            + 5;
         // Only a regular file, its size checked on the open file (`/dev/zero` reports 0).
         let bytes = sdf_io::read_file("texture state", path, max_len + (64 << 20))
             .map_err(|e| Error::State(e.to_string()))?;
@@ -191,6 +231,7 @@ mod tests {
             positions: vec![[0.0, 0.0, 0.0], [1.0, 0.0, 0.0], [0.0, 1.0, -0.5]],
             triangles: vec![[0, 1, 2]],
             points: vec![(0, [0.2, 0.3, 0.5])],
+            spacing: Some(0.25),
         }
     }
 
@@ -198,6 +239,22 @@ mod tests {
     fn bytes_round_trip_exactly() {
         let state = sample();
         assert_eq!(TextureState::from_bytes(&state.to_bytes()).unwrap(), state);
+    }
+
+    /// A format-1 file (the same bytes without the spacing) still reads, without a spacing.
+    #[test]
+    fn version_1_files_are_read() {
+        let mut state = sample();
+        let bytes = state.to_bytes();
+        // The spacing is the last field: `Some` is a 1 byte, then 4 bytes of f32.
+        let mut v1 = bytes[..bytes.len() - 5].to_vec();
+        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        state.spacing = None;
+        assert_eq!(TextureState::from_bytes(&v1).unwrap(), state);
+        // A version-2 file cut before its spacing is damaged, not version 1.
+        let mut cut = bytes[..bytes.len() - 5].to_vec();
+        cut[8..12].copy_from_slice(&2u32.to_le_bytes());
+        assert!(TextureState::from_bytes(&cut).is_err());
     }
 
     #[test]

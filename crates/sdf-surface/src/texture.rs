@@ -39,6 +39,9 @@ pub struct SurfaceTexture {
     unit: f32,
     seed: u64,
     relaxation: Relaxation,
+    /// The point spacing the graph was built for (see `SurfaceGraph::on_patches`), which a
+    /// texture state stores.
+    spacing: f32,
     stages: Vec<(&'static str, Duration)>,
 }
 
@@ -85,7 +88,7 @@ impl SurfaceTexture {
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
         let (texture, beside) = rayon::join(
-            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, true),
+            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, None),
             side,
         );
         let mut texture = texture?;
@@ -93,25 +96,32 @@ impl SurfaceTexture {
         Ok((texture, beside))
     }
 
-    /// Builds `preset`'s pattern on `mesh` over points already relaxed. With `adapt`, the
-    /// points are first fitted to the surface (see [`graph_on_meshable_points`]); without
-    /// (a texture state, whose points were fitted when it was baked) they are taken as given.
+    /// Builds `preset`'s pattern on `mesh` over points already relaxed. Without `spacing`,
+    /// the points are first fitted to the surface (see [`graph_on_meshable_points`]); with
+    /// (a texture state, whose points were fitted when it was baked, for that spacing)
+    /// they are taken as given.
     fn with_points(
         mesh: &TriMesh,
         preset: &PresetSpec,
         seed: u64,
         relaxation: Relaxation,
-        adapt: bool,
+        spacing: Option<f32>,
     ) -> Result<SurfaceTexture> {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
         let mut relaxation = relaxation;
         let locator = TriangleLocator::new(mesh);
-        let graph = if adapt {
-            graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?
-        } else {
-            SurfaceGraph::new(mesh, &relaxation.points)?
+        let (graph, spacing) = match spacing {
+            None => graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?,
+            Some(spacing) => {
+                let patches = crate::patch::Patches::new(mesh);
+                let input = patches.euler();
+                let points = &relaxation.points;
+                let graph =
+                    SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, None)?;
+                (graph, spacing)
+            }
         };
         let graphed = start.elapsed();
         let start = Instant::now();
@@ -144,6 +154,7 @@ impl SurfaceTexture {
             unit,
             seed,
             relaxation,
+            spacing,
             stages: vec![
                 ("surface graph", graphed),
                 ("labels, regions", start.elapsed()),
@@ -165,6 +176,7 @@ impl SurfaceTexture {
                 .iter()
                 .map(|p| (p.triangle, p.bary))
                 .collect(),
+            spacing: Some(self.spacing),
         }
     }
 
@@ -196,7 +208,11 @@ impl SurfaceTexture {
             last_movement: 0.0,
             converged: true,
         };
-        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, false)
+        // States before format 2 built every graph for the spacing of its point count.
+        let spacing = state.spacing.unwrap_or_else(|| {
+            crate::hexagonal_spacing(mesh.total_area(), relaxation.points.len())
+        });
+        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, Some(spacing))
     }
 
     /// Reads a texture-state file and rebuilds its texture.
@@ -405,17 +421,24 @@ const CHORD_OFF: f32 = 0.5;
 /// Both steps share the rebuilds: each round drops the points without a face and adds the
 /// points for the bad edges of the same graph, then builds once.
 ///
-/// `points` is left holding the points used, so that a texture state rebuilds this graph.
+/// Every build is for the spacing of the first one's points, so the rounds share the
+/// refinement to its target edge (`RefineCache`); `points` is left holding the points used
+/// and the spacing is returned, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
     mesh: &TriMesh,
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
-) -> Result<SurfaceGraph> {
+) -> Result<(SurfaceGraph, f32)> {
     let patches = crate::patch::Patches::new(mesh);
     let input = patches.euler();
     let patch = &patches.patch;
     without_small_patches(patch, points);
-    let mut graph = SurfaceGraph::on_patches(mesh, points, &patches, &input)?;
+    let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
+    let mut cache = crate::refine::RefineCache::default();
+    let mut build = |points: &[SurfacePoint]| {
+        SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, Some(&mut cache))
+    };
+    let mut graph = build(points)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
@@ -449,9 +472,9 @@ fn graph_on_meshable_points(
         );
         points.extend(extra);
         without_small_patches(patch, points);
-        graph = SurfaceGraph::on_patches(mesh, points, &patches, &input)?;
+        graph = build(points)?;
     }
-    Ok(graph)
+    Ok((graph, spacing))
 }
 
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves

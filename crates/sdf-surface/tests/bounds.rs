@@ -120,6 +120,7 @@ fn state_on(mesh: &TriMesh, points: Vec<(u32, [f32; 3])>) -> TextureState {
         positions: mesh.positions().iter().map(|p| p.to_array()).collect(),
         triangles: mesh.triangles().to_vec(),
         points,
+        spacing: None,
     }
 }
 

@@ -4,7 +4,8 @@
 //! of the same area and point count. Figures come from `sdf_corpus::metrics` (independent
 //! of the graph code); `SDF_MESSY_SHARED=1` adds the shared models (`../shared/models`) at
 //! their full point counts, which the bench (`cargo bench -p sdf-surface --bench messy`)
-//! always measures. Cases still missing a target are listed in `KNOWN_FAILURES`, with why.
+//! always measures (`SDF_MESSY_POINTS=3000` sets the generated corpus's count as the
+//! bench does). Cases still missing a target are listed in `KNOWN_FAILURES`, with why.
 
 mod corpus;
 use corpus::{Case, HEADER, generated, measure, shared};
@@ -66,7 +67,12 @@ fn check(cases: &[Case], samples: usize) {
 
 #[test]
 fn generated_corpus_meets_the_targets() {
-    check(&generated(1500), 20_000);
+    // `SDF_MESSY_POINTS=3000` measures the bench's count with the test's build.
+    let points = std::env::var("SDF_MESSY_POINTS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(1500);
+    check(&generated(points), 20_000);
 }
 
 #[test]

@@ -11,7 +11,7 @@ use super::{ComponentEuler, GraphStats, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph
 use crate::error::{Error, Result};
 use crate::mesh::{NONE, TriMesh};
 use crate::patch::Patches;
-use crate::refine::{Refinement, clamp_bary, descend, refine};
+use crate::refine::{RefineCache, Refinement, clamp_bary, descend, refine};
 use crate::relax::SurfacePoint;
 
 /// Most (points without a face × faces) the insertion of left-out points may scan.
@@ -48,6 +48,7 @@ fn refine_within_budget(
     mesh: &Patches,
     spacing: f32,
     points: &[(u32, [f32; 3])],
+    mut cache: Option<&mut RefineCache>,
 ) -> Result<Refinement> {
     let max_triangles = REFINE_BUDGET.saturating_mul(points.len() + mesh.triangle_count());
     let longest = mesh
@@ -60,7 +61,7 @@ fn refine_within_budget(
         .fold(0.0f32, f32::max);
     let mut edge = REFINE_EDGE * spacing;
     loop {
-        if let Some(r) = refine(mesh, edge, points, max_triangles) {
+        if let Some(r) = refine(mesh, edge, points, max_triangles, cache.as_deref_mut()) {
             return Ok(r);
         }
         // Past the longest input edge a longer target changes nothing.
@@ -81,23 +82,33 @@ impl SurfaceGraph {
     pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
         let patches = Patches::new(mesh);
         let input = patches.euler();
-        SurfaceGraph::on_patches(mesh, points, &patches, &input)
+        let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
+        SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, None)
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics
-    /// (`input`, from [`Patches::euler`]) already made: the fitting rounds build several
-    /// graphs on one mesh.
+    /// (`input`, from [`Patches::euler`]) already made, for points `spacing` apart (which
+    /// sets the refinement and the insertion's reach; `new` takes the hexagonal spacing of
+    /// the point count). The fitting rounds build several graphs on one mesh with one
+    /// spacing, so `cache` keeps the refinement to the target edge between them.
     pub(crate) fn on_patches(
         mesh: &TriMesh,
         points: &[SurfacePoint],
         patches: &Patches,
         input: &[i64],
+        spacing: f32,
+        cache: Option<&mut RefineCache>,
     ) -> Result<SurfaceGraph> {
         if points.is_empty() {
             return Err(Error::TooFewPoints(0));
         }
         if points.len() >= NONE as usize {
             return Err(Error::TooLarge(points.len()));
+        }
+        if !(spacing.is_finite() && spacing > 0.0) {
+            return Err(Error::InvalidParameter(
+                "the surface graph's point spacing must be finite and positive",
+            ));
         }
         let nt = mesh.triangle_count();
         for (i, p) in points.iter().enumerate() {
@@ -115,9 +126,8 @@ impl SurfaceGraph {
             }
         }
         let np = points.len();
-        let spacing = crate::hexagonal_spacing(mesh.total_area(), np);
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
-        let r = refine_within_budget(patches, spacing, &on_input)?;
+        let r = refine_within_budget(patches, spacing, &on_input, cache)?;
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {

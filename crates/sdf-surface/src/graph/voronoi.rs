@@ -369,7 +369,7 @@ mod tests {
                 (t, [1.0 - a - b, a, b])
             })
             .collect();
-        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX).unwrap();
+        let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX, None).unwrap();
         let seeds: Vec<(u32, Vec3)> = points
             .iter()
             .map(|&(t, w)| {
