@@ -519,7 +519,8 @@ fn points_for_bad_edges(
         Some((t, b, x * b[0] + y * b[1] + z * b[2]))
     };
     // (edge, surface point for it), in edge order.
-    let wanted: Vec<(u32, [f32; 3], Vec3)> = edges
+    // (edge's surface point, found at an eighth only), in edge order.
+    let wanted: Vec<((u32, [f32; 3], Vec3), bool)> = edges
         .par_iter()
         .filter_map(|e| {
             let l = length(e);
@@ -544,7 +545,7 @@ fn points_for_bad_edges(
             }
             let middle = surface_point(p.lerp(q, 0.5), k);
             if l > LONG_EDGE * median {
-                return middle;
+                return middle.map(|x| (x, false));
             }
             let off = |s: f32| surface_point(p.lerp(q, s), k).map(|x| x.2.distance(p.lerp(q, s)));
             let off_middle = middle.map(|x| x.2.distance(p.lerp(q, 0.5)));
@@ -552,15 +553,40 @@ fn points_for_bad_edges(
             // quarter points can only be farther off than the middle by a quarter edge: where
             // even that stays below the limit, they need no query (most edges).
             let quarters_bound = off_middle.map_or(0.0, |d| d) + 0.2501 * l;
-            let off = if quarters_bound <= limit {
-                off_middle.unwrap_or(0.0)
+            let m = off_middle.unwrap_or(0.0);
+            let (q1, q3) = if quarters_bound <= limit {
+                (None, None)
             } else {
-                [off(0.25), off_middle, off(0.75)]
-                    .into_iter()
-                    .flatten()
-                    .fold(0.0f32, f32::max)
+                (off(0.25), off(0.75))
             };
-            if off > limit { middle } else { None }
+            let off = [q1, off_middle, q3]
+                .into_iter()
+                .flatten()
+                .fold(0.0f32, f32::max);
+            if off > limit {
+                return middle.map(|x| (x, false));
+            }
+            // Between the samples a chord can bulge out by another eighth of its length
+            // (the ends lie on the surface, so only the 3/8 and 5/8 points, beside the middle,
+            // can pass the limit on an edge under 3 medians). Such an edge gets the surface
+            // point nearest its farthest eighth: a point at the middle would leave a bulge
+            // near one end as it is, and more such edges around it (checking eighths but
+            // inserting at the middle ran away on beast). These are used only in a round
+            // with nothing else to insert: once the middles and quarters are settled.
+            let eighth = |near: Option<f32>, s: f32| {
+                let bound = near.map_or(m, |d| d.min(m)) + 0.1251 * l;
+                if bound <= limit {
+                    return None;
+                }
+                let x = surface_point(p.lerp(q, s), k)?;
+                let d = x.2.distance(p.lerp(q, s));
+                (d > limit).then_some((d, x))
+            };
+            let far = match (eighth(q1, 0.375), eighth(q3, 0.625)) {
+                (Some(a), Some(b)) => Some(if b.0 > a.0 { b.1 } else { a.1 }),
+                (a, b) => a.or(b).map(|x| x.1),
+            };
+            far.map(|x| (x, true))
         })
         .collect();
     // Not within a sixth of a median of a point, old or new (a hashed grid of them).
@@ -576,19 +602,25 @@ fn points_for_bad_edges(
         grid.entry((k, cell(p))).or_default().push(p);
     }
     let mut out = Vec::new();
-    for (triangle, bary, p) in wanted {
-        let (k, c) = (patch[triangle as usize], cell(p));
-        let crowded = (-1..=1).any(|x| {
-            (-1..=1).any(|y| {
-                (-1..=1).any(|z| {
-                    grid.get(&(k, c + glam::IVec3::new(x, y, z)))
-                        .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
+    // The eighths' points only when no other point is left to insert.
+    for eighths in [false, true] {
+        if !out.is_empty() {
+            break;
+        }
+        for &((triangle, bary, p), _) in wanted.iter().filter(|w| w.1 == eighths) {
+            let (k, c) = (patch[triangle as usize], cell(p));
+            let crowded = (-1..=1).any(|x| {
+                (-1..=1).any(|y| {
+                    (-1..=1).any(|z| {
+                        grid.get(&(k, c + glam::IVec3::new(x, y, z)))
+                            .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
+                    })
                 })
-            })
-        });
-        if !crowded {
-            grid.entry((k, c)).or_default().push(p);
-            out.push(SurfacePoint { triangle, bary });
+            });
+            if !crowded {
+                grid.entry((k, c)).or_default().push(p);
+                out.push(SurfacePoint { triangle, bary });
+            }
         }
     }
     out

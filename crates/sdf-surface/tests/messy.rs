@@ -15,7 +15,7 @@ use corpus::{Case, HEADER, generated, measure, shared};
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
         "torus, everything",
-        "all nine defects stacked: 1 chord 0.51 median off (target 0.5); 2-5x the clean time",
+        "all nine defects stacked: 2-5x the clean time (its relaxation alone is 2-3x)",
     ),
     ("beast", "2 chords 0.54 median off the surface (target 0.5)"),
     (
