@@ -477,6 +477,9 @@ fn graph_on_meshable_points(
     Ok((graph, spacing))
 }
 
+/// A new point for a graph edge: triangle, barycentrics and position.
+type NewPoint = (u32, [f32; 3], Vec3);
+
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
 /// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
 /// a chord is never farther from the surface than half its length). None comes within a
@@ -520,7 +523,7 @@ fn points_for_bad_edges(
     };
     // (edge, surface point for it), in edge order.
     // (edge's surface point, found at an eighth only), in edge order.
-    let wanted: Vec<((u32, [f32; 3], Vec3), bool)> = edges
+    let wanted: Vec<(NewPoint, bool)> = edges
         .par_iter()
         .filter_map(|e| {
             let l = length(e);
