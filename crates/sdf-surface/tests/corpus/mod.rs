@@ -32,11 +32,19 @@ pub struct Figures {
     pub time: Duration,
     /// Build time of an icosphere of the same area with the same point count.
     pub clean_time: Duration,
+    /// The surface-graph stage alone (fitting rounds included; no relaxation, no labels),
+    /// for the case and for the icosphere, each the best of its two builds.
+    pub graph_time: Duration,
+    pub clean_graph_time: Duration,
 }
 
 impl Figures {
     pub fn hit_rate(&self) -> f64 {
         self.hits as f64 / self.samples.max(1) as f64
+    }
+
+    pub fn graph_ratio(&self) -> f64 {
+        self.graph_time.as_secs_f64() / self.clean_graph_time.as_secs_f64().max(1e-9)
     }
 
     pub fn time_ratio(&self) -> f64 {
@@ -83,7 +91,7 @@ impl fmt::Display for Figures {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
         write!(
             f,
-            "| {} | {} | {} | {:.3} | {:.2} | {} | {:.2} | {} | {}/{} | {:.0} ms | {:.2} |",
+            "| {} | {} | {} | {:.3} | {:.2} | {} | {:.2} | {} | {}/{} | {:.0} ms | {:.2} | {:.0} ms | {:.2} |",
             self.name,
             self.points,
             self.isolated,
@@ -95,13 +103,15 @@ impl fmt::Display for Figures {
             self.closed_ok,
             self.closed,
             self.time.as_secs_f64() * 1e3,
-            self.time_ratio()
+            self.time_ratio(),
+            self.graph_time.as_secs_f64() * 1e3,
+            self.graph_ratio()
         )
     }
 }
 
 /// Header of the table [`Figures`] rows print into.
-pub const HEADER: &str = "| input | points | isolated | hit % | longest / median | > 3× | chord / median | > 0.5 | closed ok | build | × clean |\n|---|---|---|---|---|---|---|---|---|---|---|";
+pub const HEADER: &str = "| input | points | isolated | hit % | longest / median | > 3× | chord / median | > 0.5 | closed ok | build | × clean | graph | graph × clean |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|";
 
 /// The preset every case is textured with (any surface preset would do: the figures are
 /// about the graph).
@@ -110,6 +120,14 @@ pub fn preset() -> sdf_core::PresetSpec {
         .unwrap()
         .spec()
         .unwrap()
+}
+
+/// The surface-graph stage of a build.
+fn graph_stage(t: &sdf_surface::Result<SurfaceTexture>) -> Duration {
+    t.as_ref()
+        .ok()
+        .and_then(|t| t.stage_times().iter().find(|s| s.0 == "surface graph"))
+        .map_or(Duration::MAX, |s| s.1)
 }
 
 /// Builds the texture of `points` points on `mesh`, timed.
@@ -124,16 +142,22 @@ pub fn build(mesh: &TriMesh, points: usize) -> (sdf_surface::Result<SurfaceTextu
     (t, start.elapsed())
 }
 
-/// The clean reference for a case: an icosphere of the same area.
-pub fn clean_time(area: f64, points: usize) -> Duration {
+/// The clean reference for a case: an icosphere of the same area; build and graph times.
+pub fn clean_time(area: f64, points: usize) -> (Duration, Duration) {
     let r = (area / (4.0 * std::f64::consts::PI)).sqrt() as f32;
     let s = soup::icosphere(r, 5);
     let mesh = TriMesh::new(&s.positions, &s.triangles).unwrap();
     // The best of two, as for the case itself.
-    (0..2)
-        .map(|_| build(&mesh, points).1)
-        .min()
-        .unwrap_or_default()
+    let runs: Vec<_> = (0..2)
+        .map(|_| {
+            let (t, d) = build(&mesh, points);
+            (d, graph_stage(&t))
+        })
+        .collect();
+    (
+        runs.iter().map(|r| r.0).min().unwrap_or_default(),
+        runs.iter().map(|r| r.1).min().unwrap_or_default(),
+    )
 }
 
 /// Measures one case. `samples` area-uniform points test the hit rate. `Err` with the
@@ -141,9 +165,11 @@ pub fn clean_time(area: f64, points: usize) -> Duration {
 pub fn measure(case: &Case, samples: usize) -> Result<Figures, String> {
     let mesh = TriMesh::new(&case.soup.positions, &case.soup.triangles).expect("welds");
     let (texture, t1) = build(&mesh, case.points);
+    let first_graph = graph_stage(&texture);
     let texture = texture.map_err(|e| format!("{}: the build fails: {e}", case.name))?;
-    let (_, t2) = build(&mesh, case.points);
-    let time = t1.min(t2);
+    let second = build(&mesh, case.points);
+    let time = t1.min(second.1);
+    let graph_time = first_graph.min(graph_stage(&second.0));
     let welded = Soup {
         positions: mesh.positions().to_vec(),
         triangles: mesh.triangles().to_vec(),
@@ -165,6 +191,7 @@ pub fn measure(case: &Case, samples: usize) -> Result<Figures, String> {
     let spacing = (2.0 * mesh.total_area() / (3f64.sqrt() * points.len() as f64)).sqrt() as f32;
     let distance = metrics::SurfaceDistance::new(&welded, spacing);
     let edges = metrics::edge_figures(graph.mesh().positions(), faces, &distance, 7);
+    let (clean_time, clean_graph_time) = clean_time(mesh.total_area(), case.points);
     let point_triangle: Vec<u32> = points.iter().map(|p| p.triangle).collect();
     // Components with fewer than 20 points are too small for a graph to have their genus
     // reliably; their coverage is what the hit rate checks.
@@ -180,7 +207,9 @@ pub fn measure(case: &Case, samples: usize) -> Result<Figures, String> {
         closed: topo.len(),
         closed_ok,
         time,
-        clean_time: clean_time(mesh.total_area(), case.points),
+        clean_time,
+        graph_time,
+        clean_graph_time,
     })
 }
 
