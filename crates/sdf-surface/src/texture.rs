@@ -701,6 +701,40 @@ mod tests {
         }
     }
 
+    /// Where the fitting changes the point count (points dropped on crumbs, added on
+    /// thin parts), the state's spacing, not its point count's, rebuilds the baked graph; a
+    /// format-1 state (no spacing) still loads.
+    #[test]
+    fn a_fitted_state_rebuilds_the_same_graph() {
+        let preset = Preset::builtin("giraffe").unwrap();
+        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it.
+        let clean = sdf_corpus::soup::icosphere(1.0, 4);
+        let points = 1500;
+        let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
+        let soup = sdf_corpus::defects::everything(&clean, 11, spacing);
+        let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
+        let options = SurfaceOptions {
+            seed: 1,
+            points: Some(points),
+            spacing: None,
+        };
+        let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+        let state = built.state(&preset);
+        let spacing = state.spacing.unwrap();
+        let of_count = crate::hexagonal_spacing(mesh.total_area(), state.points.len());
+        assert_ne!(spacing, of_count);
+        let loaded =
+            SurfaceTexture::from_state(&TextureState::from_bytes(&state.to_bytes()).unwrap())
+                .unwrap();
+        assert_eq!(built.graph().mesh().faces(), loaded.graph().mesh().faces());
+        assert_eq!(built.graph().owners(), loaded.graph().owners());
+        let old = TextureState {
+            spacing: None,
+            ..state
+        };
+        assert!(SurfaceTexture::from_state(&old).is_ok());
+    }
+
     #[test]
     fn batched_evaluation_gives_each_point_its_own_answer() {
         let mesh = test_shapes::torus(2.0, 0.7, 48, 24).weld().unwrap();
