@@ -39,6 +39,9 @@ pub struct SurfaceTexture {
     unit: f32,
     seed: u64,
     relaxation: Relaxation,
+    /// The point spacing the graph was built for (see `SurfaceGraph::on_patches`), which a
+    /// texture state stores.
+    spacing: f32,
     stages: Vec<(&'static str, Duration)>,
 }
 
@@ -85,7 +88,7 @@ impl SurfaceTexture {
         let relaxation = relax_points(mesh, &params)?;
         let relaxed = start.elapsed();
         let (texture, beside) = rayon::join(
-            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, true),
+            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, None),
             side,
         );
         let mut texture = texture?;
@@ -93,25 +96,32 @@ impl SurfaceTexture {
         Ok((texture, beside))
     }
 
-    /// Builds `preset`'s pattern on `mesh` over points already relaxed. With `adapt`, the
-    /// points are first fitted to the surface (see [`graph_on_meshable_points`]); without
-    /// (a texture state, whose points were fitted when it was baked) they are taken as given.
+    /// Builds `preset`'s pattern on `mesh` over points already relaxed. Without `spacing`,
+    /// the points are first fitted to the surface (see [`graph_on_meshable_points`]); with
+    /// (a texture state, whose points were fitted when it was baked, for that spacing)
+    /// they are taken as given.
     fn with_points(
         mesh: &TriMesh,
         preset: &PresetSpec,
         seed: u64,
         relaxation: Relaxation,
-        adapt: bool,
+        spacing: Option<f32>,
     ) -> Result<SurfaceTexture> {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
         let mut relaxation = relaxation;
         let locator = TriangleLocator::new(mesh);
-        let graph = if adapt {
-            graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?
-        } else {
-            SurfaceGraph::new(mesh, &relaxation.points)?
+        let (graph, spacing) = match spacing {
+            None => graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?,
+            Some(spacing) => {
+                let patches = crate::patch::Patches::new(mesh);
+                let input = patches.euler();
+                let points = &relaxation.points;
+                let graph =
+                    SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, None)?;
+                (graph, spacing)
+            }
         };
         let graphed = start.elapsed();
         let start = Instant::now();
@@ -144,6 +154,7 @@ impl SurfaceTexture {
             unit,
             seed,
             relaxation,
+            spacing,
             stages: vec![
                 ("surface graph", graphed),
                 ("labels, regions", start.elapsed()),
@@ -165,6 +176,7 @@ impl SurfaceTexture {
                 .iter()
                 .map(|p| (p.triangle, p.bary))
                 .collect(),
+            spacing: Some(self.spacing),
         }
     }
 
@@ -196,7 +208,11 @@ impl SurfaceTexture {
             last_movement: 0.0,
             converged: true,
         };
-        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, false)
+        // States before format 2 built every graph for the spacing of its point count.
+        let spacing = state.spacing.unwrap_or_else(|| {
+            crate::hexagonal_spacing(mesh.total_area(), relaxation.points.len())
+        });
+        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, Some(spacing))
     }
 
     /// Reads a texture-state file and rebuilds its texture.
@@ -405,21 +421,30 @@ const CHORD_OFF: f32 = 0.5;
 /// Both steps share the rebuilds: each round drops the points without a face and adds the
 /// points for the bad edges of the same graph, then builds once.
 ///
-/// `points` is left holding the points used, so that a texture state rebuilds this graph.
+/// Every build is for the spacing of the first one's points, so the rounds share the
+/// refinement to its target edge (`RefineCache`); `points` is left holding the points used
+/// and the spacing is returned, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
     mesh: &TriMesh,
     locator: &TriangleLocator,
     points: &mut Vec<SurfacePoint>,
-) -> Result<SurfaceGraph> {
-    let patch = crate::patch::Patches::new(mesh).patch;
-    without_small_patches(&patch, points);
-    let mut graph = SurfaceGraph::new(mesh, points)?;
+) -> Result<(SurfaceGraph, f32)> {
+    let patches = crate::patch::Patches::new(mesh);
+    let input = patches.euler();
+    let patch = &patches.patch;
+    without_small_patches(patch, points);
+    let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
+    let mut cache = crate::refine::RefineCache::default();
+    let mut build = |points: &[SurfacePoint]| {
+        SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, Some(&mut cache))
+    };
+    let mut graph = build(points)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
     for round in 0..=INSERT_ROUNDS {
         let extra = if round < INSERT_ROUNDS {
-            points_for_bad_edges(mesh, locator, &patch, &graph, &tried)
+            points_for_bad_edges(mesh, locator, patch, &graph, &tried)
         } else {
             Vec::new()
         };
@@ -446,11 +471,14 @@ fn graph_on_meshable_points(
                 .filter_map(|p| Some((patch[p.triangle as usize], p.position(mesh)?))),
         );
         points.extend(extra);
-        without_small_patches(&patch, points);
-        graph = SurfaceGraph::new(mesh, points)?;
+        without_small_patches(patch, points);
+        graph = build(points)?;
     }
-    Ok(graph)
+    Ok((graph, spacing))
 }
+
+/// A new point for a graph edge: triangle, barycentrics and position.
+type NewPoint = (u32, [f32; 3], Vec3);
 
 /// New points for the graph edges longer than [`LONG_EDGE`] medians or whose chord leaves
 /// the surface by more than [`CHORD_OFF`] medians (only edges longer than the median can:
@@ -494,7 +522,8 @@ fn points_for_bad_edges(
         Some((t, b, x * b[0] + y * b[1] + z * b[2]))
     };
     // (edge, surface point for it), in edge order.
-    let wanted: Vec<(u32, [f32; 3], Vec3)> = edges
+    // (edge's surface point, found at an eighth only), in edge order.
+    let wanted: Vec<(NewPoint, bool)> = edges
         .par_iter()
         .filter_map(|e| {
             let l = length(e);
@@ -503,26 +532,64 @@ fn points_for_bad_edges(
             }
             let (p, q) = (pos[e.0 as usize], pos[e.1 as usize]);
             let k = patch_of(e.0);
+            let limit = CHORD_OFF * median;
+            // Most edges hug the surface: where the surface comes so near the middle that
+            // even the quarter points cannot pass the limit (see below), the edge is fine
+            // without its closest point. The margin keeps the decision that of the exact
+            // distances below despite rounding.
+            let mid = p.lerp(q, 0.5);
+            let margin = 1e-3 * median + 8.0 * f32::EPSILON * mid.abs().max_element();
+            let sure = limit - 0.2501 * l - margin;
+            if l <= LONG_EDGE * median
+                && sure > 0.0
+                && locator.within(mesh, mid, sure, |t| patch[t as usize] == k)
+            {
+                return None;
+            }
             let middle = surface_point(p.lerp(q, 0.5), k);
             if l > LONG_EDGE * median {
-                return middle;
+                return middle.map(|x| (x, false));
             }
             let off = |s: f32| surface_point(p.lerp(q, s), k).map(|x| x.2.distance(p.lerp(q, s)));
             let off_middle = middle.map(|x| x.2.distance(p.lerp(q, 0.5)));
             // The distance to the surface changes no faster than the point moves, so the
             // quarter points can only be farther off than the middle by a quarter edge: where
             // even that stays below the limit, they need no query (most edges).
-            let limit = CHORD_OFF * median;
             let quarters_bound = off_middle.map_or(0.0, |d| d) + 0.2501 * l;
-            let off = if quarters_bound <= limit {
-                off_middle.unwrap_or(0.0)
+            let m = off_middle.unwrap_or(0.0);
+            let (q1, q3) = if quarters_bound <= limit {
+                (None, None)
             } else {
-                [off(0.25), off_middle, off(0.75)]
-                    .into_iter()
-                    .flatten()
-                    .fold(0.0f32, f32::max)
+                (off(0.25), off(0.75))
             };
-            if off > limit { middle } else { None }
+            let off = [q1, off_middle, q3]
+                .into_iter()
+                .flatten()
+                .fold(0.0f32, f32::max);
+            if off > limit {
+                return middle.map(|x| (x, false));
+            }
+            // Between the samples a chord can bulge out by another eighth of its length
+            // (the ends lie on the surface, so only the 3/8 and 5/8 points, beside the middle,
+            // can pass the limit on an edge under 3 medians). Such an edge gets the surface
+            // point nearest its farthest eighth: a point at the middle would leave a bulge
+            // near one end as it is, and more such edges around it (checking eighths but
+            // inserting at the middle ran away on beast). These are used only in a round
+            // with nothing else to insert: once the middles and quarters are settled.
+            let eighth = |near: Option<f32>, s: f32| {
+                let bound = near.map_or(m, |d| d.min(m)) + 0.1251 * l;
+                if bound <= limit {
+                    return None;
+                }
+                let x = surface_point(p.lerp(q, s), k)?;
+                let d = x.2.distance(p.lerp(q, s));
+                (d > limit).then_some((d, x))
+            };
+            let far = match (eighth(q1, 0.375), eighth(q3, 0.625)) {
+                (Some(a), Some(b)) => Some(if b.0 > a.0 { b.1 } else { a.1 }),
+                (a, b) => a.or(b).map(|x| x.1),
+            };
+            far.map(|x| (x, true))
         })
         .collect();
     // Not within a sixth of a median of a point, old or new (a hashed grid of them).
@@ -538,19 +605,25 @@ fn points_for_bad_edges(
         grid.entry((k, cell(p))).or_default().push(p);
     }
     let mut out = Vec::new();
-    for (triangle, bary, p) in wanted {
-        let (k, c) = (patch[triangle as usize], cell(p));
-        let crowded = (-1..=1).any(|x| {
-            (-1..=1).any(|y| {
-                (-1..=1).any(|z| {
-                    grid.get(&(k, c + glam::IVec3::new(x, y, z)))
-                        .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
+    // The eighths' points only when no other point is left to insert.
+    for eighths in [false, true] {
+        if !out.is_empty() {
+            break;
+        }
+        for &((triangle, bary, p), _) in wanted.iter().filter(|w| w.1 == eighths) {
+            let (k, c) = (patch[triangle as usize], cell(p));
+            let crowded = (-1..=1).any(|x| {
+                (-1..=1).any(|y| {
+                    (-1..=1).any(|z| {
+                        grid.get(&(k, c + glam::IVec3::new(x, y, z)))
+                            .is_some_and(|l| l.iter().any(|q| q.distance(p) < near))
+                    })
                 })
-            })
-        });
-        if !crowded {
-            grid.entry((k, c)).or_default().push(p);
-            out.push(SurfacePoint { triangle, bary });
+            });
+            if !crowded {
+                grid.entry((k, c)).or_default().push(p);
+                out.push(SurfacePoint { triangle, bary });
+            }
         }
     }
     out
@@ -626,6 +699,40 @@ mod tests {
                 a.field
             );
         }
+    }
+
+    /// Where the fitting changes the point count (points dropped on crumbs, added on
+    /// thin parts), the state's spacing, not its point count's, rebuilds the baked graph; a
+    /// format-1 state (no spacing) still loads.
+    #[test]
+    fn a_fitted_state_rebuilds_the_same_graph() {
+        let preset = Preset::builtin("giraffe").unwrap();
+        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it.
+        let clean = sdf_corpus::soup::icosphere(1.0, 4);
+        let points = 1500;
+        let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
+        let soup = sdf_corpus::defects::everything(&clean, 11, spacing);
+        let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
+        let options = SurfaceOptions {
+            seed: 1,
+            points: Some(points),
+            spacing: None,
+        };
+        let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+        let state = built.state(&preset);
+        let spacing = state.spacing.unwrap();
+        let of_count = crate::hexagonal_spacing(mesh.total_area(), state.points.len());
+        assert_ne!(spacing, of_count);
+        let loaded =
+            SurfaceTexture::from_state(&TextureState::from_bytes(&state.to_bytes()).unwrap())
+                .unwrap();
+        assert_eq!(built.graph().mesh().faces(), loaded.graph().mesh().faces());
+        assert_eq!(built.graph().owners(), loaded.graph().owners());
+        let old = TextureState {
+            spacing: None,
+            ..state
+        };
+        assert!(SurfaceTexture::from_state(&old).is_ok());
     }
 
     #[test]
