@@ -28,6 +28,9 @@ pub struct Model {
     pub document: Document,
     /// Every file read (the model and what it names), so that no output replaces one.
     pub files: Vec<PathBuf>,
+    /// The surface mesh of exactly `positions` and `triangles`, where loading built it
+    /// already (an OBJ's winding check does, and on a million triangles that costs a second).
+    pub mesh: Option<sdf_surface::TriMesh>,
 }
 
 /// Loads an `.obj`, `.gltf` or `.glb` file through the one model reader
@@ -126,7 +129,13 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
     // Triangles wound against their neighbours are turned round in the output, as the viewer
     // shows them (glTF input keeps its own index buffers; the surface is oriented internally
     // either way).
-    let turned = sdf_surface::winding::against_neighbours(&out.positions, &out.triangles);
+    let mesh = sdf_surface::TriMesh::new(&out.positions, &out.triangles).ok();
+    let turned = mesh.as_ref().map_or_else(
+        || vec![false; out.triangles.len()],
+        |m| sdf_surface::winding::turned_by(m, out.triangles.len()),
+    );
+    // Turned triangles make a mesh of other input triangles: the bake builds its own then.
+    out.mesh = mesh.filter(|_| !turned.contains(&true));
     if turned.iter().any(|&t| t) {
         let per_object = objects.iter_mut().flatten();
         for ((tri, all), _) in per_object
@@ -212,5 +221,6 @@ fn from_gltf(read: sdf_model::Model) -> Result<Model> {
             image_files,
             parts,
         },
+        mesh: None,
     })
 }

@@ -454,12 +454,15 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
     progress
         .progress
         .spinner(format!("loading {}", path.display()));
-    let model = load::load(path, args.access)?;
+    let mut model = load::load(path, args.access)?;
     // The files the model named are known only now (a .gltf's buffers and images).
     let read: Vec<&Path> = model.files.iter().map(PathBuf::as_path).collect();
     OutputSet::refuse_inputs(&planned, &read)?;
-    let mesh = sdf_surface::TriMesh::new(&model.positions, &model.triangles)
-        .with_context(|| format!("{}: unusable mesh", path.display()))?;
+    let mesh = match model.mesh.take() {
+        Some(mesh) => mesh,
+        None => sdf_surface::TriMesh::new(&model.positions, &model.triangles)
+            .with_context(|| format!("{}: unusable mesh", path.display()))?,
+    };
     progress.progress.finish();
     for w in &model.warnings {
         progress.warn(&format!("{}: {w}", path.display()));

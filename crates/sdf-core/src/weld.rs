@@ -3,7 +3,9 @@
 //! surface mesh, the atlas and the viewer's smooth normals.
 
 use glam::Vec3;
-use std::collections::HashMap;
+// foldhash: several times faster than SipHash on these small keys, and seeded per process,
+// so that a hostile file cannot choose colliding positions.
+use foldhash::{HashMap, HashMapExt};
 
 /// A position's weld key: its coordinates' bits, `-0.0` taken as `0.0`.
 #[inline]

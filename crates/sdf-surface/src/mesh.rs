@@ -1,6 +1,7 @@
 //! Welded triangle meshes with the topology needed to walk points across the surface.
 
-use std::collections::HashMap;
+// foldhash: fast on small keys, seeded per process (see `sdf_core::weld`).
+use foldhash::{HashMap, HashMapExt};
 use std::fmt;
 
 use glam::{DVec3, Vec3};
