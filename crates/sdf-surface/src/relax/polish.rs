@@ -100,7 +100,7 @@ pub(super) fn polish(
     // Close pairs are the worse flaw (they show as crowded cells of the pattern): finish
     // with separation alone.
     for _ in 0..tuning.final_separations {
-        if separate_close_pairs(mesh, points, &mut cloud, fixed, spacing, tuning).is_empty() {
+        if separate_close_pairs(mesh, points, &mut cloud, spacing, tuning).is_empty() {
             break;
         }
     }
@@ -124,7 +124,6 @@ fn polish_epoch(
     per_area: f64,
     tuning: &PolishParams,
 ) -> (f32, usize) {
-    let fixed = cloud.fixed;
     let mut global = (0.0, 0);
     let mut moved: Vec<SurfacePoint> = Vec::new();
     // Where moves cannot help (e.g. pairs straddling a fold, whose separation lies out of
@@ -146,8 +145,8 @@ fn polish_epoch(
             probes_around(mesh, &moved, per_centre, radius, seed)
         };
         let (worst_hole, worst_at, mut filled) =
-            fill_holes(mesh, points, cloud, fixed, spacing, &probes, tuning);
-        let separated = separate_close_pairs(mesh, points, cloud, fixed, spacing, tuning);
+            fill_holes(mesh, points, cloud, spacing, &probes, tuning);
+        let separated = separate_close_pairs(mesh, points, cloud, spacing, tuning);
         if round == 0 {
             global = (worst_hole, separated.len());
         } else if global.1 * tuning.hopeless_pairs > points.len() && round >= tuning.hopeless_rounds
@@ -162,7 +161,7 @@ fn polish_epoch(
         // move the most crowded point there instead.
         let mut teleported = false;
         if let Some(hole) = worst_at.filter(|_| worst_hole > tuning.teleport_above * spacing)
-            && let Some(j) = most_crowded(cloud, fixed, spacing, hole.triangle, mesh)
+            && let Some(j) = most_crowded(mesh, cloud, spacing, hole.triangle)
         {
             points[j] = hole;
             cloud.set(mesh, j, hole);
@@ -186,13 +185,8 @@ fn polish_epoch(
 
 /// The free point of the hole's component closest to its nearest neighbour (same component,
 /// facing alike), lowest index on ties; `None` if no free point there has a neighbour.
-fn most_crowded(
-    cloud: &Cloud,
-    fixed: usize,
-    spacing: f32,
-    hole_triangle: u32,
-    mesh: &TriMesh,
-) -> Option<usize> {
+fn most_crowded(mesh: &TriMesh, cloud: &Cloud, spacing: f32, hole_triangle: u32) -> Option<usize> {
+    let fixed = cloud.fixed;
     let c = mesh.components()[hole_triangle as usize];
     let (pn, pos, comp) = (&cloud.pn, &cloud.pos, &cloud.comp);
     let grid = PointGrid::new(pos, spacing);
@@ -249,11 +243,11 @@ fn fill_holes(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
     cloud: &mut Cloud,
-    fixed: usize,
     spacing: f32,
     probes: &[Probe],
     tuning: &PolishParams,
 ) -> (f32, Option<SurfacePoint>, Vec<SurfacePoint>) {
+    let fixed = cloud.fixed;
     let (pn, pos, comp) = (&cloud.pn, &cloud.pos, &cloud.comp);
     let grid = PointGrid::new(pos, spacing);
     let limit = tuning.fill_above * spacing;
@@ -342,11 +336,10 @@ fn separate_close_pairs(
     mesh: &TriMesh,
     points: &mut [SurfacePoint],
     cloud: &mut Cloud,
-    fixed: usize,
     spacing: f32,
     tuning: &PolishParams,
 ) -> Vec<SurfacePoint> {
-    let n = points.len();
+    let (n, fixed) = (points.len(), cloud.fixed);
     let limit = tuning.separate_below * spacing;
     let grid = PointGrid::new(&cloud.pos, limit);
     let examine: Vec<usize> = match cloud.unchecked.take() {
