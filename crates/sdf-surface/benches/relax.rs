@@ -69,7 +69,30 @@ fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result
     Ok(r)
 }
 
+/// CPU seconds of this process so far (all threads), from `/proc/self/stat` (0 where it is
+/// absent): on a loaded machine CPU time compares builds where wall time cannot.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
+        return 0.0;
+    };
+    // utime and stime: fields 14 and 15, the 12th and 13th after the ")" that ends the name.
+    let fields: Vec<&str> = stat
+        .rsplit(')')
+        .next()
+        .unwrap_or("")
+        .split_whitespace()
+        .collect();
+    let ticks = |k: usize| {
+        fields
+            .get(k)
+            .and_then(|f| f.parse::<f64>().ok())
+            .unwrap_or(0.0)
+    };
+    (ticks(11) + ticks(12)) / 100.0
+}
+
 fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
+    let cpu = cpu_seconds();
     let start = Instant::now();
     let relaxed = match relax_cached(name, mesh, count) {
         Ok(r) => r,
@@ -79,11 +102,12 @@ fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
         }
     };
     let t_relax = start.elapsed().as_secs_f64();
+    let cpu_relax = cpu_seconds() - cpu;
     let start = Instant::now();
     let q = quality(mesh, &relaxed.points);
     let t_quality = start.elapsed().as_secs_f64();
     println!(
-        "  {name} {count:>6} points: relax {:>7.3} s ({} iterations, converged {}, last move {:.4}), quality {:.3} s",
+        "  {name} {count:>6} points: relax {:>7.3} s (CPU {cpu_relax:.2} s; {} iterations, converged {}, last move {:.4}), quality {:.3} s",
         t_relax, relaxed.iterations, relaxed.converged, relaxed.last_movement, t_quality
     );
     match q {
@@ -98,12 +122,14 @@ fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {
         Err(e) => println!("      quality failed: {e}"),
     }
     let start = Instant::now();
+    let cpu_graph = cpu_seconds();
     match SurfaceGraph::new(mesh, &relaxed.points) {
         Ok(g) => {
             let t_graph = start.elapsed().as_secs_f64();
             println!(
-                "      graph {:.3} s, relaxation + graph {:.3} s: {}",
+                "      graph {:.3} s (CPU {:.2} s), relaxation + graph {:.3} s: {}",
                 t_graph,
+                cpu_seconds() - cpu_graph,
                 t_relax + t_graph,
                 g.stats()
             );

@@ -5,6 +5,7 @@ use foldhash::{HashMap, HashMapExt};
 use std::fmt;
 
 use glam::{DVec3, Vec3};
+use rayon::prelude::*;
 
 use crate::error::{Error, Result};
 
@@ -42,6 +43,8 @@ pub struct TriMesh {
     component: Vec<u32>,
     component_areas: Vec<f64>,
     adjacency: Vec<[u32; 3]>,
+    /// Edges with exactly one triangle, as (triangle, local edge), in increasing order.
+    rim_edges: Vec<(u32, u8)>,
     vertex_tri_offsets: Vec<u32>,
     vertex_tri_list: Vec<u32>,
     bbox_min: Vec3,
@@ -163,6 +166,14 @@ fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> V
     turn
 }
 
+/// An input triangle before deduplication: on repeated vertices, too small (with its sorted
+/// vertices), or kept with its welded vertices, area and unit normal.
+enum Shape {
+    Degenerate,
+    Flat([u32; 3]),
+    Kept([u32; 3], f64, Vec3),
+}
+
 /// Disjoint-set forest used to find connected components.
 struct UnionFind(Vec<u32>);
 
@@ -228,41 +239,80 @@ impl TriMesh {
         let area_eps = DEGENERATE_AREA_EPS * diag * diag;
 
         // Drop degenerate triangles; geometry in f64 so that the area test is not dominated by
-        // f32 cancellation on long thin triangles.
+        // f32 cancellation on long thin triangles. A second triangle on the same three
+        // vertices (either winding) would make all its edges non-manifold: it is dropped, and
+        // points given on it are mapped to its twin, the first triangle on those vertices
+        // (in input order) that is not degenerate.
+        let shapes: Vec<Shape> = triangles
+            .par_iter()
+            .map(|tri| {
+                let w = tri.map(|v| original_to_welded[v as usize]);
+                if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+                    return Shape::Degenerate;
+                }
+                let [a, b, c] = w.map(|v| welded[v as usize].as_dvec3());
+                let cross: DVec3 = (b - a).cross(c - a);
+                let area = 0.5 * cross.length();
+                // NaN-safe: a NaN area is also dropped.
+                if area.is_nan() || area <= area_eps {
+                    let mut key = w;
+                    key.sort_unstable();
+                    return Shape::Flat(key);
+                }
+                Shape::Kept(w, area, (cross / (2.0 * area)).as_vec3())
+            })
+            .collect();
+        // Same vertex sets side by side (input order within each): the first non-degenerate
+        // one of a set is kept, the later ones are its duplicates.
+        let mut by_vertices: Vec<([u32; 3], u32)> = shapes
+            .iter()
+            .enumerate()
+            .filter_map(|(t, shape)| match shape {
+                Shape::Degenerate => None,
+                Shape::Flat(key) => Some((*key, t as u32)),
+                Shape::Kept(w, ..) => {
+                    let mut key = *w;
+                    key.sort_unstable();
+                    Some((key, t as u32))
+                }
+            })
+            .collect();
+        by_vertices.par_sort_unstable();
+        let mut twin_of = vec![NONE; triangles.len()];
+        for group in by_vertices
+            .chunk_by(|x, y| x.0 == y.0)
+            .filter(|g| g.len() > 1)
+        {
+            let first = group
+                .iter()
+                .position(|&(_, t)| matches!(shapes[t as usize], Shape::Kept(..)));
+            if let Some(k) = first {
+                for &(_, t) in &group[k + 1..] {
+                    twin_of[t as usize] = group[k].1;
+                }
+            }
+        }
         let mut tris = Vec::with_capacity(triangles.len());
         let mut triangle_to_original = Vec::with_capacity(triangles.len());
         let mut areas = Vec::with_capacity(triangles.len());
         let mut normals = Vec::with_capacity(triangles.len());
         let mut degenerate = 0usize;
-        // A second triangle on the same three vertices (either winding) would make all its
-        // edges non-manifold: it is dropped, and points given on it are mapped to its twin.
-        let mut kept_on: HashMap<[u32; 3], u32> = HashMap::with_capacity(triangles.len());
+        let mut kept_as = vec![NONE; triangles.len()];
         let mut duplicates: Vec<(u32, u32)> = Vec::new(); // (input triangle, kept triangle)
-        for (t, tri) in triangles.iter().enumerate() {
-            let w = tri.map(|v| original_to_welded[v as usize]);
-            if w[0] == w[1] || w[1] == w[2] || w[0] == w[2] {
+        for (t, shape) in shapes.iter().enumerate() {
+            if twin_of[t] != NONE {
+                duplicates.push((t as u32, kept_as[twin_of[t] as usize]));
+                continue;
+            }
+            let &Shape::Kept(w, area, normal) = shape else {
                 degenerate += 1;
                 continue;
-            }
-            let mut key = w;
-            key.sort_unstable();
-            if let Some(&twin) = kept_on.get(&key) {
-                duplicates.push((t as u32, twin));
-                continue;
-            }
-            let [a, b, c] = w.map(|v| welded[v as usize].as_dvec3());
-            let cross: DVec3 = (b - a).cross(c - a);
-            let area = 0.5 * cross.length();
-            // NaN-safe: a NaN area is also dropped.
-            if area.is_nan() || area <= area_eps {
-                degenerate += 1;
-                continue;
-            }
-            kept_on.insert(key, tris.len() as u32);
+            };
+            kept_as[t] = tris.len() as u32;
             tris.push(w);
             triangle_to_original.push(t as u32);
             areas.push(area);
-            normals.push((cross / (2.0 * area)).as_vec3());
+            normals.push(normal);
         }
         if tris.is_empty() {
             return Err(Error::EmptyMesh { degenerate });
@@ -281,15 +331,19 @@ impl TriMesh {
                 edges.push((key, t as u32, i as u8));
             }
         }
-        edges.sort_unstable();
+        edges.par_sort_unstable();
 
         let mut adjacency = vec![[NONE; 3]; nt];
         let mut uf = UnionFind((0..nt as u32).collect());
         let (mut edge_count, mut boundary_edges, mut non_manifold_edges) = (0, 0, 0);
+        let mut rim_edges = Vec::new();
         for group in edges.chunk_by(|x, y| x.0 == y.0) {
             edge_count += 1;
             match group.len() {
-                1 => boundary_edges += 1,
+                1 => {
+                    boundary_edges += 1;
+                    rim_edges.push((group[0].1, group[0].2));
+                }
                 2 => {
                     let ((_, t0, i0), (_, t1, i1)) = (group[0], group[1]);
                     adjacency[t0 as usize][i0 as usize] = t1;
@@ -313,6 +367,13 @@ impl TriMesh {
             *n = -*n;
         }
         let flipped_triangles = flipped.iter().filter(|&&f| f).count();
+        // A turned triangle's edges opposite corners 1 and 2 swapped places (see `orient`).
+        for (t, i) in &mut rim_edges {
+            if flipped[*t as usize] && *i != 0 {
+                *i = 3 - *i;
+            }
+        }
+        rim_edges.sort_unstable();
         // Where each input triangle went, with its corners' places there (after turning).
         let mut from_input = vec![(NONE, [0u8; 3]); triangles.len()];
         let place = |input: u32, kept: u32| {
@@ -408,6 +469,7 @@ impl TriMesh {
             component,
             component_areas,
             adjacency,
+            rim_edges,
             vertex_tri_offsets,
             vertex_tri_list,
             bbox_min,
@@ -514,6 +576,12 @@ impl TriMesh {
     /// edge opposite vertex `i`, or [`NONE`] for boundary and non-manifold edges.
     pub fn adjacency(&self) -> &[[u32; 3]] {
         &self.adjacency
+    }
+
+    /// The edges with exactly one triangle (not the non-manifold ones), as (triangle, local
+    /// edge `i`, the edge opposite vertex `i`), in increasing order.
+    pub fn rim_edges(&self) -> &[(u32, u8)] {
+        &self.rim_edges
     }
 
     /// Triangles incident to welded vertex `v` (empty for unused or out-of-range vertices).

@@ -301,22 +301,7 @@ pub(crate) fn rim_points(
 
     let tris = mesh.triangles();
     // Edges with exactly one triangle, oriented as in it: (triangle, corner opposite).
-    let mut count: HashMap<(u32, u32), (u32, u32, u8)> = HashMap::new();
-    for (t, tri) in tris.iter().enumerate() {
-        for e in 0..3 {
-            let (a, b) = (tri[(e + 1) % 3], tri[(e + 2) % 3]);
-            let entry = count
-                .entry((a.min(b), a.max(b)))
-                .or_insert((0, t as u32, e as u8));
-            entry.0 += 1;
-        }
-    }
-    let mut edges: Vec<(u32, u8)> = count
-        .into_values()
-        .filter(|&(c, _, _)| c == 1)
-        .map(|(_, t, e)| (t, e))
-        .collect();
-    edges.sort_unstable();
+    let edges = mesh.rim_edges();
     let ends = |&(t, e): &(u32, u8)| {
         let tri = tris[t as usize];
         (tri[(e as usize + 1) % 3], tri[(e as usize + 2) % 3])

@@ -12,7 +12,7 @@ use crate::surface::{
 };
 
 use super::PolishParams;
-use super::probe::{Probe, probes, probes_around};
+use super::probe::{Probe, SurfaceProbes, probes_around};
 
 /// The points' positions, smooth normals and components, kept up to date as the polish
 /// moves points one by one (a round moves a few dozen of twenty thousand), and the points
@@ -75,6 +75,7 @@ pub(super) fn polish(
     tuning: &PolishParams,
 ) {
     let per_area = (tuning.probes_per_point * points.len()) as f64 / mesh.total_area();
+    let surface = SurfaceProbes::new(mesh, per_area);
     let mut cloud = Cloud::new(mesh, points, fixed);
     let mut previous: Option<(f32, usize)> = None;
     for epoch in 0..tuning.epochs {
@@ -84,7 +85,7 @@ pub(super) fn polish(
             &mut cloud,
             spacing,
             seed ^ (epoch * tuning.rounds) as u64,
-            per_area,
+            &surface,
             tuning,
         );
         let good = worst_hole <= tuning.good_hole * spacing && pairs == 0;
@@ -121,7 +122,7 @@ fn polish_epoch(
     cloud: &mut Cloud,
     spacing: f32,
     seed: u64,
-    per_area: f64,
+    surface: &SurfaceProbes,
     tuning: &PolishParams,
 ) -> (f32, usize) {
     let mut global = (0.0, 0);
@@ -134,7 +135,7 @@ fn polish_epoch(
         // Fresh probes every round: a small hole that one set misses, the next may catch.
         let seed = seed ^ round as u64;
         let probes = if round == 0 {
-            probes(mesh, per_area, seed)
+            surface.draw(mesh, seed)
         } else {
             // Where a great many points keep moving (a model whose folds the polish cannot
             // mend), no more than a few probes per point.

@@ -14,54 +14,78 @@ use crate::surface::{SurfacePoint, position, smooth_normal, walk};
 /// and the place itself.
 pub(super) type Probe = (Vec3, u32, Vec3, SurfacePoint);
 
-/// Random surface samples, `per_area` of them per unit area, plus the mesh vertices (tips
-/// and rims are where holes hide).
-pub(super) fn probes(mesh: &TriMesh, per_area: f64, seed: u64) -> Vec<Probe> {
-    let sampler = AreaSampler::new(mesh, |_| true);
-    let count = (sampler.area() * per_area).ceil() as usize;
-    let rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
-    // Drawn in parallel runs, each generator jumped ahead to where its run starts in the one
-    // sequence (a sample takes exactly three draws): the same places as drawn one by one.
-    const RUN: usize = 8192;
-    let drawn: Vec<SurfacePoint> = (0..count.div_ceil(RUN))
-        .into_par_iter()
-        .flat_map_iter(|run| {
-            let mut rng = rng.clone();
-            rng.advance((AreaSampler::DRAWS * run * RUN) as u128);
-            let n = RUN.min(count - run * RUN);
-            let sampler = &sampler;
-            (0..n).map(move |_| sampler.sample(&mut rng))
-        })
-        .collect();
-    // By triangle (a stable counting sort): the corners, and then the points near each
-    // probe, are read nearly in memory order instead of at random.
-    let mut start = vec![0usize; mesh.triangle_count() + 1];
-    for p in &drawn {
-        start[p.triangle as usize + 1] += 1;
+/// The whole-surface probes of the polish's first rounds: random surface samples plus the
+/// mesh vertices (tips and rims are where holes hide). The sampler and the vertex probes
+/// depend only on the mesh, so they are made once per polish (on a million triangles they
+/// cost more than the draws).
+pub(super) struct SurfaceProbes {
+    sampler: AreaSampler,
+    /// Random samples per unit area.
+    per_area: f64,
+    vertices: Vec<Probe>,
+}
+
+impl SurfaceProbes {
+    pub(super) fn new(mesh: &TriMesh, per_area: f64) -> Self {
+        let vertices = vertex_corners(mesh, |_| true)
+            .into_iter()
+            .map(|(v, t, k)| {
+                let mut bary = [0.0; 3];
+                bary[k] = 1.0;
+                (
+                    mesh.positions()[v as usize],
+                    mesh.components()[t as usize],
+                    mesh.vertex_normals()[v as usize],
+                    SurfacePoint { triangle: t, bary },
+                )
+            })
+            .collect();
+        Self {
+            sampler: AreaSampler::new(mesh, |_| true),
+            per_area,
+            vertices,
+        }
     }
-    for t in 0..mesh.triangle_count() {
-        start[t + 1] += start[t];
+
+    /// Fresh random surface samples, then the vertex probes.
+    pub(super) fn draw(&self, mesh: &TriMesh, seed: u64) -> Vec<Probe> {
+        let sampler = &self.sampler;
+        let count = (sampler.area() * self.per_area).ceil() as usize;
+        let rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
+        // Drawn in parallel runs, each generator jumped ahead to where its run starts in the
+        // one sequence (a sample takes exactly three draws): the same places as drawn one by
+        // one.
+        const RUN: usize = 8192;
+        let drawn: Vec<SurfacePoint> = (0..count.div_ceil(RUN))
+            .into_par_iter()
+            .flat_map_iter(|run| {
+                let mut rng = rng.clone();
+                rng.advance((AreaSampler::DRAWS * run * RUN) as u128);
+                let n = RUN.min(count - run * RUN);
+                (0..n).map(move |_| sampler.sample(&mut rng))
+            })
+            .collect();
+        // By triangle (a stable counting sort): the corners, and then the points near each
+        // probe, are read nearly in memory order instead of at random.
+        let mut start = vec![0u32; mesh.triangle_count() + 1];
+        for p in &drawn {
+            start[p.triangle as usize + 1] += 1;
+        }
+        for t in 0..mesh.triangle_count() {
+            start[t + 1] += start[t];
+        }
+        let mut places = drawn.clone();
+        for p in drawn {
+            places[start[p.triangle as usize] as usize] = p;
+            start[p.triangle as usize] += 1;
+        }
+        let mut probes: Vec<Probe> = places
+            .par_iter()
+            .map(|p| probe(mesh, p.triangle, p.bary))
+            .collect();
+        probes.extend_from_slice(&self.vertices);
+        probes
     }
-    let mut places = drawn.clone();
-    for p in drawn {
-        places[start[p.triangle as usize]] = p;
-        start[p.triangle as usize] += 1;
-    }
-    let mut probes: Vec<Probe> = places
-        .par_iter()
-        .map(|p| probe(mesh, p.triangle, p.bary))
-        .collect();
-    probes.extend(vertex_corners(mesh, |_| true).into_iter().map(|(v, t, k)| {
-        let mut bary = [0.0; 3];
-        bary[k] = 1.0;
-        (
-            mesh.positions()[v as usize],
-            mesh.components()[t as usize],
-            mesh.vertex_normals()[v as usize],
-            SurfacePoint { triangle: t, bary },
-        )
-    }));
-    probes
 }
 
 /// Probes around each of `centres`: `per_centre` random spots within `radius`, reached by
