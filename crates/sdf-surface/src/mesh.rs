@@ -526,8 +526,12 @@ impl TriMesh {
     }
 
     /// The three corner positions of triangle `t`.
+    #[inline]
     pub fn corners(&self, t: u32) -> [Vec3; 3] {
-        self.triangles[t as usize].map(|v| self.positions[v as usize])
+        // Indexed one by one: `array::map` was left as a call in the walks' inner loop.
+        let [a, b, c] = self.triangles[t as usize];
+        let p = &self.positions;
+        [p[a as usize], p[b as usize], p[c as usize]]
     }
 
     /// Area of every kept triangle.
@@ -549,6 +553,7 @@ impl TriMesh {
     /// Smooth unit normal at barycentric position `bary` of triangle `t`: the interpolated
     /// vertex normals, falling back to the face normal where they cancel out. `None` if `t`
     /// is not a triangle of the mesh.
+    #[inline]
     pub fn smooth_normal(&self, t: u32, bary: [f32; 3]) -> Option<Vec3> {
         let tri = self.triangles.get(t as usize)?;
         let n = tri.iter().zip(bary).fold(Vec3::ZERO, |acc, (&v, b)| {
