@@ -38,16 +38,16 @@ pub fn model(name: &str) -> Result<Model> {
         triangles: raw.triangles,
         ..Model::default()
     };
+    model.normals = crate::load::smooth_normals(&model.positions, &model.triangles);
     model.document = document::from_obj(
         &[ObjObject {
             positions: &model.positions,
-            normals: None,
+            normals: &model.normals,
             uvs: None,
             triangles: &model.triangles,
         }],
         name,
     )?;
-    model.normals = crate::load::smooth_normals(&model.positions, &model.triangles);
     Ok(model)
 }
 

@@ -169,8 +169,9 @@ pub fn push_item(root: &mut Value, key: &str, item: Value) -> usize {
 pub struct ObjObject<'a> {
     /// Vertex positions.
     pub positions: &'a [Vec3],
-    /// Per-vertex normals, when the file has them for every vertex.
-    pub normals: Option<&'a [Vec3]>,
+    /// Unit per-vertex normals: the file's own, or smooth ones where it has none (see
+    /// `load::vertex_normals`; glTF viewers would otherwise shade such objects flat).
+    pub normals: &'a [Vec3],
     /// Per-vertex texture coordinates, when the file has them for every vertex.
     pub uvs: Option<&'a [Vec2]>,
     /// Vertex indices, three per triangle.
@@ -178,8 +179,7 @@ pub struct ObjObject<'a> {
 }
 
 /// Builds a glTF document for OBJ objects: one node, one mesh with a primitive per object,
-/// one material. Objects without normals get smooth ones (glTF viewers would otherwise shade
-/// them flat).
+/// one material.
 pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
     let mut root = json!({
         "asset": { "version": "2.0", "generator": concat!("sdf-bake ", env!("CARGO_PKG_VERSION")) },
@@ -192,30 +192,13 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
     let mut blob = Blob::default();
     let mut parts = Vec::new();
     let (mut first_vertex, mut first_triangle) = (0u32, 0u32);
-    // Smooth normals across objects and UV seams: average face normals over every vertex at
-    // the same position.
-    let mut all_positions: Vec<Vec3> = Vec::new();
-    let mut all_triangles: Vec<[u32; 3]> = Vec::new();
-    for o in objects {
-        let base = all_positions.len() as u32;
-        all_positions.extend_from_slice(o.positions);
-        all_triangles.extend(o.triangles.iter().map(|t| t.map(|i| base + i)));
-    }
-    let smooth = crate::load::smooth_normals(&all_positions, &all_triangles);
-    let mut base = 0usize;
     for o in objects {
         if o.triangles.is_empty() {
-            base += o.positions.len();
             first_vertex += o.positions.len() as u32;
             continue;
         }
         let positions: Vec<[f32; 3]> = o.positions.iter().map(|p| p.to_array()).collect();
-        let normals: Vec<[f32; 3]> = match o.normals {
-            Some(ns) => ns.iter().map(|n| unit(*n).to_array()).collect(),
-            None => (0..o.positions.len())
-                .map(|i| smooth[base + i].to_array())
-                .collect(),
-        };
+        let normals: Vec<[f32; 3]> = o.normals.iter().map(|n| n.to_array()).collect();
         let mut attributes = json!({
             "POSITION": blob.float_accessor(&mut root, &positions, true),
             "NORMAL": blob.float_accessor(&mut root, &normals, false),
@@ -245,7 +228,6 @@ pub fn from_obj(objects: &[ObjObject], name: &str) -> Result<Document> {
         });
         first_vertex += o.positions.len() as u32;
         first_triangle += o.triangles.len() as u32;
-        base += o.positions.len();
     }
     if parts.is_empty() {
         bail!("the model has no triangles");

@@ -61,14 +61,18 @@ pub fn load(path: &Path, access: Access) -> Result<Model> {
 }
 
 /// Vertex normals in world space: each primitive's own where it has them, else smooth
-/// normals over the whole model (welded by position, area-weighted), as `document::from_obj`
-/// makes them.
+/// normals over the whole model (welded by position, area-weighted).
 fn vertex_normals(
     read: &sdf_model::Model,
     positions: &[Vec3],
     triangles: &[[u32; 3]],
 ) -> Vec<Vec3> {
-    let mut out = smooth_normals(positions, triangles);
+    // The weld behind smooth normals only where some primitive has none of its own.
+    let mut out = if read.primitives.iter().all(|p| p.normals.is_some()) {
+        vec![Vec3::Y; positions.len()]
+    } else {
+        smooth_normals(positions, triangles)
+    };
     let mut base = 0;
     for p in &read.primitives {
         if let Some(ns) = &p.normals {
@@ -154,19 +158,25 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
     let name = path
         .file_stem()
         .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+    // One set of normals for the bake and the document (smooth ones need a weld).
+    out.normals = vertex_normals(&read, &out.positions, &out.triangles);
+    let mut base = 0;
     let views: Vec<ObjObject> = read
         .primitives
         .iter()
         .zip(&objects)
-        .map(|(p, tri)| ObjObject {
-            positions: &p.positions,
-            normals: p.normals.as_deref(),
-            uvs: if out.uvs.is_some() { p.uv_set(0) } else { None },
-            triangles: tri,
+        .map(|(p, tri)| {
+            let normals = &out.normals[base..base + p.positions.len()];
+            base += p.positions.len();
+            ObjObject {
+                positions: &p.positions,
+                normals,
+                uvs: if out.uvs.is_some() { p.uv_set(0) } else { None },
+                triangles: tri,
+            }
         })
         .collect();
     out.document = document::from_obj(&views, &name)?;
-    out.normals = vertex_normals(&read, &out.positions, &out.triangles);
     Ok(out)
 }
 
