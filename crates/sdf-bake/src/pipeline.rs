@@ -494,6 +494,7 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
         },
         slow_warning(args, spec.spacing())
     ));
+    let want_normals = maps.has(MapKind::Normal) || args.exr.is_some();
     let built = sdf_surface::SurfaceTexture::build_alongside(
         &mesh,
         &spec,
@@ -502,10 +503,21 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
             points: args.points,
             spacing: args.spacing,
         },
-        || {
-            generate.then(|| {
-                let t = Instant::now();
-                generate_atlas(&model, size).map(|atlas| (atlas, t.elapsed()))
+        || -> Result<Side> {
+            let t = Instant::now();
+            let generated = generate.then(|| generate_atlas(&model, size)).transpose()?;
+            let atlas_time = generate.then(|| t.elapsed());
+            let layout = ChosenLayout { generated };
+            // The tangents are serial (MikkTSpace) and need only the layout: made here
+            // too rather than before the bake, where both cores would wait for them.
+            let t = Instant::now();
+            let frames = want_normals.then(|| layout.frames(&model));
+            let frames_time = want_normals.then(|| t.elapsed());
+            Ok(Side {
+                layout,
+                atlas_time,
+                frames,
+                frames_time,
             })
         },
     );
@@ -527,15 +539,18 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
         ));
     }
     stages.extend(surface.stage_times().iter().copied());
-    let layout = match generated.transpose()? {
-        Some((atlas, time)) => {
-            stages.push(("atlas (alongside)", time));
-            ChosenLayout {
-                generated: Some(atlas),
-            }
-        }
-        None => ChosenLayout { generated: None },
-    };
+    let Side {
+        layout,
+        atlas_time,
+        frames,
+        frames_time,
+    } = generated?;
+    if let Some(time) = atlas_time {
+        stages.push(("atlas (alongside)", time));
+    }
+    if let Some(time) = frames_time {
+        stages.push(("tangents (alongside)", time));
+    }
 
     let t = Instant::now();
     let (uvs, triangles) = layout.uvs_and_triangles(&model);
@@ -556,26 +571,9 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
             out[i] = s;
         }
     };
-    // Normal maps: MikkTSpace tangents on the layout's vertices, and per texel the analytic
-    // height gradient turned into the tangent frame there.
-    let want_normals = maps.has(MapKind::Normal) || args.exr.is_some();
-    // Per layout vertex: a model attribute, through the atlas's vertex sources if generated.
-    let on_layout = |attribute: &[glam::Vec3]| -> Vec<glam::Vec3> {
-        match &layout.generated {
-            None => attribute.to_vec(),
-            Some(a) => a
-                .vertex_source
-                .iter()
-                .map(|&v| attribute[v as usize])
-                .collect(),
-        }
-    };
-    // (normals, tangents) of the layout's vertices, only when a normal map is made.
-    let frames = want_normals.then(|| {
-        let normals = on_layout(&model.normals);
-        let tangents = maps::tangents(&on_layout(&model.positions), &normals, uvs, triangles);
-        (normals, tangents)
-    });
+    // Normal maps: MikkTSpace tangents on the layout's vertices (`frames`, made alongside
+    // the graph), and per texel the analytic height gradient turned into the tangent frame
+    // there.
     let depth = surface.texture().params().maps.depth;
     let normals = |queries: &[(u32, [f32; 3])], out: &mut [[f32; 3]]| {
         let Some((layout_normals, tangents)) = &frames else {
@@ -822,7 +820,36 @@ struct ChosenLayout {
     generated: Option<sdf_atlas::Atlas>,
 }
 
+/// What the bake makes beside the surface pattern: the layout (with the atlas's time when
+/// generated) and, when a normal map is made, its tangent frames.
+struct Side {
+    layout: ChosenLayout,
+    atlas_time: Option<std::time::Duration>,
+    frames: Option<(Vec<glam::Vec3>, Vec<[f32; 4]>)>,
+    frames_time: Option<std::time::Duration>,
+}
+
 impl ChosenLayout {
+    /// (normals, MikkTSpace tangents) of the layout's vertices.
+    fn frames(&self, model: &load::Model) -> (Vec<glam::Vec3>, Vec<[f32; 4]>) {
+        // Per layout vertex: a model attribute, through the atlas's vertex sources if
+        // generated.
+        let on_layout = |attribute: &[glam::Vec3]| -> Vec<glam::Vec3> {
+            match &self.generated {
+                None => attribute.to_vec(),
+                Some(a) => a
+                    .vertex_source
+                    .iter()
+                    .map(|&v| attribute[v as usize])
+                    .collect(),
+            }
+        };
+        let (uvs, triangles) = self.uvs_and_triangles(model);
+        let normals = on_layout(&model.normals);
+        let tangents = maps::tangents(&on_layout(&model.positions), &normals, uvs, triangles);
+        (normals, tangents)
+    }
+
     fn uvs_and_triangles<'a>(&'a self, model: &'a load::Model) -> (&'a [Vec2], &'a [[u32; 3]]) {
         match &self.generated {
             Some(a) => (&a.uvs, &a.triangles),

@@ -28,7 +28,9 @@ pub(crate) const LEAF: u32 = 1 << 31;
 /// Every input triangle is refined until its edges are at most this fraction of its own
 /// longest edge (and of the target length): fine parts of the input (thin horns, tails) are
 /// fine because they are curved, and their cells need the extra resolution to come out as
-/// disks.
+/// disks. Never below this fraction of the target length, though: a triangle already that
+/// small has several edges across a cell, and on a dense scan (a million triangles for
+/// twenty thousand points) halving every one of them only multiplied the work.
 const RELATIVE: f32 = 0.5;
 /// Leaves holding several points are bisected at most this deep.
 const MAX_DEPTH: u8 = 48;
@@ -437,7 +439,7 @@ fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bis
             adj: a,
             child: NONE,
             long_len,
-            limit: limit.min(long_len * RELATIVE * RELATIVE),
+            limit: limit.min((long_len * RELATIVE * RELATIVE).max(limit * RELATIVE * RELATIVE)),
             long_k,
             split: 0,
             depth: 0,
