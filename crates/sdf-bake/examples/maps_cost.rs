@@ -50,7 +50,9 @@ fn main() -> anyhow::Result<()> {
                         .map_or(Duration::ZERO, |s| s.1)
                 };
                 let times = [
-                    stage("bake"),
+                    // The normal map's tangents are made alongside the surface graph since
+                    // the `big-graph` branch; counted with the bake, as before.
+                    stage("bake") + stage("tangents (alongside)"),
                     stage("write"),
                     Duration::from_secs_f64(report.seconds),
                 ];
