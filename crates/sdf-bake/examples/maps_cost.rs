@@ -50,8 +50,8 @@ fn main() -> anyhow::Result<()> {
                         .map_or(Duration::ZERO, |s| s.1)
                 };
                 let times = [
-                    // The normal map's tangents are made alongside the surface graph since
-                    // the `big-graph` branch; counted with the bake, as before.
+                    // The normal map's tangents are made alongside the surface graph, in
+                    // their own stage; counted with the bake, as before.
                     stage("bake") + stage("tangents (alongside)"),
                     stage("write"),
                     Duration::from_secs_f64(report.seconds),
