@@ -28,9 +28,7 @@ pub(crate) const LEAF: u32 = 1 << 31;
 /// Every input triangle is refined until its edges are at most this fraction of its own
 /// longest edge (and of the target length): fine parts of the input (thin horns, tails) are
 /// fine because they are curved, and their cells need the extra resolution to come out as
-/// disks. Never below this fraction of the target length, though: a triangle already that
-/// small has several edges across a cell, and on a dense scan (a million triangles for
-/// twenty thousand points) halving every one of them only multiplied the work.
+/// disks.
 const RELATIVE: f32 = 0.5;
 /// Leaves holding several points are bisected at most this deep.
 const MAX_DEPTH: u8 = 48;
@@ -439,7 +437,7 @@ fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bis
             adj: a,
             child: NONE,
             long_len,
-            limit: limit.min((long_len * RELATIVE * RELATIVE).max(limit * RELATIVE * RELATIVE)),
+            limit: limit.min(long_len * RELATIVE * RELATIVE),
             long_k,
             split: 0,
             depth: 0,
@@ -591,41 +589,6 @@ mod tests {
         let p = points(400, 1);
         assert!(refine(&patches, 0.08, &p, 100, None).is_none());
         assert!(refine(&patches, 0.08, &p, 100, Some(&mut cache)).is_none());
-    }
-
-    /// Input triangles already finer than half the target edge are left as they are (a
-    /// dense scan is not multiplied), while coarser ones still get the relative refinement
-    /// to half their own longest edge.
-    #[test]
-    fn fine_input_is_not_refined_further() {
-        let mesh = test_shapes::icosphere(1.0, 4).weld().unwrap();
-        let patches = Patches::new(&mesh);
-        let nt = mesh.triangle_count();
-        let longest = mesh
-            .triangles()
-            .iter()
-            .map(|t| longest_edge(mesh.positions(), *t).1.sqrt())
-            .fold(0.0f32, f32::max);
-        // Points in triangles far apart: nothing to separate.
-        let points: Vec<(u32, [f32; 3])> = (0..8).map(|i| (i * 577, [0.2, 0.3, 0.5])).collect();
-        let coarse_target = refine(&patches, 2.5 * longest, &points, usize::MAX, None).unwrap();
-        assert_eq!(coarse_target.triangles.len(), nt);
-        assert_eq!(coarse_target.positions.len(), mesh.positions().len());
-        // Just under twice the longest edge, the longest triangles are refined again.
-        let near = refine(&patches, 1.9 * longest, &points, usize::MAX, None).unwrap();
-        assert!(
-            near.triangles.len() > nt,
-            "{} triangles",
-            near.triangles.len()
-        );
-        for r in [&coarse_target, &near] {
-            let leaf_longest = r
-                .triangles
-                .iter()
-                .map(|t| longest_edge(&r.positions, *t).1.sqrt())
-                .fold(0.0f32, f32::max);
-            assert!(leaf_longest <= longest * 1.0001);
-        }
     }
 
     /// The batched descent (vector lanes where the processor has them) gives exactly what
