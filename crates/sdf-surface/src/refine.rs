@@ -30,6 +30,10 @@ pub(crate) const LEAF: u32 = 1 << 31;
 /// fine because they are curved, and their cells need the extra resolution to come out as
 /// disks.
 const RELATIVE: f32 = 0.5;
+/// The relative refinement stops at half the target edge on input triangles whose
+/// neighbours all lie within this angle of their plane: a dense scan of a smooth surface is
+/// fine enough already, while thin curved parts (and rims) keep it.
+const FLAT_ANGLE_DEG: f32 = 10.0;
 /// Leaves holding several points are bisected at most this deep.
 const MAX_DEPTH: u8 = 48;
 /// Most nodes any refinement may have: inner entries of the tree hold `first_child << 2`
@@ -430,14 +434,30 @@ fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bis
     b.pos.extend_from_slice(&mesh.positions);
     b.border.extend_from_slice(&border);
     let limit = max_edge * max_edge;
-    for (&v, &a) in tri.iter().zip(&adj) {
+    let normal = |v: [u32; 3]| {
+        let [p, q, r] = v.map(|i| mesh.positions[i as usize]);
+        (q - p).cross(r - p).normalize_or_zero()
+    };
+    let normals: Vec<Vec3> = tri.iter().map(|&v| normal(v)).collect();
+    let flat_cos = FLAT_ANGLE_DEG.to_radians().cos();
+    for (t, (&v, &a)) in tri.iter().zip(&adj).enumerate() {
         let (long_k, long_len) = longest_edge(&b.pos, v);
+        // Flat where every neighbour lies within FLAT_ANGLE of this plane (a rim is not).
+        let flat = a
+            .iter()
+            .all(|&o| o != NONE && normals[o as usize].dot(normals[t]) >= flat_cos);
+        let own = long_len * RELATIVE * RELATIVE;
+        let floor = if flat {
+            limit * RELATIVE * RELATIVE
+        } else {
+            0.0
+        };
         b.node.push(Node {
             tri: v,
             adj: a,
             child: NONE,
             long_len,
-            limit: limit.min(long_len * RELATIVE * RELATIVE),
+            limit: limit.min(own.max(floor)),
             long_k,
             split: 0,
             depth: 0,
@@ -589,6 +609,44 @@ mod tests {
         let p = points(400, 1);
         assert!(refine(&patches, 0.08, &p, 100, None).is_none());
         assert!(refine(&patches, 0.08, &p, 100, Some(&mut cache)).is_none());
+    }
+
+    /// Longest edge over a refinement's leaves.
+    fn leaf_longest(r: &Refinement) -> f32 {
+        r.triangles
+            .iter()
+            .map(|t| longest_edge(&r.positions, *t).1.sqrt())
+            .fold(0.0f32, f32::max)
+    }
+
+    /// Input finer than half the target edge is left as it is where it is flat (a dense
+    /// scan is not multiplied), while a curved one (a coarse sphere: neighbours 20° apart)
+    /// still gets the relative refinement to half its own longest edge.
+    #[test]
+    fn fine_flat_input_is_not_refined_further() {
+        // Points in triangles far apart: nothing to separate.
+        let points: Vec<(u32, [f32; 3])> = (0..8).map(|i| (i * 9, [0.2, 0.3, 0.5])).collect();
+        for (subdivisions, flat) in [(4, true), (1, false)] {
+            let mesh = test_shapes::icosphere(1.0, subdivisions).weld().unwrap();
+            let patches = Patches::new(&mesh);
+            let nt = mesh.triangle_count();
+            let longest = mesh
+                .triangles()
+                .iter()
+                .map(|t| longest_edge(mesh.positions(), *t).1.sqrt())
+                .fold(0.0f32, f32::max);
+            let r = refine(&patches, 2.5 * longest, &points, usize::MAX, None).unwrap();
+            if flat {
+                assert_eq!(r.triangles.len(), nt, "{subdivisions} subdivisions");
+            } else {
+                assert!(
+                    r.triangles.len() >= 4 * nt,
+                    "{} triangles",
+                    r.triangles.len()
+                );
+                assert!(leaf_longest(&r) <= 0.5 * longest * 1.0001);
+            }
+        }
     }
 
     /// The batched descent (vector lanes where the processor has them) gives exactly what
