@@ -31,7 +31,12 @@ fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result
     let Ok(dir) = std::env::var("SDF_BENCH_CACHE") else {
         return relax_points(mesh, &params(count));
     };
-    let path = std::path::Path::new(&dir).join(format!("{name}-{count}.txt"));
+    // Named by the model's file name only: a model given by a path (`../../big/bunny4`)
+    // must not put its cache beside the model.
+    let stem = std::path::Path::new(name)
+        .file_name()
+        .map_or_else(|| name.into(), |f| f.to_string_lossy());
+    let path = std::path::Path::new(&dir).join(format!("{stem}-{count}.txt"));
     if let Ok(text) = std::fs::read_to_string(&path) {
         let points = text
             .lines()
