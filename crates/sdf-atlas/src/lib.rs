@@ -218,22 +218,10 @@ fn parameterise_or_split(mesh: &Mesh, tris: &[u32], max_stretch: f64) -> Vec<Cha
     }
 }
 
-/// CPU time of the whole process so far in ms (user + system, all threads; 10 ms steps),
-/// for the trace: on a shared machine it says more than wall time. 0 where unknown.
+/// CPU time of the whole process so far in ms (all threads), for the trace: on a shared
+/// machine it says more than wall time. 0 where unknown.
 fn process_cpu_ms() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return 0.0;
-    };
-    // Fields after the command name (which is in parentheses and may hold spaces):
-    // utime and stime are the 12th and 13th.
-    let rest = stat.rsplit_once(')').map_or("", |r| r.1);
-    let ticks: f64 = rest
-        .split_whitespace()
-        .skip(11)
-        .take(2)
-        .filter_map(|f| f.parse::<f64>().ok())
-        .sum();
-    ticks * 10.0
+    sdf_core::report::process_cpu_time().map_or(0.0, |t| t.as_secs_f64() * 1e3)
 }
 
 /// Builds a UV atlas for the mesh. See the crate documentation for the pipeline.

@@ -21,7 +21,8 @@
 //!
 //! Two modules stay public because they are namespaces whose item names need them:
 //! [`weld`] (`weld::weld`, `weld::key`, `weld::Welded`: the one exact-position weld every
-//! crate shares) and [`report`] (`report::one_line`, how every binary prints an error).
+//! crate shares) and [`report`] (`report::one_line`, how every binary prints an error, and
+//! `report::process_cpu_time` for timing figures).
 //!
 //! Everything from labels to evaluation is generic over [`Position`], so the same code serves
 //! flat textures (`Vec2`) and textures on surface graphs (`Vec3`).

@@ -74,26 +74,9 @@ fn relax_cached(name: &str, mesh: &TriMesh, count: usize) -> sdf_surface::Result
     Ok(r)
 }
 
-/// CPU seconds of this process so far (all threads), from `/proc/self/stat` (0 where it is
-/// absent): on a loaded machine CPU time compares builds where wall time cannot.
+/// CPU seconds of this process so far (all threads; 0 where unknown).
 fn cpu_seconds() -> f64 {
-    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else {
-        return 0.0;
-    };
-    // utime and stime: fields 14 and 15, the 12th and 13th after the ")" that ends the name.
-    let fields: Vec<&str> = stat
-        .rsplit(')')
-        .next()
-        .unwrap_or("")
-        .split_whitespace()
-        .collect();
-    let ticks = |k: usize| {
-        fields
-            .get(k)
-            .and_then(|f| f.parse::<f64>().ok())
-            .unwrap_or(0.0)
-    };
-    (ticks(11) + ticks(12)) / 100.0
+    sdf_core::report::process_cpu_time().map_or(0.0, |t| t.as_secs_f64())
 }
 
 fn run(name: &str, mesh: &TriMesh, count: usize) -> f64 {

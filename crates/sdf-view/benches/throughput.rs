@@ -8,6 +8,7 @@ use std::path::Path;
 use std::time::{Duration, Instant};
 
 use rayon::prelude::*;
+use sdf_core::report::process_cpu_time;
 use sdf_view::Ray;
 use sdf_view::{Camera, LoadOptions, Model, Sampler, Scene};
 use sdf_view::{Frame, sample_cosine_hemisphere};
@@ -16,18 +17,6 @@ fn trace_all(scene: &Scene, rays: &[Ray]) -> usize {
     rays.par_chunks(1024)
         .map(|c| c.iter().filter(|r| scene.intersect(r).is_some()).count())
         .sum()
-}
-
-/// CPU time (user + system) of the whole process, exited threads included (Linux
-/// `/proc/self/stat`, 10 ms ticks), so the figures stay meaningful on a machine shared with
-/// other jobs; `None` elsewhere.
-fn cpu_time() -> Option<Duration> {
-    let stat = std::fs::read_to_string("/proc/self/stat").ok()?;
-    // Fields after the parenthesised command name; utime and stime are fields 14 and 15.
-    let rest = stat.rsplit_once(')')?.1;
-    let f: Vec<&str> = rest.split_whitespace().collect();
-    let ticks = f.get(11)?.parse::<u64>().ok()? + f.get(12)?.parse::<u64>().ok()?;
-    Some(Duration::from_millis(ticks * 10))
 }
 
 /// (wall-clock rays/s, rays per CPU-second), each over 4 passes of `rays`, best of 3.
@@ -40,13 +29,13 @@ fn rays_per_second(scene: &Scene, rays: &[Ray], threads: usize) -> (f64, Option<
     let mut best = Duration::MAX;
     let mut best_cpu: Option<Duration> = None;
     for _ in 0..3 {
-        let c = cpu_time();
+        let c = process_cpu_time();
         let t = Instant::now();
         for _ in 0..passes {
             black_box(pool.install(|| trace_all(scene, rays)));
         }
         best = best.min(t.elapsed());
-        if let (Some(c0), Some(c1)) = (c, cpu_time()) {
+        if let (Some(c0), Some(c1)) = (c, process_cpu_time()) {
             let d = c1.saturating_sub(c0).max(Duration::from_millis(10));
             best_cpu = Some(best_cpu.map_or(d, |b| b.min(d)));
         }
