@@ -166,8 +166,8 @@ fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> V
     turn
 }
 
-/// An input triangle before deduplication: on repeated vertices, too small (with its sorted
-/// vertices), or kept with its welded vertices, area and unit normal.
+/// An input triangle before deduplication: on repeated vertices, too small, or kept with
+/// its area and unit normal; with its welded vertices.
 enum Shape {
     Degenerate,
     Flat([u32; 3]),
@@ -255,9 +255,7 @@ impl TriMesh {
                 let area = 0.5 * cross.length();
                 // NaN-safe: a NaN area is also dropped.
                 if area.is_nan() || area <= area_eps {
-                    let mut key = w;
-                    key.sort_unstable();
-                    return Shape::Flat(key);
+                    return Shape::Flat(w);
                 }
                 Shape::Kept(w, area, (cross / (2.0 * area)).as_vec3())
             })
@@ -269,8 +267,7 @@ impl TriMesh {
             .enumerate()
             .filter_map(|(t, shape)| match shape {
                 Shape::Degenerate => None,
-                Shape::Flat(key) => Some((*key, t as u32)),
-                Shape::Kept(w, ..) => {
+                Shape::Flat(w) | Shape::Kept(w, ..) => {
                     let mut key = *w;
                     key.sort_unstable();
                     Some((key, t as u32))

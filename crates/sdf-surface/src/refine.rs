@@ -434,11 +434,13 @@ fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bis
     b.pos.extend_from_slice(&mesh.positions);
     b.border.extend_from_slice(&border);
     let limit = max_edge * max_edge;
-    let normal = |v: [u32; 3]| {
-        let [p, q, r] = v.map(|i| mesh.positions[i as usize]);
-        (q - p).cross(r - p).normalize_or_zero()
-    };
-    let normals: Vec<Vec3> = tri.iter().map(|&v| normal(v)).collect();
+    let normals: Vec<Vec3> = tri
+        .iter()
+        .map(|v| {
+            let [p, q, r] = v.map(|i| mesh.positions[i as usize]);
+            (q - p).cross(r - p).normalize_or_zero()
+        })
+        .collect();
     let flat_cos = FLAT_ANGLE_DEG.to_radians().cos();
     for (t, (&v, &a)) in tri.iter().zip(&adj).enumerate() {
         let (long_k, long_len) = longest_edge(&b.pos, v);

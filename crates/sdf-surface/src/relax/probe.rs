@@ -67,7 +67,7 @@ impl SurfaceProbes {
             .collect();
         // By triangle (a stable counting sort): the corners, and then the points near each
         // probe, are read nearly in memory order instead of at random.
-        let mut start = vec![0u32; mesh.triangle_count() + 1];
+        let mut start = vec![0usize; mesh.triangle_count() + 1];
         for p in &drawn {
             start[p.triangle as usize + 1] += 1;
         }
@@ -76,7 +76,7 @@ impl SurfaceProbes {
         }
         let mut places = drawn.clone();
         for p in drawn {
-            places[start[p.triangle as usize] as usize] = p;
+            places[start[p.triangle as usize]] = p;
             start[p.triangle as usize] += 1;
         }
         let mut probes: Vec<Probe> = places
