@@ -621,7 +621,7 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
     stages.push(("bake", t.elapsed()));
 
     // Everything is computed; now write, all files together or none. Each map is dropped
-    // once encoded, so a large bake holds one raw map and the encoded ones at a time.
+    // once encoded; the base colour is encoded beside the other two (PNG encoding is serial).
     let t = Instant::now();
     let mut set = OutputSet::new("sdf-bake");
     let bake::Baked {
@@ -639,9 +639,12 @@ pub fn bake_model(args: &ModelBake, progress: &dyn Progress) -> Result<BakeRepor
         }
         Ok(Some(output::encode_png(size, size, &rgb)?))
     };
-    let png = encode(base_colour)?.expect("the base colour is always baked");
-    let normal_png = encode(normal)?;
-    let mr_png = encode(metallic_roughness)?;
+    let (png, others) = rayon::join(
+        || encode(base_colour),
+        || -> Result<_> { Ok((encode(normal)?, encode(metallic_roughness)?)) },
+    );
+    let ((normal_png, mr_png), png) = (others?, png?);
+    let png = png.expect("the base colour is always baked");
     if !height.is_empty() {
         let bytes = maps::encode_png16(size, size, &height)?;
         drop(height);
