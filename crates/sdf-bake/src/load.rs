@@ -130,17 +130,31 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
         .iter()
         .map(|p| p.triangles.clone())
         .collect();
+    let name = path
+        .file_stem()
+        .map_or("model".into(), |s| s.to_string_lossy().into_owned());
+    // One set of normals for the bake and the document (smooth ones need a weld), made
+    // with the document beside the surface mesh, and again in the rare file with turned
+    // triangles (the winding changes smooth normals).
+    let normals_and_document = |out: &Model, objects: &[Vec<[u32; 3]>]| -> Result<_> {
+        let normals = vertex_normals(&read, &out.positions, &out.triangles);
+        let document = obj_document(&read, objects, &normals, out.uvs.is_some(), &name)?;
+        Ok((normals, document))
+    };
     // Triangles wound against their neighbours are turned round in the output, as the viewer
     // shows them (glTF input keeps its own index buffers; the surface is oriented internally
     // either way).
-    let mesh = sdf_surface::TriMesh::new(&out.positions, &out.triangles).ok();
+    let (mesh, made) = rayon::join(
+        || sdf_surface::TriMesh::new(&out.positions, &out.triangles).ok(),
+        || normals_and_document(&out, &objects),
+    );
     let turned = mesh.as_ref().map_or_else(
         || vec![false; out.triangles.len()],
         |m| sdf_surface::winding::turned_by(m, out.triangles.len()),
     );
     // Turned triangles make a mesh of other input triangles: the bake builds its own then.
     out.mesh = mesh.filter(|_| !turned.contains(&true));
-    if turned.iter().any(|&t| t) {
+    let (normals, document) = if turned.iter().any(|&t| t) {
         let per_object = objects.iter_mut().flatten();
         for ((tri, all), _) in per_object
             .zip(&mut out.triangles)
@@ -154,30 +168,40 @@ fn from_obj(read: sdf_model::Model, path: &Path) -> Result<Model> {
             "{} triangles were wound against their neighbours; turned round",
             turned.iter().filter(|&&t| t).count()
         ));
-    }
-    let name = path
-        .file_stem()
-        .map_or("model".into(), |s| s.to_string_lossy().into_owned());
-    // One set of normals for the bake and the document (smooth ones need a weld).
-    out.normals = vertex_normals(&read, &out.positions, &out.triangles);
+        normals_and_document(&out, &objects)?
+    } else {
+        made?
+    };
+    out.normals = normals;
+    out.document = document;
+    Ok(out)
+}
+
+/// The glTF document of an OBJ's objects, with `normals` for all of their vertices.
+fn obj_document(
+    read: &sdf_model::Model,
+    objects: &[Vec<[u32; 3]>],
+    normals: &[Vec3],
+    with_uvs: bool,
+    name: &str,
+) -> Result<Document> {
     let mut base = 0;
     let views: Vec<ObjObject> = read
         .primitives
         .iter()
-        .zip(&objects)
+        .zip(objects)
         .map(|(p, tri)| {
-            let normals = &out.normals[base..base + p.positions.len()];
+            let normals = &normals[base..base + p.positions.len()];
             base += p.positions.len();
             ObjObject {
                 positions: &p.positions,
                 normals,
-                uvs: if out.uvs.is_some() { p.uv_set(0) } else { None },
+                uvs: if with_uvs { p.uv_set(0) } else { None },
                 triangles: tri,
             }
         })
         .collect();
-    out.document = document::from_obj(&views, &name)?;
-    Ok(out)
+    document::from_obj(&views, name)
 }
 
 fn from_gltf(read: sdf_model::Model) -> Result<Model> {
