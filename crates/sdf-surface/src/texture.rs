@@ -118,8 +118,15 @@ impl SurfaceTexture {
                 let patches = crate::patch::Patches::new(mesh);
                 let input = patches.euler();
                 let points = &relaxation.points;
-                let graph =
-                    SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, None)?;
+                let graph = SurfaceGraph::on_patches(
+                    mesh,
+                    Some(&locator),
+                    points,
+                    &patches,
+                    &input,
+                    spacing,
+                    None,
+                )?;
                 (graph, spacing)
             }
         };
@@ -435,10 +442,19 @@ fn graph_on_meshable_points(
     without_small_patches(patch, points);
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
     let mut cache = crate::refine::RefineCache::default();
-    let mut build = |points: &[SurfacePoint]| {
-        SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, Some(&mut cache))
+    // The rounds build without step 5's flips, which would hide the chords that want points.
+    let mut build = |points: &[SurfacePoint], flips| {
+        SurfaceGraph::on_patches(
+            mesh,
+            flips,
+            points,
+            &patches,
+            &input,
+            spacing,
+            Some(&mut cache),
+        )
     };
-    let mut graph = build(points)?;
+    let mut graph = build(points, None)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
@@ -472,7 +488,11 @@ fn graph_on_meshable_points(
         );
         points.extend(extra);
         without_small_patches(patch, points);
-        graph = build(points)?;
+        graph = build(points, None)?;
+    }
+    // The graph a texture state rebuilds (with the flips) from these points.
+    if graph.has_stray_chords(mesh, locator, &patches) {
+        graph = build(points, Some(locator))?;
     }
     Ok((graph, spacing))
 }

@@ -17,10 +17,10 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
         "torus, everything",
         "all nine defects stacked: 2-5x the clean time (its relaxation alone is 2-3x)",
     ),
-    ("beast", "2 chords 0.54 median off the surface (target 0.5)"),
     (
-        "ogre",
-        "1 chord 0.51 median off; its closed ring (chi 0, thinner than the spacing) gets no face",
+        "beast",
+        "1 chord 0.54 median off the surface (target 0.5): its two faces fold across a thin \
+         part already, and the flip would fold them further",
     ),
 ];
 

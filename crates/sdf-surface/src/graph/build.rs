@@ -4,11 +4,13 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use super::flip::{Surface, flip_stray_chords};
 use super::locate::{FacePlane, LANES, PlaneBlock};
 use super::repair::{canonical, census, repair};
 use super::voronoi::{adopt_unreached, voronoi};
 use super::{ComponentEuler, GraphStats, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph, edge_key};
 use crate::error::{Error, Result};
+use crate::locate::TriangleLocator;
 use crate::mesh::{NONE, TriMesh};
 use crate::patch::Patches;
 use crate::refine::{RefineCache, Refinement, clamp_bary, descend, refine};
@@ -76,6 +78,14 @@ fn refine_within_budget(
     }
 }
 
+/// The manifold patch of every point.
+fn points_patch(points: &[SurfacePoint], patches: &Patches) -> Vec<u32> {
+    points
+        .iter()
+        .map(|p| patches.patch[p.triangle as usize])
+        .collect()
+}
+
 impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
@@ -83,7 +93,34 @@ impl SurfaceGraph {
         let patches = Patches::new(mesh);
         let input = patches.euler();
         let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-        SurfaceGraph::on_patches(mesh, points, &patches, &input, spacing, None)
+        let locator = TriangleLocator::new(mesh);
+        SurfaceGraph::on_patches(
+            mesh,
+            Some(&locator),
+            points,
+            &patches,
+            &input,
+            spacing,
+            None,
+        )
+    }
+
+    /// Whether step 5 (chord flips, with `locator` over `mesh`) would change this graph's
+    /// faces: a graph built without it needs building again with it then.
+    pub(crate) fn has_stray_chords(
+        &self,
+        mesh: &TriMesh,
+        locator: &TriangleLocator,
+        patches: &Patches,
+    ) -> bool {
+        let point_patch = points_patch(&self.points, patches);
+        let surface = Surface {
+            mesh,
+            locator,
+            point_patch: &point_patch,
+        };
+        let mut faces = self.mesh.faces().to_vec();
+        flip_stray_chords(&mut faces, self.mesh.positions(), &surface) > 0
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics
@@ -93,6 +130,7 @@ impl SurfaceGraph {
     /// spacing, so `cache` keeps the refinement to the target edge between them.
     pub(crate) fn on_patches(
         mesh: &TriMesh,
+        flips: Option<&TriangleLocator>,
         points: &[SurfacePoint],
         patches: &Patches,
         input: &[i64],
@@ -283,6 +321,15 @@ impl SurfaceGraph {
             widen += 1;
         };
         let mut faces = faces;
+        let flipped_chords = flips.map_or(0, |locator| {
+            let point_patch = points_patch(points, patches);
+            let surface = Surface {
+                mesh,
+                locator,
+                point_patch: &point_patch,
+            };
+            flip_stray_chords(&mut faces, &pos, &surface)
+        });
         // A stable order makes the face numbering independent of how the repair went.
         for f in &mut faces {
             *f = canonical(*f);
@@ -333,6 +380,7 @@ impl SurfaceGraph {
             removed_faces: removed,
             added_faces: added,
             repair_rounds: rounds,
+            flipped_chords,
             isolated_points,
             faces: faces.len(),
             edges: c.edges,

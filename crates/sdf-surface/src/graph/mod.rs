@@ -36,6 +36,11 @@
 //!    are left open, also where a removed region reached them: the filled loops follow the
 //!    removed faces there, not the rest of the boundary.
 //!
+//! 5. **Flips.** An edge whose chord passes farther than 0.4 median edges from the surface
+//!    (a fill or split across a part thinner than the spacing) is flipped where the other
+//!    diagonal of its two faces passes nearer and the new faces face the way the surface
+//!    does.
+//!
 //! [`SurfaceGraph::locate`] then maps any input-surface point onto the graph surface.
 //!
 //! ```
@@ -52,9 +57,11 @@
 //! ```
 //!
 //! The code follows those steps: `build` runs them, `voronoi` labels the refined vertices,
-//! `repair` cleans the dual faces, and `locate` answers the queries.
+//! `repair` cleans the dual faces, `flip` straightens chords through the air, and `locate`
+//! answers the queries.
 
 mod build;
+mod flip;
 mod locate;
 mod repair;
 mod voronoi;
@@ -129,6 +136,8 @@ pub struct GraphStats {
     pub added_faces: usize,
     /// Repair rounds that found something to fix.
     pub repair_rounds: usize,
+    /// Edges flipped because their chord left the surface (step 5).
+    pub flipped_chords: usize,
     /// Points in no face of the final graph.
     pub isolated_points: usize,
     /// Graph faces.
@@ -178,7 +187,7 @@ impl std::fmt::Display for GraphStats {
             f,
             "{} points, {} faces, {} edges ({} open, {} overloaded, {} flipped), {} isolated, \
              {} empty cells; refined {} levels ({} vertices); {} dual faces ({} defect edges), \
-             repair -{} +{} in {} rounds; valence 4..8 {:.2} %; chi",
+             repair -{} +{} in {} rounds, {} chords flipped; valence 4..8 {:.2} %; chi",
             self.points,
             self.faces,
             self.edges,
@@ -194,6 +203,7 @@ impl std::fmt::Display for GraphStats {
             self.removed_faces,
             self.added_faces,
             self.repair_rounds,
+            self.flipped_chords,
             100.0 * self.valence_4_to_8()
         )?;
         for c in &self.components {
