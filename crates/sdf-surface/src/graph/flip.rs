@@ -59,18 +59,48 @@ impl Surface<'_> {
 /// Worst chords first, in rounds (a new diagonal can still be stray) until none flips or
 /// [`FLIP_ROUNDS`]; the result depends only on the input. Returns the number of flips.
 pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &Surface) -> usize {
-    let mut lengths: Vec<f32> = faces
+    let mut edges: Vec<(u32, u32)> = faces
         .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k], t[(k + 1) % 3])))
-        .filter(|&(a, b)| a < b)
-        .map(|(a, b)| pos[a as usize].distance(pos[b as usize]))
+        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
         .collect();
-    if lengths.is_empty() {
+    edges.par_sort_unstable();
+    edges.dedup();
+    if edges.is_empty() {
         return 0;
     }
+    let mut lengths: Vec<f32> = edges
+        .iter()
+        .map(|&(a, b)| pos[a as usize].distance(pos[b as usize]))
+        .collect();
     let mid = lengths.len() / 2;
     let median = *lengths.select_nth_unstable_by(mid, f32::total_cmp).1;
     let limit = FLIP_OFF * median;
+    let same_patch = |a: u32, b: u32| {
+        let k = surface.point_patch[a as usize];
+        (k == surface.point_patch[b as usize]).then_some(k)
+    };
+    // The edges among `edges` whose chord passes farther than `limit`, worst first.
+    let stray_among = |edges: Vec<(u32, u32)>| {
+        let mut stray: Vec<(f32, u32, u32)> = edges
+            .into_par_iter()
+            .filter_map(|(a, b)| {
+                let (p, q) = (pos[a as usize], pos[b as usize]);
+                same_patch(a, b)?;
+                if surface.surely_within(p, q, limit) {
+                    return None;
+                }
+                let off = surface.chord_off(p, q)?;
+                (off > limit).then_some((off, a, b))
+            })
+            .collect();
+        stray.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        stray
+    };
+    // Most graphs have none: the edge table below is built only when needed.
+    let mut stray = stray_among(edges);
+    if stray.is_empty() {
+        return 0;
+    }
     // Directed edge → its face; an edge met twice in one direction is not flipped.
     let mut face_of = foldhash::HashMap::<(u32, u32), u32>::default();
     let mut tangled = foldhash::HashSet::<(u32, u32)>::default();
@@ -84,38 +114,28 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
             face_count[t[k] as usize] += 1;
         }
     }
-    let same_patch = |a: u32, b: u32| {
-        let k = surface.point_patch[a as usize];
-        (k == surface.point_patch[b as usize]).then_some(k)
-    };
     let normal = |[x, y, z]: [u32; 3]| {
         let [x, y, z] = [x, y, z].map(|v| pos[v as usize]);
         (y - x).cross(z - x)
     };
     let mut flips = 0;
-    for _ in 0..FLIP_ROUNDS {
-        let mut stray: Vec<(f32, u32, u32)> = face_of
-            .keys()
-            .filter(|&&(a, b)| a < b && face_of.contains_key(&(b, a)) && !tangled.contains(&(a, b)))
-            .copied()
-            .collect::<Vec<_>>()
-            .into_par_iter()
-            .filter_map(|(a, b)| {
-                let (p, q) = (pos[a as usize], pos[b as usize]);
-                same_patch(a, b)?;
-                if surface.surely_within(p, q, limit) {
-                    return None;
-                }
-                let off = surface.chord_off(p, q)?;
-                (off > limit).then_some((off, a, b))
-            })
-            .collect();
-        stray.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    for round in 0..FLIP_ROUNDS {
+        if round > 0 {
+            let interior = face_of
+                .keys()
+                .filter(|&&(a, b)| a < b && face_of.contains_key(&(b, a)))
+                .copied()
+                .collect();
+            stray = stray_among(interior);
+        }
         let before = flips;
-        for (off, a, b) in stray {
+        for &(off, a, b) in &stray {
             let (Some(&f1), Some(&f2)) = (face_of.get(&(a, b)), face_of.get(&(b, a))) else {
                 continue;
             };
+            if tangled.contains(&(a, b)) {
+                continue;
+            }
             let third = |f: u32| {
                 *faces[f as usize]
                     .iter()
