@@ -443,10 +443,10 @@ fn graph_on_meshable_points(
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
     let mut cache = crate::refine::RefineCache::default();
     // The rounds build without step 5's flips, which would hide the chords that want points.
-    let mut build = |points: &[SurfacePoint], flips| {
+    let mut build = |points: &[SurfacePoint]| {
         SurfaceGraph::on_patches(
             mesh,
-            flips,
+            None,
             points,
             &patches,
             &input,
@@ -454,7 +454,7 @@ fn graph_on_meshable_points(
             Some(&mut cache),
         )
     };
-    let mut graph = build(points, None)?;
+    let mut graph = build(points)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
@@ -488,13 +488,13 @@ fn graph_on_meshable_points(
         );
         points.extend(extra);
         without_small_patches(patch, points);
-        graph = build(points, None)?;
+        graph = build(points)?;
     }
-    // The graph a texture state rebuilds (with the flips) from these points.
-    if graph.has_stray_chords(mesh, locator, &patches) {
-        graph = build(points, Some(locator))?;
-    }
-    Ok((graph, spacing))
+    // Then the flips: the graph a texture state rebuilds (with them) from these points.
+    Ok((
+        graph.with_flipped_chords(mesh, locator, &patches, &input)?,
+        spacing,
+    ))
 }
 
 /// A new point for a graph edge: triangle, barycentrics and position.
@@ -722,37 +722,44 @@ mod tests {
     }
 
     /// Where the fitting changes the point count (points dropped on crumbs, added on
-    /// thin parts), the state's spacing, not its point count's, rebuilds the baked graph; a
-    /// format-1 state (no spacing) still loads.
+    /// thin parts) and step 5 flips chords, the state's spacing, not its point count's,
+    /// rebuilds the baked graph; a format-1 state (no spacing) still loads.
     #[test]
     fn a_fitted_state_rebuilds_the_same_graph() {
         let preset = Preset::builtin("giraffe").unwrap();
-        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it.
-        let clean = sdf_corpus::soup::icosphere(1.0, 4);
-        let points = 1500;
-        let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
-        let soup = sdf_corpus::defects::everything(&clean, 11, spacing);
-        let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
-        let options = SurfaceOptions {
-            seed: 1,
-            points: Some(points),
-            spacing: None,
-        };
-        let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
-        let state = built.state(&preset);
-        let spacing = state.spacing.unwrap();
-        let of_count = crate::hexagonal_spacing(mesh.total_area(), state.points.len());
-        assert_ne!(spacing, of_count);
-        let loaded =
-            SurfaceTexture::from_state(&TextureState::from_bytes(&state.to_bytes()).unwrap())
-                .unwrap();
-        assert_eq!(built.graph().mesh().faces(), loaded.graph().mesh().faces());
-        assert_eq!(built.graph().owners(), loaded.graph().owners());
-        let old = TextureState {
-            spacing: None,
-            ..state
-        };
-        assert!(SurfaceTexture::from_state(&old).is_ok());
+        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it; on the
+        // torus at this count, 6 chords are flipped.
+        let cases = [
+            (sdf_corpus::soup::icosphere(1.0, 4), 1500, 11, false),
+            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1000, 3, true),
+        ];
+        for (clean, points, seed, flips) in cases {
+            let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
+            let soup = sdf_corpus::defects::everything(&clean, seed, spacing);
+            let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
+            let options = SurfaceOptions {
+                seed: 1,
+                points: Some(points),
+                spacing: None,
+            };
+            let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+            assert_eq!(built.graph().stats().flipped_chords > 0, flips);
+            let state = built.state(&preset);
+            let spacing = state.spacing.unwrap();
+            let of_count = crate::hexagonal_spacing(mesh.total_area(), state.points.len());
+            assert_ne!(spacing, of_count);
+            let loaded =
+                SurfaceTexture::from_state(&TextureState::from_bytes(&state.to_bytes()).unwrap())
+                    .unwrap();
+            assert_eq!(built.graph().mesh().faces(), loaded.graph().mesh().faces());
+            assert_eq!(built.graph().owners(), loaded.graph().owners());
+            assert_eq!(built.graph().stats(), loaded.graph().stats());
+            let old = TextureState {
+                spacing: None,
+                ..state
+            };
+            assert!(SurfaceTexture::from_state(&old).is_ok());
+        }
     }
 
     #[test]

@@ -78,14 +78,6 @@ fn refine_within_budget(
     }
 }
 
-/// The manifold patch of every point.
-fn points_patch(points: &[SurfacePoint], patches: &Patches) -> Vec<u32> {
-    points
-        .iter()
-        .map(|p| patches.patch[p.triangle as usize])
-        .collect()
-}
-
 impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
@@ -103,24 +95,6 @@ impl SurfaceGraph {
             spacing,
             None,
         )
-    }
-
-    /// Whether step 5 (chord flips, with `locator` over `mesh`) would change this graph's
-    /// faces: a graph built without it needs building again with it then.
-    pub(crate) fn has_stray_chords(
-        &self,
-        mesh: &TriMesh,
-        locator: &TriangleLocator,
-        patches: &Patches,
-    ) -> bool {
-        let point_patch = points_patch(&self.points, patches);
-        let surface = Surface {
-            mesh,
-            locator,
-            point_patch: &point_patch,
-        };
-        let mut faces = self.mesh.faces().to_vec();
-        flip_stray_chords(&mut faces, self.mesh.positions(), &surface) > 0
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics
@@ -322,53 +296,12 @@ impl SurfaceGraph {
         };
         let mut faces = faces;
         let flipped_chords = flips.map_or(0, |locator| {
-            let point_patch = points_patch(points, patches);
-            let surface = Surface {
-                mesh,
-                locator,
-                point_patch: &point_patch,
-            };
-            flip_stray_chords(&mut faces, &pos, &surface)
+            flip_stray_chords(
+                &mut faces,
+                &pos,
+                &flip_surface(mesh, locator, points, patches),
+            )
         });
-        // A stable order makes the face numbering independent of how the repair went.
-        for f in &mut faces {
-            *f = canonical(*f);
-        }
-        faces.sort_unstable();
-        if faces.is_empty() {
-            // Seen on a fold whose two sides are wound oppositely: no texture could be
-            // evaluated anywhere, so say so here rather than bake nothing.
-            return Err(Error::GraphMesh(
-                "no triangle of the graph survived its repair (is the model wound consistently?)"
-                    .into(),
-            ));
-        }
-
-        // Valences and per-component Euler characteristics; the mesh is built meanwhile.
-        let mut in_face = vec![false; np];
-        for t in &faces {
-            for &v in t {
-                in_face[v as usize] = true;
-            }
-        }
-        let ((c, components), graph) = rayon::join(
-            || {
-                let c = census(&faces, None);
-                (
-                    c,
-                    component_euler(&patches.patch, input, points, &faces, &in_face),
-                )
-            },
-            || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
-        );
-        let graph = graph.map_err(Error::GraphFaces)?;
-        let isolated_points = in_face.iter().filter(|&&x| !x).count();
-        let mut valence_histogram = vec![0usize; 16];
-        for v in 0..np as u32 {
-            let k = graph.neighbors(v).len().min(15);
-            valence_histogram[k] += 1;
-        }
-
         let stats = GraphStats {
             points: np,
             refinement_levels: r.depth,
@@ -381,42 +314,177 @@ impl SurfaceGraph {
             added_faces: added,
             repair_rounds: rounds,
             flipped_chords,
-            isolated_points,
-            faces: faces.len(),
-            edges: c.edges,
-            open_edges: c.open,
-            overloaded_edges: c.overloaded,
-            flipped_edges: c.flipped,
-            components,
-            valence_histogram,
+            ..GraphStats::default()
         };
-        let planes: Vec<FacePlane> = faces
-            .par_iter()
-            .map(|t| FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane::DEGENERATE))
-            .collect();
-        let mut fan_start = Vec::with_capacity(np + 1);
-        let mut fan_blocks = Vec::with_capacity(np + np / 8);
-        fan_start.push(0);
-        for v in 0..np as u32 {
-            for chunk in graph.vertex_faces(v).chunks(LANES) {
-                fan_blocks.push(PlaneBlock::new(chunk, &planes));
-            }
-            fan_start.push(fan_blocks.len() as u32);
-        }
-        Ok(SurfaceGraph {
-            planes,
-            fan_start,
-            fan_blocks,
-            mesh: graph,
+        let roots = r.roots();
+        let parts = Parts {
             points: points.to_vec(),
-            roots: r.roots(),
+            pos,
+            roots,
             tree: r.tree,
             refined: r.triangles,
             refined_pos: r.positions,
             owner,
-            stats,
-        })
+        };
+        finish(parts, faces, stats, patches, input)
     }
+
+    /// The graph with step 5's flips made (with `locator` over `mesh`), built again from
+    /// its faces where one flips: what [`SurfaceGraph::on_patches`] gives with the flips,
+    /// since the flips do not depend on the faces' order.
+    pub(crate) fn with_flipped_chords(
+        self,
+        mesh: &TriMesh,
+        locator: &TriangleLocator,
+        patches: &Patches,
+        input: &[i64],
+    ) -> Result<SurfaceGraph> {
+        let mut faces = self.mesh.faces().to_vec();
+        let surface = flip_surface(mesh, locator, &self.points, patches);
+        let flipped_chords = flip_stray_chords(&mut faces, self.mesh.positions(), &surface);
+        if flipped_chords == 0 {
+            return Ok(self);
+        }
+        let stats = GraphStats {
+            flipped_chords,
+            ..self.stats
+        };
+        let parts = Parts {
+            pos: self.mesh.positions().to_vec(),
+            points: self.points,
+            roots: self.roots,
+            tree: self.tree,
+            refined: self.refined,
+            refined_pos: self.refined_pos,
+            owner: self.owner,
+        };
+        finish(parts, faces, stats, patches, input)
+    }
+}
+
+/// What a graph keeps of its construction besides the faces.
+struct Parts {
+    points: Vec<SurfacePoint>,
+    pos: Vec<Vec3>,
+    roots: usize,
+    tree: Vec<u32>,
+    refined: Vec<[u32; 3]>,
+    refined_pos: Vec<Vec3>,
+    owner: Vec<u32>,
+}
+
+/// The flips' view of the input: the mesh, its locator and every point's patch.
+fn flip_surface<'a>(
+    mesh: &'a TriMesh,
+    locator: &'a TriangleLocator,
+    points: &[SurfacePoint],
+    patches: &Patches,
+) -> Surface<'a> {
+    Surface {
+        mesh,
+        locator,
+        point_patch: points
+            .iter()
+            .map(|p| patches.patch[p.triangle as usize])
+            .collect(),
+    }
+}
+
+/// The graph over `faces`: faces in a stable order, the graph mesh, the face planes and
+/// fans for `locate`, and the figures `stats` does not hold yet (from the faces).
+fn finish(
+    parts: Parts,
+    mut faces: Vec<[u32; 3]>,
+    stats: GraphStats,
+    patches: &Patches,
+    input: &[i64],
+) -> Result<SurfaceGraph> {
+    let Parts {
+        points,
+        pos,
+        roots,
+        tree,
+        refined,
+        refined_pos,
+        owner,
+    } = parts;
+    let np = points.len();
+    // A stable order makes the face numbering independent of how the repair went.
+    for f in &mut faces {
+        *f = canonical(*f);
+    }
+    faces.sort_unstable();
+    if faces.is_empty() {
+        // Seen on a fold whose two sides are wound oppositely: no texture could be
+        // evaluated anywhere, so say so here rather than bake nothing.
+        return Err(Error::GraphMesh(
+            "no triangle of the graph survived its repair (is the model wound consistently?)"
+                .into(),
+        ));
+    }
+
+    // Valences and per-component Euler characteristics; the mesh is built meanwhile.
+    let mut in_face = vec![false; np];
+    for t in &faces {
+        for &v in t {
+            in_face[v as usize] = true;
+        }
+    }
+    let ((c, components), graph) = rayon::join(
+        || {
+            let c = census(&faces, None);
+            (
+                c,
+                component_euler(&patches.patch, input, &points, &faces, &in_face),
+            )
+        },
+        || sdf_core::Mesh::from_faces(pos.clone(), faces.clone()),
+    );
+    let graph = graph.map_err(Error::GraphFaces)?;
+    let isolated_points = in_face.iter().filter(|&&x| !x).count();
+    let mut valence_histogram = vec![0usize; 16];
+    for v in 0..np as u32 {
+        let k = graph.neighbors(v).len().min(15);
+        valence_histogram[k] += 1;
+    }
+
+    let stats = GraphStats {
+        isolated_points,
+        faces: faces.len(),
+        edges: c.edges,
+        open_edges: c.open,
+        overloaded_edges: c.overloaded,
+        flipped_edges: c.flipped,
+        components,
+        valence_histogram,
+        ..stats
+    };
+    let planes: Vec<FacePlane> = faces
+        .par_iter()
+        .map(|t| FacePlane::new(t.map(|v| pos[v as usize])).unwrap_or(FacePlane::DEGENERATE))
+        .collect();
+    let mut fan_start = Vec::with_capacity(np + 1);
+    let mut fan_blocks = Vec::with_capacity(np + np / 8);
+    fan_start.push(0);
+    for v in 0..np as u32 {
+        for chunk in graph.vertex_faces(v).chunks(LANES) {
+            fan_blocks.push(PlaneBlock::new(chunk, &planes));
+        }
+        fan_start.push(fan_blocks.len() as u32);
+    }
+    Ok(SurfaceGraph {
+        planes,
+        fan_start,
+        fan_blocks,
+        mesh: graph,
+        points,
+        roots,
+        tree,
+        refined,
+        refined_pos,
+        owner,
+        stats,
+    })
 }
 
 /// Euler characteristic of every patch (`comp`: patch of every triangle) holding points,

@@ -23,7 +23,7 @@ const SAMPLES: usize = 7;
 pub(super) struct Surface<'a> {
     pub(super) mesh: &'a TriMesh,
     pub(super) locator: &'a TriangleLocator,
-    pub(super) point_patch: &'a [u32],
+    pub(super) point_patch: Vec<u32>,
 }
 
 impl Surface<'_> {
@@ -234,7 +234,7 @@ mod tests {
         let surface = Surface {
             mesh: &mesh,
             locator: &locator,
-            point_patch: &[0; 8],
+            point_patch: vec![0; 8],
         };
         (flip_stray_chords(&mut faces, &pos, &surface), faces)
     }

@@ -114,7 +114,7 @@ pub struct ComponentEuler {
 }
 
 /// Figures describing a [`SurfaceGraph`] and its construction.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, Default)]
 pub struct GraphStats {
     /// Number of points (graph vertices).
     pub points: usize,
