@@ -114,21 +114,10 @@ impl SurfaceTexture {
         let locator = TriangleLocator::new(mesh);
         let (graph, spacing) = match spacing {
             None => graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?,
-            Some(spacing) => {
-                let patches = crate::patch::Patches::new(mesh);
-                let input = patches.euler();
-                let points = &relaxation.points;
-                let graph = SurfaceGraph::on_patches(
-                    mesh,
-                    Some(&locator),
-                    points,
-                    &patches,
-                    &input,
-                    spacing,
-                    None,
-                )?;
-                (graph, spacing)
-            }
+            Some(spacing) => (
+                SurfaceGraph::for_spacing(mesh, &locator, &relaxation.points, spacing)?,
+                spacing,
+            ),
         };
         let graphed = start.elapsed();
         let start = Instant::now();
@@ -519,21 +508,10 @@ fn points_for_bad_edges(
 ) -> Vec<SurfacePoint> {
     use rayon::prelude::*;
     let pos = graph.mesh().positions();
-    let mut edges: Vec<(u32, u32)> = graph
-        .mesh()
-        .faces()
-        .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
-        .collect();
-    edges.sort_unstable();
-    edges.dedup();
-    if edges.is_empty() {
+    let Some((edges, median)) = crate::graph::edges_and_median(graph.mesh().faces(), pos) else {
         return Vec::new();
-    }
+    };
     let length = |&(a, b): &(u32, u32)| pos[a as usize].distance(pos[b as usize]);
-    let mut lengths: Vec<f32> = edges.iter().map(length).collect();
-    let mid = lengths.len() / 2;
-    let median = *lengths.select_nth_unstable_by(mid, |a, b| a.total_cmp(b)).1;
     let points = graph.points();
     let patch_of = |v: u32| patch[points[v as usize].triangle as usize];
     let surface_point = |p: Vec3, k: u32| {

@@ -82,19 +82,21 @@ impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
     pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
+        let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
+        SurfaceGraph::for_spacing(mesh, &TriangleLocator::new(mesh), points, spacing)
+    }
+
+    /// [`SurfaceGraph::new`] for points `spacing` apart, with `locator` over `mesh`: the
+    /// graph a texture state rebuilds.
+    pub(crate) fn for_spacing(
+        mesh: &TriMesh,
+        locator: &TriangleLocator,
+        points: &[SurfacePoint],
+        spacing: f32,
+    ) -> Result<SurfaceGraph> {
         let patches = Patches::new(mesh);
         let input = patches.euler();
-        let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-        let locator = TriangleLocator::new(mesh);
-        SurfaceGraph::on_patches(
-            mesh,
-            Some(&locator),
-            points,
-            &patches,
-            &input,
-            spacing,
-            None,
-        )
+        SurfaceGraph::on_patches(mesh, Some(locator), points, &patches, &input, spacing, None)
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics

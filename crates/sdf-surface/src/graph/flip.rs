@@ -59,21 +59,9 @@ impl Surface<'_> {
 /// Worst chords first, in rounds (a new diagonal can still be stray) until none flips or
 /// [`FLIP_ROUNDS`]; the result depends only on the input. Returns the number of flips.
 pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &Surface) -> usize {
-    let mut edges: Vec<(u32, u32)> = faces
-        .iter()
-        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
-        .collect();
-    edges.par_sort_unstable();
-    edges.dedup();
-    if edges.is_empty() {
+    let Some((edges, median)) = super::edges_and_median(faces, pos) else {
         return 0;
-    }
-    let mut lengths: Vec<f32> = edges
-        .iter()
-        .map(|&(a, b)| pos[a as usize].distance(pos[b as usize]))
-        .collect();
-    let mid = lengths.len() / 2;
-    let median = *lengths.select_nth_unstable_by(mid, f32::total_cmp).1;
+    };
     let limit = FLIP_OFF * median;
     let same_patch = |a: u32, b: u32| {
         let k = surface.point_patch[a as usize];

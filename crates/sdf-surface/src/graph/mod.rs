@@ -265,3 +265,25 @@ impl SurfaceGraph {
 fn edge_key(a: u32, b: u32) -> u64 {
     ((a.min(b) as u64) << 32) | a.max(b) as u64
 }
+
+/// The distinct undirected edges of `faces` (sorted, smaller index first) and the median
+/// of their lengths at `pos`; `None` without faces.
+pub(crate) fn edges_and_median(faces: &[[u32; 3]], pos: &[Vec3]) -> Option<(Vec<(u32, u32)>, f32)> {
+    use rayon::prelude::*;
+    let mut edges: Vec<(u32, u32)> = faces
+        .iter()
+        .flat_map(|t| (0..3).map(move |k| (t[k].min(t[(k + 1) % 3]), t[k].max(t[(k + 1) % 3]))))
+        .collect();
+    edges.par_sort_unstable();
+    edges.dedup();
+    if edges.is_empty() {
+        return None;
+    }
+    let mut lengths: Vec<f32> = edges
+        .iter()
+        .map(|&(a, b)| pos[a as usize].distance(pos[b as usize]))
+        .collect();
+    let mid = lengths.len() / 2;
+    let median = *lengths.select_nth_unstable_by(mid, f32::total_cmp).1;
+    Some((edges, median))
+}
