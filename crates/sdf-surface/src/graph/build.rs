@@ -103,7 +103,9 @@ impl SurfaceGraph {
     /// (`input`, from [`Patches::euler`]) already made, for points `spacing` apart (which
     /// sets the refinement and the insertion's reach; `new` takes the hexagonal spacing of
     /// the point count). The fitting rounds build several graphs on one mesh with one
-    /// spacing, so `cache` keeps the refinement to the target edge between them.
+    /// spacing, so `cache` keeps the refinement to the target edge between them, and
+    /// without `flips` (the locator over `mesh` for step 5), which they make only at the end
+    /// ([`SurfaceGraph::with_flipped_chords`]).
     pub(crate) fn on_patches(
         mesh: &TriMesh,
         flips: Option<&TriangleLocator>,
