@@ -12,6 +12,7 @@
 //! |---|---|---|
 //! | points | `points` | [`PointSet`], [`Domain`] |
 //! | mesh | `mesh`, `cells` | [`Mesh`], [`FaceLocator`] |
+//! | connected components | `sets` | [`DisjointSets`] |
 //! | labels | `label` | [`LabelGraph`], [`Labels`] |
 //! | groups, contours, face index | `region` | [`Regions`] |
 //! | field math | `field` | [`Segment`], [`FieldParams`], [`Batch`] |
@@ -49,6 +50,7 @@ mod points;
 mod preset;
 mod region;
 pub mod report;
+mod sets;
 mod simd;
 mod style;
 mod texture;
@@ -66,6 +68,7 @@ pub use maps::{MapSpec, ScalarMap};
 pub use material::{MapParams, Material, MaterialBand};
 pub use mesh::{FaceLocator, Mesh, NO_FACE, barycentric, delaunay};
 pub use points::{Domain, PointSet};
+pub use sets::DisjointSets;
 // The schema types are the types of `PresetSpec`'s public fields, and the limits are the
 // preset format's documented bounds, so both are public too.
 pub use preset::{

@@ -4,6 +4,7 @@
 
 use glam::{Vec2, Vec3};
 use rayon::prelude::*;
+use sdf_core::DisjointSets;
 
 /// Per-vertex MikkTSpace tangents `[x, y, z, w]` (`w`: bitangent sign) for triangles with
 /// `positions`, unit `normals` and `uvs` in glTF's orientation (v down). The tangent follows
@@ -152,31 +153,6 @@ fn parts(
     }
     parts.retain(|p| !p.is_empty());
     parts
-}
-
-/// Union–find over vertex indices; the smaller index is the root, so the sets' shapes do
-/// not depend on the order of the joins beyond their results.
-struct DisjointSets(Vec<u32>);
-
-impl DisjointSets {
-    fn new(n: usize) -> Self {
-        Self((0..n as u32).collect())
-    }
-
-    fn find(&mut self, mut v: u32) -> u32 {
-        while self.0[v as usize] != v {
-            let up = self.0[self.0[v as usize] as usize];
-            self.0[v as usize] = up;
-            v = up;
-        }
-        v
-    }
-
-    fn join(&mut self, a: u32, b: u32) {
-        let (a, b) = (self.find(a), self.find(b));
-        let (low, high) = if a < b { (a, b) } else { (b, a) };
-        self.0[high as usize] = low;
-    }
 }
 
 /// One MikkTSpace run over the whole of its input; the raw tangents, `[0; 4]` for vertices

@@ -174,30 +174,6 @@ enum Shape {
     Kept([u32; 3], f64, Vec3),
 }
 
-/// Disjoint-set forest used to find connected components.
-struct UnionFind(Vec<u32>);
-
-impl UnionFind {
-    fn find(&mut self, mut x: u32) -> u32 {
-        while self.0[x as usize] != x {
-            // Path halving keeps the trees flat without recursion.
-            let parent = self.0[x as usize];
-            self.0[x as usize] = self.0[parent as usize];
-            x = parent;
-        }
-        x
-    }
-
-    fn union(&mut self, a: u32, b: u32) {
-        let (ra, rb) = (self.find(a), self.find(b));
-        if ra != rb {
-            // Attach the larger root to the smaller one so results do not depend on order.
-            let (lo, hi) = if ra < rb { (ra, rb) } else { (rb, ra) };
-            self.0[hi as usize] = lo;
-        }
-    }
-}
-
 impl TriMesh {
     /// Welds, validates and analyses a raw triangle soup.
     ///
@@ -331,7 +307,7 @@ impl TriMesh {
         edges.par_sort_unstable();
 
         let mut adjacency = vec![[NONE; 3]; nt];
-        let mut uf = UnionFind((0..nt as u32).collect());
+        let mut uf = sdf_core::DisjointSets::new(nt);
         let (mut edge_count, mut boundary_edges, mut non_manifold_edges) = (0, 0, 0);
         let mut rim_edges = Vec::new();
         for group in edges.chunk_by(|x, y| x.0 == y.0) {
@@ -351,7 +327,7 @@ impl TriMesh {
                 _ => non_manifold_edges += 1,
             }
             for w in group.windows(2) {
-                uf.union(w[0].1, w[1].1);
+                uf.join(w[0].1, w[1].1);
             }
         }
 

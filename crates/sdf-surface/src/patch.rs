@@ -9,6 +9,7 @@
 //! can no longer leak from one sheet into another through a shared edge or vertex.
 
 use glam::Vec3;
+use sdf_core::DisjointSets;
 
 use crate::mesh::{NONE, TriMesh};
 
@@ -29,20 +30,6 @@ pub(crate) struct Patches {
     pub count: usize,
     /// Area of the mesh.
     pub total_area: f64,
-}
-
-fn find(p: &mut [u32], mut x: u32) -> u32 {
-    while p[x as usize] != x {
-        let up = p[p[x as usize] as usize];
-        p[x as usize] = up;
-        x = up;
-    }
-    x
-}
-
-fn union(p: &mut [u32], a: u32, b: u32) {
-    let (x, y) = (find(p, a), find(p, b));
-    p[x.max(y) as usize] = x.min(y);
 }
 
 #[inline]
@@ -67,17 +54,17 @@ impl Patches {
                 })
             })
             .collect();
-        let mut parent: Vec<u32> = (0..nt as u32).collect();
+        let mut parent = DisjointSets::new(nt);
         for (t, a) in adjacency.iter().enumerate() {
             for &u in a {
                 if u != NONE {
-                    union(&mut parent, t as u32, u);
+                    parent.join(t as u32, u);
                 }
             }
         }
         let mut area = vec![0.0f64; nt];
         for t in 0..nt {
-            area[find(&mut parent, t as u32) as usize] += mesh.areas()[t] as f64;
+            area[parent.find(t as u32) as usize] += mesh.areas()[t] as f64;
         }
         // Open edge sides: (edge, triangle, corner opposite). Groups of three or more are
         // non-manifold edges.
@@ -105,8 +92,8 @@ impl Patches {
             for i in 0..g.len() {
                 for j in i + 1..g.len() {
                     let opposite = forward(&g[i]) != forward(&g[j]);
-                    let a = area[find(&mut parent, g[i].1) as usize]
-                        .min(area[find(&mut parent, g[j].1) as usize]);
+                    let a =
+                        area[parent.find(g[i].1) as usize].min(area[parent.find(g[j].1) as usize]);
                     let score = (opposite, a);
                     if best.is_none_or(|(s, _, _)| score > s) {
                         best = Some((score, i, j));
@@ -117,21 +104,20 @@ impl Patches {
                 let ((_, t, k), (_, u, l)) = (g[i], g[j]);
                 adjacency[t as usize][k as usize] = u;
                 adjacency[u as usize][l as usize] = t;
-                union(&mut parent, t, u);
+                parent.join(t, u);
             }
         }
         // Split every vertex into its fans: triangles around it joined across the edges
         // through it.
         let mut positions = mesh.positions().to_vec();
         let mut triangles = tris.to_vec();
-        let mut local: Vec<u32> = Vec::new();
+        let mut local = DisjointSets::new(0);
         for v in 0..mesh.positions().len() as u32 {
             let star = mesh.vertex_triangles(v);
             if star.len() < 2 {
                 continue;
             }
-            local.clear();
-            local.extend(0..star.len() as u32);
+            local.reset(star.len());
             for (i, &t) in star.iter().enumerate() {
                 let tri = tris[t as usize];
                 for k in 0..3 {
@@ -141,14 +127,14 @@ impl Patches {
                         && tri[k] != v
                         && let Some(j) = star.iter().position(|&s| s == u)
                     {
-                        union(&mut local, i as u32, j as u32);
+                        local.join(i as u32, j as u32);
                     }
                 }
             }
-            let root0 = find(&mut local, 0);
+            let root0 = local.find(0);
             let mut copies: Vec<(u32, u32)> = Vec::new();
             for (i, &t) in star.iter().enumerate() {
-                let r = find(&mut local, i as u32);
+                let r = local.find(i as u32);
                 if r == root0 {
                     continue;
                 }
@@ -172,7 +158,7 @@ impl Patches {
         let mut patch = Vec::with_capacity(nt);
         let mut count = 0u32;
         for t in 0..nt as u32 {
-            let r = find(&mut parent, t) as usize;
+            let r = parent.find(t) as usize;
             if id[r] == NONE {
                 id[r] = count;
                 count += 1;
