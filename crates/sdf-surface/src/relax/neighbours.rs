@@ -36,6 +36,35 @@ struct Rows {
 }
 
 impl Rows {
+    /// Rows `0..n` in parallel, row `i` filled by `fill(i, row)` (appending), in blocks of
+    /// consecutive rows: one buffer per block instead of one allocation per row.
+    fn build(n: usize, fill: impl Fn(usize, &mut Vec<u32>) + Sync) -> Self {
+        const BLOCK: usize = 512;
+        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
+            .into_par_iter()
+            .map(|b| {
+                let rows = b * BLOCK..n.min((b + 1) * BLOCK);
+                let mut ends = Vec::with_capacity(rows.len());
+                let mut items = Vec::with_capacity(32 * rows.len());
+                for i in rows {
+                    fill(i, &mut items);
+                    ends.push(items.len() as u32);
+                }
+                (ends, items)
+            })
+            .collect();
+        let total: usize = blocks.iter().map(|(_, items)| items.len()).sum();
+        let mut offsets = Vec::with_capacity(n + 1);
+        let mut items = Vec::with_capacity(total);
+        offsets.push(0u32);
+        for (ends, block) in blocks {
+            let base = items.len() as u32;
+            offsets.extend(ends.iter().map(|&e| base + e));
+            items.extend_from_slice(&block);
+        }
+        Rows { offsets, items }
+    }
+
     fn new(rows: Vec<Vec<u32>>) -> Self {
         let mut offsets = Vec::with_capacity(rows.len() + 1);
         offsets.push(0u32);
@@ -70,26 +99,19 @@ impl NeighbourLists {
     ) -> Self {
         let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
         let grid = PointGrid::new(&pos, cell);
-        let rows: Vec<Vec<u32>> = (0..pos.len())
-            .into_par_iter()
-            .map(|i| {
-                let p = pos[i];
-                let r = radius_factor * local[i] + skin;
-                let mut row = Vec::with_capacity(32);
-                grid.for_each_candidate_at(p, r, |j, pj| {
-                    if pj.distance_squared(p) < r * r
-                        && j as usize != i
-                        && comp[j as usize] == comp[i]
-                    {
-                        row.push(j);
-                    }
-                });
-                row
-            })
-            .collect();
+        let rows = Rows::build(pos.len(), |i, row| {
+            let p = pos[i];
+            let r = radius_factor * local[i] + skin;
+            grid.for_each_candidate_at(p, r, |j, pj| {
+                if pj.distance_squared(p) < r * r && j as usize != i && comp[j as usize] == comp[i]
+                {
+                    row.push(j);
+                }
+            });
+        });
         let n = pos.len();
         NeighbourLists {
-            rows: Rows::new(rows),
+            rows,
             built_at: pos,
             grid,
             escaped: Vec::new(),

@@ -1,0 +1,57 @@
+//! Times the relaxation alone (`relax_points`, default parameters) on one OBJ and prints a
+//! hash of the relaxed points, so that a change can be checked for the same output and timed
+//! on a noisy machine: `cargo run --release -p sdf-surface --example relax_only --
+//! MODEL.obj POINTS [RUNS]` prints the best and the median of RUNS (default 5).
+
+use std::hash::{DefaultHasher, Hash, Hasher};
+
+#[path = "../tests/common/mod.rs"]
+mod common;
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let (Some(path), Some(count)) = (
+        args.first(),
+        args.get(1).and_then(|c| c.parse::<usize>().ok()),
+    ) else {
+        eprintln!("usage: relax_only MODEL.obj POINTS [RUNS]");
+        std::process::exit(2);
+    };
+    let runs: usize = args.get(2).and_then(|r| r.parse().ok()).unwrap_or(5).max(1);
+    let Some((positions, triangles)) = common::load_obj(std::path::Path::new(path)) else {
+        eprintln!("{path}: not found");
+        std::process::exit(1);
+    };
+    let mesh = match sdf_surface::TriMesh::new(&positions, &triangles) {
+        Ok(mesh) => mesh,
+        Err(e) => {
+            eprintln!("{path}: {e}");
+            std::process::exit(1);
+        }
+    };
+    let params = sdf_surface::RelaxParams::with_count(count);
+    let mut times = Vec::with_capacity(runs);
+    let mut hash = 0;
+    for _ in 0..runs {
+        let start = std::time::Instant::now();
+        let relaxed = match sdf_surface::relax_points(&mesh, &params) {
+            Ok(r) => r,
+            Err(e) => {
+                eprintln!("{path}: {e}");
+                std::process::exit(1);
+            }
+        };
+        times.push(start.elapsed().as_secs_f64());
+        let mut h = DefaultHasher::new();
+        for p in &relaxed.points {
+            (p.triangle, p.bary.map(f32::to_bits)).hash(&mut h);
+        }
+        hash = h.finish();
+    }
+    times.sort_by(f64::total_cmp);
+    println!(
+        "{path}: {count} points, relaxation best {:.3} s, median {:.3} s of {runs}; points hash {hash:016x}",
+        times[0],
+        times[runs / 2]
+    );
+}
