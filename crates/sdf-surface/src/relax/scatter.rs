@@ -226,6 +226,11 @@ pub(super) fn scatter<'a>(
 /// sample sets"): repeatedly removes the candidate most crowded by its neighbours until every
 /// component holds its share. This gives a blue-noise start without the clumps and holes of
 /// plain random scattering, so the relaxation needs far fewer iterations.
+///
+/// The candidates come in random order. Their neighbour rows, weights and flags are kept in
+/// space order (rank `s` of candidate `order[s]`), so that a removal's updates of its
+/// neighbours touch nearby memory; the rows list neighbours in the grid's visiting order
+/// and the heap breaks ties by candidate index, so the result is that of index order.
 fn eliminate(
     mesh: &TriMesh,
     candidates: Vec<SurfacePoint>,
@@ -246,40 +251,31 @@ fn eliminate(
     let radius: Vec<f32> = local.at_all(&pos);
     let r_max = radius.iter().copied().fold(0.0, f32::max);
     let grid = PointGrid::new(&pos, spacing);
-    // Neighbour lists once (symmetric radius), reused for the weight updates. Queried in
-    // space order (candidates come in random order, and each query reads its neighbours'
-    // data), then put back in index order: each list is the same either way.
     let order = spatial_order(&pos, spacing);
-    let in_order: Vec<Vec<(u32, f32)>> = order
-        .par_iter()
-        .map(|&i| {
-            let i = i as usize;
-            let mut list = Vec::new();
-            let reach = 0.5 * (radius[i] + r_max);
-            grid.for_each_candidate_at(pos[i], reach, |j, pj| {
-                let j = j as usize;
-                // The distance first: it rejects most candidates from the grid's own data.
-                let d = pos[i].distance(pj);
-                if d >= reach || j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF
-                {
-                    return;
-                }
-                let r = 0.5 * (radius[i] + radius[j]);
-                if d < r {
-                    // Yuksel's weight (1 − d/r)^8: steep, so the closest pairs dominate.
-                    list.push((j as u32, (1.0 - d / r).powi(8)));
-                }
-            });
-            list
-        })
-        .collect();
-    let mut neighbours: Vec<Vec<(u32, f32)>> = vec![Vec::new(); m];
-    for (&i, list) in order.iter().zip(in_order) {
-        neighbours[i as usize] = list;
+    let mut rank = vec![0u32; m];
+    for (s, &i) in order.iter().enumerate() {
+        rank[i as usize] = s as u32;
     }
-    let mut weight: Vec<f32> = neighbours
-        .iter()
-        .map(|l| l.iter().map(|&(_, w)| w).sum())
+    // Neighbour rows once (symmetric radius), reused for the weight updates: row `s` holds
+    // candidate `order[s]`'s neighbours as ranks, with their weights.
+    let rows = WeightedRows::build(&order, |i, row| {
+        let reach = 0.5 * (radius[i] + r_max);
+        grid.for_each_candidate_at(pos[i], reach, |j, pj| {
+            let j = j as usize;
+            // The distance first: it rejects most candidates from the grid's own data.
+            let d = pos[i].distance(pj);
+            if d >= reach || j == i || comp[j] != comp[i] || nrm[i].dot(nrm[j]) <= FACING_CUTOFF {
+                return;
+            }
+            let r = 0.5 * (radius[i] + radius[j]);
+            if d < r {
+                // Yuksel's weight (1 − d/r)^8: steep, so the closest pairs dominate.
+                row.push((rank[j], (1.0 - d / r).powi(8)));
+            }
+        });
+    });
+    let mut weight: Vec<f32> = (0..m)
+        .map(|s| rows.row(s).iter().map(|&(_, w)| w).sum())
         .collect();
     let mut remaining: Vec<usize> = vec![0; counts.len()];
     for &c in &comp {
@@ -290,31 +286,77 @@ fn eliminate(
     // fall, so an entry is updated lazily: one whose weight fell since it went in comes back
     // with its new key when it reaches the top. The top entry that is up to date is then the
     // most crowded candidate, as with an exact decrease-key heap, at a fraction of the cost.
-    let key = |w: f32, i: usize| ((w + 0.0).to_bits() as u64) << 32 | (u32::MAX - i as u32) as u64;
-    let mut heap: BinaryHeap<u64> = weight.iter().enumerate().map(|(i, &w)| key(w, i)).collect();
+    // Keys are distinct (the index is in them), so the order of pops is that of the keys.
+    let key = |w: f32, i: u32| ((w + 0.0).to_bits() as u64) << 32 | (u32::MAX - i) as u64;
+    let mut heap: BinaryHeap<u64> = order
+        .iter()
+        .zip(&weight)
+        .map(|(&i, &w)| key(w, i))
+        .collect();
     while let Some(k) = heap.pop() {
-        let i = (u32::MAX - k as u32) as usize;
-        if k >> 32 != (weight[i] + 0.0).to_bits() as u64 {
-            heap.push(key(weight[i], i));
+        let i = u32::MAX - k as u32;
+        let s = rank[i as usize] as usize;
+        if k >> 32 != (weight[s] + 0.0).to_bits() as u64 {
+            heap.push(key(weight[s], i));
             continue;
         }
-        let c = comp[i] as usize;
+        let c = comp[i as usize] as usize;
         if remaining[c] <= counts[c] {
             // This component is done; the candidate stays.
             continue;
         }
-        removed[i] = true;
+        removed[s] = true;
         remaining[c] -= 1;
-        for &(j, wj) in &neighbours[i] {
-            let j = j as usize;
-            if !removed[j] {
-                weight[j] = (weight[j] - wj).max(0.0);
+        for &(t, wt) in rows.row(s) {
+            let t = t as usize;
+            if !removed[t] {
+                weight[t] = (weight[t] - wt).max(0.0);
             }
         }
     }
     candidates
         .into_iter()
-        .zip(removed)
-        .filter_map(|(p, r)| (!r).then_some(p))
+        .zip(&rank)
+        .filter_map(|(p, &s)| (!removed[s as usize]).then_some(p))
         .collect()
+}
+
+/// Compressed rows of (neighbour, weight): row `s` is `items[offsets[s]..offsets[s + 1]]`.
+struct WeightedRows {
+    offsets: Vec<u32>,
+    items: Vec<(u32, f32)>,
+}
+
+impl WeightedRows {
+    /// Row `s` filled by `fill(order[s], row)`, in parallel blocks of rows (one buffer per
+    /// block rather than one allocation per row).
+    fn build(order: &[u32], fill: impl Fn(usize, &mut Vec<(u32, f32)>) + Sync) -> Self {
+        const BLOCK: usize = 1024;
+        let blocks: Vec<(Vec<u32>, Vec<(u32, f32)>)> = order
+            .par_chunks(BLOCK)
+            .map(|block| {
+                let mut ends = Vec::with_capacity(block.len());
+                let mut items = Vec::with_capacity(16 * block.len());
+                for &i in block {
+                    fill(i as usize, &mut items);
+                    ends.push(items.len() as u32);
+                }
+                (ends, items)
+            })
+            .collect();
+        let mut offsets = Vec::with_capacity(order.len() + 1);
+        let mut items = Vec::with_capacity(blocks.iter().map(|b| b.1.len()).sum());
+        offsets.push(0);
+        for (ends, block) in blocks {
+            let base = items.len() as u32;
+            offsets.extend(ends.iter().map(|&e| base + e));
+            items.extend_from_slice(&block);
+        }
+        Self { offsets, items }
+    }
+
+    #[inline]
+    fn row(&self, s: usize) -> &[(u32, f32)] {
+        &self.items[self.offsets[s] as usize..self.offsets[s + 1] as usize]
+    }
 }
