@@ -12,7 +12,7 @@ use crate::surface::{
 };
 
 use super::PolishParams;
-use super::probe::{Probe, SurfaceProbes, probes_around};
+use super::probe::{Probe, Probes, SurfaceProbes, probes_around};
 
 /// The points' positions, smooth normals and components, kept up to date as the polish
 /// moves points one by one (a round moves a few dozen of twenty thousand), and the points
@@ -245,17 +245,18 @@ fn fill_holes(
     points: &mut [SurfacePoint],
     cloud: &mut Cloud,
     spacing: f32,
-    probes: &[Probe],
+    probes: &Probes,
     tuning: &PolishParams,
 ) -> (f32, Option<SurfacePoint>, Vec<SurfacePoint>) {
     let fixed = cloud.fixed;
     let (pn, pos, comp) = (&cloud.pn, &cloud.pos, &cloud.comp);
     let grid = PointGrid::new(pos, spacing);
     let limit = tuning.fill_above * spacing;
-    let holes: Vec<(usize, f32)> = probes
-        .par_iter()
-        .enumerate()
-        .filter_map(|(k, &(x, c, n, _))| {
+    let holes: Vec<(usize, f32, Probe)> = (0..probes.len())
+        .into_par_iter()
+        .filter_map(|k| {
+            let probe = probes.get(mesh, k);
+            let (x, c, n, _) = probe;
             // Nearly every probe has a point well within the limit: look for one first.
             let covered = grid.any_candidate_at(x, limit, |j, pj| {
                 let j = j as usize;
@@ -283,13 +284,13 @@ fn fill_holes(
                 }
             });
             let radius = if facing < cap * cap { facing } else { any }.sqrt();
-            (radius > limit).then_some((k, radius))
+            (radius > limit).then_some((k, radius, probe))
         })
         .collect();
     // The largest hole (lowest probe index on ties) and where it is.
-    let (worst, worst_at) = holes.iter().fold((0.0, None), |(w, at), &(k, r)| {
+    let (worst, worst_at) = holes.iter().fold((0.0, None), |(w, at), &(_, r, probe)| {
         if r > w {
-            (r, Some(probes[k].3))
+            (r, Some(probe.3))
         } else {
             (w, at)
         }
@@ -298,16 +299,16 @@ fn fill_holes(
         return (worst, worst_at, Vec::new());
     }
     // For every point on the rim of a hole: the largest hole (lowest probe index on ties).
-    let mut best: Vec<Option<(f32, usize)>> = vec![None; points.len()];
-    for &(k, radius) in &holes {
-        let (x, c, _, _) = probes[k];
+    // (excess, probe index, hole index)
+    let mut best: Vec<Option<(f32, usize, usize)>> = vec![None; points.len()];
+    for (h, &(k, radius, (x, c, _, _))) in holes.iter().enumerate() {
         let reach = radius + 0.05 * spacing;
         grid.for_each_candidate(x, reach, |j| {
             let j = j as usize;
             if j >= fixed && comp[j] == c && pos[j].distance(x) < reach {
                 let excess = radius - limit;
-                if best[j].is_none_or(|(e, kk)| excess > e || (excess == e && k < kk)) {
-                    best[j] = Some((excess, k));
+                if best[j].is_none_or(|(e, kk, _)| excess > e || (excess == e && k < kk)) {
+                    best[j] = Some((excess, k, h));
                 }
             }
         });
@@ -316,7 +317,7 @@ fn fill_holes(
         .iter()
         .enumerate()
         .filter_map(|(j, b)| {
-            b.map(|(excess, k)| (j, (probes[k].0 - pos[j]).normalize_or_zero() * excess))
+            b.map(|(excess, _, h)| (j, (holes[h].2.0 - pos[j]).normalize_or_zero() * excess))
         })
         .collect();
     (

@@ -48,7 +48,7 @@ impl SurfaceProbes {
     }
 
     /// Fresh random surface samples, then the vertex probes.
-    pub(super) fn draw(&self, mesh: &TriMesh, seed: u64) -> Vec<Probe> {
+    pub(super) fn draw(&self, mesh: &TriMesh, seed: u64) -> Probes<'_> {
         let sampler = &self.sampler;
         let count = (sampler.area() * self.per_area).ceil() as usize;
         let rng = Pcg64Mcg::seed_from_u64(seed ^ 0x686f_6c65_7072_6f62);
@@ -79,12 +79,33 @@ impl SurfaceProbes {
             places[start[p.triangle as usize]] = p;
             start[p.triangle as usize] += 1;
         }
-        let mut probes: Vec<Probe> = places
-            .par_iter()
-            .map(|p| probe(mesh, p.triangle, p.bary))
-            .collect();
-        probes.extend_from_slice(&self.vertices);
-        probes
+        Probes {
+            places,
+            vertices: &self.vertices,
+        }
+    }
+}
+
+/// A round's probes: places on the surface, whose probes are made as they are examined (a
+/// whole-surface round has two dozen per point, most of them covered at once, so keeping
+/// them all would cost more memory traffic than making them), then the vertex probes.
+pub(super) struct Probes<'a> {
+    places: Vec<SurfacePoint>,
+    vertices: &'a [Probe],
+}
+
+impl Probes<'_> {
+    pub(super) fn len(&self) -> usize {
+        self.places.len() + self.vertices.len()
+    }
+
+    /// Probe `k`.
+    #[inline]
+    pub(super) fn get(&self, mesh: &TriMesh, k: usize) -> Probe {
+        match self.places.get(k) {
+            Some(p) => probe(mesh, p.triangle, p.bary),
+            None => self.vertices[k - self.places.len()],
+        }
     }
 }
 
@@ -96,12 +117,12 @@ pub(super) fn probes_around(
     per_centre: usize,
     radius: f32,
     seed: u64,
-) -> Vec<Probe> {
+) -> Probes<'static> {
     let mut rng = Pcg64Mcg::seed_from_u64(seed ^ 0x6172_6f75_6e64);
     let offsets: Vec<[f32; 2]> = (0..centres.len() * per_centre)
         .map(|_| [rng.random::<f32>(), rng.random::<f32>()])
         .collect();
-    offsets
+    let places = offsets
         .par_chunks(per_centre)
         .zip(centres)
         .flat_map_iter(|(offsets, c)| {
@@ -112,11 +133,15 @@ pub(super) fn probes_around(
             offsets.iter().map(move |&[r, phi]| {
                 let (sin, cos) = (std::f32::consts::TAU * phi).sin_cos();
                 let disp = (u * cos + v * sin) * (radius * r.sqrt());
-                let (t, bary) = walk(mesh, c.triangle, c.bary, disp);
-                probe(mesh, t, bary)
+                let (triangle, bary) = walk(mesh, c.triangle, c.bary, disp);
+                SurfacePoint { triangle, bary }
             })
         })
-        .collect()
+        .collect();
+    Probes {
+        places,
+        vertices: &[],
+    }
 }
 
 /// The probe at a surface point.
