@@ -6,6 +6,8 @@ use rayon::prelude::*;
 
 use crate::grid::PointGrid;
 
+use super::rows::Rows;
+
 /// Per-point neighbour lists in compressed rows, and the positions they were built at.
 ///
 /// Between rebuilds, points that have moved more than half the skin ("escaped", typically a
@@ -15,7 +17,7 @@ use crate::grid::PointGrid;
 /// less than half the skin were within the radius plus the skin at the build.
 pub(super) struct NeighbourLists {
     /// Each point's candidates at the build.
-    rows: Rows,
+    rows: Rows<u32>,
     built_at: Vec<Vec3>,
     /// Grid over `built_at`.
     grid: PointGrid,
@@ -23,64 +25,9 @@ pub(super) struct NeighbourLists {
     escaped: Vec<u32>,
     escape_slot: Vec<u32>,
     /// Rows of the escaped points (in `escaped` order), searched at their current positions.
-    fresh: Rows,
+    fresh: Rows<u32>,
     /// For every point that has not escaped: the escaped points near it.
-    extra: Rows,
-}
-
-/// Compressed rows: row `i` is `items[offsets[i]..offsets[i + 1]]`.
-#[derive(Default)]
-struct Rows {
-    offsets: Vec<u32>,
-    items: Vec<u32>,
-}
-
-impl Rows {
-    /// Rows `0..n` in parallel, row `i` filled by `fill(i, row)` (appending), in blocks of
-    /// consecutive rows: one buffer per block instead of one allocation per row.
-    fn build(n: usize, fill: impl Fn(usize, &mut Vec<u32>) + Sync) -> Self {
-        const BLOCK: usize = 512;
-        let blocks: Vec<(Vec<u32>, Vec<u32>)> = (0..n.div_ceil(BLOCK))
-            .into_par_iter()
-            .map(|b| {
-                let rows = b * BLOCK..n.min((b + 1) * BLOCK);
-                let mut ends = Vec::with_capacity(rows.len());
-                let mut items = Vec::with_capacity(32 * rows.len());
-                for i in rows {
-                    fill(i, &mut items);
-                    ends.push(items.len() as u32);
-                }
-                (ends, items)
-            })
-            .collect();
-        let total: usize = blocks.iter().map(|(_, items)| items.len()).sum();
-        let mut offsets = Vec::with_capacity(n + 1);
-        let mut items = Vec::with_capacity(total);
-        offsets.push(0u32);
-        for (ends, block) in blocks {
-            let base = items.len() as u32;
-            offsets.extend(ends.iter().map(|&e| base + e));
-            items.extend_from_slice(&block);
-        }
-        Rows { offsets, items }
-    }
-
-    fn new(rows: Vec<Vec<u32>>) -> Self {
-        let mut offsets = Vec::with_capacity(rows.len() + 1);
-        offsets.push(0u32);
-        for row in &rows {
-            offsets.push(offsets[offsets.len() - 1] + row.len() as u32);
-        }
-        Rows {
-            offsets,
-            items: rows.into_iter().flatten().collect(),
-        }
-    }
-
-    #[inline]
-    fn row(&self, i: usize) -> &[u32] {
-        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
-    }
+    extra: Rows<u32>,
 }
 
 /// Not escaped (see [`NeighbourLists`]).
@@ -99,7 +46,8 @@ impl NeighbourLists {
     ) -> Self {
         let pos: Vec<Vec3> = pn.iter().map(|&[p, _]| p).collect();
         let grid = PointGrid::new(&pos, cell);
-        let rows = Rows::build(pos.len(), |i, row| {
+        let index: Vec<usize> = (0..pos.len()).collect();
+        let rows = Rows::build(&index, |i, row| {
             let p = pos[i];
             let r = radius_factor * local[i] + skin;
             grid.for_each_candidate_at(p, r, |j, pj| {

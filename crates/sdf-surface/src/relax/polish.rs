@@ -289,11 +289,7 @@ fn fill_holes(
         .collect();
     // The largest hole (lowest probe index on ties) and where it is.
     let (worst, worst_at) = holes.iter().fold((0.0, None), |(w, at), &(_, r, probe)| {
-        if r > w {
-            (r, Some(probe.3))
-        } else {
-            (w, at)
-        }
+        if r > w { (r, Some(probe.3)) } else { (w, at) }
     });
     if holes.is_empty() {
         return (worst, worst_at, Vec::new());

@@ -15,6 +15,7 @@ use crate::rim::rim_points;
 use crate::sample::{AreaSampler, hexagonal_count, hexagonal_spacing};
 use crate::surface::{FACING_CUTOFF, SurfacePoint, position, positions_normals};
 
+use super::rows::Rows;
 use super::{PointTarget, RelaxParams};
 
 /// Per-triangle weighted areas (area × clamped density at the centroid) and the density
@@ -258,7 +259,8 @@ fn eliminate(
     }
     // Neighbour rows once (symmetric radius), reused for the weight updates: row `s` holds
     // candidate `order[s]`'s neighbours as ranks, with their weights.
-    let rows = WeightedRows::build(&order, |i, row| {
+    let rows = Rows::build(&order, |i, row: &mut Vec<(u32, f32)>| {
+        let i = i as usize;
         let reach = 0.5 * (radius[i] + r_max);
         grid.for_each_candidate_at(pos[i], reach, |j, pj| {
             let j = j as usize;
@@ -319,44 +321,4 @@ fn eliminate(
         .zip(&rank)
         .filter_map(|(p, &s)| (!removed[s as usize]).then_some(p))
         .collect()
-}
-
-/// Compressed rows of (neighbour, weight): row `s` is `items[offsets[s]..offsets[s + 1]]`.
-struct WeightedRows {
-    offsets: Vec<u32>,
-    items: Vec<(u32, f32)>,
-}
-
-impl WeightedRows {
-    /// Row `s` filled by `fill(order[s], row)`, in parallel blocks of rows (one buffer per
-    /// block rather than one allocation per row).
-    fn build(order: &[u32], fill: impl Fn(usize, &mut Vec<(u32, f32)>) + Sync) -> Self {
-        const BLOCK: usize = 1024;
-        let blocks: Vec<(Vec<u32>, Vec<(u32, f32)>)> = order
-            .par_chunks(BLOCK)
-            .map(|block| {
-                let mut ends = Vec::with_capacity(block.len());
-                let mut items = Vec::with_capacity(16 * block.len());
-                for &i in block {
-                    fill(i as usize, &mut items);
-                    ends.push(items.len() as u32);
-                }
-                (ends, items)
-            })
-            .collect();
-        let mut offsets = Vec::with_capacity(order.len() + 1);
-        let mut items = Vec::with_capacity(blocks.iter().map(|b| b.1.len()).sum());
-        offsets.push(0);
-        for (ends, block) in blocks {
-            let base = items.len() as u32;
-            offsets.extend(ends.iter().map(|&e| base + e));
-            items.extend_from_slice(&block);
-        }
-        Self { offsets, items }
-    }
-
-    #[inline]
-    fn row(&self, s: usize) -> &[(u32, f32)] {
-        &self.items[self.offsets[s] as usize..self.offsets[s + 1] as usize]
-    }
 }

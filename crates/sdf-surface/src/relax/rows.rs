@@ -1,0 +1,71 @@
+//! Compressed rows (a list of lists in one buffer), built in parallel: the neighbour rows
+//! of the repulsion and of sample elimination.
+
+use rayon::prelude::*;
+
+/// Compressed rows: row `i` is `items[offsets[i]..offsets[i + 1]]`.
+pub(super) struct Rows<T> {
+    pub(super) offsets: Vec<u32>,
+    pub(super) items: Vec<T>,
+}
+
+impl<T> Default for Rows<T> {
+    fn default() -> Self {
+        Self {
+            offsets: Vec::new(),
+            items: Vec::new(),
+        }
+    }
+}
+
+impl<T: Copy + Send + Sync> Rows<T> {
+    /// Row `k` filled by `fill(keys[k], row)` (appending), in parallel blocks of consecutive
+    /// rows: one buffer per block instead of one allocation per row.
+    pub(super) fn build<K: Copy + Sync>(keys: &[K], fill: impl Fn(K, &mut Vec<T>) + Sync) -> Self {
+        const BLOCK: usize = 512;
+        let blocks: Vec<Rows<T>> = keys
+            .par_chunks(BLOCK)
+            .map(|block| {
+                let mut part = Rows {
+                    offsets: Vec::with_capacity(block.len()),
+                    items: Vec::with_capacity(16 * block.len()),
+                };
+                for &key in block {
+                    fill(key, &mut part.items);
+                    part.offsets.push(part.items.len() as u32);
+                }
+                part
+            })
+            .collect();
+        let mut rows = Rows {
+            offsets: Vec::with_capacity(keys.len() + 1),
+            items: Vec::with_capacity(blocks.iter().map(|b| b.items.len()).sum()),
+        };
+        rows.offsets.push(0);
+        for part in blocks {
+            let base = rows.items.len() as u32;
+            rows.offsets.extend(part.offsets.iter().map(|&e| base + e));
+            rows.items.extend_from_slice(&part.items);
+        }
+        rows
+    }
+
+    /// The rows given one by one.
+    pub(super) fn new(rows: Vec<Vec<T>>) -> Self {
+        let mut offsets = Vec::with_capacity(rows.len() + 1);
+        offsets.push(0u32);
+        for row in &rows {
+            offsets.push(offsets[offsets.len() - 1] + row.len() as u32);
+        }
+        Rows {
+            offsets,
+            items: rows.into_iter().flatten().collect(),
+        }
+    }
+
+    /// Row `i`.
+    #[inline]
+    pub(super) fn row(&self, i: usize) -> &[T] {
+        &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
+    }
+}
