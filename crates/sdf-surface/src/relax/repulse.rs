@@ -307,7 +307,10 @@ fn relocate_crowded(
         let sampler = &samplers[components[points[i].triangle as usize] as usize];
         candidates.extend((0..candidates_per).map(|_| sampler.sample_folded(&mut rng)));
     }
-    // Every candidate's distance to the nearest point other than the one that would move.
+    // Every candidate's distance to the nearest point other than the one that would move,
+    // on a grid of spacing-sized cells: the nearest point is usually within one, so a
+    // search looks at about a quarter of the points of one on the coarse grid above.
+    let grid = PointGrid::new(&pos, spacing);
     let clearance: Vec<(Vec3, f32)> = candidates
         .par_iter()
         .enumerate()
