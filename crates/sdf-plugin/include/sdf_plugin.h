@@ -145,6 +145,17 @@ uint32_t sdf_abi_version(void);
 struct SdfTexture *sdf_texture_load(const char *path);
 
 /**
+ * A warning for the user when the texture state was baked with other pattern steps than
+ * this library's (an older or newer sdf-bake): the pattern can then differ slightly from
+ * the baked texture. NULL when there is none (or for a NULL texture). The string belongs
+ * to the texture: valid until sdf_texture_free, not to be freed.
+ *
+ * # Safety
+ * `texture` must be NULL or come from `sdf_texture_load`.
+ */
+const char *sdf_texture_note(const struct SdfTexture *texture);
+
+/**
  * Frees a texture from sdf_texture_load (NULL is ignored). Meshes made from it stay valid.
  *
  * # Safety

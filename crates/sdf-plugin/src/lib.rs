@@ -35,6 +35,8 @@ pub use abi::SDF_ABI_VERSION;
 /// A loaded texture (opaque). Immutable: evaluate from any number of threads at once.
 pub struct SdfTexture {
     surface: Arc<SurfaceTexture>,
+    /// The texture's state note (see sdf_texture_note), NUL-terminated.
+    note: Option<CString>,
 }
 
 /// A renderer's triangles matched to a texture's surface (opaque), for evaluating by
@@ -158,6 +160,9 @@ pub unsafe extern "C" fn sdf_texture_load(path: *const c_char) -> *mut SdfTextur
     };
     match catch_unwind(|| SurfaceTexture::load_state(Path::new(path))) {
         Ok(Ok(texture)) => Box::into_raw(Box::new(SdfTexture {
+            note: texture
+                .state_note()
+                .map(|n| CString::new(n.replace('\0', " ")).expect("no interior NUL")),
             surface: Arc::new(texture),
         })),
         Ok(Err(e)) => {
@@ -169,6 +174,24 @@ pub unsafe extern "C" fn sdf_texture_load(path: *const c_char) -> *mut SdfTextur
             std::ptr::null_mut()
         }
     }
+}
+
+/// A warning for the user when the texture state was baked with other pattern steps than
+/// this library's (an older or newer sdf-bake): the pattern can then differ slightly from
+/// the baked texture. NULL when there is none (or for a NULL texture). The string belongs
+/// to the texture: valid until sdf_texture_free, not to be freed.
+///
+/// # Safety
+/// `texture` must be NULL or come from `sdf_texture_load`.
+#[unsafe(no_mangle)]
+pub unsafe extern "C" fn sdf_texture_note(texture: *const SdfTexture) -> *const c_char {
+    if texture.is_null() {
+        return std::ptr::null();
+    }
+    // SAFETY: checked non-NULL; the caller guarantees a live texture.
+    unsafe { &(*texture).note }
+        .as_ref()
+        .map_or(std::ptr::null(), |n| n.as_ptr())
 }
 
 /// Frees a texture from sdf_texture_load (NULL is ignored). Meshes made from it stay valid.

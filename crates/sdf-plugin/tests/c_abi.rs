@@ -249,6 +249,7 @@ fn hostile_states_are_refused_without_hurting_the_host() {
         triangles: vec![[0, 1, 2]],
         points: vec![],
         spacing: None,
+        revision: None,
     };
     // 100 000 points on one triangle ran for minutes; now it loads or is refused, in seconds.
     let crowded = sdf_surface::TextureState {
@@ -298,6 +299,46 @@ fn hostile_states_are_refused_without_hurting_the_host() {
 
 /// `sdf_texture_check_model` reads the model with the tools' reader: the model a state was
 /// made from fits, a moved copy does not, and an unreadable file is an error.
+/// A state baked before pattern revisions were recorded loads with a note; one baked now
+/// loads without.
+#[test]
+fn older_states_load_with_a_note() {
+    let dir = tempfile::tempdir().unwrap();
+    let preset = sdf_core::Preset::builtin("leopard").unwrap();
+    let options = SurfaceOptions {
+        seed: 1,
+        points: Some(200),
+        spacing: None,
+    };
+    let mesh = test_shapes::icosphere(1.0, 2).weld().unwrap();
+    let texture = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
+    let now = texture.state(&preset);
+    let before = sdf_surface::TextureState {
+        revision: None,
+        ..now.clone()
+    };
+    for (state, noted) in [(now, false), (before, true)] {
+        let path = dir.path().join("ball.sdfstate");
+        std::fs::write(&path, state.to_bytes()).unwrap();
+        let c = std::ffi::CString::new(path.to_str().unwrap()).unwrap();
+        // SAFETY: a NUL-terminated path; the note is read before the texture is freed.
+        unsafe {
+            let t = sdf_plugin::sdf_texture_load(c.as_ptr());
+            assert!(!t.is_null());
+            let note = sdf_plugin::sdf_texture_note(t);
+            assert_eq!(!note.is_null(), noted);
+            if noted {
+                let text = std::ffi::CStr::from_ptr(note)
+                    .to_string_lossy()
+                    .into_owned();
+                assert!(text.contains("pattern revision"), "{text}");
+            }
+            sdf_plugin::sdf_texture_free(t);
+            assert!(sdf_plugin::sdf_texture_note(std::ptr::null()).is_null());
+        }
+    }
+}
+
 #[test]
 fn the_model_check_tells_the_right_model() {
     let dir = tempfile::tempdir().unwrap();

@@ -277,6 +277,14 @@ impl Texture {
                 Ok((texture, state.preset_name))
             })
             .map_err(sdf_error)?;
+        // A state baked with other pattern steps still loads; the user is told (a
+        // `UserWarning`, which the caller may filter or turn into an error).
+        if let Some(note) = inner.state_note() {
+            let message = std::ffi::CString::new(format!("{}: {note}", path.display()))
+                .map_err(|e| PyValueError::new_err(e.to_string()))?;
+            let category = py.get_type::<pyo3::exceptions::PyUserWarning>();
+            PyErr::warn(py, &category, &message, 1)?;
+        }
         Ok(Texture {
             inner: Arc::new(inner),
             preset,
@@ -287,6 +295,13 @@ impl Texture {
     #[getter]
     fn preset(&self) -> &str {
         &self.preset
+    }
+
+    /// Why the pattern evaluated here can differ slightly from the baked texture (the state
+    /// was baked with other pattern steps than this build's), or `None`.
+    #[getter]
+    fn note(&self) -> Option<&str> {
+        self.inner.state_note()
     }
 
     /// The welded surface's vertex positions (V×3 float32, world space).

@@ -124,6 +124,22 @@ def texture(pebble):
     return sdf.Texture.load(str(pebble["state"]))
 
 
+def test_older_states_load_with_a_note(texture, pebble, tmp_path):
+    # A format-2 file is a format-3 one without its last field (the pattern revision,
+    # postcard's Some(2) = 2 bytes), under version 2.
+    assert texture.note is None
+    data = bytearray(pebble["state"].read_bytes())
+    assert data[:8] == b"SDFSTATE" and data[8:12] == (3).to_bytes(4, "little")
+    assert data[-2:] == bytes([1, 2])
+    old = tmp_path / "old.sdfstate"
+    old.write_bytes(data[:8] + (2).to_bytes(4, "little") + data[12:-2])
+    with pytest.warns(UserWarning, match="revision"):
+        t = sdf.Texture.load(str(old))
+    assert t.note is not None and "revision" in t.note
+    p = texture.positions[:200]
+    assert np.array_equal(t.evaluate(p)["label"], texture.evaluate(p)["label"])
+
+
 def test_evaluate(texture):
     p = texture.positions
     assert p.ndim == 2 and p.shape[1] == 3

@@ -6,7 +6,13 @@
 //! fields) is deterministic, so [`SurfaceTexture::from_state`](crate::SurfaceTexture::from_state)
 //! rebuilds the very texture that was baked. Layout: the 8 bytes `SDFSTATE`, a little-endian
 //! `u32` format version, then the [`TextureState`] fields encoded with `postcard`.
-//! Version 1 files (without [`TextureState::spacing`]) are still read.
+//! Version 1 files (without [`TextureState::spacing`]) and version 2 files (without
+//! [`TextureState::revision`]) are still read.
+//!
+//! A state stores points, not the graph: a build whose graph or pattern steps differ from
+//! the baking build's evaluates the same state slightly differently where they differ. The
+//! state records the [`PATTERN_REVISION`] it was baked with, and
+//! [`TextureState::revision_note`] says when the reading build's differs.
 
 use crate::error::{Error, Result};
 use serde::{Deserialize, Serialize};
@@ -14,8 +20,15 @@ use std::path::Path;
 
 const MAGIC: &[u8; 8] = b"SDFSTATE";
 /// Format version; bumped whenever the fields or their meaning change. 2 added
-/// [`TextureState::spacing`].
-pub const STATE_VERSION: u32 = 2;
+/// [`TextureState::spacing`], 3 [`TextureState::revision`].
+pub const STATE_VERSION: u32 = 3;
+
+/// Revision of the deterministic steps from a state's points to its pattern (surface graph,
+/// labels, regions, fields), bumped whenever a change makes the same state evaluate
+/// differently, so that a build can tell a state baked with other steps. 1: everything
+/// before revisions were recorded (format 1 and 2 files); 2: graph edges whose chords leave
+/// the surface are flipped (2026-12-24).
+pub const PATTERN_REVISION: u32 = 2;
 
 /// Most points a texture state may hold (what `sdf-bake --points` allows).
 pub const MAX_POINTS: usize = 1_000_000;
@@ -47,6 +60,21 @@ pub struct TextureState {
     /// and drops points, but builds every graph for the spacing of the points it started
     /// with; `None` (format 1): the hexagonal spacing of the point count.
     pub spacing: Option<f32>,
+    /// The [`PATTERN_REVISION`] of the build that baked it; `None` (formats 1 and 2): made
+    /// before revisions were recorded.
+    pub revision: Option<u32>,
+}
+
+/// Format 2: the same fields without the revision.
+#[derive(Deserialize)]
+struct StateV2 {
+    preset_name: String,
+    preset_toml: String,
+    seed: u64,
+    positions: Vec<[f32; 3]>,
+    triangles: Vec<[u32; 3]>,
+    points: Vec<(u32, [f32; 3])>,
+    spacing: Option<f32>,
 }
 
 /// Format 1: the same fields without the spacing.
@@ -77,7 +105,7 @@ impl TextureState {
             return Err(bad("not a texture-state file (no SDFSTATE header)".into()));
         }
         let version = u32::from_le_bytes(bytes[8..12].try_into().expect("4 bytes"));
-        if version != STATE_VERSION && version != 1 {
+        if !(1..=STATE_VERSION).contains(&version) {
             return Err(bad(format!(
                 "texture-state format version {version}, but this build reads versions 1 to {STATE_VERSION}"
             )));
@@ -86,21 +114,39 @@ impl TextureState {
         // hold (or no texture state should) is refused before anything is allocated.
         check_counts(&bytes[12..]).map_err(|e| bad(format!("corrupt texture state: {e}")))?;
         let corrupt = |e: postcard::Error| bad(format!("truncated or corrupt texture state ({e})"));
-        let (state, rest): (TextureState, &[u8]) = if version == 1 {
-            let (v1, rest): (StateV1, &[u8]) =
-                postcard::take_from_bytes(&bytes[12..]).map_err(corrupt)?;
-            let state = TextureState {
-                preset_name: v1.preset_name,
-                preset_toml: v1.preset_toml,
-                seed: v1.seed,
-                positions: v1.positions,
-                triangles: v1.triangles,
-                points: v1.points,
-                spacing: None,
-            };
-            (state, rest)
-        } else {
-            postcard::take_from_bytes(&bytes[12..]).map_err(corrupt)?
+        let body = &bytes[12..];
+        let (state, rest): (TextureState, &[u8]) = match version {
+            1 => {
+                let (v1, rest): (StateV1, &[u8]) =
+                    postcard::take_from_bytes(body).map_err(corrupt)?;
+                let state = TextureState {
+                    preset_name: v1.preset_name,
+                    preset_toml: v1.preset_toml,
+                    seed: v1.seed,
+                    positions: v1.positions,
+                    triangles: v1.triangles,
+                    points: v1.points,
+                    spacing: None,
+                    revision: None,
+                };
+                (state, rest)
+            }
+            2 => {
+                let (v2, rest): (StateV2, &[u8]) =
+                    postcard::take_from_bytes(body).map_err(corrupt)?;
+                let state = TextureState {
+                    preset_name: v2.preset_name,
+                    preset_toml: v2.preset_toml,
+                    seed: v2.seed,
+                    positions: v2.positions,
+                    triangles: v2.triangles,
+                    points: v2.points,
+                    spacing: v2.spacing,
+                    revision: None,
+                };
+                (state, rest)
+            }
+            _ => postcard::take_from_bytes(body).map_err(corrupt)?,
         };
         if !rest.is_empty() {
             return Err(bad(format!(
@@ -109,6 +155,23 @@ impl TextureState {
             )));
         }
         Ok(state)
+    }
+
+    /// What a reader should tell its user when this build's [`PATTERN_REVISION`] differs
+    /// from the one the state was baked with: the texture is still rebuilt, but where the
+    /// steps changed in between (typically a few places of the surface graph) the pattern
+    /// evaluated from the state can differ from the baked texture. `None` when they agree.
+    pub fn revision_note(&self) -> Option<String> {
+        let made = match self.revision {
+            Some(r) if r == PATTERN_REVISION => return None,
+            Some(r) => format!("pattern revision {r}"),
+            None => "a build before pattern revisions were recorded".to_string(),
+        };
+        Some(format!(
+            "the texture state was baked with {made}, this build has pattern revision \
+             {PATTERN_REVISION}: the pattern evaluated from it can differ slightly from the \
+             baked texture where the steps changed; bake again to match"
+        ))
     }
 
     /// Checks what decoding cannot: counts within the limits, points on existing triangles
@@ -232,6 +295,7 @@ mod tests {
             triangles: vec![[0, 1, 2]],
             points: vec![(0, [0.2, 0.3, 0.5])],
             spacing: Some(0.25),
+            revision: Some(PATTERN_REVISION),
         }
     }
 
@@ -241,20 +305,48 @@ mod tests {
         assert_eq!(TextureState::from_bytes(&state.to_bytes()).unwrap(), state);
     }
 
-    /// A format-1 file (the same bytes without the spacing) still reads, without a spacing.
+    /// Format-1 and format-2 files (the same bytes without the spacing and the revision,
+    /// or without the revision) still read, without them.
     #[test]
-    fn version_1_files_are_read() {
+    fn version_1_and_2_files_are_read() {
         let mut state = sample();
         let bytes = state.to_bytes();
-        // The spacing is the last field: `Some` is a 1 byte, then 4 bytes of f32.
-        let mut v1 = bytes[..bytes.len() - 5].to_vec();
-        v1[8..12].copy_from_slice(&1u32.to_le_bytes());
+        // The revision is the last field (`Some` is a 1 byte, then a 1-byte varint), the
+        // spacing before it (`Some`, then 4 bytes of f32).
+        let strip = |n: usize, version: u32| {
+            let mut old = bytes[..bytes.len() - n].to_vec();
+            old[8..12].copy_from_slice(&version.to_le_bytes());
+            old
+        };
+        state.revision = None;
+        assert_eq!(TextureState::from_bytes(&strip(2, 2)).unwrap(), state);
         state.spacing = None;
-        assert_eq!(TextureState::from_bytes(&v1).unwrap(), state);
-        // A version-2 file cut before its spacing is damaged, not version 1.
-        let mut cut = bytes[..bytes.len() - 5].to_vec();
-        cut[8..12].copy_from_slice(&2u32.to_le_bytes());
-        assert!(TextureState::from_bytes(&cut).is_err());
+        assert_eq!(TextureState::from_bytes(&strip(7, 1)).unwrap(), state);
+        // A file of this format cut before its revision is damaged, not version 2.
+        assert!(TextureState::from_bytes(&strip(2, STATE_VERSION)).is_err());
+    }
+
+    #[test]
+    fn the_revision_note_names_both_revisions() {
+        let mut state = sample();
+        assert_eq!(state.revision_note(), None);
+        state.revision = Some(PATTERN_REVISION + 1);
+        let note = state.revision_note().unwrap();
+        assert!(
+            note.contains(&format!("revision {}", PATTERN_REVISION + 1)),
+            "{note}"
+        );
+        assert!(
+            note.contains(&format!("revision {PATTERN_REVISION}")),
+            "{note}"
+        );
+        state.revision = None;
+        assert!(
+            state
+                .revision_note()
+                .unwrap()
+                .contains("before pattern revisions")
+        );
     }
 
     #[test]

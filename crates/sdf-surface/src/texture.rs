@@ -43,6 +43,9 @@ pub struct SurfaceTexture {
     /// texture state stores.
     spacing: f32,
     stages: Vec<(&'static str, Duration)>,
+    /// For a texture rebuilt from a state baked with other pattern steps: what its readers
+    /// should be told (see [`TextureState::revision_note`]).
+    state_note: Option<String>,
 }
 
 impl SurfaceTexture {
@@ -155,6 +158,7 @@ impl SurfaceTexture {
                 ("surface graph", graphed),
                 ("labels, regions", start.elapsed()),
             ],
+            state_note: None,
         })
     }
 
@@ -173,6 +177,7 @@ impl SurfaceTexture {
                 .map(|p| (p.triangle, p.bary))
                 .collect(),
             spacing: Some(self.spacing),
+            revision: Some(crate::state::PATTERN_REVISION),
         }
     }
 
@@ -208,7 +213,18 @@ impl SurfaceTexture {
         let spacing = state.spacing.unwrap_or_else(|| {
             crate::hexagonal_spacing(mesh.total_area(), relaxation.points.len())
         });
-        SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, Some(spacing))
+        let mut texture =
+            SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, Some(spacing))?;
+        texture.state_note = state.revision_note();
+        Ok(texture)
+    }
+
+    /// For a texture rebuilt from a texture state baked with other pattern steps than this
+    /// build's (an older or newer `sdf-bake`): a note for the user that the pattern can
+    /// differ slightly from the baked texture (see [`TextureState::revision_note`]). Renderers
+    /// and viewers show it as a warning.
+    pub fn state_note(&self) -> Option<&str> {
+        self.state_note.as_deref()
     }
 
     /// Reads a texture-state file and rebuilds its texture.
@@ -732,11 +748,14 @@ mod tests {
             assert_eq!(built.graph().mesh().faces(), loaded.graph().mesh().faces());
             assert_eq!(built.graph().owners(), loaded.graph().owners());
             assert_eq!(built.graph().stats(), loaded.graph().stats());
+            assert_eq!(loaded.state_note(), None, "baked with this build's steps");
             let old = TextureState {
                 spacing: None,
+                revision: None,
                 ..state
             };
-            assert!(SurfaceTexture::from_state(&old).is_ok());
+            let from_old = SurfaceTexture::from_state(&old).unwrap();
+            assert!(from_old.state_note().is_some(), "an older state is noted");
         }
     }
 

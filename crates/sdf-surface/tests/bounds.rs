@@ -121,6 +121,7 @@ fn state_on(mesh: &TriMesh, points: Vec<(u32, [f32; 3])>) -> TextureState {
         triangles: mesh.triangles().to_vec(),
         points,
         spacing: None,
+        revision: None,
     }
 }
 

@@ -345,7 +345,7 @@ pub fn run(args: RenderArgs) -> Result<()> {
     let t0 = Instant::now();
     let scene = load_scene(&s, &pool, &log)?;
     let load_time = t0.elapsed();
-    let reference = load_reference(&s, &scene)?;
+    let reference = load_reference(&s, &scene, &log)?;
     let camera = frame_camera(&s, &scene, &log)?;
     let lights = light(&s, &log)?;
     let albedo: &dyn Albedo = match &reference {
@@ -470,12 +470,15 @@ fn load_scene(s: &Settings, pool: &rayon::ThreadPool, log: &Log) -> Result<Scene
 }
 
 /// The texture state whose pattern replaces the texture, checked against the model.
-fn load_reference(s: &Settings, scene: &Scene) -> Result<Option<ReferenceAlbedo>> {
+fn load_reference(s: &Settings, scene: &Scene, log: &Log) -> Result<Option<ReferenceAlbedo>> {
     let Some(p) = &s.reference else {
         return Ok(None);
     };
     let reference = ReferenceAlbedo::load(p)?;
     reference.check_fits(scene, p)?;
+    if let Some(note) = reference.texture.state_note() {
+        log.warn(format_args!("{}: {note}", p.display()));
+    }
     Ok(Some(reference))
 }
 
