@@ -372,12 +372,7 @@ pub(crate) fn refine(
     cache: Option<&mut RefineCache>,
 ) -> Option<Refinement> {
     let nt = mesh.triangle_count();
-    // Every bisection adds two nodes and one leaf: `nt` roots and `l` leaves are
-    // `2 l - nt` nodes.
-    let max_nodes = max_triangles
-        .saturating_mul(2)
-        .saturating_sub(nt)
-        .min(MAX_NODES);
+    let max_nodes = node_budget(nt, max_triangles);
     if nt > max_nodes {
         return None;
     }
@@ -403,6 +398,33 @@ pub(crate) fn refine(
     };
     separate_points(&mut b, nt, points)?;
     Some(finish(b, nt))
+}
+
+/// Most nodes a refinement of `nt` triangles into at most `max_triangles` may have.
+fn node_budget(nt: usize, max_triangles: usize) -> usize {
+    // Every bisection adds two nodes and one leaf: `nt` roots and `l` leaves are
+    // `2 l - nt` nodes.
+    max_triangles
+        .saturating_mul(2)
+        .saturating_sub(nt)
+        .min(MAX_NODES)
+}
+
+impl RefineCache {
+    /// Makes the target-edge pass that [`refine`] with these arguments would make and keep,
+    /// ahead of the first build (alongside the relaxation, whose serial stretches leave a
+    /// core idle); nothing past the budget.
+    pub(crate) fn warm(&mut self, mesh: &Patches, max_edge: f32, max_triangles: usize) {
+        let max_nodes = node_budget(mesh.triangle_count(), max_triangles);
+        if mesh.triangle_count() > max_nodes
+            || self.entries.iter().any(|(e, _)| *e == max_edge.to_bits())
+        {
+            return;
+        }
+        if let Some(b) = to_target_edge(mesh, max_edge, max_nodes) {
+            self.entries.push((max_edge.to_bits(), b));
+        }
+    }
 }
 
 /// The target-edge pass of [`refine`]: every triangle bisected until its edges are at most
@@ -607,8 +629,15 @@ mod tests {
             let cached = refine(&patches, 0.08, &p, budget, Some(&mut cache)).unwrap();
             assert!(same(&fresh, &cached), "{n} points");
         }
-        // A budget the target-edge pass does not fit fails either way.
+        // A cache warmed ahead of any build gives the same refinement too.
+        let mut warmed = RefineCache::default();
+        warmed.warm(&patches, 0.08, usize::MAX);
+        assert_eq!(warmed.entries.len(), 1);
         let p = points(400, 1);
+        let fresh = refine(&patches, 0.08, &p, usize::MAX, None).unwrap();
+        let cached = refine(&patches, 0.08, &p, usize::MAX, Some(&mut warmed)).unwrap();
+        assert!(same(&fresh, &cached), "warmed");
+        // A budget the target-edge pass does not fit fails either way.
         assert!(refine(&patches, 0.08, &p, 100, None).is_none());
         assert!(refine(&patches, 0.08, &p, 100, Some(&mut cache)).is_none());
     }

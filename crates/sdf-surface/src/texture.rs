@@ -6,6 +6,8 @@ use crate::error::{Error, Result};
 use crate::graph::SurfaceGraph;
 use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
+use crate::patch::Patches;
+use crate::refine::RefineCache;
 use crate::relax::{PointTarget, RelaxParams, Relaxation, SurfacePoint, relax_points};
 use crate::state::TextureState;
 use glam::Vec3;
@@ -88,10 +90,16 @@ impl SurfaceTexture {
         params.target = target;
         params.seed = options.seed;
         let start = Instant::now();
-        let relaxation = relax_points(mesh, &params)?;
+        // What the graph needs of the mesh alone is made meanwhile, in the relaxation's
+        // serial stretches.
+        let (relaxation, prep) = rayon::join(
+            || relax_points(mesh, &params),
+            || GraphPrep::new(mesh, Some(&target)),
+        );
+        let relaxation = relaxation?;
         let relaxed = start.elapsed();
         let (texture, beside) = rayon::join(
-            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, None),
+            || SurfaceTexture::with_points(mesh, preset, options.seed, relaxation, None, prep),
             side,
         );
         let mut texture = texture?;
@@ -109,16 +117,23 @@ impl SurfaceTexture {
         seed: u64,
         relaxation: Relaxation,
         spacing: Option<f32>,
+        prep: GraphPrep,
     ) -> Result<SurfaceTexture> {
         check_surface_preset(preset)?;
         let unit = (mesh.total_area() as f32).sqrt();
         let start = Instant::now();
         let mut relaxation = relaxation;
-        let locator = TriangleLocator::new(mesh);
+        let GraphPrep {
+            locator,
+            patches,
+            warmed,
+        } = prep;
         let (graph, spacing) = match spacing {
-            None => graph_on_meshable_points(mesh, &locator, &mut relaxation.points)?,
+            None => {
+                graph_on_meshable_points(mesh, &locator, &patches, warmed, &mut relaxation.points)?
+            }
             Some(spacing) => (
-                SurfaceGraph::for_spacing(mesh, &locator, &relaxation.points, spacing)?,
+                SurfaceGraph::for_spacing(mesh, &locator, &patches, &relaxation.points, spacing)?,
                 spacing,
             ),
         };
@@ -213,8 +228,14 @@ impl SurfaceTexture {
         let spacing = state.spacing.unwrap_or_else(|| {
             crate::hexagonal_spacing(mesh.total_area(), relaxation.points.len())
         });
-        let mut texture =
-            SurfaceTexture::with_points(&mesh, &preset, state.seed, relaxation, Some(spacing))?;
+        let mut texture = SurfaceTexture::with_points(
+            &mesh,
+            &preset,
+            state.seed,
+            relaxation,
+            Some(spacing),
+            GraphPrep::new(&mesh, None),
+        )?;
         texture.state_note = state.revision_note();
         Ok(texture)
     }
@@ -439,21 +460,25 @@ const CHORD_OFF: f32 = 0.5;
 fn graph_on_meshable_points(
     mesh: &TriMesh,
     locator: &TriangleLocator,
+    patches: &Patches,
+    warmed: Option<(f32, RefineCache)>,
     points: &mut Vec<SurfacePoint>,
 ) -> Result<(SurfaceGraph, f32)> {
-    let patches = crate::patch::Patches::new(mesh);
     let input = patches.euler();
     let patch = &patches.patch;
     without_small_patches(patch, points);
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-    let mut cache = crate::refine::RefineCache::default();
+    // A cache warmed for another spacing (points were dropped) would only hold memory.
+    let mut cache = warmed
+        .filter(|(s, _)| s.to_bits() == spacing.to_bits())
+        .map_or_else(RefineCache::default, |(_, c)| c);
     // The rounds build without step 5's flips, which would hide the chords that want points.
     let mut build = |points: &[SurfacePoint]| {
         SurfaceGraph::on_patches(
             mesh,
             None,
             points,
-            &patches,
+            patches,
             &input,
             spacing,
             Some(&mut cache),
@@ -497,9 +522,46 @@ fn graph_on_meshable_points(
     }
     // Then the flips: the graph a texture state rebuilds (with them) from these points.
     Ok((
-        graph.with_flipped_chords(mesh, locator, &patches, &input)?,
+        graph.with_flipped_chords(mesh, locator, patches, &input)?,
         spacing,
     ))
+}
+
+/// What the surface graph needs of the mesh alone, made before (or while) the points are
+/// relaxed.
+struct GraphPrep {
+    locator: TriangleLocator,
+    patches: Patches,
+    /// The spacing the graph of the expected points will have, and the refinement to its
+    /// target edge.
+    warmed: Option<(f32, RefineCache)>,
+}
+
+impl GraphPrep {
+    /// The locator and the patches; for the relaxation's `target`, also the first graph
+    /// build's refinement, for the point count the relaxation will make (a guess: the
+    /// fitting may drop points first, and then the refinement is made again).
+    fn new(mesh: &TriMesh, target: Option<&PointTarget>) -> GraphPrep {
+        let (locator, patches) = rayon::join(|| TriangleLocator::new(mesh), || Patches::new(mesh));
+        let count = target.and_then(|t| match *t {
+            PointTarget::Count(n) => Some(n),
+            PointTarget::Spacing(s) => (s.is_finite() && s > 0.0).then(|| {
+                let area: f64 = mesh.areas().iter().map(|&a| a as f64).sum();
+                crate::hexagonal_count(area, s as f64)
+            }),
+        });
+        let warmed = count.filter(|&n| n > 0).map(|n| {
+            let spacing = crate::hexagonal_spacing(mesh.total_area(), n);
+            let mut cache = RefineCache::default();
+            crate::graph::warm_refinement(&patches, spacing, n, &mut cache);
+            (spacing, cache)
+        });
+        GraphPrep {
+            locator,
+            patches,
+            warmed,
+        }
+    }
 }
 
 /// A new point for a graph edge: triangle, barycentrics and position.

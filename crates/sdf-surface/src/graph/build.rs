@@ -44,6 +44,23 @@ fn project(p: Vec3, [a, b, c]: [Vec3; 3]) -> Option<([f32; 3], f32)> {
     Some(([1.0 - v - w, v, w], h))
 }
 
+/// Most refined triangles for `points` points on `mesh` ([`REFINE_BUDGET`]).
+fn refine_budget(mesh: &Patches, points: usize) -> usize {
+    REFINE_BUDGET.saturating_mul(points + mesh.triangle_count())
+}
+
+/// Makes in `cache` the target-edge refinement that the first graph of `points` points
+/// `spacing` apart on `mesh` starts from ([`refine_within_budget`]'s first try), ahead of
+/// that build.
+pub(crate) fn warm_refinement(
+    mesh: &Patches,
+    spacing: f32,
+    points: usize,
+    cache: &mut RefineCache,
+) {
+    cache.warm(mesh, REFINE_EDGE * spacing, refine_budget(mesh, points));
+}
+
 /// The refinement for points `spacing` apart, with a coarser target edge where the
 /// budget ([`REFINE_BUDGET`]) needs it.
 fn refine_within_budget(
@@ -52,7 +69,7 @@ fn refine_within_budget(
     points: &[(u32, [f32; 3])],
     mut cache: Option<&mut RefineCache>,
 ) -> Result<Refinement> {
-    let max_triangles = REFINE_BUDGET.saturating_mul(points.len() + mesh.triangle_count());
+    let max_triangles = refine_budget(mesh, points.len());
     let longest = mesh
         .triangles
         .iter()
@@ -83,20 +100,21 @@ impl SurfaceGraph {
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
     pub fn new(mesh: &TriMesh, points: &[SurfacePoint]) -> Result<SurfaceGraph> {
         let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-        SurfaceGraph::for_spacing(mesh, &TriangleLocator::new(mesh), points, spacing)
+        let locator = TriangleLocator::new(mesh);
+        SurfaceGraph::for_spacing(mesh, &locator, &Patches::new(mesh), points, spacing)
     }
 
-    /// [`SurfaceGraph::new`] for points `spacing` apart, with `locator` over `mesh`: the
-    /// graph a texture state rebuilds.
+    /// [`SurfaceGraph::new`] for points `spacing` apart, with `locator` over `mesh` and its
+    /// `patches`: the graph a texture state rebuilds.
     pub(crate) fn for_spacing(
         mesh: &TriMesh,
         locator: &TriangleLocator,
+        patches: &Patches,
         points: &[SurfacePoint],
         spacing: f32,
     ) -> Result<SurfaceGraph> {
-        let patches = Patches::new(mesh);
         let input = patches.euler();
-        SurfaceGraph::on_patches(mesh, Some(locator), points, &patches, &input, spacing, None)
+        SurfaceGraph::on_patches(mesh, Some(locator), points, patches, &input, spacing, None)
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics

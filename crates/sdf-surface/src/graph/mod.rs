@@ -69,6 +69,7 @@ mod voronoi;
 use glam::Vec3;
 
 use crate::relax::SurfacePoint;
+pub(crate) use build::warm_refinement;
 use locate::{FacePlane, PlaneBlock};
 // Named only by the documentation.
 #[cfg(doc)]
