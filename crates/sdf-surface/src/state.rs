@@ -65,19 +65,7 @@ pub struct TextureState {
     pub revision: Option<u32>,
 }
 
-/// Format 2: the same fields without the revision.
-#[derive(Deserialize)]
-struct StateV2 {
-    preset_name: String,
-    preset_toml: String,
-    seed: u64,
-    positions: Vec<[f32; 3]>,
-    triangles: Vec<[u32; 3]>,
-    points: Vec<(u32, [f32; 3])>,
-    spacing: Option<f32>,
-}
-
-/// Format 1: the same fields without the spacing.
+/// Format 1: the fields before the spacing.
 #[derive(Deserialize)]
 struct StateV1 {
     preset_name: String,
@@ -86,6 +74,30 @@ struct StateV1 {
     positions: Vec<[f32; 3]>,
     triangles: Vec<[u32; 3]>,
     points: Vec<(u32, [f32; 3])>,
+}
+
+/// Format 2: format 1's fields and the spacing (postcard writes a nested struct's fields in
+/// line, so these are the bytes of the flat fields).
+#[derive(Deserialize)]
+struct StateV2 {
+    v1: StateV1,
+    spacing: Option<f32>,
+}
+
+impl StateV1 {
+    /// The state with the fields later formats added.
+    fn with(self, spacing: Option<f32>, revision: Option<u32>) -> TextureState {
+        TextureState {
+            preset_name: self.preset_name,
+            preset_toml: self.preset_toml,
+            seed: self.seed,
+            positions: self.positions,
+            triangles: self.triangles,
+            points: self.points,
+            spacing,
+            revision,
+        }
+    }
 }
 
 impl TextureState {
@@ -119,32 +131,12 @@ impl TextureState {
             1 => {
                 let (v1, rest): (StateV1, &[u8]) =
                     postcard::take_from_bytes(body).map_err(corrupt)?;
-                let state = TextureState {
-                    preset_name: v1.preset_name,
-                    preset_toml: v1.preset_toml,
-                    seed: v1.seed,
-                    positions: v1.positions,
-                    triangles: v1.triangles,
-                    points: v1.points,
-                    spacing: None,
-                    revision: None,
-                };
-                (state, rest)
+                (v1.with(None, None), rest)
             }
             2 => {
                 let (v2, rest): (StateV2, &[u8]) =
                     postcard::take_from_bytes(body).map_err(corrupt)?;
-                let state = TextureState {
-                    preset_name: v2.preset_name,
-                    preset_toml: v2.preset_toml,
-                    seed: v2.seed,
-                    positions: v2.positions,
-                    triangles: v2.triangles,
-                    points: v2.points,
-                    spacing: v2.spacing,
-                    revision: None,
-                };
-                (state, rest)
+                (v2.v1.with(v2.spacing, None), rest)
             }
             _ => postcard::take_from_bytes(body).map_err(corrupt)?,
         };

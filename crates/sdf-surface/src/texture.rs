@@ -61,8 +61,9 @@ impl SurfaceTexture {
     }
 
     /// As [`SurfaceTexture::build`], running `side` meanwhile once the points are relaxed:
-    /// the relaxation keeps every core busy, the surface graph's refinement leaves one idle,
-    /// so independent work (a UV atlas, say) is cheapest there. `side` is not run when the
+    /// the relaxation keeps every core busy (what the graph needs of the mesh alone is made
+    /// in its serial stretches), the surface graph's search and repair leave one idle, so
+    /// independent work (a UV atlas, say) is cheapest there. `side` is not run when the
     /// relaxation fails.
     pub fn build_alongside<R: Send>(
         mesh: &TriMesh,
