@@ -43,6 +43,7 @@ pub mod quality;
 mod refine;
 pub mod relax;
 mod rim;
+mod rows;
 mod sample;
 mod simd;
 pub mod state;

@@ -204,10 +204,10 @@ impl SurfaceGraph {
         faces.par_sort_unstable();
         faces.dedup();
         let dual_faces = faces.len();
-        let dual_defects = {
-            let c = census(&faces, Some(&border_point));
-            c.overloaded + c.flipped + c.open - c.allowed_open
-        };
+        // Every attempt below starts from these faces, so their census is taken once.
+        let dual_census = census(&faces, Some(&border_point));
+        let dual_defects = dual_census.overloaded + dual_census.flipped + dual_census.open
+            - dual_census.allowed_open;
 
         // The repair can still change the topology where several broken spots lie close
         // together on a thin part; then it starts over from the dual faces, clearing a wider
@@ -229,8 +229,13 @@ impl SurfaceGraph {
         let mut best: Option<(i64, Attempt)> = None;
         let (faces, removed, added, rounds) = loop {
             let mut faces = dual.clone();
-            let (mut removed, mut added, mut rounds) =
-                repair(&mut faces, &pos, &border_point, widen);
+            let (mut removed, mut added, mut rounds) = repair(
+                &mut faces,
+                &pos,
+                &border_point,
+                widen,
+                Some(&dual_census.bad_faces),
+            );
             // Points left out: insert each into the nearest face (1→3 split), then tidy up.
             let mut in_face = vec![false; np];
             for t in &faces {
@@ -289,7 +294,7 @@ impl SurfaceGraph {
                 }
             }
             if inserted {
-                let (r2, a2, n2) = repair(&mut faces, &pos, &border_point, widen);
+                let (r2, a2, n2) = repair(&mut faces, &pos, &border_point, widen, None);
                 removed += r2;
                 added += a2;
                 rounds += n2;

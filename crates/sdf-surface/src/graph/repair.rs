@@ -329,17 +329,22 @@ fn fill_hole(lp: &[u32], pos: &[Vec3], existing: &[u64]) -> Option<Vec<[u32; 3]>
 }
 
 /// Removes broken faces and refills the holes until the face list is a clean manifold (or
-/// the rounds run out). Returns (removed, added, rounds).
+/// the rounds run out). `known_bad`: the faces' [`census`] with `border` where the caller
+/// has it already. Returns (removed, added, rounds).
 pub(super) fn repair(
     faces: &mut Vec<[u32; 3]>,
     pos: &[Vec3],
     border: &[bool],
     widen: usize,
+    known_bad: Option<&[bool]>,
 ) -> (usize, usize, usize) {
     let nv = pos.len();
     let (mut removed, mut added, mut rounds) = (0, 0, 0);
     for round in 0..REPAIR_ROUNDS {
-        let mut bad = census(faces, Some(border)).bad_faces;
+        let mut bad = match known_bad.filter(|_| round == 0) {
+            Some(bad) => bad.to_vec(),
+            None => census(faces, Some(border)).bad_faces,
+        };
         // Broken edges first: removing only their faces keeps the holes small disks, whose
         // filling cannot change the topology. Vertex fans are checked once the edges are fine.
         if !bad.iter().any(|&b| b) {

@@ -6,6 +6,7 @@ use rayon::prelude::*;
 
 use crate::mesh::NONE;
 use crate::refine::Refinement;
+use crate::rows::Rows;
 
 /// Multi-source Dijkstra: the nearest point (along refined edges, 3D lengths) of every
 /// refined vertex. Ties go to the lower point index, so the result is deterministic: it is
@@ -38,20 +39,33 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
         }
     }
     // Inside a surface every edge came twice, from both its triangles.
-    let (mut off, mut nbr, mut len) = (Vec::with_capacity(n + 1), Vec::new(), Vec::new());
-    off.push(0u32);
-    let mut row = Vec::new();
-    for v in 0..n {
-        row.clear();
-        row.extend_from_slice(&twice[noff[v] as usize..noff[v + 1] as usize]);
-        row.sort_unstable();
-        row.dedup();
-        let pv = r.positions[v];
-        nbr.extend_from_slice(&row);
-        len.extend(row.iter().map(|&u| pv.distance(r.positions[u as usize])));
-        off.push(nbr.len() as u32);
-    }
+    let vertices: Vec<u32> = (0..n as u32).collect();
+    let Rows {
+        offsets: off,
+        items: nbr,
+    } = Rows::build(&vertices, |v, out| {
+        let start = out.len();
+        out.extend_from_slice(&twice[noff[v as usize] as usize..noff[v as usize + 1] as usize]);
+        out[start..].sort_unstable();
+        let mut kept = start;
+        for k in start..out.len() {
+            if kept == start || out[k] != out[kept - 1] {
+                out[kept] = out[k];
+                kept += 1;
+            }
+        }
+        out.truncate(kept);
+    });
     drop(twice);
+    let len: Vec<f32> = (0..n)
+        .into_par_iter()
+        .flat_map_iter(|v| {
+            let pv = r.positions[v];
+            nbr[off[v] as usize..off[v + 1] as usize]
+                .iter()
+                .map(move |&u| pv.distance(r.positions[u as usize]))
+        })
+        .collect();
     // Buckets of the search's queue: half the mean edge, so that most relaxations land in
     // a later bucket.
     let mean = len.iter().map(|&l| l as f64).sum::<f64>() / len.len().max(1) as f64;

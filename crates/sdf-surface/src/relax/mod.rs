@@ -18,7 +18,6 @@ mod params;
 mod polish;
 mod probe;
 mod repulse;
-mod rows;
 mod scatter;
 
 pub use crate::sample::{hexagonal_count, hexagonal_spacing};

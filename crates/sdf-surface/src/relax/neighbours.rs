@@ -6,7 +6,7 @@ use rayon::prelude::*;
 
 use crate::grid::PointGrid;
 
-use super::rows::Rows;
+use crate::rows::Rows;
 
 /// Per-point neighbour lists in compressed rows, and the positions they were built at.
 ///

@@ -15,8 +15,8 @@ use crate::rim::rim_points;
 use crate::sample::{AreaSampler, hexagonal_count, hexagonal_spacing};
 use crate::surface::{FACING_CUTOFF, SurfacePoint, position, positions_normals};
 
-use super::rows::Rows;
 use super::{PointTarget, RelaxParams};
+use crate::rows::Rows;
 
 /// Per-triangle weighted areas (area × clamped density at the centroid) and the density
 /// floor that keeps radii bounded.

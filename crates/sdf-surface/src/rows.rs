@@ -1,12 +1,12 @@
 //! Compressed rows (a list of lists in one buffer), built in parallel: the neighbour rows
-//! of the repulsion and of sample elimination.
+//! of the repulsion, of sample elimination and of the Voronoi search's refined mesh.
 
 use rayon::prelude::*;
 
 /// Compressed rows: row `i` is `items[offsets[i]..offsets[i + 1]]`.
-pub(super) struct Rows<T> {
-    pub(super) offsets: Vec<u32>,
-    pub(super) items: Vec<T>,
+pub(crate) struct Rows<T> {
+    pub(crate) offsets: Vec<u32>,
+    pub(crate) items: Vec<T>,
 }
 
 impl<T> Default for Rows<T> {
@@ -21,7 +21,7 @@ impl<T> Default for Rows<T> {
 impl<T: Copy + Send + Sync> Rows<T> {
     /// Row `k` filled by `fill(keys[k], row)` (appending), in parallel blocks of consecutive
     /// rows: one buffer per block instead of one allocation per row.
-    pub(super) fn build<K: Copy + Sync>(keys: &[K], fill: impl Fn(K, &mut Vec<T>) + Sync) -> Self {
+    pub(crate) fn build<K: Copy + Sync>(keys: &[K], fill: impl Fn(K, &mut Vec<T>) + Sync) -> Self {
         const BLOCK: usize = 512;
         let blocks: Vec<Rows<T>> = keys
             .par_chunks(BLOCK)
@@ -51,7 +51,7 @@ impl<T: Copy + Send + Sync> Rows<T> {
     }
 
     /// The rows given one by one.
-    pub(super) fn new(rows: Vec<Vec<T>>) -> Self {
+    pub(crate) fn new(rows: Vec<Vec<T>>) -> Self {
         let mut offsets = Vec::with_capacity(rows.len() + 1);
         offsets.push(0u32);
         for row in &rows {
@@ -65,7 +65,7 @@ impl<T: Copy + Send + Sync> Rows<T> {
 
     /// Row `i`.
     #[inline]
-    pub(super) fn row(&self, i: usize) -> &[T] {
+    pub(crate) fn row(&self, i: usize) -> &[T] {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 }
