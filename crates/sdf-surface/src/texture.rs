@@ -544,13 +544,8 @@ impl GraphPrep {
     /// fitting may drop points first, and then the refinement is made again).
     fn new(mesh: &TriMesh, target: Option<&PointTarget>) -> GraphPrep {
         let (locator, patches) = rayon::join(|| TriangleLocator::new(mesh), || Patches::new(mesh));
-        let count = target.and_then(|t| match *t {
-            PointTarget::Count(n) => Some(n),
-            PointTarget::Spacing(s) => (s.is_finite() && s > 0.0).then(|| {
-                let area: f64 = mesh.areas().iter().map(|&a| a as f64).sum();
-                crate::hexagonal_count(area, s as f64)
-            }),
-        });
+        // The relaxation's own count: for a spacing, from the area summed as it sums it.
+        let count = target.and_then(|t| t.count(mesh.areas().iter().map(|&a| a as f64).sum()));
         let warmed = count.filter(|&n| n > 0).map(|n| {
             let spacing = crate::hexagonal_spacing(mesh.total_area(), n);
             let mut cache = RefineCache::default();

@@ -16,6 +16,19 @@ pub enum PointTarget {
     Spacing(f32),
 }
 
+impl PointTarget {
+    /// The number of points for a surface of (density-weighted) `area`, or `None` for a
+    /// spacing that is not positive and finite.
+    pub(crate) fn count(self, area: f64) -> Option<usize> {
+        match self {
+            PointTarget::Count(n) => Some(n),
+            PointTarget::Spacing(s) => {
+                (s.is_finite() && s > 0.0).then(|| crate::hexagonal_count(area, s as f64))
+            }
+        }
+    }
+}
+
 /// Parameters of [`relax_points`](super::relax_points).
 #[derive(Clone, Copy)]
 pub struct RelaxParams<'a> {

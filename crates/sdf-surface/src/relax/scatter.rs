@@ -12,10 +12,10 @@ use crate::error::{Error, Result};
 use crate::grid::{PointGrid, spatial_order};
 use crate::mesh::TriMesh;
 use crate::rim::rim_points;
-use crate::sample::{AreaSampler, hexagonal_count, hexagonal_spacing};
+use crate::sample::{AreaSampler, hexagonal_spacing};
 use crate::surface::{FACING_CUTOFF, SurfacePoint, position, positions_normals};
 
-use super::{PointTarget, RelaxParams};
+use super::RelaxParams;
 use crate::rows::Rows;
 
 /// Per-triangle weighted areas (area × clamped density at the centroid) and the density
@@ -143,17 +143,9 @@ pub(super) fn scatter<'a>(
 ) -> Result<Scattered<'a>> {
     let (weights, floor) = weighted_areas(mesh, params)?;
     let total: f64 = weights.iter().sum();
-    let n = match params.target {
-        PointTarget::Count(n) => n,
-        PointTarget::Spacing(s) => {
-            if s.is_nan() || s <= 0.0 || !s.is_finite() {
-                return Err(Error::InvalidParameter(
-                    "spacing must be positive and finite",
-                ));
-            }
-            hexagonal_count(total, s as f64)
-        }
-    };
+    let n = params.target.count(total).ok_or(Error::InvalidParameter(
+        "spacing must be positive and finite",
+    ))?;
     if n == 0 {
         return Err(Error::InvalidParameter(
             "the point count must be at least 1",
