@@ -27,20 +27,11 @@ pub(crate) enum Reject {
     TooLarge,
 }
 
-fn find(parent: &mut [u32], mut x: u32) -> u32 {
-    while parent[x as usize] != x {
-        let p = parent[x as usize];
-        parent[x as usize] = parent[p as usize];
-        x = p;
-    }
-    x
-}
-
 /// Chart-local vertices: corners are the same vertex only if joined through chart-internal
 /// edges, so bow-ties and charts that touch themselves at a vertex are split there.
 fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
     let m = patch.tris.len();
-    let mut parent: Vec<u32> = (0..3 * m as u32).collect();
+    let mut parent = sdf_core::DisjointSets::new(3 * m);
     for i in 0..m {
         let g = patch.tris[i] as usize;
         for e in 0..3 {
@@ -55,12 +46,7 @@ fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
                 (3 * i + (e + 1) % 3, 3 * j + je),
             ];
             for (a, b) in pairs {
-                let (ra, rb) = (find(&mut parent, a as u32), find(&mut parent, b as u32));
-                if ra != rb {
-                    // Smaller root wins: deterministic and independent of visiting order.
-                    let (lo, hi) = (ra.min(rb), ra.max(rb));
-                    parent[hi as usize] = lo;
-                }
+                parent.join(a as u32, b as u32);
             }
         }
     }
@@ -70,7 +56,7 @@ fn local_vertices(mesh: &Mesh, patch: &Patch) -> (Vec<[u32; 3]>, Vec<DVec3>) {
     for (i, corner) in corners.iter_mut().enumerate() {
         let welded = mesh.tris[patch.tris[i] as usize];
         for (c, slot) in corner.iter_mut().enumerate() {
-            let r = find(&mut parent, (3 * i + c) as u32) as usize;
+            let r = parent.find((3 * i + c) as u32) as usize;
             if id[r] == NONE {
                 id[r] = pos.len() as u32;
                 pos.push(mesh.pos[welded[c] as usize]);

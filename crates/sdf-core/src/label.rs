@@ -325,14 +325,7 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
         }
     }
     links.sort_unstable_by(|a, b| a.0.cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
-    let mut parent: Vec<u32> = (0..terminals.len() as u32).collect();
-    fn find(parent: &mut [u32], mut x: u32) -> u32 {
-        while parent[x as usize] != x {
-            parent[x as usize] = parent[parent[x as usize] as usize];
-            x = parent[x as usize];
-        }
-        x
-    }
+    let mut parent = crate::DisjointSets::new(terminals.len());
     let mark_path = |fg: &mut Vec<bool>, mut v: u32| {
         while v != u32::MAX && !fg[v as usize] {
             fg[v as usize] = true;
@@ -344,11 +337,11 @@ pub fn branching<P: Position>(g: &LabelGraph<P>, terminals: &[u32], thickness: u
     }
     for (_, v, u) in links {
         let (a, b) = (
-            find(&mut parent, owner[v as usize]),
-            find(&mut parent, owner[u as usize]),
+            parent.find(owner[v as usize]),
+            parent.find(owner[u as usize]),
         );
         if a != b {
-            parent[a as usize] = b;
+            parent.join(a, b);
             mark_path(&mut fg, v);
             mark_path(&mut fg, u);
         }

@@ -375,23 +375,11 @@ pub(super) fn repair(
         // must stay connected: filling each loop as its own disk would cut the part off and
         // change the Euler characteristic. So the loops of a region are bridged into one
         // (keyhole) loop first, nearest vertices first, and filled as one disk.
-        let mut region: Vec<u32> = (0..nv as u32).collect();
-        fn root(p: &mut [u32], mut x: u32) -> u32 {
-            while p[x as usize] != x {
-                let up = p[p[x as usize] as usize];
-                p[x as usize] = up;
-                x = up;
-            }
-            x
-        }
+        let mut region = sdf_core::DisjointSets::new(nv);
         for (f, t) in faces.iter().enumerate() {
             if bad[f] {
-                let r0 = root(&mut region, t[0]);
-                for &v in &t[1..] {
-                    let r = root(&mut region, v);
-                    let (lo, hi) = (r0.min(r), r0.max(r));
-                    region[hi as usize] = lo;
-                }
+                region.join(t[0], t[1]);
+                region.join(t[0], t[2]);
             }
         }
         let mut gone = Vec::new();
@@ -405,7 +393,7 @@ pub(super) fn repair(
         });
         removed += gone.len();
         let mut loops = hole_loops(faces, &gone, border);
-        let roots: Vec<u32> = loops.iter().map(|l| root(&mut region, l[0])).collect();
+        let roots: Vec<u32> = loops.iter().map(|l| region.find(l[0])).collect();
         let mut bridges: Vec<u64> = Vec::new();
         let mut merged: Vec<Vec<u32>> = Vec::new();
         let mut taken = vec![false; loops.len()];
