@@ -13,9 +13,14 @@ use sdf_surface::{
 mod common;
 use common::{load_obj, models_dir};
 
-/// Relaxation parameters for `count` points, with the seed from `SDF_BENCH_SEED` (default 1).
+/// Relaxation parameters for `count` points, with the seed from `SDF_BENCH_SEED` (default 1);
+/// `SDF_BENCH_START=random` turns the coarse start off (the relaxation before 2026-12-25),
+/// for a same-build comparison.
 fn params(count: usize) -> RelaxParams<'static> {
     let mut params = RelaxParams::with_count(count);
+    if std::env::var("SDF_BENCH_START").is_ok_and(|s| s == "random") {
+        params.coarse = sdf_surface::CoarseParams::OFF;
+    }
     if let Some(seed) = std::env::var("SDF_BENCH_SEED")
         .ok()
         .and_then(|s| s.parse().ok())

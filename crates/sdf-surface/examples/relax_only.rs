@@ -7,6 +7,16 @@
 //! point), as `benches/open3d_peer.py` writes them.
 
 use std::hash::{DefaultHasher, Hash, Hasher};
+use std::io::Write;
+
+/// `println!` that ends quietly on a closed pipe (`relax_only … | head`).
+macro_rules! out {
+    ($($arg:tt)*) => {
+        if writeln!(std::io::stdout(), $($arg)*).is_err() {
+            std::process::exit(0);
+        }
+    };
+}
 
 #[path = "../tests/common/mod.rs"]
 mod common;
@@ -59,7 +69,7 @@ fn main() {
         points = relaxed.points;
     }
     times.sort_by(f64::total_cmp);
-    println!(
+    out!(
         "{path}: {count} points, relaxation best {:.3} s, median {:.3} s of {runs}; points hash {hash:016x}",
         times[0],
         times[runs / 2]
@@ -90,7 +100,7 @@ fn main() {
 /// Prints the spacing figures of `points`.
 fn report(name: &str, mesh: &sdf_surface::TriMesh, points: &[sdf_surface::SurfacePoint]) {
     match sdf_surface::quality(mesh, points) {
-        Ok(q) => println!("  {name}: {q}"),
-        Err(e) => println!("  {name}: quality failed: {e}"),
+        Ok(q) => out!("  {name}: {q}"),
+        Err(e) => out!("  {name}: quality failed: {e}"),
     }
 }

@@ -6,7 +6,7 @@
 //! | step | module | main items |
 //! |---|---|---|
 //! | welded mesh and topology | [`mesh`] | [`TriMesh`], [`MeshReport`], [`test_shapes`] |
-//! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`] (tuned by [`RepulsionParams`], [`PolishParams`]), [`relax_points`], [`hexagonal_count`] / [`hexagonal_spacing`] |
+//! | even points on the surface | [`relax`] | [`SurfacePoint`], [`RelaxParams`] (tuned by [`RepulsionParams`], [`PolishParams`], [`CoarseParams`]), [`relax_points`], [`hexagonal_count`] / [`hexagonal_spacing`] |
 //! | quality of the points | [`quality`](mod@quality) | [`Quality`], [`quality()`] |
 //! | surface graph and point location | [`graph`] | [`SurfaceGraph`], [`GraphLocation`] |
 //! | the pattern on the surface | [`texture`] | [`SurfaceTexture`] |
@@ -59,8 +59,8 @@ pub use locate::TriangleLocator;
 pub use mesh::{MeshReport, RawMesh, TriMesh, test_shapes};
 pub use quality::{Quality, quality};
 pub use relax::{
-    PointTarget, PolishParams, RelaxParams, Relaxation, RepulsionParams, SurfacePoint,
-    hexagonal_count, hexagonal_spacing, relax_points, scatter_points,
+    CoarseParams, PointTarget, PolishParams, RelaxParams, Relaxation, RepulsionParams,
+    SurfacePoint, hexagonal_count, hexagonal_spacing, relax_points, scatter_points,
 };
 pub use sdf_core::Sample;
 pub use state::TextureState;

@@ -3,8 +3,8 @@
 use glam::Vec3;
 use sdf_surface::quality::quality;
 use sdf_surface::{
-    Error, RawMesh, RelaxParams, SurfacePoint, TriMesh, hexagonal_spacing, relax_points,
-    test_shapes,
+    CoarseParams, Error, RawMesh, RelaxParams, SurfacePoint, TriMesh, hexagonal_spacing,
+    relax_points, test_shapes,
 };
 
 fn positions(mesh: &TriMesh, points: &[SurfacePoint]) -> Vec<Vec3> {
@@ -62,6 +62,63 @@ fn quality_targets_on_sphere_and_torus() {
         ("torus", test_shapes::torus(1.0, 0.35, 128, 48), 3000),
     ] {
         assert_quality_targets(name, raw, n);
+    }
+}
+
+/// From 16 000 points the relaxation starts from a relaxed coarse set: it must meet the
+/// same targets as a random start, in fewer iterations, with the exact count, and give the
+/// same points on one thread as on several.
+#[test]
+fn coarse_start_meets_the_targets_sooner() {
+    let mesh = test_shapes::torus(1.0, 0.35, 160, 64).weld().unwrap();
+    let n = 20_000;
+    let coarse = RelaxParams::with_count(n);
+    let mut random = coarse;
+    random.coarse = CoarseParams::OFF;
+    let relax = |params: &RelaxParams, threads: usize| {
+        rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap()
+            .install(|| relax_points(&mesh, params).unwrap())
+    };
+    let (a, b) = (relax(&coarse, 2), relax(&random, 2));
+    assert_eq!(a.points.len(), n);
+    let (qa, qb) = (
+        quality(&mesh, &a.points).unwrap(),
+        quality(&mesh, &b.points).unwrap(),
+    );
+    eprintln!("coarse start: {} iterations, {qa}", a.iterations);
+    eprintln!("random start: {} iterations, {qb}", b.iterations);
+    assert!(qa.meets_targets() && qb.meets_targets());
+    assert!(
+        a.iterations * 3 <= b.iterations * 2,
+        "{} vs {} iterations",
+        a.iterations,
+        b.iterations
+    );
+    assert_eq!(
+        relax(&coarse, 1).points,
+        a.points,
+        "thread count changed the points"
+    );
+}
+
+/// The coarse start forced on at any count (its floor at 1 point) still gives exactly the
+/// points asked for, on one part and on many.
+#[test]
+fn coarse_start_gives_every_count() {
+    let one = test_shapes::torus(1.0, 0.35, 48, 16).weld().unwrap();
+    let mut raw = test_shapes::icosphere(1.0, 2);
+    raw.append(&test_shapes::icosphere(0.05, 1));
+    let two = raw.weld().unwrap();
+    for mesh in [&one, &two] {
+        for n in [1, 2, 5, 50, 400] {
+            let mut params = RelaxParams::with_count(n);
+            params.coarse.min_points = 1;
+            let r = relax_points(mesh, &params).unwrap();
+            assert_eq!(r.points.len(), n);
+        }
     }
 }
 

@@ -7,12 +7,14 @@
 //! |---|---|
 //! | what is asked and returned, tuned numbers | `params`: [`RelaxParams`], [`RepulsionParams`], [`PolishParams`], [`Relaxation`] |
 //! | scattering by area, rim rows, sample elimination | `scatter`: [`scatter_points`] |
+//! | the start from a relaxed coarse set | `coarse` |
 //! | the repulsion loop and relocation of crowded points | `repulse`, with its neighbour lists in `neighbours` |
 //! | the final polish of holes and close pairs | `polish`, with its probes in `probe` |
 //!
 //! Points on the surface and walking them across edges live in the crate's `surface`
 //! module, the area sampler in `sample`, since the rims and the quality figures use them too.
 
+mod coarse;
 mod neighbours;
 mod params;
 mod polish;
@@ -22,7 +24,9 @@ mod scatter;
 
 pub use crate::sample::{hexagonal_count, hexagonal_spacing};
 pub use crate::surface::SurfacePoint;
-pub use params::{PointTarget, PolishParams, RelaxParams, Relaxation, RepulsionParams};
+pub use params::{
+    CoarseParams, PointTarget, PolishParams, RelaxParams, Relaxation, RepulsionParams,
+};
 pub use scatter::scatter_points;
 
 use crate::error::Result;
@@ -43,7 +47,18 @@ use crate::sample::hexagonal_spacing as spacing_of;
 pub fn relax_points(mesh: &TriMesh, params: &RelaxParams) -> Result<Relaxation> {
     params.validate()?;
     // Rim points come first and stay where they are.
-    let scattered = scatter::scatter(mesh, params, true)?;
+    let plan = scatter::plan(mesh, params, true)?;
+    let mut params = *params;
+    let candidates = match coarse::candidates(mesh, &params, &plan)? {
+        Some(candidates) => {
+            params.repulsion.relocate_at = params.coarse.relocate_at;
+            params.repulsion.min_iterations = params.coarse.min_iterations;
+            candidates
+        }
+        None => plan.random_candidates(params.seed, params.repulsion.candidates_per_point, None),
+    };
+    let params = &params;
+    let scattered = plan.finish(mesh, candidates);
     let (mut points, spacing, fixed) = (scattered.points, scattered.spacing, scattered.on_rims);
     // Unweighted spacing: the grid cell size, and the bound on density-driven radii.
     let plain_spacing = spacing_of(mesh.total_area(), points.len());

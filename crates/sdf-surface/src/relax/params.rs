@@ -52,6 +52,8 @@ pub struct RelaxParams<'a> {
     pub repulsion: RepulsionParams,
     /// Tuning of the final polish (which runs only without a density).
     pub polish: PolishParams,
+    /// Tuning of the coarse start (which runs only without a density).
+    pub coarse: CoarseParams,
 }
 
 impl std::fmt::Debug for RelaxParams<'_> {
@@ -65,13 +67,14 @@ impl std::fmt::Debug for RelaxParams<'_> {
             .field("density", &self.density.map(|_| "fn"))
             .field("repulsion", &self.repulsion)
             .field("polish", &self.polish)
+            .field("coarse", &self.coarse)
             .finish()
     }
 }
 
 impl RelaxParams<'_> {
     /// Defaults for `count` points: 80 iterations at most, tolerance 3e-3, seed 1, radius 2,
-    /// and the default [`RepulsionParams`] and [`PolishParams`].
+    /// and the default [`RepulsionParams`], [`PolishParams`] and [`CoarseParams`].
     pub fn with_count(count: usize) -> Self {
         Self {
             target: PointTarget::Count(count),
@@ -82,6 +85,7 @@ impl RelaxParams<'_> {
             density: None,
             repulsion: RepulsionParams::DEFAULT,
             polish: PolishParams::DEFAULT,
+            coarse: CoarseParams::DEFAULT,
         }
     }
 
@@ -105,7 +109,8 @@ impl RelaxParams<'_> {
             return Err(Error::InvalidParameter("tolerance must be non-negative"));
         }
         self.repulsion.validate()?;
-        self.polish.validate()
+        self.polish.validate()?;
+        self.coarse.validate()
     }
 }
 
@@ -170,6 +175,9 @@ pub struct RepulsionParams {
     /// Pairs closer than this count as crowded: 0.8 (a relaxed packing's nearest neighbours
     /// are about 0.9 apart).
     pub crowded: f32,
+    /// Iterations before the tolerance may end the loop: 0 (a random start moves far more
+    /// than the tolerance for dozens).
+    pub min_iterations: u32,
 }
 
 impl RepulsionParams {
@@ -188,6 +196,7 @@ impl RepulsionParams {
         relocate_at: [12, 24, 36, 48],
         relocate_candidates: 48,
         crowded: 0.8,
+        min_iterations: 0,
     };
 
     pub(super) fn validate(&self) -> Result<()> {
@@ -342,6 +351,85 @@ impl PolishParams {
 }
 
 impl Default for PolishParams {
+    fn default() -> Self {
+        Self::DEFAULT
+    }
+}
+
+/// Tuned numbers of the coarse start of [`relax_points`](super::relax_points) without a
+/// density. A quarter of the free points is scattered and relaxed first at twice the
+/// spacing; the points of a hexagonal packing and the midpoints of its edges are the packing
+/// at half its spacing, so those midpoints, with random fillers on parts too thin for the
+/// coarse spacing, thinned by sample elimination, start the relaxation of all the points
+/// near its end: it takes about half the iterations of a random start.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[non_exhaustive]
+pub struct CoarseParams {
+    /// The coarse set's share of the free points: 0.25. 0 turns the coarse start off.
+    pub fraction: f32,
+    /// Fewest coarse points of a component: 4 000 (16 000 of its points). The start is
+    /// random unless components this large hold 95 % of the points. At lower counts the
+    /// coarse spacing is too wide for thin parts (the giraffe's legs at 5 000 points), whose
+    /// holes 20 iterations then do not close; a model of many parts (the messy corpus's
+    /// "everything" icosphere at 20 000 points) got edges 20 medians long; and a random
+    /// start costs little there.
+    pub min_points: usize,
+    /// Coarse pairs closer than this many coarse spacings get a midpoint: 1.35 (a relaxed
+    /// packing's neighbours are about 0.9 apart, the next ring about 1.6).
+    pub neighbour_reach: f32,
+    /// Random fillers (two per point are drawn) join the candidates where no midpoint or
+    /// coarse point lies within this many spacings: 0.7, on parts too thin for two
+    /// coarse spacings.
+    pub fill_gap: f32,
+    /// Iterations at most of the coarse relaxation: 40. It need not settle: the
+    /// relaxation of all the points finishes it (80 gave no better figures at 20 000 points).
+    pub max_iterations: u32,
+    /// Iterations after which crowded pairs are broken up in the relaxation that follows a
+    /// coarse start: 4, 8, 12 and 16 (in place of [`RepulsionParams::relocate_at`], which
+    /// suits a random start), since it settles in about 20.
+    pub relocate_at: [u32; 4],
+    /// Iterations at least of the relaxation that follows a coarse start: 20 (in place of
+    /// [`RepulsionParams::min_iterations`]). Its points can move less than the tolerance
+    /// from the start, and the crowded pairs and holes the refinement leaves need the
+    /// relocations and their settling.
+    pub min_iterations: u32,
+}
+
+impl CoarseParams {
+    /// The defaults documented on each field.
+    pub const DEFAULT: Self = Self {
+        fraction: 0.25,
+        min_points: 4000,
+        neighbour_reach: 1.35,
+        fill_gap: 0.7,
+        max_iterations: 40,
+        relocate_at: [4, 8, 12, 16],
+        min_iterations: 20,
+    };
+
+    /// A random start: the relaxation as it was before the coarse start (2026-12-25).
+    pub const OFF: Self = Self {
+        fraction: 0.0,
+        ..Self::DEFAULT
+    };
+
+    pub(super) fn validate(&self) -> Result<()> {
+        let ok = |x: f32| x.is_finite() && x >= 0.0;
+        if !ok(self.fraction) || self.fraction > 0.5 {
+            return Err(Error::InvalidParameter(
+                "the coarse fraction must lie in [0, 0.5]",
+            ));
+        }
+        if !ok(self.neighbour_reach) || !ok(self.fill_gap) {
+            return Err(Error::InvalidParameter(
+                "coarse distances must be non-negative and finite",
+            ));
+        }
+        Ok(())
+    }
+}
+
+impl Default for CoarseParams {
     fn default() -> Self {
         Self::DEFAULT
     }

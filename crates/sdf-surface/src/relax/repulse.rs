@@ -228,7 +228,7 @@ pub(super) fn repulse(
             }
         }
         last_movement = (total / kept.len() as f64) as f32 / spacing;
-        if last_movement < params.tolerance {
+        if last_movement < params.tolerance && iterations >= tuning.min_iterations {
             converged = true;
             break;
         }

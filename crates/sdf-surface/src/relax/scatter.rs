@@ -108,6 +108,19 @@ pub(super) struct Scattered<'a> {
     pub(super) local: LocalSpacing<'a>,
 }
 
+/// What the scattering settles before it draws candidates: the spacing, the rim rows and
+/// every component's share of the free points.
+pub(super) struct Plan<'a> {
+    /// Hexagonal spacing of all the points over the density-weighted area.
+    pub(super) spacing: f32,
+    pub(super) local: LocalSpacing<'a>,
+    /// Free points (not on rims) per component.
+    pub(super) counts: Vec<usize>,
+    rim: Vec<SurfacePoint>,
+    /// A sampler per component, by density-weighted area.
+    samplers: Vec<AreaSampler>,
+}
+
 /// Splits `n` points among components in proportion to `weights` by the largest-remainder
 /// method (ties to the lower index), so that the counts always add up to `n` and a component
 /// whose share rounds to nothing gets no point.
@@ -135,12 +148,24 @@ pub fn scatter_points(mesh: &TriMesh, params: &RelaxParams) -> Result<(Vec<Surfa
 }
 
 /// [`scatter_points`], optionally with a row of points along the rims first (see
-/// [`rim_points`]).
+/// [`rim_points`]): random candidates thinned by sample elimination.
 pub(super) fn scatter<'a>(
     mesh: &TriMesh,
     params: &RelaxParams<'a>,
     with_rims: bool,
 ) -> Result<Scattered<'a>> {
+    let plan = plan(mesh, params, with_rims)?;
+    let candidates =
+        plan.random_candidates(params.seed, params.repulsion.candidates_per_point, None);
+    Ok(plan.finish(mesh, candidates))
+}
+
+/// The spacing, the rim rows (with `with_rims`) and the components' shares of the rest.
+pub(super) fn plan<'a>(
+    mesh: &TriMesh,
+    params: &RelaxParams<'a>,
+    with_rims: bool,
+) -> Result<Plan<'a>> {
     let (weights, floor) = weighted_areas(mesh, params)?;
     let total: f64 = weights.iter().sum();
     let n = params.target.count(total).ok_or(Error::InvalidParameter(
@@ -185,34 +210,59 @@ pub(super) fn scatter<'a>(
             }
         }
     }
-
-    // Candidates component by component from one seeded stream.
-    let per_point = params.repulsion.candidates_per_point;
-    let mut rng = Pcg64Mcg::seed_from_u64(params.seed);
-    let mut candidates = Vec::with_capacity(per_point * n);
-    for (sampler, &count) in samplers.iter().zip(&counts) {
-        candidates.extend((0..per_point * count).map(|_| sampler.sample(&mut rng)));
-    }
-    let free = eliminate(mesh, candidates, &counts, spacing, &local);
-    // In space order (in cells of a few spacings, so that few points sit near a cell border
-    // where rounding could order them differently on a scaled copy of the model): the
-    // relaxation's neighbour queries then run through memory nearly in order.
-    let at: Vec<Vec3> = free
-        .iter()
-        .map(|p| position(mesh, p.triangle, p.bary))
-        .collect();
-    let free: Vec<SurfacePoint> = spatial_order(&at, 4.0 * spacing)
-        .into_iter()
-        .map(|i| free[i as usize])
-        .collect();
-    let on_rims = rim.len();
-    rim.extend(free);
-    Ok(Scattered {
-        points: rim,
+    Ok(Plan {
         spacing,
-        on_rims,
         local,
+        counts,
+        rim,
+        samplers,
     })
+}
+
+impl<'a> Plan<'a> {
+    /// `per_point` random candidates per free point of every component (of those `only`
+    /// marks, if given), component by component from one stream seeded by `seed`.
+    pub(super) fn random_candidates(
+        &self,
+        seed: u64,
+        per_point: usize,
+        only: Option<&[bool]>,
+    ) -> Vec<SurfacePoint> {
+        let mut rng = Pcg64Mcg::seed_from_u64(seed);
+        let mut candidates = Vec::new();
+        for (c, (sampler, &count)) in self.samplers.iter().zip(&self.counts).enumerate() {
+            if only.is_none_or(|only| only[c]) {
+                candidates.extend((0..per_point * count).map(|_| sampler.sample(&mut rng)));
+            }
+        }
+        candidates
+    }
+
+    /// Thins `candidates` to every component's count and puts the rim rows first.
+    pub(super) fn finish(self, mesh: &TriMesh, candidates: Vec<SurfacePoint>) -> Scattered<'a> {
+        let spacing = self.spacing;
+        let free = eliminate(mesh, candidates, &self.counts, spacing, &self.local);
+        // In space order (in cells of a few spacings, so that few points sit near a cell
+        // border where rounding could order them differently on a scaled copy of the model):
+        // the relaxation's neighbour queries then run through memory nearly in order.
+        let at: Vec<Vec3> = free
+            .iter()
+            .map(|p| position(mesh, p.triangle, p.bary))
+            .collect();
+        let free: Vec<SurfacePoint> = spatial_order(&at, 4.0 * spacing)
+            .into_iter()
+            .map(|i| free[i as usize])
+            .collect();
+        let mut points = self.rim;
+        let on_rims = points.len();
+        points.extend(free);
+        Scattered {
+            points,
+            spacing,
+            on_rims,
+            local: self.local,
+        }
+    }
 }
 
 /// Weighted sample elimination (Yuksel 2015, "Sample elimination for generating Poisson disk
