@@ -72,6 +72,7 @@
 //! ```
 
 mod charts;
+mod concave;
 mod ldl;
 mod lscm;
 mod mesh;
@@ -273,6 +274,8 @@ pub fn generate(
         .flatten()
         .collect();
     lap("charts", charts.len());
+    let charts = concave::cut_concave(charts);
+    lap("cut", charts.len());
     let placed = pack::pack(&charts, params.resolution, params.padding)?;
     lap("packed", placed.len());
 

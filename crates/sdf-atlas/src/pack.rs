@@ -46,6 +46,15 @@ fn convex_hull(pts: &[DVec2]) -> Vec<DVec2> {
     hull
 }
 
+/// Area of the convex hull of `pts`.
+pub(crate) fn convex_hull_area(pts: &[DVec2]) -> f64 {
+    let hull = convex_hull(pts);
+    let n = hull.len();
+    0.5 * (0..n)
+        .map(|i| cross(hull[i], hull[(i + 1) % n]))
+        .sum::<f64>()
+}
+
 /// Rotates the chart so its bounding rectangle has minimum area (one hull edge is always
 /// flush with that rectangle) and moves its corner to the origin.
 fn orient(uv: &[DVec2]) -> Vec<DVec2> {
@@ -75,6 +84,24 @@ fn orient(uv: &[DVec2]) -> Vec<DVec2> {
     rot.into_iter().map(|p| p - lo).collect()
 }
 
+/// Every use of an edge by a triangle of `corners`, as (from, to, triangle), sorted so that
+/// the uses of one edge lie side by side, in triangle order (see [`edge_runs`]).
+pub(crate) fn edge_uses(corners: &[[u32; 3]]) -> Vec<(u32, u32, u32)> {
+    let mut uses: Vec<(u32, u32, u32)> = Vec::with_capacity(3 * corners.len());
+    for (k, c) in corners.iter().enumerate() {
+        for e in 0..3 {
+            uses.push((c[e], c[(e + 1) % 3], k as u32));
+        }
+    }
+    uses.sort_unstable_by_key(|&(a, b, k)| (a.min(b), a.max(b), k));
+    uses
+}
+
+/// The uses of each edge in [`edge_uses`]: one for a boundary edge, two for an inner one.
+pub(crate) fn edge_runs(uses: &[(u32, u32, u32)]) -> impl Iterator<Item = &[(u32, u32, u32)]> {
+    uses.chunk_by(|x, y| (x.0.min(x.1), x.0.max(x.1)) == (y.0.min(y.1), y.0.max(y.1)))
+}
+
 /// A chart's boundary: the triangles with a boundary edge and those edges, so that a large
 /// chart's footprint costs its perimeter rather than its triangle count.
 struct Outline {
@@ -92,18 +119,9 @@ impl Outline {
         if corners.len() <= OUTLINE_ABOVE {
             return None;
         }
-        let mut uses: Vec<(u32, u32, u32)> = Vec::with_capacity(3 * corners.len());
-        for (k, c) in corners.iter().enumerate() {
-            for e in 0..3 {
-                uses.push((c[e], c[(e + 1) % 3], k as u32));
-            }
-        }
-        uses.sort_unstable_by_key(|&(a, b, k)| (a.min(b), a.max(b), k));
         let mut tris = Vec::new();
         let mut edges = Vec::new();
-        for run in
-            uses.chunk_by(|x, y| (x.0.min(x.1), x.0.max(x.1)) == (y.0.min(y.1), y.0.max(y.1)))
-        {
+        for run in edge_runs(&edge_uses(corners)) {
             match run {
                 [(a, b, k)] => {
                     tris.push(*k);
