@@ -76,6 +76,10 @@ struct Bisection {
     /// Most nodes seen at a budget check: a run passes every check of any budget of at
     /// least `peak + 4`, with the same result.
     peak: usize,
+    /// While points are separated in a cached bisection: the nodes it had before, and the
+    /// earlier values of those of them that the separation changed, so that it can be
+    /// undone ([`Bisection::undo`]) instead of separating in a copy.
+    log: Option<(usize, Vec<(u32, Node)>)>,
 }
 
 /// The refinement to the target edge alone (before points crowding one refined triangle are
@@ -162,6 +166,7 @@ impl Bisection {
             (adj[k1], c1, edge_key(v[k2], v[k])),
         ] {
             if x != NONE {
+                self.note(x);
                 let nx = &mut self.node[x as usize];
                 let w = nx.tri;
                 for s in 0..3 {
@@ -186,6 +191,7 @@ impl Bisection {
         };
         let children = [child(v1, a1), child(v2, a2)];
         self.node.extend(children);
+        self.note(t);
         let p = &mut self.node[t as usize];
         p.child = c0;
         p.split = k as u8;
@@ -240,6 +246,38 @@ impl Bisection {
             stack.pop();
         }
         true
+    }
+
+    /// Keeps node `n`'s value for [`Bisection::undo`] if the log is on and `n` is older.
+    #[inline]
+    fn note(&mut self, n: u32) {
+        if let Some((base, log)) = &mut self.log
+            && (n as usize) < *base
+        {
+            log.push((n, self.node[n as usize]));
+        }
+    }
+
+    /// Starts logging changes (see [`Bisection::log`]), with `max_nodes` as the budget.
+    fn start_log(&mut self, max_nodes: usize) -> (usize, usize, usize) {
+        let saved = (self.max_nodes, self.peak, self.pos.len());
+        self.max_nodes = max_nodes;
+        self.log = Some((self.node.len(), Vec::new()));
+        saved
+    }
+
+    /// Undoes everything since [`Bisection::start_log`], which returned `saved`.
+    fn undo(&mut self, (max_nodes, peak, vertices): (usize, usize, usize)) {
+        let (base, log) = self.log.take().expect("logging");
+        // In reverse, so that a node changed twice gets its first value back.
+        for &(n, old) in log.iter().rev() {
+            self.node[n as usize] = old;
+        }
+        self.node.truncate(base);
+        self.pos.truncate(vertices);
+        self.border.truncate(vertices);
+        self.max_nodes = max_nodes;
+        self.peak = peak;
     }
 
     fn midpoint(&mut self, a: u32, b: u32, border: bool) -> u32 {
@@ -376,28 +414,33 @@ pub(crate) fn refine(
     if nt > max_nodes {
         return None;
     }
-    let cached = cache.as_ref().and_then(|c| {
-        c.entries
-            .iter()
-            .find(|(e, b)| *e == max_edge.to_bits() && b.peak + 4 <= max_nodes)
-            .map(|(_, b)| b.clone())
-    });
-    let mut b = match cached {
-        Some(mut b) => {
-            b.max_nodes = max_nodes;
-            b
-        }
+    let Some(cache) = cache else {
+        let mut b = to_target_edge(mesh, max_edge, max_nodes)?;
+        separate_points(&mut b, nt, points)?;
+        return Some(finish(&b.node, b.pos, b.border, nt));
+    };
+    let key = max_edge.to_bits();
+    let hit = cache
+        .entries
+        .iter()
+        .position(|(e, b)| *e == key && b.peak + 4 <= max_nodes);
+    let slot = match hit {
+        Some(i) => i,
         None => {
             let b = to_target_edge(mesh, max_edge, max_nodes)?;
-            if let Some(c) = cache {
-                c.entries.retain(|(e, _)| *e != max_edge.to_bits());
-                c.entries.push((max_edge.to_bits(), b.clone()));
-            }
-            b
+            cache.entries.retain(|(e, _)| *e != key);
+            cache.entries.push((key, b));
+            cache.entries.len() - 1
         }
     };
-    separate_points(&mut b, nt, points)?;
-    Some(finish(b, nt))
+    // The points are separated in the cached bisection itself and then undone: a copy of
+    // its nodes per build cost more than the separation (page faults on fresh memory).
+    let b = &mut cache.entries[slot].1;
+    let saved = b.start_log(max_nodes);
+    let r = separate_points(b, nt, points)
+        .map(|()| finish(&b.node, b.pos.clone(), b.border.clone(), nt));
+    b.undo(saved);
+    r
 }
 
 /// Most nodes a refinement of `nt` triangles into at most `max_triangles` may have.
@@ -452,6 +495,7 @@ fn to_target_edge(mesh: &Patches, max_edge: f32, max_nodes: usize) -> Option<Bis
         node: Vec::with_capacity(guess),
         max_nodes,
         peak: 0,
+        log: None,
     };
     b.pos.extend_from_slice(&mesh.positions);
     b.border.extend_from_slice(&border);
@@ -531,13 +575,12 @@ fn separate_points(b: &mut Bisection, nt: usize, points: &[(u32, [f32; 3])]) -> 
     Some(())
 }
 
-/// The refined mesh and its trees from the finished bisection.
-fn finish(b: Bisection, nt: usize) -> Refinement {
+/// The refined mesh and its trees from the finished bisection's nodes and vertices.
+fn finish(node: &[Node], pos: Vec<Vec3>, border: Vec<bool>, nt: usize) -> Refinement {
     // Leaves in node order are the refined triangles.
-    let mut triangles = Vec::with_capacity(b.node.len() / 2 + nt);
+    let mut triangles = Vec::with_capacity(node.len() / 2 + nt);
     let mut depth = 0u32;
-    let tree: Vec<u32> = b
-        .node
+    let tree: Vec<u32> = node
         .iter()
         .map(|n| {
             if n.child == NONE {
@@ -551,9 +594,9 @@ fn finish(b: Bisection, nt: usize) -> Refinement {
         })
         .collect();
     Refinement {
-        positions: b.pos,
+        positions: pos,
         triangles,
-        border: b.border,
+        border,
         depth,
         tree: subtrees_together(&tree, nt),
         roots: nt,
