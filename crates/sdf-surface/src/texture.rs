@@ -455,7 +455,7 @@ const CHORD_OFF: f32 = 0.5;
 /// Both steps share the rebuilds: each round drops the points without a face and adds the
 /// points for the bad edges of the same graph, then builds once.
 ///
-/// Every build is for the spacing of the first one's points, so the rounds share the
+/// Every build is for the spacing of the relaxed points, so the rounds share the
 /// refinement to its target edge (`RefineCache`); `points` is left holding the points used
 /// and the spacing is returned, so that a texture state rebuilds this graph.
 fn graph_on_meshable_points(
@@ -467,9 +467,12 @@ fn graph_on_meshable_points(
 ) -> Result<(SurfaceGraph, f32)> {
     let input = patches.euler();
     let patch = &patches.patch;
-    without_small_patches(patch, points);
+    // The spacing of the points as relaxed: the points dropped below (crumbs, fins) and
+    // added on thin parts do not change how far apart the rest lie, and the refinement
+    // warmed for that count during the relaxation then serves the first build.
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-    // A cache warmed for another spacing (points were dropped) would only hold memory.
+    without_small_patches(patch, points);
+    // A cache warmed for another spacing (a guess that missed) would only hold memory.
     let mut cache = warmed
         .filter(|(s, _)| s.to_bits() == spacing.to_bits())
         .map_or_else(RefineCache::default, |(_, c)| c);
@@ -540,8 +543,8 @@ struct GraphPrep {
 
 impl GraphPrep {
     /// The locator and the patches; for the relaxation's `target`, also the first graph
-    /// build's refinement, for the point count the relaxation will make (a guess: the
-    /// fitting may drop points first, and then the refinement is made again).
+    /// build's refinement, for the point count the relaxation will make (which the graph's
+    /// spacing is taken from, whatever the fitting then drops or adds).
     fn new(mesh: &TriMesh, target: Option<&PointTarget>) -> GraphPrep {
         let (locator, patches) = rayon::join(|| TriangleLocator::new(mesh), || Patches::new(mesh));
         // The relaxation's own count: for a spacing, from the area summed as it sums it.
@@ -779,13 +782,14 @@ mod tests {
     #[test]
     fn a_fitted_state_rebuilds_the_same_graph() {
         let preset = Preset::builtin("giraffe").unwrap();
-        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it; on the
-        // torus at this count, 6 chords are flipped.
+        // Every defect of the messy corpus at once, as `tests/messy.rs` builds it; at these
+        // counts step 5 flips a chord or two on each.
         let cases = [
-            (sdf_corpus::soup::icosphere(1.0, 4), 1500, 11, false),
-            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1000, 3, true),
+            (sdf_corpus::soup::icosphere(1.0, 4), 1500, 11),
+            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1000, 3),
         ];
-        for (clean, points, seed, flips) in cases {
+        let mut flipped = 0;
+        for (clean, points, seed) in cases {
             let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
             let soup = sdf_corpus::defects::everything(&clean, seed, spacing);
             let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
@@ -795,7 +799,7 @@ mod tests {
                 spacing: None,
             };
             let built = SurfaceTexture::build(&mesh, &preset.spec().unwrap(), &options).unwrap();
-            assert_eq!(built.graph().stats().flipped_chords > 0, flips);
+            flipped += built.graph().stats().flipped_chords;
             let state = built.state(&preset);
             let spacing = state.spacing.unwrap();
             let of_count = crate::hexagonal_spacing(mesh.total_area(), state.points.len());
@@ -815,6 +819,7 @@ mod tests {
             let from_old = SurfaceTexture::from_state(&old).unwrap();
             assert!(from_old.state_note().is_some(), "an older state is noted");
         }
+        assert!(flipped > 0, "the cases test rebuilding flipped chords");
     }
 
     #[test]
