@@ -4,10 +4,11 @@
 //! For profiling one case; `benches/messy.rs` gives the whole corpus.
 //!
 //! `cargo run --release -p sdf-surface --example messy_build -- CASE [POINTS] [RUNS]`, with
-//! CASE `torus` or `icosphere` (the corpus' "everything" inputs) or a shared model's name
-//! (`ogre`, `beast`, … from `../shared/models`).
+//! CASE `torus` or `icosphere` (the corpus' "everything" inputs), such a soup with only some
+//! defects (`torus:fins,cracks`, in the names of `sdf_corpus::Defect`, spaces as dashes), or
+//! a shared model's name (`ogre`, `beast`, … from `../shared/models`).
 
-use sdf_corpus::Soup;
+use sdf_corpus::{Defect, Soup};
 use sdf_surface::{SurfaceOptions, SurfaceTexture, TriMesh};
 use std::time::Instant;
 
@@ -16,15 +17,29 @@ fn main() {
     let case = args.get(1).map_or("torus", |s| s.as_str());
     let points: usize = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(3000);
     let runs: usize = args.get(3).and_then(|s| s.parse().ok()).unwrap_or(3);
-    let soup = match case {
+    let (base, defects) = case.split_once(':').unwrap_or((case, ""));
+    let soup = match base {
         "icosphere" | "torus" => {
-            let clean = if case == "icosphere" {
+            let clean = if base == "icosphere" {
                 sdf_corpus::soup::icosphere(1.0, 4)
             } else {
                 sdf_corpus::soup::torus(1.0, 0.4, 96, 36)
             };
             let spacing = (2.0 * clean.area() / (3f64.sqrt() * points as f64)).sqrt() as f32;
-            sdf_corpus::defects::everything(&clean, 11, spacing)
+            if defects.is_empty() {
+                sdf_corpus::defects::everything(&clean, 11, spacing)
+            } else {
+                defects.split(',').fold(clean, |s, name| {
+                    let Some(&d) = Defect::ALL
+                        .iter()
+                        .find(|d| d.name().replace(' ', "-") == name)
+                    else {
+                        eprintln!("no defect {name}");
+                        std::process::exit(2);
+                    };
+                    sdf_corpus::defects::messy(&s, d, 11, spacing)
+                })
+            }
         }
         name => match sdf_corpus::models::load(name) {
             Some(s) => s,

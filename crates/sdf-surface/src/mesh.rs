@@ -42,6 +42,7 @@ pub struct TriMesh {
     total_area: f64,
     component: Vec<u32>,
     component_areas: Vec<f64>,
+    sheet: Vec<u32>,
     adjacency: Vec<[u32; 3]>,
     /// Edges with exactly one triangle, as (triangle, local edge), in increasing order.
     rim_edges: Vec<(u32, u8)>,
@@ -115,19 +116,27 @@ impl fmt::Display for MeshReport {
 /// part of its area. Swaps corners 1 and 2 (and the matching adjacency entries) of the
 /// triangles it turns, and returns which those are. On a non-orientable patch (a Möbius
 /// strip) some edge must stay inconsistent; which one depends only on the triangle order.
-fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> Vec<bool> {
+/// Also returns every triangle's patch (see [`TriMesh::sheets`]).
+fn orient(
+    tris: &mut [[u32; 3]],
+    adjacency: &mut [[u32; 3]],
+    areas: &[f64],
+) -> (Vec<bool>, Vec<u32>) {
     let nt = tris.len();
     // Whether `u` runs along the edge (a, b) in the same direction.
     let same_direction =
         |u: &[u32; 3], a: u32, b: u32| (0..3).any(|j| u[j] == a && u[(j + 1) % 3] == b);
     let mut turn = vec![false; nt];
     let mut seen = vec![false; nt];
+    let mut sheet = vec![0u32; nt];
+    let mut sheets = 0u32;
     let mut patch: Vec<u32> = Vec::new();
     for start in 0..nt {
         if seen[start] {
             continue;
         }
         seen[start] = true;
+        sheet[start] = sheets;
         patch.clear();
         patch.push(start as u32);
         // Breadth-first through the patch; `turn` relative to its first triangle.
@@ -142,6 +151,7 @@ fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> V
                 }
                 let (a, b) = (tris[t][(i + 1) % 3], tris[t][(i + 2) % 3]);
                 seen[u as usize] = true;
+                sheet[u as usize] = sheets;
                 turn[u as usize] = turn[t] ^ same_direction(&tris[u as usize], a, b);
                 patch.push(u);
             }
@@ -157,13 +167,14 @@ fn orient(tris: &mut [[u32; 3]], adjacency: &mut [[u32; 3]], areas: &[f64]) -> V
                 turn[t as usize] = !turn[t as usize];
             }
         }
+        sheets += 1;
     }
     for t in (0..nt).filter(|&t| turn[t]) {
         tris[t].swap(1, 2);
         // Local edge i lies opposite corner i: the edges opposite corners 1 and 2 swap too.
         adjacency[t].swap(1, 2);
     }
-    turn
+    (turn, sheet)
 }
 
 /// An input triangle before deduplication: on repeated vertices, too small, or kept with
@@ -335,7 +346,7 @@ impl TriMesh {
         // neighbours, which would turn their normals (and the surface graph's triangles)
         // inside out there. Each patch connected across manifold edges is oriented to agree
         // with the larger part of its own area.
-        let flipped = orient(&mut tris, &mut adjacency, &areas);
+        let (flipped, sheet) = orient(&mut tris, &mut adjacency, &areas);
         for (n, _) in normals.iter_mut().zip(&flipped).filter(|(_, f)| **f) {
             *n = -*n;
         }
@@ -441,6 +452,7 @@ impl TriMesh {
             total_area,
             component,
             component_areas,
+            sheet,
             adjacency,
             rim_edges,
             vertex_tri_offsets,
@@ -548,6 +560,13 @@ impl TriMesh {
     /// Area of every component, indexed by component id.
     pub fn component_areas(&self) -> &[f64] {
         &self.component_areas
+    }
+
+    /// Sheet of every triangle: triangles connected across manifold edges (two triangles),
+    /// numbered by first triangle. A component splits into several where non-manifold edges
+    /// cut it through (panels meeting at a T); a fin is a sheet of its own.
+    pub fn sheets(&self) -> &[u32] {
+        &self.sheet
     }
 
     /// Neighbour across each edge of every triangle: entry `i` is the triangle across the

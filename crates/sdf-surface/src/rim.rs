@@ -4,7 +4,10 @@
 //! neighbours on the inner side, and the rim ends up with close pairs and gaps just behind
 //! them. So every boundary loop gets a fixed row of points spaced evenly along it
 //! ([`rim_points`]), the free points relax against that row, and a short-range push from the
-//! nearest rim ([`Walls`]) keeps free points from squeezing into it.
+//! nearest rim ([`Walls`]) keeps free points from squeezing into it. A rim pushes only the
+//! points of its own sheet: the rims of a fin standing on a surface (its sides, and its base,
+//! a non-manifold edge) would otherwise pull the surface's points towards the fin, where they
+//! rock back and forth across its base.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -22,7 +25,8 @@ struct Wall {
     out: Vec3,
     /// Normal of the edge's triangle.
     normal: Vec3,
-    component: u32,
+    /// Sheet of the edge's triangle ([`TriMesh::sheets`]).
+    sheet: u32,
 }
 
 /// The boundary edges of a mesh (edges with one triangle, and non-manifold edges, where the
@@ -49,7 +53,7 @@ impl Walls {
     /// Boundary edges of `mesh`, or `None` when it is closed. `spacing` is the scale of the
     /// queries: long edges are sampled at that step for the spatial hash.
     pub(crate) fn new(mesh: &TriMesh, spacing: f32) -> Option<Self> {
-        let components = mesh.components();
+        let sheets = mesh.sheets();
         let mut walls = Vec::new();
         for (t, adj) in mesh.adjacency().iter().enumerate() {
             let [a, b, c] = mesh.corners(t as u32);
@@ -74,7 +78,7 @@ impl Walls {
                     b: q,
                     out,
                     normal,
-                    component: components[t],
+                    sheet: sheets[t],
                 });
             }
         }
@@ -130,14 +134,14 @@ impl Walls {
             .collect()
     }
 
-    /// Nearest point within `radius` of `p` on a boundary edge of `component` whose triangle
+    /// Nearest point within `radius` of `p` on a boundary edge of `sheet` whose triangle
     /// faces like `normal` (`accept_facing` of the two normals' cosine), if any. Ties go to
     /// the lower edge index, so the result does not depend on visiting order.
     pub(crate) fn nearest(
         &self,
         p: Vec3,
         radius: f32,
-        component: u32,
+        sheet: u32,
         accept_facing: impl Fn(f32) -> bool,
         normal: Vec3,
     ) -> Option<WallHit> {
@@ -145,7 +149,7 @@ impl Walls {
         self.grid.for_each_candidate(p, radius + self.slack, |s| {
             let w = self.sample_wall[s as usize];
             let wall = &self.walls[w as usize];
-            if wall.component != component || !accept_facing(wall.normal.dot(normal)) {
+            if wall.sheet != sheet || !accept_facing(wall.normal.dot(normal)) {
                 return;
             }
             let c = closest_on_segment(p, wall.a, wall.b);

@@ -3,7 +3,7 @@
 //! `sdf_core::Texture` evaluates it in 3D (THESIS-NOTES §5).
 
 use crate::error::{Error, Result};
-use crate::graph::SurfaceGraph;
+use crate::graph::{LONG_EDGE, SurfaceGraph};
 use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
 use crate::patch::Patches;
@@ -431,8 +431,6 @@ const MIN_PATCH_POINTS: usize = 4;
 
 /// Rounds of point insertion on graph edges that are too long or leave the surface.
 const INSERT_ROUNDS: usize = 6;
-/// An edge longer than this many median edges gets a point at its middle.
-const LONG_EDGE: f32 = 3.0;
 /// An edge whose chord passes farther than this many median edges from the surface gets a
 /// point on the surface nearest its middle.
 const CHORD_OFF: f32 = 0.5;

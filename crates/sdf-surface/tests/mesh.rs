@@ -235,3 +235,29 @@ fn duplicate_triangles_are_dropped_and_mapped_to_their_twins() {
     }
     assert_eq!(mesh.from_input(raw.triangles.len() as u32, bary), None);
 }
+
+#[test]
+fn a_fin_is_a_sheet_of_its_own_and_the_surface_stays_one() {
+    // A triangle standing on an edge of the icosphere: three faces on that edge.
+    let mut raw = test_shapes::icosphere(1.0, 2);
+    let [a, b, _] = raw.triangles[0];
+    let (pa, pb) = (raw.positions[a as usize], raw.positions[b as usize]);
+    raw.positions.push((pa + pb) * 0.75);
+    let apex = raw.positions.len() as u32 - 1;
+    raw.triangles.push([a, b, apex]);
+    let mesh = raw.weld().unwrap();
+    assert_eq!(mesh.report().non_manifold_edges, 1);
+    assert_eq!(mesh.report().components, 1);
+    let sheets = mesh.sheets();
+    let fin = sheets[mesh.triangle_count() - 1];
+    assert!(
+        sheets[..mesh.triangle_count() - 1]
+            .iter()
+            .all(|&s| s != fin)
+    );
+    assert!(
+        sheets[..mesh.triangle_count() - 1]
+            .iter()
+            .all(|&s| s == sheets[0])
+    );
+}

@@ -376,3 +376,29 @@ fn quality_targets_on_open_surfaces() {
         assert_quality_targets(name, raw, n);
     }
 }
+
+/// Fins standing on a surface (three faces on an edge) must not keep the points beside them
+/// rocking: their rims push only their own points, so the relaxation settles as on the clean
+/// surface instead of running to its iteration cap.
+#[test]
+fn points_beside_fins_settle() {
+    let clean = sdf_corpus::soup::torus(1.0, 0.4, 96, 36);
+    let n = 1500;
+    let spacing = (2.0 * clean.area() / (3f64.sqrt() * n as f64)).sqrt() as f32;
+    for (name, soup) in [
+        ("clean", clean.clone()),
+        (
+            "fins",
+            sdf_corpus::messy(&clean, sdf_corpus::Defect::Fins, 11, spacing),
+        ),
+    ] {
+        let mesh = TriMesh::new(&soup.positions, &soup.triangles).unwrap();
+        let r = relax_points(&mesh, &RelaxParams::with_count(n)).unwrap();
+        println!("{name}: {} iterations", r.iterations);
+        assert!(
+            r.converged,
+            "{name}: {} iterations, not settled",
+            r.iterations
+        );
+    }
+}

@@ -10,6 +10,9 @@ use rayon::prelude::*;
 use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
 
+#[cfg(doc)]
+use super::LONG_EDGE;
+
 /// An edge whose chord passes farther than this many median edges from the surface is
 /// flipped where the other diagonal passes nearer (the targets allow half a median).
 const FLIP_OFF: f32 = 0.4;
@@ -54,8 +57,9 @@ impl Surface<'_> {
 
 /// Flips, in `faces` (consistently oriented, each interior edge in exactly two), every edge
 /// whose chord passes farther than [`FLIP_OFF`] median edges from the surface where the
-/// other diagonal of its two faces passes nearer, the new faces fold neither against each
-/// other nor against the old ones, and neither end is left with fewer than three faces.
+/// other diagonal of its two faces passes nearer and is no longer than [`LONG_EDGE`]
+/// medians, the new faces fold neither against each other nor against the old ones, and
+/// neither end is left with fewer than three faces.
 /// Worst chords first, in rounds (a new diagonal can still be stray) until none flips or
 /// [`FLIP_ROUNDS`]; the result depends only on the input. Returns the number of flips.
 pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &Surface) -> usize {
@@ -149,7 +153,10 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
                 continue;
             }
             let (pc, pd) = (pos[c as usize], pos[d as usize]);
-            if surface.chord_off(pc, pd).is_none_or(|o| o >= off) {
+            // A chord nearer the surface but longer than the targets allow is no better.
+            if pc.distance(pd) > super::LONG_EDGE * median
+                || surface.chord_off(pc, pd).is_none_or(|o| o >= off)
+            {
                 continue;
             }
             for (x, y) in [(a, b), (b, c), (c, a), (b, a), (a, d), (d, b)] {

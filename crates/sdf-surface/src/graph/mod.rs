@@ -87,6 +87,9 @@ pub const REFINE_EDGE: f32 = 0.6;
 /// [`Error::RefinementTooLarge`]. Either way work and memory stay proportional to points and
 /// triangles.
 pub const REFINE_BUDGET: usize = 64;
+/// The targets' longest graph edge, in median edges: the fitting rounds give a longer one a
+/// point at its middle, and the flips never make one.
+pub(crate) const LONG_EDGE: f32 = 3.0;
 
 /// Where a point of the input surface lands on the graph surface.
 #[derive(Debug, Clone, Copy, PartialEq)]

@@ -48,7 +48,7 @@ pub(super) fn repulse(
     let n = points.len();
     let cell = params.radius_factor * plain_spacing;
 
-    let components = mesh.components();
+    let (components, sheets) = (mesh.components(), mesh.sheets());
     let comp: Vec<u32> = points
         .iter()
         .map(|p| components[p.triangle as usize])
@@ -113,78 +113,77 @@ pub(super) fn repulse(
         let t = iterations as f32 / tuning.step_decay_iterations as f32;
         let step = tuning.step_start + (tuning.step_end - tuning.step_start) * t.min(1.0);
 
-        let moved: Vec<(SurfacePoint, [Vec3; 2], Vec3)> =
-            (0..n)
-                .into_par_iter()
-                .map(|i| {
-                    if i < fixed {
-                        return (points[i], pn[i], Vec3::ZERO);
+        let moved: Vec<(SurfacePoint, [Vec3; 2], Vec3)> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                if i < fixed {
+                    return (points[i], pn[i], Vec3::ZERO);
+                }
+                let [p, ni] = pn[i];
+                let tri = points[i].triangle as usize;
+                // Moves happen in the plane of the point's triangle; directions are taken there.
+                let face_n = mesh.normals()[tri];
+                let d_i = local[i];
+                let r = params.radius_factor * d_i;
+                let inv_r = 1.0 / r;
+                let mut force = Vec3::ZERO;
+                nl.for_each(i, |j| {
+                    let j = j as usize;
+                    let [pj, nj] = pn[j];
+                    let delta = p - pj;
+                    let d2 = delta.length_squared();
+                    if d2 >= r * r {
+                        return;
                     }
-                    let [p, ni] = pn[i];
-                    let tri = points[i].triangle as usize;
-                    // Moves happen in the plane of the point's triangle; directions are taken there.
-                    let face_n = mesh.normals()[tri];
-                    let d_i = local[i];
-                    let r = params.radius_factor * d_i;
-                    let inv_r = 1.0 / r;
-                    let mut force = Vec3::ZERO;
-                    nl.for_each(i, |j| {
-                        let j = j as usize;
-                        let [pj, nj] = pn[j];
-                        let delta = p - pj;
-                        let d2 = delta.length_squared();
-                        if d2 >= r * r {
-                            return;
-                        }
-                        let facing = facing_weight(nj.dot(ni));
-                        if facing == 0.0 {
-                            return;
-                        }
-                        let d = d2.sqrt();
-                        let w = 1.0 - d * inv_r;
-                        // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
-                        // points entering or leaving the radius cause no jolt.
-                        // Push along the neighbour's direction within the tangent plane at full
-                        // strength: on curved parts the Euclidean direction points partly out of
-                        // the plane, and projecting it would weaken repulsion exactly where points
-                        // crowd.
-                        let tangent = delta - face_n * delta.dot(face_n);
-                        let tl = tangent.length();
-                        if d > 1e-7 * r && tl > 1e-7 * r {
-                            force += tangent * (facing * w * w / tl);
-                        } else {
-                            // Coincident points: separate along a fixed edge direction, opposite
-                            // ways for the two, so that the result stays deterministic.
-                            let [a, b, _] = mesh.corners(tri as u32);
-                            let dir = (b - a).normalize_or_zero();
-                            force += if i < j { dir } else { -dir };
-                        }
-                    });
-                    let near = near_wall.as_ref().is_none_or(|near| near[tri]);
-                    if let Some(hit) = walls.as_ref().filter(|_| near).and_then(|w| {
-                        w.nearest(p, 0.5 * r, comp[i], |c| facing_weight(c) > 0.0, ni)
-                    }) {
-                        force += wall_force(hit, p, face_n, r);
+                    let facing = facing_weight(nj.dot(ni));
+                    if facing == 0.0 {
+                        return;
                     }
-                    // Tangential part only: the walk keeps the point on the surface.
-                    force -= face_n * force.dot(face_n);
-                    let mut disp = force * (step * d_i * gain[i]);
-                    let len = disp.length();
-                    if len > tuning.max_step * d_i {
-                        disp *= tuning.max_step * d_i / len;
+                    let d = d2.sqrt();
+                    let w = 1.0 - d * inv_r;
+                    // Smooth falloff: (1 − d/r)² vanishes with zero slope at d = r, so
+                    // points entering or leaving the radius cause no jolt.
+                    // Push along the neighbour's direction within the tangent plane at full
+                    // strength: on curved parts the Euclidean direction points partly out of
+                    // the plane, and projecting it would weaken repulsion exactly where points
+                    // crowd.
+                    let tangent = delta - face_n * delta.dot(face_n);
+                    let tl = tangent.length();
+                    if d > 1e-7 * r && tl > 1e-7 * r {
+                        force += tangent * (facing * w * w / tl);
+                    } else {
+                        // Coincident points: separate along a fixed edge direction, opposite
+                        // ways for the two, so that the result stays deterministic.
+                        let [a, b, _] = mesh.corners(tri as u32);
+                        let dir = (b - a).normalize_or_zero();
+                        force += if i < j { dir } else { -dir };
                     }
-                    let (t_new, bary) = walk(mesh, points[i].triangle, points[i].bary, disp);
-                    let q = position(mesh, t_new, bary);
-                    (
-                        SurfacePoint {
-                            triangle: t_new,
-                            bary,
-                        },
-                        [q, smooth_normal(mesh, t_new, bary)],
-                        q - p,
-                    )
-                })
-                .collect();
+                });
+                let near = near_wall.as_ref().is_none_or(|near| near[tri]);
+                if let Some(hit) = walls.as_ref().filter(|_| near).and_then(|w| {
+                    w.nearest(p, 0.5 * r, sheets[tri], |c| facing_weight(c) > 0.0, ni)
+                }) {
+                    force += wall_force(hit, p, face_n, r);
+                }
+                // Tangential part only: the walk keeps the point on the surface.
+                force -= face_n * force.dot(face_n);
+                let mut disp = force * (step * d_i * gain[i]);
+                let len = disp.length();
+                if len > tuning.max_step * d_i {
+                    disp *= tuning.max_step * d_i / len;
+                }
+                let (t_new, bary) = walk(mesh, points[i].triangle, points[i].bary, disp);
+                let q = position(mesh, t_new, bary);
+                (
+                    SurfacePoint {
+                        triangle: t_new,
+                        bary,
+                    },
+                    [q, smooth_normal(mesh, t_new, bary)],
+                    q - p,
+                )
+            })
+            .collect();
         // Mean movement of all but the farthest-moving twentieth: a few hundred points
         // rocking across the folds of a badly triangulated model must not keep the rest
         // iterating (the polish deals with what they leave). Sorted, then summed in order:
