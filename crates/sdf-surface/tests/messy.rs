@@ -19,8 +19,9 @@ const KNOWN_FAILURES: &[(&str, &str)] = &[
     ),
     (
         "beast",
-        "1 chord 0.54 median off the surface (target 0.5): its two faces fold across a thin \
-         part already, and the flip would fold them further",
+        "at the quarter count 7 chords up to 0.76 median off the surface (target 0.5; 1 at \
+         0.54 before rims pushed only their own sheet): faces folding across thin parts, \
+         which the flips would fold further; 0 at the full count",
     ),
 ];
 
