@@ -781,10 +781,10 @@ mod tests {
     fn a_fitted_state_rebuilds_the_same_graph() {
         let preset = Preset::builtin("giraffe").unwrap();
         // Every defect of the messy corpus at once, as `tests/messy.rs` builds it; at these
-        // counts step 5 flips a chord or two on each.
+        // counts step 5 flips a chord or two on the torus.
         let cases = [
             (sdf_corpus::soup::icosphere(1.0, 4), 1500, 11),
-            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1000, 3),
+            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1200, 3),
         ];
         let mut flipped = 0;
         for (clean, points, seed) in cases {

@@ -15,7 +15,9 @@ use corpus::{Case, HEADER, generated, measure, shared};
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
         "torus, everything",
-        "all nine defects stacked: 2-5x the clean time (its relaxation alone is 2-3x)",
+        "all nine defects stacked: 3-6x the clean time at the full count (relaxation 55 \
+         iterations against 34, 5 graph builds, since its patches riddled with holes keep \
+         their points)",
     ),
     (
         "beast",

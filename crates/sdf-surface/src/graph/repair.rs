@@ -329,7 +329,8 @@ fn fill_hole(lp: &[u32], pos: &[Vec3], existing: &[u64]) -> Option<Vec<[u32; 3]>
 }
 
 /// Removes broken faces and refills the holes until the face list is a clean manifold (or
-/// the rounds run out). `known_bad`: the faces' [`census`] with `border` where the caller
+/// the rounds run out). A region that cannot be refilled and would strand points is put
+/// back with its defects and left alone from then on. `known_bad`: the faces' [`census`] with `border` where the caller
 /// has it already. Returns (removed, added, rounds).
 pub(super) fn repair(
     faces: &mut Vec<[u32; 3]>,
@@ -340,15 +341,24 @@ pub(super) fn repair(
 ) -> (usize, usize, usize) {
     let nv = pos.len();
     let (mut removed, mut added, mut rounds) = (0, 0, 0);
+    // Vertices of regions put back (below): later rounds leave their faces alone.
+    let mut frozen = vec![false; nv];
     for round in 0..REPAIR_ROUNDS {
         let mut bad = match known_bad.filter(|_| round == 0) {
             Some(bad) => bad.to_vec(),
             None => census(faces, Some(border)).bad_faces,
         };
+        let spare = |bad: &mut [bool], faces: &[[u32; 3]]| {
+            for (b, t) in bad.iter_mut().zip(faces) {
+                *b &= !t.iter().any(|&v| frozen[v as usize]);
+            }
+        };
+        spare(&mut bad, faces);
         // Broken edges first: removing only their faces keeps the holes small disks, whose
         // filling cannot change the topology. Vertex fans are checked once the edges are fine.
         if !bad.iter().any(|&b| b) {
             mark_nonmanifold_vertices(nv, faces, &mut bad);
+            spare(&mut bad, faces);
             if !bad.iter().any(|&b| b) {
                 break;
             }
@@ -369,6 +379,7 @@ pub(super) fn repair(
                     bad[f] = true;
                 }
             }
+            spare(&mut bad, faces);
         }
         // Removed regions: faces joined by shared vertices. A region whose boundary has
         // several loops (an annulus around a thin part that only a few cells span, say)
@@ -395,7 +406,7 @@ pub(super) fn repair(
         let mut loops = hole_loops(faces, &gone, border);
         let roots: Vec<u32> = loops.iter().map(|l| region.find(l[0])).collect();
         let mut bridges: Vec<u64> = Vec::new();
-        let mut merged: Vec<Vec<u32>> = Vec::new();
+        let mut merged: Vec<(u32, Vec<u32>)> = Vec::new();
         let mut taken = vec![false; loops.len()];
         for a in 0..loops.len() {
             if taken[a] {
@@ -427,7 +438,7 @@ pub(super) fn repair(
                 joined.extend((0..=l2.len()).map(|k| l2[(bj + k) % l2.len()]));
                 lp = joined;
             }
-            merged.push(lp);
+            merged.push((roots[a], lp));
         }
         let loops = merged;
         let mut existing: Vec<u64> = faces
@@ -437,8 +448,10 @@ pub(super) fn repair(
         existing.extend(&bridges);
         existing.sort_unstable();
         existing.dedup();
-        for lp in loops {
+        let mut refilled = Vec::new();
+        for (root, lp) in loops {
             if let Some(new) = fill_hole(&lp, pos, &existing) {
+                refilled.push(root);
                 for t in &new {
                     for k in 0..3 {
                         let key = edge_key(t[k], t[(k + 1) % 3]);
@@ -451,6 +464,77 @@ pub(super) fn repair(
                 faces.extend(new);
             }
         }
+        // A region on an open part (it has border points) that got no filling and would
+        // leave points without any face (a whole piece cleared: its loops ran only through
+        // border points, the rows along cracks and holes, or were too large to fill) is put
+        // back as it was; cleared wider in the next rounds, such pieces took every face of
+        // a patch riddled with holes. A region whose points all keep faces stays open (a
+        // slit's faces, spanning it); on a closed part the points left out are inserted
+        // into the nearest faces afterwards, which keeps its topology.
+        refilled.sort_unstable();
+        let mut has_face = vec![false; nv];
+        for t in faces.iter() {
+            for &v in t {
+                has_face[v as usize] = true;
+            }
+        }
+        let gone_root: Vec<u32> = gone.iter().map(|t| region.find(t[0])).collect();
+        let roots_where = |keep: &dyn Fn(&[u32; 3]) -> bool| {
+            let mut r: Vec<u32> = gone
+                .iter()
+                .zip(&gone_root)
+                .filter(|&(t, r)| keep(t) && refilled.binary_search(r).is_err())
+                .map(|(_, &r)| r)
+                .collect();
+            r.sort_unstable();
+            r.dedup();
+            r
+        };
+        let open = roots_where(&|t| t.iter().any(|&v| border[v as usize]));
+        let mut stranding = roots_where(&|t| t.iter().any(|&v| !has_face[v as usize]));
+        stranding.retain(|r| open.binary_search(r).is_ok());
+        let before = faces.len();
+        for (t, _) in gone
+            .iter()
+            .zip(&gone_root)
+            .filter(|&(_, r)| stranding.binary_search(r).is_ok())
+        {
+            for &v in t {
+                frozen[v as usize] = true;
+            }
+            faces.push(*t);
+        }
+        removed -= faces.len() - before;
     }
     (removed, added, rounds)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A small open piece (every point on the input's boundary) whose faces are all broken:
+    /// a third face on its diagonal. Clearing them leaves loops through border points
+    /// only, which stay open as the input's boundary, so nothing would refill the piece and
+    /// its points would lose every face; the repair puts the piece back instead.
+    #[test]
+    fn a_piece_that_cannot_be_refilled_keeps_its_faces() {
+        let pos = vec![
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(1.0, 1.0, 0.0),
+            Vec3::new(0.0, 1.0, 0.0),
+            Vec3::new(0.5, 0.5, 1.0),
+        ];
+        let border = vec![true; pos.len()];
+        let mut faces = vec![[0, 1, 2], [0, 2, 3], [0, 2, 4]];
+        assert_eq!(census(&faces, Some(&border)).overloaded, 1);
+        repair(&mut faces, &pos, &border, 0, None);
+        for v in 0..pos.len() as u32 {
+            assert!(
+                faces.iter().any(|t| t.contains(&v)),
+                "point {v} lost every face: {faces:?}"
+            );
+        }
+    }
 }
