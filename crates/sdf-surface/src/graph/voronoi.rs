@@ -19,33 +19,47 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     let n = r.positions.len();
     // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
     // arrays, so the inner loop reads neighbours without going through the triangles.
-    let mut noff = vec![0u32; n + 1];
-    for t in &r.triangles {
-        for &v in t {
-            noff[v as usize + 1] += 2;
-        }
-    }
-    for v in 0..n {
-        noff[v + 1] += noff[v];
-    }
-    let mut fill = noff.clone();
-    let mut twice = vec![0u32; noff[n] as usize];
-    for &[a, b, c] in &r.triangles {
-        for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
-            let at = fill[v as usize] as usize;
-            twice[at] = x;
-            twice[at + 1] = y;
-            fill[v as usize] += 2;
-        }
-    }
-    // Inside a surface every edge came twice, from both its triangles.
+    // Each block of triangles lists the other two corners of its triangles by vertex, in
+    // parallel; a vertex's row gathers its lists from every block, sorted and deduplicated
+    // (inside a surface every edge comes twice, from both its triangles), so the rows do
+    // not depend on how the triangles were split.
+    let blocks = rayon::current_num_threads().clamp(1, 8);
+    let per_block = r.triangles.len().div_ceil(blocks).max(1);
+    let lists: Vec<Rows<u32>> = r
+        .triangles
+        .par_chunks(per_block)
+        .map(|tris| {
+            let mut offsets = vec![0u32; n + 1];
+            for t in tris {
+                for &v in t {
+                    offsets[v as usize + 1] += 2;
+                }
+            }
+            for v in 0..n {
+                offsets[v + 1] += offsets[v];
+            }
+            let mut fill = offsets[..n].to_vec();
+            let mut items = vec![0u32; offsets[n] as usize];
+            for &[a, b, c] in tris {
+                for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
+                    let at = fill[v as usize] as usize;
+                    items[at] = x;
+                    items[at + 1] = y;
+                    fill[v as usize] += 2;
+                }
+            }
+            Rows { offsets, items }
+        })
+        .collect();
     let vertices: Vec<u32> = (0..n as u32).collect();
     let Rows {
         offsets: off,
         items: nbr,
     } = Rows::build(&vertices, |v, out| {
         let start = out.len();
-        out.extend_from_slice(&twice[noff[v as usize] as usize..noff[v as usize + 1] as usize]);
+        for list in &lists {
+            out.extend_from_slice(list.row(v as usize));
+        }
         out[start..].sort_unstable();
         let mut kept = start;
         for k in start..out.len() {
@@ -56,7 +70,7 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
         }
         out.truncate(kept);
     });
-    drop(twice);
+    drop(lists);
     let len: Vec<f32> = (0..n)
         .into_par_iter()
         .flat_map_iter(|v| {
