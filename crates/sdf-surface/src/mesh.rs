@@ -389,23 +389,10 @@ impl TriMesh {
 
         // Vertex -> triangles in compressed rows.
         let nv = welded.len();
-        let mut vertex_tri_offsets = vec![0u32; nv + 1];
-        for tri in &tris {
-            for &v in tri {
-                vertex_tri_offsets[v as usize + 1] += 1;
-            }
-        }
-        for v in 0..nv {
-            vertex_tri_offsets[v + 1] += vertex_tri_offsets[v];
-        }
-        let mut fill = vertex_tri_offsets.clone();
-        let mut vertex_tri_list = vec![0u32; 3 * nt];
-        for (t, tri) in tris.iter().enumerate() {
-            for &v in tri {
-                vertex_tri_list[fill[v as usize] as usize] = t as u32;
-                fill[v as usize] += 1;
-            }
-        }
+        let crate::rows::Rows {
+            offsets: vertex_tri_offsets,
+            items: vertex_tri_list,
+        } = crate::rows::Rows::vertex_triangles(nv, &tris);
         // Area-weighted vertex normals (sum of the unnormalised face normals), for smooth
         // tangent planes across edges.
         let mut vertex_normals = vec![Vec3::ZERO; nv];

@@ -69,3 +69,28 @@ impl<T: Copy + Send + Sync> Rows<T> {
         &self.items[self.offsets[i] as usize..self.offsets[i + 1] as usize]
     }
 }
+
+impl Rows<u32> {
+    /// Vertex → triangles: row `v` holds the index of every triangle of `tris` with a
+    /// corner at `v` (of `n` vertices), in triangle order.
+    pub(crate) fn vertex_triangles(n: usize, tris: &[[u32; 3]]) -> Self {
+        let mut offsets = vec![0u32; n + 1];
+        for t in tris {
+            for &v in t {
+                offsets[v as usize + 1] += 1;
+            }
+        }
+        for v in 0..n {
+            offsets[v + 1] += offsets[v];
+        }
+        let mut fill = offsets[..n].to_vec();
+        let mut items = vec![0u32; offsets[n] as usize];
+        for (i, t) in tris.iter().enumerate() {
+            for &v in t {
+                items[fill[v as usize] as usize] = i as u32;
+                fill[v as usize] += 1;
+            }
+        }
+        Rows { offsets, items }
+    }
+}

@@ -7,33 +7,12 @@ use glam::Vec3;
 use rayon::prelude::*;
 
 use super::edge_key;
+use crate::rows::Rows;
 
 /// Rounds of remove-and-refill repair before giving up.
 const REPAIR_ROUNDS: usize = 6;
 /// Largest hole the minimum-area triangulation fills (its cost is cubic in the size).
 const MAX_HOLE: usize = 96;
-
-/// Vertex → triangle incidence in compressed rows.
-fn incidence(nv: usize, tris: &[[u32; 3]]) -> (Vec<u32>, Vec<u32>) {
-    let mut off = vec![0u32; nv + 1];
-    for t in tris {
-        for &v in t {
-            off[v as usize + 1] += 1;
-        }
-    }
-    for v in 0..nv {
-        off[v + 1] += off[v];
-    }
-    let mut fill = off.clone();
-    let mut list = vec![0u32; off[nv] as usize];
-    for (i, t) in tris.iter().enumerate() {
-        for &v in t {
-            list[fill[v as usize] as usize] = i as u32;
-            fill[v as usize] += 1;
-        }
-    }
-    (off, list)
-}
 
 /// Rotation of an oriented triangle that puts its smallest vertex first.
 #[inline]
@@ -109,11 +88,11 @@ pub(super) fn census(faces: &[[u32; 3]], border: Option<&[bool]>) -> EdgeCensus 
 /// Marks the faces of all fans but the largest at every vertex whose faces do not form a
 /// single fan (a cycle or one open chain of faces sharing edges).
 fn mark_nonmanifold_vertices(nv: usize, faces: &[[u32; 3]], bad: &mut [bool]) {
-    let (off, list) = incidence(nv, faces);
+    let incident = Rows::vertex_triangles(nv, faces);
     let marks: Vec<Vec<u32>> = (0..nv)
         .into_par_iter()
         .map(|v| {
-            let star = &list[off[v] as usize..off[v + 1] as usize];
+            let star = incident.row(v);
             if star.len() < 2 {
                 return Vec::new();
             }

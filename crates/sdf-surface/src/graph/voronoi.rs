@@ -19,37 +19,16 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     let n = r.positions.len();
     // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
     // arrays, so the inner loop reads neighbours without going through the triangles.
-    // Each block of triangles lists the other two corners of its triangles by vertex, in
-    // parallel; a vertex's row gathers its lists from every block, sorted and deduplicated
-    // (inside a surface every edge comes twice, from both its triangles), so the rows do
-    // not depend on how the triangles were split.
+    // Each block of triangles makes its own vertex → triangle rows, in parallel; a vertex's
+    // row gathers the other corners of its triangles from every block, sorted and
+    // deduplicated (inside a surface every edge comes twice, from both its triangles), so
+    // the rows do not depend on how the triangles were split.
     let blocks = rayon::current_num_threads().clamp(1, 8);
     let per_block = r.triangles.len().div_ceil(blocks).max(1);
-    let lists: Vec<Rows<u32>> = r
+    let lists: Vec<(&[[u32; 3]], Rows<u32>)> = r
         .triangles
         .par_chunks(per_block)
-        .map(|tris| {
-            let mut offsets = vec![0u32; n + 1];
-            for t in tris {
-                for &v in t {
-                    offsets[v as usize + 1] += 2;
-                }
-            }
-            for v in 0..n {
-                offsets[v + 1] += offsets[v];
-            }
-            let mut fill = offsets[..n].to_vec();
-            let mut items = vec![0u32; offsets[n] as usize];
-            for &[a, b, c] in tris {
-                for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
-                    let at = fill[v as usize] as usize;
-                    items[at] = x;
-                    items[at + 1] = y;
-                    fill[v as usize] += 2;
-                }
-            }
-            Rows { offsets, items }
-        })
+        .map(|tris| (tris, Rows::vertex_triangles(n, tris)))
         .collect();
     let vertices: Vec<u32> = (0..n as u32).collect();
     let Rows {
@@ -57,8 +36,10 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
         items: nbr,
     } = Rows::build(&vertices, |v, out| {
         let start = out.len();
-        for list in &lists {
-            out.extend_from_slice(list.row(v as usize));
+        for (tris, incident) in &lists {
+            for &t in incident.row(v as usize) {
+                out.extend(tris[t as usize].iter().copied().filter(|&u| u != v));
+            }
         }
         out[start..].sort_unstable();
         let mut kept = start;
