@@ -309,8 +309,8 @@ fn fill_hole(lp: &[u32], pos: &[Vec3], existing: &[u64]) -> Option<Vec<[u32; 3]>
 
 /// Removes broken faces and refills the holes until the face list is a clean manifold (or
 /// the rounds run out). A region that cannot be refilled and would strand points is put
-/// back with its defects and left alone from then on. `known_bad`: the faces' [`census`] with `border` where the caller
-/// has it already. Returns (removed, added, rounds).
+/// back with its defects and left alone from then on. `known_bad`: the faces' [`census`]
+/// with `border` where the caller has it already. Returns (removed, added, rounds).
 pub(super) fn repair(
     faces: &mut Vec<[u32; 3]>,
     pos: &[Vec3],
