@@ -3,7 +3,7 @@
 //! `sdf_core::Texture` evaluates it in 3D (THESIS-NOTES §5).
 
 use crate::error::{Error, Result};
-use crate::graph::{LONG_EDGE, SurfaceGraph};
+use crate::graph::{LONG_EDGE, MAX_REPAIR_RESTARTS, Steps, SurfaceGraph};
 use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
 use crate::patch::Patches;
@@ -474,11 +474,18 @@ fn graph_on_meshable_points(
     let mut cache = warmed
         .filter(|(s, _)| s.to_bits() == spacing.to_bits())
         .map_or_else(RefineCache::default, |(_, c)| c);
-    // The rounds build without step 5's flips, which would hide the chords that want points.
-    let mut build = |points: &[SurfacePoint]| {
+    // The rounds build without step 5's flips, which would hide the chords that want
+    // points, and without the repair's restarts (a round's graph only shows where points
+    // are wanted; restarting took ogre's second round from 30 to 270 ms): the graph that
+    // wants no more points is built again with them where its topology is off.
+    let mut build = |points: &[SurfacePoint], restarts: usize| {
+        let steps = Steps {
+            flips: None,
+            max_restarts: restarts,
+        };
         SurfaceGraph::on_patches(
             mesh,
-            None,
+            steps,
             points,
             patches,
             &input,
@@ -486,7 +493,8 @@ fn graph_on_meshable_points(
             Some(&mut cache),
         )
     };
-    let mut graph = build(points)?;
+    let mut restarts = 0;
+    let mut graph = build(points, restarts)?;
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
@@ -498,6 +506,11 @@ fn graph_on_meshable_points(
         };
         let isolated = graph.stats().isolated_points > 0;
         if extra.is_empty() && !isolated {
+            if restarts == 0 && graph.stats().closed_mismatch > 0 {
+                restarts = MAX_REPAIR_RESTARTS;
+                graph = build(points, restarts)?;
+                continue;
+            }
             break;
         }
         if isolated {
@@ -520,7 +533,10 @@ fn graph_on_meshable_points(
         );
         points.extend(extra);
         without_small_patches(patch, points);
-        graph = build(points)?;
+        graph = build(points, restarts)?;
+    }
+    if restarts == 0 && graph.stats().closed_mismatch > 0 {
+        graph = build(points, MAX_REPAIR_RESTARTS)?;
     }
     // Then the flips: the graph a texture state rebuilds (with them) from these points.
     Ok((
@@ -594,7 +610,6 @@ fn points_for_bad_edges(
         let [x, y, z] = mesh.corners(t);
         Some((t, b, x * b[0] + y * b[1] + z * b[2]))
     };
-    // (edge, surface point for it), in edge order.
     // (edge's surface point, found at an eighth only), in edge order.
     let wanted: Vec<(NewPoint, bool)> = edges
         .par_iter()
@@ -784,7 +799,7 @@ mod tests {
         // counts step 5 flips a chord or two on the torus.
         let cases = [
             (sdf_corpus::soup::icosphere(1.0, 4), 1500, 11),
-            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1200, 3),
+            (sdf_corpus::soup::torus(2.0, 0.7, 96, 48), 1300, 3),
         ];
         let mut flipped = 0;
         for (clean, points, seed) in cases {

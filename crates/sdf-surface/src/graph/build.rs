@@ -8,7 +8,10 @@ use super::flip::{Surface, flip_stray_chords};
 use super::locate::{FacePlane, LANES, PlaneBlock};
 use super::repair::{canonical, census, repair};
 use super::voronoi::{adopt_unreached, voronoi};
-use super::{ComponentEuler, GraphStats, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph, edge_key};
+use super::{
+    ComponentEuler, GraphStats, MAX_REPAIR_RESTARTS, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph,
+    edge_key,
+};
 use crate::error::{Error, Result};
 use crate::locate::TriangleLocator;
 use crate::mesh::{NONE, TriMesh};
@@ -22,8 +25,6 @@ const MAX_INSERT_WORK: u64 = 2_000_000_000;
 /// patch only when that face's corners are at most this many spacings away (the median
 /// edge is about 1.1 spacings, and the targets allow 3 medians).
 const INSERT_REACH: f32 = 3.0;
-/// Restarts of the repair with wider clearing when it changed the topology.
-const MAX_WIDEN: usize = 3;
 /// One repair attempt: the faces, and the faces removed and added in how many rounds.
 type Attempt = (Vec<[u32; 3]>, usize, usize, usize);
 
@@ -95,6 +96,17 @@ fn refine_within_budget(
     }
 }
 
+/// What a graph build makes of its repaired faces besides the faces themselves.
+#[derive(Clone, Copy)]
+pub(crate) struct Steps<'a> {
+    /// Step 5's flips, with the locator over the mesh; `None` for none.
+    pub(crate) flips: Option<&'a TriangleLocator>,
+    /// Restarts at most of the repair where it changed a closed patch's topology: up to
+    /// [`MAX_REPAIR_RESTARTS`] for a graph that is the result, 0 for a fitting round's
+    /// graph, which only shows where points are wanted.
+    pub(crate) max_restarts: usize,
+}
+
 impl SurfaceGraph {
     /// Builds the graph of `points` on `mesh`. Errors if there are no points, a point's
     /// triangle is not in the mesh, or the graph cannot be built as a mesh.
@@ -114,7 +126,18 @@ impl SurfaceGraph {
         spacing: f32,
     ) -> Result<SurfaceGraph> {
         let input = patches.euler();
-        SurfaceGraph::on_patches(mesh, Some(locator), points, patches, &input, spacing, None)
+        SurfaceGraph::on_patches(
+            mesh,
+            Steps {
+                flips: Some(locator),
+                max_restarts: MAX_REPAIR_RESTARTS,
+            },
+            points,
+            patches,
+            &input,
+            spacing,
+            None,
+        )
     }
 
     /// [`SurfaceGraph::new`] with the mesh's patches and their Euler characteristics
@@ -123,16 +146,21 @@ impl SurfaceGraph {
     /// the point count). The fitting rounds build several graphs on one mesh with one
     /// spacing, so `cache` keeps the refinement to the target edge between them, and
     /// without `flips` (the locator over `mesh` for step 5), which they make only at the end
-    /// ([`SurfaceGraph::with_flipped_chords`]).
+    /// ([`SurfaceGraph::with_flipped_chords`]), and without the repair's restarts (see
+    /// [`Steps`]).
     pub(crate) fn on_patches(
         mesh: &TriMesh,
-        flips: Option<&TriangleLocator>,
+        steps: Steps,
         points: &[SurfacePoint],
         patches: &Patches,
         input: &[i64],
         spacing: f32,
         cache: Option<&mut RefineCache>,
     ) -> Result<SurfaceGraph> {
+        let Steps {
+            flips,
+            max_restarts,
+        } = steps;
         if points.is_empty() {
             return Err(Error::TooFewPoints(0));
         }
@@ -226,8 +254,8 @@ impl SurfaceGraph {
         // The attempt whose closed patches' Euler characteristics are closest to the
         // input's, first found first: an input whose own characteristic no graph can have (two sheets pinched at
         // one vertex, say) must not be repaired ever wider until little is left.
-        let mut best: Option<(i64, Attempt)> = None;
-        let (faces, removed, added, rounds) = loop {
+        let mut best: Option<(i64, usize, Attempt)> = None;
+        let (mismatch, restarts, (faces, removed, added, rounds)) = loop {
             let mut faces = dual.clone();
             let (mut removed, mut added, mut rounds) = repair(
                 &mut faces,
@@ -313,11 +341,11 @@ impl SurfaceGraph {
                     .sum()
             };
             let done = mismatch == 0 || !(removed > 0 || inserted);
-            if best.as_ref().is_none_or(|(m, _)| mismatch < *m) {
-                best = Some((mismatch, (faces, removed, added, rounds)));
+            if best.as_ref().is_none_or(|(m, _, _)| mismatch < *m) {
+                best = Some((mismatch, widen, (faces, removed, added, rounds)));
             }
-            if done || widen == MAX_WIDEN {
-                break best.expect("set above").1;
+            if done || widen >= max_restarts.min(MAX_REPAIR_RESTARTS) {
+                break best.expect("set above");
             }
             widen += 1;
         };
@@ -340,6 +368,8 @@ impl SurfaceGraph {
             removed_faces: removed,
             added_faces: added,
             repair_rounds: rounds,
+            repair_restarts: restarts,
+            closed_mismatch: mismatch,
             flipped_chords,
             ..GraphStats::default()
         };

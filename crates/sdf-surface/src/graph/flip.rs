@@ -1,8 +1,10 @@
-//! Edge flips for chords through the air (step 5): the repair's fills and the insertion's
-//! splits join points by the shortest diagonals of their holes, which on a part thinner
-//! than the spacing can cut across it. Such an edge, where the other diagonal of its two
-//! faces hugs the surface better, is flipped. A flip keeps the points, the face count and
-//! every patch's Euler characteristic.
+//! Edge flips for chords through the air and overlong edges (step 5): the repair's fills
+//! and the insertion's splits join points by the shortest diagonals of their holes, which
+//! on a part thinner than the spacing can cut across it, and across a hole's narrow end
+//! can run longer than the targets allow (a point inserted at its middle does not split
+//! it). Such an edge, where the other diagonal of its two faces hugs the surface better
+//! (or is shorter, and no stray chord), is flipped. A flip keeps the points, the face count
+//! and every patch's Euler characteristic.
 
 use glam::Vec3;
 use rayon::prelude::*;
@@ -58,8 +60,10 @@ impl Surface<'_> {
 /// Flips, in `faces` (consistently oriented, each interior edge in exactly two), every edge
 /// whose chord passes farther than [`FLIP_OFF`] median edges from the surface where the
 /// other diagonal of its two faces passes nearer and is no longer than [`LONG_EDGE`]
-/// medians, the new faces fold neither against each other nor against the old ones, and
-/// neither end is left with fewer than three faces.
+/// medians, and every edge longer than [`LONG_EDGE`] medians where the other diagonal is
+/// shorter, within that, and passes within [`FLIP_OFF`]; either way only where the new
+/// faces fold neither against each other nor against the old ones, and neither end is left
+/// with fewer than three faces.
 /// Worst chords first, in rounds (a new diagonal can still be stray) until none flips or
 /// [`FLIP_ROUNDS`]; the result depends only on the input. Returns the number of flips.
 pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &Surface) -> usize {
@@ -71,18 +75,22 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
         let k = surface.point_patch[a as usize];
         (k == surface.point_patch[b as usize]).then_some(k)
     };
-    // The edges among `edges` whose chord passes farther than `limit`, worst first.
+    let longest = super::LONG_EDGE * median;
+    // The edges among `edges` whose chord passes farther than `limit`, worst first, then
+    // those longer than the targets allow (a fill's diagonal across a hole's narrow end,
+    // which no point inserted at its middle splits).
     let stray_among = |edges: Vec<(u32, u32)>| {
         let mut stray: Vec<(f32, u32, u32)> = edges
             .into_par_iter()
             .filter_map(|(a, b)| {
                 let (p, q) = (pos[a as usize], pos[b as usize]);
                 same_patch(a, b)?;
-                if surface.surely_within(p, q, limit) {
+                let long = p.distance(q) > longest;
+                if !long && surface.surely_within(p, q, limit) {
                     return None;
                 }
                 let off = surface.chord_off(p, q)?;
-                (off > limit).then_some((off, a, b))
+                (off > limit || long).then_some((off, a, b))
             })
             .collect();
         stray.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
@@ -153,10 +161,16 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
                 continue;
             }
             let (pc, pd) = (pos[c as usize], pos[d as usize]);
-            // A chord nearer the surface but longer than the targets allow is no better.
-            if pc.distance(pd) > super::LONG_EDGE * median
-                || surface.chord_off(pc, pd).is_none_or(|o| o >= off)
-            {
+            // A chord nearer the surface but longer than the targets allow is no better; a
+            // long edge takes a shorter diagonal that is no stray chord.
+            let new_off = surface.chord_off(pc, pd);
+            let better = if off > limit {
+                new_off.is_some_and(|o| o < off)
+            } else {
+                pc.distance(pd) < pos[a as usize].distance(pos[b as usize])
+                    && new_off.is_some_and(|o| o <= limit)
+            };
+            if pc.distance(pd) > longest || !better {
                 continue;
             }
             for (x, y) in [(a, b), (b, c), (c, a), (b, a), (a, d), (d, b)] {
@@ -267,5 +281,72 @@ mod tests {
         let (flips, faces) = flipped(0.2);
         assert_eq!(flips, 0);
         assert_eq!(faces, tent(0.2).2);
+    }
+
+    /// A flat grid of unit edges with a hole across three points of its middle row, filled
+    /// by faces on one diagonal 4 units long: the flips trade it for the quad's other
+    /// diagonal (2 units), within the targets' 3 median edges.
+    #[test]
+    fn an_edge_longer_than_the_targets_allow_is_flipped() {
+        let flat =
+            [(-5.0, -5.0), (5.0, -5.0), (5.0, 5.0), (-5.0, 5.0)].map(|(x, y)| Vec3::new(x, y, 0.0));
+        let mesh = TriMesh::new(&flat, &[[0, 1, 2], [0, 2, 3]]).expect("a square");
+        let mut pos = Vec::new();
+        let mut index = std::collections::HashMap::new();
+        for j in -3..=3 {
+            for i in -4..=4 {
+                if j == 0 && (-1..=1).contains(&i) {
+                    continue;
+                }
+                index.insert((i, j), pos.len() as u32);
+                pos.push(Vec3::new(i as f32, j as f32, 0.0));
+            }
+        }
+        let v = |i: i32, j: i32| index[&(i, j)];
+        let mut faces = Vec::new();
+        for j in -3..3 {
+            for i in -4..4 {
+                if (-1..=0).contains(&j) && (-2..=1).contains(&i) {
+                    continue;
+                }
+                faces.push([v(i, j), v(i + 1, j), v(i + 1, j + 1)]);
+                faces.push([v(i, j), v(i + 1, j + 1), v(i, j + 1)]);
+            }
+        }
+        faces.extend([
+            [v(-2, -1), v(-1, -1), v(-2, 0)],
+            [v(-1, -1), v(0, -1), v(-2, 0)],
+            [v(0, -1), v(2, 0), v(-2, 0)],
+            [v(0, -1), v(1, -1), v(2, 0)],
+            [v(1, -1), v(2, -1), v(2, 0)],
+            [v(-2, 0), v(2, 0), v(0, 1)],
+            [v(2, 0), v(2, 1), v(1, 1)],
+            [v(2, 0), v(1, 1), v(0, 1)],
+            [v(-2, 0), v(0, 1), v(-1, 1)],
+            [v(-2, 0), v(-1, 1), v(-2, 1)],
+        ]);
+        let count = faces.len();
+        let locator = TriangleLocator::new(&mesh);
+        let surface = Surface {
+            mesh: &mesh,
+            locator: &locator,
+            point_patch: vec![0; pos.len()],
+        };
+        assert_eq!(flip_stray_chords(&mut faces, &pos, &surface), 1);
+        let e = directed(&faces);
+        let (long, short) = ((v(-2, 0), v(2, 0)), (v(0, -1), v(0, 1)));
+        assert!(
+            !e.contains(&long) && !e.contains(&(long.1, long.0)),
+            "{faces:?}"
+        );
+        assert!(
+            e.contains(&short) && e.contains(&(short.1, short.0)),
+            "{faces:?}"
+        );
+        assert_eq!(faces.len(), count);
+        assert!(
+            e.windows(2).all(|w| w[0] != w[1]),
+            "every directed edge once"
+        );
     }
 }

@@ -69,7 +69,7 @@ mod voronoi;
 use glam::Vec3;
 
 use crate::relax::SurfacePoint;
-pub(crate) use build::warm_refinement;
+pub(crate) use build::{Steps, warm_refinement};
 use locate::{FacePlane, PlaneBlock};
 // Named only by the documentation.
 #[cfg(doc)]
@@ -90,6 +90,9 @@ pub const REFINE_BUDGET: usize = 64;
 /// The targets' longest graph edge, in median edges: the fitting rounds give a longer one a
 /// point at its middle, and the flips never make one.
 pub(crate) const LONG_EDGE: f32 = 3.0;
+/// Restarts at most of the repair with a wider clearing where it changed the topology of
+/// a closed patch.
+pub(crate) const MAX_REPAIR_RESTARTS: usize = 3;
 
 /// Where a point of the input surface lands on the graph surface.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -140,6 +143,12 @@ pub struct GraphStats {
     pub added_faces: usize,
     /// Repair rounds that found something to fix.
     pub repair_rounds: usize,
+    /// Times the repair started over from the dual faces, clearing wider, because it had
+    /// changed the topology of a closed patch (at most 3).
+    pub repair_restarts: usize,
+    /// `|input − graph|` of the Euler characteristics, summed over the closed patches:
+    /// 0 when the graph keeps the topology of every closed patch of the input.
+    pub closed_mismatch: i64,
     /// Edges flipped because their chord left the surface (step 5).
     pub flipped_chords: usize,
     /// Points in no face of the final graph.

@@ -240,13 +240,25 @@ pub(super) fn repulse(
 }
 
 /// Repulsion on the point at `p` (radius `r`, triangle normal `face_n`) from its mirror
-/// image across the nearest rim, `2h` away for a point `h` from it: as strong as a
+/// image across the nearest rim point, `2h` away for a point `h` from it: as strong as a
 /// coincident neighbour on the rim itself, fading to nothing half a radius in, so that free
 /// points keep off the rim row without being held away from it.
+///
+/// Distance and direction are to the rim's nearest point, not along the edge's outward
+/// normal: that distance is zero for a point coming up to an edge's end along its line,
+/// which then felt the full push at once (points round a hole crept in and jumped back,
+/// and the torus with holes took 61 iterations instead of 47).
 fn wall_force(hit: WallHit, p: Vec3, face_n: Vec3, r: f32) -> Vec3 {
-    let h = (hit.point - p).dot(hit.out).max(0.0);
+    let away = p - hit.point;
+    let h = away.length();
     let w = (1.0 - 2.0 * h / r).max(0.0);
-    let inward = -hit.out - face_n * (-hit.out).dot(face_n);
+    // On the rim itself (or behind it) straight in.
+    let dir = if away.dot(hit.out) < -1e-6 * r {
+        away
+    } else {
+        -hit.out
+    };
+    let inward = dir - face_n * dir.dot(face_n);
     inward.normalize_or_zero() * (w * w)
 }
 
