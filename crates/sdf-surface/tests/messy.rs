@@ -15,15 +15,14 @@ use corpus::{Case, HEADER, generated, measure, shared};
 const KNOWN_FAILURES: &[(&str, &str)] = &[
     (
         "torus, everything",
-        "all nine defects stacked: 3-6x the clean time at the full count (relaxation 55 \
-         iterations against 34, 5 graph builds, since its patches riddled with holes keep \
-         their points)",
+        "all nine defects stacked: 3.5-4.5x the clean time at the full count (relaxation 54 \
+         iterations against 34, 3-4 graph builds over 258 k refined triangles)",
     ),
     (
         "beast",
-        "at the quarter count 7 chords up to 0.76 median off the surface (target 0.5; 1 at \
-         0.54 before rims pushed only their own sheet): faces folding across thin parts, \
-         which the flips would fold further; 0 at the full count",
+        "at the quarter count 3 chords up to 0.58 median off the surface (target 0.5; 7 up \
+         to 0.76 before the wall push from the rim's nearest point): faces folding across \
+         thin parts, which the flips would fold further; 0 at the full count",
     ),
 ];
 
