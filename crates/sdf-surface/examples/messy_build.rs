@@ -95,12 +95,13 @@ fn time(name: &str, mesh: &TriMesh, points: usize) {
                 .map(|(s, d)| format!("{s} {:.0} ms", d.as_secs_f64() * 1e3))
                 .collect();
             println!(
-                "{name} ({} triangles): {:.0} ms: {}; {} relaxation iterations; {} points",
+                "{name} ({} triangles): {:.0} ms: {}; {} relaxation iterations; {} points; {} refined triangles",
                 mesh.triangle_count(),
                 start.elapsed().as_secs_f64() * 1e3,
                 stages.join(", "),
                 t.relaxation().iterations,
                 t.graph().points().len(),
+                t.graph().stats().refined_triangles,
             );
         }
         Err(e) => println!("{name}: the build fails: {e}"),
