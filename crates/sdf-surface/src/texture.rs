@@ -469,7 +469,7 @@ fn graph_on_meshable_points(
     // added on thin parts do not change how far apart the rest lie, and the refinement
     // warmed for that count during the relaxation then serves the first build.
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
-    without_small_patches(patch, points, &mut 0);
+    without_small_patches(patch, points);
     // A cache warmed for another spacing (a guess that missed) would only hold memory.
     let mut cache = warmed
         .filter(|(s, _)| s.to_bits() == spacing.to_bits())
@@ -495,21 +495,17 @@ fn graph_on_meshable_points(
     };
     let mut restarts = 0;
     let mut graph = build(points, restarts)?;
-    let closed = closed_patches(patches);
     // Every point inserted so far: one that the graph then dropped (it got no face) is not
     // tried again at the same place.
     let mut tried: Vec<(u32, Vec3)> = Vec::new();
-    // Which points the last round inserted.
-    let mut fresh = vec![false; points.len()];
     for round in 0..=INSERT_ROUNDS {
         let extra = if round < INSERT_ROUNDS {
             points_for_bad_edges(mesh, locator, patch, &graph, &tried)
         } else {
             Vec::new()
         };
-        let keep = kept_points(&graph, points, &fresh, patch, &closed);
-        let dropped = keep.contains(&false);
-        if extra.is_empty() && !dropped {
+        let isolated = graph.stats().isolated_points > 0;
+        if extra.is_empty() && !isolated {
             if restarts == 0 && graph.stats().closed_mismatch > 0 {
                 restarts = MAX_REPAIR_RESTARTS;
                 graph = build(points, restarts)?;
@@ -517,11 +513,17 @@ fn graph_on_meshable_points(
             }
             break;
         }
-        if dropped {
+        if isolated {
+            let mut in_face = vec![false; points.len()];
+            for f in graph.mesh().faces() {
+                for &v in f {
+                    in_face[v as usize] = true;
+                }
+            }
             let mut i = 0;
             points.retain(|_| {
                 i += 1;
-                keep[i - 1]
+                in_face[i - 1]
             });
         }
         tried.extend(
@@ -529,11 +531,8 @@ fn graph_on_meshable_points(
                 .iter()
                 .filter_map(|p| Some((patch[p.triangle as usize], p.position(mesh)?))),
         );
-        // The inserted points go last, and stay last through the retain below.
-        let mut first_fresh = points.len();
         points.extend(extra);
-        without_small_patches(patch, points, &mut first_fresh);
-        fresh = (0..points.len()).map(|i| i >= first_fresh).collect();
+        without_small_patches(patch, points);
         graph = build(points, restarts)?;
     }
     if restarts == 0 && graph.stats().closed_mismatch > 0 {
@@ -720,9 +719,8 @@ fn points_for_bad_edges(
 
 /// Drops the points on manifold patches (`patch` of every triangle) holding fewer than
 /// [`MIN_PATCH_POINTS`], unless that would leave none (step 1 of
-/// [`graph_on_meshable_points`]). `mark`, an index into `points`, is moved back by the
-/// points dropped before it.
-fn without_small_patches(patch: &[u32], points: &mut Vec<SurfacePoint>, mark: &mut usize) {
+/// [`graph_on_meshable_points`]).
+fn without_small_patches(patch: &[u32], points: &mut Vec<SurfacePoint>) {
     let mut held = vec![0usize; patch.iter().map(|&p| p as usize + 1).max().unwrap_or(0)];
     for p in points.iter() {
         if let Some(&k) = patch.get(p.triangle as usize) {
@@ -735,58 +733,8 @@ fn without_small_patches(patch: &[u32], points: &mut Vec<SurfacePoint>, mark: &m
             .is_none_or(|&k| held[k as usize] >= MIN_PATCH_POINTS)
     };
     if points.iter().any(|p| !keep(p)) && points.iter().any(keep) {
-        *mark -= points[..*mark].iter().filter(|p| !keep(p)).count();
         points.retain(keep);
     }
-}
-
-/// Every patch's closedness: no triangle of it has an open or cut edge.
-fn closed_patches(patches: &Patches) -> Vec<bool> {
-    let mut closed = vec![true; patches.count];
-    for (t, adj) in patches.adjacency.iter().enumerate() {
-        if adj.contains(&crate::mesh::NONE) {
-            closed[patches.patch[t] as usize] = false;
-        }
-    }
-    closed
-}
-
-/// Which of a fitting round's `points` the next round keeps: those in a face of `graph`,
-/// except on a closed patch where some lost their faces and the last round inserted
-/// points (`fresh`): there the inserted ones go and the others stay. The repair can take
-/// every face of a small closed part its new points broke (ogre: 12 new points cost a
-/// part all 36 of its own), and the part had a graph before them.
-fn kept_points(
-    graph: &SurfaceGraph,
-    points: &[SurfacePoint],
-    fresh: &[bool],
-    patch: &[u32],
-    closed: &[bool],
-) -> Vec<bool> {
-    let mut keep = vec![true; points.len()];
-    if graph.stats().isolated_points == 0 {
-        return keep;
-    }
-    keep.fill(false);
-    for f in graph.mesh().faces() {
-        for &v in f {
-            keep[v as usize] = true;
-        }
-    }
-    let patch_of = |i: usize| patch[points[i].triangle as usize] as usize;
-    let mut broken = vec![false; closed.len()];
-    let mut has_fresh = vec![false; closed.len()];
-    for i in 0..points.len() {
-        broken[patch_of(i)] |= !keep[i] && closed[patch_of(i)];
-        has_fresh[patch_of(i)] |= fresh[i];
-    }
-    for (i, k) in keep.iter_mut().enumerate() {
-        let p = patch_of(i);
-        if broken[p] && has_fresh[p] {
-            *k = !fresh[i];
-        }
-    }
-    keep
 }
 
 /// Flat-only presets (their own mesh of Voronoi cells or point rows) have no surface version.
