@@ -3,10 +3,11 @@
 //! triangles as the input (a fine input costs more to refine and label even when clean).
 //! For profiling one case; `benches/messy.rs` gives the whole corpus.
 //!
-//! `cargo run --release -p sdf-surface --example messy_build -- CASE [POINTS] [RUNS]`, with
+//! `cargo run --release -p sdf-surface --example messy_build -- CASE [POINTS] [RUNS] [alone]`, with
 //! CASE `torus` or `icosphere` (the corpus' "everything" inputs), such a soup with only some
 //! defects (`torus:fins,cracks`, in the names of `sdf_corpus::Defect`, spaces as dashes), or
-//! a shared model's name (`ogre`, `beast`, … from `../shared/models`).
+//! a shared model's name (`ogre`, `beast`, … from `../shared/models`); `alone` leaves out the
+//! clean references.
 
 use sdf_corpus::{Defect, Soup};
 use sdf_surface::{SurfaceOptions, SurfaceTexture, TriMesh};
@@ -62,11 +63,14 @@ fn main() {
     let unit = sdf_corpus::soup::torus(1.0, 0.4, segments, sides);
     let k = (area / unit.area()).sqrt() as f32;
     let torus = mesh_of(&sdf_corpus::soup::torus(k, 0.4 * k, segments, sides));
-    for (name, m) in [
+    let cases = [
         (case, &mesh),
         ("clean icosphere", &sphere),
         ("clean torus, as many triangles", &torus),
-    ] {
+    ];
+    // `alone` after RUNS: the case without the clean ones (to profile it).
+    let alone = args.get(4).is_some_and(|a| a == "alone");
+    for &(name, m) in &cases[..if alone { 1 } else { 3 }] {
         for _ in 0..runs {
             time(name, m, points);
         }

@@ -101,7 +101,11 @@ impl Walls {
             slack = slack.max(0.5 * length / pieces as f32);
         }
         Some(Self {
-            grid: PointGrid::new(&samples, step),
+            // Cells of three steps: a query (half a repulsion radius, about a spacing, plus
+            // the slack) then spans 2³ cells instead of 4³, which cost more to visit than
+            // the few more samples in each ("torus, everything": the queries' share of the
+            // build 8.9 → 4.6 %).
+            grid: PointGrid::new(&samples, 3.0 * step),
             walls,
             sample_wall,
             slack,
