@@ -32,6 +32,7 @@
 
 #![warn(missing_docs)]
 
+mod adjacency;
 pub mod error;
 mod fit;
 pub mod graph;

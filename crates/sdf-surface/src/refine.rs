@@ -15,8 +15,11 @@
 //! descent of a few dozen steps at most. Everything is sequential and depends only on the
 //! input, so the result is the same for any thread count.
 
+use std::sync::Arc;
+
 use glam::Vec3;
 
+use crate::adjacency::{Adjacency, Neighbours};
 use crate::mesh::NONE;
 use crate::patch::Patches;
 use crate::simd;
@@ -56,12 +59,26 @@ pub(crate) struct Refinement {
     /// split at the midpoint of the edge opposite corner `k`.
     pub tree: Vec<u32>,
     roots: usize,
+    /// From a cached refinement: its adjacency, and the vertices whose rows differ here
+    /// (those of the triangles the separation bisected, and the new ones), sorted.
+    kept: Option<(Arc<Adjacency>, Vec<u32>)>,
 }
 
 impl Refinement {
     /// Number of input triangles (tree roots).
     pub fn roots(&self) -> usize {
         self.roots
+    }
+
+    /// The vertex adjacency of the refined mesh: the cached refinement's with the rows the
+    /// separation changed made again, or made afresh.
+    pub(crate) fn neighbours(&self) -> Neighbours {
+        match &self.kept {
+            Some((base, touched)) => {
+                Neighbours::patched(base.clone(), &self.positions, &self.triangles, touched)
+            }
+            None => Neighbours::fresh(&self.positions, &self.triangles),
+        }
     }
 }
 
@@ -85,11 +102,46 @@ struct Bisection {
 /// The refinement to the target edge alone (before points crowding one refined triangle are
 /// separated), kept between graph builds on one mesh with one spacing: the fitting rounds
 /// change the points, not the spacing, so only the separation is made again. The result is
-/// that of [`refine`] without a cache, to the bit.
+/// that of [`refine`] without a cache, to the bit; its vertex adjacency is kept as well, so
+/// that a build remakes only the rows its separation changed.
 #[derive(Default)]
 pub(crate) struct RefineCache {
-    /// (target edge's bits, the bisection after the target-edge pass).
-    entries: Vec<(u32, Bisection)>,
+    entries: Vec<CacheEntry>,
+}
+
+/// One refinement of a [`RefineCache`].
+struct CacheEntry {
+    /// The target edge's bits.
+    edge: u32,
+    /// The bisection after the target-edge pass.
+    bisection: Bisection,
+    /// Its vertex adjacency, once made.
+    adjacency: Option<Arc<Adjacency>>,
+}
+
+impl CacheEntry {
+    fn new(edge: u32, bisection: Bisection) -> CacheEntry {
+        CacheEntry {
+            edge,
+            bisection,
+            adjacency: None,
+        }
+    }
+
+    fn adjacency(&mut self) -> Arc<Adjacency> {
+        let b = &self.bisection;
+        self.adjacency
+            .get_or_insert_with(|| {
+                let leaves: Vec<[u32; 3]> = b
+                    .node
+                    .iter()
+                    .filter(|n| n.child == NONE)
+                    .map(|n| n.tri)
+                    .collect();
+                Arc::new(Adjacency::new(&b.pos, &leaves))
+            })
+            .clone()
+    }
 }
 
 /// One node of the bisection trees. One record per node, so that a bisection, which reads
@@ -266,6 +318,21 @@ impl Bisection {
         saved
     }
 
+    /// The vertices whose neighbours changed since [`Bisection::start_log`] (whose third
+    /// value is `vertices`): the corners of the nodes changed (bisected, or their
+    /// adjacency), and the new vertices. Sorted, each once.
+    fn touched(&self, vertices: usize) -> Vec<u32> {
+        let (_, log) = self.log.as_ref().expect("logging");
+        let mut touched: Vec<u32> = log
+            .iter()
+            .flat_map(|(_, old)| old.tri)
+            .chain(vertices as u32..self.pos.len() as u32)
+            .collect();
+        touched.sort_unstable();
+        touched.dedup();
+        touched
+    }
+
     /// Undoes everything since [`Bisection::start_log`], which returned `saved`.
     fn undo(&mut self, (max_nodes, peak, vertices): (usize, usize, usize)) {
         let (base, log) = self.log.take().expect("logging");
@@ -423,22 +490,28 @@ pub(crate) fn refine(
     let hit = cache
         .entries
         .iter()
-        .position(|(e, b)| *e == key && b.peak + 4 <= max_nodes);
+        .position(|e| e.edge == key && e.bisection.peak + 4 <= max_nodes);
     let slot = match hit {
         Some(i) => i,
         None => {
             let b = to_target_edge(mesh, max_edge, max_nodes)?;
-            cache.entries.retain(|(e, _)| *e != key);
-            cache.entries.push((key, b));
+            cache.entries.retain(|e| e.edge != key);
+            cache.entries.push(CacheEntry::new(key, b));
             cache.entries.len() - 1
         }
     };
+    let entry = &mut cache.entries[slot];
+    let adjacency = entry.adjacency();
     // The points are separated in the cached bisection itself and then undone: a copy of
     // its nodes per build cost more than the separation (page faults on fresh memory).
-    let b = &mut cache.entries[slot].1;
+    let b = &mut entry.bisection;
     let saved = b.start_log(max_nodes);
-    let r = separate_points(b, nt, points)
-        .map(|()| finish(&b.node, b.pos.clone(), b.border.clone(), nt));
+    let r = separate_points(b, nt, points).map(|()| {
+        let touched = b.touched(saved.2);
+        let mut r = finish(&b.node, b.pos.clone(), b.border.clone(), nt);
+        r.kept = Some((adjacency, touched));
+        r
+    });
     b.undo(saved);
     r
 }
@@ -460,12 +533,12 @@ impl RefineCache {
     pub(crate) fn warm(&mut self, mesh: &Patches, max_edge: f32, max_triangles: usize) {
         let max_nodes = node_budget(mesh.triangle_count(), max_triangles);
         if mesh.triangle_count() > max_nodes
-            || self.entries.iter().any(|(e, _)| *e == max_edge.to_bits())
+            || self.entries.iter().any(|e| e.edge == max_edge.to_bits())
         {
             return;
         }
         if let Some(b) = to_target_edge(mesh, max_edge, max_nodes) {
-            self.entries.push((max_edge.to_bits(), b));
+            self.entries.push(CacheEntry::new(max_edge.to_bits(), b));
         }
     }
 }
@@ -600,6 +673,7 @@ fn finish(node: &[Node], pos: Vec<Vec3>, border: Vec<bool>, nt: usize) -> Refine
         depth,
         tree: subtrees_together(&tree, nt),
         roots: nt,
+        kept: None,
     }
 }
 
@@ -651,6 +725,15 @@ mod tests {
                 })
                 .collect()
         };
+        // The cached adjacency with the separation's rows made again holds what a fresh
+        // one does, row by row, lengths to the bit.
+        let same_neighbours = |x: &Refinement, y: &Refinement| {
+            let (a, b) = (x.neighbours(), y.neighbours());
+            (0..x.positions.len() as u32).all(|v| {
+                let ((na, la), (nb, lb)) = (a.row(v), b.row(v));
+                na == nb && la.iter().zip(lb).all(|(p, q)| p.to_bits() == q.to_bits())
+            })
+        };
         let same = |x: &Refinement, y: &Refinement| {
             x.triangles == y.triangles
                 && x.tree == y.tree
@@ -660,18 +743,23 @@ mod tests {
                     .zip(&y.positions)
                     .all(|(p, q)| p.to_array().map(f32::to_bits) == q.to_array().map(f32::to_bits))
                 && x.positions.len() == y.positions.len()
+                && same_neighbours(x, y)
         };
         let mut cache = RefineCache::default();
+        let mut touched = 0;
         for (n, salt, budget) in [
             (400, 1, usize::MAX),
             (420, 7, 100_000),
             (380, 9, usize::MAX),
+            (3000, 5, usize::MAX),
         ] {
             let p = points(n, salt);
             let fresh = refine(&patches, 0.08, &p, budget, None).unwrap();
             let cached = refine(&patches, 0.08, &p, budget, Some(&mut cache)).unwrap();
+            touched += cached.kept.as_ref().map_or(0, |k| k.1.len());
             assert!(same(&fresh, &cached), "{n} points");
         }
+        assert!(touched > 100, "the separations change rows: {touched}");
         // A cache warmed ahead of any build gives the same refinement too.
         let mut warmed = RefineCache::default();
         warmed.warm(&patches, 0.08, usize::MAX);

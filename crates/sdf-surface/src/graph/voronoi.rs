@@ -4,9 +4,9 @@
 use glam::Vec3;
 use rayon::prelude::*;
 
+use crate::adjacency::Neighbours;
 use crate::mesh::NONE;
 use crate::refine::Refinement;
-use crate::rows::Rows;
 
 /// Multi-source Dijkstra: the nearest point (along refined edges, 3D lengths) of every
 /// refined vertex. Ties go to the lower point index, so the result is deterministic: it is
@@ -18,58 +18,15 @@ use crate::rows::Rows;
 pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
     let n = r.positions.len();
     // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
-    // arrays, so the inner loop reads neighbours without going through the triangles.
-    // Each block of triangles makes its own vertex → triangle rows, in parallel; a vertex's
-    // row gathers the other corners of its triangles from every block, sorted and
-    // deduplicated (inside a surface every edge comes twice, from both its triangles), so
-    // the rows do not depend on how the triangles were split.
-    let blocks = rayon::current_num_threads().clamp(1, 8);
-    let per_block = r.triangles.len().div_ceil(blocks).max(1);
-    let lists: Vec<(&[[u32; 3]], Rows<u32>)> = r
-        .triangles
-        .par_chunks(per_block)
-        .map(|tris| (tris, Rows::vertex_triangles(n, tris)))
-        .collect();
-    let vertices: Vec<u32> = (0..n as u32).collect();
-    let Rows {
-        offsets: off,
-        items: nbr,
-    } = Rows::build(&vertices, |v, out| {
-        let start = out.len();
-        for (tris, incident) in &lists {
-            for &t in incident.row(v as usize) {
-                out.extend(tris[t as usize].iter().copied().filter(|&u| u != v));
-            }
-        }
-        out[start..].sort_unstable();
-        let mut kept = start;
-        for k in start..out.len() {
-            if kept == start || out[k] != out[kept - 1] {
-                out[kept] = out[k];
-                kept += 1;
-            }
-        }
-        out.truncate(kept);
-    });
-    drop(lists);
-    let len: Vec<f32> = (0..n)
-        .into_par_iter()
-        .flat_map_iter(|v| {
-            let pv = r.positions[v];
-            nbr[off[v] as usize..off[v + 1] as usize]
-                .iter()
-                .map(move |&u| pv.distance(r.positions[u as usize]))
-        })
-        .collect();
+    // arrays, so the inner loop reads neighbours without going through the triangles; kept
+    // between the fitting rounds where the refinement is cached.
+    let neighbours = r.neighbours();
     // Buckets of the search's queue: half the mean edge, so that most relaxations land in
     // a later bucket.
-    let mean = len.iter().map(|&l| l as f64).sum::<f64>() / len.len().max(1) as f64;
     let rows = NeighbourRows {
         pos: &r.positions,
-        off: &off,
-        nbr: &nbr,
-        len: &len,
-        bucket: (0.5 * mean) as f32,
+        neighbours: &neighbours,
+        bucket: 0.5 * neighbours.mean_length(),
     };
     let mut label = Labels {
         dist: vec![f32::INFINITY; n],
@@ -248,13 +205,10 @@ impl Labels {
     }
 }
 
-/// The refined mesh's vertex adjacency, as rows of one flat array, with edge lengths.
+/// The refined mesh's vertex adjacency, with edge lengths.
 struct NeighbourRows<'a> {
     pos: &'a [Vec3],
-    off: &'a [u32],
-    nbr: &'a [u32],
-    /// `len[k]`: distance from the row's vertex to `nbr[k]`.
-    len: &'a [f32],
+    neighbours: &'a Neighbours,
     /// Width of the search queue's distance buckets.
     bucket: f32,
 }
@@ -262,7 +216,7 @@ struct NeighbourRows<'a> {
 impl NeighbourRows<'_> {
     #[inline]
     fn row(&self, v: u32) -> &[u32] {
-        &self.nbr[self.off[v as usize] as usize..self.off[v as usize + 1] as usize]
+        self.neighbours.row(v).0
     }
 
     #[inline]
@@ -304,11 +258,8 @@ impl NeighbourRows<'_> {
             if bits != d.to_bits() {
                 continue;
             }
-            let (lo, hi) = (
-                self.off[v as usize] as usize,
-                self.off[v as usize + 1] as usize,
-            );
-            for (&u, &l) in self.nbr[lo..hi].iter().zip(&self.len[lo..hi]) {
+            let (nbr, len) = self.neighbours.row(v);
+            for (&u, &l) in nbr.iter().zip(len) {
                 if within(u) && label.improve(u, d + l, o) {
                     push(&mut buckets, d + l, u);
                 }
