@@ -254,8 +254,8 @@ impl SurfaceGraph {
         // The attempt whose closed patches' Euler characteristics are closest to the
         // input's, first found first: an input whose own characteristic no graph can have (two sheets pinched at
         // one vertex, say) must not be repaired ever wider until little is left.
-        let mut best: Option<(i64, usize, Attempt)> = None;
-        let (mismatch, restarts, (faces, removed, added, rounds)) = loop {
+        let mut best: Option<(i64, Attempt)> = None;
+        let (mismatch, (faces, removed, added, rounds)) = loop {
             let mut faces = dual.clone();
             let (mut removed, mut added, mut rounds) = repair(
                 &mut faces,
@@ -341,8 +341,8 @@ impl SurfaceGraph {
                     .sum()
             };
             let done = mismatch == 0 || !(removed > 0 || inserted);
-            if best.as_ref().is_none_or(|(m, _, _)| mismatch < *m) {
-                best = Some((mismatch, widen, (faces, removed, added, rounds)));
+            if best.as_ref().is_none_or(|(m, _)| mismatch < *m) {
+                best = Some((mismatch, (faces, removed, added, rounds)));
             }
             if done || widen >= max_restarts.min(MAX_REPAIR_RESTARTS) {
                 break best.expect("set above");
@@ -368,7 +368,7 @@ impl SurfaceGraph {
             removed_faces: removed,
             added_faces: added,
             repair_rounds: rounds,
-            repair_restarts: restarts,
+            repair_restarts: widen,
             closed_mismatch: mismatch,
             flipped_chords,
             ..GraphStats::default()
