@@ -18,6 +18,9 @@ pub(crate) struct Adjacency {
     rows: Rows<u32>,
     /// `len[k]`: the length of the edge to `rows.items[k]`.
     len: Vec<f32>,
+    /// The mean of `len`, made once, since every build over a kept adjacency reads it (0 in
+    /// the rows a `Neighbours` patches, whose mean nothing reads).
+    mean: f32,
 }
 
 impl Adjacency {
@@ -53,7 +56,8 @@ impl Adjacency {
             out.truncate(kept);
         });
         let len = lengths(&rows, positions, |v| v);
-        Adjacency { rows, len }
+        let mean = (len.iter().map(|&x| x as f64).sum::<f64>() / len.len().max(1) as f64) as f32;
+        Adjacency { rows, len, mean }
     }
 
     #[inline]
@@ -98,6 +102,7 @@ impl Neighbours {
             patch: Adjacency {
                 rows: Rows::default(),
                 len: Vec::new(),
+                mean: 0.0,
             },
         }
     }
@@ -148,7 +153,11 @@ impl Neighbours {
         Neighbours {
             base,
             slot,
-            patch: Adjacency { rows, len },
+            patch: Adjacency {
+                rows,
+                len,
+                mean: 0.0,
+            },
         }
     }
 
@@ -164,7 +173,6 @@ impl Neighbours {
     /// Mean edge length of the kept adjacency (the search's bucket width: any width gives
     /// the same labels).
     pub(crate) fn mean_length(&self) -> f32 {
-        let l = &self.base.len;
-        (l.iter().map(|&x| x as f64).sum::<f64>() / l.len().max(1) as f64) as f32
+        self.base.mean
     }
 }
