@@ -93,7 +93,7 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
                 (off > limit || long).then_some((off, a, b))
             })
             .collect();
-        stray.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+        worst_first(&mut stray);
         stray
     };
     // Most graphs have none: the edge table below is built only when needed.
@@ -119,14 +119,22 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
         (y - x).cross(z - x)
     };
     let mut flips = 0;
+    // The diagonals a round made: with the stray edges it left, the only candidates of the
+    // next (no other edge's chord changed).
+    let mut made: Vec<(u32, u32)> = Vec::new();
     for round in 0..FLIP_ROUNDS {
         if round > 0 {
-            let interior = face_of
-                .keys()
-                .filter(|&&(a, b)| a < b && face_of.contains_key(&(b, a)))
-                .copied()
-                .collect();
-            stray = stray_among(interior);
+            let interior = |&(a, b): &(u32, u32)| {
+                face_of.contains_key(&(a, b)) && face_of.contains_key(&(b, a))
+            };
+            stray.retain(|&(_, a, b)| interior(&(a, b)));
+            let left: foldhash::HashSet<(u32, u32)> =
+                stray.iter().map(|&(_, a, b)| (a, b)).collect();
+            made.sort_unstable();
+            made.dedup();
+            made.retain(|e| interior(e) && !left.contains(e));
+            stray.extend(stray_among(std::mem::take(&mut made)));
+            worst_first(&mut stray);
         }
         let before = flips;
         for &(off, a, b) in &stray {
@@ -186,6 +194,7 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
             face_count[b as usize] -= 1;
             face_count[c as usize] += 1;
             face_count[d as usize] += 1;
+            made.push((c.min(d), c.max(d)));
             flips += 1;
         }
         if flips == before {
@@ -193,6 +202,12 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
         }
     }
     flips
+}
+
+/// Stray edges `(off, a, b)` farthest off first, then by their points: an order that
+/// depends only on the set.
+fn worst_first(stray: &mut [(f32, u32, u32)]) {
+    stray.sort_unstable_by(|x, y| y.0.total_cmp(&x.0).then((x.1, x.2).cmp(&(y.1, y.2))));
 }
 
 #[cfg(test)]
