@@ -59,9 +59,19 @@ pub(crate) struct Refinement {
     /// split at the midpoint of the edge opposite corner `k`.
     pub tree: Vec<u32>,
     roots: usize,
-    /// From a cached refinement: its adjacency, and the vertices whose rows differ here
-    /// (those of the triangles the separation bisected, and the new ones), sorted.
-    kept: Option<(Arc<Adjacency>, Vec<u32>)>,
+    /// From a cached refinement: its adjacency, and what differs here.
+    kept: Option<Kept>,
+}
+
+/// What a refinement from a [`RefineCache`] shares with the cached one.
+struct Kept {
+    /// The cached refinement's target edge (its bits).
+    edge: u32,
+    /// Its vertex adjacency.
+    adjacency: Arc<Adjacency>,
+    /// The vertices whose rows differ here (those of the triangles the separation bisected,
+    /// and the new ones), sorted.
+    touched: Vec<u32>,
 }
 
 impl Refinement {
@@ -74,11 +84,22 @@ impl Refinement {
     /// separation changed made again, or made afresh.
     pub(crate) fn neighbours(&self) -> Neighbours {
         match &self.kept {
-            Some((base, touched)) => {
-                Neighbours::patched(base.clone(), &self.positions, &self.triangles, touched)
-            }
+            Some(k) => Neighbours::patched(
+                k.adjacency.clone(),
+                &self.positions,
+                &self.triangles,
+                &k.touched,
+            ),
             None => Neighbours::fresh(&self.positions, &self.triangles),
         }
+    }
+
+    /// From a cached refinement: its target edge's bits and the vertices that differ from it
+    /// here (sorted; every vertex the cached one does not have is among them). Two
+    /// refinements from one cached one have the same vertices but for those, with the same
+    /// neighbours and positions.
+    pub(crate) fn cached(&self) -> Option<(u32, &[u32])> {
+        self.kept.as_ref().map(|k| (k.edge, &k.touched[..]))
     }
 }
 
@@ -509,7 +530,11 @@ pub(crate) fn refine(
     let r = separate_points(b, nt, points).map(|()| {
         let touched = b.touched(saved.2);
         let mut r = finish(&b.node, b.pos.clone(), b.border.clone(), nt);
-        r.kept = Some((adjacency, touched));
+        r.kept = Some(Kept {
+            edge: key,
+            adjacency,
+            touched,
+        });
         r
     });
     b.undo(saved);
@@ -756,7 +781,7 @@ mod tests {
             let p = points(n, salt);
             let fresh = refine(&patches, 0.08, &p, budget, None).unwrap();
             let cached = refine(&patches, 0.08, &p, budget, Some(&mut cache)).unwrap();
-            touched += cached.kept.as_ref().map_or(0, |k| k.1.len());
+            touched += cached.cached().map_or(0, |k| k.1.len());
             assert!(same(&fresh, &cached), "{n} points");
         }
         assert!(touched > 100, "the separations change rows: {touched}");

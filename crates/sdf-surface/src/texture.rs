@@ -3,7 +3,7 @@
 //! `sdf_core::Texture` evaluates it in 3D (THESIS-NOTES §5).
 
 use crate::error::{Error, Result};
-use crate::graph::{LONG_EDGE, MAX_REPAIR_RESTARTS, Steps, SurfaceGraph};
+use crate::graph::{LONG_EDGE, MAX_REPAIR_RESTARTS, RoundCache, Steps, SurfaceGraph};
 use crate::locate::TriangleLocator;
 use crate::mesh::TriMesh;
 use crate::patch::Patches;
@@ -471,9 +471,11 @@ fn graph_on_meshable_points(
     let spacing = crate::hexagonal_spacing(mesh.total_area(), points.len());
     without_small_patches(patch, points);
     // A cache warmed for another spacing (a guess that missed) would only hold memory.
-    let mut cache = warmed
-        .filter(|(s, _)| s.to_bits() == spacing.to_bits())
-        .map_or_else(RefineCache::default, |(_, c)| c);
+    let mut cache = RoundCache::new(
+        warmed
+            .filter(|(s, _)| s.to_bits() == spacing.to_bits())
+            .map_or_else(RefineCache::default, |(_, c)| c),
+    );
     // The rounds build without step 5's flips, which would hide the chords that want
     // points, and without the repair's restarts (a round's graph only shows where points
     // are wanted; restarting took ogre's second round from 30 to 270 ms): the graph that

@@ -7,7 +7,7 @@ use rayon::prelude::*;
 use super::flip::{Surface, flip_stray_chords};
 use super::locate::{FacePlane, LANES, PlaneBlock};
 use super::repair::{canonical, census, repair};
-use super::voronoi::{adopt_unreached, voronoi};
+use super::voronoi::{KeptLabels, adopt_unreached, voronoi, voronoi_again};
 use super::{
     ComponentEuler, GraphStats, MAX_REPAIR_RESTARTS, REFINE_BUDGET, REFINE_EDGE, SurfaceGraph,
     edge_key,
@@ -96,6 +96,23 @@ fn refine_within_budget(
     }
 }
 
+/// What the fitting rounds' graph builds on one mesh with one spacing keep for the next:
+/// the refinement to the target edge, and the last build's Voronoi labels.
+pub(crate) struct RoundCache {
+    refine: RefineCache,
+    labels: Option<KeptLabels>,
+}
+
+impl RoundCache {
+    /// The cache of a first build, with the refinement `refine` holds.
+    pub(crate) fn new(refine: RefineCache) -> RoundCache {
+        RoundCache {
+            refine,
+            labels: None,
+        }
+    }
+}
+
 /// What a graph build makes of its repaired faces besides the faces themselves.
 #[derive(Clone, Copy)]
 pub(crate) struct Steps<'a> {
@@ -155,7 +172,7 @@ impl SurfaceGraph {
         patches: &Patches,
         input: &[i64],
         spacing: f32,
-        cache: Option<&mut RefineCache>,
+        mut cache: Option<&mut RoundCache>,
     ) -> Result<SurfaceGraph> {
         let Steps {
             flips,
@@ -189,7 +206,12 @@ impl SurfaceGraph {
         }
         let np = points.len();
         let on_input: Vec<(u32, [f32; 3])> = points.iter().map(|p| (p.triangle, p.bary)).collect();
-        let r = refine_within_budget(patches, spacing, &on_input, cache)?;
+        let r = refine_within_budget(
+            patches,
+            spacing,
+            &on_input,
+            cache.as_deref_mut().map(|c| &mut c.refine),
+        )?;
         let pos: Vec<Vec3> = points
             .iter()
             .map(|p| {
@@ -205,7 +227,20 @@ impl SurfaceGraph {
             .collect();
         // Dual faces come from the search's owners only; `owner` (what `locate` reads)
         // also covers what the search did not reach.
-        let reached = voronoi(&r, &seeds);
+        // The rounds' builds start from the last one's labels (same labels, less search).
+        let reached = match cache {
+            Some(c) => {
+                let keys = points
+                    .iter()
+                    .map(|p| (p.triangle, p.bary.map(f32::to_bits)))
+                    .collect();
+                let kept = voronoi_again(&r, &seeds, keys, c.labels.take());
+                let owners = kept.owners().to_vec();
+                c.labels = Some(kept);
+                owners
+            }
+            None => voronoi(&r, &seeds),
+        };
         let mut owner = reached.clone();
         adopt_unreached(&mut owner, &r.positions, &pos, spacing);
 

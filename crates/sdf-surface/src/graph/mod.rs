@@ -69,7 +69,7 @@ mod voronoi;
 use glam::Vec3;
 
 use crate::relax::SurfacePoint;
-pub(crate) use build::{Steps, warm_refinement};
+pub(crate) use build::{RoundCache, Steps, warm_refinement};
 use locate::{FacePlane, PlaneBlock};
 // Named only by the documentation.
 #[cfg(doc)]

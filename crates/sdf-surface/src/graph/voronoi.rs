@@ -16,18 +16,152 @@ use crate::refine::Refinement;
 /// search from the cut corrects the vertices that the other half reaches sooner (a band a
 /// cell or so wide).
 pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
-    let n = r.positions.len();
-    // Neighbour rows: every vertex's neighbours (each once) and the edge lengths, in flat
-    // arrays, so the inner loop reads neighbours without going through the triangles; kept
-    // between the fitting rounds where the refinement is cached.
     let neighbours = r.neighbours();
-    // Buckets of the search's queue: half the mean edge, so that most relaxations land in
-    // a later bucket.
-    let rows = NeighbourRows {
-        pos: &r.positions,
-        neighbours: &neighbours,
-        bucket: 0.5 * neighbours.mean_length(),
+    fresh(r, &NeighbourRows::new(r, &neighbours), seeds).owner
+}
+
+/// A point as the fitting rounds keep it between builds: its input triangle and the bits
+/// of its barycentrics (a point kept has the same position).
+pub(super) type PointKey = (u32, [u32; 3]);
+
+/// A build's labels, kept for the next build of the fitting rounds ([`voronoi_again`]).
+pub(super) struct KeptLabels {
+    /// The cached refinement's target edge (bits) and the vertices that differed from it;
+    /// `None` for a refinement made without the cache.
+    cached: Option<(u32, Vec<u32>)>,
+    /// Every point's key and seed corners.
+    points: Vec<PointKey>,
+    corners: Vec<[u32; 3]>,
+    label: Labels,
+}
+
+impl KeptLabels {
+    /// The nearest point of every refined vertex, as [`voronoi`] gives it.
+    pub(super) fn owners(&self) -> &[u32] {
+        &self.label.owner
+    }
+}
+
+/// [`voronoi`] for the points `keys` (one per seed), starting from the `last` build's
+/// labels where both refinements come from one cached refinement, with the same owners:
+/// the labels are the search's least fixed point, which a search reaches from any labels
+/// that are true path lengths once every vertex that might improve a neighbour is queued.
+/// So the cells that nothing changed keep their labels (their points kept, with the same
+/// seeds, none of their vertices touched by either separation: their shortest paths are
+/// all still there), and the search starts from the new seeds and from the kept vertices
+/// beside the others. Returns the labels to keep for the next build.
+pub(super) fn voronoi_again(
+    r: &Refinement,
+    seeds: &[(u32, Vec3)],
+    keys: Vec<PointKey>,
+    last: Option<KeptLabels>,
+) -> KeptLabels {
+    let neighbours = r.neighbours();
+    let rows = NeighbourRows::new(r, &neighbours);
+    let cached = r.cached().map(|(edge, touched)| (edge, touched.to_vec()));
+    let corners: Vec<[u32; 3]> = seeds
+        .iter()
+        .map(|&(t, _)| r.triangles[t as usize])
+        .collect();
+    let same_base = |l: &KeptLabels| match (&l.cached, &cached) {
+        (Some((a, _)), Some((b, _))) => a == b,
+        _ => false,
     };
+    let label = match last.filter(same_base) {
+        Some(last) => {
+            let touched = cached.as_ref().map_or(&[][..], |c| &c.1[..]);
+            again(r, &rows, seeds, &keys, &corners, touched, last)
+        }
+        None => fresh(r, &rows, seeds),
+    };
+    KeptLabels {
+        cached,
+        points: keys,
+        corners,
+        label,
+    }
+}
+
+/// The labels of [`voronoi_again`] from the last build's (see there).
+fn again(
+    r: &Refinement,
+    rows: &NeighbourRows,
+    seeds: &[(u32, Vec3)],
+    keys: &[PointKey],
+    corners: &[[u32; 3]],
+    touched: &[u32],
+    last: KeptLabels,
+) -> Labels {
+    let n = r.positions.len();
+    let old = last.label;
+    let old_n = old.owner.len();
+    // The last build's points among these: the rounds keep points in order and add new
+    // ones at the end, so the kept ones are matched in one pass. An index map that keeps
+    // their order keeps the ties among the kept labels as they were.
+    let mut map = vec![NONE; last.points.len()];
+    let mut j = 0;
+    for (i, k) in last.points.iter().enumerate() {
+        if keys.get(j) == Some(k) {
+            map[i] = j as u32;
+            j += 1;
+        }
+    }
+    // Cells to search again: of points dropped or seeded elsewhere, and of those owning a
+    // vertex that either separation touched (its neighbours may differ).
+    let mut redo: Vec<bool> = (0..last.points.len())
+        .map(|i| map[i] == NONE || last.corners[i] != corners[map[i] as usize])
+        .collect();
+    let mut stale = vec![false; old_n];
+    let last_touched = last.cached.as_ref().map_or(&[][..], |c| &c.1[..]);
+    for &v in last_touched.iter().chain(touched) {
+        if let Some(s) = stale.get_mut(v as usize) {
+            *s = true;
+            let o = old.owner[v as usize];
+            if o != NONE {
+                redo[o as usize] = true;
+            }
+        }
+    }
+    let mut label = Labels {
+        dist: vec![f32::INFINITY; n],
+        owner: vec![NONE; n],
+    };
+    for (v, (&o, &stale)) in old.owner.iter().zip(&stale).enumerate().take(n) {
+        if o != NONE && !stale && !redo[o as usize] {
+            label.dist[v] = old.dist[v];
+            label.owner[v] = map[o as usize];
+        }
+    }
+    drop(old);
+    // Kept vertices beside the others start the search (before the seeds label some of
+    // those others), and so do the seeds that improve a label.
+    let mut queued = vec![false; n];
+    let mut starts = Vec::new();
+    for v in 0..n as u32 {
+        if label.owner[v as usize] != NONE {
+            continue;
+        }
+        for &u in rows.row(v) {
+            if label.owner[u as usize] != NONE && !queued[u as usize] {
+                queued[u as usize] = true;
+                starts.push(u);
+            }
+        }
+    }
+    for (i, &(ft, p)) in seeds.iter().enumerate() {
+        for c in r.triangles[ft as usize] {
+            if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                starts.push(c);
+            }
+        }
+    }
+    rows.settle(&mut label, &starts, |_| true);
+    label
+}
+
+/// The labels of [`voronoi`], searched afresh.
+fn fresh(r: &Refinement, rows: &NeighbourRows, seeds: &[(u32, Vec3)]) -> Labels {
+    let n = r.positions.len();
     let mut label = Labels {
         dist: vec![f32::INFINITY; n],
         owner: vec![NONE; n],
@@ -75,7 +209,7 @@ pub(super) fn voronoi(r: &Refinement, seeds: &[(u32, Vec3)]) -> Vec<u32> {
         }
     }
     rows.settle(&mut label, &starts, |_| true);
-    label.owner
+    label
 }
 
 /// Gives every refined vertex that no search reached (a patch without points: a part
@@ -213,7 +347,20 @@ struct NeighbourRows<'a> {
     bucket: f32,
 }
 
-impl NeighbourRows<'_> {
+impl<'a> NeighbourRows<'a> {
+    /// The rows of `r` (every vertex's neighbours, each once, and the edge lengths, in flat
+    /// arrays, so that the inner loop reads neighbours without going through the
+    /// triangles), from `neighbours` (kept between the fitting rounds where the refinement
+    /// is cached). The queue's buckets are half the mean edge, so that most relaxations land
+    /// in a later bucket.
+    fn new(r: &'a Refinement, neighbours: &'a Neighbours) -> NeighbourRows<'a> {
+        NeighbourRows {
+            pos: &r.positions,
+            neighbours,
+            bucket: 0.5 * neighbours.mean_length(),
+        }
+    }
+
     #[inline]
     fn row(&self, v: u32) -> &[u32] {
         self.neighbours.row(v).0
@@ -372,5 +519,53 @@ mod tests {
         }
         assert!(n > 5000, "a refined mesh worth searching: {n} vertices");
         assert_eq!(owner, label.owner);
+    }
+
+    /// Fitting rounds drop points, add others and separate them anew on one cached
+    /// refinement: labels started from the last round's are the ones searched afresh.
+    #[test]
+    fn labels_from_the_last_round_are_the_fresh_ones() {
+        use crate::refine::RefineCache;
+        let mesh = crate::test_shapes::torus(1.0, 0.35, 40, 16).weld().unwrap();
+        let patches = Patches::new(&mesh);
+        let nt = mesh.triangle_count() as u32;
+        let point = |h: u32| {
+            let h = h.wrapping_mul(2_654_435_761);
+            let (a, b) = ((h % 97) as f32 / 200.0, (h % 89) as f32 / 200.0);
+            (h % nt, [1.0 - a - b, a, b])
+        };
+        let mut points: Vec<(u32, [f32; 3])> = (0..300).map(point).collect();
+        let mut cache = RefineCache::default();
+        let mut last = None;
+        for round in 0..4u32 {
+            let r = refine(&patches, 0.05, &points, usize::MAX, Some(&mut cache)).unwrap();
+            let seeds: Vec<(u32, Vec3)> = points
+                .iter()
+                .map(|&(t, w)| {
+                    let [a, b, c] = mesh.corners(t);
+                    (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
+                })
+                .collect();
+            let keys = points
+                .iter()
+                .map(|&(t, w)| (t, w.map(f32::to_bits)))
+                .collect();
+            let kept = voronoi_again(&r, &seeds, keys, last.take());
+            assert_eq!(kept.owners(), &voronoi(&r, &seeds)[..], "round {round}");
+            last = Some(kept);
+            // Every seventh point dropped, and new ones, some in the same refined
+            // triangles as kept ones (which the separation then splits).
+            let mut k = 0;
+            points.retain(|_| {
+                k += 1;
+                k % 7 != round as usize
+            });
+            let crowd: Vec<_> = points[..12]
+                .iter()
+                .map(|&(t, w)| (t, [w[0] * 0.9 + 0.1, w[1] * 0.9, w[2] * 0.9]))
+                .collect();
+            points.extend(crowd);
+            points.extend((0..20).map(|i| point(1000 * (round + 1) + i)));
+        }
     }
 }
