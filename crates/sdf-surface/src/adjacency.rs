@@ -25,25 +25,25 @@ pub(crate) struct Adjacency {
 
 impl Adjacency {
     /// The rows of the vertices `0..positions.len()` of `triangles`. Each block of
-    /// triangles makes its own vertex → triangle rows, in parallel; a vertex's row gathers
-    /// the other corners of its triangles from every block, sorted and deduplicated (inside
-    /// a surface every edge comes twice, from both its triangles), so the rows do not depend
-    /// on how the triangles were split.
+    /// triangles scatters the other two corners of every corner into its own vertex rows,
+    /// in parallel; a vertex's row gathers its rows from every block, sorted and
+    /// deduplicated (inside a surface every edge comes twice, from both its triangles), so
+    /// the rows do not depend on how the triangles were split.
     pub(crate) fn new(positions: &[Vec3], triangles: &[[u32; 3]]) -> Adjacency {
         let n = positions.len();
         let blocks = rayon::current_num_threads().clamp(1, 8);
         let per_block = triangles.len().div_ceil(blocks).max(1);
-        let lists: Vec<(&[[u32; 3]], Rows<u32>)> = triangles
+        // The corners themselves rather than triangle numbers: the gather below then reads
+        // each block's row in one place instead of every triangle's corners at random.
+        let lists: Vec<Rows<u32>> = triangles
             .par_chunks(per_block)
-            .map(|tris| (tris, Rows::vertex_triangles(n, tris)))
+            .map(|tris| other_corners(n, tris))
             .collect();
         let vertices: Vec<u32> = (0..n as u32).collect();
         let rows = Rows::build(&vertices, |v, out| {
             let start = out.len();
-            for (tris, incident) in &lists {
-                for &t in incident.row(v as usize) {
-                    out.extend(tris[t as usize].iter().copied().filter(|&u| u != v));
-                }
+            for list in &lists {
+                out.extend_from_slice(list.row(v as usize));
             }
             out[start..].sort_unstable();
             let mut kept = start;
@@ -67,21 +67,61 @@ impl Adjacency {
     }
 }
 
-/// The lengths of the edges of `rows`, whose row `k` belongs to vertex `vertex(k)`.
+/// Vertex → the other two corners of each of its triangles in `tris` (of `n` vertices), in
+/// triangle order.
+fn other_corners(n: usize, tris: &[[u32; 3]]) -> Rows<u32> {
+    let mut offsets = vec![0u32; n + 1];
+    for t in tris {
+        for &v in t {
+            offsets[v as usize + 1] += 2;
+        }
+    }
+    for v in 0..n {
+        offsets[v + 1] += offsets[v];
+    }
+    let mut fill = offsets[..n].to_vec();
+    let mut items = vec![0u32; offsets[n] as usize];
+    for t in tris {
+        for k in 0..3 {
+            let f = &mut fill[t[k] as usize];
+            items[*f as usize] = t[(k + 1) % 3];
+            items[*f as usize + 1] = t[(k + 2) % 3];
+            *f += 2;
+        }
+    }
+    Rows { offsets, items }
+}
+
+/// The lengths of the edges of `rows`, whose row `k` belongs to vertex `vertex(k)`: filled
+/// in parallel blocks of rows, each into its own part of the result.
 fn lengths(
     rows: &Rows<u32>,
     positions: &[Vec3],
     vertex: impl Fn(usize) -> usize + Sync,
 ) -> Vec<f32> {
-    (0..rows.offsets.len().saturating_sub(1))
-        .into_par_iter()
-        .flat_map_iter(|k| {
+    const BLOCK: usize = 4096;
+    let count = rows.offsets.len().saturating_sub(1);
+    let mut len = vec![0.0f32; rows.items.len()];
+    let mut parts = Vec::with_capacity(count.div_ceil(BLOCK));
+    let mut rest = &mut len[..];
+    for start in (0..count).step_by(BLOCK) {
+        let end = (start + BLOCK).min(count);
+        let size = (rows.offsets[end] - rows.offsets[start]) as usize;
+        let (part, tail) = rest.split_at_mut(size);
+        parts.push((start..end, part));
+        rest = tail;
+    }
+    parts.into_par_iter().for_each(|(range, out)| {
+        let base = rows.offsets[range.start] as usize;
+        for k in range {
             let p = positions[vertex(k)];
-            rows.row(k)
-                .iter()
-                .map(move |&u| p.distance(positions[u as usize]))
-        })
-        .collect()
+            let items = rows.offsets[k] as usize..rows.offsets[k + 1] as usize;
+            for i in items {
+                out[i - base] = p.distance(positions[rows.items[i] as usize]);
+            }
+        }
+    });
+    len
 }
 
 /// The adjacency of one refinement: a kept one, with the rows of some vertices replaced.

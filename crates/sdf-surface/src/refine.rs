@@ -18,6 +18,7 @@
 use std::sync::Arc;
 
 use glam::Vec3;
+use rayon::prelude::*;
 
 use crate::adjacency::{Adjacency, Neighbours};
 use crate::mesh::NONE;
@@ -44,6 +45,7 @@ const MAX_DEPTH: u8 = 48;
 const MAX_NODES: usize = (1 << 29) - 8;
 
 /// The refined mesh and the bisection trees over the input triangles.
+#[derive(Clone)]
 pub(crate) struct Refinement {
     /// Vertex positions: the input's, then the midpoints.
     pub positions: Vec<Vec3>,
@@ -64,6 +66,7 @@ pub(crate) struct Refinement {
 }
 
 /// What a refinement from a [`RefineCache`] shares with the cached one.
+#[derive(Clone)]
 struct Kept {
     /// The cached refinement's target edge (its bits).
     edge: u32,
@@ -138,6 +141,8 @@ struct CacheEntry {
     bisection: Bisection,
     /// Its vertex adjacency, once made.
     adjacency: Option<Arc<Adjacency>>,
+    /// The refinement itself, once a build needed it unchanged (no points to separate).
+    unchanged: Option<Refinement>,
 }
 
 impl CacheEntry {
@@ -146,6 +151,7 @@ impl CacheEntry {
             edge,
             bisection,
             adjacency: None,
+            unchanged: None,
         }
     }
 
@@ -155,7 +161,7 @@ impl CacheEntry {
             .get_or_insert_with(|| {
                 let leaves: Vec<[u32; 3]> = b
                     .node
-                    .iter()
+                    .par_iter()
                     .filter(|n| n.child == NONE)
                     .map(|n| n.tri)
                     .collect();
@@ -525,11 +531,23 @@ pub(crate) fn refine(
     let adjacency = entry.adjacency();
     // The points are separated in the cached bisection itself and then undone: a copy of
     // its nodes per build cost more than the separation (page faults on fresh memory).
-    let b = &mut entry.bisection;
+    let CacheEntry {
+        bisection: b,
+        unchanged,
+        ..
+    } = entry;
     let saved = b.start_log(max_nodes);
     let r = separate_points(b, nt, points).map(|()| {
         let touched = b.touched(saved.2);
-        let mut r = finish(&b.node, b.pos.clone(), b.border.clone(), nt);
+        // Most builds separate nothing (points a spacing apart rarely share a refined
+        // triangle): a copy of the refinement then costs far less than making it again.
+        let mut r = if touched.is_empty() {
+            unchanged
+                .get_or_insert_with(|| finish(&b.node, b.pos.clone(), b.border.clone(), nt))
+                .clone()
+        } else {
+            finish(&b.node, b.pos.clone(), b.border.clone(), nt)
+        };
         r.kept = Some(Kept {
             edge: key,
             adjacency,
@@ -777,6 +795,9 @@ mod tests {
             (420, 7, 100_000),
             (380, 9, usize::MAX),
             (3000, 5, usize::MAX),
+            // One point separates nothing: the cached refinement as it is, twice.
+            (1, 3, usize::MAX),
+            (1, 4, usize::MAX),
         ] {
             let p = points(n, salt);
             let fresh = refine(&patches, 0.08, &p, budget, None).unwrap();
