@@ -315,25 +315,38 @@ impl SurfaceGraph {
                 )));
             }
             let mut inserted = false;
+            // The faces of every patch (that of their first corner's point): a point goes
+            // into a face of its own patch, and most points left out lie on small ones.
+            let patch_of = |v: u32| patches.patch[points[v as usize].triangle as usize];
+            let mut on_patch: Vec<Vec<u32>> = Vec::new();
+            if missing > 0 {
+                on_patch = vec![Vec::new(); patches.count];
+                for (f, t) in faces.iter().enumerate() {
+                    on_patch[patch_of(t[0]) as usize].push(f as u32);
+                }
+            }
             for i in 0..np {
                 if in_face[i] {
                     continue;
                 }
                 let comp = patches.patch[points[i].triangle as usize];
-                let best = faces
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, t)| patches.patch[points[t[0] as usize].triangle as usize] == comp)
-                    .filter_map(|(f, t)| {
-                        // Nearest face by true distance to its clamped projection (a plane far
-                        // away may pass close to the point).
-                        let corners = t.map(|v| pos[v as usize]);
-                        let (b, _) = project(pos[i], corners)?;
-                        let b = clamp_bary(b);
-                        let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
-                        Some((f, q.distance(pos[i])))
-                    })
-                    .min_by(|x, y| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0)));
+                // Nearest face by true distance to its clamped projection (a plane far away
+                // may pass close to the point); lower face on ties.
+                let distance = |f: &u32| {
+                    let corners = faces[*f as usize].map(|v| pos[v as usize]);
+                    let (b, _) = project(pos[i], corners)?;
+                    let b = clamp_bary(b);
+                    let q = corners[0] * b[0] + corners[1] * b[1] + corners[2] * b[2];
+                    Some((*f as usize, q.distance(pos[i])))
+                };
+                let order =
+                    |x: &(usize, f32), y: &(usize, f32)| x.1.total_cmp(&y.1).then(x.0.cmp(&y.0));
+                let candidates = &on_patch[comp as usize];
+                let best = if candidates.len() > 4096 {
+                    candidates.par_iter().filter_map(distance).min_by(order)
+                } else {
+                    candidates.iter().filter_map(distance).min_by(order)
+                };
                 // On an open patch, a face farther off (from a strip narrower than a cell,
                 // whose chain of cells makes no face) would join the point to it by edges
                 // across the air: the point stays without a face, for the fitting to drop.
@@ -350,8 +363,10 @@ impl SurfaceGraph {
                     let [a, b, c] = faces[f];
                     let v = i as u32;
                     faces[f] = [a, b, v];
-                    faces.push([b, c, v]);
-                    faces.push([c, a, v]);
+                    for t in [[b, c, v], [c, a, v]] {
+                        on_patch[patch_of(t[0]) as usize].push(faces.len() as u32);
+                        faces.push(t);
+                    }
                     added += 2;
                     inserted = true;
                 }

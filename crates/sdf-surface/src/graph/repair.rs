@@ -178,19 +178,17 @@ fn hole_loops(faces: &[[u32; 3]], removed: &[[u32; 3]], border: &[bool]) -> Vec<
     let he = half_edges(faces);
     let has = |a: u32, b: u32| he.binary_search(&(a, b)).is_ok();
     // The input's boundary as it was before the removal: edges between border points with
-    // one face.
+    // one face (only edges between border points are counted, a small share of all).
     let mut before: Vec<u64> = he
         .iter()
         .chain(&half_edges(removed))
+        .filter(|&&(a, b)| border[a as usize] && border[b as usize])
         .map(|&(a, b)| edge_key(a, b))
         .collect();
     before.sort_unstable();
     let boundary: Vec<u64> = before
         .chunk_by(|x, y| x == y)
-        .filter(|g| {
-            let (a, b) = ((g[0] >> 32) as usize, (g[0] as u32) as usize);
-            g.len() == 1 && border[a] && border[b]
-        })
+        .filter(|g| g.len() == 1)
         .map(|g| g[0])
         .collect();
     let on_boundary = |a: u32, b: u32| boundary.binary_search(&edge_key(a, b)).is_ok();
