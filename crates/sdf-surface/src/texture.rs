@@ -636,6 +636,16 @@ fn points_for_bad_edges(
             {
                 return None;
             }
+            // Nor needs an edge whose sampled points (below) all pass threshold tests, far
+            // cheaper than their closest points; the margin keeps it the same decision.
+            let within = |s: f32| {
+                locator.within(mesh, p.lerp(q, s), limit * (1.0 - 1e-4), |t| {
+                    patch[t as usize] == k
+                })
+            };
+            if l <= LONG_EDGE * median && [0.5, 0.25, 0.75, 0.375, 0.625].into_iter().all(within) {
+                return None;
+            }
             let middle = surface_point(p.lerp(q, 0.5), k);
             if l > LONG_EDGE * median {
                 return middle.map(|x| (x, false));

@@ -46,6 +46,18 @@ impl Surface<'_> {
             .try_fold(0.0f32, |m, d| Some(m.max(d?)))
     }
 
+    /// Whether every sample of [`Surface::chord_off`] lies within `limit` of the surface
+    /// (with a margin for rounding, so that `chord_off` would not pass `limit` either):
+    /// threshold tests, far cheaper than the closest points where a chord leaves the
+    /// surface by less than the limit (most of those not [`Surface::surely_within`] it).
+    fn samples_within(&self, p: Vec3, q: Vec3, limit: f32) -> bool {
+        let r = limit * (1.0 - 1e-4);
+        (1..=SAMPLES).all(|i| {
+            let x = p.lerp(q, i as f32 / (SAMPLES + 1) as f32);
+            self.locator.within(self.mesh, x, r, |_| true)
+        })
+    }
+
     /// Whether the chord `p`–`q` surely stays within `limit` of the surface: a sample `s`
     /// along it is at most `s·l` from the ends (on the surface) and at most `|s − ½|·l`
     /// farther off than the middle, so a middle within `limit − l/8` and `l/4 ≤ limit`
@@ -86,7 +98,9 @@ pub(super) fn flip_stray_chords(faces: &mut [[u32; 3]], pos: &[Vec3], surface: &
                 let (p, q) = (pos[a as usize], pos[b as usize]);
                 same_patch(a, b)?;
                 let long = p.distance(q) > longest;
-                if !long && surface.surely_within(p, q, limit) {
+                if !long
+                    && (surface.surely_within(p, q, limit) || surface.samples_within(p, q, limit))
+                {
                     return None;
                 }
                 let off = surface.chord_off(p, q)?;
