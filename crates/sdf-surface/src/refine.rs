@@ -44,22 +44,24 @@ const MAX_DEPTH: u8 = 48;
 /// below the [`LEAF`] bit.
 const MAX_NODES: usize = (1 << 29) - 8;
 
-/// The refined mesh and the bisection trees over the input triangles.
+/// The refined mesh and the bisection trees over the input triangles. Its arrays are
+/// shared: the cache keeps an unchanged refinement that several builds and their graphs
+/// read.
 #[derive(Clone)]
 pub(crate) struct Refinement {
     /// Vertex positions: the input's, then the midpoints.
-    pub positions: Vec<Vec3>,
+    pub positions: Arc<Vec<Vec3>>,
     /// Refined triangles (the leaves of the trees), corners in input orientation.
-    pub triangles: Vec<[u32; 3]>,
+    pub triangles: Arc<Vec<[u32; 3]>>,
     /// Refined vertices on an input border (or non-manifold edge).
-    pub border: Vec<bool>,
+    pub border: Arc<Vec<bool>>,
     /// Deepest bisection level.
     pub depth: u32,
     /// Bisection trees: entry `t < input triangles` is the root of input triangle `t`. A leaf
     /// is `LEAF | refined triangle`; an inner node `first_child << 2 | k` with children
     /// `first_child` (holding corner `k + 1`) and `first_child + 1` (holding corner `k + 2`),
     /// split at the midpoint of the edge opposite corner `k`.
-    pub tree: Vec<u32>,
+    pub tree: Arc<Vec<u32>>,
     roots: usize,
     /// From a cached refinement: its adjacency, and what differs here.
     kept: Option<Kept>,
@@ -710,11 +712,11 @@ fn finish(node: &[Node], pos: Vec<Vec3>, border: Vec<bool>, nt: usize) -> Refine
         })
         .collect();
     Refinement {
-        positions: pos,
-        triangles,
-        border,
+        positions: pos.into(),
+        triangles: triangles.into(),
+        border: border.into(),
         depth,
-        tree: subtrees_together(&tree, nt),
+        tree: subtrees_together(&tree, nt).into(),
         roots: nt,
         kept: None,
     }
@@ -783,7 +785,7 @@ mod tests {
                 && x.border == y.border
                 && x.positions
                     .iter()
-                    .zip(&y.positions)
+                    .zip(y.positions.iter())
                     .all(|(p, q)| p.to_array().map(f32::to_bits) == q.to_array().map(f32::to_bits))
                 && x.positions.len() == y.positions.len()
                 && same_neighbours(x, y)

@@ -1,6 +1,8 @@
 //! Construction of the graph: refinement, Voronoi labelling, dual faces, repair and the
 //! insertion of points left without a face (steps 1–4 of the module documentation).
 
+use std::sync::Arc;
+
 use glam::Vec3;
 use rayon::prelude::*;
 
@@ -474,9 +476,9 @@ struct Parts {
     points: Vec<SurfacePoint>,
     pos: Vec<Vec3>,
     roots: usize,
-    tree: Vec<u32>,
-    refined: Vec<[u32; 3]>,
-    refined_pos: Vec<Vec3>,
+    tree: Arc<Vec<u32>>,
+    refined: Arc<Vec<[u32; 3]>>,
+    refined_pos: Arc<Vec<Vec3>>,
     owner: Vec<u32>,
 }
 

@@ -66,6 +66,8 @@ mod locate;
 mod repair;
 mod voronoi;
 
+use std::sync::Arc;
+
 use glam::Vec3;
 
 use crate::relax::SurfacePoint;
@@ -232,14 +234,15 @@ impl std::fmt::Display for GraphStats {
 pub struct SurfaceGraph {
     mesh: sdf_core::Mesh<Vec3>,
     points: Vec<SurfacePoint>,
-    /// Bisection trees of the refinement (see `refine::Refinement::tree`).
-    tree: Vec<u32>,
+    /// Bisection trees of the refinement (see `refine::Refinement::tree`; shared with
+    /// the cached refinement where the fitting rounds made one).
+    tree: Arc<Vec<u32>>,
     /// Number of input triangles.
     roots: usize,
     /// Finest-level refined triangles (corner indices into the refined vertices).
-    refined: Vec<[u32; 3]>,
+    refined: Arc<Vec<[u32; 3]>>,
     /// Refined vertex positions (on the input surface, which refinement does not change).
-    refined_pos: Vec<Vec3>,
+    refined_pos: Arc<Vec<Vec3>>,
     /// Nearest point of every refined vertex ([`NONE`] where no point reaches).
     owner: Vec<u32>,
     /// Per graph face, precomputed projection data for [`SurfaceGraph::locate`].

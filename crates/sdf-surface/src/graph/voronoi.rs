@@ -488,7 +488,7 @@ mod tests {
 
         let n = r.positions.len();
         let mut nbrs = vec![Vec::new(); n];
-        for &[a, b, c] in &r.triangles {
+        for &[a, b, c] in r.triangles.iter() {
             for (v, x, y) in [(a, b, c), (b, c, a), (c, a, b)] {
                 nbrs[v as usize].extend([x, y]);
             }
