@@ -37,7 +37,9 @@ impl Adjacency {
         // each block's row in one place instead of every triangle's corners at random.
         let lists: Vec<Rows<u32>> = triangles
             .par_chunks(per_block)
-            .map(|tris| other_corners(n, tris))
+            .map(|tris| {
+                Rows::by_corner(n, tris, |i, k| [tris[i][(k + 1) % 3], tris[i][(k + 2) % 3]])
+            })
             .collect();
         let vertices: Vec<u32> = (0..n as u32).collect();
         let rows = Rows::build(&vertices, |v, out| {
@@ -65,31 +67,6 @@ impl Adjacency {
         let r = self.rows.offsets[k] as usize..self.rows.offsets[k + 1] as usize;
         (&self.rows.items[r.clone()], &self.len[r])
     }
-}
-
-/// Vertex → the other two corners of each of its triangles in `tris` (of `n` vertices), in
-/// triangle order.
-fn other_corners(n: usize, tris: &[[u32; 3]]) -> Rows<u32> {
-    let mut offsets = vec![0u32; n + 1];
-    for t in tris {
-        for &v in t {
-            offsets[v as usize + 1] += 2;
-        }
-    }
-    for v in 0..n {
-        offsets[v + 1] += offsets[v];
-    }
-    let mut fill = offsets[..n].to_vec();
-    let mut items = vec![0u32; offsets[n] as usize];
-    for t in tris {
-        for k in 0..3 {
-            let f = &mut fill[t[k] as usize];
-            items[*f as usize] = t[(k + 1) % 3];
-            items[*f as usize + 1] = t[(k + 2) % 3];
-            *f += 2;
-        }
-    }
-    Rows { offsets, items }
 }
 
 /// The lengths of the edges of `rows`, whose row `k` belongs to vertex `vertex(k)`: filled

@@ -74,10 +74,21 @@ impl Rows<u32> {
     /// Vertex → triangles: row `v` holds the index of every triangle of `tris` with a
     /// corner at `v` (of `n` vertices), in triangle order.
     pub(crate) fn vertex_triangles(n: usize, tris: &[[u32; 3]]) -> Self {
+        Self::by_corner(n, tris, |i, _| [i as u32])
+    }
+
+    /// Vertex → items of its triangles: row `v` holds the `K` items `item(i, k)` for every
+    /// triangle `i` of `tris` whose corner `k` is `v` (of `n` vertices), in triangle order.
+    /// A counting sort: one pass to size the rows, one to fill them.
+    pub(crate) fn by_corner<const K: usize>(
+        n: usize,
+        tris: &[[u32; 3]],
+        item: impl Fn(usize, usize) -> [u32; K],
+    ) -> Self {
         let mut offsets = vec![0u32; n + 1];
         for t in tris {
             for &v in t {
-                offsets[v as usize + 1] += 1;
+                offsets[v as usize + 1] += K as u32;
             }
         }
         for v in 0..n {
@@ -86,9 +97,10 @@ impl Rows<u32> {
         let mut fill = offsets[..n].to_vec();
         let mut items = vec![0u32; offsets[n] as usize];
         for (i, t) in tris.iter().enumerate() {
-            for &v in t {
-                items[fill[v as usize] as usize] = i as u32;
-                fill[v as usize] += 1;
+            for (k, &v) in t.iter().enumerate() {
+                let f = &mut fill[v as usize];
+                items[*f as usize..*f as usize + K].copy_from_slice(&item(i, k));
+                *f += K as u32;
             }
         }
         Rows { offsets, items }

@@ -448,6 +448,22 @@ mod tests {
     use crate::patch::Patches;
     use crate::refine::{descend, refine};
 
+    /// The seeds of `points` (on the input mesh) in the refinement `r`: refined triangle and
+    /// position, as a graph build makes them.
+    fn seeds_of(
+        mesh: &crate::mesh::TriMesh,
+        r: &crate::refine::Refinement,
+        points: &[(u32, [f32; 3])],
+    ) -> Vec<(u32, Vec3)> {
+        points
+            .iter()
+            .map(|&(t, w)| {
+                let [a, b, c] = mesh.corners(t);
+                (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
+            })
+            .collect()
+    }
+
     /// The two-half bucket-queue search gives the owners a textbook Dijkstra (one binary
     /// heap over the whole refined mesh, ties to the lower seed) gives.
     #[test]
@@ -477,13 +493,7 @@ mod tests {
             })
             .collect();
         let r = refine(&Patches::new(&mesh), 0.05, &points, usize::MAX, None).unwrap();
-        let seeds: Vec<(u32, Vec3)> = points
-            .iter()
-            .map(|&(t, w)| {
-                let [a, b, c] = mesh.corners(t);
-                (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
-            })
-            .collect();
+        let seeds = seeds_of(&mesh, &r, &points);
         let owner = voronoi(&r, &seeds);
 
         let n = r.positions.len();
@@ -539,13 +549,7 @@ mod tests {
         let mut last = None;
         for round in 0..4u32 {
             let r = refine(&patches, 0.05, &points, usize::MAX, Some(&mut cache)).unwrap();
-            let seeds: Vec<(u32, Vec3)> = points
-                .iter()
-                .map(|&(t, w)| {
-                    let [a, b, c] = mesh.corners(t);
-                    (descend(&r.tree, t, w).0, a * w[0] + b * w[1] + c * w[2])
-                })
-                .collect();
+            let seeds = seeds_of(&mesh, &r, &points);
             let keys = points
                 .iter()
                 .map(|&(t, w)| (t, w.map(f32::to_bits)))
