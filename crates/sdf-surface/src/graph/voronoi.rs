@@ -241,7 +241,8 @@ pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec
         .filter(|&v| owner[v] == NONE)
         .map(|v| (key(refined[v]), v as u32))
         .collect();
-    unreached.sort_unstable_by_key(|&(k, v)| (k.x, k.y, k.z, v));
+    // Keys are distinct (the vertex is in them), so the parallel sort is deterministic.
+    unreached.par_sort_unstable_by_key(|&(k, v)| (k.x, k.y, k.z, v));
     let groups: Vec<&[(glam::IVec3, u32)]> = unreached.chunk_by(|a, b| a.0 == b.0).collect();
     // Rounding in the box distances against the vertices' own: a little slack only adds
     // candidates, and the choice among them is the exact one below.
@@ -296,12 +297,19 @@ pub(super) fn adopt_unreached(owner: &mut [u32], refined: &[Vec3], points: &[Vec
             }
             let limit = slack(bound);
             candidates.retain(|c| c.0 <= limit);
+            // Nearest to the box first: a vertex's search ends at the first candidate whose
+            // distance to the box (a lower bound of its own, but for rounding) is past the
+            // best found.
+            candidates.sort_unstable_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
             group
                 .iter()
                 .map(|&(_, v)| {
                     let p = refined[v as usize];
                     let mut best = (f32::INFINITY, NONE);
-                    for &(_, i) in &candidates {
+                    for &(lower, i) in &candidates {
+                        if lower > slack(best.0) {
+                            break;
+                        }
                         let d = p.distance(points[i as usize]);
                         if d < best.0 || (d == best.0 && i < best.1) {
                             best = (d, i);
@@ -529,6 +537,54 @@ mod tests {
         }
         assert!(n > 5000, "a refined mesh worth searching: {n} vertices");
         assert_eq!(owner, label.owner);
+    }
+
+    /// Unreached vertices get the point nearest them in space, as a scan of all points
+    /// gives it (lower point on ties), in clusters far from the points and near them.
+    #[test]
+    fn unreached_vertices_take_the_nearest_point() {
+        let mut state = 0x2545_f491u32;
+        let mut next = || {
+            state ^= state << 13;
+            state ^= state >> 17;
+            state ^= state << 5;
+            state as f32 / u32::MAX as f32
+        };
+        let mut vertices = Vec::new();
+        for centre in [
+            Vec3::ZERO,
+            Vec3::new(3.0, 0.5, 0.0),
+            Vec3::new(0.2, 4.0, 1.0),
+        ] {
+            for _ in 0..400 {
+                vertices.push(centre + Vec3::new(next(), next(), next()) * 0.8);
+            }
+        }
+        let mut points: Vec<Vec3> = (0..60)
+            .map(|_| Vec3::new(next(), next(), next()) * 5.0)
+            .collect();
+        // A tie: two points at one place.
+        points.push(points[7]);
+        let mut owner: Vec<u32> = (0..vertices.len() as u32)
+            .map(|v| if v % 3 == 0 { 0 } else { NONE })
+            .collect();
+        let before = owner.clone();
+        adopt_unreached(&mut owner, &vertices, &points, 0.3);
+        for (v, (&o, &b)) in owner.iter().zip(&before).enumerate() {
+            if b != NONE {
+                assert_eq!(o, b, "vertex {v} was reached");
+                continue;
+            }
+            let p = vertices[v];
+            let nearest = (0..points.len() as u32)
+                .min_by(|&i, &j| {
+                    p.distance(points[i as usize])
+                        .total_cmp(&p.distance(points[j as usize]))
+                        .then(i.cmp(&j))
+                })
+                .unwrap();
+            assert_eq!(o, nearest, "vertex {v}");
+        }
     }
 
     /// Fitting rounds drop points, add others and separate them anew on one cached
