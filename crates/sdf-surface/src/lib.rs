@@ -49,6 +49,8 @@ mod sample;
 mod simd;
 pub mod state;
 mod surface;
+#[cfg(test)]
+mod test_rng;
 pub mod texture;
 mod triangles;
 pub mod winding;

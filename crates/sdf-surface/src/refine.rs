@@ -543,12 +543,11 @@ pub(crate) fn refine(
         let touched = b.touched(saved.2);
         // Most builds separate nothing (points a spacing apart rarely share a refined
         // triangle): a copy of the refinement then costs far less than making it again.
+        let make = || finish(&b.node, b.pos.clone(), b.border.clone(), nt);
         let mut r = if touched.is_empty() {
-            unchanged
-                .get_or_insert_with(|| finish(&b.node, b.pos.clone(), b.border.clone(), nt))
-                .clone()
+            unchanged.get_or_insert_with(make).clone()
         } else {
-            finish(&b.node, b.pos.clone(), b.border.clone(), nt)
+            make()
         };
         r.kept = Some(Kept {
             edge: key,
@@ -865,13 +864,7 @@ mod tests {
     #[test]
     fn batched_descents_match_single_ones() {
         let mesh = test_shapes::icosphere(1.0, 1).weld().unwrap();
-        let mut state = 0x2545_f491_u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state as f32 / u32::MAX as f32
-        };
+        let mut next = crate::test_rng::unit(0x2545_f491);
         let mut random_point = || {
             let t = (next() * mesh.triangle_count() as f32) as u32 % mesh.triangle_count() as u32;
             let (a, b) = (next(), next());

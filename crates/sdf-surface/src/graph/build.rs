@@ -230,20 +230,24 @@ impl SurfaceGraph {
         // Dual faces come from the search's owners only; `owner` (what `locate` reads)
         // also covers what the search did not reach.
         // The rounds' builds start from the last one's labels (same labels, less search).
-        let reached = match cache {
+        let searched;
+        let reached: &[u32] = match cache {
             Some(c) => {
                 let keys = points
                     .iter()
                     .map(|p| (p.triangle, p.bary.map(f32::to_bits)))
                     .collect();
-                let kept = voronoi_again(&r, &seeds, keys, c.labels.take());
-                let owners = kept.owners().to_vec();
-                c.labels = Some(kept);
-                owners
+                let last = c.labels.take();
+                c.labels
+                    .insert(voronoi_again(&r, &seeds, keys, last))
+                    .owners()
             }
-            None => voronoi(&r, &seeds),
+            None => {
+                searched = voronoi(&r, &seeds);
+                &searched
+            }
         };
-        let mut owner = reached.clone();
+        let mut owner = reached.to_vec();
         adopt_unreached(&mut owner, &r.positions, &pos, spacing);
 
         let mut owned = vec![false; np];
@@ -265,7 +269,6 @@ impl SurfaceGraph {
                     .then(|| canonical(o))
             })
             .collect();
-        drop(reached);
         faces.par_sort_unstable();
         faces.dedup();
         let dual_faces = faces.len();

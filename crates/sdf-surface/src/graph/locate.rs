@@ -286,13 +286,8 @@ mod tests {
             .collect();
         let faces: Vec<u32> = (0..planes.len() as u32).collect();
         let block = PlaneBlock::new(&faces, &planes);
-        let mut state = 0x2545_f491u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state as f32 / u32::MAX as f32 * 4.0 - 2.0
-        };
+        let mut unit = crate::test_rng::unit(0x2545_f491);
+        let mut next = || unit() * 4.0 - 2.0;
         for _ in 0..2000 {
             let p = Vec3::new(next(), next(), next() * 0.5);
             let ranks = block.ranks(p);

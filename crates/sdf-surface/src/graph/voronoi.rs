@@ -148,13 +148,7 @@ fn again(
             }
         }
     }
-    for (i, &(ft, p)) in seeds.iter().enumerate() {
-        for c in r.triangles[ft as usize] {
-            if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
-                starts.push(c);
-            }
-        }
-    }
+    label.seed(r, seeds, &mut starts);
     rows.settle(&mut label, &starts, |_| true);
     label
 }
@@ -167,13 +161,7 @@ fn fresh(r: &Refinement, rows: &NeighbourRows, seeds: &[(u32, Vec3)]) -> Labels 
         owner: vec![NONE; n],
     };
     let mut seeded = Vec::with_capacity(3 * seeds.len());
-    for (i, &(ft, p)) in seeds.iter().enumerate() {
-        for c in r.triangles[ft as usize] {
-            if label.improve(c, r.positions[c as usize].distance(p), i as u32) {
-                seeded.push(c);
-            }
-        }
-    }
+    label.seed(r, seeds, &mut seeded);
     let upper = upper_half(&r.positions);
     let halves = [false, true].map(|side| {
         seeded
@@ -345,6 +333,18 @@ impl Labels {
             false
         }
     }
+
+    /// Seeds every point `(refined triangle, position)` of `seeds` on the corners of its
+    /// triangle, pushing onto `starts` each corner whose label that improves.
+    fn seed(&mut self, r: &Refinement, seeds: &[(u32, Vec3)], starts: &mut Vec<u32>) {
+        for (i, &(ft, p)) in seeds.iter().enumerate() {
+            for c in r.triangles[ft as usize] {
+                if self.improve(c, r.positions[c as usize].distance(p), i as u32) {
+                    starts.push(c);
+                }
+            }
+        }
+    }
 }
 
 /// The refined mesh's vertex adjacency, with edge lengths.
@@ -478,13 +478,7 @@ mod tests {
     fn voronoi_matches_a_plain_dijkstra() {
         use std::collections::BinaryHeap;
         let mesh = crate::test_shapes::torus(1.0, 0.35, 40, 16).weld().unwrap();
-        let mut state = 0x9e37_79b9u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state
-        };
+        let mut next = crate::test_rng::xorshift(0x9e37_79b9);
         let points: Vec<(u32, [f32; 3])> = (0..300)
             .map(|_| {
                 let t = next() % mesh.triangle_count() as u32;
@@ -543,13 +537,7 @@ mod tests {
     /// gives it (lower point on ties), in clusters far from the points and near them.
     #[test]
     fn unreached_vertices_take_the_nearest_point() {
-        let mut state = 0x2545_f491u32;
-        let mut next = || {
-            state ^= state << 13;
-            state ^= state >> 17;
-            state ^= state << 5;
-            state as f32 / u32::MAX as f32
-        };
+        let mut next = crate::test_rng::unit(0x2545_f491);
         let mut vertices = Vec::new();
         for centre in [
             Vec3::ZERO,
